@@ -1,0 +1,64 @@
+"""snake_pin: planar snake robots on Pinocchio.
+
+Model a wheel-less planar snake from a :class:`SnakeDesign` or a URDF, get its
+exact dynamics (Pinocchio CRBA / ABA plus anisotropic viscous link friction)
+and the partially feedback linearised form of Rezapour et al. (2014).
+
+Example:
+    >>> import snake_pin
+    >>> snake = snake_pin.Snake.from_design(snake_pin.PAPER_DESIGN)
+    >>> x = snake.straight_state(theta_n=0.0)
+    >>> snake.forward_dynamics(x, 0 * x, [0.0, 0.0, 0.0]).shape
+    (6,)
+"""
+
+from .design import PAPER_DESIGN, SnakeDesign
+from .designs import SHIPPED_DESIGNS, get_design, load
+from .dynamics import Snake
+from .errors import (
+    ChainError,
+    ControllerError,
+    DesignError,
+    DesignNotFoundError,
+    FrictionError,
+    InertiaError,
+    JointAxisError,
+    JointTypeError,
+    OptionalDependencyError,
+    SimulationError,
+    SnakePinError,
+    StateError,
+    URDFError,
+)
+from .linearization import PartialLinearization
+from .state import StateLayout
+from .urdf import read_friction, urdf_string, write_urdf
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "PAPER_DESIGN",
+    "SHIPPED_DESIGNS",
+    "ChainError",
+    "ControllerError",
+    "DesignError",
+    "DesignNotFoundError",
+    "FrictionError",
+    "InertiaError",
+    "JointAxisError",
+    "JointTypeError",
+    "OptionalDependencyError",
+    "PartialLinearization",
+    "SimulationError",
+    "Snake",
+    "SnakeDesign",
+    "SnakePinError",
+    "StateError",
+    "StateLayout",
+    "URDFError",
+    "get_design",
+    "load",
+    "read_friction",
+    "urdf_string",
+    "write_urdf",
+]

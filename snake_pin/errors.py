@@ -1,0 +1,125 @@
+"""Exceptions raised by snake_pin and the control package.
+
+Every error the framework raises on bad input derives from :class:`SnakePinError`,
+so ``except snake_pin.SnakePinError`` catches all of them. Each subclass carries the
+offending name or value in its attributes as well as in its message.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "SnakePinError",
+    "DesignError",
+    "URDFError",
+    "ChainError",
+    "JointTypeError",
+    "JointAxisError",
+    "InertiaError",
+    "FrictionError",
+    "StateError",
+    "ControllerError",
+    "SimulationError",
+    "DesignNotFoundError",
+    "OptionalDependencyError",
+]
+
+
+class SnakePinError(Exception):
+    """Base class of every error raised by snake_pin and control."""
+
+
+class DesignError(SnakePinError, ValueError):
+    """A snake design parameter is invalid.
+
+    Attributes:
+        field: Name of the offending parameter.
+        value: The offending value.
+    """
+
+    def __init__(self, field: str, value, reason: str):
+        self.field = field
+        self.value = value
+        super().__init__(f"invalid {field}={value!r}: {reason}")
+
+
+class URDFError(SnakePinError, ValueError):
+    """A URDF file cannot be read or is not a planar snake.
+
+    Attributes:
+        name: Name of the offending link or joint (or the file path).
+    """
+
+    def __init__(self, message: str, name: str | None = None):
+        self.name = name
+        super().__init__(message)
+
+
+class ChainError(URDFError):
+    """The URDF's movable joints do not form one serial chain (branch, loop, too short)."""
+
+
+class JointTypeError(URDFError):
+    """A movable joint is not revolute or continuous (prismatic, floating, planar...)."""
+
+
+class JointAxisError(URDFError):
+    """A joint axis is not parallel to the others (normal to the plane of motion)."""
+
+
+class InertiaError(URDFError):
+    """A link has zero or negative mass or planar moment of inertia."""
+
+
+class FrictionError(SnakePinError, ValueError):
+    """Friction coefficients are missing, negative or of the wrong length."""
+
+
+class StateError(SnakePinError, ValueError):
+    """A state, velocity or input vector has the wrong shape or non-finite entries."""
+
+
+class ControllerError(SnakePinError, ValueError):
+    """A controller parameter is invalid or the controller does not fit the snake."""
+
+
+class SimulationError(SnakePinError, RuntimeError):
+    """A simulation diverged or its solver failed.
+
+    Attributes:
+        t: Simulated time at which the run stopped [s], or None.
+    """
+
+    def __init__(self, message: str, t: float | None = None):
+        self.t = t
+        super().__init__(message)
+
+
+class DesignNotFoundError(SnakePinError, KeyError):
+    """No shipped design has the requested name.
+
+    Attributes:
+        name: The requested name.
+        available: The valid names.
+    """
+
+    def __init__(self, name: str, available):
+        self.name = name
+        self.available = tuple(available)
+        super().__init__(
+            f"no shipped design named {name!r}; available: {', '.join(self.available)}"
+        )
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return self.args[0]
+
+
+class OptionalDependencyError(SnakePinError, ImportError):
+    """An optional extra (meshcat, plotting, dask) is not installed."""
+
+    def __init__(self, package: str, extra: str):
+        self.package = package
+        self.extra = extra
+        super().__init__(
+            f"{package} is required for this feature; "
+            f"install it with: pip install 'snake-pin[{extra}]'"
+        )
