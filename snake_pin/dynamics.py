@@ -125,7 +125,7 @@ class Snake:
             raise URDFError(
                 f"cannot read URDF {str(path)!r}: {exc.strerror}", name=str(path)
             ) from None
-        sm = build_snake_model(text, source=str(path))
+        sm = build_snake_model(text, source=str(path), head=head)
         if c_t is None or c_n is None:
             import xml.etree.ElementTree as ET
 

@@ -1,0 +1,1 @@
+"""Independent closed-form reference model of the planar snake robot (no Pinocchio)."""

@@ -1,0 +1,89 @@
+<?xml version="1.0" encoding="utf-8"?>
+<robot name="paper_snake">
+  <link name="link_1">
+    <inertial>
+      <origin xyz="0.07 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <mass value="0.3" />
+      <inertia ixx="0.0016" ixy="0.0" ixz="0.0" iyy="0.0016" iyz="0.0" izz="0.0016" />
+    </inertial>
+    <visual name="link_1_visual">
+      <geometry>
+        <box size="0.14 0.042 0.042" />
+      </geometry>
+      <origin xyz="0.07 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <material name="body">
+        <color rgba="0.15 0.55 0.25 1.0" />
+      </material>
+    </visual>
+  </link>
+  <link name="link_2">
+    <inertial>
+      <origin xyz="0.07 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <mass value="0.3" />
+      <inertia ixx="0.0016" ixy="0.0" ixz="0.0" iyy="0.0016" iyz="0.0" izz="0.0016" />
+    </inertial>
+    <visual name="link_2_visual">
+      <geometry>
+        <box size="0.14 0.042 0.042" />
+      </geometry>
+      <origin xyz="0.07 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <material name="body">
+        <color rgba="0.15 0.55 0.25 1.0" />
+      </material>
+    </visual>
+  </link>
+  <link name="link_3">
+    <inertial>
+      <origin xyz="0.07 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <mass value="0.3" />
+      <inertia ixx="0.0016" ixy="0.0" ixz="0.0" iyy="0.0016" iyz="0.0" izz="0.0016" />
+    </inertial>
+    <visual name="link_3_visual">
+      <geometry>
+        <box size="0.14 0.042 0.042" />
+      </geometry>
+      <origin xyz="0.07 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <material name="body">
+        <color rgba="0.15 0.55 0.25 1.0" />
+      </material>
+    </visual>
+  </link>
+  <link name="link_4">
+    <inertial>
+      <origin xyz="0.07 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <mass value="0.3" />
+      <inertia ixx="0.0016" ixy="0.0" ixz="0.0" iyy="0.0016" iyz="0.0" izz="0.0016" />
+    </inertial>
+    <visual name="link_4_visual">
+      <geometry>
+        <box size="0.14 0.042 0.042" />
+      </geometry>
+      <origin xyz="0.07 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <material name="head">
+        <color rgba="0.85 0.35 0.1 1.0" />
+      </material>
+    </visual>
+  </link>
+  <joint name="joint_1" type="continuous">
+    <parent link="link_1" />
+    <child link="link_2" />
+    <origin xyz="0.14 0.0 0.0" rpy="0.0 -0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+  </joint>
+  <joint name="joint_2" type="continuous">
+    <parent link="link_2" />
+    <child link="link_3" />
+    <origin xyz="0.14 0.0 0.0" rpy="0.0 -0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+  </joint>
+  <joint name="joint_3" type="continuous">
+    <parent link="link_3" />
+    <child link="link_4" />
+    <origin xyz="0.14 0.0 0.0" rpy="0.0 -0.0 0.0" />
+    <axis xyz="0.0 0.0 1.0" />
+  </joint>
+  <viscous_friction link="link_1" c_t="1.0" c_n="10.0" />
+  <viscous_friction link="link_2" c_t="1.0" c_n="10.0" />
+  <viscous_friction link="link_3" c_t="1.0" c_n="10.0" />
+  <viscous_friction link="link_4" c_t="1.0" c_n="10.0" />
+</robot>
