@@ -31,6 +31,7 @@ from .errors import (
     URDFError,
 )
 from .linearization import PartialLinearization
+from .simulation import Controller, ControlOutput, Trajectory, simulate
 from .state import StateLayout
 from .urdf import read_friction, urdf_string, write_urdf
 
@@ -40,6 +41,8 @@ __all__ = [
     "PAPER_DESIGN",
     "SHIPPED_DESIGNS",
     "ChainError",
+    "ControlOutput",
+    "Controller",
     "ControllerError",
     "DesignError",
     "DesignNotFoundError",
@@ -55,10 +58,12 @@ __all__ = [
     "SnakePinError",
     "StateError",
     "StateLayout",
+    "Trajectory",
     "URDFError",
     "get_design",
     "load",
     "read_friction",
+    "simulate",
     "urdf_string",
     "write_urdf",
 ]

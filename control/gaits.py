@@ -1,0 +1,61 @@
+"""Lateral undulation, eq. (23): q_ref_i = alpha sin(omega t + (i-1) delta) + phi_o.
+
+The gait supplies the sinusoidal part S_i and its first two time derivatives;
+the offset phi_o comes from the heading controller (eq. (27)).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from snake_pin.errors import ControllerError
+
+__all__ = ["LateralUndulation"]
+
+
+def _finite(name: str, value) -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ControllerError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(value):
+        raise ControllerError(f"{name} must be finite, got {value}")
+    return value
+
+
+@dataclass(frozen=True)
+class LateralUndulation:
+    """Lateral undulation gait (23).
+
+    Attributes:
+        alpha: Amplitude of the joint oscillation [rad] (>= 0).
+        omega: Angular frequency [rad/s].
+        delta: Phase shift between consecutive joints [rad].
+
+    Example:
+        >>> gait = LateralUndulation(alpha=np.deg2rad(30), omega=np.pi, delta=np.deg2rad(120))
+        >>> S, dS, ddS = gait.evaluate(0.0, n_joints=3)
+    """
+
+    alpha: float = math.radians(30.0)  # [rad]
+    omega: float = math.pi  # [rad/s]
+    delta: float = math.radians(120.0)  # [rad]
+
+    def __post_init__(self):
+        for name in ("alpha", "omega", "delta"):
+            object.__setattr__(self, name, _finite(name, getattr(self, name)))
+        if self.alpha < 0:
+            raise ControllerError(f"alpha must be >= 0 [rad], got {self.alpha}")
+
+    def evaluate(self, t: float, n_joints: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """S_i, dS_i/dt, d2S_i/dt2 for i = 1..n_joints at time t [s].
+
+        Returns:
+            Three (n_joints,) arrays [rad], [rad/s], [rad/s^2].
+        """
+        phase = self.omega * t + np.arange(n_joints) * self.delta
+        s, c = np.sin(phase), np.cos(phase)
+        return self.alpha * s, self.alpha * self.omega * c, -self.alpha * self.omega**2 * s

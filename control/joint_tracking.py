@@ -1,0 +1,52 @@
+"""Joint tracking law, eq. (24): vartheta_i = qddot_ref_i + k_d qtilde_dot_i + k_p qtilde_i.
+
+With the partial linearisation qddot = vartheta (15) the joint errors obey
+qtilde_ddot + k_d qtilde_dot + k_p qtilde = 0 (25).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from snake_pin.errors import ControllerError
+
+__all__ = ["JointTracking", "positive_gain"]
+
+
+def positive_gain(name: str, value) -> float:
+    """Return ``value`` as a float, or raise ControllerError unless finite and > 0."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ControllerError(f"gain {name} must be a number, got {value!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise ControllerError(f"gain {name} must be finite and > 0, got {value}")
+    return value
+
+
+@dataclass(frozen=True)
+class JointTracking:
+    """PD tracking of joint references through the linearised joints (24).
+
+    Attributes:
+        k_p: Proportional gain [1/s^2] (> 0).
+        k_d: Derivative gain [1/s] (> 0).
+    """
+
+    k_p: float = 5.0  # [1/s^2]
+    k_d: float = 5.0  # [1/s]
+
+    def __post_init__(self):
+        object.__setattr__(self, "k_p", positive_gain("k_p", self.k_p))
+        object.__setattr__(self, "k_d", positive_gain("k_d", self.k_d))
+
+    def vartheta(self, q_ref, qdot_ref, qddot_ref, q, qdot) -> np.ndarray:
+        """The new input vartheta [rad/s^2] of (24)."""
+        return qddot_ref + self.k_d * (qdot_ref - qdot) + self.k_p * (q_ref - q)
+
+    def error_eigenvalues(self) -> np.ndarray:
+        """Roots of s^2 + k_d s + k_p: the decay rates of the joint errors (25) [1/s]."""
+        return np.roots([1.0, self.k_d, self.k_p])

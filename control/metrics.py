@@ -1,0 +1,146 @@
+"""Measured outcomes of a path-following run, from a :class:`snake_pin.Trajectory`.
+
+The trajectory must come from :class:`control.PathFollowingController` (it
+needs the recorded signals ``q_error``, ``theta_error``, ``sum_beta``,
+``f_theta``, ``theta_error_dot``, ``theta_error_ddot`` and
+``cross_track_error``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from snake_pin import SnakePinError, Trajectory
+
+__all__ = ["path_following_summary", "joint_error_decay_rate", "reduced_dynamics_residual"]
+
+_REQUIRED = ("q_error", "theta_error", "cross_track_error", "sum_beta")
+
+
+def _require(traj: Trajectory):
+    missing = [k for k in _REQUIRED if k not in traj.signals]
+    if missing:
+        raise SnakePinError(
+            f"trajectory lacks the signals {missing}; run it with PathFollowingController "
+            "and record_signals=True"
+        )
+
+
+def joint_error_decay_rate(
+    traj: Trajectory, t_start: float = 0.5, t_end: float = 8.0, floor: float = 1e-8
+) -> float:
+    """Exponential decay rate of max_i |q_tilde_i| [1/s], fitted on its local maxima.
+
+    Fits log of the running envelope of the largest joint error between
+    ``t_start`` and ``t_end`` [s], where it is above ``floor`` [rad] (past the
+    transient the error sits at the solver's tolerance, not on (25)). For (25) the
+    slowest rate is -max Re(root of s^2 + k_d s + k_p).
+    """
+    _require(traj)
+    err = np.max(np.abs(traj.signals["q_error"]), axis=1)
+    t = traj.t
+    mask = (t >= t_start) & (t <= t_end) & (err > floor)
+    if mask.sum() < 5:
+        return math.nan
+    # upper envelope: the running max from the right (monotone decreasing)
+    e = err[mask]
+    env = np.maximum.accumulate(e[::-1])[::-1]
+    slope, _ = np.polyfit(t[mask], np.log(env), 1)
+    return float(-slope)
+
+
+def reduced_dynamics_residual(
+    traj: Trajectory, k_theta_p: float, k_theta_d: float, t_start: float = 0.0
+) -> float | None:
+    """Residual of the reduced head-error dynamics (33) along a run [rad/s^2].
+
+    max |theta_tilde'' + k_theta_d theta_tilde' + k_theta_p theta_tilde - f_Theta|
+    over the samples with t >= t_start.
+
+    Uses the recorded signals, with f_Theta = (sum beta)(k_p phi_o + k_d phi_o').
+    None when no sample lies after ``t_start``.
+    """
+    s = traj.signals
+    mask = traj.t >= t_start
+    res = (
+        s["theta_error_ddot"]
+        + k_theta_d * s["theta_error_dot"]
+        + k_theta_p * s["theta_error"]
+        - s["f_theta"]
+    )
+    if not mask.any():
+        return None
+    return float(np.max(np.abs(res[mask])))
+
+
+def path_following_summary(
+    traj: Trajectory,
+    *,
+    joint_settle: float = 10.0,
+    head_settle: float = 20.0,
+    path_tolerance: float = 0.05,
+) -> dict:
+    """Measured figures of a path-following run, as a JSON-friendly dict.
+
+    Args:
+        traj: The run.
+        joint_settle: Time after which joint errors are measured [s].
+        head_settle: Time after which the head-angle error is measured [s].
+        path_tolerance: |cross-track error| that counts as "on the path" [m].
+
+    Returns:
+        Keys (units in the names): max joint error after ``joint_settle`` [rad],
+        fitted joint error decay rate [1/s], max head-angle error after
+        ``head_settle`` [rad], max |phi_o| [rad] and |phi_o_dot| [rad/s],
+        initial / final / ultimate cross-track error [m], convergence time to
+        ``path_tolerance`` [s] (None if never), forward distance along the path
+        [m] and mean speed [m/s], and the range of sum(beta).
+    """
+    _require(traj)
+    s = traj.signals
+    t = traj.t
+    guidance = traj.meta.get("controller", {}).get("guidance", {})
+    direction = np.asarray(guidance.get("direction", (1.0, 0.0)))
+    n = traj.n_links
+    p = traj.x[:, n - 1 + 1 : n - 1 + 3]
+    along = p @ direction
+    e = np.asarray(s["cross_track_error"])
+    after_j = t >= joint_settle
+    after_h = t >= head_settle
+    last = t >= t[0] + 0.8 * (t[-1] - t[0])
+    off_path = np.flatnonzero(np.abs(e) > path_tolerance)
+    if off_path.size == 0:
+        t_conv = float(t[0])
+    elif off_path[-1] == len(t) - 1:
+        t_conv = None
+    else:
+        t_conv = float(t[off_path[-1] + 1])
+    qerr = np.max(np.abs(s["q_error"]), axis=1)
+    herr = np.abs(s["theta_error"])
+    phi = traj.z[:, 0] if traj.z.shape[1] else np.zeros_like(t)
+    dphi = traj.z[:, 1] if traj.z.shape[1] > 1 else np.zeros_like(t)
+    sb = np.asarray(s["sum_beta"])
+    duration = float(t[-1] - t[0])
+    return {
+        "t_final_s": float(t[-1]),
+        "max_joint_error_after_settle_rad": float(qerr[after_j].max()) if after_j.any() else None,
+        "joint_settle_s": joint_settle,
+        "joint_error_decay_rate_per_s": joint_error_decay_rate(traj),
+        "max_head_error_after_settle_rad": float(herr[after_h].max()) if after_h.any() else None,
+        "head_settle_s": head_settle,
+        "max_abs_phi_o_rad": float(np.max(np.abs(phi))),
+        "max_abs_phi_o_dot_rad_per_s": float(np.max(np.abs(dphi))),
+        "initial_cross_track_error_m": float(e[0]),
+        "final_cross_track_error_m": float(e[-1]),
+        "ultimate_cross_track_error_m": float(np.max(np.abs(e[last]))),
+        "final_to_initial_cross_track_ratio": float(abs(e[-1]) / abs(e[0])) if e[0] else None,
+        "path_convergence_time_s": t_conv,
+        "path_tolerance_m": path_tolerance,
+        "forward_distance_m": float(along[-1] - along[0]),
+        "mean_forward_speed_m_per_s": float((along[-1] - along[0]) / duration) if duration else 0.0,
+        "sum_beta_min": float(sb.min()),
+        "sum_beta_max": float(sb.max()),
+        "sum_beta_mean": float(sb.mean()),
+    }

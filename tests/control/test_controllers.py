@@ -1,0 +1,137 @@
+"""Gait, LOS guidance, joint tracking and the compensator, checked against
+finite differences and direct substitution into the paper's equations."""
+
+import math
+
+import numpy as np
+import pytest
+
+import snake_pin
+from control import (
+    HeadingController,
+    JointTracking,
+    LateralUndulation,
+    LOSGuidance,
+    PathFollowingController,
+    compensator_acceleration,
+)
+from snake_pin import ControllerError
+
+
+def test_gait_values_and_derivatives_match_finite_differences():
+    gait = LateralUndulation(alpha=0.4, omega=2.0, delta=1.1)
+    S, dS, ddS = gait.evaluate(0.7, n_joints=5)
+    expected = 0.4 * np.sin(2.0 * 0.7 + np.arange(5) * 1.1)
+    np.testing.assert_allclose(S, expected, rtol=1e-14)
+    h = 1e-5
+    Sp, dSp, _ = gait.evaluate(0.7 + h, 5)
+    Sm, dSm, _ = gait.evaluate(0.7 - h, 5)
+    np.testing.assert_allclose(dS, (Sp - Sm) / (2 * h), rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(ddS, (dSp - dSm) / (2 * h), rtol=1e-7, atol=1e-9)
+
+
+def test_los_reference_on_x_axis_is_minus_atan():
+    los = LOSGuidance(look_ahead=3.0)
+    theta, _, _ = los.reference(np.array([5.0, 1.2]), np.zeros(2), np.zeros(2))
+    assert theta == pytest.approx(-math.atan(1.2 / 3.0), rel=1e-14)
+
+
+@pytest.mark.parametrize("point,direction", [((0.0, 0.0), (1.0, 0.0)), ((1.0, -2.0), (1.0, 2.0))])
+def test_los_derivatives_match_finite_differences_along_a_curve(point, direction):
+    los = LOSGuidance(look_ahead=2.0, point=point, direction=direction)
+
+    def p(t):
+        return np.array([0.3 * t + np.sin(t), 1.5 * np.cos(0.7 * t) - 0.2 * t])
+
+    def dp(t):
+        return np.array([0.3 + np.cos(t), -1.05 * np.sin(0.7 * t) - 0.2])
+
+    def ddp(t):
+        return np.array([-np.sin(t), -0.735 * np.cos(0.7 * t)])
+
+    t, h = 1.3, 1e-5
+    th, dth, ddth = los.reference(p(t), dp(t), ddp(t))
+    thp, dthp, _ = los.reference(p(t + h), dp(t + h), ddp(t + h))
+    thm, dthm, _ = los.reference(p(t - h), dp(t - h), ddp(t - h))
+    np.testing.assert_allclose(dth, (thp - thm) / (2 * h), rtol=1e-7)
+    np.testing.assert_allclose(ddth, (dthp - dthm) / (2 * h), rtol=1e-6)
+
+
+def test_los_general_line_points_at_the_look_ahead_point():
+    d = np.array([1.0, 2.0]) / math.sqrt(5.0)
+    los = LOSGuidance(look_ahead=2.0, point=(1.0, -2.0), direction=(1.0, 2.0))
+    normal = np.array([-d[1], d[0]])
+    p = np.array([1.0, -2.0]) + 4.0 * d + 0.5 * normal  # 0.5 m left of the path
+    assert los.cross_track_error(p) == pytest.approx(0.5, rel=1e-12)
+    theta, _, _ = los.reference(p, np.zeros(2), np.zeros(2))
+    # heading towards the point Delta ahead on the path
+    target = np.array([1.0, -2.0]) + 6.0 * d
+    aim = target - p
+    assert theta == pytest.approx(math.atan2(aim[1], aim[0]), rel=1e-12)
+
+
+def test_compensator_substituted_into_28_gives_the_exact_head_error_dynamics():
+    """(29) and (32) in (28): theta'' = sigma - (sum beta)(k_p phi + k_d phi'), at any state."""
+    rng = np.random.default_rng(3)
+    k_p, k_d = 5.0, 4.0
+    n = 5
+    beta = -rng.uniform(0.1, 0.8, n)
+    f_theta = rng.normal()
+    S, dS, ddS, q, dq = (rng.normal(size=n) for _ in range(5))
+    phi, dphi, sigma = rng.normal(size=3)
+    ddphi = compensator_acceleration(beta, f_theta, S, dS, ddS, q, dq, phi, dphi, sigma, k_p, k_d)
+    vartheta = JointTracking(k_p, k_d).vartheta(S + phi, dS + dphi, ddS + ddphi, q, dq)
+    theta_ddot = f_theta + beta @ vartheta  # (16)
+    expected = sigma - beta.sum() * (k_p * phi + k_d * dphi)
+    np.testing.assert_allclose(theta_ddot, expected, rtol=1e-12)
+
+
+def test_compensator_rejects_zero_sum_beta():
+    z = np.zeros(2)
+    with pytest.raises(ControllerError, match="sum\\(beta\\)"):
+        compensator_acceleration(np.array([0.5, -0.5]), 0.0, z, z, z, z, z, 0, 0, 0, 1, 1)
+
+
+def test_closed_loop_torques_make_the_model_follow_vartheta():
+    snake = snake_pin.load("paper")
+    ctrl = PathFollowingController(snake.n_links)
+    rng = np.random.default_rng(7)
+    x = np.concatenate([rng.uniform(-0.5, 0.5, 3), [0.4, 0.2, 0.7]])
+    xdot = rng.normal(size=6) * 0.3
+    z = np.array([0.1, -0.2])
+    out = ctrl.control(snake, 1.3, x, xdot, z)
+    xddot = snake.forward_dynamics(x, xdot, out.tau)
+    np.testing.assert_allclose(out.xddot, xddot, rtol=1e-9, atol=1e-9)
+    sig = ctrl.signals(snake, 1.3, x, xdot, z)
+    np.testing.assert_allclose(xddot[:3], sig["vartheta"], rtol=1e-9, atol=1e-10)
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: JointTracking(k_p=0.0, k_d=5.0),
+        lambda: JointTracking(k_p=5.0, k_d=-1.0),
+        lambda: JointTracking(k_p=float("nan")),
+        lambda: HeadingController(k_theta_p=-500.0),
+        lambda: HeadingController(k_theta_d=0),
+        lambda: LOSGuidance(look_ahead=0.0),
+        lambda: LOSGuidance(look_ahead=-3.0),
+        lambda: LOSGuidance(direction=(0.0, 0.0)),
+        lambda: LateralUndulation(alpha=-0.1),
+        lambda: PathFollowingController(1),
+        lambda: PathFollowingController(4, tracking="fast"),
+    ],
+)
+def test_bad_parameters_raise_controller_error(make):
+    with pytest.raises(ControllerError):
+        make()
+
+
+def test_controller_for_another_number_of_links_is_rejected():
+    snake = snake_pin.load("paper")
+    ctrl = PathFollowingController(10)
+    x0 = snake.straight_state(0.0)
+    with pytest.raises(ControllerError, match="10 links.*4"):
+        snake_pin.simulate(snake, ctrl, x0, np.zeros(6), 1.0)
+    with pytest.raises(ControllerError, match="10 links"):
+        ctrl.control(snake, 0.0, x0, np.zeros(6), np.zeros(2))
