@@ -15,6 +15,7 @@ __all__ = [
     "JointTypeError",
     "JointAxisError",
     "InertiaError",
+    "MeshError",
     "FrictionError",
     "StateError",
     "ControllerError",
@@ -68,6 +69,10 @@ class JointAxisError(URDFError):
 
 class InertiaError(URDFError):
     """A link has zero or negative mass or planar moment of inertia."""
+
+
+class MeshError(URDFError):
+    """A visual mesh of the URDF cannot be found or loaded for display."""
 
 
 class FrictionError(SnakePinError, ValueError):
