@@ -194,8 +194,9 @@ def test_unknown_design_raises_design_not_found(name):
 
 def test_every_exported_error_derives_from_snake_pin_error():
     names = [n for n in snake_pin.__all__ if n.endswith("Error")]
-    assert len(names) == 13
+    # every error class of snake_pin.errors is exported from the package
+    assert sorted(names) == sorted(snake_pin.errors.__all__)
     for name in names:
         assert issubclass(getattr(snake_pin, name), SnakePinError), name
-    for sub in ("ChainError", "JointTypeError", "JointAxisError", "InertiaError"):
+    for sub in ("ChainError", "JointTypeError", "JointAxisError", "InertiaError", "MeshError"):
         assert issubclass(getattr(snake_pin, sub), snake_pin.URDFError), sub
