@@ -132,8 +132,28 @@ class SnakeDesign:
         return all(len(set(getattr(self, name))) == 1 for name in _PER_LINK)
 
     def replace(self, **changes) -> SnakeDesign:
-        """Return a copy with some fields changed (validated again)."""
+        """Return a copy with some fields changed (validated again).
+
+        When ``n_links`` changes, per-link fields that are the same for every
+        link carry over as that one value; a non-uniform field must then be
+        given anew (DesignError otherwise).
+        """
         current = {f.name: getattr(self, f.name) for f in fields(self)}
+        if "n_links" in changes and changes["n_links"] != self.n_links:
+            for name in _PER_LINK:
+                if name in changes:
+                    continue
+                values = current[name]
+                if len(set(values)) != 1:
+                    raise DesignError(
+                        name,
+                        values,
+                        f"differs between links; give {name} for the new n_links="
+                        f"{changes['n_links']!r}",
+                    )
+                current[name] = values[0]
+        if "link_length" in changes and "link_width" not in changes:
+            current["link_width"] = None  # re-derive from the new lengths
         current.update(changes)
         return SnakeDesign(**current)
 

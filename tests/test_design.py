@@ -200,3 +200,19 @@ def test_every_exported_error_derives_from_snake_pin_error():
         assert issubclass(getattr(snake_pin, name), SnakePinError), name
     for sub in ("ChainError", "JointTypeError", "JointAxisError", "InertiaError", "MeshError"):
         assert issubclass(getattr(snake_pin, sub), snake_pin.URDFError), sub
+
+
+def test_replace_n_links_carries_uniform_fields_and_rejects_ambiguous_ones():
+    d = snake_pin.PAPER_DESIGN.replace(n_links=7)
+    assert d.n_links == 7
+    assert d.link_mass == (0.3,) * 7
+    assert d.c_n == (10.0,) * 7
+    tapered = snake_pin.get_design("tapered6")
+    with pytest.raises(DesignError, match="link_length") as info:
+        tapered.replace(n_links=3)
+    assert info.value.field == "link_length"
+    short = tapered.replace(
+        n_links=2, link_length=0.1, link_mass=0.2, link_inertia=1e-3, c_t=1.0, c_n=5.0
+    )
+    assert short.link_mass == (0.2, 0.2)
+    assert short.link_width == pytest.approx(0.3 * 0.1)
