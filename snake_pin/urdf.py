@@ -23,7 +23,6 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
-import yourdfpy
 
 from .design import SnakeDesign
 from .errors import FrictionError, URDFError
@@ -61,7 +60,7 @@ def _origin(x: float = 0.0) -> np.ndarray:
     return T
 
 
-def design_to_urdf(design: SnakeDesign) -> yourdfpy.URDF:
+def design_to_urdf(design: SnakeDesign):
     """Build the URDF of a design as a yourdfpy object (friction not included).
 
     Args:
@@ -73,6 +72,8 @@ def design_to_urdf(design: SnakeDesign) -> yourdfpy.URDF:
     Raises:
         URDFError: If yourdfpy's validation rejects the generated robot.
     """
+    import yourdfpy  # imported here: it pulls in trimesh, slow to import (~1.5 s)
+
     n = design.n_links
     links, joints = [], []
     width = design.link_width
