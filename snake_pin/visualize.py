@@ -423,10 +423,12 @@ def _rot_z(angle: float, translation) -> np.ndarray:
 # geometry
 # ----------------------------------------------------------------------------
 def _default_package_dirs(snake) -> list[str]:
+    """The URDF's folder and its ancestors (up to 5 levels): ``package://NAME/...``
+    resolves when NAME sits in one of them (ROS and example-robot-data layouts)."""
     source = Path(str(getattr(snake, "source", "")))
     if source.suffix and source.is_file():
         d = source.resolve().parent
-        return [str(p) for p in (d, d.parent, d.parent.parent)]
+        return [str(p) for p in [d, *d.parents][:6]]
     return []
 
 

@@ -566,9 +566,17 @@ def test_show_infers_the_urdf_a_trajectory_was_simulated_with(capsys, tmp_path, 
 def test_show_finds_meshes_with_package_dir(capsys, tmp_path):
     pendulum = _erd(PENDULUM)
     names = snake_pin.Snake.from_urdf(pendulum, c_t=1.0, c_n=1.0).link_names
-    npz = _replay_of(tmp_path, str(pendulum), names, 3)
     html = tmp_path / "r.html"
-    run = in_process(capsys, "show", npz, "--html", html)  # package://example-robot-data/...
+    # In place, package://example-robot-data/... resolves from the URDF's ancestors.
+    npz = _replay_of(tmp_path, str(pendulum), names, 3)
+    run = in_process(capsys, "show", npz, "--html", html)
+    assert run.returncode == 0, str(run)
+    assert html.stat().st_size > 0
+    # A copy outside the share tree needs --package-dir.
+    copy = tmp_path / "pendulum.urdf"
+    copy.write_text(pendulum.read_text())
+    npz = _replay_of(tmp_path, str(copy), names, 3)
+    run = in_process(capsys, "show", npz, "--html", html)
     assert_one_line_error(run, 1, "base_link.stl", "--package-dir")
     share = pendulum.resolve().parents[4]  # .../share: holds the package example-robot-data
     run = in_process(capsys, "show", npz, "--html", html, "--package-dir", share)
