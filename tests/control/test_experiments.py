@@ -1,0 +1,372 @@
+"""Tests of control.experiments: specs, run_id, grid, run_one, executors, CSV resume, TOML."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import snake_pin
+from control import experiments as ex
+from control.experiments import (
+    NONDETERMINISTIC_COLUMNS,
+    OUTCOME_COLUMNS,
+    PARAMETER_COLUMNS,
+    ExperimentError,
+    RunSpec,
+    from_list,
+    grid,
+    read_csv,
+    read_sweep,
+    run_experiments,
+    run_one,
+    sweep_specs,
+)
+
+ROOT = Path(__file__).resolve().parents[2]
+SMALL_TOML = ROOT / "examples" / "sweeps" / "small.toml"
+T_SHORT = 2.0  # [s] duration of the test runs
+
+# The simulator calls a run diverged when a state entry reaches this size [m].
+_LIMIT = getattr(snake_pin.simulation, "_DIVERGENCE_LIMIT", 1e6)
+
+
+def _specs() -> list[RunSpec]:
+    """Four short, different runs (two designs, gains, an initial shape)."""
+    base = RunSpec(t_final=T_SHORT, settle_time=1.0)
+    return [
+        base.replace(k_theta_p=50.0, k_theta_d=50.0),
+        base,
+        base.replace(design="tapered6", alpha_deg=20.0),
+        base.replace(q0=(0.1, -0.1, 0.2), theta_n0=0.0),
+    ]
+
+
+def _strip(rows) -> list[dict]:
+    return [{k: v for k, v in r.items() if k not in NONDETERMINISTIC_COLUMNS} for r in rows]
+
+
+@pytest.fixture(scope="module")
+def sequential_rows():
+    table = run_experiments(_specs(), progress=False)
+    return table.rows
+
+
+# --------------------------------------------------------------------------- specs
+
+
+def test_defaults_are_the_papers_scenario():
+    s = RunSpec()
+    assert s.design == "paper" and s.n_links == 4
+    assert (s.k_p, s.k_d, s.k_theta_p, s.k_theta_d) == (5.0, 5.0, 500.0, 500.0)
+    assert s.alpha == pytest.approx(math.radians(30)) and s.omega == pytest.approx(math.pi)
+    assert s.delta == pytest.approx(math.radians(120)) and s.look_ahead == 3.0
+    assert s.theta_n0 == pytest.approx(math.pi / 2) and s.p0 == (0.0, 1.0) and s.q0 is None
+    assert s.settle == s.t_final / 2
+
+
+def test_run_id_is_stable_and_parameter_sensitive():
+    a, b = RunSpec(k_theta_p=100), RunSpec(k_theta_p=100.0)
+    assert a.run_id == b.run_id and a == b
+    assert len(a.run_id) == 16 and int(a.run_id, 16) >= 0
+    ids = {
+        RunSpec().run_id,
+        a.run_id,
+        RunSpec(alpha=0.6).run_id,
+        RunSpec(p0=(0.0, 1.5)).run_id,
+        RunSpec(q0=(0.0, 0.0, 0.0)).run_id,  # explicit zeros differ from None
+        RunSpec(design="tapered6").run_id,
+        RunSpec(design=snake_pin.PAPER_DESIGN).run_id,
+        RunSpec(max_rhs=10).run_id,
+        RunSpec(method="RK45").run_id,
+    }
+    assert len(ids) == 9
+    # the same id in a fresh interpreter (hash of a canonical JSON, not Python's hash())
+    code = (
+        "from control.experiments import RunSpec; import snake_pin; "
+        "print(RunSpec(k_theta_p=100).run_id, RunSpec(design=snake_pin.PAPER_DESIGN).run_id)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert out == [a.run_id, RunSpec(design=snake_pin.PAPER_DESIGN).run_id]
+
+
+def test_spec_roundtrips_through_its_row_parameters():
+    design = snake_pin.PAPER_DESIGN.replace(c_n=8.0)
+    for spec in (RunSpec(), RunSpec(design=design, q0=(0.1, 0.2, -0.3), p0=(1.0, 2.0))):
+        params = spec.row_parameters()
+        assert tuple(params) == PARAMETER_COLUMNS
+        again = RunSpec.from_dict(params)
+        assert again == spec and again.run_id == spec.run_id
+
+
+def test_grid_is_the_cartesian_product():
+    specs = grid(alpha_deg=[20.0, 30.0], omega=[1.0, 2.0, 3.0], t_final=[5.0])
+    assert len(specs) == 6
+    got = [(round(math.degrees(s.alpha), 9), s.omega) for s in specs]
+    assert got == [(a, w) for a in (20.0, 30.0) for w in (1.0, 2.0, 3.0)]
+    assert all(s.t_final == 5.0 and s.k_theta_p == 500.0 for s in specs)
+    assert len({s.run_id for s in specs}) == 6
+
+
+def test_grid_base_and_linked_axes():
+    base = RunSpec(t_final=7.0, design="tapered6")
+    specs = grid(base, **{"k_theta_p,k_theta_d": [10.0, (20.0, 30.0)]}, delta_deg=[90.0])
+    assert [(s.k_theta_p, s.k_theta_d) for s in specs] == [(10.0, 10.0), (20.0, 30.0)]
+    assert all(s.t_final == 7.0 and s.design == "tapered6" for s in specs)
+    assert specs[0].delta == pytest.approx(math.pi / 2)
+    assert grid(base) == [base]
+    assert grid({"t_final": 3.0}, k_p=[1.0])[0].t_final == 3.0
+
+
+def test_from_list():
+    specs = from_list([{"k_p": 2.0}, {"p0_y": -1.0}], base=RunSpec(t_final=4.0))
+    assert specs[0].k_p == 2.0 and specs[1].p0 == (0.0, -1.0)
+    assert all(s.t_final == 4.0 for s in specs)
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda: grid(k_theta=[1.0]),
+        lambda: grid(**{"k_theta_p,gain_x": [1.0]}),
+        lambda: RunSpec.from_dict({"gain_x": 1.0}),
+        lambda: from_list([{"k_p": 1.0}, {"gain_x": 2.0}]),
+        lambda: sweep_specs({"base": {"t_final": 1.0}, "grid": {"gain_x": [1.0]}}),
+        lambda: sweep_specs({"base": {"gain_x": 1.0}}),
+    ],
+)
+def test_unknown_parameter_is_named(call):
+    with pytest.raises(ExperimentError, match="gain_x|k_theta") as info:
+        call()
+    assert isinstance(info.value, snake_pin.SnakePinError)
+    assert info.value.parameter in ("gain_x", "k_theta")
+
+
+def test_unknown_parameter_in_toml(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("[base]\nt_final = 1.0\n[grid]\nk_thetap = [1.0, 2.0]\n")
+    with pytest.raises(ExperimentError, match="k_thetap") as info:
+        read_sweep(path)
+    assert info.value.parameter == "k_thetap"
+    path.write_text("[bases]\nt_final = 1.0\n")
+    with pytest.raises(ExperimentError, match="bases"):
+        read_sweep(path)
+    path.write_text("[base\n")
+    with pytest.raises(ExperimentError, match="TOML"):
+        read_sweep(path)
+
+
+@pytest.mark.parametrize(
+    ("changes", "name"),
+    [
+        ({"t_final": -1.0}, "t_final"),
+        ({"k_p": 0.0}, "k_p"),
+        ({"alpha": -0.1}, "alpha"),
+        ({"omega": math.nan}, "omega"),
+        ({"p0": (1.0,)}, "p0"),
+        ({"q0": (0.0, 0.0)}, "q0"),
+        ({"dt_sample": 5.0, "t_final": 1.0}, "dt_sample"),
+        ({"method": "Euler"}, "method"),
+        ({"settle_time": 30.0}, "settle_time"),
+        ({"max_rhs": 0}, "max_rhs"),
+        ({"k_d": True}, "k_d"),
+        ({"design": 3}, "design"),
+    ],
+)
+def test_invalid_values(changes, name):
+    with pytest.raises(ExperimentError) as info:
+        RunSpec.from_dict(changes)
+    assert info.value.parameter == name
+
+
+def test_unknown_design_name():
+    with pytest.raises(snake_pin.DesignNotFoundError, match="uniform10"):
+        RunSpec(design="nope")
+
+
+def test_bad_executor_arguments():
+    with pytest.raises(ExperimentError, match="executor"):
+        run_experiments([RunSpec()], executor="threads")
+    with pytest.raises(ExperimentError, match="n_workers"):
+        run_experiments([RunSpec()], executor="processes", n_workers=0)
+
+
+# --------------------------------------------------------------------------- runs
+
+
+def test_run_one_row(sequential_rows):
+    row = sequential_rows[1]
+    spec = _specs()[1]
+    assert row["run_id"] == spec.run_id and row["status"] == "ok"
+    assert row["error"] is None and row["diverged"] is False
+    assert row["t_stop_s"] == T_SHORT and row["n_rhs"] > 0
+    for name in OUTCOME_COLUMNS:  # all present; the metrics' names have not drifted
+        if name not in ("path_convergence_time_s", "final_to_initial_cross_track_ratio"):
+            assert isinstance(row[name], float), name
+    assert row["head_settle_s"] == 1.0
+    assert row["initial_cross_track_error_m"] == 1.0
+    assert row["wall_time_s"] > 0
+    assert all(isinstance(v, (str, float, int, bool, type(None))) for v in row.values())
+
+
+def test_processes_give_identical_rows(sequential_rows):
+    table = run_experiments(_specs(), executor="processes", n_workers=2, progress=False)
+    assert table.n_run == 4
+    assert table.deterministic_rows() == _strip(sequential_rows)
+
+
+def test_dask_gives_identical_rows(sequential_rows):
+    pytest.importorskip("dask")
+    distributed = pytest.importorskip("distributed")
+    with (
+        distributed.LocalCluster(
+            n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        table = run_experiments(_specs(), executor="dask", client=client, progress=False)
+    assert table.deterministic_rows() == _strip(sequential_rows)
+
+
+def test_missing_dask_is_reported(monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    with pytest.raises(snake_pin.OptionalDependencyError, match="dask"):
+        run_experiments([RunSpec(t_final=1.0)], executor="dask", progress=False)
+
+
+def test_failing_runs_are_recorded_and_do_not_stop_the_others():
+    ok = RunSpec(t_final=T_SHORT)
+    # a CM placed just below the simulator's divergence limit, heading along the
+    # path: it crosses the limit within the run -> SimulationError "diverged"
+    diverging = ok.replace(theta_n0=0.0, p0=(_LIMIT - 1e-3, 0.0))
+    # a very heavy head makes sum(beta) -> 0: the compensator (29) becomes so stiff
+    # that the run would take minutes; its evaluation budget stops it
+    heavy = snake_pin.PAPER_DESIGN.replace(
+        link_mass=(0.3, 0.3, 0.3, 3e5), link_inertia=(0.0016, 0.0016, 0.0016, 1.6e3)
+    )
+    stiff = ok.replace(design=heavy, max_rhs=300)
+    table = run_experiments([diverging, ok, stiff], progress=False)
+    rows = table.rows
+    assert [r["status"] for r in rows] == ["diverged", "ok", "error"]
+    assert rows[0]["diverged"] is True and "diverged at t" in rows[0]["error"]
+    assert 0 < rows[0]["t_stop_s"] < T_SHORT
+    assert "RunBudgetError" in rows[2]["error"] and rows[2]["n_rhs"] == 301
+    assert all(rows[i][c] is None for i in (0, 2) for c in OUTCOME_COLUMNS)
+    assert _strip([rows[1]]) == _strip([run_one(ok)])
+    # also from worker processes
+    again = run_experiments([diverging, stiff], executor="processes", n_workers=2, progress=False)
+    assert again.deterministic_rows() == _strip([rows[0], rows[2]])
+
+
+def test_unexpected_exception_is_recorded(monkeypatch):
+    def boom(*args, **kwargs):
+        raise ZeroDivisionError("boom")
+
+    monkeypatch.setattr(ex, "simulate", boom)
+    row = run_one(RunSpec(t_final=1.0))
+    assert row["status"] == "error" and row["error"] == "ZeroDivisionError: boom"
+
+
+def test_rows_follow_spec_order_and_duplicates_run_once(monkeypatch):
+    calls = []
+    real = ex.run_one
+    monkeypatch.setattr(ex, "run_one", lambda s: calls.append(s.run_id) or real(s))
+    a, b = RunSpec(t_final=1.0), RunSpec(t_final=1.0, k_p=3.0)
+    table = run_experiments([b, a, b], progress=False)
+    assert [r["run_id"] for r in table] == [b.run_id, a.run_id, b.run_id]
+    assert sorted(calls) == sorted([a.run_id, b.run_id])
+
+
+# --------------------------------------------------------------------------- CSV / resume
+
+
+def test_resume_runs_only_new_specs(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "sub" / "table.csv"
+    specs = [RunSpec(t_final=1.5, k_theta_p=k, k_theta_d=k) for k in (50.0, 200.0, 800.0, 3200.0)]
+    first = run_experiments(specs[:3], out=out, progress=True)
+    assert "3/3 runs" in capsys.readouterr().err
+    assert first.n_run == 3 and len(read_csv(out)) == 3
+
+    calls = []
+    real = ex.run_one
+    monkeypatch.setattr(ex, "run_one", lambda s: calls.append(s.run_id) or real(s))
+    second = run_experiments(specs, out=out, resume=True, progress=False)
+    assert calls == [specs[3].run_id]
+    assert (second.n_run, second.n_resumed) == (1, 3)
+    assert second.rows[:3] == first.rows  # read back exactly, wall time included
+    saved = read_csv(out)
+    assert len(saved) == 4 and {r["run_id"] for r in saved} == {s.run_id for s in specs}
+    assert saved.rows[:3] == first.rows
+
+    # a partly written last line (killed mid-write) is dropped and redone
+    with open(out, "a", newline="") as fh:
+        fh.write(specs[0].run_id[:5] + ",paper,5.0")
+    calls.clear()
+    third = run_experiments(specs, out=out, progress=False)
+    assert calls == [] and third.rows == second.rows
+    with open(out, newline="") as fh:
+        assert len(list(csv.reader(fh))) == 5  # header + 4 rows
+
+    # resume=False starts afresh
+    calls.clear()
+    run_experiments(specs[:1], out=out, resume=False, progress=False)
+    assert calls == [specs[0].run_id] and len(read_csv(out)) == 1
+
+
+def test_csv_keeps_types_exactly(tmp_path, sequential_rows):
+    table = ex.Table(sequential_rows)
+    path = table.to_csv(tmp_path / "t.csv")
+    back = read_csv(path)
+    assert back.rows == sequential_rows and back.columns == table.columns
+    assert back.column("design") == ["paper", "paper", "tapered6", "paper"]
+    assert back.where(design="tapered6")[0]["run_id"] == sequential_rows[2]["run_id"]
+    with pytest.raises(ExperimentError, match="nope"):
+        back.column("nope")
+
+
+def test_resume_refuses_a_foreign_csv(tmp_path):
+    out = tmp_path / "other.csv"
+    out.write_text("run_id,foo\nabc,1\n")
+    with pytest.raises(ExperimentError, match="other columns"):
+        run_experiments([RunSpec(t_final=1.0)], out=out, progress=False)
+
+
+# --------------------------------------------------------------------------- TOML driver
+
+
+def _load_example(name: str):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "examples" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_sweep_file_reading():
+    name, specs = read_sweep(SMALL_TOML)
+    assert name == "small" and len(specs) == 2
+    assert [(s.k_theta_p, s.k_theta_d) for s in specs] == [(100.0, 100.0), (500.0, 500.0)]
+    assert all(s.t_final == 2.0 for s in specs)
+    _, gain_specs = read_sweep(ROOT / "examples" / "sweeps" / "head_gain.toml")
+    assert len(gain_specs) == 7 and gain_specs[0].theta_n0 == pytest.approx(math.pi / 2)
+    assert gain_specs[0].replace(k_theta_p=500.0, k_theta_d=500.0).alpha == RunSpec().alpha
+
+
+def test_toml_driver_writes_the_table(tmp_path, capsys):
+    sweep = _load_example("sweep")
+    assert sweep.main([str(SMALL_TOML), "--out", str(tmp_path), "--workers", "1"]) == 0
+    table = read_csv(tmp_path / "small.csv")
+    assert len(table) == 2 and table.column("status") == ["ok", "ok"]
+    assert "2 runs (2 run now, 0 resumed)" in capsys.readouterr().out
+    assert sweep.main([str(SMALL_TOML), "--out", str(tmp_path), "--quiet"]) == 0
+    assert "(0 run now, 2 resumed)" in capsys.readouterr().out
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[grid]\nfoo = [1]\n")
+    assert sweep.main([str(bad), "--out", str(tmp_path)]) == 2
+    assert "foo" in capsys.readouterr().err
