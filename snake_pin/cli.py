@@ -136,6 +136,14 @@ def _count(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
 
 
+def _count_workers(text: str) -> int:
+    """argparse type: a number of workers >= 1."""
+    value = _count(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text!r}")
+    return value
+
+
 def _per_link(text: str):
     """argparse type: one number, or a comma-separated list (one per link, tail first)."""
     items = [s.strip() for s in text.split(",")]
@@ -690,9 +698,53 @@ def _show(args, snake, traj, label, theta_ref, path_line) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    import time
+
+    from control.experiments import format_table, read_sweep, run_experiments
+
+    name, specs = read_sweep(args.sweep)
+    executor = args.executor or ("sequential" if args.workers == 1 else "processes")
+    out = Path(args.out) / f"{name}.csv"
+    start = time.perf_counter()
+    table = run_experiments(
+        specs,
+        executor=executor,
+        n_workers=args.workers,
+        out=out,
+        resume=not args.no_resume,
+        progress=not args.quiet,
+    )
+    wall = time.perf_counter() - start
+    n_ok = table.column("status").count("ok")
+    if not args.quiet:
+        print(format_table(table))
+    print(
+        f"{name}: {len(table)} runs ({table.n_run} run now, {table.n_resumed} resumed), "
+        f"{n_ok} ok; {executor} x {args.workers}; wall time {wall:.2f} s; table: {out}"
+    )
+    for row in table:
+        if row["status"] != "ok":
+            print(f"  {row['run_id']} {row['status']}: {row['error']}", file=sys.stderr)
+    return 0 if n_ok == len(table) else 1
+
+
 # ----------------------------------------------------------------------------
 # the parser
 # ----------------------------------------------------------------------------
+_SWEEP_EPILOG = f"""\
+The TOML file has [sweep] (name, description), [base] (parameters shared by all
+runs: any field of control.experiments.RunSpec, or alpha_deg, delta_deg,
+theta_n0_deg), [grid] (axes: lists of values; "k_theta_p,k_theta_d" sets both
+together) and [[runs]] (explicit runs). Finished runs are appended to
+OUT/<name>.csv as they end; running again skips them unless --no-resume.
+Exit status 1 if a run failed (its row records why).
+
+examples:
+  {PROG} sweep examples/sweeps/small.toml --out sweeps/
+  {PROG} sweep examples/sweeps/head_gain.toml --out sweeps/ --workers 2
+"""
+
 _MAIN_EPILOG = f"""\
 examples:
   {PROG} urdf --list
@@ -700,6 +752,7 @@ examples:
   {PROG} info tapered6.urdf
   {PROG} simulate --design tapered6 --t-final 60 --out runs/tapered6
   {PROG} show runs/tapered6/trajectory.npz --html runs/tapered6/replay.html
+  {PROG} sweep examples/sweeps/small.toml --out sweeps/
 
 '{PROG} COMMAND --help' describes each command. Errors are one line on stderr; exit
 status 2 for usage errors, 1 for any other error, 130 when interrupted (Ctrl-C).
@@ -975,6 +1028,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=cmd_simulate)
+
+    # -- sweep --
+    p = add(
+        "sweep",
+        "run a parameter sweep described by a TOML file; write one CSV table",
+        _SWEEP_EPILOG,
+        "Run many closed loops (a grid or a list over gains, gait, design, initial state, "
+        "duration) sequentially, on local worker processes or on a Dask cluster, and "
+        "write one row per run to a CSV table.",
+    )
+    p.add_argument("sweep", metavar="FILE.toml", help="the sweep description")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument(
+        "--workers",
+        type=_count_workers,
+        default=1,
+        metavar="N",
+        help="worker processes (default 1)",
+    )
+    p.add_argument(
+        "--executor",
+        choices=("sequential", "processes", "dask"),
+        help="default: sequential for 1 worker, processes otherwise",
+    )
+    p.add_argument("--no-resume", action="store_true", help="rerun finished runs too")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or summary table")
+    p.set_defaults(func=cmd_sweep)
 
     # -- show --
     p = add(

@@ -600,3 +600,32 @@ def test_installed_console_script(runs):
         pytest.skip("the snake-pin console script is not on PATH (pip install -e .)")
     assert run.returncode == 0, str(run)
     assert run.stdout == snake_pin.urdf_string(snake_pin.PAPER_DESIGN)
+
+
+# ----------------------------------------------------------------------------
+# sweep
+# ----------------------------------------------------------------------------
+def test_sweep_writes_the_table_and_resumes(capsys, tmp_path):
+    toml = Path(__file__).resolve().parents[1] / "examples" / "sweeps" / "small.toml"
+    run = in_process(capsys, "sweep", toml, "--out", tmp_path, "--quiet")
+    assert run.returncode == 0, str(run)
+    from control.experiments import read_csv
+
+    table = read_csv(tmp_path / "small.csv")
+    assert len(table) == 2
+    assert sorted(table.column("k_theta_p")) == [100.0, 500.0]
+    assert table.column("status") == ["ok", "ok"]
+    assert "2 run now, 0 resumed" in run.stdout
+    run = in_process(capsys, "sweep", toml, "--out", tmp_path, "--quiet")
+    assert "0 run now, 2 resumed" in run.stdout
+
+
+def test_sweep_errors_are_one_line(capsys, tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[grid]\nk_nonsense = [1.0, 2.0]\n")
+    run = in_process(capsys, "sweep", bad, "--out", tmp_path)
+    assert_one_line_error(run, 1, "k_nonsense")
+    run = in_process(capsys, "sweep", tmp_path / "missing.toml", "--out", tmp_path)
+    assert_one_line_error(run, 1, "missing.toml")
+    run = in_process(capsys, "sweep", bad, "--out", tmp_path, "--workers", "0")
+    assert run.returncode == 2
