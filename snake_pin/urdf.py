@@ -80,20 +80,44 @@ def design_to_urdf(design: SnakeDesign):
     for i in range(1, n + 1):
         length = design.link_length[i - 1]
         inertia = design.link_inertia[i - 1]
-        if design.visual == "box":
-            geometry = yourdfpy.Geometry(box=yourdfpy.Box(size=np.array([length, width, width])))
-            vis_origin = _origin(length / 2)
-        else:
-            # A capsule drawn as a cylinder along x (URDF has no capsule primitive).
-            geometry = yourdfpy.Geometry(
-                cylinder=yourdfpy.Cylinder(radius=width / 2, length=length)
-            )
-            vis_origin = _origin(length / 2)
-            vis_origin[:3, :3] = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
         rgba = _HEAD_RGBA if i == n else _BODY_RGBA
         material = yourdfpy.Material(
             name="head" if i == n else "body", color=yourdfpy.Color(rgba=np.array(rgba))
         )
+        if design.visual == "box":
+            shapes = [
+                (
+                    yourdfpy.Geometry(box=yourdfpy.Box(size=np.array([length, width, width]))),
+                    _origin(length / 2),
+                ),
+            ]
+        else:
+            # URDF has no capsule primitive: a cylinder along x with a sphere at each
+            # end, the whole exactly one link long.
+            radius = min(width, length) / 2
+            along_x = _origin(length / 2)
+            along_x[:3, :3] = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+            body = max(length - 2 * radius, 1e-6)
+            shapes = [
+                (
+                    yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=radius, length=body)),
+                    along_x,
+                ),
+                (yourdfpy.Geometry(sphere=yourdfpy.Sphere(radius=radius)), _origin(radius)),
+                (
+                    yourdfpy.Geometry(sphere=yourdfpy.Sphere(radius=radius)),
+                    _origin(length - radius),
+                ),
+            ]
+        visuals = [
+            yourdfpy.Visual(
+                name=f"{link_name(i)}_visual" + (f"_{k}" if k else ""),
+                origin=origin,
+                geometry=geometry,
+                material=material,
+            )
+            for k, (geometry, origin) in enumerate(shapes)
+        ]
         links.append(
             yourdfpy.Link(
                 name=link_name(i),
@@ -104,14 +128,7 @@ def design_to_urdf(design: SnakeDesign):
                     # to the same value so the tensor is physically consistent.
                     inertia=np.diag([inertia, inertia, inertia]),
                 ),
-                visuals=[
-                    yourdfpy.Visual(
-                        name=f"{link_name(i)}_visual",
-                        origin=vis_origin,
-                        geometry=geometry,
-                        material=material,
-                    )
-                ],
+                visuals=visuals,
             )
         )
     for i in range(1, n):

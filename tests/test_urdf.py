@@ -242,3 +242,26 @@ def test_regenerate_script_writes_the_shipped_files(tmp_path):
         timeout=120,
     )
     assert check.returncode == 1 and "paper.urdf" in check.stdout
+
+
+def test_capsule_visual_is_a_cylinder_with_hemispherical_ends_one_link_long():
+    design = SnakeDesign(
+        n_links=3,
+        link_length=(0.1, 0.2, 0.14),
+        link_mass=0.3,
+        link_inertia=1e-3,
+        visual="capsule",
+        link_width=0.04,
+    )
+    robot = ET.fromstring(snake_pin.urdf_string(design))
+    for link, length in zip(robot.findall("link"), design.link_length, strict=True):
+        visuals = link.findall("visual")
+        cyl = [v for v in visuals if v.find("geometry/cylinder") is not None]
+        spheres = [v for v in visuals if v.find("geometry/sphere") is not None]
+        assert len(cyl) == 1 and len(spheres) == 2
+        r = float(cyl[0].find("geometry/cylinder").get("radius"))
+        body = float(cyl[0].find("geometry/cylinder").get("length"))
+        assert r == pytest.approx(0.02)
+        assert body + 2 * r == pytest.approx(length, rel=1e-12)
+        ends = sorted(float(v.find("origin").get("xyz").split()[0]) for v in spheres)
+        assert ends == pytest.approx([r, length - r], rel=1e-12)
