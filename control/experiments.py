@@ -54,6 +54,7 @@ from snake_pin import (
 )
 from snake_pin.simulation import DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL
 
+from . import scenario
 from .gaits import LateralUndulation
 from .guidance import LOSGuidance
 from .heading import HeadingController
@@ -274,16 +275,16 @@ class RunSpec:
     """
 
     design: str | SnakeDesign = "paper"
-    k_p: float = 5.0  # [1/s^2]
-    k_d: float = 5.0  # [1/s]
-    k_theta_p: float = 500.0  # [1/s^2]
-    k_theta_d: float = 500.0  # [1/s]
-    alpha: float = math.radians(30.0)  # [rad]
-    omega: float = math.pi  # [rad/s]
-    delta: float = math.radians(120.0)  # [rad]
-    look_ahead: float = 3.0  # [m]
-    theta_n0: float = math.pi / 2  # [rad]
-    p0: tuple[float, float] = (0.0, 1.0)  # [m]
+    k_p: float = scenario.K_P  # [1/s^2]
+    k_d: float = scenario.K_D  # [1/s]
+    k_theta_p: float = scenario.K_THETA_P  # [1/s^2]
+    k_theta_d: float = scenario.K_THETA_D  # [1/s]
+    alpha: float = scenario.ALPHA  # [rad]
+    omega: float = scenario.OMEGA  # [rad/s]
+    delta: float = scenario.DELTA  # [rad]
+    look_ahead: float = scenario.LOOK_AHEAD  # [m]
+    theta_n0: float = scenario.THETA_N0  # [rad]
+    p0: tuple[float, float] = scenario.P0  # [m]
     q0: tuple[float, ...] | None = None  # [rad]
     t_final: float = 20.0  # [s]
     dt_sample: float = 0.05  # [s]

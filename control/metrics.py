@@ -14,7 +14,12 @@ import numpy as np
 
 from snake_pin import SnakePinError, Trajectory
 
-__all__ = ["path_following_summary", "joint_error_decay_rate", "reduced_dynamics_residual"]
+__all__ = [
+    "joint_error_decay_rate",
+    "path_following_summary",
+    "reduced_dynamics_residual",
+    "run_summary",
+]
 
 _REQUIRED = ("q_error", "theta_error", "cross_track_error", "sum_beta")
 
@@ -144,3 +149,56 @@ def path_following_summary(
         "sum_beta_max": float(sb.max()),
         "sum_beta_mean": float(sb.mean()),
     }
+
+
+def run_summary(
+    traj: Trajectory, controller, *, joint_settle: float = 10.0, head_settle: float = 20.0
+) -> dict:
+    """summary.json of a path-following run (the example's and ``snake-pin simulate``'s).
+
+    :func:`path_following_summary` plus: the joint error decay rate that
+    k_p, k_d predict [1/s]; the residual of the exact reduced head-error
+    dynamics and of the paper's form (34) after ``joint_settle`` [rad/s^2];
+    the eigenvalues of the paper's A_hat (42) and of the exact reduced loop
+    at the run's mean sum(beta) [1/s]; solver figures from ``traj.meta``.
+
+    Args:
+        traj: The run, from :class:`control.PathFollowingController`.
+        controller: That controller (its gains are read).
+        joint_settle: Joint errors are judged after this time [s].
+        head_settle: Head-angle errors are judged after this time [s].
+    """
+    from .analysis import analyze
+
+    k_p, k_d = controller.tracking.k_p, controller.tracking.k_d
+    k_tp, k_td = controller.heading.k_theta_p, controller.heading.k_theta_d
+    summary = path_following_summary(traj, joint_settle=joint_settle, head_settle=head_settle)
+    roots = controller.tracking.error_eigenvalues()
+    summary["predicted_joint_error_decay_rate_per_s"] = float(-np.max(roots.real))
+    summary["reduced_dynamics_residual_after_settle"] = reduced_dynamics_residual(
+        traj, k_tp, k_td, t_start=joint_settle
+    )
+    summary["reduced_dynamics_form"] = (
+        "theta_tilde'' + k_theta_d theta_tilde' + k_theta_p theta_tilde = "
+        "(sum beta)(k_p phi_o + k_d phi_o')"
+    )
+    s = traj.signals
+    settled = traj.t >= joint_settle
+    lhs = s["theta_error_ddot"] + k_td * s["theta_error_dot"] + k_tp * s["theta_error"]
+    paper_form = -(k_p * traj.z[:, 0] + k_d * traj.z[:, 1])
+    summary["paper_form_34_residual_after_settle"] = (
+        float(np.max(np.abs(lhs - paper_form)[settled])) if settled.any() else None
+    )
+    report = analyze(k_p, k_d, k_tp, k_td, summary["sum_beta_mean"])
+    summary["paper_a_hat_eigenvalues"] = [[float(v.real), float(v.imag)] for v in report.eig_paper]
+    summary["exact_reduced_eigenvalues"] = [
+        [float(v.real), float(v.imag)] for v in report.eig_exact
+    ]
+    summary["paper_a_hat_is_hurwitz"] = bool(report.paper_is_hurwitz)
+    summary["exact_reduced_is_hurwitz"] = bool(report.exact_is_hurwitz)
+    for key in ("snake", "controller", "initial_state", "solver"):
+        if key in traj.meta:
+            summary[key] = traj.meta[key]
+    summary["rhs_evaluations"] = traj.meta.get("n_rhs")
+    summary["wall_time_s"] = traj.meta.get("wall_time")
+    return summary

@@ -18,42 +18,26 @@ from pathlib import Path
 import numpy as np
 
 import snake_pin
-from control import (
-    HeadingController,
-    JointTracking,
-    LateralUndulation,
-    LOSGuidance,
-    PathFollowingController,
-)
-from control.analysis import analyze
 from control.figures import plot_paper_figures
-from control.metrics import path_following_summary, reduced_dynamics_residual
+from control.metrics import run_summary
+from control.scenario import (
+    DT_SAMPLE,
+    HEAD_SETTLE,
+    JOINT_SETTLE,
+    P0,
+    T_FINAL,
+    THETA_N0,
+    paper_controller,
+)
 
-# The paper's Section VI parameters.
-ALPHA = math.radians(30.0)  # [rad] gait amplitude
-OMEGA = math.pi  # [rad/s] gait frequency
-DELTA = math.radians(120.0)  # [rad] phase shift between joints
-K_P, K_D = 5.0, 5.0  # [1/s^2], [1/s] joint tracking gains
-K_THETA_P, K_THETA_D = 500.0, 500.0  # [1/s^2], [1/s] head-angle gains
-LOOK_AHEAD = 3.0  # [m] LOS look-ahead distance Delta
-
-# The project's reference initial state (the paper gives none).
-THETA_N0 = math.pi / 2  # [rad] head angle: heading straight away from the x-axis
-P0 = (0.0, 1.0)  # [m] CM position
-T_FINAL = 400.0  # [s]
-DT_SAMPLE = 0.05  # [s] sampling of the saved trajectory
+# The paper's parameters (gait, gains, Delta) and the project's reference initial
+# state live in control.scenario, shared with the snake-pin command line.
 
 
 def build(design: str = "paper"):
     """The snake and the paper's controller."""
     snake = snake_pin.load(design)
-    controller = PathFollowingController(
-        snake.n_links,
-        gait=LateralUndulation(alpha=ALPHA, omega=OMEGA, delta=DELTA),
-        tracking=JointTracking(k_p=K_P, k_d=K_D),
-        heading=HeadingController(k_theta_p=K_THETA_P, k_theta_d=K_THETA_D),
-        guidance=LOSGuidance(look_ahead=LOOK_AHEAD),
-    )
+    controller = paper_controller(snake.n_links)
     return snake, controller
 
 
@@ -70,34 +54,7 @@ def run(t_final: float = T_FINAL, design: str = "paper", progress: bool = True, 
 
 def summarize(snake, controller, traj) -> dict:
     """The measured figures of the run (written to summary.json)."""
-    summary = path_following_summary(traj, joint_settle=10.0, head_settle=20.0)
-    roots = controller.tracking.error_eigenvalues()
-    summary["predicted_joint_error_decay_rate_per_s"] = float(-np.max(roots.real))
-    settled = traj.t >= 10.0
-    summary["reduced_dynamics_residual_after_10s"] = reduced_dynamics_residual(
-        traj, K_THETA_P, K_THETA_D, t_start=10.0
-    )
-    summary["reduced_dynamics_form"] = (
-        "theta_tilde'' + k_theta_d theta_tilde' + k_theta_p theta_tilde = "
-        "(sum beta)(k_p phi_o + k_d phi_o')"
-    )
-    paper_form = -(K_P * traj.z[:, 0] + K_D * traj.z[:, 1])
-    s = traj.signals
-    lhs = s["theta_error_ddot"] + K_THETA_D * s["theta_error_dot"] + K_THETA_P * s["theta_error"]
-    summary["paper_form_34_residual_after_10s"] = (
-        float(np.max(np.abs(lhs - paper_form)[settled])) if settled.any() else None
-    )
-    report = analyze(K_P, K_D, K_THETA_P, K_THETA_D, summary["sum_beta_mean"])
-    summary["paper_a_hat_eigenvalues"] = [[float(v.real), float(v.imag)] for v in report.eig_paper]
-    summary["exact_reduced_eigenvalues"] = [
-        [float(v.real), float(v.imag)] for v in report.eig_exact
-    ]
-    summary["paper_a_hat_is_hurwitz"] = bool(report.paper_is_hurwitz)
-    summary["exact_reduced_is_hurwitz"] = bool(report.exact_is_hurwitz)
-    summary["rhs_evaluations"] = traj.meta["n_rhs"]
-    summary["wall_time_s"] = traj.meta["wall_time"]
-    summary["solver"] = traj.meta["solver"]
-    return summary
+    return run_summary(traj, controller, joint_settle=JOINT_SETTLE, head_settle=HEAD_SETTLE)
 
 
 def main(argv=None) -> int:

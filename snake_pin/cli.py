@@ -50,15 +50,6 @@ __all__ = ["main", "build_parser"]
 
 PROG = "snake-pin"
 
-# The paper's Section VI initial state used by examples/paper_section6.py (the paper gives
-# none): the straight snake heading straight away from the path (the x-axis), CM at (0, 1) m.
-THETA_N0 = math.pi / 2  # [rad]
-P0 = (0.0, 1.0)  # [m]
-T_FINAL = 400.0  # [s]
-DT_SAMPLE = 0.05  # [s]
-JOINT_SETTLE = 10.0  # [s] joint errors are measured after this time in summary.json
-HEAD_SETTLE = 20.0  # [s] head-angle errors are measured after this time in summary.json
-
 #: Summary entries printed by ``simulate`` (all of them go to summary.json).
 _PRINTED = (
     "max_joint_error_after_settle_rad",
@@ -455,22 +446,13 @@ def _indent(text: str, prefix: str = "  ") -> str:
 # snake-pin simulate
 # ----------------------------------------------------------------------------
 def run_summary(traj, controller) -> dict:
-    """summary.json of a path-following run: path_following_summary plus solver info."""
-    from control.metrics import path_following_summary, reduced_dynamics_residual
+    """summary.json of a path-following run (control.metrics.run_summary)."""
+    from control import scenario
+    from control.metrics import run_summary as summary_of
 
-    summary = path_following_summary(traj, joint_settle=JOINT_SETTLE, head_settle=HEAD_SETTLE)
-    roots = controller.tracking.error_eigenvalues()
-    summary["predicted_joint_error_decay_rate_per_s"] = float(-np.max(roots.real))
-    summary["reduced_dynamics_residual_after_10s"] = reduced_dynamics_residual(
-        traj, controller.heading.k_theta_p, controller.heading.k_theta_d, t_start=JOINT_SETTLE
+    return summary_of(
+        traj, controller, joint_settle=scenario.JOINT_SETTLE, head_settle=scenario.HEAD_SETTLE
     )
-    summary["snake"] = traj.meta.get("snake")
-    summary["controller"] = traj.meta.get("controller")
-    summary["initial_state"] = traj.meta.get("initial_state")
-    summary["solver"] = traj.meta.get("solver")
-    summary["rhs_evaluations"] = traj.meta.get("n_rhs")
-    summary["wall_time_s"] = traj.meta.get("wall_time")
-    return summary
 
 
 def _json_safe(value):
@@ -847,6 +829,8 @@ def _add_friction(group, prefix: str) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of ``snake-pin`` (its subcommands set ``func``)."""
+    from control import scenario as sc
+
     from . import __version__
 
     parser = _Parser(
@@ -939,86 +923,90 @@ def build_parser() -> argparse.ArgumentParser:
     _add_urdf_source(p, required=True)
     g = p.add_argument_group("gait (23): q_ref_i = alpha sin(omega t + (i-1) delta) + phi_o")
     g.add_argument(
-        "--alpha", type=_number, default=30.0, metavar="DEG", help="amplitude [deg] (default 30)"
+        "--alpha",
+        type=_number,
+        default=math.degrees(sc.ALPHA),
+        metavar="DEG",
+        help=f"amplitude [deg] (default {math.degrees(sc.ALPHA):g})",
     )
     g.add_argument(
         "--omega",
         type=_number,
-        default=math.pi,
+        default=sc.OMEGA,
         metavar="RAD_S",
         help="angular frequency [rad/s] (default pi)",
     )
     g.add_argument(
         "--delta",
         type=_number,
-        default=120.0,
+        default=math.degrees(sc.DELTA),
         metavar="DEG",
-        help="phase shift between joints [deg] (default 120)",
+        help=f"phase shift between joints [deg] (default {math.degrees(sc.DELTA):g})",
     )
     g = p.add_argument_group("gains")
     g.add_argument(
         "--k-p",
         type=_positive,
-        default=5.0,
+        default=sc.K_P,
         metavar="K",
-        help="joint tracking k_p [1/s^2] (default 5)",
+        help=f"joint tracking k_p [1/s^2] (default {sc.K_P:g})",
     )
     g.add_argument(
         "--k-d",
         type=_positive,
-        default=5.0,
+        default=sc.K_D,
         metavar="K",
-        help="joint tracking k_d [1/s] (default 5)",
+        help=f"joint tracking k_d [1/s] (default {sc.K_D:g})",
     )
     g.add_argument(
         "--k-theta-p",
         type=_positive,
-        default=500.0,
+        default=sc.K_THETA_P,
         metavar="K",
-        help="head angle k_theta_p [1/s^2] (default 500)",
+        help=f"head angle k_theta_p [1/s^2] (default {sc.K_THETA_P:g})",
     )
     g.add_argument(
         "--k-theta-d",
         type=_positive,
-        default=500.0,
+        default=sc.K_THETA_D,
         metavar="K",
-        help="head angle k_theta_d [1/s] (default 500)",
+        help=f"head angle k_theta_d [1/s] (default {sc.K_THETA_D:g})",
     )
     g.add_argument(
         "--look-ahead",
         type=_positive,
-        default=3.0,
+        default=sc.LOOK_AHEAD,
         metavar="M",
-        help="LOS look-ahead distance Delta [m] (default 3)",
+        help=f"LOS look-ahead distance Delta [m] (default {sc.LOOK_AHEAD:g})",
     )
     g = p.add_argument_group("initial state (straight snake at rest) and run")
     g.add_argument(
         "--theta0",
         type=_number,
-        default=THETA_N0,
+        default=sc.THETA_N0,
         metavar="RAD",
         help="initial head angle theta_N [rad] from the x-axis (default pi/2)",
     )
     g.add_argument(
         "--p0",
         type=_pair,
-        default=P0,
+        default=sc.P0,
         metavar="X,Y",
         help="initial CM position [m] (default 0,1; negative: --p0=-1,2)",
     )
     g.add_argument(
         "--t-final",
         type=_positive,
-        default=T_FINAL,
+        default=sc.T_FINAL,
         metavar="S",
-        help=f"simulated duration [s] (default {T_FINAL:g})",
+        help=f"simulated duration [s] (default {sc.T_FINAL:g})",
     )
     g.add_argument(
         "--dt-sample",
         type=_positive,
-        default=DT_SAMPLE,
+        default=sc.DT_SAMPLE,
         metavar="S",
-        help=f"sampling period of the saved trajectory [s] (default {DT_SAMPLE:g})",
+        help=f"sampling period of the saved trajectory [s] (default {sc.DT_SAMPLE:g})",
     )
     g.add_argument(
         "--method", choices=_SOLVERS, default="LSODA", help="solve_ivp method (default LSODA)"

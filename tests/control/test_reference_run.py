@@ -58,9 +58,9 @@ def test_reduced_head_error_dynamics_hold_with_the_exact_perturbation(reference_
     """theta~'' + k_theta_d theta~' + k_theta_p theta~ = (sum beta)(k_p phi + k_d phi'),
     not the paper's -(k_p phi + k_d phi') of (34), since sum beta != -1."""
     _, _, traj, summary = reference_run
-    assert summary["reduced_dynamics_residual_after_10s"] < 1e-8
+    assert summary["reduced_dynamics_residual_after_settle"] < 1e-8
     assert reduced_dynamics_residual(traj, 500.0, 500.0, t_start=0.0) < 1e-8
-    assert summary["paper_form_34_residual_after_10s"] > 0.1
+    assert summary["paper_form_34_residual_after_settle"] > 0.1
     assert -1.7 < summary["sum_beta_min"] < summary["sum_beta_max"] < -1.3
 
 
