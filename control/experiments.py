@@ -80,6 +80,7 @@ __all__ = [
     "read_sweep",
     "run_experiments",
     "run_one",
+    "run_sweep_file",
     "sweep_specs",
 ]
 
@@ -1285,3 +1286,53 @@ def format_table(table: Table, outcomes=SHOWN_OUTCOMES) -> str:
     out = ["  ".join(cell.rjust(w) for cell, w in zip(r, widths, strict=True)) for r in lines]
     out.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(out)
+
+
+def run_sweep_file(
+    path: str | os.PathLike,
+    out_dir: str | os.PathLike,
+    *,
+    workers: int = 1,
+    executor: str | None = None,
+    resume: bool = True,
+    quiet: bool = False,
+) -> int:
+    """Run the sweep of a TOML file into ``out_dir/<name>.csv`` and print a report.
+
+    What ``snake-pin sweep`` and ``examples/sweep.py`` do. Prints the table
+    (unless ``quiet``) and a one-line summary to stdout, failed runs to stderr.
+
+    Args:
+        path: The sweep TOML file (see :func:`read_sweep`).
+        out_dir: Output directory (created).
+        workers: Number of worker processes (>= 1).
+        executor: "sequential", "processes" or "dask"; default sequential for
+            one worker, processes otherwise.
+        resume: Skip the runs already in the CSV.
+        quiet: No progress bar and no table.
+
+    Returns:
+        0 if every run is "ok", else 1.
+    """
+    import sys
+    import time
+
+    name, specs = read_sweep(path)
+    executor = executor or ("sequential" if workers == 1 else "processes")
+    out = Path(out_dir) / f"{name}.csv"
+    start = time.perf_counter()
+    table = run_experiments(
+        specs, executor=executor, n_workers=workers, out=out, resume=resume, progress=not quiet
+    )
+    wall = time.perf_counter() - start
+    n_ok = table.column("status").count("ok")
+    if not quiet:
+        print(format_table(table))
+    print(
+        f"{name}: {len(table)} runs ({table.n_run} run now, {table.n_resumed} resumed), "
+        f"{n_ok} ok; {executor} x {workers}; wall time {wall:.2f} s; table: {out}"
+    )
+    for row in table:
+        if row["status"] != "ok":
+            print(f"  {row['run_id']} {row['status']}: {row['error']}", file=sys.stderr)
+    return 0 if n_ok == len(table) else 1

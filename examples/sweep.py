@@ -20,10 +20,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
-from control.experiments import format_table, read_sweep, run_experiments
+from control.experiments import run_sweep_file
 from snake_pin import SnakePinError
 
 
@@ -47,34 +46,17 @@ def main(argv=None) -> int:
     if args.workers < 1:
         parser.error("--workers must be >= 1")
     try:
-        name, specs = read_sweep(args.sweep)
+        return run_sweep_file(
+            args.sweep,
+            args.out,
+            workers=args.workers,
+            executor=args.executor,
+            resume=not args.no_resume,
+            quiet=args.quiet,
+        )
     except SnakePinError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    executor = args.executor or ("sequential" if args.workers == 1 else "processes")
-    out = args.out / f"{name}.csv"
-    start = time.perf_counter()
-    table = run_experiments(
-        specs,
-        executor=executor,
-        n_workers=args.workers,
-        out=out,
-        resume=not args.no_resume,
-        progress=not args.quiet,
-    )
-    wall = time.perf_counter() - start
-    n_ok = table.column("status").count("ok")
-    if not args.quiet:
-        print(format_table(table))
-    print(
-        f"{name}: {len(table)} runs ({table.n_run} run now, {table.n_resumed} resumed), "
-        f"{n_ok} ok; executor {executor} x {args.workers}; wall time {wall:.2f} s; "
-        f"table: {out}"
-    )
-    for row in table:
-        if row["status"] != "ok":
-            print(f"  {row['run_id']} {row['status']}: {row['error']}", file=sys.stderr)
-    return 0 if n_ok == len(table) else 1
 
 
 if __name__ == "__main__":

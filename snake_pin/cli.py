@@ -681,34 +681,16 @@ def _show(args, snake, traj, label, theta_ref, path_line) -> int:
 
 
 def cmd_sweep(args) -> int:
-    import time
+    from control.experiments import run_sweep_file
 
-    from control.experiments import format_table, read_sweep, run_experiments
-
-    name, specs = read_sweep(args.sweep)
-    executor = args.executor or ("sequential" if args.workers == 1 else "processes")
-    out = Path(args.out) / f"{name}.csv"
-    start = time.perf_counter()
-    table = run_experiments(
-        specs,
-        executor=executor,
-        n_workers=args.workers,
-        out=out,
+    return run_sweep_file(
+        args.sweep,
+        args.out,
+        workers=args.workers,
+        executor=args.executor,
         resume=not args.no_resume,
-        progress=not args.quiet,
+        quiet=args.quiet,
     )
-    wall = time.perf_counter() - start
-    n_ok = table.column("status").count("ok")
-    if not args.quiet:
-        print(format_table(table))
-    print(
-        f"{name}: {len(table)} runs ({table.n_run} run now, {table.n_resumed} resumed), "
-        f"{n_ok} ok; {executor} x {args.workers}; wall time {wall:.2f} s; table: {out}"
-    )
-    for row in table:
-        if row["status"] != "ok":
-            print(f"  {row['run_id']} {row['status']}: {row['error']}", file=sys.stderr)
-    return 0 if n_ok == len(table) else 1
 
 
 # ----------------------------------------------------------------------------
