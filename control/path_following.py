@@ -15,6 +15,8 @@ z = [phi_o, phi_o_dot]:
 from __future__ import annotations
 
 from dataclasses import asdict
+from math import atan, cos, sin
+from operator import mul
 
 import numpy as np
 
@@ -23,7 +25,7 @@ from snake_pin.errors import ControllerError
 
 from .gaits import LateralUndulation
 from .guidance import LOSGuidance
-from .heading import HeadingController, compensator_acceleration, head_error_perturbation
+from .heading import HeadingController, head_error_perturbation
 from .joint_tracking import JointTracking
 
 __all__ = ["PathFollowingController"]
@@ -74,6 +76,28 @@ class PathFollowingController:
         ):
             if not isinstance(obj, cls):
                 raise ControllerError(f"{name} must be a {cls.__name__}, got {type(obj).__name__}")
+        # the gait's part of e = S'' + k_d (S' - q') + k_p (S - q), for the scalar path:
+        # (w, phases i delta, a (k_p - w^2), a w k_d); None for a gait subclass, which may
+        # evaluate differently (then gait.evaluate is called)
+        # LOS guidance on Python floats (gamma, normal, point, Delta); None for a subclass
+        self._los = None
+        if type(self.guidance) is LOSGuidance:
+            g = self.guidance
+            nx, ny = -g.direction[1], g.direction[0]  # the path's normal, as in LOSGuidance
+            self._los = (g.path_angle, nx, ny, g.point[0], g.point[1], g.look_ahead)
+        self._gait_terms = None
+        if type(self.gait) is LateralUndulation:
+            g, k_p, k_d = self.gait, self.tracking.k_p, self.tracking.k_d
+            phases = np.arange(self.n_links - 1) * g.delta
+            c_sin, c_cos = g.alpha * (k_p - g.omega**2), g.alpha * g.omega * k_d
+            self._gait_terms = (
+                g.omega,
+                phases.tolist(),
+                c_sin,
+                c_cos,
+                complex(c_cos, -c_sin),
+                1j * phases,
+            )
 
     def initial_state(self) -> np.ndarray:
         """z(0) = [phi_o, phi_o_dot] = [0, 0]."""
@@ -94,76 +118,154 @@ class PathFollowingController:
             },
         }
 
-    def _evaluate(self, snake: Snake, t: float, x, xdot, z) -> dict:
+    def _law(self, snake: Snake, t: float, x, xdot, z) -> tuple:
+        """Steps 1-6 of the module docstring at one instant.
+
+        Returns (beta, f, theta_ref, dtheta_ref, ddtheta_ref, sigma, ddphi, vartheta, tau,
+        xddot, phi_o_dot); beta and vartheta are lists on the scalar path of
+        :meth:`snake_pin.Snake.factored_linearization` (a few links), else arrays.
+        """
         if snake.n_links != self.n_links:
             raise ControllerError(
                 f"controller is built for {self.n_links} links, the snake has {snake.n_links}"
             )
-        lay = snake.layout
-        q, dq = x[lay.q], xdot[lay.q]
-        theta_n, dtheta_n = x[lay.theta_n], xdot[lay.theta_n]
-        phi, dphi = float(z[0]), float(z[1])
-        pl = snake.partial_linearization(x, xdot)
-        S, dS, ddS = self.gait.evaluate(t, snake.n_joints)
-        theta_ref, dtheta_ref, ddtheta_ref = self.guidance.reference(
-            x[lay.p], xdot[lay.p], pl.f[1:]
-        )
+        factored = getattr(snake, "factored_linearization", None)
+        if factored is not None:  # a Snake: beta, f and psi(vartheta) without alpha
+            lin = factored(x, xdot)
+            f = (lin.f_theta, lin.f_x, lin.f_y)
+        else:  # any model with partial_linearization (e.g. a reference model)
+            lin = snake.partial_linearization(x, xdot)
+            f = tuple(lin.f.tolist())
+        beta = lin.beta
+        f_theta, f_x, f_y = f
+        nj = self.n_links - 1
+        x = x if isinstance(x, np.ndarray) else np.asarray(x, dtype=float)
+        xdot = xdot if isinstance(xdot, np.ndarray) else np.asarray(xdot, dtype=float)
+        scalar = isinstance(beta, list)
+        if scalar:
+            X, V = x.tolist(), xdot.tolist()
+            theta_n, px, py = X[nj:]
+            dtheta_n, vx, vy = V[nj:]
+        else:
+            theta_n, px, py = x[nj:].tolist()
+            dtheta_n, vx, vy = xdot[nj:].tolist()
+        phi, dphi = z.tolist() if isinstance(z, np.ndarray) else (float(z[0]), float(z[1]))
+        if self._los is not None:  # LOSGuidance.reference (26) on Python floats
+            gamma, nx, ny, ox, oy, delta = self._los
+            u = (nx * (px - ox) + ny * (py - oy)) / delta
+            du = (nx * vx + ny * vy) / delta
+            ddu = (nx * f_x + ny * f_y) / delta
+            wu = 1.0 + u * u
+            theta_ref = gamma - atan(u)
+            dtheta_ref = -du / wu
+            ddtheta_ref = -ddu / wu + 2.0 * u * du * du / (wu * wu)
+        else:
+            theta_ref, dtheta_ref, ddtheta_ref = self.guidance.reference(
+                (px, py), (vx, vy), (f_x, f_y)
+            )
         sigma = self.heading.sigma(theta_ref, dtheta_ref, ddtheta_ref, theta_n, dtheta_n)
         k_p, k_d = self.tracking.k_p, self.tracking.k_d
-        ddphi = compensator_acceleration(
-            pl.beta, pl.f[0], S, dS, ddS, q, dq, phi, dphi, sigma, k_p, k_d
-        )
-        q_ref, dq_ref, ddq_ref = S + phi, dS + dphi, ddS + ddphi
-        vartheta = self.tracking.vartheta(q_ref, dq_ref, ddq_ref, q, dq)
-        tau = pl.torques(vartheta)
-        xddot = np.empty(lay.size)
-        xddot[lay.q] = vartheta
-        xddot[lay.unactuated] = pl.unactuated_acceleration(vartheta)
-        return {
-            "pl": pl,
-            "tau": tau,
-            "vartheta": vartheta,
-            "xddot": xddot,
-            "ddphi": ddphi,
-            "q_ref": q_ref,
-            "dq_ref": dq_ref,
-            "theta_ref": theta_ref,
-            "dtheta_ref": dtheta_ref,
-            "ddtheta_ref": ddtheta_ref,
-            "sigma": sigma,
-        }
+        # With q_ref = S + phi_o (23) and e = S'' + k_d (S' - q') + k_p (S - q), the
+        # tracking law (24) is vartheta = e + phi_o'' + k_d phi_o' + k_p phi_o, and the
+        # beta-weighted sum in (29) is beta . e + 2 (k_p phi_o + k_d phi_o') sum(beta).
+        if self._gait_terms is not None:
+            # S = a sin(w t + i delta), S' = a w cos(.), S'' = -a w^2 sin(.): e in one pass
+            w, phases, c_sin, c_cos, c_exp, i_phases = self._gait_terms
+            wt = w * t
+            if scalar:
+                e = [
+                    c_sin * sin(wt + p) + c_cos * cos(wt + p) - k_p * q - k_d * qd
+                    for p, q, qd in zip(phases, X, V, strict=False)  # X, V: q then the rest
+                ]
+            else:  # c_sin sin + c_cos cos = Re((c_cos - i c_sin) exp(i phase))
+                e = (c_exp * np.exp(1j * wt + i_phases)).real - (k_p * x[:nj] + k_d * xdot[:nj])
+        else:
+            S, dS, ddS = self.gait.evaluate(t, nj)
+            e = ddS + k_d * (dS - xdot[:nj]) + k_p * (S - x[:nj])
+            if scalar:
+                e = e.tolist()
+        if scalar:
+            sum_beta = sum(beta)
+            beta_e = sum(map(mul, beta, e))
+        else:
+            sum_beta = float(np.add.reduce(beta))
+            beta_e = float(beta @ e)
+        if abs(sum_beta) < 1e-12:
+            raise ControllerError("sum(beta) = 0: the dynamic compensator (29) is undefined here")
+        offset = k_p * phi + k_d * dphi
+        ddphi = (-f_theta - beta_e - 2.0 * offset * sum_beta + sigma) / sum_beta  # (29)
+        shift = ddphi + offset
+        if scalar:
+            vartheta = [ei + shift for ei in e]
+            theta_ddot = f_theta + sum(map(mul, beta, vartheta))
+            xddot = np.array([*vartheta, theta_ddot, f_x, f_y])
+        else:
+            vartheta = e + shift
+            xddot = np.concatenate((vartheta, (f_theta + float(beta @ vartheta), f_x, f_y)))
+        tau = lin.torques(vartheta)  # (14); xddot: (15)-(18)
+        return (beta, f, theta_ref, dtheta_ref, ddtheta_ref, sigma, ddphi, vartheta, tau,
+                xddot, dphi)  # fmt: skip
 
     def control(self, snake: Snake, t: float, x, xdot, z):
         """Joint torques [N m] and z_dot = [phi_o_dot, phi_o_ddot] at time t [s]."""
-        e = self._evaluate(snake, t, x, xdot, z)
-        return ControlOutput(tau=e["tau"], z_dot=np.array([z[1], e["ddphi"]]), xddot=e["xddot"])
+        law = self._law(snake, t, x, xdot, z)
+        return ControlOutput(tau=law[8], z_dot=np.array((law[10], law[6])), xddot=law[9])
 
     def signals(self, snake: Snake, t: float, x, xdot, z) -> dict:
         """Signals for plots: references, errors, torques, sum(beta), f_Theta."""
-        e = self._evaluate(snake, t, x, xdot, z)
-        lay = snake.layout
-        pl = e["pl"]
-        theta_tilde = self.heading.error(e["theta_ref"], x[lay.theta_n])
+        table = self.signals_batch(snake, [t], [x], [xdot], [z])
+        return {k: (float(v[0]) if v.ndim == 1 else v[0]) for k, v in table.items()}
+
+    def signals_batch(self, snake: Snake, t, x, xdot, z) -> dict:
+        """:meth:`signals` at many instants at once (what simulate() records).
+
+        Args:
+            t: Times (T,) [s]; x, xdot: states (T, N+2); z: controller states (T, 2).
+
+        Returns:
+            The same names as :meth:`signals`, each an array (T,) or (T, k).
+        """
+        t = np.asarray(t, dtype=float)
+        x = np.asarray(x, dtype=float).reshape(len(t), -1)
+        xdot = np.asarray(xdot, dtype=float).reshape(len(t), -1)
+        z = np.asarray(z, dtype=float).reshape(len(t), -1)
+        nj = self.n_links - 1
+        rows = [self._law(snake, *row) for row in zip(t.tolist(), x, xdot, z, strict=True)]
+        columns = (np.array(column, dtype=float) for column in zip(*rows, strict=True))
+        (beta, f, theta_ref, dtheta_ref, ddtheta_ref, sigma, ddphi, vartheta, tau,
+         xddot, _) = columns  # fmt: skip
+        gait = [self.gait.evaluate(ti, nj) for ti in t.tolist()]
+        q_ref = np.array([g[0] for g in gait]).reshape(len(t), nj) + z[:, :1]
+        dq_ref = np.array([g[1] for g in gait]).reshape(len(t), nj) + z[:, 1:2]
+        theta_n = x[:, nj]
+        sum_beta = np.array([float(np.sum(b)) for b in beta])
         return {
-            "q_ref": e["q_ref"],
-            "q_ref_dot": e["dq_ref"],
-            "q_error": e["q_ref"] - x[lay.q],
-            "q_error_dot": e["dq_ref"] - xdot[lay.q],
-            "theta_ref": e["theta_ref"],
-            "theta_ref_dot": e["dtheta_ref"],
-            "theta_ref_ddot": e["ddtheta_ref"],
-            "theta_error": theta_tilde,
-            "theta_error_dot": e["dtheta_ref"] - xdot[lay.theta_n],
-            "theta_error_ddot": e["ddtheta_ref"] - e["xddot"][lay.theta_n],
-            "phi_o_ddot": e["ddphi"],
-            "sigma": e["sigma"],
-            "tau": e["tau"],
-            "vartheta": e["vartheta"],
-            "beta": pl.beta,
-            "sum_beta": pl.sum_beta,
-            "f": pl.f,
-            "f_theta": head_error_perturbation(
-                pl.sum_beta, z[0], z[1], self.tracking.k_p, self.tracking.k_d
+            "q_ref": q_ref,
+            "q_ref_dot": dq_ref,
+            "q_error": q_ref - x[:, :nj],
+            "q_error_dot": dq_ref - xdot[:, :nj],
+            "theta_ref": theta_ref,
+            "theta_ref_dot": dtheta_ref,
+            "theta_ref_ddot": ddtheta_ref,
+            "theta_error": np.array(
+                [
+                    self.heading.error(r, th)
+                    for r, th in zip(theta_ref.tolist(), theta_n.tolist(), strict=True)
+                ]
             ),
-            "cross_track_error": self.guidance.cross_track_error(x[lay.p]),
+            "theta_error_dot": dtheta_ref - xdot[:, nj],
+            "theta_error_ddot": ddtheta_ref - xddot[:, nj],
+            "phi_o_ddot": ddphi,
+            "sigma": sigma,
+            "tau": tau,
+            "vartheta": vartheta,
+            "beta": beta,
+            "sum_beta": sum_beta,
+            "f": f,
+            "f_theta": head_error_perturbation(
+                sum_beta, z[:, 0], z[:, 1], self.tracking.k_p, self.tracking.k_d
+            ),
+            "cross_track_error": np.array(
+                [self.guidance.cross_track_error(p) for p in x[:, nj + 1 : nj + 3]]
+            ),
         }

@@ -12,10 +12,32 @@ of the link's CM frame (x-axis along the link), eqs. (9)-(11):
     (v_t, v_n) = J_i^LOCAL[:2] v,   f_i = -(c_t v_t, c_n v_n),   F_fric = sum_i J_i^T f_i
 
 and everything is mapped to x through xdot = T(q) v (see :mod:`snake_pin.state`).
+
+How it is computed (the results are the same to rounding; tests/test_fast_paths.py
+checks them against the straightforward path to 1e-12):
+
+* The dynamics are invariant under translations of the plane (no gravity), so
+  Pinocchio is called at the configuration with the root at the origin, and
+  v = T^-1 xdot comes from M's momentum rows (no T^-1, no CM Jacobian).
+* p is the CM, so M_x's p block is m I and decouples from the angles, C's p rows
+  vanish and p_ddot is the total friction force over m: the angular equations are
+  Pinocchio's with the root's linear velocity eliminated (``cm_reduced_terms``).
+* The friction J_i^T f_i, summed over links, is a closed-form planar sum over the CM
+  frames (:class:`snake_pin.state.PlanarChain`; the same Jacobians as Pinocchio's
+  ``getFrameJacobian(..., LOCAL)``, without a call per link). :meth:`Snake.cm_jacobians`
+  and :meth:`Snake.friction_force_pin` keep the per-frame Pinocchio computation.
+* :meth:`Snake.factored_linearization`, what the controller calls once per
+  right-hand side, needs beta, f and psi(vartheta) only; for a few links it runs
+  straight-line Python generated for the snake at construction
+  (:func:`snake_pin.linearization.scalar_linearization`), since numpy's per-call overhead
+  exceeds the arithmetic there.
+* :meth:`Snake.forward_dynamics` stays on Pinocchio's ABA, an independent path from the
+  CRBA of the other methods.
 """
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -24,12 +46,31 @@ import pinocchio as pin
 
 from .design import SnakeDesign
 from .errors import FrictionError, StateError, URDFError
-from .linearization import PartialLinearization, partial_linearization_terms
+from .linearization import (
+    FactoredLinearization,
+    PartialLinearization,
+    ScalarSpec,
+    cm_reduced_terms,
+    factored_linearization,
+    reduced_linearization,
+    scalar_linearization,
+)
 from .model import SnakeModel, build_snake_model
 from .state import StateLayout, StateMap, check_vector
 from .urdf import read_friction, urdf_string
 
-__all__ = ["Snake"]
+__all__ = ["SCALAR_MAX_LINKS", "Snake"]
+
+#: Snakes with at most this many links take the pure-Python path of
+#: :meth:`Snake.factored_linearization` (Python numbers instead of numpy arrays: numpy's
+#: per-call overhead dominates for a few links); longer ones the numpy path. Chosen
+#: from benchmarks/bench.py, where the two cost the same near N = 20.
+SCALAR_MAX_LINKS = 20
+
+# CRBA's WORLD variant gives the same M as LOCAL (to 1e-15 relative) and is ~2.5x faster
+# at N = 64 (measured with benchmarks/bench.py, Pinocchio 4.1); it is equal at N = 4.
+_CRBA_CONVENTION = pin.Convention.WORLD
+_F64 = np.dtype(np.float64)
 
 
 def _per_link(value, n_links: int, name: str, link_names) -> np.ndarray:
@@ -87,8 +128,51 @@ class Snake:
         self.source = source
         self._friction_diag = np.column_stack([self.c_t, self.c_n]).reshape(-1)
         self._frames = snake_model.cm_frame_ids
-        self._B = np.zeros((self.layout.size, self.n_joints))
-        self._B[self.layout.q, :] = np.eye(self.n_joints)
+        # the fast path (see _reduced): viscous friction in the complex form of PlanarChain
+        self._chain = self.map.chain
+        self._neg_c = -np.column_stack([self.c_t, self.c_n]).reshape(-1)
+        self._q_buf = pin.neutral(self.model)
+        self._q_buf[:2] = 0.0
+        self._P_T = np.ascontiguousarray(self.map.P.T)
+        self._G_T = np.ascontiguousarray(self.map.G.T)
+        jpos = self.map.joint_pos
+        self._joint_pos = None if np.array_equal(jpos, np.arange(self.n_joints)) else jpos
+        self._joint_sign = self.map._sign  # one float when all joints have the same sign
+        # factored_linearization: generated straight-line Python for a few links
+        self._scalar = None
+        self.scalar_source = None  # the generated code, for N <= SCALAR_MAX_LINKS
+        if self.n_links <= SCALAR_MAX_LINKS:
+            (self._scalar, self._scalar_friction, self._scalar_forward, self.scalar_source) = (
+                scalar_linearization(self._scalar_spec(), self.model, self.data, _CRBA_CONVENTION)
+            )
+
+    def _scalar_spec(self) -> ScalarSpec:
+        smap, chain = self.map, self._chain
+        joints = tuple(
+            (float(d), float(c), float(hp), int(iq), bool(iq in smap._unbounded_q), int(pos))
+            for d, c, hp, iq, pos in zip(
+                smap.d,
+                smap.c,
+                smap.head_path,
+                [self.model.joints[j].idx_q for j in self.snake_model.joint_ids],
+                smap.joint_pos,
+                strict=True,
+            )
+        )
+        template = pin.neutral(self.model)
+        template[:2] = 0.0
+        return ScalarSpec(
+            n_links=self.n_links,
+            joints=joints,
+            q_template=tuple(template.tolist()),
+            head_offset=float(smap.head_offset),
+            total_mass=chain.total_mass,
+            head_side=tuple(chain._head_i),
+            tail_side=tuple(chain._tail_i),
+            mu=tuple(chain._mu),
+            c_t=tuple(self.c_t.tolist()),
+            c_n=tuple(self.c_n.tolist()),
+        )
 
     # -- construction ---------------------------------------------------
     @classmethod
@@ -146,7 +230,7 @@ class Snake:
     @property
     def n_links(self) -> int:
         """Number of links N."""
-        return self.snake_model.n_links
+        return self.layout.n_links
 
     @property
     def n_joints(self) -> int:
@@ -300,37 +384,69 @@ class Snake:
         tau_v = self.joint_torques_pin(tau) + self.friction_force_pin(q, v)
         return np.array(pin.aba(self.model, self.data, q, v, tau_v))
 
-    def _drift(self, q, v) -> np.ndarray:
-        """xddot - T vdot: (N+2,), nonzero only in the CM rows (WORLD) [m/s^2]."""
-        out = np.zeros(self.layout.size)
-        pin.centerOfMass(self.model, self.data, q, v, np.zeros(self.model.nv))
-        out[self.layout.p] = self.data.acom[0][:2]
-        return out
+    # -- the CM-reduced equations: one pass, used by everything below -------------------
+    def _reduced(self, x, xdot, friction: bool = True):
+        """(K, y, Q, F): the angular equations of motion relative to the CM.
+
+        One CRBA and one nonlinear-effects call at the configuration with the root at
+        the origin (the dynamics are translation invariant), v = T^-1 xdot from M's
+        momentum rows (no Jacobian of the CM), then :func:`cm_reduced_terms`:
+        K w_pin_dot + y = [0; d tau] in the order of v[2:], friction included in y.
+        Q (N,) is the friction's generalised force on the link angles and F the total
+        friction force (complex, WORLD) [N], from :class:`snake_pin.state.PlanarChain`.
+        """
+        smap = self.map
+        q, c, s = smap.shape_configuration(x, self._q_buf)
+        M = pin.crba(self.model, self.data, q, _CRBA_CONVENTION)
+        v = smap.velocity_from_momentum(xdot, M[:2, 2:], c, s)
+        nle = pin.nonLinearEffects(self.model, self.data, q, v)
+        K, y = cm_reduced_terms(M, nle, self._chain.total_mass)
+        if not friction:
+            return K, y, None, 0j
+        Q, F = self._friction(x, xdot)
+        return K, y - self._P_T @ Q, Q, F
+
+    def _friction(self, x: np.ndarray, xdot: np.ndarray) -> tuple[np.ndarray, complex]:
+        """(Q, total friction force) of PlanarChain.friction; the generated scalar code of
+        the same sums for a few links (fewer numpy calls)."""
+        if self._scalar is not None:
+            Q, total = self._scalar_friction(x.tolist(), xdot.tolist())
+            return np.array(Q), total
+        return self._chain.friction(x, xdot, self._neg_c)
+
+    def _paper_mass_matrix(self, K) -> np.ndarray:
+        # M_x = blockdiag(G^T K G, m I): the p block decouples because p is the CM.
+        # (Not on the simulation path, so the two small matrix products stay.)
+        n = self.n_links
+        Mx = np.zeros((n + 2, n + 2))
+        Mx[:n, :n] = self._G_T @ K @ self.map.G
+        Mx[n, n] = Mx[n + 1, n + 1] = self._chain.total_mass
+        return Mx
 
     # -- dynamics in the paper's coordinates -----------------------------
     def mass_matrix(self, x) -> np.ndarray:
         """M(x) of (7), (N+2, N+2), in the paper's coordinates [kg, kg m, kg m^2]."""
-        q, _ = self.to_pinocchio(x)
-        Ti = self.map.velocity_matrix_inverse(q)
-        M = pin.crba(self.model, self.data, q)
-        return Ti.T @ M @ Ti
+        x, _ = self.check_state(x)
+        q, _, _ = self.map.shape_configuration(x)
+        M = pin.crba(self.model, self.data, q, _CRBA_CONVENTION)
+        Bm = M[:2, 2:] / self._chain.total_mass
+        return self._paper_mass_matrix(M[2:, 2:] - M[:2, 2:].T @ Bm)
 
-    def _terms(self, x, xdot):
-        """M_x, h_x (h = C xdot - F_fric) and the Pinocchio state."""
-        x, xdot = self.check_state(x, xdot)
-        q, v = self.map.to_pinocchio(x, xdot)
-        Ti = self.map.velocity_matrix_inverse(q)
-        M = pin.crba(self.model, self.data, q)
-        nle = pin.nonLinearEffects(self.model, self.data, q, v)
-        fric = self.friction_force_pin(q, v)
-        Mx = Ti.T @ M @ Ti
-        hx = Ti.T @ (nle - fric) - Mx @ self._drift(q, v)
-        return Mx, hx, Ti, fric
+    def _paper_friction(self, Q, F) -> np.ndarray:
+        n = self.n_links
+        out = np.empty(n + 2)
+        out[:n] = self._chain.U.T @ Q
+        out[n] = F.real
+        out[n + 1] = F.imag
+        return out
 
     def coriolis(self, x, xdot) -> np.ndarray:
         """C(x, xdot) xdot of (7), (N+2,) in the paper's coordinates."""
-        Mx, hx, Ti, fric = self._terms(x, xdot)
-        return hx + Ti.T @ fric
+        x, xdot = self.check_state(x, xdot)
+        _, y, _, _ = self._reduced(x, xdot, friction=False)
+        out = np.zeros(self.layout.size)
+        out[: self.n_links] = self._G_T @ y  # C's p rows vanish: p is the CM
+        return out
 
     def friction_force(self, x, xdot) -> np.ndarray:
         """Generalised friction force F_fric = -tau_ext of (11), (N+2,) in the paper's coordinates.
@@ -339,13 +455,19 @@ class Snake:
         opposes the motion: ``xdot . F_fric <= 0``).
         """
         x, xdot = self.check_state(x, xdot)
-        q, v = self.map.to_pinocchio(x, xdot)
-        Ti = self.map.velocity_matrix_inverse(q)
-        return Ti.T @ self.friction_force_pin(q, v)
+        Q, F = self._friction(x, xdot)
+        return self._paper_friction(Q, F)
 
     def bias(self, x, xdot) -> np.ndarray:
         """h(x, xdot) = C xdot + tau_ext = C xdot - F_fric, so that M xddot + h = B tau."""
-        return self._terms(x, xdot)[1]
+        x, xdot = self.check_state(x, xdot)
+        _, y, _, F = self._reduced(x, xdot)
+        n = self.n_links
+        out = np.empty(n + 2)
+        out[:n] = self._G_T @ y
+        out[n] = -F.real
+        out[n + 1] = -F.imag
+        return out
 
     def forward_dynamics(self, x, xdot, tau) -> np.ndarray:
         """Accelerations xddot (N+2,) under joint torques tau (N-1,) [N m] and friction.
@@ -359,17 +481,100 @@ class Snake:
         Returns:
             xddot [rad/s^2, m/s^2].
         """
+        # Pinocchio's ABA (not the CRBA of the other methods: two independent paths),
+        # at the root-at-origin configuration; v and the friction force mapped with the
+        # CM Jacobian, the CM acceleration from Pinocchio.
         x, xdot = self.check_state(x, xdot)
         tau = check_vector(tau, self.n_joints, "tau")
-        q, v = self.map.to_pinocchio(x, xdot)
-        T = self.map.velocity_matrix(q)
-        vdot = self.aba_pin(q, v, tau)
-        return T @ vdot + self._drift(q, v)
+        if self._scalar is not None:  # a few links: the same, generated (scalar_linearization)
+            return self._scalar_forward(x.tolist(), xdot.tolist(), tau.tolist())
+        smap = self.map
+        model, data = self.model, self.data
+        n = self.n_links
+        q, c, s = smap.shape_configuration(x)
+        Jc = pin.jacobianCenterOfMass(model, data, q, False)[:2, 2:]
+        w = smap.G @ xdot[:n]
+        px, py = xdot[n : n + 2] - Jc @ w
+        v = np.empty(n + 2)
+        v[0] = c * px + s * py
+        v[1] = c * py - s * px
+        v[2:] = w
+        # generalised forces on v: joint torques, and friction F_v = T^T F_x
+        Q, F = self._friction(x, xdot)
+        fx, fy = F.real, F.imag
+        tau_v = np.empty(n + 2)
+        tau_v[0] = c * fx + s * fy
+        tau_v[1] = c * fy - s * fx
+        tau_v[2:] = self._P_T @ Q + Jc.T @ np.array([fx, fy])
+        tau_v[smap.v_index] += smap.d * tau
+        a = pin.aba(model, data, q, v, tau_v)
+        pin.centerOfMass(model, data, q, v, a, False)
+        qdd = a[smap.v_index]
+        xddot = np.empty(n + 2)
+        xddot[: n - 1] = smap.d * qdd
+        xddot[n - 1] = a[2] + smap.head_path @ qdd
+        xddot[n:] = data.acom[0][:2]
+        return xddot
+
+    def _linearization_terms(self, x, xdot):
+        """(alpha, zeta, beta, f) of :meth:`partial_linearization`."""
+        x, xdot = self.check_state(x, xdot)
+        K, y, _, F = self._reduced(x, xdot)
+        m = self._chain.total_mass
+        alpha, zeta, beta, f_theta = reduced_linearization(
+            K, y, self._joint_sign, self.map.head_path, self._joint_pos
+        )
+        return alpha, zeta, beta, np.array((f_theta, F.real / m, F.imag / m))
+
+    def factored_linearization(self, x, xdot) -> FactoredLinearization:
+        """beta, f and the torques of (14)-(18) at (x, xdot), without forming alpha.
+
+        The fast path for a controller's right-hand side (see
+        :class:`snake_pin.linearization.FactoredLinearization`): one CRBA and one
+        nonlinear-effects call, the friction in closed form, O(N) besides the products
+        with M. For N <= :data:`SCALAR_MAX_LINKS` it computes on Python numbers (``beta``
+        is then a list), else on numpy arrays. Same numbers as
+        :meth:`partial_linearization` (to rounding).
+        """
+        size = self.layout.n_links + 2
+        if (
+            type(x) is np.ndarray
+            and type(xdot) is np.ndarray
+            and x.dtype is _F64
+            and xdot.dtype is _F64
+            and x.shape == xdot.shape == (size,)
+        ):
+            if self._scalar is not None:
+                X, V = x.tolist(), xdot.tolist()
+                if math.isfinite(sum(X) + sum(V)):
+                    return self._scalar(X, V)
+            elif math.isfinite(x @ x + xdot @ xdot):  # else the full check decides
+                return self._factored_np(x, xdot)
+        x, xdot = self.check_state(x, xdot)  # raises StateError, or converts
+        if self._scalar is not None:
+            return self._scalar(x.tolist(), xdot.tolist())
+        return self._factored_np(x, xdot)
+
+    def _factored_np(self, x: np.ndarray, xdot: np.ndarray) -> FactoredLinearization:
+        smap = self.map
+        q, c, s = smap.shape_configuration(x, self._q_buf)
+        M = pin.crba(self.model, self.data, q, _CRBA_CONVENTION)
+        v = smap.velocity_from_momentum(xdot, M[:2, 2:], c, s)
+        nle = pin.nonLinearEffects(self.model, self.data, q, v)
+        Q, total = self._chain.friction(x, xdot, self._neg_c)
+        return factored_linearization(
+            M, nle, self._P_T @ Q, total, self._chain.total_mass,
+            self._joint_pos, self._joint_sign, smap.head_path,
+        )  # fmt: skip
 
     def partial_linearization(self, x, xdot) -> PartialLinearization:
         """The terms alpha, zeta, beta, f of (14)-(18) at (x, xdot)."""
-        Mx, hx, _, _ = self._terms(x, xdot)
-        return partial_linearization_terms(Mx, hx, self.n_joints)
+        if self._scalar is not None:  # a few links: the generated code, then alpha, zeta
+            return self.factored_linearization(x, xdot).partial_linearization()
+        alpha, zeta, beta, f = self._linearization_terms(x, xdot)
+        coupling = np.zeros((3, self.n_joints))
+        coupling[0] = beta  # the p rows vanish: p is the CM
+        return PartialLinearization(alpha=alpha, zeta=zeta, beta=beta, f=f, coupling=coupling)
 
     def joint_torques(self, x, xdot, vartheta) -> np.ndarray:
         """Torques psi = alpha vartheta + zeta (14) [N m] that give qddot = vartheta [rad/s^2]."""
