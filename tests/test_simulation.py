@@ -102,3 +102,17 @@ def test_progress_bar_is_written_to_stderr(capsys):
     )
     err = capsys.readouterr().err
     assert "100.0%" in err and "t = " in err
+
+
+@pytest.mark.parametrize(
+    "content,reason",
+    [(b"", "No data left"), (b"hello, not numpy", "not an .npz"), (b"PK\x03\x04trunc", "")],
+)
+def test_loading_a_broken_trajectory_names_the_file(tmp_path, content, reason):
+    path = tmp_path / "broken.npz"
+    path.write_bytes(content)
+    with pytest.raises(snake_pin.SnakePinError, match="cannot read trajectory .*broken.npz") as e:
+        Trajectory.load(path)
+    assert reason in str(e.value)
+    with pytest.raises(snake_pin.SnakePinError, match="missing.npz"):
+        Trajectory.load(tmp_path / "missing.npz")
