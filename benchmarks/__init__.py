@@ -1,0 +1,1 @@
+"""Benchmarks of snake_pin and the path-following controller (see benchmarks/bench.py)."""
