@@ -19,7 +19,23 @@ __all__ = [
     "path_following_summary",
     "reduced_dynamics_residual",
     "run_summary",
+    "summary_lines",
 ]
+
+#: The summary entries printed after a run (all of them go to summary.json).
+HEADLINE_KEYS = (
+    "max_joint_error_after_settle_rad",
+    "joint_error_decay_rate_per_s",
+    "predicted_joint_error_decay_rate_per_s",
+    "max_head_error_after_settle_rad",
+    "max_abs_phi_o_rad",
+    "initial_cross_track_error_m",
+    "final_cross_track_error_m",
+    "path_convergence_time_s",
+    "mean_forward_speed_m_per_s",
+    "sum_beta_min",
+    "sum_beta_max",
+)
 
 _REQUIRED = ("q_error", "theta_error", "cross_track_error", "sum_beta")
 
@@ -202,3 +218,18 @@ def run_summary(
     summary["rhs_evaluations"] = traj.meta.get("n_rhs")
     summary["wall_time_s"] = traj.meta.get("wall_time")
     return summary
+
+
+def summary_lines(summary: dict, keys=HEADLINE_KEYS) -> list[str]:
+    """The headline entries of a run summary as aligned text lines (None explained)."""
+    lines = []
+    for key in keys:
+        value = summary[key]
+        if value is not None:
+            text = format(value, ".6g")
+        elif key == "path_convergence_time_s":
+            text = f"not within {summary['path_tolerance_m']:g} m of the path at the end"
+        else:
+            text = "n/a (run too short)"
+        lines.append(f"  {key:42s} {text}")
+    return lines

@@ -19,7 +19,7 @@ import numpy as np
 
 import snake_pin
 from control.figures import plot_paper_figures
-from control.metrics import run_summary
+from control.metrics import run_summary, summary_lines
 from control.scenario import (
     DT_SAMPLE,
     HEAD_SETTLE,
@@ -94,20 +94,7 @@ def main(argv=None) -> int:
         f"simulated {args.t_final:g} s in {time.perf_counter() - start:.1f} s "
         f"({traj.meta['n_rhs']} RHS evaluations)"
     )
-    for key in (
-        "max_joint_error_after_settle_rad",
-        "joint_error_decay_rate_per_s",
-        "predicted_joint_error_decay_rate_per_s",
-        "max_head_error_after_settle_rad",
-        "max_abs_phi_o_rad",
-        "initial_cross_track_error_m",
-        "final_cross_track_error_m",
-        "mean_forward_speed_m_per_s",
-        "sum_beta_min",
-        "sum_beta_max",
-    ):
-        value = summary[key]
-        print(f"  {key:42s} {'n/a (run too short)' if value is None else format(value, '.6g')}")
+    print("\n".join(summary_lines(summary)))
     print(
         f"wrote {out / 'trajectory.npz'}, {out / 'summary.json'} and "
         f"{', '.join(p.name for p in figures)}"

@@ -50,20 +50,6 @@ __all__ = ["main", "build_parser"]
 
 PROG = "snake-pin"
 
-#: Summary entries printed by ``simulate`` (all of them go to summary.json).
-_PRINTED = (
-    "max_joint_error_after_settle_rad",
-    "joint_error_decay_rate_per_s",
-    "predicted_joint_error_decay_rate_per_s",
-    "max_head_error_after_settle_rad",
-    "max_abs_phi_o_rad",
-    "initial_cross_track_error_m",
-    "final_cross_track_error_m",
-    "path_convergence_time_s",
-    "mean_forward_speed_m_per_s",
-    "sum_beta_min",
-    "sum_beta_max",
-)
 
 _SOLVERS = ("LSODA", "RK45", "DOP853", "Radau", "BDF")
 
@@ -543,15 +529,9 @@ def cmd_simulate(args) -> int:
         f"simulated {args.t_final:g} s in {traj.meta['wall_time']:.1f} s "
         f"({traj.meta['n_rhs']} right-hand-side evaluations)"
     )
-    for key in _PRINTED:
-        value = summary[key]
-        if value is not None:
-            text = format(value, ".6g")
-        elif key == "path_convergence_time_s":
-            text = f"not within {summary['path_tolerance_m']:g} m of the path at the end"
-        else:
-            text = "n/a (run too short)"
-        print(f"  {key:42s} {text}")
+    from control.metrics import summary_lines
+
+    print("\n".join(summary_lines(summary)))
     print(f"wrote {traj_path}, {summary_path} and {', '.join(p.name for p in figures)}")
     return 0
 
