@@ -44,6 +44,7 @@ from .errors import (
     OptionalDependencyError,
     SnakePinError,
 )
+from .simulation import DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL
 from .urdf import urdf_string
 
 __all__ = ["main", "build_parser"]
@@ -971,10 +972,13 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"sampling period of the saved trajectory [s] (default {sc.DT_SAMPLE:g})",
     )
     g.add_argument(
-        "--method", choices=_SOLVERS, default="LSODA", help="solve_ivp method (default LSODA)"
+        "--method",
+        choices=_SOLVERS,
+        default=DEFAULT_METHOD,
+        help=f"solve_ivp method (default {DEFAULT_METHOD})",
     )
-    g.add_argument("--rtol", type=_positive, help="relative tolerance (default 1e-8)")
-    g.add_argument("--atol", type=_positive, help="absolute tolerance (default 1e-9)")
+    g.add_argument("--rtol", type=_positive, help=f"relative tolerance (default {DEFAULT_RTOL:g})")
+    g.add_argument("--atol", type=_positive, help=f"absolute tolerance (default {DEFAULT_ATOL:g})")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=cmd_simulate)
