@@ -48,7 +48,7 @@ import pinocchio as pin  # noqa: E402
 
 import snake_pin  # noqa: E402
 from benchmarks.timing import interleaved_cost, round_robin_costs, time_block  # noqa: E402
-from control import PathFollowingController  # noqa: E402
+from snake_control import PathFollowingController  # noqa: E402
 from snake_pin import Snake, SnakeDesign  # noqa: E402
 from snake_pin.dynamics import SCALAR_MAX_LINKS  # noqa: E402
 from snake_pin.simulation import (  # noqa: E402

@@ -1,9 +1,10 @@
-"""Controllers for snake_pin: the gait, joint tracking, heading compensator and LOS guidance
-of Rezapour et al. (2014), and their stability analysis.
+"""Controllers for snake_pin: the gait, joint tracking, heading compensator and LOS
+guidance of Rezapour et al. (2014), and their stability analysis.
 
-``control`` imports ``snake_pin``; ``snake_pin`` never imports ``control``.
-Note: the distribution python-control also installs a package named
-``control``; the two cannot share an environment.
+Import name ``snake_control`` (the folder ``control/`` of the repository, mapped by
+``pyproject.toml``), so that python-control's ``control`` can share the environment.
+``snake_control`` imports ``snake_pin``; ``snake_pin`` never imports ``snake_control``
+(except its command line, the one composition root).
 """
 
 from .gaits import LateralUndulation

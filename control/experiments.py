@@ -3,7 +3,7 @@
 A :class:`RunSpec` describes one closed-loop run completely (design, gains,
 gait, guidance, initial state, duration, solver); :func:`run_one` executes it
 and returns one table row (the parameters, the outcomes of
-:func:`control.metrics.path_following_summary` and a few more, and a status).
+:func:`snake_control.metrics.path_following_summary` and a few more, and a status).
 :func:`run_experiments` runs many of them sequentially, in local processes or
 on a Dask cluster, writes the rows to a CSV file as they finish and resumes an
 interrupted sweep from that file. Rows are deterministic: the same spec gives
@@ -15,7 +15,7 @@ or the controller, write to a new CSV file (or pass ``resume=False``) so that
 resuming does not reuse rows computed by the old code.
 
 Example:
-    >>> from control.experiments import grid, run_experiments
+    >>> from snake_control.experiments import grid, run_experiments
     >>> specs = grid(k_theta_p=[50.0, 500.0], t_final=[2.0])
     >>> table = run_experiments(specs, progress=False)  # doctest: +SKIP
     >>> table.column("status")  # doctest: +SKIP
@@ -125,7 +125,7 @@ PARAMETER_COLUMNS = (
 #: right-hand-side evaluations.
 STATUS_COLUMNS = ("status", "diverged", "error", "t_stop_s", "n_rhs")
 
-#: Outcome columns: those of :func:`control.metrics.path_following_summary`
+#: Outcome columns: those of :func:`snake_control.metrics.path_following_summary`
 #: (measured after ``settle_time``) and the extra ones of :func:`run_one`.
 OUTCOME_COLUMNS = (
     "t_final_s",

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 
 import snake_pin
-from control.figures import plot_paper_figures
-from control.metrics import run_summary, summary_lines
-from control.scenario import (
+from snake_control.figures import plot_paper_figures
+from snake_control.metrics import run_summary, summary_lines
+from snake_control.scenario import (
     DT_SAMPLE,
     HEAD_SETTLE,
     JOINT_SETTLE,
@@ -31,7 +31,7 @@ from control.scenario import (
 )
 
 # The paper's parameters (gait, gains, Delta) and the project's reference initial
-# state live in control.scenario, shared with the snake-pin command line.
+# state live in snake_control.scenario, shared with the snake-pin command line.
 
 
 def build(design: str = "paper"):

@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-from control.experiments import RunSpec, grid, run_experiments
+from snake_control.experiments import RunSpec, grid, run_experiments
 from snake_pin import SnakePinError
 
 DESIGNS = ("paper", "uniform10")

@@ -10,7 +10,7 @@ Delta = 3 m, theta_N(0) = pi/2, p(0) = (0, 1) m) and, for t >= SETTLE, measures
   zeta = sup ||(phi_o, phi_o_dot)|| and min sum(beta),
 
 and compares them with the ultimate bounds on ||Theta|| predicted by
-control.analysis: theta_error_ultimate_bound(k, k, F) with the methods
+snake_control.analysis: theta_error_ultimate_bound(k, k, F) with the methods
 "lyapunov", "refined" and "l1", and the chain (56)-(66) of Theorem II
 (ultimate_bound(k, k, k_p, k_d, zeta, sum_beta)). Writes into --out:
 head_gain_runs.csv (one row per run), head_gain.csv (measured vs predicted)
@@ -25,8 +25,8 @@ import sys
 import time
 from pathlib import Path
 
-from control.analysis import theta_error_ultimate_bound, ultimate_bound
-from control.experiments import RunSpec, grid, run_experiments
+from snake_control.analysis import theta_error_ultimate_bound, ultimate_bound
+from snake_control.experiments import RunSpec, grid, run_experiments
 from snake_pin import SnakePinError
 
 GAINS = (20.0, 50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0)  # k_theta_p [1/s^2] = k_theta_d [1/s]
@@ -37,7 +37,7 @@ QUICK_T_FINAL = 12.0  # [s]
 QUICK_SETTLE = 6.0  # [s]
 K_P, K_D = 5.0, 5.0  # [1/s^2], [1/s] joint tracking / compensator gains
 MAX_RHS = 3_000_000  # budget of right-hand-side evaluations per run
-METHODS = ("lyapunov", "refined", "l1")  # of control.analysis.theta_error_ultimate_bound
+METHODS = ("lyapunov", "refined", "l1")  # of snake_control.analysis.theta_error_ultimate_bound
 
 
 def compare(rows) -> list[dict]:

@@ -5,7 +5,7 @@ The file has up to four parts (see examples/sweeps/*.toml):
 * ``[sweep]``: ``name`` (the CSV is ``OUT/<name>.csv``; default: the file's stem)
   and ``description``;
 * ``[base]``: parameters shared by all runs (any field of
-  control.experiments.RunSpec, or ``alpha_deg``, ``delta_deg``, ``theta_n0_deg``);
+  snake_control.experiments.RunSpec, or ``alpha_deg``, ``delta_deg``, ``theta_n0_deg``);
 * ``[grid]``: axes, each a list of values; their cartesian product is run. An
   axis named ``"k_theta_p,k_theta_d"`` sets both parameters together;
 * ``[[runs]]``: explicit runs, each a table of parameters over ``[base]``.
@@ -22,7 +22,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from control.experiments import run_sweep_file
+from snake_control.experiments import run_sweep_file
 from snake_pin import SnakePinError
 
 

@@ -8,8 +8,8 @@ Subcommands::
     snake-pin show      replay a trajectory in meshcat, or export it as one HTML file
 
 This module is the composition root of the project: the only place in
-``snake_pin`` allowed to import the ``control`` package (``control`` imports
-``snake_pin``; the library itself never imports ``control``). ``control`` is
+``snake_pin`` allowed to import the ``snake_control`` package (``snake_control`` imports
+``snake_pin``; the library itself never imports ``snake_control``). ``snake_control`` is
 imported lazily, inside the subcommands that need it.
 
 Errors are reported as one line ``snake-pin: error: <message>`` on stderr, with
@@ -433,9 +433,9 @@ def _indent(text: str, prefix: str = "  ") -> str:
 # snake-pin simulate
 # ----------------------------------------------------------------------------
 def run_summary(traj, controller) -> dict:
-    """summary.json of a path-following run (control.metrics.run_summary)."""
-    from control import scenario
-    from control.metrics import run_summary as summary_of
+    """summary.json of a path-following run (snake_control.metrics.run_summary)."""
+    from snake_control import scenario
+    from snake_control.metrics import run_summary as summary_of
 
     return summary_of(
         traj, controller, joint_settle=scenario.JOINT_SETTLE, head_settle=scenario.HEAD_SETTLE
@@ -454,17 +454,15 @@ def _json_safe(value):
 
 
 def _import_control():
-    """This project's ``control`` package (CLIError if the name is taken by another one)."""
+    """This project's controllers (``snake_control``, the folder ``control/``)."""
     try:
-        import control
-        from control.figures import plot_paper_figures
+        import snake_control
+        from snake_control.figures import plot_paper_figures
     except ImportError as exc:
         raise CLIError(
-            f"cannot import the controllers of this project ({exc}); note that the PyPI "
-            "package 'control' (python-control) has the same import name and cannot share "
-            "its environment"
+            f"cannot import the controllers of this project ({exc}); reinstall snake-pin"
         ) from None
-    return control, plot_paper_figures
+    return snake_control, plot_paper_figures
 
 
 def cmd_simulate(args) -> int:
@@ -530,7 +528,7 @@ def cmd_simulate(args) -> int:
         f"simulated {args.t_final:g} s in {traj.meta['wall_time']:.1f} s "
         f"({traj.meta['n_rhs']} right-hand-side evaluations)"
     )
-    from control.metrics import summary_lines
+    from snake_control.metrics import summary_lines
 
     print("\n".join(summary_lines(summary)))
     print(f"wrote {traj_path}, {summary_path} and {', '.join(p.name for p in figures)}")
@@ -662,7 +660,7 @@ def _show(args, snake, traj, label, theta_ref, path_line) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from control.experiments import run_sweep_file
+    from snake_control.experiments import run_sweep_file
 
     return run_sweep_file(
         args.sweep,
@@ -679,7 +677,7 @@ def cmd_sweep(args) -> int:
 # ----------------------------------------------------------------------------
 _SWEEP_EPILOG = f"""\
 The TOML file has [sweep] (name, description), [base] (parameters shared by all
-runs: any field of control.experiments.RunSpec, or alpha_deg, delta_deg,
+runs: any field of snake_control.experiments.RunSpec, or alpha_deg, delta_deg,
 theta_n0_deg), [grid] (axes: lists of values; "k_theta_p,k_theta_d" sets both
 together) and [[runs]] (explicit runs). Finished runs are appended to
 OUT/<name>.csv as they end; running again skips them unless --no-resume.
@@ -792,7 +790,7 @@ def _add_friction(group, prefix: str) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of ``snake-pin`` (its subcommands set ``func``)."""
-    from control import scenario as sc
+    from snake_control import scenario as sc
 
     from . import __version__
 

@@ -609,7 +609,7 @@ def test_sweep_writes_the_table_and_resumes(capsys, tmp_path):
     toml = Path(__file__).resolve().parents[1] / "examples" / "sweeps" / "small.toml"
     run = in_process(capsys, "sweep", toml, "--out", tmp_path, "--quiet")
     assert run.returncode == 0, str(run)
-    from control.experiments import read_csv
+    from snake_control.experiments import read_csv
 
     table = read_csv(tmp_path / "small.csv")
     assert len(table) == 2

@@ -16,8 +16,8 @@ import pinocchio as pin
 import pytest
 
 import snake_pin
-from control import PathFollowingController
-from control.heading import compensator_acceleration
+from snake_control import PathFollowingController
+from snake_control.heading import compensator_acceleration
 from snake_pin import Snake, SnakeDesign
 from snake_pin.linearization import partial_linearization_terms
 

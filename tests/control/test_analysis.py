@@ -1,4 +1,4 @@
-"""Tests of control.analysis: the matrices (42) and the exact reduced loop, gains, bounds."""
+"""Tests of snake_control.analysis: the matrices (42) and the exact reduced loop, gains, bounds."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from control.analysis import (
+from snake_control.analysis import (
     HURWITZ_RTOL,
     StabilityReport,
     analyze,

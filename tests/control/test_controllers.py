@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import snake_pin
-from control import (
+from snake_control import (
     HeadingController,
     JointTracking,
     LateralUndulation,

@@ -1,4 +1,4 @@
-"""Tests of control.experiments: specs, run_id, grid, run_one, executors, CSV resume, TOML."""
+"""Tests of snake_control.experiments: specs, run_id, grid, run_one, executors, CSV resume, TOML."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 import snake_pin
-from control import experiments as ex
-from control.experiments import (
+from snake_control import experiments as ex
+from snake_control.experiments import (
     NONDETERMINISTIC_COLUMNS,
     OUTCOME_COLUMNS,
     PARAMETER_COLUMNS,
@@ -88,7 +88,7 @@ def test_run_id_is_stable_and_parameter_sensitive():
     assert len(ids) == 9
     # the same id in a fresh interpreter (hash of a canonical JSON, not Python's hash())
     code = (
-        "from control.experiments import RunSpec; import snake_pin; "
+        "from snake_control.experiments import RunSpec; import snake_pin; "
         "print(RunSpec(k_theta_p=100).run_id, RunSpec(design=snake_pin.PAPER_DESIGN).run_id)"
     )
     out = subprocess.run(

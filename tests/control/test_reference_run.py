@@ -10,8 +10,8 @@ import pytest
 from reference.closed_form import ReferenceSnake
 
 import snake_pin
-from control import PathFollowingController
-from control.metrics import path_following_summary, reduced_dynamics_residual
+from snake_control import PathFollowingController
+from snake_control.metrics import path_following_summary, reduced_dynamics_residual
 from snake_pin import PartialLinearization
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "examples"))
