@@ -52,6 +52,7 @@ from snake_pin import (
     get_design,
     simulate,
 )
+from snake_pin.errors import ExperimentError, RunBudgetError
 from snake_pin.simulation import DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL
 
 from . import scenario
@@ -162,22 +163,6 @@ _COLUMNS = _ALL_COLUMNS + NONDETERMINISTIC_COLUMNS
 _STR_COLUMNS = frozenset({"run_id", "design", "method", "q0", "status", "error"})
 _BOOL_COLUMNS = frozenset({"diverged"})
 _INT_COLUMNS = frozenset({"max_rhs", "n_rhs"})
-
-
-class ExperimentError(SnakePinError, ValueError):
-    """An experiment description is invalid (unknown or bad parameter, bad sweep file).
-
-    Attributes:
-        parameter: Name of the offending parameter (or None).
-    """
-
-    def __init__(self, message: str, parameter: str | None = None):
-        self.parameter = parameter
-        super().__init__(message)
-
-
-class RunBudgetError(SimulationError):
-    """A run used more right-hand-side evaluations than its ``max_rhs`` budget."""
 
 
 # --------------------------------------------------------------------------- validation

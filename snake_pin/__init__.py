@@ -17,19 +17,27 @@ from .designs import SHIPPED_DESIGNS, get_design, load
 from .dynamics import Snake
 from .errors import (
     ChainError,
+    CLIError,
     ControllerError,
     DesignError,
     DesignNotFoundError,
+    ExperimentError,
+    ForceModelError,
     FrictionError,
+    GuidanceError,
     InertiaError,
     JointAxisError,
     JointTypeError,
     MeshError,
     OptionalDependencyError,
+    PathError,
+    RunBudgetError,
     SimulationError,
     SnakePinError,
     StateError,
+    TableLockedError,
     URDFError,
+    ViewerError,
 )
 from .linearization import PartialLinearization
 from .simulation import Controller, ControlOutput, Trajectory, simulate
@@ -39,6 +47,14 @@ from .urdf import read_friction, urdf_string, write_urdf
 __version__ = "0.1.0"
 
 __all__ = [
+    "CLIError",
+    "ExperimentError",
+    "ForceModelError",
+    "GuidanceError",
+    "PathError",
+    "RunBudgetError",
+    "TableLockedError",
+    "ViewerError",
     "PAPER_DESIGN",
     "SHIPPED_DESIGNS",
     "ChainError",

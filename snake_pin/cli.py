@@ -38,6 +38,7 @@ from .design import SnakeDesign
 from .designs import SHIPPED_DESIGNS, get_design
 from .dynamics import Snake
 from .errors import (
+    CLIError,
     DesignError,
     FrictionError,
     MeshError,
@@ -53,10 +54,6 @@ PROG = "snake-pin"
 
 
 _SOLVERS = ("LSODA", "RK45", "DOP853", "Radau", "BDF")
-
-
-class CLIError(SnakePinError):
-    """A problem with what was asked on the command line, found after parsing (exit 1)."""
 
 
 # ----------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""Exceptions raised by snake_pin and the control package.
+"""Every exception of snake_pin and snake_control, under one base class.
 
 Every error the framework raises on bad input derives from :class:`SnakePinError`,
 so ``except snake_pin.SnakePinError`` catches all of them. Each subclass carries the
@@ -22,11 +22,19 @@ __all__ = [
     "SimulationError",
     "DesignNotFoundError",
     "OptionalDependencyError",
+    "CLIError",
+    "ExperimentError",
+    "RunBudgetError",
+    "TableLockedError",
+    "ViewerError",
+    "ForceModelError",
+    "PathError",
+    "GuidanceError",
 ]
 
 
 class SnakePinError(Exception):
-    """Base class of every error raised by snake_pin and control."""
+    """Base class of every error raised by snake_pin and snake_control."""
 
 
 class DesignError(SnakePinError, ValueError):
@@ -128,3 +136,44 @@ class OptionalDependencyError(SnakePinError, ImportError):
             f"{package} is required for this feature; "
             f"install it with: pip install 'snake-pin[{extra}]'"
         )
+
+
+class CLIError(SnakePinError):
+    """A problem with what was asked on the command line, found after parsing (exit 1)."""
+
+
+class ExperimentError(SnakePinError, ValueError):
+    """An experiment description is invalid (unknown or bad parameter, bad sweep file).
+
+    Attributes:
+        parameter: Name of the offending parameter (or None).
+    """
+
+    def __init__(self, message: str, parameter: str | None = None):
+        self.parameter = parameter
+        super().__init__(message)
+
+
+class RunBudgetError(SimulationError):
+    """A run used more right-hand-side evaluations (or wall time) than its budget."""
+
+
+class TableLockedError(ExperimentError):
+    """Another process is writing the same sweep table (its OS lock is held)."""
+
+
+class ViewerError(SnakePinError, ValueError):
+    """A replay, export or video parameter is invalid (fps, speed, camera, frame count)."""
+
+
+class ForceModelError(SnakePinError, ValueError):
+    """An environment (ground or water force model) has invalid parameters or does not fit
+    the snake (wrong number of links, negative or NaN coefficients, eps <= 0)."""
+
+
+class PathError(SnakePinError, ValueError):
+    """A path is invalid (fewer than two way-points, repeated points, radius <= 0...)."""
+
+
+class GuidanceError(ControllerError):
+    """A guidance law parameter is invalid (look-ahead <= 0, sigma < 0...)."""
