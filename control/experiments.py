@@ -657,19 +657,15 @@ def _extras(traj, settle: float) -> dict:
     edot = np.asarray(s["theta_error_dot"])[after] if "theta_error_dot" in s else 0 * e
     f = np.asarray(s["f_theta"])[after] if "f_theta" in s else None
     z = traj.z[after]
-    n = traj.n_links
-    along = traj.x[after, n + 0]  # p_x: the path is the world x-axis
-    ta = t[after]
-    span = float(ta[-1] - ta[0])
+    from .metrics import mean_forward_speed  # the one definition of the forward speed
+
     return {
         "max_head_error_state_norm_after_settle": float(np.max(np.hypot(e, edot))),
         "max_abs_f_theta_after_settle_rad_per_s2": None if f is None else float(np.abs(f).max()),
         "max_phi_state_norm_after_settle": float(np.max(np.hypot(z[:, 0], z[:, 1])))
         if z.shape[1] >= 2
         else None,
-        "mean_forward_speed_after_settle_m_per_s": float((along[-1] - along[0]) / span)
-        if span > 0
-        else None,
+        "mean_forward_speed_after_settle_m_per_s": mean_forward_speed(traj, t_start=settle),
     }
 
 

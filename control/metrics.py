@@ -1,7 +1,10 @@
 """Measured outcomes of a path-following run, from a :class:`snake_pin.Trajectory`.
 
-The trajectory must come from :class:`control.PathFollowingController` (it
-needs the recorded signals ``q_error``, ``theta_error``, ``sum_beta``,
+This module is the one place where a run's outcomes are defined; other modules
+(e.g. :mod:`snake_control.experiments`) call these functions rather than
+recompute them. Except :func:`mean_forward_speed`, which needs only the states,
+the trajectory must come from :class:`snake_control.PathFollowingController`
+(it needs the recorded signals ``q_error``, ``theta_error``, ``sum_beta``,
 ``f_theta``, ``theta_error_dot``, ``theta_error_ddot`` and
 ``cross_track_error``).
 """
@@ -12,10 +15,12 @@ import math
 
 import numpy as np
 
-from snake_pin import SnakePinError, Trajectory
+from snake_pin import SnakePinError, StateLayout, Trajectory
 
 __all__ = [
     "joint_error_decay_rate",
+    "mean_forward_speed",
+    "path_direction",
     "path_following_summary",
     "reduced_dynamics_residual",
     "run_summary",
@@ -49,6 +54,59 @@ def _require(traj: Trajectory):
         )
 
 
+def path_direction(traj: Trajectory) -> np.ndarray:
+    """Unit direction of travel along the path, WORLD frame, shape (2,).
+
+    Read from ``traj.meta["controller"]["guidance"]["direction"]`` (what
+    :class:`snake_control.PathFollowingController` records); the world x-axis
+    when the trajectory does not say.
+    """
+    guidance = traj.meta.get("controller", {}).get("guidance", {})
+    d = np.asarray(guidance.get("direction", (1.0, 0.0)), dtype=float)
+    norm = float(np.linalg.norm(d)) if d.shape == (2,) else math.nan
+    if not math.isfinite(norm) or norm == 0.0:
+        raise SnakePinError(f"trajectory meta has a bad path direction {d.tolist()!r}")
+    return d / norm
+
+
+def mean_forward_speed(
+    traj: Trajectory, t_start: float | None = None, t_end: float | None = None
+) -> float | None:
+    """Mean forward speed of the robot's CM along the path direction [m/s].
+
+    Displacement over time between the first and the last sample in the window
+    ``t_start <= t <= t_end`` (the whole run by default), projected on the path
+    direction d of :func:`path_direction`::
+
+        v = d . (p(t_b) - p(t_a)) / (t_b - t_a)
+
+    with p the CM position (the state's (p_x, p_y)) [m] and t_a, t_b [s] the
+    window's first and last sample times. Motion across the path and the gait's
+    oscillation within the window do not count, only the net progress along it.
+
+    Args:
+        traj: Any run (only ``t``, ``x`` and ``meta`` are read).
+        t_start: Start of the window [s], or None for the first sample.
+        t_end: End of the window [s], or None for the last sample.
+
+    Returns:
+        The speed [m/s] (negative when the CM moved backwards along the path),
+        or None when the window holds fewer than two samples at distinct times.
+    """
+    t = np.asarray(traj.t, dtype=float)
+    mask = np.ones(t.shape, dtype=bool)
+    if t_start is not None:
+        mask &= t >= t_start
+    if t_end is not None:
+        mask &= t <= t_end
+    idx = np.flatnonzero(mask)
+    if idx.size < 2 or t[idx[-1]] <= t[idx[0]]:
+        return None
+    p = traj.x[:, StateLayout(traj.n_links).p]
+    a, b = idx[0], idx[-1]
+    return float(path_direction(traj) @ (p[b] - p[a]) / (t[b] - t[a]))
+
+
 def joint_error_decay_rate(
     traj: Trajectory, t_start: float = 0.5, t_end: float = 8.0, floor: float = 1e-8
 ) -> float:
@@ -72,6 +130,12 @@ def joint_error_decay_rate(
     return float(-slope)
 
 
+def _head_error_lhs(traj: Trajectory, k_theta_p: float, k_theta_d: float) -> np.ndarray:
+    """theta_tilde'' + k_theta_d theta_tilde' + k_theta_p theta_tilde, the left side of (33)."""
+    s = traj.signals
+    return s["theta_error_ddot"] + k_theta_d * s["theta_error_dot"] + k_theta_p * s["theta_error"]
+
+
 def reduced_dynamics_residual(
     traj: Trajectory, k_theta_p: float, k_theta_d: float, t_start: float = 0.0
 ) -> float | None:
@@ -83,14 +147,8 @@ def reduced_dynamics_residual(
     Uses the recorded signals, with f_Theta = (sum beta)(k_p phi_o + k_d phi_o').
     None when no sample lies after ``t_start``.
     """
-    s = traj.signals
     mask = traj.t >= t_start
-    res = (
-        s["theta_error_ddot"]
-        + k_theta_d * s["theta_error_dot"]
-        + k_theta_p * s["theta_error"]
-        - s["f_theta"]
-    )
+    res = _head_error_lhs(traj, k_theta_p, k_theta_d) - traj.signals["f_theta"]
     if not mask.any():
         return None
     return float(np.max(np.abs(res[mask])))
@@ -117,16 +175,14 @@ def path_following_summary(
         ``head_settle`` [rad], max |phi_o| [rad] and |phi_o_dot| [rad/s],
         initial / final / ultimate cross-track error [m], convergence time to
         ``path_tolerance`` [s] (None if never), forward distance along the path
-        [m] and mean speed [m/s], and the range of sum(beta).
+        [m] and :func:`mean_forward_speed` over the whole run [m/s] (None for
+        a run of one sample), and the range of sum(beta).
     """
     _require(traj)
     s = traj.signals
     t = traj.t
-    guidance = traj.meta.get("controller", {}).get("guidance", {})
-    direction = np.asarray(guidance.get("direction", (1.0, 0.0)))
-    n = traj.n_links
-    p = traj.x[:, n - 1 + 1 : n - 1 + 3]
-    along = p @ direction
+    p = traj.x[:, StateLayout(traj.n_links).p]
+    forward_distance = float(path_direction(traj) @ (p[-1] - p[0]))
     e = np.asarray(s["cross_track_error"])
     after_j = t >= joint_settle
     after_h = t >= head_settle
@@ -143,7 +199,6 @@ def path_following_summary(
     phi = traj.z[:, 0] if traj.z.shape[1] else np.zeros_like(t)
     dphi = traj.z[:, 1] if traj.z.shape[1] > 1 else np.zeros_like(t)
     sb = np.asarray(s["sum_beta"])
-    duration = float(t[-1] - t[0])
     return {
         "t_final_s": float(t[-1]),
         "max_joint_error_after_settle_rad": float(qerr[after_j].max()) if after_j.any() else None,
@@ -159,8 +214,8 @@ def path_following_summary(
         "final_to_initial_cross_track_ratio": float(abs(e[-1]) / abs(e[0])) if e[0] else None,
         "path_convergence_time_s": t_conv,
         "path_tolerance_m": path_tolerance,
-        "forward_distance_m": float(along[-1] - along[0]),
-        "mean_forward_speed_m_per_s": float((along[-1] - along[0]) / duration) if duration else 0.0,
+        "forward_distance_m": forward_distance,
+        "mean_forward_speed_m_per_s": mean_forward_speed(traj),
         "sum_beta_min": float(sb.min()),
         "sum_beta_max": float(sb.max()),
         "sum_beta_mean": float(sb.mean()),
@@ -198,9 +253,8 @@ def run_summary(
         "theta_tilde'' + k_theta_d theta_tilde' + k_theta_p theta_tilde = "
         "(sum beta)(k_p phi_o + k_d phi_o')"
     )
-    s = traj.signals
     settled = traj.t >= joint_settle
-    lhs = s["theta_error_ddot"] + k_td * s["theta_error_dot"] + k_tp * s["theta_error"]
+    lhs = _head_error_lhs(traj, k_tp, k_td)
     paper_form = -(k_p * traj.z[:, 0] + k_d * traj.z[:, 1])
     summary["paper_form_34_residual_after_settle"] = (
         float(np.max(np.abs(lhs - paper_form)[settled])) if settled.any() else None
