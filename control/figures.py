@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from snake_pin import OptionalDependencyError, Trajectory
+from snake_pin import OptionalDependencyError, StateLayout, Trajectory
 
-__all__ = ["FIGURE_FILES", "plot_paper_figures"]
+__all__ = ["FIGURE_FILES", "ZOOM_WINDOW", "coinciding_joint_groups", "plot_paper_figures"]
 
 #: File names of the figures, by the paper's figure number.
 FIGURE_FILES = {
@@ -23,6 +23,54 @@ FIGURE_FILES = {
     6: "fig6_head_angle.png",
     7: "fig7_path.png",
 }
+
+
+#: Width of the zoomed panels of Figs. 3 and 6 [s]: the last seconds of the run, so
+#: that the gait's oscillations (period 2 pi / omega = 2 s in Sec. VI) are readable
+#: on a 400 s run.
+ZOOM_WINDOW = 10.0
+
+
+def coinciding_joint_groups(q, q_ref, atol: float = 1e-6) -> list[tuple[int, ...]]:
+    """Joints whose angle AND reference coincide over the whole run, grouped.
+
+    For the lateral undulation the references of joints i and j coincide when
+    ``(j - i) delta`` is a multiple of 2 pi (e.g. q_1 and q_4 for delta = 120
+    deg); from the same initial angles the joints then follow the same curve,
+    and Fig. 4 draws each group once. The test is on the data, not on the gait
+    parameters, so joints that started apart are never merged.
+
+    Args:
+        q: Joint angles (T, n) [rad].
+        q_ref: Their references (T, n) [rad].
+        atol: Largest difference still counted as equal [rad]; the default is
+            far above the solver's error (identical curves differ by ~1e-15)
+            and far below what a plot can show.
+
+    Returns:
+        Groups of 0-based joint indices, each sorted, ordered by their first joint;
+        every joint is in exactly one group.
+    """
+    q = np.asarray(q, dtype=float)
+    q_ref = np.asarray(q_ref, dtype=float)
+    groups: list[list[int]] = []
+    for i in range(q.shape[1]):
+        for g in groups:
+            j = g[0]
+            if (
+                np.max(np.abs(q[:, i] - q[:, j]), initial=0.0) <= atol
+                and np.max(np.abs(q_ref[:, i] - q_ref[:, j]), initial=0.0) <= atol
+            ):
+                g.append(i)
+                break
+        else:
+            groups.append([i])
+    return [tuple(g) for g in groups]
+
+
+def _late(t: np.ndarray) -> np.ndarray:
+    """Samples of the zoomed panels: the last ZOOM_WINDOW s, and at most the second half."""
+    return t >= max(t[-1] - ZOOM_WINDOW, min(20.0, 0.5 * t[-1]))
 
 
 def _pyplot():
@@ -66,43 +114,69 @@ def plot_paper_figures(traj: Trajectory, out_dir: str | os.PathLike, dpi: int = 
         plt.close(fig)
         written.append(path)
 
-    # Fig. 3: the compensator states.
-    fig, ax = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    ax[0].plot(t, traj.z[:, 0], label=r"$\phi_o$")
-    ax[0].set_ylabel(r"$\phi_o$ [rad]")
-    ax[1].plot(t, traj.z[:, 1], color="C1", label=r"$\dot\phi_o$")
-    ax[1].set_ylabel(r"$\dot\phi_o$ [rad/s]")
-    ax[1].set_xlabel("time [s]")
-    for a in ax:
+    # Fig. 3: the compensator states, whole run (left) and its last seconds (right).
+    fig, ax = plt.subplots(
+        2, 2, figsize=(10, 5), sharex="col", gridspec_kw={"width_ratios": [3, 1]}
+    )
+    late = _late(t)
+    for row, (values, color, name, unit) in enumerate(
+        [(traj.z[:, 0], "C0", r"\phi_o", "rad"), (traj.z[:, 1], "C1", r"\dot\phi_o", "rad/s")]
+    ):
+        ax[row, 0].plot(t, values, color=color, lw=0.8, label=f"${name}$")
+        ax[row, 0].set_ylabel(f"${name}$ [{unit}]")
+        ax[row, 0].legend(loc="upper right")
+        ax[row, 1].plot(t[late], values[late], color=color, lw=1.0)
+    ax[0, 1].set_title(f"last {t[-1] - t[late][0]:g} s", fontsize=10)
+    ax[1, 0].set_xlabel("time [s]")
+    ax[1, 1].set_xlabel("time [s]")
+    for a in ax.flat:
         a.grid(alpha=0.3)
-        a.legend(loc="upper right")
     fig.suptitle("Fig. 3: dynamic compensator states")
     save(fig, 3)
 
-    # Fig. 4: joints vs references, and the tracking errors.
+    # Fig. 4: joints vs references, and the tracking errors. Joints that coincide
+    # (phase difference a multiple of 2 pi) are drawn once and labelled together.
     fig, ax = plt.subplots(2, 1, figsize=(7, 6))
     t_zoom = t <= min(t[-1], 20.0)
-    for i in range(n_joints):
-        (line,) = ax[0].plot(t[t_zoom], traj.x[t_zoom, i], label=f"$q_{i + 1}$")
+    q = traj.x[:, StateLayout(traj.n_links).q]
+    groups = coinciding_joint_groups(q, s["q_ref"])
+    for g in groups:
+        i = g[0]
+        names = ", ".join(str(j + 1) for j in g)
+        (line,) = ax[0].plot(
+            t[t_zoom], q[t_zoom, i], label=", ".join(f"$q_{{{j + 1}}}$" for j in g)
+        )
         ax[0].plot(
             t[t_zoom],
             s["q_ref"][t_zoom, i],
             "--",
             color=line.get_color(),
-            label=rf"$q_{{ref,{i + 1}}}$",
+            label=", ".join(rf"$q_{{ref,{j + 1}}}$" for j in g),
         )
+        err = np.max(np.abs(s["q_error"][:, list(g)]), axis=1)
         ax[1].semilogy(
             t,
-            np.abs(s["q_error"][:, i]) + 1e-16,
+            err + 1e-16,
             color=line.get_color(),
-            label=rf"$|\tilde q_{i + 1}|$",
+            label=rf"$|\tilde q_{{{names}}}|$" if len(g) == 1 else rf"$\max|\tilde q_{{{names}}}|$",
         )
     ax[0].set_ylabel("joint angle [rad]")
     ax[0].set_xlabel("time [s]")
     ax[0].set_title("joints (solid) and references (dashed), first 20 s", fontsize=10)
     ax[0].legend(ncol=2, fontsize=8, loc="upper right")
+    solver = traj.meta.get("solver", {})
     ax[1].set_ylabel(r"$|\tilde q_i|$ [rad]")
     ax[1].set_xlabel("time [s]")
+    tol = ", ".join(f"{k} = {solver[k]:g}" for k in ("rtol", "atol") if k in solver)
+    if "atol" in solver:
+        ax[1].axhline(solver["atol"], color="k", ls=":", lw=1.0)
+    if tol:
+        ax[1].annotate(
+            f"the error floor is the ODE solver's tolerance ({tol}), not the controller",
+            xy=(0.02, 0.04),
+            xycoords="axes fraction",
+            fontsize=7,
+        )
     ax[1].legend(fontsize=8, loc="upper right")
     for a in ax:
         a.grid(alpha=0.3)
@@ -138,9 +212,9 @@ def plot_paper_figures(traj: Trajectory, out_dir: str | os.PathLike, dpi: int = 
     ax[1].set_ylabel(r"$\tilde\theta=\theta_{ref}-\theta_N$ [rad]")
     ax[1].set_xlabel("time [s]")
     inset = ax[1].inset_axes([0.35, 0.12, 0.6, 0.5])
-    late = t >= min(20.0, t[-1] / 2)
+    late = _late(t)
     inset.plot(t[late], s["theta_error"][late], color="C3", lw=0.8)
-    inset.set_title(r"$\tilde\theta$ after the transient [rad]", fontsize=8)
+    inset.set_title(rf"$\tilde\theta$ over the last {t[-1] - t[late][0]:g} s [rad]", fontsize=8)
     inset.tick_params(labelsize=7)
     for a in ax:
         a.grid(alpha=0.3)
@@ -149,7 +223,7 @@ def plot_paper_figures(traj: Trajectory, out_dir: str | os.PathLike, dpi: int = 
 
     # Fig. 7: CM path in the plane.
     fig, ax = plt.subplots(figsize=(7, 4))
-    p = traj.x[:, n_joints + 1 : n_joints + 3]
+    p = traj.x[:, StateLayout(traj.n_links).p]
     ax.plot(p[:, 0], p[:, 1], color="C0", label="CM of the robot")
     ax.plot(p[0, 0], p[0, 1], "o", color="C0", label="start")
     guidance = traj.meta.get("controller", {}).get("guidance", {})
