@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from snake_pin import OptionalDependencyError, StateLayout, Trajectory
+from snake_pin import OptionalDependencyError, Trajectory
 
 __all__ = ["FIGURE_FILES", "ZOOM_WINDOW", "coinciding_joint_groups", "plot_paper_figures"]
 
@@ -84,15 +84,6 @@ def _pyplot():
     return plt
 
 
-def _link_angles(x: np.ndarray) -> np.ndarray:
-    """theta_1..theta_N (T, N) from x (T, N+2): theta_i = theta_N + sum_{j>=i} q_j."""
-    n_joints = x.shape[1] - 3
-    q = x[:, :n_joints]
-    tails = np.cumsum(q[:, ::-1], axis=1)[:, ::-1]
-    theta_n = x[:, n_joints : n_joints + 1]
-    return np.hstack([theta_n + tails, theta_n])
-
-
 def plot_paper_figures(traj: Trajectory, out_dir: str | os.PathLike, dpi: int = 150) -> list[Path]:
     """Write Figures 3-7 of the paper for ``traj`` into ``out_dir``.
 
@@ -104,7 +95,6 @@ def plot_paper_figures(traj: Trajectory, out_dir: str | os.PathLike, dpi: int = 
     out.mkdir(parents=True, exist_ok=True)
     t = traj.t
     s = traj.signals
-    n_joints = traj.n_links - 1
     written = []
 
     def save(fig, number):
@@ -138,7 +128,7 @@ def plot_paper_figures(traj: Trajectory, out_dir: str | os.PathLike, dpi: int = 
     # (phase difference a multiple of 2 pi) are drawn once and labelled together.
     fig, ax = plt.subplots(2, 1, figsize=(7, 6))
     t_zoom = t <= min(t[-1], 20.0)
-    q = traj.x[:, StateLayout(traj.n_links).q]
+    q = traj.q
     groups = coinciding_joint_groups(q, s["q_ref"])
     for g in groups:
         i = g[0]
@@ -164,7 +154,7 @@ def plot_paper_figures(traj: Trajectory, out_dir: str | os.PathLike, dpi: int = 
     ax[0].set_xlabel("time [s]")
     ax[0].set_title("joints (solid) and references (dashed), first 20 s", fontsize=10)
     ax[0].legend(ncol=2, fontsize=8, loc="upper right")
-    solver = traj.meta.get("solver", {})
+    solver = traj.meta.solver
     ax[1].set_ylabel(r"$|\tilde q_i|$ [rad]")
     ax[1].set_xlabel("time [s]")
     tol = ", ".join(f"{k} = {solver[k]:g}" for k in ("rtol", "atol") if k in solver)
@@ -185,7 +175,7 @@ def plot_paper_figures(traj: Trajectory, out_dir: str | os.PathLike, dpi: int = 
 
     # Fig. 5: link angles, head highlighted.
     fig, ax = plt.subplots(figsize=(7, 4))
-    theta = _link_angles(traj.x)
+    theta = traj.link_angles
     for i in range(traj.n_links):
         head = i == traj.n_links - 1
         ax.plot(
@@ -204,7 +194,7 @@ def plot_paper_figures(traj: Trajectory, out_dir: str | os.PathLike, dpi: int = 
 
     # Fig. 6: head angle vs reference, and the error.
     fig, ax = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    ax[0].plot(t, traj.x[:, n_joints], label=r"$\theta_N$")
+    ax[0].plot(t, traj.theta_n, label=r"$\theta_N$")
     ax[0].plot(t, s["theta_ref"], "--", label=r"$\theta_{ref}$")
     ax[0].set_ylabel("head angle [rad]")
     ax[0].legend(loc="upper right")
@@ -223,10 +213,10 @@ def plot_paper_figures(traj: Trajectory, out_dir: str | os.PathLike, dpi: int = 
 
     # Fig. 7: CM path in the plane.
     fig, ax = plt.subplots(figsize=(7, 4))
-    p = traj.x[:, StateLayout(traj.n_links).p]
+    p = traj.p
     ax.plot(p[:, 0], p[:, 1], color="C0", label="CM of the robot")
     ax.plot(p[0, 0], p[0, 1], "o", color="C0", label="start")
-    guidance = traj.meta.get("controller", {}).get("guidance", {})
+    guidance = traj.meta.controller.get("guidance", {})
     p0 = np.asarray(guidance.get("point", (0.0, 0.0)))
     d = np.asarray(guidance.get("direction", (1.0, 0.0)))
     span = np.array([p[:, 0].min() - 0.2, p[:, 0].max() + 0.2])

@@ -13,6 +13,8 @@ import numpy as np
 
 from snake_pin.errors import ControllerError
 
+from .kernels import lateral_undulation
+
 __all__ = ["LateralUndulation"]
 
 
@@ -56,6 +58,4 @@ class LateralUndulation:
         Returns:
             Three (n_joints,) arrays [rad], [rad/s], [rad/s^2].
         """
-        phase = self.omega * t + np.arange(n_joints) * self.delta
-        s, c = np.sin(phase), np.cos(phase)
-        return self.alpha * s, self.alpha * self.omega * c, -self.alpha * self.omega**2 * s
+        return lateral_undulation(float(t), int(n_joints), self.alpha, self.omega, self.delta)

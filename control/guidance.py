@@ -22,6 +22,7 @@ import numpy as np
 from snake_pin.errors import ControllerError
 
 from .joint_tracking import positive_gain
+from .kernels import los_terms
 
 __all__ = ["LOSGuidance"]
 
@@ -77,12 +78,22 @@ class LOSGuidance:
             p_dot: CM velocity (2,) [m/s].
             p_ddot: CM acceleration (2,) [m/s^2] (from the model: (f_x, f_y)).
         """
-        n = self._normal
-        u = (n[0] * (p[0] - self.point[0]) + n[1] * (p[1] - self.point[1])) / self.look_ahead
-        du = (n[0] * p_dot[0] + n[1] * p_dot[1]) / self.look_ahead
-        ddu = (n[0] * p_ddot[0] + n[1] * p_ddot[1]) / self.look_ahead
-        w = 1.0 + u * u
-        theta = self.path_angle - math.atan(u)
-        dtheta = -du / w
-        ddtheta = -ddu / w + 2.0 * u * du * du / (w * w)
-        return theta, dtheta, ddtheta
+        theta, dtheta, dd0, gx, gy = self.terms(p, p_dot)
+        return theta, dtheta, dd0 + gx * p_ddot[0] + gy * p_ddot[1]
+
+    def terms(self, p, p_dot) -> tuple[float, float, float, float, float]:
+        """(theta_ref, theta_ref', dd0, g_x, g_y) with theta_ref'' = dd0 + g . p_ddot.
+
+        Args:
+            p: CM position (2,) [m], WORLD frame.
+            p_dot: CM velocity (2,) [m/s], WORLD frame.
+
+        Returns:
+            [rad], [rad/s], [rad/s^2] and the gradient g [rad/m] (theta_ref'' is linear in
+            the CM acceleration, so a controller whose model has added mass can solve for it).
+        """
+        nx, ny = -self.direction[1], self.direction[0]
+        e = nx * (p[0] - self.point[0]) + ny * (p[1] - self.point[1])
+        e_dot = nx * p_dot[0] + ny * p_dot[1]
+        theta, dtheta, dd0, k = los_terms(self.path_angle, e, e_dot, self.look_ahead)
+        return theta, dtheta, dd0, k * nx, k * ny

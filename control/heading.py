@@ -33,13 +33,15 @@ import numpy as np
 from snake_pin.errors import ControllerError
 
 from .joint_tracking import positive_gain
+from .kernels import compensator
+from .kernels import wrap_angle as _wrap
 
 __all__ = ["HeadingController", "compensator_acceleration", "head_error_perturbation", "wrap_angle"]
 
 
 def wrap_angle(a: float) -> float:
     """Wrap an angle to [-pi, pi) [rad]."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+    return float(_wrap(float(a)))
 
 
 @dataclass(frozen=True)
@@ -103,11 +105,13 @@ def compensator_acceleration(
     Raises:
         ControllerError: If sum(beta) is zero (the compensator is undefined).
     """
-    sum_beta = float(np.sum(beta))
-    if abs(sum_beta) < 1e-12:
+    beta = np.asarray(beta, dtype=float)
+    e = np.asarray(ddS + k_d * (dS - dq) + k_p * (S - q), dtype=float)
+    out = compensator(beta, float(f_theta_n), e, float(phi_o), float(dphi_o), float(sigma),
+                      float(k_p), float(k_d))  # fmt: skip
+    if math.isnan(out):
         raise ControllerError("sum(beta) = 0: the dynamic compensator (29) is undefined here")
-    inner = ddS + k_d * dS + k_p * S - k_p * q - k_d * dq + 2.0 * k_p * phi_o + 2.0 * k_d * dphi_o
-    return (-f_theta_n - float(beta @ inner) + sigma) / sum_beta
+    return float(out)
 
 
 def head_error_perturbation(sum_beta: float, phi_o, dphi_o, k_p: float, k_d: float):

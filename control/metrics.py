@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from snake_pin import SnakePinError, StateLayout, Trajectory
+from snake_pin import SnakePinError, Trajectory
 
 __all__ = [
     "joint_error_decay_rate",
@@ -57,11 +57,11 @@ def _require(traj: Trajectory):
 def path_direction(traj: Trajectory) -> np.ndarray:
     """Unit direction of travel along the path, WORLD frame, shape (2,).
 
-    Read from ``traj.meta["controller"]["guidance"]["direction"]`` (what
+    Read from ``traj.meta.controller["guidance"]["direction"]`` (what
     :class:`snake_control.PathFollowingController` records); the world x-axis
     when the trajectory does not say.
     """
-    guidance = traj.meta.get("controller", {}).get("guidance", {})
+    guidance = traj.meta.controller.get("guidance", {})
     d = np.asarray(guidance.get("direction", (1.0, 0.0)), dtype=float)
     norm = float(np.linalg.norm(d)) if d.shape == (2,) else math.nan
     if not math.isfinite(norm) or norm == 0.0:
@@ -102,7 +102,7 @@ def mean_forward_speed(
     idx = np.flatnonzero(mask)
     if idx.size < 2 or t[idx[-1]] <= t[idx[0]]:
         return None
-    p = traj.x[:, StateLayout(traj.n_links).p]
+    p = traj.p
     a, b = idx[0], idx[-1]
     return float(path_direction(traj) @ (p[b] - p[a]) / (t[b] - t[a]))
 
@@ -181,7 +181,7 @@ def path_following_summary(
     _require(traj)
     s = traj.signals
     t = traj.t
-    p = traj.x[:, StateLayout(traj.n_links).p]
+    p = traj.p
     forward_distance = float(path_direction(traj) @ (p[-1] - p[0]))
     e = np.asarray(s["cross_track_error"])
     after_j = t >= joint_settle
@@ -266,11 +266,15 @@ def run_summary(
     ]
     summary["paper_a_hat_is_hurwitz"] = bool(report.paper_is_hurwitz)
     summary["exact_reduced_is_hurwitz"] = bool(report.exact_is_hurwitz)
-    for key in ("snake", "controller", "initial_state", "solver"):
-        if key in traj.meta:
-            summary[key] = traj.meta[key]
-    summary["rhs_evaluations"] = traj.meta.get("n_rhs")
-    summary["wall_time_s"] = traj.meta.get("wall_time")
+    meta = traj.meta
+    summary["plant"] = {k: v for k, v in meta.plant.items() if k != "urdf_text"}
+    summary["environment"] = meta.environment
+    summary["controller"] = meta.controller
+    summary["solver"] = meta.solver
+    if "initial_state" in meta.extra:
+        summary["initial_state"] = meta.extra["initial_state"]
+    summary["rhs_evaluations"] = meta.n_rhs
+    summary["wall_time_s"] = meta.wall_time
     return summary
 
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 
+from snake_pin import Snake
+
 from .gaits import LateralUndulation
 from .guidance import LOSGuidance
 from .heading import HeadingController
@@ -49,10 +51,11 @@ JOINT_SETTLE = 10.0  # [s] joint errors are judged after this time
 HEAD_SETTLE = 20.0  # [s] head-angle errors are judged after this time
 
 
-def paper_controller(n_links: int) -> PathFollowingController:
-    """The path-following controller with the paper's gait, gains and Delta."""
+def paper_controller(model: Snake) -> PathFollowingController:
+    """The path-following controller with the paper's gait, gains and Delta, built on
+    ``model`` (the controller's model of the robot)."""
     return PathFollowingController(
-        n_links,
+        model,
         gait=LateralUndulation(alpha=ALPHA, omega=OMEGA, delta=DELTA),
         tracking=JointTracking(k_p=K_P, k_d=K_D),
         heading=HeadingController(k_theta_p=K_THETA_P, k_theta_d=K_THETA_D),

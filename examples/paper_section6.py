@@ -29,6 +29,7 @@ from snake_control.scenario import (
     THETA_N0,
     paper_controller,
 )
+from snake_pin.io import atomic_write_text
 
 # The paper's parameters (gait, gains, Delta) and the project's reference initial
 # state live in snake_control.scenario, shared with the snake-pin command line.
@@ -37,7 +38,7 @@ from snake_control.scenario import (
 def build(design: str = "paper"):
     """The snake and the paper's controller."""
     snake = snake_pin.load(design)
-    controller = paper_controller(snake.n_links)
+    controller = paper_controller(snake)
     return snake, controller
 
 
@@ -89,10 +90,11 @@ def main(argv=None) -> int:
     traj.save(out / "trajectory.npz")
     figures = plot_paper_figures(traj, out)
     summary = summarize(snake, controller, traj)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     print(
-        f"simulated {args.t_final:g} s in {time.perf_counter() - start:.1f} s "
-        f"({traj.meta['n_rhs']} RHS evaluations)"
+        f"simulated {args.t_final:g} s: integration {traj.meta.wall_time:.2f} s "
+        f"({traj.meta.n_rhs} RHS evaluations), {time.perf_counter() - start:.1f} s in all "
+        "(model, figures and files included)"
     )
     print("\n".join(summary_lines(summary)))
     print(

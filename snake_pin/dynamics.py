@@ -1,38 +1,24 @@
-"""The Snake: exact planar dynamics from Pinocchio plus viscous link friction.
+"""The Snake: exact planar dynamics from Pinocchio plus the forces of its environment.
 
 Equations of motion in the paper's coordinates (7)::
 
     M(x) xddot + C(x, xdot) xdot = B tau - tau_ext,   B = [I_{N-1}; 0_{3 x (N-1)}]
 
-Pinocchio supplies the mass matrix (CRBA), the nonlinear effects and the
-articulated-body forward dynamics in its own coordinates (q, v); the
-friction force of each link is applied at its CM through the LOCAL Jacobian
-of the link's CM frame (x-axis along the link), eqs. (9)-(11):
+Pinocchio supplies the mass matrix (CRBA) and the nonlinear effects in its own
+coordinates (q, v); the environment's force on each link acts at its CM through the
+link's CM frame (x-axis along the link), eqs. (9)-(11) for the paper's viscous ground:
 
-    (v_t, v_n) = J_i^LOCAL[:2] v,   f_i = -(c_t v_t, c_n v_n),   F_fric = sum_i J_i^T f_i
+    (v_t, v_n) = J_i^LOCAL[:2] v,   f_i = -(c_t v_t, c_n v_n),   F_env = sum_i J_i^T f_i
 
-and everything is mapped to x through xdot = T(q) v (see :mod:`snake_pin.state`).
-
-How it is computed (the results are the same to rounding; tests/test_fast_paths.py
-checks them against the straightforward path to 1e-12):
-
-* The dynamics are invariant under translations of the plane (no gravity), so
-  Pinocchio is called at the configuration with the root at the origin, and
-  v = T^-1 xdot comes from M's momentum rows (no T^-1, no CM Jacobian).
-* p is the CM, so M_x's p block is m I and decouples from the angles, C's p rows
-  vanish and p_ddot is the total friction force over m: the angular equations are
-  Pinocchio's with the root's linear velocity eliminated (``cm_reduced_terms``).
-* The friction J_i^T f_i, summed over links, is a closed-form planar sum over the CM
-  frames (:class:`snake_pin.state.PlanarChain`; the same Jacobians as Pinocchio's
-  ``getFrameJacobian(..., LOCAL)``, without a call per link). :meth:`Snake.cm_jacobians`
-  and :meth:`Snake.friction_force_pin` keep the per-frame Pinocchio computation.
-* :meth:`Snake.factored_linearization`, what the controller calls once per
-  right-hand side, needs beta, f and psi(vartheta) only; for a few links it runs
-  straight-line Python generated for the snake at construction
-  (:func:`snake_pin.linearization.scalar_linearization`), since numpy's per-call overhead
-  exceeds the arithmetic there.
-* :meth:`Snake.forward_dynamics` stays on Pinocchio's ABA, an independent path from the
-  CRBA of the other methods.
+How it is computed: one evaluation is two Pinocchio calls (``crba``,
+``nonLinearEffects``) at the configuration with the root at the origin (the dynamics
+are invariant under translations of the plane) and three compiled kernels of
+:mod:`snake_pin.kernels` (configuration, velocity, then the reduction to the paper's
+coordinates, the environment's forces through the planar CM Jacobians and the partial
+linearisation), with one code path for every N. The per-frame Pinocchio computation
+(``getFrameJacobian`` in LOCAL, ``aba``) is kept in :meth:`Snake.cm_jacobians`,
+:meth:`Snake.friction_force_pin` and :meth:`Snake.aba_pin`; the tests check the kernels
+against it and against the independent closed-form model to 1e-12.
 """
 
 from __future__ import annotations
@@ -40,32 +26,21 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
+from . import kernels
 from .design import SnakeDesign
-from .errors import FrictionError, StateError, URDFError
-from .linearization import (
-    FactoredLinearization,
-    PartialLinearization,
-    ScalarSpec,
-    cm_reduced_terms,
-    factored_linearization,
-    reduced_linearization,
-    scalar_linearization,
-)
+from .environments import Environment, EnvironmentTables, ViscousGround
+from .errors import ForceModelError, FrictionError, StateError, URDFError
+from .linearization import PartialLinearization
 from .model import SnakeModel, build_snake_model
-from .state import StateLayout, StateMap, check_vector
+from .state import StateLayout, StateMap, check_vector, kernel_geometry
 from .urdf import read_friction, urdf_string
 
-__all__ = ["SCALAR_MAX_LINKS", "Snake"]
-
-#: Snakes with at most this many links take the pure-Python path of
-#: :meth:`Snake.factored_linearization` (Python numbers instead of numpy arrays: numpy's
-#: per-call overhead dominates for a few links); longer ones the numpy path. Chosen
-#: from benchmarks/bench.py, where the two cost the same near N = 20.
-SCALAR_MAX_LINKS = 20
+__all__ = ["DynamicsTerms", "Snake"]
 
 # CRBA's WORLD variant gives the same M as LOCAL (to 1e-15 relative) and is ~2.5x faster
 # at N = 64 (measured with benchmarks/bench.py, Pinocchio 4.1); it is equal at N = 4.
@@ -73,27 +48,42 @@ _CRBA_CONVENTION = pin.Convention.WORLD
 _F64 = np.dtype(np.float64)
 
 
-def _per_link(value, n_links: int, name: str, link_names) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        arr = np.full(n_links, float(arr))
-    if arr.shape != (n_links,):
-        raise FrictionError(
-            f"{name} must be one number or {n_links} numbers (one per link, tail first: "
-            f"{', '.join(link_names)}), got shape {arr.shape}"
-        )
-    if not np.all(np.isfinite(arr)) or np.any(arr < 0):
-        raise FrictionError(f"{name} must be finite and >= 0 [N s/m], got {arr}")
+def _readonly(value) -> np.ndarray:
+    arr = np.array(value, dtype=float)
+    arr.setflags(write=False)
     return arr
 
 
-class Snake:
-    """A planar snake robot: Pinocchio model, state maps, dynamics and friction.
+class DynamicsTerms(NamedTuple):
+    """The equations of motion at one state, in the paper's coordinates.
 
-    Build one with :meth:`from_design` or :meth:`from_urdf`. All methods take
-    the paper's state ``x = [q_1..q_{N-1}, theta_N, p_x, p_y]`` and ``xdot``
-    (see :class:`snake_pin.StateLayout`). The Pinocchio ``data`` is owned by
-    this object: do not share one Snake between threads.
+    ``mass_matrix @ xddot + bias = [tau; 0, 0, 0]``, and their partial linearisation
+    (14)-(18): ``alpha @ qddot + zeta = tau``, ``(theta_N, p)'' = f + coupling @ qddot``.
+
+    Attributes:
+        mass_matrix: M_x (N+2, N+2) [kg, kg m, kg m^2] (added mass included).
+        bias: h_x = C xdot - F_env (N+2,) [N m, N].
+        alpha: (N-1, N-1) [kg m^2]; zeta: (N-1,) [N m].
+        coupling: (3, N-1) -m22^-1 m21; row 0 is beta [-].
+        f: (3,) [f_thetaN, f_x, f_y] [rad/s^2, m/s^2, m/s^2].
+    """
+
+    mass_matrix: np.ndarray
+    bias: np.ndarray
+    alpha: np.ndarray
+    zeta: np.ndarray
+    coupling: np.ndarray
+    f: np.ndarray
+
+
+class Snake:
+    """A planar snake robot in its environment: Pinocchio model, state maps, dynamics.
+
+    Build one with :meth:`from_design` or :meth:`from_urdf`. All methods take the paper's
+    state ``x = [q_1..q_{N-1}, theta_N, p_x, p_y]`` and ``xdot`` (see
+    :class:`snake_pin.StateLayout`). The physical parameters are read-only; a snake with
+    other parameters is another Snake (:meth:`with_environment`). The Pinocchio ``data``
+    is scratch space owned by this object: do not share one Snake between threads.
 
     Attributes:
         model: The ``pin.Model`` (planar root joint, gravity zero).
@@ -101,8 +91,7 @@ class Snake:
         layout: Named slices of x.
         link_names: URDF names of the links, tail (1) to head (N).
         joint_names: URDF names of the joints, joint i between links i and i+1.
-        link_lengths, link_masses, link_inertias: Per link, tail first [m], [kg], [kg m^2].
-        c_t, c_n: Friction coefficients per link [N s/m].
+        environment: The :class:`snake_pin.environments.Environment` acting on the links.
         design: The :class:`SnakeDesign` it was built from, or None for a URDF.
         source: Path of the URDF, or ``"<design NAME>"``.
     """
@@ -110,11 +99,15 @@ class Snake:
     def __init__(
         self,
         snake_model: SnakeModel,
-        c_t,
-        c_n,
+        environment: Environment,
         design: SnakeDesign | None = None,
         source: str = "<string>",
     ):
+        if not isinstance(environment, Environment):
+            raise ForceModelError(
+                f"environment must be a snake_pin.environments.Environment, got "
+                f"{type(environment).__name__}"
+            )
         self.snake_model = snake_model
         self.model = snake_model.model
         self.data = self.model.createData()
@@ -122,70 +115,82 @@ class Snake:
         self.map = StateMap(snake_model, self.data)
         self.link_names = snake_model.link_names
         self.joint_names = snake_model.joint_names
-        self.c_t = _per_link(c_t, self.n_links, "c_t", self.link_names)
-        self.c_n = _per_link(c_n, self.n_links, "c_n", self.link_names)
         self.design = design
         self.source = source
-        self._friction_diag = np.column_stack([self.c_t, self.c_n]).reshape(-1)
+        #: The URDF text it was loaded from (None for a design).
+        self.urdf_text: str | None = None
+        self._geometry = kernel_geometry(snake_model)
+        self._size = self.layout.size
+        self._tau_shape = (self.n_joints,)
+        self._set_environment(environment)
         self._frames = snake_model.cm_frame_ids
-        # the fast path (see _reduced): viscous friction in the complex form of PlanarChain
-        self._chain = self.map.chain
-        self._neg_c = -np.column_stack([self.c_t, self.c_n]).reshape(-1)
-        self._q_buf = pin.neutral(self.model)
-        self._q_buf[:2] = 0.0
-        self._P_T = np.ascontiguousarray(self.map.P.T)
-        self._G_T = np.ascontiguousarray(self.map.G.T)
-        jpos = self.map.joint_pos
-        self._joint_pos = None if np.array_equal(jpos, np.arange(self.n_joints)) else jpos
-        self._joint_sign = self.map._sign  # one float when all joints have the same sign
-        # factored_linearization: generated straight-line Python for a few links
-        self._scalar = None
-        self.scalar_source = None  # the generated code, for N <= SCALAR_MAX_LINKS
-        if self.n_links <= SCALAR_MAX_LINKS:
-            (self._scalar, self._scalar_friction, self._scalar_forward, self.scalar_source) = (
-                scalar_linearization(self._scalar_spec(), self.model, self.data, _CRBA_CONVENTION)
-            )
+        self._no_environment = EnvironmentTables.empty(self.n_links)
+        # scratch buffers of the compiled path (like Pinocchio's data): q, v and the terms
+        n, nj = self.n_links + 2, self.n_joints
+        self._q = np.zeros(self.model.nq)
+        self._v = np.zeros(self.model.nv)
+        self._terms = DynamicsTerms(np.zeros((n, n)), np.zeros(n), np.zeros((nj, nj)),
+                                    np.zeros(nj), np.zeros((3, nj)), np.zeros(3))  # fmt: skip
+        self._memo_key: bytes | None = None
 
-    def _scalar_spec(self) -> ScalarSpec:
-        smap, chain = self.map, self._chain
-        joints = tuple(
-            (float(d), float(c), float(hp), int(iq), bool(iq in smap._unbounded_q), int(pos))
-            for d, c, hp, iq, pos in zip(
-                smap.d,
-                smap.c,
-                smap.head_path,
-                [self.model.joints[j].idx_q for j in self.snake_model.joint_ids],
-                smap.joint_pos,
-                strict=True,
-            )
-        )
-        template = pin.neutral(self.model)
-        template[:2] = 0.0
-        return ScalarSpec(
-            n_links=self.n_links,
-            joints=joints,
-            q_template=tuple(template.tolist()),
-            head_offset=float(smap.head_offset),
-            total_mass=chain.total_mass,
-            head_side=tuple(chain._head_i),
-            tail_side=tuple(chain._tail_i),
-            mu=tuple(chain._mu),
-            c_t=tuple(self.c_t.tolist()),
-            c_n=tuple(self.c_n.tolist()),
-        )
+    def _set_environment(self, environment: Environment) -> None:
+        self._environment = environment
+        self._tables = environment.tables(self.n_links, self.snake_model.masses)
+
+    @property
+    def environment(self) -> Environment:
+        """The environment acting on the links (read-only; see :meth:`with_environment`)."""
+        return self._environment
+
+    def with_environment(self, environment: Environment) -> Snake:
+        """The same robot in another environment (a new Snake; this one is unchanged)."""
+        other = Snake(self.snake_model, environment, design=self.design, source=self.source)
+        other.urdf_text = self.urdf_text
+        return other
+
+    @property
+    def c_t(self) -> np.ndarray:
+        """Tangential viscous coefficients per link [N s/m] (read-only): the sum over the
+        environment's viscous components, current-relative drag included."""
+        return self._viscous_column(0)
+
+    @property
+    def c_n(self) -> np.ndarray:
+        """Normal viscous coefficients per link [N s/m] (read-only), as :attr:`c_t`."""
+        return self._viscous_column(1)
+
+    def _viscous_column(self, column: int) -> np.ndarray:
+        lp, gp = self._tables
+        return _readonly(lp[self._tables.kinds == kernels.VISCOUS, :, column].sum(axis=0))
 
     # -- construction ---------------------------------------------------
     @classmethod
-    def from_design(cls, design: SnakeDesign) -> Snake:
-        """Build the snake of a :class:`SnakeDesign` (through its generated URDF)."""
+    def from_design(cls, design: SnakeDesign, environment: Environment | None = None) -> Snake:
+        """Build the snake of a :class:`SnakeDesign` (through its generated URDF).
+
+        Args:
+            design: The design.
+            environment: The forces on the links; default the design's viscous ground
+                ``ViscousGround(design.c_t, design.c_n)``.
+        """
         if not isinstance(design, SnakeDesign):
             raise TypeError(f"expected a SnakeDesign, got {type(design).__name__}")
         text = urdf_string(design)
         sm = build_snake_model(text, source=f"<design {design.name}>")
-        return cls(sm, design.c_t, design.c_n, design=design, source=f"<design {design.name}>")
+        if environment is None:
+            environment = ViscousGround(c_t=tuple(design.c_t), c_n=tuple(design.c_n))
+        return cls(sm, environment, design=design, source=f"<design {design.name}>")
 
     @classmethod
-    def from_urdf(cls, path: str | os.PathLike, *, c_t=None, c_n=None, head: str = "tip") -> Snake:
+    def from_urdf(
+        cls,
+        path: str | os.PathLike,
+        *,
+        c_t=None,
+        c_n=None,
+        head: str = "tip",
+        environment: Environment | None = None,
+    ) -> Snake:
         """Load a snake from a URDF file.
 
         Args:
@@ -196,6 +201,8 @@ class Snake:
             c_n: Normal friction coefficient(s) [N s/m], likewise.
             head: ``"tip"`` (the link farthest from the URDF root, default) or
                 ``"root"`` (the URDF root link is the head).
+            environment: The forces on the links; when given, c_t, c_n and the URDF's
+                ``<viscous_friction>`` are not used.
 
         Raises:
             URDFError: The file is missing or not a planar snake (subclasses
@@ -209,22 +216,28 @@ class Snake:
             raise URDFError(
                 f"cannot read URDF {str(path)!r}: {exc.strerror}", name=str(path)
             ) from None
-        sm = build_snake_model(text, source=str(path), head=head)
-        if c_t is None or c_n is None:
-            import xml.etree.ElementTree as ET
+        return cls.from_urdf_text(
+            text, source=str(path), c_t=c_t, c_n=c_n, head=head, environment=environment
+        )
 
-            stored = read_friction(ET.fromstring(text))
-            missing = [name for name in sm.link_names if name not in stored]
-            if missing and (c_t is None or c_n is None):
-                raise FrictionError(
-                    f"{path}: no <viscous_friction> for link(s) {', '.join(missing)}; pass c_t=... "
-                    "and c_n=... [N s/m] (0 for frictionless)"
-                )
-            if c_t is None:
-                c_t = [stored[name][0] for name in sm.link_names]
-            if c_n is None:
-                c_n = [stored[name][1] for name in sm.link_names]
-        return cls(sm, c_t, c_n, source=str(path))
+    @classmethod
+    def from_urdf_text(
+        cls,
+        text: str,
+        *,
+        source: str = "<string>",
+        c_t=None,
+        c_n=None,
+        head: str = "tip",
+        environment: Environment | None = None,
+    ) -> Snake:
+        """Load a snake from URDF text (as :meth:`from_urdf`; ``source`` names it)."""
+        sm = build_snake_model(text, source=source, head=head)
+        if environment is None:
+            environment = _urdf_friction(text, sm, source, c_t, c_n)
+        snake = cls(sm, environment, source=source)
+        snake.urdf_text = text
+        return snake
 
     # -- sizes and parameters ------------------------------------------
     @property
@@ -239,23 +252,23 @@ class Snake:
 
     @property
     def link_lengths(self) -> np.ndarray:
-        """Link lengths [m], tail first."""
-        return self.snake_model.lengths.copy()
+        """Link lengths [m], tail first (read-only)."""
+        return _readonly(self.snake_model.lengths)
 
     @property
     def link_masses(self) -> np.ndarray:
-        """Link masses [kg], tail first."""
-        return self.snake_model.masses.copy()
+        """Link masses [kg], tail first (read-only)."""
+        return _readonly(self.snake_model.masses)
 
     @property
     def link_inertias(self) -> np.ndarray:
-        """Link moments of inertia about their CM, normal to the plane [kg m^2]."""
-        return self.snake_model.inertias.copy()
+        """Link moments of inertia about their CM, normal to the plane [kg m^2] (read-only)."""
+        return _readonly(self.snake_model.inertias)
 
     @property
     def total_mass(self) -> float:
         """Total mass [kg]."""
-        return float(np.sum(self.snake_model.masses))
+        return float(self._geometry[kernels.ROW_SCALARS, 1])
 
     @property
     def head_link(self) -> str:
@@ -265,7 +278,8 @@ class Snake:
     def __repr__(self) -> str:
         return (
             f"Snake(n_links={self.n_links}, total_mass={self.total_mass:.4g} kg, "
-            f"head={self.head_link!r}, source={self.source!r})"
+            f"head={self.head_link!r}, environment={type(self.environment).__name__}, "
+            f"source={self.source!r})"
         )
 
     # -- input checks ----------------------------------------------------
@@ -292,9 +306,7 @@ class Snake:
     def link_angles(self, x) -> np.ndarray:
         """Absolute link angles theta_1..theta_N [rad]: theta_i = theta_N + sum_{j>=i} q_j."""
         x, _ = self.check_state(x)
-        q = x[self.layout.q]
-        tail_sums = np.concatenate([np.cumsum(q[::-1])[::-1], [0.0]])
-        return x[self.layout.theta_n] + tail_sums
+        return self.layout.link_angles(x)
 
     def _kinematics(self, q, v=None):
         if v is None:
@@ -368,10 +380,13 @@ class Snake:
         )
 
     def friction_force_pin(self, q, v, J=None) -> np.ndarray:
-        """Generalised friction force in Pinocchio's velocity coordinates (nv,) [N, N m]."""
+        """Viscous friction (10)-(11) in Pinocchio's velocity coordinates (nv,) [N, N m],
+        per frame: -J^T diag(c_t, c_n) J v with the stacked LOCAL CM Jacobians J (the
+        independent path the tests compare the kernels with)."""
         if J is None:
             J = self.cm_jacobians(q)
-        return -J.T @ (self._friction_diag * (J @ v))
+        diag = np.column_stack([self.c_t, self.c_n]).reshape(-1)
+        return -J.T @ (diag * (J @ v))
 
     def joint_torques_pin(self, tau) -> np.ndarray:
         """Generalised force on Pinocchio's v (nv,) of the paper's joint torques tau [N m]."""
@@ -384,93 +399,70 @@ class Snake:
         tau_v = self.joint_torques_pin(tau) + self.friction_force_pin(q, v)
         return np.array(pin.aba(self.model, self.data, q, v, tau_v))
 
-    # -- the CM-reduced equations: one pass, used by everything below -------------------
-    def _reduced(self, x, xdot, friction: bool = True):
-        """(K, y, Q, F): the angular equations of motion relative to the CM.
+    # -- the compiled path: every method below goes through dynamics_terms ---
+    def dynamics_terms(self, x, xdot) -> DynamicsTerms:
+        """M_x, h_x and the partial linearisation at (x, xdot), in the paper's coordinates.
 
-        One CRBA and one nonlinear-effects call at the configuration with the root at
-        the origin (the dynamics are translation invariant), v = T^-1 xdot from M's
-        momentum rows (no Jacobian of the CM), then :func:`cm_reduced_terms`:
-        K w_pin_dot + y = [0; d tau] in the order of v[2:], friction included in y.
-        Q (N,) is the friction's generalised force on the link angles and F the total
-        friction force (complex, WORLD) [N], from :class:`snake_pin.state.PlanarChain`.
+        Two Pinocchio calls (crba, nonLinearEffects) and three compiled kernels. Like
+        Pinocchio's ``data``, the arrays returned are this Snake's scratch buffers, valid
+        until its next evaluation at another state: copy them to keep them (the methods
+        :meth:`mass_matrix`, :meth:`bias` and :meth:`partial_linearization` return copies).
+        A second call at the same (x, xdot) (e.g. the plant's forward dynamics after a
+        controller that uses this same Snake as its model) reuses the result.
         """
-        smap = self.map
-        q, c, s = smap.shape_configuration(x, self._q_buf)
+        size = self._size
+        if not (
+            x.__class__ is np.ndarray
+            and xdot.__class__ is np.ndarray
+            and x.dtype is _F64
+            and xdot.dtype is _F64
+            and x.shape == xdot.shape == (size,)
+        ):
+            x, xdot = self.check_state(x, xdot)
+        key = x.tobytes() + xdot.tobytes()
+        if key == self._memo_key:
+            return self._terms
+        geo, q, v, out = self._geometry, self._q, self._v, self._terms
+        c, s, finite = kernels.root_configuration(x, xdot, geo, q)
+        if not finite:
+            self.check_state(x, xdot)  # raises StateError naming the entries
         M = pin.crba(self.model, self.data, q, _CRBA_CONVENTION)
-        v = smap.velocity_from_momentum(xdot, M[:2, 2:], c, s)
+        kernels.root_velocity(xdot, M, c, s, geo, v)
         nle = pin.nonLinearEffects(self.model, self.data, q, v)
-        K, y = cm_reduced_terms(M, nle, self._chain.total_mass)
-        if not friction:
-            return K, y, None, 0j
-        Q, F = self._friction(x, xdot)
-        return K, y - self._P_T @ Q, Q, F
+        kernels.dynamics_terms(M, nle, x, xdot, geo, *self._tables, *out)
+        self._memo_key = key
+        return out
 
-    def _friction(self, x: np.ndarray, xdot: np.ndarray) -> tuple[np.ndarray, complex]:
-        """(Q, total friction force) of PlanarChain.friction; the generated scalar code of
-        the same sums for a few links (fewer numpy calls)."""
-        if self._scalar is not None:
-            Q, total = self._scalar_friction(x.tolist(), xdot.tolist())
-            return np.array(Q), total
-        return self._chain.friction(x, xdot, self._neg_c)
-
-    def _paper_mass_matrix(self, K) -> np.ndarray:
-        # M_x = blockdiag(G^T K G, m I): the p block decouples because p is the CM.
-        # (Not on the simulation path, so the two small matrix products stay.)
-        n = self.n_links
-        Mx = np.zeros((n + 2, n + 2))
-        Mx[:n, :n] = self._G_T @ K @ self.map.G
-        Mx[n, n] = Mx[n + 1, n + 1] = self._chain.total_mass
-        return Mx
-
-    # -- dynamics in the paper's coordinates -----------------------------
     def mass_matrix(self, x) -> np.ndarray:
         """M(x) of (7), (N+2, N+2), in the paper's coordinates [kg, kg m, kg m^2]."""
         x, _ = self.check_state(x)
-        q, _, _ = self.map.shape_configuration(x)
-        M = pin.crba(self.model, self.data, q, _CRBA_CONVENTION)
-        Bm = M[:2, 2:] / self._chain.total_mass
-        return self._paper_mass_matrix(M[2:, 2:] - M[:2, 2:].T @ Bm)
-
-    def _paper_friction(self, Q, F) -> np.ndarray:
-        n = self.n_links
-        out = np.empty(n + 2)
-        out[:n] = self._chain.U.T @ Q
-        out[n] = F.real
-        out[n + 1] = F.imag
-        return out
+        return self.dynamics_terms(x, np.zeros_like(x)).mass_matrix.copy()
 
     def coriolis(self, x, xdot) -> np.ndarray:
-        """C(x, xdot) xdot of (7), (N+2,) in the paper's coordinates."""
+        """C(x, xdot) xdot of (7), (N+2,) in the paper's coordinates (no environment)."""
         x, xdot = self.check_state(x, xdot)
-        _, y, _, _ = self._reduced(x, xdot, friction=False)
-        out = np.zeros(self.layout.size)
-        out[: self.n_links] = self._G_T @ y  # C's p rows vanish: p is the CM
-        return out
+        self._memo_key = None  # the buffers are reused below
+        geo, q, v, out = self._geometry, self._q, self._v, self._terms
+        c, s, _ = kernels.root_configuration(x, xdot, geo, q)
+        M = pin.crba(self.model, self.data, q, _CRBA_CONVENTION)
+        kernels.root_velocity(xdot, M, c, s, geo, v)
+        nle = pin.nonLinearEffects(self.model, self.data, q, v)
+        kernels.dynamics_terms(M, nle, x, xdot, geo, *self._no_environment, *out)
+        return out.bias.copy()
 
     def friction_force(self, x, xdot) -> np.ndarray:
-        """Generalised friction force F_fric = -tau_ext of (11), (N+2,) in the paper's coordinates.
-
-        F_fric = sum_i J_i^T f_i with f_i the friction force on link i (it
-        opposes the motion: ``xdot . F_fric <= 0``).
-        """
+        """The environment's generalised force F_env = -tau_ext of (11), (N+2,), paper
+        coordinates [N m, N]: sum_i J_i^T f_i (velocity-dependent part; with added mass,
+        the part proportional to xddot is in :meth:`mass_matrix`)."""
         x, xdot = self.check_state(x, xdot)
-        Q, F = self._friction(x, xdot)
-        return self._paper_friction(Q, F)
+        return kernels.generalized_force(x, xdot, self._geometry, *self._tables)
 
     def bias(self, x, xdot) -> np.ndarray:
-        """h(x, xdot) = C xdot + tau_ext = C xdot - F_fric, so that M xddot + h = B tau."""
-        x, xdot = self.check_state(x, xdot)
-        _, y, _, F = self._reduced(x, xdot)
-        n = self.n_links
-        out = np.empty(n + 2)
-        out[:n] = self._G_T @ y
-        out[n] = -F.real
-        out[n + 1] = -F.imag
-        return out
+        """h(x, xdot) = C xdot + tau_ext = C xdot - F_env, so that M xddot + h = B tau."""
+        return self.dynamics_terms(x, xdot).bias.copy()
 
     def forward_dynamics(self, x, xdot, tau) -> np.ndarray:
-        """Accelerations xddot (N+2,) under joint torques tau (N-1,) [N m] and friction.
+        """Accelerations xddot (N+2,) under joint torques tau (N-1,) [N m] and the environment.
 
         Args:
             x: State (N+2,), layout of :class:`StateLayout`.
@@ -481,108 +473,63 @@ class Snake:
         Returns:
             xddot [rad/s^2, m/s^2].
         """
-        # Pinocchio's ABA (not the CRBA of the other methods: two independent paths),
-        # at the root-at-origin configuration; v and the friction force mapped with the
-        # CM Jacobian, the CM acceleration from Pinocchio.
-        x, xdot = self.check_state(x, xdot)
-        tau = check_vector(tau, self.n_joints, "tau")
-        if self._scalar is not None:  # a few links: the same, generated (scalar_linearization)
-            return self._scalar_forward(x.tolist(), xdot.tolist(), tau.tolist())
-        smap = self.map
-        model, data = self.model, self.data
-        n = self.n_links
-        q, c, s = smap.shape_configuration(x)
-        Jc = pin.jacobianCenterOfMass(model, data, q, False)[:2, 2:]
-        w = smap.G @ xdot[:n]
-        px, py = xdot[n : n + 2] - Jc @ w
-        v = np.empty(n + 2)
-        v[0] = c * px + s * py
-        v[1] = c * py - s * px
-        v[2:] = w
-        # generalised forces on v: joint torques, and friction F_v = T^T F_x
-        Q, F = self._friction(x, xdot)
-        fx, fy = F.real, F.imag
-        tau_v = np.empty(n + 2)
-        tau_v[0] = c * fx + s * fy
-        tau_v[1] = c * fy - s * fx
-        tau_v[2:] = self._P_T @ Q + Jc.T @ np.array([fx, fy])
-        tau_v[smap.v_index] += smap.d * tau
-        a = pin.aba(model, data, q, v, tau_v)
-        pin.centerOfMass(model, data, q, v, a, False)
-        qdd = a[smap.v_index]
-        xddot = np.empty(n + 2)
-        xddot[: n - 1] = smap.d * qdd
-        xddot[n - 1] = a[2] + smap.head_path @ qdd
-        xddot[n:] = data.acom[0][:2]
-        return xddot
-
-    def _linearization_terms(self, x, xdot):
-        """(alpha, zeta, beta, f) of :meth:`partial_linearization`."""
-        x, xdot = self.check_state(x, xdot)
-        K, y, _, F = self._reduced(x, xdot)
-        m = self._chain.total_mass
-        alpha, zeta, beta, f_theta = reduced_linearization(
-            K, y, self._joint_sign, self.map.head_path, self._joint_pos
-        )
-        return alpha, zeta, beta, np.array((f_theta, F.real / m, F.imag / m))
-
-    def factored_linearization(self, x, xdot) -> FactoredLinearization:
-        """beta, f and the torques of (14)-(18) at (x, xdot), without forming alpha.
-
-        The fast path for a controller's right-hand side (see
-        :class:`snake_pin.linearization.FactoredLinearization`): one CRBA and one
-        nonlinear-effects call, the friction in closed form, O(N) besides the products
-        with M. For N <= :data:`SCALAR_MAX_LINKS` it computes on Python numbers (``beta``
-        is then a list), else on numpy arrays. Same numbers as
-        :meth:`partial_linearization` (to rounding).
-        """
-        size = self.layout.n_links + 2
-        if (
-            type(x) is np.ndarray
-            and type(xdot) is np.ndarray
-            and x.dtype is _F64
-            and xdot.dtype is _F64
-            and x.shape == xdot.shape == (size,)
-        ):
-            if self._scalar is not None:
-                X, V = x.tolist(), xdot.tolist()
-                if math.isfinite(sum(X) + sum(V)):
-                    return self._scalar(X, V)
-            elif math.isfinite(x @ x + xdot @ xdot):  # else the full check decides
-                return self._factored_np(x, xdot)
-        x, xdot = self.check_state(x, xdot)  # raises StateError, or converts
-        if self._scalar is not None:
-            return self._scalar(x.tolist(), xdot.tolist())
-        return self._factored_np(x, xdot)
-
-    def _factored_np(self, x: np.ndarray, xdot: np.ndarray) -> FactoredLinearization:
-        smap = self.map
-        q, c, s = smap.shape_configuration(x, self._q_buf)
-        M = pin.crba(self.model, self.data, q, _CRBA_CONVENTION)
-        v = smap.velocity_from_momentum(xdot, M[:2, 2:], c, s)
-        nle = pin.nonLinearEffects(self.model, self.data, q, v)
-        Q, total = self._chain.friction(x, xdot, self._neg_c)
-        return factored_linearization(
-            M, nle, self._P_T @ Q, total, self._chain.total_mass,
-            self._joint_pos, self._joint_sign, smap.head_path,
-        )  # fmt: skip
+        terms = self.dynamics_terms(x, xdot)
+        if not (tau.__class__ is np.ndarray and tau.dtype is _F64 and tau.shape == self._tau_shape):
+            tau = check_vector(tau, self.n_joints, "tau")
+        out = kernels.forward_from_terms(terms.alpha, terms.zeta, terms.coupling, terms.f, tau)
+        if not math.isfinite(out.sum()):
+            check_vector(tau, self.n_joints, "tau")  # names a non-finite torque
+        return out
 
     def partial_linearization(self, x, xdot) -> PartialLinearization:
         """The terms alpha, zeta, beta, f of (14)-(18) at (x, xdot)."""
-        if self._scalar is not None:  # a few links: the generated code, then alpha, zeta
-            return self.factored_linearization(x, xdot).partial_linearization()
-        alpha, zeta, beta, f = self._linearization_terms(x, xdot)
-        coupling = np.zeros((3, self.n_joints))
-        coupling[0] = beta  # the p rows vanish: p is the CM
-        return PartialLinearization(alpha=alpha, zeta=zeta, beta=beta, f=f, coupling=coupling)
+        t = self.dynamics_terms(x, xdot)
+        return PartialLinearization(
+            alpha=t.alpha.copy(),
+            zeta=t.zeta.copy(),
+            beta=t.coupling[0].copy(),
+            f=t.f.copy(),
+            coupling=t.coupling.copy(),
+        )
 
     def joint_torques(self, x, xdot, vartheta) -> np.ndarray:
         """Torques psi = alpha vartheta + zeta (14) [N m] that give qddot = vartheta [rad/s^2]."""
         vartheta = check_vector(vartheta, self.n_joints, "vartheta")
-        return self.partial_linearization(x, xdot).torques(vartheta)
+        t = self.dynamics_terms(x, xdot)
+        return t.alpha @ vartheta + t.zeta
 
     def straight_state(self, theta_n: float = 0.0, p=(0.0, 0.0)) -> np.ndarray:
         """x of the straight snake (q = 0) with head angle theta_n [rad] and CM p [m]."""
         if not np.isfinite(theta_n):
             raise StateError(f"theta_n must be finite, got {theta_n}")
         return self.layout.join(np.zeros(self.n_joints), theta_n, check_vector(p, 2, "p"))
+
+
+def _urdf_friction(text: str, sm: SnakeModel, path: str, c_t, c_n) -> ViscousGround:
+    """The viscous ground of a URDF: c_t, c_n given, or its <viscous_friction> elements."""
+    if c_t is None or c_n is None:
+        import xml.etree.ElementTree as ET
+
+        stored = read_friction(ET.fromstring(text))
+        missing = [name for name in sm.link_names if name not in stored]
+        if missing:
+            raise FrictionError(
+                f"{path}: no <viscous_friction> for link(s) {', '.join(missing)}; pass c_t=... "
+                "and c_n=... [N s/m] (0 for frictionless)"
+            )
+        if c_t is None:
+            c_t = [stored[name][0] for name in sm.link_names]
+        if c_n is None:
+            c_n = [stored[name][1] for name in sm.link_names]
+    try:
+        env = ViscousGround(c_t=_as_field(c_t), c_n=_as_field(c_n))
+        env.tables(sm.n_links, sm.masses)  # the length check
+    except ForceModelError as exc:
+        names = ", ".join(sm.link_names)
+        raise FrictionError(f"{exc} (links, tail first: {names})") from None
+    return env
+
+
+def _as_field(value):
+    arr = np.asarray(value, dtype=float) if not isinstance(value, (int, float)) else value
+    return arr if isinstance(arr, (int, float)) or arr.ndim == 0 else tuple(arr.tolist())

@@ -11,12 +11,11 @@ from __future__ import annotations
 import json
 import math
 import os
-import sys
 import time
 import zipfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, OdeSolver, Radau
@@ -24,18 +23,24 @@ from scipy.optimize import brentq
 
 from .dynamics import Snake
 from .errors import ControllerError, SimulationError, SnakePinError, StateError
-from .state import check_vector
+from .io import atomic_write
+from .state import StateLayout, check_vector
 
 __all__ = [
     "Controller",
     "ControlOutput",
     "Trajectory",
+    "TrajectoryMeta",
+    "SOLVERS",
     "simulate",
     "closed_loop_rhs",
     "DEFAULT_METHOD",
     "DEFAULT_RTOL",
     "DEFAULT_ATOL",
     "DEFAULT_JAC_REUSE",
+    "MAX_SAMPLES",
+    "MIN_RTOL",
+    "plant_record",
 ]
 
 # Default integrator, tolerances and Jacobian reuse, chosen from measurements
@@ -87,44 +92,40 @@ DEFAULT_JAC_REUSE = 5.0
 _IMPLICIT = ("LSODA", "Radau", "BDF")
 
 _DIVERGENCE_LIMIT = 1e6  # |state entry| beyond this is called divergence
+#: Most samples a trajectory may hold (t_final / dt_sample + 1): about 1.3 GB for N = 64.
+MAX_SAMPLES = 10_000_000
+#: Smallest relative tolerance (below it, double precision cannot meet the request).
+MIN_RTOL = 1e-13
+_MAX_META_CHARS = 10_000_000
 
 
-@dataclass(frozen=True)
-class ControlOutput:
+class ControlOutput(NamedTuple):
     """What a controller returns at one instant.
 
     Attributes:
-        tau: Joint torques (N-1,) [N m], ordered as q.
+        tau: Joint torques (N-1,) [N m], ordered as q (tau_i on q_i).
         z_dot: Time derivative of the controller state (n_states,).
-        xddot: Optional: the closed-loop xddot the controller already knows
-            (e.g. from the partial linearisation); when given, simulate() uses
-            it instead of a second forward-dynamics call. It must equal
-            ``snake.forward_dynamics(x, xdot, tau)``.
     """
 
     tau: np.ndarray
     z_dot: np.ndarray
-    xddot: np.ndarray | None = None
-
-    # A controller builds one per right-hand-side evaluation: the generated __init__ of a
-    # frozen dataclass (object.__setattr__ per field) costs about three times this.
-    def __init__(self, tau: np.ndarray, z_dot: np.ndarray, xddot: np.ndarray | None = None):
-        self.__dict__.update(tau=tau, z_dot=z_dot, xddot=xddot)
 
 
 @runtime_checkable
 class Controller(Protocol):
     """What :func:`simulate` needs from a controller.
 
+    A controller sees only time, the measured state and its own states: it never
+    receives the plant. A model-based controller holds its own model of the robot (e.g.
+    ``PathFollowingController(model=...)``), which may differ from the plant.
+
     Attributes:
         n_links: The number of links the controller is built for, or None if any.
         state_names: Names of the controller states z (may be empty).
 
-    Optionally, a method ``signals(snake, t, x, xdot, z) -> dict`` returns named
-    signals (references, errors, torques) that :func:`simulate` records at the
-    sample times; if the controller also has ``signals_batch(snake, t, x, xdot, z)``
-    (all samples at once: t (T,), x and xdot (T, N+2), z (T, n_z) -> the same names,
-    arrays (T, ...)), simulate calls that instead.
+    Optionally, ``signals_batch(t, x, xdot, z)`` (t (T,), x and xdot (T, N+2), z (T, n_z))
+    returns named signals (references, errors, torques), arrays (T, ...), that
+    :func:`simulate` records at the sample times.
     """
 
     n_links: int | None
@@ -132,11 +133,102 @@ class Controller(Protocol):
 
     def initial_state(self) -> np.ndarray:
         """z at t = 0 (len(state_names),)."""
+        ...
 
-    def control(
-        self, snake: Snake, t: float, x: np.ndarray, xdot: np.ndarray, z: np.ndarray
-    ) -> ControlOutput:
-        """Torques and controller-state derivative at time t [s]."""
+    def control(self, t: float, x: np.ndarray, xdot: np.ndarray, z: np.ndarray) -> ControlOutput:
+        """Torques and controller-state derivative at time t [s] from the measured state."""
+        ...
+
+
+@dataclass(frozen=True)
+class TrajectoryMeta:
+    """How a trajectory was made: enough to rebuild the plant and rerun it.
+
+    Attributes:
+        plant: The plant's record: ``n_links``, ``link_names``, ``source`` and either
+            ``design`` (the :class:`SnakeDesign` fields) or ``urdf_text`` and
+            ``urdf_path`` (the URDF that was loaded, and where from).
+        environment: The plant's environment (``Environment.describe()``).
+        controller: The controller's description (its ``describe()``).
+        solver: method, rtol, atol, max_step, jac_reuse.
+        t_final: Duration [s].
+        n_rhs: Right-hand-side evaluations (those of the Jacobians included).
+        n_jac: Finite-difference Jacobians computed.
+        wall_time: Wall time of the integration [s].
+        extra: Anything else the caller records (JSON-friendly).
+    """
+
+    plant: dict = field(default_factory=dict)
+    environment: dict = field(default_factory=dict)
+    controller: dict = field(default_factory=dict)
+    solver: dict = field(default_factory=dict)
+    t_final: float = 0.0
+    n_rhs: int = 0
+    n_jac: int = 0
+    wall_time: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """JSON-friendly form (what :meth:`Trajectory.save` writes)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, data) -> TrajectoryMeta:
+        """The meta of :meth:`to_dict`; SnakePinError on anything else."""
+        if not isinstance(data, dict):
+            raise SnakePinError(f"trajectory meta must be a JSON object, got {type(data).__name__}")
+        names = {f.name: f for f in fields(cls)}
+        unknown = sorted(set(data) - set(names))
+        if unknown:
+            raise SnakePinError(f"trajectory meta has unknown entries {unknown}")
+        for key in ("plant", "environment", "controller", "solver", "extra"):
+            if key in data and not isinstance(data[key], dict):
+                raise SnakePinError(f"trajectory meta {key!r} must be a JSON object")
+        for key in ("t_final", "n_rhs", "n_jac", "wall_time"):
+            if key in data and not isinstance(data[key], (int, float)):
+                raise SnakePinError(f"trajectory meta {key!r} must be a number")
+        return cls(**data)
+
+    def rebuild_plant(self) -> Snake:
+        """The plant's Snake (robot and environment) from this record.
+
+        Raises:
+            SnakePinError: The record holds neither a design nor a URDF.
+        """
+        from .design import SnakeDesign
+        from .environments import environment_from_dict
+
+        env = environment_from_dict(self.environment) if self.environment else None
+        if "design" in self.plant:
+            design = SnakeDesign(**self.plant["design"])
+            return Snake.from_design(design, environment=env)
+        if "urdf_text" in self.plant:
+            return Snake.from_urdf_text(
+                self.plant["urdf_text"],
+                source=str(self.plant.get("urdf_path", "<string>")),
+                head=str(self.plant.get("head", "tip")),
+                environment=env,
+            )
+        raise SnakePinError("the trajectory records neither a design nor a URDF of its plant")
+
+
+def plant_record(snake: Snake) -> dict:
+    """The :attr:`TrajectoryMeta.plant` record of a Snake."""
+    from dataclasses import asdict
+
+    out: dict = {
+        "n_links": snake.n_links,
+        "link_names": list(snake.link_names),
+        "source": snake.source,
+    }
+    if snake.design is not None:
+        out["design"] = {k: list(v) if isinstance(v, tuple) else v
+                         for k, v in asdict(snake.design).items()}  # fmt: skip
+    else:
+        out["urdf_text"] = snake.urdf_text
+        out["urdf_path"] = snake.source
+        out["head"] = "root" if snake.snake_model.head_is_root else "tip"
+    return out
 
 
 @dataclass
@@ -150,7 +242,10 @@ class Trajectory:
         z: Controller states (T, n_z).
         state_names: Names of the columns of z.
         signals: Named recorded signals, each (T,) or (T, k).
-        meta: JSON-serialisable description of the run (snake, controller, solver).
+        meta: The :class:`TrajectoryMeta` (plant, environment, controller, solver).
+
+    The state's parts over the whole run, by name: :attr:`q`, :attr:`theta_n`, :attr:`p`
+    and their rates :attr:`q_dot`, :attr:`theta_n_dot`, :attr:`p_dot`.
     """
 
     t: np.ndarray
@@ -159,7 +254,47 @@ class Trajectory:
     z: np.ndarray
     state_names: tuple[str, ...] = ()
     signals: dict[str, np.ndarray] = field(default_factory=dict)
-    meta: dict = field(default_factory=dict)
+    meta: TrajectoryMeta = field(default_factory=TrajectoryMeta)
+
+    @property
+    def layout(self) -> StateLayout:
+        """The :class:`StateLayout` of x."""
+        return StateLayout(self.x.shape[1] - 2)
+
+    @property
+    def q(self) -> np.ndarray:
+        """Joint angles (T, N-1) [rad]."""
+        return self.layout.joint_angles(self.x)
+
+    @property
+    def q_dot(self) -> np.ndarray:
+        """Joint rates (T, N-1) [rad/s]."""
+        return self.layout.joint_angles(self.xdot)
+
+    @property
+    def theta_n(self) -> np.ndarray:
+        """Head angle theta_N (T,) [rad]."""
+        return self.layout.head_angle(self.x)
+
+    @property
+    def theta_n_dot(self) -> np.ndarray:
+        """Head angle rate (T,) [rad/s]."""
+        return self.layout.head_angle(self.xdot)
+
+    @property
+    def p(self) -> np.ndarray:
+        """CM position (T, 2) [m], WORLD."""
+        return self.layout.cm_position(self.x)
+
+    @property
+    def p_dot(self) -> np.ndarray:
+        """CM velocity (T, 2) [m/s], WORLD."""
+        return self.layout.cm_position(self.xdot)
+
+    @property
+    def link_angles(self) -> np.ndarray:
+        """Absolute link angles (T, N) [rad], tail first."""
+        return self.layout.link_angles(self.x)
 
     def __getattr__(self, name: str):
         # controller states and signals by name: traj.phi_o, traj.theta_ref ...
@@ -179,18 +314,16 @@ class Trajectory:
         return self.x.shape[1] - 2
 
     def save(self, path: str | os.PathLike) -> Path:
-        """Write to ``.npz``: arrays t, x, xdot, z, each controller state and signal
-        by name, and ``meta`` (JSON text)."""
+        """Write to ``.npz`` atomically (a temporary file in the same folder, then a
+        rename): arrays t, x, xdot, z, ``signal__NAME`` for each signal, ``state_names``
+        and ``meta`` (JSON text of :meth:`TrajectoryMeta.to_dict`)."""
         path = Path(path)
         arrays = {"t": self.t, "x": self.x, "xdot": self.xdot, "z": self.z}
-        for i, name in enumerate(self.state_names):
-            arrays[name] = self.z[:, i]
         for name, value in self.signals.items():
             arrays[f"signal__{name}"] = value
-            arrays.setdefault(name, value)
         arrays["state_names"] = np.array(self.state_names, dtype=str)
-        arrays["meta"] = np.array(json.dumps(self.meta))
-        np.savez_compressed(path, **arrays)
+        arrays["meta"] = np.array(json.dumps(self.meta.to_dict(), allow_nan=True))
+        atomic_write(path, lambda f: np.savez_compressed(f, **arrays))
         return path
 
     @classmethod
@@ -208,52 +341,54 @@ class Trajectory:
                 signals = {
                     k[len("signal__") :]: data[k] for k in data.files if k.startswith("signal__")
                 }
-                return cls(
-                    t=data["t"],
-                    x=data["x"],
-                    xdot=data["xdot"],
-                    z=data["z"],
-                    state_names=tuple(str(s) for s in data["state_names"]),
-                    signals=signals,
-                    meta=json.loads(str(data["meta"])),
-                )
-        except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+                t, x, xdot, z = (np.asarray(data[k], dtype=float) for k in ("t", "x", "xdot", "z"))
+                names = tuple(str(s) for s in np.atleast_1d(data["state_names"]))
+                meta_text = str(data["meta"])
+        except (OSError, KeyError, ValueError, TypeError, zipfile.BadZipFile, EOFError) as exc:
             if "allow_pickle" in str(exc):  # numpy's message for a file that is not .npz
                 exc = "not an .npz archive"
             raise SnakePinError(f"cannot read trajectory {path}: {exc}") from None
+        if t.ndim != 1 or x.ndim != 2 or x.shape[0] != len(t) or x.shape[1] < 4:
+            raise SnakePinError(f"cannot read trajectory {path}: t must be (T,), x (T, N+2)")
+        if xdot.shape != x.shape or z.ndim != 2 or z.shape != (len(t), len(names)):
+            raise SnakePinError(f"cannot read trajectory {path}: xdot, z do not fit t and x")
+        for name, value in signals.items():
+            if value.ndim == 0 or value.shape[0] != len(t):
+                raise SnakePinError(f"cannot read trajectory {path}: signal {name!r} has shape "
+                                    f"{value.shape}, not ({len(t)}, ...)")  # fmt: skip
+        if len(meta_text) > _MAX_META_CHARS:
+            raise SnakePinError(
+                f"cannot read trajectory {path}: meta is over {_MAX_META_CHARS} chars"
+            )
+        try:
+            meta = TrajectoryMeta.from_dict(json.loads(meta_text))
+        except (ValueError, RecursionError, TypeError) as exc:
+            raise SnakePinError(f"cannot read trajectory {path}: bad meta ({exc})") from None
+        return cls(t=t, x=x, xdot=xdot, z=z, state_names=names, signals=signals, meta=meta)
 
 
 class _Progress:
-    """A one-line progress bar on stderr, updated at most every 0.5 s."""
+    """A tqdm progress bar over simulated time [s] (renders in terminals and Jupyter)."""
 
-    def __init__(self, t_final: float, stream=None):
-        self.t_final = t_final
-        self.stream = stream or sys.stderr
-        self.start = time.perf_counter()
-        self.last = -1.0
+    def __init__(self, t_final: float):
+        from tqdm.auto import tqdm
+
+        fmt = "{l_bar}{bar}| {n:.1f}/{total:g} s [{elapsed}<{remaining}]"
+        self.bar = tqdm(total=t_final, desc="simulate", bar_format=fmt)
         self.t_max = 0.0
+        self.t_shown = 0.0
+        self.step = t_final / 200.0
 
     def update(self, t: float):
-        self.t_max = max(self.t_max, t)
-        now = time.perf_counter()
-        if now - self.last < 0.5:
-            return
-        self.last = now
-        frac = min(1.0, self.t_max / self.t_final) if self.t_final > 0 else 1.0
-        elapsed = now - self.start
-        eta = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
-        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
-        self.stream.write(
-            f"\r[{bar}] {100 * frac:5.1f}%  t = {self.t_max:7.2f} / {self.t_final:g} s  "
-            f"elapsed {elapsed:6.1f} s  left ~{eta:6.1f} s"
-        )
-        self.stream.flush()
+        if t > self.t_max:
+            self.t_max = t
+            if t - self.t_shown >= self.step:
+                self.bar.update(t - self.t_shown)
+                self.t_shown = t
 
     def close(self):
-        self.last = -1.0
-        self.update(self.t_max)
-        self.stream.write("\n")
-        self.stream.flush()
+        self.bar.update(self.t_max - self.t_shown)
+        self.bar.close()
 
 
 def _not_finite(t: float, y: np.ndarray, tau) -> SimulationError:
@@ -272,35 +407,36 @@ def _not_finite(t: float, y: np.ndarray, tau) -> SimulationError:
 
 
 class _ClosedLoopRHS:
-    """y = [x, xdot, z] -> dy/dt for the closed loop; counts its calls in ``n_calls``."""
+    """y = [x, xdot, z] -> dy/dt: the controller's torques, the PLANT's forward dynamics.
 
-    def __init__(self, snake: Snake, controller: Controller, progress=None):
-        self.snake = snake
+    Counts its calls in ``n_calls``.
+    """
+
+    def __init__(self, plant: Snake, controller: Controller, progress=None):
+        self.forward = plant.forward_dynamics
         self.control = controller.control
         self.progress = progress
-        self.size = snake.layout.size
+        self.size = plant.layout.size
         self.n_calls = 0
 
     def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
         self.n_calls += 1
         n = self.size
-        snake = self.snake
+        x = y[:n]
         xdot = y[n : 2 * n]
         try:
-            out = self.control(snake, t, y[:n], xdot, y[2 * n :])
-        except StateError:  # the controller met a non-finite state
+            tau, z_dot = self.control(t, x, xdot, y[2 * n :])
+            xddot = self.forward(x, xdot, tau)
+        except StateError:  # a non-finite state or torque
             raise _not_finite(t, y, None) from None
-        xddot = out.xddot
-        if xddot is None:
-            xddot = snake.forward_dynamics(y[:n], xdot, out.tau)
         if self.progress is not None:
             self.progress.update(t)
-        dy = np.concatenate((xdot, xddot, out.z_dot))
+        dy = np.concatenate((xdot, xddot, z_dot))
         # one cheap reduction: a sum of finite numbers is finite unless it overflows
         # (then the full check decides). y needs no check of its own: y0 is finite, and
         # y stays finite as long as every dy is.
-        if not math.isfinite(sum(dy.tolist())) and not np.all(np.isfinite(dy)):
-            raise _not_finite(t, y, out.tau)
+        if not math.isfinite(dy.sum()) and not np.all(np.isfinite(dy)):
+            raise _not_finite(t, y, tau)
         return dy
 
 
@@ -347,8 +483,10 @@ _EPS = np.finfo(float).eps
 _FD_STEP = math.sqrt(_EPS)
 
 
-_METHODS = {"RK23": RK23, "RK45": RK45, "DOP853": DOP853, "Radau": Radau, "BDF": BDF,
-            "LSODA": LSODA}  # fmt: skip
+_METHODS = {"LSODA": LSODA, "RK45": RK45, "RK23": RK23, "DOP853": DOP853, "Radau": Radau,
+            "BDF": BDF}  # fmt: skip
+#: The solver names :func:`simulate` accepts (scipy's OdeSolver classes).
+SOLVERS = tuple(_METHODS)
 
 
 def _integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac):
@@ -419,11 +557,11 @@ def _diverged(solver) -> SimulationError:
     )
 
 
-def closed_loop_rhs(snake: Snake, controller: Controller, *, progress=None) -> _ClosedLoopRHS:
+def closed_loop_rhs(plant: Snake, controller: Controller, *, progress=None) -> _ClosedLoopRHS:
     """The right-hand side ``rhs(t, y)`` that :func:`simulate` integrates, y = [x, xdot, z].
 
     Args:
-        snake: The robot.
+        plant: The simulated robot in its environment.
         controller: A :class:`Controller`.
         progress: Optional object whose ``update(t)`` is called at every evaluation.
 
@@ -431,11 +569,23 @@ def closed_loop_rhs(snake: Snake, controller: Controller, *, progress=None) -> _
         The callable; ``rhs.n_calls`` counts its evaluations. It raises
         :class:`SimulationError` when the state or its derivative is not finite.
     """
-    return _ClosedLoopRHS(snake, controller, progress)
+    return _ClosedLoopRHS(plant, controller, progress)
+
+
+def _positive_number(name: str, value, unit: str, upper: float = math.inf) -> float:
+    """A finite float in (0, upper], or SimulationError naming the value (NaN fails)."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise SimulationError(f"{name} must be a number [{unit}], got {value!r}") from None
+    if not (value > 0) or not (value <= upper):
+        bound = "" if upper == math.inf else f" and <= {upper:g}"
+        raise SimulationError(f"{name} must be finite, > 0{bound} [{unit}], got {value}")
+    return value
 
 
 def simulate(
-    snake: Snake,
+    plant: Snake,
     controller: Controller,
     x0,
     xdot0,
@@ -451,64 +601,72 @@ def simulate(
     progress: bool = False,
     record_signals: bool = True,
 ) -> Trajectory:
-    """Integrate the closed loop of ``snake`` under ``controller`` with a scipy ODE solver.
+    """Integrate the closed loop: the controller's torques drive the PLANT's dynamics.
+
+    ``simulate`` always integrates ``plant.forward_dynamics`` (its Pinocchio model plus
+    its environment's forces) from the torques the controller returns; the controller
+    computes them from time, the measured state and its own states only, with its own
+    model of the robot (which may differ from the plant).
 
     Args:
-        snake: The robot.
+        plant: The simulated robot (a :class:`snake_pin.Snake` with its environment).
         controller: Any object following the :class:`Controller` protocol.
         x0: Initial state (N+2,) [rad, rad, m].
         xdot0: Initial velocity (N+2,) [rad/s, rad/s, m/s].
         t_final: Duration [s] (> 0).
         z0: Initial controller state; default ``controller.initial_state()``.
-        dt_sample: Sampling period of the returned trajectory [s].
-        method: solve_ivp method ("LSODA", "RK45", "RK23", "DOP853", "Radau", "BDF") or
-            an ``scipy.integrate.OdeSolver`` class.
-        rtol, atol: Solver tolerances.
+        dt_sample: Sampling period of the returned trajectory [s]; at most
+            :data:`MAX_SAMPLES` samples.
+        method: One of :data:`SOLVERS` or a ``scipy.integrate.OdeSolver`` class.
+        rtol, atol: Solver tolerances (finite, > 0; rtol >= 1e-13).
         max_step: Largest solver step [s].
         jac_reuse: For the implicit methods (LSODA, Radau, BDF): give the solver a
             finite-difference Jacobian of the closed loop and reuse it for up to this many
             seconds of simulated time [s] (0: a fresh one whenever the solver asks);
             None: the solver's own numerical Jacobian.
-        progress: Show a progress bar on stderr.
-        record_signals: Evaluate ``controller.signals`` at the sample times.
+        progress: Show a progress bar (tqdm) on stderr.
+        record_signals: Record ``controller.signals_batch`` at the sample times.
 
     Returns:
-        The :class:`Trajectory`, with ``meta["n_rhs"]`` the number of
-        right-hand-side evaluations (those of the Jacobians included),
-        ``meta["n_jac"]`` the number of finite-difference Jacobians computed and
-        ``meta["wall_time"]`` [s] of the integration.
+        The :class:`Trajectory`; its :class:`TrajectoryMeta` records the plant, the
+        environment, the controller, the solver, the evaluation counts and the wall time.
 
     Raises:
         StateError: x0, xdot0 or z0 of the wrong shape or not finite.
         ControllerError: The controller is built for another number of links.
-        SimulationError: The state diverged or the solver failed (says when and why).
+        SimulationError: Bad tolerances or durations, the state diverged or the solver
+            failed (says when and why).
     """
     n_links = getattr(controller, "n_links", None)
-    if n_links is not None and n_links != snake.n_links:
+    if n_links is not None and n_links != plant.n_links:
         raise ControllerError(
-            f"controller is built for {n_links} links, the snake has {snake.n_links}"
+            f"controller is built for {n_links} links, the plant has {plant.n_links}"
         )
-    size = snake.layout.size
+    size = plant.layout.size
     x0 = check_vector(x0, size, "x0")
     xdot0 = check_vector(xdot0, size, "xdot0")
     names = tuple(getattr(controller, "state_names", ()))
     z0 = controller.initial_state() if z0 is None else z0
     z0 = check_vector(z0, len(names), "z0")
-    try:
-        t_final = float(t_final)
-        dt_sample = float(dt_sample)
-    except (TypeError, ValueError):
-        raise SimulationError("t_final and dt_sample must be numbers") from None
-    if not math.isfinite(t_final) or t_final <= 0:
-        raise SimulationError(f"t_final must be finite and > 0 [s], got {t_final}")
-    if not math.isfinite(dt_sample) or dt_sample <= 0:
-        raise SimulationError(f"dt_sample must be finite and > 0 [s], got {dt_sample}")
+    t_final = _positive_number("t_final", t_final, "s")
+    dt_sample = _positive_number("dt_sample", dt_sample, "s")
+    rtol = _positive_number("rtol", rtol, "-", upper=1.0)
+    atol = _positive_number("atol", atol, "-")
+    if rtol < MIN_RTOL:
+        raise SimulationError(f"rtol must be >= {MIN_RTOL:g} (double precision), got {rtol}")
+    if not (max_step > 0):
+        raise SimulationError(f"max_step must be > 0 [s], got {max_step}")
+    n_samples = math.floor(t_final / dt_sample + 1e-9) + 1
+    if n_samples > MAX_SAMPLES:
+        raise SimulationError(
+            f"t_final / dt_sample = {t_final:g} / {dt_sample:g} asks for {n_samples:.3g} "
+            f"samples, more than MAX_SAMPLES = {MAX_SAMPLES:,}: raise dt_sample"
+        )
 
     nz = len(names)
     bar = _Progress(t_final) if progress else None
-    rhs = closed_loop_rhs(snake, controller, progress=bar)
+    rhs = closed_loop_rhs(plant, controller, progress=bar)
 
-    n_samples = int(math.floor(t_final / dt_sample + 1e-9)) + 1
     t_eval = np.arange(n_samples) * dt_sample
     if t_eval[-1] < t_final - 1e-12:
         t_eval = np.append(t_eval, t_final)
@@ -531,35 +689,25 @@ def simulate(
         xdot=Y[:, size : 2 * size],
         z=Y[:, 2 * size :].reshape(len(t_out), nz),
         state_names=names,
-        meta={
-            "snake": {
-                "source": snake.source,
-                "n_links": snake.n_links,
-                "link_names": list(snake.link_names),
-            },
-            "controller": describe(controller),
-            "solver": {
+        meta=TrajectoryMeta(
+            plant=plant_record(plant),
+            environment=plant.environment.describe(),
+            controller=describe(controller),
+            solver={
                 "method": method_name,
                 "rtol": rtol,
                 "atol": atol,
                 "max_step": max_step,
                 "jac_reuse": jac_reuse if jac is not None else None,
             },
-            "n_jac": 0 if jac is None else jac.n_fresh,
-            "n_rhs": rhs.n_calls,
-            "wall_time": wall,
-            "t_final": t_final,
-        },
+            t_final=t_final,
+            n_rhs=rhs.n_calls,
+            n_jac=0 if jac is None else jac.n_fresh,
+            wall_time=wall,
+        ),
     )
     if record_signals and hasattr(controller, "signals_batch"):
-        traj.signals = controller.signals_batch(snake, traj.t, traj.x, traj.xdot, traj.z)
-    elif record_signals and hasattr(controller, "signals"):
-        rows = [
-            controller.signals(snake, t, x, xd, z)
-            for t, x, xd, z in zip(traj.t, traj.x, traj.xdot, traj.z, strict=True)
-        ]
-        if rows:
-            traj.signals = {k: np.array([r[k] for r in rows]) for k in rows[0]}
+        traj.signals = controller.signals_batch(traj.t, traj.x, traj.xdot, traj.z)
     return traj
 
 

@@ -27,9 +27,10 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import StateError
+from .kernels import pack_geometry
 from .model import SnakeModel
 
-__all__ = ["PlanarChain", "StateLayout", "StateMap", "check_vector"]
+__all__ = ["StateLayout", "StateMap", "check_vector", "kernel_geometry"]
 
 
 @dataclass(frozen=True)
@@ -72,6 +73,29 @@ class StateLayout:
         """The unactuated position variables q_u = (theta_N, p_x, p_y)."""
         return slice(self.n_joints, self.n_joints + 3)
 
+    # Whole-trajectory accessors: x may be one state (N+2,) or many (..., N+2); each
+    # returns a view on the last axis, so no caller needs a raw column index.
+    def joint_angles(self, x: np.ndarray) -> np.ndarray:
+        """q_1..q_{N-1} [rad] (or their rates, of xdot) of states (..., N+2) -> (..., N-1)."""
+        return np.asarray(x)[..., self.q]
+
+    def head_angle(self, x: np.ndarray) -> np.ndarray:
+        """theta_N [rad] (or its rate, of xdot) of states (..., N+2) -> (...)."""
+        return np.asarray(x)[..., self.theta_n]
+
+    def cm_position(self, x: np.ndarray) -> np.ndarray:
+        """p = (p_x, p_y) [m] WORLD (or pdot [m/s], of xdot) of states (..., N+2) -> (..., 2)."""
+        return np.asarray(x)[..., self.p]
+
+    def link_angles(self, x: np.ndarray) -> np.ndarray:
+        """Absolute link angles theta_1..theta_N [rad] of states (..., N+2) -> (..., N):
+        theta_i = theta_N + sum_{j >= i} q_j (or their rates, of xdot)."""
+        x = np.asarray(x, dtype=float)
+        q = x[..., self.q]
+        tail_sums = np.cumsum(q[..., ::-1], axis=-1)[..., ::-1]
+        zero = np.zeros(q.shape[:-1] + (1,))
+        return x[..., self.theta_n, None] + np.concatenate([tail_sums, zero], axis=-1)
+
     def split(self, x: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
         """Return (q, theta_N, p) views of a state vector."""
         return x[self.q], float(x[self.theta_n]), x[self.p]
@@ -103,138 +127,41 @@ def check_vector(value, size: int, name: str) -> np.ndarray:
     return arr
 
 
-class PlanarChain:
-    """The link CMs' planar kinematics in numpy, from constants read off Pinocchio once.
+def kernel_geometry(snake_model: SnakeModel) -> np.ndarray:
+    """The packed constants of :func:`snake_pin.kernels.pack_geometry`, read off Pinocchio once.
 
     Every link's CM frame has its z-axis along the plane normal and its x-axis at the
-    absolute link angle theta_i (see :mod:`snake_pin.model`), and every joint is fixed
-    in both links it joins. So, writing a 2-vector (a, b) as the complex number a + ib,
-    the CM of link i and its velocity are, with theta = U x[:N] and thetadot = U xdot[:N],
-
-        c_i = p + sum_j lam[i, j] exp(i theta_j),
-        cdot_i = pdot + sum_j Z[i, j] thetadot_j,   Z[i, j] = i lam[i, j] exp(i theta_j),
-
-    where the constant ``lam`` holds the in-plane positions of the joints in the link
-    CM frames, mass-weighted so that sum_i m_i c_i = m p (see :meth:`__init__`).
-    (v_t + i v_n) of link i is exp(-i theta_i) cdot_i, and a force F_i (WORLD) at the
-    CM of link i does the virtual work Re(conj(F_i) dc_i), i.e. the generalised force
-    Re(F^H Z) on theta. Nothing here loops over links.
-
-    Args:
-        snake_model: The loaded model (chain order, CM frames, masses).
-
-    Attributes:
-        n_links: N.
-        masses: Link masses [kg], tail first; total_mass their sum.
-        U: (N, N) with theta = U x[:N] (theta_i = theta_N + sum_{j >= i} q_j).
-        lam: (N, N) complex [m], as above.
+    absolute link angle theta_i (see :mod:`snake_pin.model`), and every joint is fixed in
+    both links it joins; so the joint k (between links k and k + 1) has constant
+    in-plane coordinates a_k in the CM frame of link k and b_k in that of link k + 1.
     """
+    model = snake_model.model
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    pin.updateFramePlacements(model, data)
 
-    def __init__(self, snake_model: SnakeModel):
-        model = snake_model.model
-        n = snake_model.n_links
-        data = model.createData()
-        pin.forwardKinematics(model, data, pin.neutral(model))
-        pin.updateFramePlacements(model, data)
+    def in_cm_frame(link: int, point: np.ndarray) -> complex:
+        frame = data.oMf[snake_model.cm_frame_ids[link]]
+        local = frame.rotation.T @ (point - frame.translation)
+        return complex(local[0], local[1])
 
-        def in_cm_frame(link: int, point: np.ndarray) -> complex:
-            frame = data.oMf[snake_model.cm_frame_ids[link]]
-            local = frame.rotation.T @ (point - frame.translation)
-            return complex(local[0], local[1])
-
-        # joint k (between links k and k+1, 0-based) in the CM frames of both links:
-        # head_side[k] in link k, tail_side[k] in link k + 1
-        joints = [np.array(data.oMi[j].translation) for j in snake_model.joint_ids]
-        head_side = np.array([in_cm_frame(k, o) for k, o in enumerate(joints)])
-        tail_side = np.array([in_cm_frame(k + 1, o) for k, o in enumerate(joints)])
-        self.n_links = n
-        self.masses = np.array(snake_model.masses, dtype=float)
-        self.total_mass = float(self.masses.sum())
-        # D_k = c_{k+1} - c_k = E_k head_side_k - E_{k+1} tail_side_k (E = exp(i theta)),
-        # c_i = p + sum_k W[i, k] D_k with W[i, k] = [k < i] - (sum_{l > k} m_l) / m
-        k = np.arange(n - 1)
-        mu = (self.total_mass - np.cumsum(self.masses)[:-1]) / self.total_mass
-        W = (k[None, :] < np.arange(n)[:, None]).astype(float) - mu[None, :]
-        lam = np.zeros((n, n), dtype=complex)
-        lam[:, :-1] += W * head_side[None, :]
-        lam[:, 1:] -= W * tail_side[None, :]
-        self.lam = lam
-        self._lam_i = 1j * lam
-        U = np.triu(np.ones((n, n)))
-        U[:, -1] = 1.0
-        self.U = U
-        # friction() works with i head_side, i tail_side and mu (O(N), no N x N arrays);
-        # so does the generated scalar code (snake_pin.linearization.scalar_linearization)
-        self._head_a = 1j * head_side
-        self._tail_a = 1j * tail_side
-        self._mu_a = mu
-        self._mu_c = mu.astype(complex)
-        self._head_i = self._head_a.tolist()
-        self._tail_i = self._tail_a.tolist()
-        self._mu = mu.tolist()
-
-    def angles(self, x: np.ndarray) -> np.ndarray:
-        """Absolute link angles theta (N,) [rad] of the state x."""
-        return self.U @ x[: self.n_links]
-
-    def positions(self, x: np.ndarray) -> np.ndarray:
-        """Link CM positions c_i (N,) complex [m], WORLD frame."""
-        n = self.n_links
-        return self.lam @ np.exp(1j * (self.U @ x[:n])) + complex(x[n], x[n + 1])
-
-    def cm_jacobian(self, x: np.ndarray) -> np.ndarray:
-        """Z = d c / d theta (N, N) complex [m/rad]: cdot = pdot + Z thetadot."""
-        return self._lam_i * np.exp(1j * (self.U @ x[: self.n_links]))
-
-    def velocities(self, x: np.ndarray, xdot: np.ndarray) -> np.ndarray:
-        """Link CM velocities cdot_i (N,) complex [m/s], WORLD frame."""
-        n = self.n_links
-        return self.cm_jacobian(x) @ (self.U @ xdot[:n]) + complex(xdot[n], xdot[n + 1])
-
-    def tangent_velocities(self, x: np.ndarray, xdot: np.ndarray) -> np.ndarray:
-        """v_t + i v_n (N,) complex [m/s]: CM velocities in the link (CM-frame) axes."""
-        return self.velocities(x, xdot) * np.exp(-1j * self.angles(x))
-
-    def friction(
-        self, x: np.ndarray, xdot: np.ndarray, neg_c: np.ndarray
-    ) -> tuple[np.ndarray, complex]:
-        """Viscous link friction: generalised force on the link angles and the total force.
-
-        O(N), with D_k = c_{k+1} - c_k = E_k a_k - E_{k+1} b_k (E = exp(i theta); a_k, b_k
-        the joint k in the CM frames of links k and k + 1):
-        cdot_i = pdot - mu . Ddot + sum_{k < i} Ddot_k; the local force on link i is
-        -(c_t v_t, c_n v_n) with v_t + i v_n = conj(E_i) cdot_i, E_i times it in WORLD; and
-        the virtual work of the forces F_i through dD_k is Re(conj(G_k) dD_k),
-        G_k = sum_{i > k} F_i - mu_k sum_i F_i.
-
-        Args:
-            x, xdot: State and its derivative.
-            neg_c: (2N,) [-c_t1, -c_n1, -c_t2, ...] [N s/m], applied to the interleaved
-                (real, imaginary) parts of v_t + i v_n.
-
-        Returns:
-            Q (N,) [N m], the generalised friction force on theta (sum_i J_i^T f_i), and
-            the total friction force sum_i f_i (complex, WORLD) [N].
-        """
-        n = self.n_links
-        theta = self.U @ x[:n]
-        rate = self.U @ xdot[:n]
-        E = np.exp(1j * theta)
-        EA = E[:-1] * self._head_a
-        EB = E[1:] * self._tail_a
-        Dd = rate[:-1] * EA - rate[1:] * EB
-        cdot = np.empty(n, dtype=complex)
-        cdot[0] = 0.0
-        np.add.accumulate(Dd, out=cdot[1:])  # (np.cumsum's wrapper costs 3x here)
-        cdot += complex(xdot[n], xdot[n + 1]) - np.dot(self._mu_c, Dd)
-        local = ((cdot * E.conj()).view(np.float64) * neg_c).view(np.complex128)
-        F = local * E
-        total = complex(np.add.reduce(F))
-        G = (np.add.accumulate(F[:0:-1])[::-1] - self._mu_a * total).conj()
-        Q = np.zeros(n)
-        Q[:-1] = (G * EA).real
-        Q[1:] -= (G * EB).real
-        return Q, total
+    joints = [np.array(data.oMi[j].translation) for j in snake_model.joint_ids]
+    pin_joints = [model.joints[j] for j in snake_model.joint_ids]
+    template = pin.neutral(model)
+    template[:2] = 0.0
+    return pack_geometry(
+        sign=snake_model.joint_sign,
+        offset=snake_model.joint_offset,
+        head_path=snake_model.head_path,
+        head_offset=float(snake_model.head_offset),
+        q_index=[j.idx_q for j in pin_joints],
+        q_pair=[j.nq == 2 for j in pin_joints],
+        w_index=[j.idx_v - 2 for j in pin_joints],
+        q_template=template,
+        a=np.array([in_cm_frame(k, o) for k, o in enumerate(joints)], dtype=complex),
+        b=np.array([in_cm_frame(k + 1, o) for k, o in enumerate(joints)], dtype=complex),
+        masses=snake_model.masses,
+    )
 
 
 class StateMap:
@@ -245,11 +172,7 @@ class StateMap:
         data: Pinocchio data to use as scratch space (owned by the caller).
 
     Attributes:
-        chain: The :class:`PlanarChain` of the link CMs.
-        G, G_inv: (N, N) constant maps w_pin = v[2:] = G xdot[:N] and back.
-        P: (N, N) U G^-1: thetadot = P w_pin (so P^T turns a force on the link angles
-            into one on w_pin).
-        joint_pos: Position of each paper joint among Pinocchio's joints (v[3:]).
+        v_index: Index of each paper joint in Pinocchio's v.
     """
 
     def __init__(self, snake_model: SnakeModel, data: pin.Data):
@@ -271,46 +194,6 @@ class StateMap:
         self._unbounded = np.array(unbounded, dtype=int)
         self._unbounded_q = np.array([joints[i].idx_q for i in unbounded], dtype=int)
         self._q0 = pin.neutral(model)
-        self.chain = PlanarChain(snake_model)
-        # Angular velocities in Pinocchio's order, w_pin = v[2:] = [omega, joint rates...],
-        # from w = xdot[:N] = [qdot, thetaN_dot]: qdot_pin_k = d_k qdot_k and
-        # omega = thetaN_dot - head_path . qdot_pin. G is constant; so is P = U G^-1
-        # (thetadot = P w_pin), since theta = U x[:N].
-        n = snake_model.n_links
-        jpos = self.v_index - 2  # position of each paper joint in w_pin
-        G = np.zeros((n, n))
-        G[jpos, np.arange(n - 1)] = self.d
-        G[0, n - 1] = 1.0
-        G[0, : n - 1] = -self.head_path * self.d
-        G_inv = np.zeros((n, n))
-        G_inv[np.arange(n - 1), jpos] = self.d
-        G_inv[n - 1, 0] = 1.0
-        G_inv[n - 1, jpos] = self.head_path
-        self.G = G
-        self.G_inv = G_inv
-        self.P = self.chain.U @ G_inv
-        self.joint_pos = jpos - 1  # position of each paper joint among the joints of w_pin
-        # the fast configuration of shape_configuration: where the joint angles go in q
-        self._all_bounded = len(unbounded) == 0
-        self._sign = float(self.d[0]) if np.all(self.d == self.d[0]) else self.d
-        self._has_offset = bool(np.any(self.c != 0.0))
-        # q[4:] holds the joints in chain order, one number (revolute) or a (cos, sin)
-        # pair (continuous) each; when they are all of one kind and in the paper's order
-        # or its reverse, one slice assignment writes them
-        self._joint_slice = None
-        self._pairs_reversed = None
-        if self._all_bounded:
-            bq = self._bounded_q
-            if np.array_equal(bq, np.arange(4, 4 + n - 1)):
-                self._joint_slice = slice(4, None)
-            elif np.array_equal(bq, np.arange(4 + n - 2, 3, -1)):
-                self._joint_slice = slice(None, 3, -1)
-        elif len(bounded) == 0:
-            uq = self._unbounded_q
-            if np.array_equal(uq, np.arange(4, 4 + 2 * (n - 1), 2)):
-                self._pairs_reversed = False
-            elif np.array_equal(uq, np.arange(4 + 2 * (n - 2), 3, -2)):
-                self._pairs_reversed = True
 
     # -- configurations -------------------------------------------------
     def pin_joint_angles(self, q_pin_config: np.ndarray) -> np.ndarray:
@@ -329,64 +212,6 @@ class StateMap:
         q[uq] = np.cos(joint_angles[self._unbounded])
         q[uq + 1] = np.sin(joint_angles[self._unbounded])
         return q
-
-    def shape_configuration(
-        self, x: np.ndarray, out: np.ndarray | None = None
-    ) -> tuple[np.ndarray, float, float]:
-        """Pinocchio's q of x with the root frame at the world origin, and cos, sin of phi.
-
-        Everything that does not depend on where the robot is (mass matrix, nonlinear
-        effects, Jacobians and accelerations in the velocity coordinates v) can use it:
-        gravity is zero, so the dynamics are invariant under translations of the plane.
-
-        Args:
-            x: State.
-            out: Optional buffer (model.nq,) to write q into (its first two entries must
-                be zero); a new array otherwise.
-        """
-        n = self.layout.n_joints
-        qa = x[:n] - self.c if self._has_offset else x[:n]
-        qa = qa * self._sign
-        phi = x[n] - self.head_offset - self.head_path @ qa
-        c, s = math.cos(phi), math.sin(phi)
-        q = self._q0.copy() if out is None else out
-        q[2] = c
-        q[3] = s
-        if self._pairs_reversed is not None:  # continuous joints: (cos, sin) pairs
-            if self._pairs_reversed:
-                qa = qa[::-1]
-            np.cos(qa, out=q[4::2])
-            np.sin(qa, out=q[5::2])
-        elif self._joint_slice is not None:
-            q[self._joint_slice] = qa
-        elif self._all_bounded:
-            q[self._bounded_q] = qa
-        else:
-            q[self._bounded_q] = qa[self._bounded]
-            uq = self._unbounded_q
-            q[uq] = np.cos(qa[self._unbounded])
-            q[uq + 1] = np.sin(qa[self._unbounded])
-        return q, c, s
-
-    def velocity_from_momentum(
-        self, xdot: np.ndarray, B: np.ndarray, c: float, s: float
-    ) -> np.ndarray:
-        """v = T^-1 xdot without forming T^-1, from B = M[:2, 2:] of the mass matrix.
-
-        The first two rows of M v are the total linear momentum in the root frame,
-        m R^T pdot, and M[:2, :2] = m I; so v[:2] = R^T pdot - B v[2:] / m with
-        v[2:] = G xdot[:N]. (c, s) = (cos phi, sin phi).
-        """
-        n = self.layout.n_links
-        v = np.empty(n + 2)
-        w = v[2:]
-        np.dot(self.G, xdot[:n], out=w)
-        bx, by = (B @ w).tolist()
-        px, py = xdot[n:].tolist()
-        m = self.chain.total_mass
-        v[0] = c * px + s * py - bx / m
-        v[1] = c * py - s * px - by / m
-        return v
 
     def configuration(self, x: np.ndarray) -> np.ndarray:
         """Pinocchio configuration q (length model.nq) of the paper's state x."""

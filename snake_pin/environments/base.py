@@ -1,0 +1,178 @@
+"""The environment: the forces of the ground or the water on each link of a snake.
+
+An :class:`Environment` is a frozen, validated parameter set with one value per link
+(or one for all), independent of any particular snake; :meth:`Environment.tables` turns
+it into the plain arrays of :func:`snake_pin.kernels.environment_forces` for a snake of
+N links. Environments add: ``ground + water`` is a :class:`SumEnvironment`, whose forces
+(and added masses) add. Every force acts at a link CM, through the link's CM frame
+(x-axis along the link, the paper's (v_t, v_n) of eq. (9)).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from ..errors import ForceModelError
+from ..kernels import N_GLOBAL_PARAMS, N_LINK_PARAMS
+
+__all__ = [
+    "Environment",
+    "EnvironmentTables",
+    "SumEnvironment",
+    "check_scalar",
+    "link_values",
+    "per_link",
+]
+
+
+class EnvironmentTables(NamedTuple):
+    """The arrays the kernels read (see :func:`snake_pin.kernels.environment_forces`).
+
+    Attributes:
+        link_params: (C, N, N_LINK_PARAMS) per-link parameters of each component.
+        global_params: (C, N_GLOBAL_PARAMS): current (x, y) [m/s] WORLD, eps [m/s], kind.
+    """
+
+    link_params: np.ndarray
+    global_params: np.ndarray
+
+    @staticmethod
+    def empty(n_links: int) -> EnvironmentTables:
+        """No forces at all (a snake in vacuum)."""
+        return EnvironmentTables(
+            np.zeros((0, n_links, N_LINK_PARAMS)), np.zeros((0, N_GLOBAL_PARAMS))
+        )
+
+    @staticmethod
+    def component(kind: int, n_links: int, current=(0.0, 0.0), eps: float = 0.0):
+        """Arrays for one component: (link_params (1, N, P) to fill, global_params (1, G))."""
+        lp = np.zeros((1, n_links, N_LINK_PARAMS))
+        gp = np.array([[float(current[0]), float(current[1]), float(eps), float(kind)]])
+        return lp, gp
+
+    @property
+    def kinds(self) -> np.ndarray:
+        """The kind of each component (snake_pin.kernels.VISCOUS, ...)."""
+        return self.global_params[:, 3].astype(int)
+
+    @staticmethod
+    def concatenate(parts: list[EnvironmentTables]) -> EnvironmentTables:
+        """The components of several tables together."""
+        return EnvironmentTables(
+            np.concatenate([p.link_params for p in parts]),
+            np.concatenate([p.global_params for p in parts]),
+        )
+
+
+def per_link(value, n_links: int, name: str, unit: str, *, positive: bool = False) -> np.ndarray:
+    """``value`` as N finite numbers >= 0 (> 0 if ``positive``), tail first, or ForceModelError.
+
+    Args:
+        value: One number (for every link) or one per link.
+        n_links: N.
+        name: Parameter name, for the message.
+        unit: Its unit, for the message.
+        positive: Require > 0 instead of >= 0.
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ForceModelError(f"{name} must be numbers [{unit}], got {value!r}") from None
+    if arr.ndim == 0:
+        arr = np.full(n_links, float(arr))
+    elif arr.shape == (1,) and n_links != 1:
+        raise ForceModelError(f"{name}: one value for a snake of {n_links} links; give a number")
+    if arr.shape != (n_links,):
+        raise ForceModelError(
+            f"{name} must be one number or {n_links} numbers (one per link, tail first), "
+            f"got {arr.size} for a snake of {n_links} links"
+        )
+    bad = ~(arr > 0) if positive else ~(arr >= 0)
+    if np.any(bad) or not np.all(np.isfinite(arr)):
+        need = "> 0" if positive else ">= 0"
+        raise ForceModelError(f"{name} must be finite and {need} [{unit}], got {arr.tolist()}")
+    return arr
+
+
+def link_values(value, name: str, unit: str, *, positive: bool = False):
+    """Validate a dataclass field given as one number or a per-link sequence.
+
+    Returns a float, or a tuple of floats (length checked later against the snake, by
+    :func:`per_link`).
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ForceModelError(f"{name} must be numbers [{unit}], got {value!r}") from None
+    if arr.ndim > 1 or arr.size == 0:
+        raise ForceModelError(f"{name} must be one number or one per link [{unit}], got {value!r}")
+    checked = per_link(arr, max(arr.size, 1), name, unit, positive=positive)
+    return float(checked[0]) if arr.ndim == 0 else tuple(checked.tolist())
+
+
+def check_scalar(value, name: str, unit: str, *, positive: bool = False) -> float:
+    """``value`` as a finite float >= 0 (> 0 if ``positive``), or ForceModelError."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ForceModelError(f"{name} must be a number [{unit}], got {value!r}") from None
+    ok = value > 0 if positive else value >= 0
+    if not ok or not math.isfinite(value):
+        need = "> 0" if positive else ">= 0"
+        raise ForceModelError(f"{name} must be finite and {need} [{unit}], got {value}")
+    return value
+
+
+class Environment:
+    """Base class of the force models. Subclasses are frozen dataclasses."""
+
+    def tables(self, n_links: int, masses: np.ndarray) -> EnvironmentTables:
+        """The kernel arrays for a snake of ``n_links`` links with these masses [kg].
+
+        Raises:
+            ForceModelError: A per-link parameter of another length, or invalid values.
+        """
+        raise NotImplementedError
+
+    def describe(self) -> dict:
+        """A JSON-friendly description (type and parameters), enough to rebuild it."""
+        from dataclasses import asdict
+
+        out = {"type": type(self).__name__}
+        for key, value in asdict(self).items():  # type: ignore[call-overload]
+            out[key] = list(value) if isinstance(value, tuple) else value
+        return out
+
+    def __add__(self, other: Environment) -> SumEnvironment:
+        if not isinstance(other, Environment):
+            return NotImplemented
+        mine = self.parts if isinstance(self, SumEnvironment) else (self,)
+        theirs = other.parts if isinstance(other, SumEnvironment) else (other,)
+        return SumEnvironment(mine + theirs)
+
+
+@dataclass(frozen=True)
+class SumEnvironment(Environment):
+    """Several environments at once: their forces and added masses add.
+
+    Attributes:
+        parts: The environments.
+    """
+
+    parts: tuple[Environment, ...]
+
+    def __post_init__(self):
+        parts = tuple(self.parts)
+        if not parts or not all(isinstance(p, Environment) for p in parts):
+            raise ForceModelError("a sum of environments needs one or more Environment objects")
+        object.__setattr__(self, "parts", parts)
+
+    def tables(self, n_links: int, masses: np.ndarray) -> EnvironmentTables:
+        return EnvironmentTables.concatenate([p.tables(n_links, masses) for p in self.parts])
+
+    def describe(self) -> dict:
+        return {"type": "SumEnvironment", "parts": [p.describe() for p in self.parts]}
