@@ -267,7 +267,8 @@ def test_sum_adds_forces_masses_and_energies():
 @pytest.mark.parametrize("which", ["paper4", "nonuniform"])
 def test_closed_form_link_accelerations(which):
     """Jdot_i xdot (closed form) = d^2/ds^2 p_i(x + s xdot) at s = 0 (2nd central difference,
-    h = 1e-4, measured ~1e-8); a_i with xddot = d/dt of link_velocities (measured ~1e-10)."""
+    h = 1e-4, measured <= 5e-8 m/s^2, asserted 1e-6); a_i with xddot = d/dt of link_velocities
+    (measured <= 3e-10, asserted 1e-8)."""
     robot = _robot(which)
     rng = np.random.default_rng(34)
     for _ in range(3):
@@ -290,7 +291,8 @@ def test_closed_form_link_accelerations(which):
 
 @pytest.mark.parametrize("which", ["paper4", "nonuniform"])
 def test_added_mass_matrix(which):
-    """M_A = sum mu_n J_n^T J_n + lambda_1 Jth^T Jth (numerical J, rtol 1e-8); M symmetric PD;
+    """M_A = sum mu_n J_n^T J_n + lambda_1 Jth^T Jth (numerical J; measured 6e-11 relative,
+    asserted rtol 1e-8); M symmetric PD;
     1/2 xdot^T M xdot = energy with V_c = 0 (rtol 1e-12)."""
     robot = _robot(which)
     law = _water(robot.n_links, seed=3)
@@ -315,7 +317,7 @@ def test_added_mass_matrix(which):
 def test_added_mass_force_along_a_trajectory(which):
     """-(M_A xddot + bias_A) = sum_i J_i^T (-mu_n n_i d/dt v_rn,i) + Jth_i^T (-lambda_1 thdd_i),
     with d/dt v_rn by central differences along x(t) = x + t xdot + t^2/2 xddot and a current
-    (measured ~1e-9 relative; asserted rtol 1e-7)."""
+    (measured <= 4e-10 relative; asserted rtol 1e-7)."""
     robot = _robot(which)
     law = _water(robot.n_links, current=(0.1, 0.05), seed=4)
     rng = np.random.default_rng(36)
@@ -391,8 +393,9 @@ def test_water_equations_of_motion_against_lagrange(which):
     its rate, so the two differ by exactly
         r = sum_i mu_n,i v_n,i (v_t,i Jth_i - thd_i J_t,i)      (J_t = t_i^T J_i),
     a tangential force mu_n v_n thd t_i and a Munk torque -mu_n v_t v_n per link, which
-    do no work (xdot . r = 0). Checked: EL(xddot_ref) - Q_nc = r (measured ~1e-9 relative,
-    asserted rtol 1e-6); with mu_n = 0 (lambda_1 only) the residual is zero.
+    do no work (xdot . r = 0). Checked: EL(xddot_ref) - Q_nc = r, where |r| is ~1% of the
+    terms of the equations (measured |EL - Q_nc - r| <= 1.1e-7 |r| and <= 1e-9 of the terms;
+    asserted rtol 1e-6, atol 1e-7 of the terms); with mu_n = 0 (lambda_1 only) it is zero.
     """
     robot = _robot(which)
     n = robot.n_links
@@ -435,7 +438,8 @@ def test_water_equations_of_motion_against_lagrange(which):
 @pytest.mark.parametrize("which,name", STILL_CASES)
 def test_power_balance_pointwise(which, name):
     """dE/dt = tau . qdot + xdot . dissipative_force at random states, V_c = 0
-    (dE/dt by central differences along (xdot, xddot); measured ~1e-10, asserted rtol 1e-7)."""
+    (dE/dt by central differences along (xdot, xddot); measured <= 4e-10 relative, asserted
+    rtol 1e-7)."""
     robot = _robot(which)
     law = _laws(robot.n_links)[name]
     rng = np.random.default_rng(38)
@@ -477,7 +481,8 @@ def _simulate(robot, env, x0, xdot0, t_end, n_eval=41, method="DOP853", tol=1e-1
 @pytest.mark.parametrize("name", ["water", "coulomb", "sum"])
 def test_energy_never_rises_along_a_trajectory(name):
     """tau = 0, V_c = 0: E(t_k+1) - E(t_k) <= 1e-10 along a DOP853 run (rtol = atol = 1e-11),
-    and the energy lost equals the integrated dissipated power (trapezoid, 41 samples, 5%)."""
+    and the energy lost equals the integrated dissipated power (trapezoid, 41 samples;
+    measured within 1.2%, asserted 5%). Measured: E strictly decreasing in every case."""
     robot = nonuniform_robot(N_NU, seed=7)
     law = _laws(N_NU)[name]
     rng = np.random.default_rng(39)
@@ -493,20 +498,23 @@ def test_energy_never_rises_along_a_trajectory(name):
 
 # --------------------------------------------------------------------------- current
 def test_free_snake_drifts_with_the_current():
-    """tau = 0, linear drag + added mass + fluid torque, V_c = (0.1, 0.05) m/s: after 25 s the
-    CM velocity equals V_c within 1e-6 m/s and the links stop turning (measured ~1e-10)."""
+    """tau = 0, linear drag + added mass + fluid torque, V_c = (0.1, 0.05) m/s, from rest: after
+    30 s the CM velocity equals V_c within 1e-6 m/s (measured 1.6e-9 at 25 s) and the links
+    stop turning (measured 4e-7 rad/s at 25 s: slowest mode ~2.3 s; asserted 1e-6 at 30 s)."""
     robot = paper_robot(4)
     Vc = np.array([0.1, 0.05])
     law = RefWater(c_t=0.5, c_n=5.0, mu_n=0.1, lambda_1=1e-4, lambda_2=1e-4, current=Vc)
     x0 = np.array([0.4, -0.3, 0.5, 1.0, 0.2, -0.1])
-    xs, xds = _simulate(robot, law, x0, np.zeros(6), 25.0, n_eval=6, tol=1e-10)
+    t_end = 30.0
+    xs, xds = _simulate(robot, law, x0, np.zeros(6), t_end, n_eval=6, tol=1e-10)
     np.testing.assert_allclose(xds[-1, 4:], Vc, rtol=0, atol=1e-6)
     np.testing.assert_allclose(
         robot.link_velocities(xs[-1], xds[-1]), np.tile(Vc, (4, 1)), atol=1e-6
     )
     np.testing.assert_allclose(xds[-1, :4], 0.0, atol=1e-6)
-    # The CM is carried along: it moved by about V_c * 25 s.
-    assert np.linalg.norm(xs[-1, 4:] - x0[4:] - 25.0 * Vc) < 0.1 * 25.0 * np.linalg.norm(Vc)
+    # The CM is carried along: it moved by about V_c * t_end (less the start-up lag).
+    lag = xs[-1, 4:] - x0[4:] - t_end * Vc
+    assert np.linalg.norm(lag) < 0.1 * t_end * np.linalg.norm(Vc)
 
 
 # --------------------------------------------------------------------------- Coulomb
@@ -524,7 +532,10 @@ def _fast_state(robot, v_min, rng):
 @pytest.mark.parametrize("which", ["paper4", "nonuniform"])
 def test_coulomb_converges_to_the_set_valued_law(which):
     """At a state with all |v| >= 0.05 m/s the force is -m g mu sgn(v) within tanh's error
-    2 m g mu exp(-2 |v|/eps), for eps = 1e-2, 1e-3, 1e-4; the generalised force converges."""
+    2 m g mu exp(-2 |v|/eps), for eps = 1e-2, 1e-3, 1e-4; the generalised force converges.
+    Measured at the chosen states (min |v| = 0.13 and 0.23 m/s): |f - f_sgn| / max|f_sgn| =
+    1.8e-12 at eps = 1e-2 and 0 below; the generalised force agrees to the numerical
+    Jacobian's ~1e-10."""
     robot = _robot(which)
     n = robot.n_links
     rng = np.random.default_rng(40)
@@ -545,7 +556,7 @@ def test_coulomb_converges_to_the_set_valued_law(which):
         assert np.all(np.abs(ft + w * mu_t * np.sign(vt)) <= bound_t)
         assert np.all(np.abs(fn + w * mu_n * np.sign(vn)) <= bound_n)
         errors.append(np.abs(law.generalized_force(robot, x, xdot) - F_sgn).max())
-    assert errors[0] < 1e-3 * np.abs(F_sgn).max()  # 2 exp(-10) ~ 9e-5 relative
+    assert errors[0] < 1e-3 * np.abs(F_sgn).max()  # bound 2 exp(-2 * 0.05 / 1e-2) ~ 9e-5
     assert errors[1] < 1e-8 * np.abs(F_sgn).max()  # limited by the numerical Jacobian
     assert errors[2] < 1e-8 * np.abs(F_sgn).max()
 
