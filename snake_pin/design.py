@@ -16,18 +16,72 @@ import numpy as np
 
 from .errors import DesignError
 
-__all__ = ["SnakeDesign", "PAPER_DESIGN"]
+__all__ = [
+    "SnakeDesign",
+    "PAPER_DESIGN",
+    "MAX_LINKS",
+    "MAX_LINK_LENGTH",
+    "MAX_LINK_MASS",
+    "MAX_LINK_INERTIA",
+    "MAX_FRICTION",
+]
 
+#: Most links a snake may have (SnakeDesign and loaded URDFs alike).
+MAX_LINKS = 1000
+#: Largest link length, link width and URDF origin offset [m].
+MAX_LINK_LENGTH = 1e3
+#: Largest mass of one link [kg].
+MAX_LINK_MASS = 1e6
+#: Largest moment of inertia of one link, and largest |inertia tensor entry| [kg m^2].
+MAX_LINK_INERTIA = 1e12
+#: Largest friction coefficient c_t, c_n [N s/m].
+MAX_FRICTION = 1e9
+#: Longest robot name (characters).
+MAX_NAME_LENGTH = 200
+
+# Bounds keep every derived total (total mass <= 1e9 kg, total length <= 1e6 m,
+# M ~ m l^2 <= 1e21) far from float overflow, so NaN/inf cannot appear downstream.
 _PER_LINK = ("link_length", "link_mass", "link_inertia", "c_t", "c_n")
 _POSITIVE = ("link_length", "link_mass", "link_inertia")
+_UPPER = {
+    "link_length": (MAX_LINK_LENGTH, "m"),
+    "link_mass": (MAX_LINK_MASS, "kg"),
+    "link_inertia": (MAX_LINK_INERTIA, "kg m^2"),
+    "c_t": (MAX_FRICTION, "N s/m"),
+    "c_n": (MAX_FRICTION, "N s/m"),
+}
 _VISUAL_SHAPES = ("box", "capsule")
+
+
+def _length(value) -> int | None:
+    try:
+        return len(value)
+    except TypeError:  # no len(), or a 0-d array
+        return None
+
+
+def _shown(value):
+    """The value for an error message: a long sequence is summarised, not printed."""
+    n = _length(value)
+    if n is not None and n > MAX_LINKS and not isinstance(value, str):
+        return f"<{type(value).__name__} of {n} items>"
+    return value
 
 
 def _broadcast(name: str, value, n_links: int) -> tuple[float, ...]:
     """Return ``value`` as a tuple of ``n_links`` finite floats, or raise DesignError."""
     if isinstance(value, Real) and not isinstance(value, bool):
         values = (float(value),) * n_links
+    elif isinstance(value, (str, bytes)):
+        raise DesignError(name, value, "expected a number or a sequence of numbers")
     else:
+        n = _length(value)
+        if n is not None and n != n_links:  # before converting a huge sequence
+            raise DesignError(
+                name,
+                _shown(value),
+                f"expected one number or {n_links} numbers (one per link, tail first)",
+            )
         try:
             arr = np.asarray(value, dtype=float)
         except (TypeError, ValueError):
@@ -37,8 +91,9 @@ def _broadcast(name: str, value, n_links: int) -> tuple[float, ...]:
                 name, value, f"expected one number or {n_links} numbers (one per link, tail first)"
             )
         values = tuple(float(v) for v in arr)
-    if not all(math.isfinite(v) for v in values):
-        raise DesignError(name, value, "values must be finite")
+    for i, v in enumerate(values, start=1):
+        if not math.isfinite(v):
+            raise DesignError(name, value, f"link {i}: {v!r} is not finite")
     return values
 
 
@@ -50,18 +105,23 @@ class SnakeDesign:
     that order. Each link is a straight rigid body with its centre of mass at
     its midpoint.
 
+    Every value is bounded so that nothing derived from it (total mass, total
+    length, mass matrix) can overflow: see the module constants.
+
     Attributes:
-        n_links: Number of links N (>= 2); the snake has N - 1 joints.
-        link_length: Full length 2l of each link [m] (> 0).
-        link_mass: Mass of each link [kg] (> 0).
+        n_links: Number of links N, 2 <= N <= ``MAX_LINKS`` (1000); the snake
+            has N - 1 joints.
+        link_length: Full length 2l of each link [m] (0 < 2l <= ``MAX_LINK_LENGTH`` = 1e3).
+        link_mass: Mass of each link [kg] (0 < m <= ``MAX_LINK_MASS`` = 1e6).
         link_inertia: Moment of inertia of each link about its CM, normal to
-            the plane [kg m^2] (> 0).
-        c_t: Viscous friction coefficient along each link [N s/m] (>= 0).
-        c_n: Viscous friction coefficient normal to each link [N s/m] (>= 0).
-        name: Robot name written into the URDF.
+            the plane [kg m^2] (0 < J <= ``MAX_LINK_INERTIA`` = 1e12).
+        c_t: Viscous friction coefficient along each link [N s/m]
+            (0 <= c_t <= ``MAX_FRICTION`` = 1e9).
+        c_n: Viscous friction coefficient normal to each link [N s/m] (likewise).
+        name: Robot name written into the URDF (printable, at most 200 characters).
         visual: Visual geometry of the links, ``"box"`` or ``"capsule"``.
-        link_width: Width and height of the visual geometry [m]; ``None``
-            means 0.3 times the shortest link.
+        link_width: Width and height of the visual geometry [m] (0 < w <= 1e3);
+            ``None`` means 0.3 times the shortest link.
 
     Example:
         >>> d = SnakeDesign(n_links=4, link_length=0.14, link_mass=0.3, link_inertia=0.0016)
@@ -83,20 +143,41 @@ class SnakeDesign:
         n = self.n_links
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
             raise DesignError("n_links", n, "must be an integer >= 2 (a snake needs a joint)")
+        if n > MAX_LINKS:
+            raise DesignError("n_links", n, f"at most {MAX_LINKS} links are supported")
         object.__setattr__(self, "n_links", int(n))
         for name in _PER_LINK:
             values = _broadcast(name, getattr(self, name), int(n))
-            if name in _POSITIVE and min(values) <= 0.0:
-                raise DesignError(name, getattr(self, name), "every value must be > 0")
-            if name not in _POSITIVE and min(values) < 0.0:
-                raise DesignError(name, getattr(self, name), "every value must be >= 0")
+            upper, unit = _UPPER[name]
+            for i, v in enumerate(values, start=1):
+                if name in _POSITIVE and not (v > 0.0):
+                    raise DesignError(
+                        name, getattr(self, name), f"link {i}: {v!r} {unit}; must be > 0"
+                    )
+                if name not in _POSITIVE and not (v >= 0.0):
+                    raise DesignError(
+                        name, getattr(self, name), f"link {i}: {v!r} {unit}; must be >= 0"
+                    )
+                if not (v <= upper):
+                    raise DesignError(
+                        name,
+                        getattr(self, name),
+                        f"link {i}: {v!r} {unit} is above the bound {upper:g} {unit}",
+                    )
             object.__setattr__(self, name, values)
         if (
             not isinstance(self.name, str)
             or not self.name.strip()
+            or len(self.name) > MAX_NAME_LENGTH
+            or not self.name.isprintable()
             or any(c in self.name for c in "<>&\"'")
         ):
-            raise DesignError("name", self.name, "must be a non-empty string without XML markup")
+            raise DesignError(
+                "name",
+                self.name if not isinstance(self.name, str) else self.name[:MAX_NAME_LENGTH],
+                f"must be a non-empty printable string of at most {MAX_NAME_LENGTH} characters "
+                "without XML markup",
+            )
         if self.visual not in _VISUAL_SHAPES:
             raise DesignError("visual", self.visual, f"must be one of {', '.join(_VISUAL_SHAPES)}")
         width = self.link_width
@@ -105,10 +186,11 @@ class SnakeDesign:
         elif (
             isinstance(width, bool)
             or not isinstance(width, Real)
-            or not math.isfinite(width)
-            or width <= 0
+            or not (0 < width <= MAX_LINK_LENGTH)
         ):
-            raise DesignError("link_width", width, "must be a finite number > 0 [m]")
+            raise DesignError(
+                "link_width", width, f"must be a number in (0, {MAX_LINK_LENGTH:g}] [m]"
+            )
         object.__setattr__(self, "link_width", float(width))
 
     @property
