@@ -14,20 +14,34 @@ link under ``<robot>``::
 (c_t, c_n in [N s/m]). URDF parsers, Pinocchio's included, skip unknown
 elements, so the file stays a valid URDF for every other tool;
 :func:`read_friction` reads the elements back.
+
+Reading a URDF safely: :func:`read_urdf_text` reads a file (a regular file of at
+most ``MAX_URDF_BYTES``, UTF-8) and :func:`parse_urdf_xml` parses the text with
+the limits below; both raise :class:`~snake_pin.errors.URDFError` on hostile or
+broken input, never an OSError, a UnicodeDecodeError or a MemoryError. A DOCTYPE
+(hence any entity declaration) is refused: a URDF needs none, and ElementTree
+would expand entities that Pinocchio's parser (urdfdom) does not, so the checks
+and the loaded model would see different documents.
 """
 
 from __future__ import annotations
 
 import os
+import stat
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 
-from .design import SnakeDesign
+from .design import MAX_FRICTION, SnakeDesign
 from .errors import FrictionError, URDFError
 
 __all__ = [
+    "MAX_URDF_BYTES",
+    "MAX_URDF_TAGS",
+    "MAX_URDF_DEPTH",
+    "read_urdf_text",
+    "parse_urdf_xml",
     "FRICTION_TAG",
     "design_to_urdf",
     "urdf_string",
@@ -39,6 +53,182 @@ __all__ = [
 
 #: Name of the custom URDF element that carries a link's viscous friction.
 FRICTION_TAG = "viscous_friction"
+
+#: Largest URDF accepted: 10 MB (bytes of a file, characters of a text).
+MAX_URDF_BYTES = 10_000_000
+#: Most markup in a URDF: '<' characters, i.e. tags, comments and instructions
+#: (bounds the element tree's memory; a 1000-link snake needs about 20,000).
+MAX_URDF_TAGS = 200_000
+#: Deepest element nesting in a URDF (robot/link/visual/geometry/mesh is 5).
+MAX_URDF_DEPTH = 32
+
+
+def _describe_file_type(mode: int) -> str:
+    if stat.S_ISDIR(mode):
+        return "a directory"
+    if stat.S_ISFIFO(mode):
+        return "a FIFO (named pipe)"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
+def _decode(data: bytes, source: str) -> str:
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise URDFError(
+            f"{source}: not UTF-8 text: byte 0x{data[exc.start]:02x} at offset {exc.start} "
+            "(a URDF must be UTF-8 or ASCII)",
+            name=source,
+        ) from None
+    return text[1:] if text.startswith("\ufeff") else text  # a byte-order mark
+
+
+def read_urdf_text(path: str | os.PathLike) -> str:
+    """Read a URDF file as text, refusing anything that is not a sane URDF file.
+
+    The file is checked before it is read: it must be a regular file (not a
+    directory, a FIFO, ``/dev/zero`` or another device) of at most
+    ``MAX_URDF_BYTES`` (10 MB). It is read with at most that many bytes and
+    decoded as UTF-8 (a leading byte-order mark is dropped).
+
+    Args:
+        path: The URDF file (symbolic links are followed).
+
+    Returns:
+        The document as a string.
+
+    Raises:
+        URDFError: The file is missing or unreadable, not a regular file, larger
+            than ``MAX_URDF_BYTES``, or not UTF-8; ``name`` is the path.
+    """
+    source = str(path)
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+    try:
+        st = os.stat(path)
+    except (OSError, ValueError) as exc:  # ValueError: a NUL in the path
+        reason = getattr(exc, "strerror", None) or str(exc)
+        raise URDFError(f"cannot read URDF {source!r}: {reason}", name=source) from None
+    if not stat.S_ISREG(st.st_mode):
+        raise URDFError(
+            f"cannot read URDF {source!r}: it is {_describe_file_type(st.st_mode)}",
+            name=source,
+        )
+    if st.st_size > MAX_URDF_BYTES:
+        raise URDFError(
+            f"URDF {source!r} is {st.st_size} bytes, above the limit of {MAX_URDF_BYTES} bytes",
+            name=source,
+        )
+    try:
+        # O_NONBLOCK: should the path be swapped for a FIFO after the check, open does
+        # not hang; fstat below then sees it.
+        fd = os.open(path, flags)
+    except OSError as exc:
+        raise URDFError(f"cannot read URDF {source!r}: {exc.strerror}", name=source) from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise URDFError(
+                f"cannot read URDF {source!r}: it is {_describe_file_type(st.st_mode)}",
+                name=source,
+            )
+        chunks, size = [], 0
+        while size <= MAX_URDF_BYTES:
+            chunk = os.read(fd, min(1 << 20, MAX_URDF_BYTES + 1 - size))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+    except OSError as exc:
+        raise URDFError(f"cannot read URDF {source!r}: {exc.strerror}", name=source) from None
+    finally:
+        os.close(fd)
+    if size > MAX_URDF_BYTES:  # it grew after the check
+        raise URDFError(
+            f"URDF {source!r} is larger than the limit of {MAX_URDF_BYTES} bytes", name=source
+        )
+    return _decode(b"".join(chunks), source)
+
+
+class _DoctypeFound(Exception):
+    pass
+
+
+class _NoDoctypeBuilder(ET.TreeBuilder):
+    """An ElementTree builder that stops the parse at a DOCTYPE, before its entities."""
+
+    def doctype(self, name, pubid, system):
+        raise _DoctypeFound(name)
+
+
+def parse_urdf_xml(text: str | bytes, source: str = "<string>") -> ET.Element:
+    """Parse URDF text into its root element, within bounded time and memory.
+
+    Refused (``URDFError``, ``name`` = ``source``): bytes that are not UTF-8, more
+    than ``MAX_URDF_BYTES`` characters, more than ``MAX_URDF_TAGS`` tags, nesting
+    deeper than ``MAX_URDF_DEPTH``, a DOCTYPE or entity declaration, and anything
+    that is not well-formed XML.
+
+    Args:
+        text: The document (bytes are decoded as UTF-8).
+        source: Where it came from, for error messages.
+
+    Returns:
+        The root element (not checked to be ``<robot>``).
+    """
+    if isinstance(text, (bytes, bytearray)):
+        if len(text) > MAX_URDF_BYTES:
+            raise URDFError(
+                f"{source}: the URDF is {len(text)} bytes, above the limit of "
+                f"{MAX_URDF_BYTES} bytes",
+                name=source,
+            )
+        text = _decode(bytes(text), source)
+    if not isinstance(text, str):
+        raise URDFError(
+            f"{source}: expected the URDF as a string, got {type(text).__name__}", name=source
+        )
+    if len(text) > MAX_URDF_BYTES:
+        raise URDFError(
+            f"{source}: the URDF is {len(text)} characters, above the limit of {MAX_URDF_BYTES}",
+            name=source,
+        )
+    n_tags = text.count("<")
+    if n_tags > MAX_URDF_TAGS:
+        raise URDFError(
+            f"{source}: the URDF has {n_tags} tags ('<'), above the limit of {MAX_URDF_TAGS}",
+            name=source,
+        )
+    parser = ET.XMLParser(target=_NoDoctypeBuilder())
+    try:
+        parser.feed(text)
+        root = parser.close()
+    except _DoctypeFound as exc:
+        raise URDFError(
+            f"{source}: the URDF has a DOCTYPE ({exc}); DOCTYPE and entity declarations are "
+            "not accepted (a URDF needs none, and Pinocchio's parser would not read the "
+            "entities as the checks do)",
+            name=source,
+        ) from None
+    except ET.ParseError as exc:
+        raise URDFError(f"{source}: not valid XML: {exc}", name=source) from None
+    except UnicodeError as exc:  # e.g. a lone surrogate in a str
+        raise URDFError(f"{source}: not valid text: {exc.reason}", name=source) from None
+    stack = [(root, 1)]
+    while stack:
+        el, depth = stack.pop()
+        if depth > MAX_URDF_DEPTH:
+            raise URDFError(
+                f"{source}: element <{el.tag}> is nested {depth} deep, above the limit of "
+                f"{MAX_URDF_DEPTH}",
+                name=source,
+            )
+        stack.extend((child, depth + 1) for child in el)
+    return root
+
 
 _BODY_RGBA = (0.15, 0.55, 0.25, 1.0)  # green body links
 _HEAD_RGBA = (0.85, 0.35, 0.10, 1.0)  # orange head
@@ -193,16 +383,14 @@ def read_friction(source: str | os.PathLike | ET.Element) -> dict[str, tuple[flo
 
     Raises:
         FrictionError: If an element lacks an attribute, or a value is not a
-            finite number >= 0, or a link appears twice.
-        URDFError: If the file cannot be parsed.
+            number in [0, MAX_FRICTION] (1e9 N s/m), or a link appears twice.
+        URDFError: If the file cannot be read or parsed (see :func:`read_urdf_text`
+            and :func:`parse_urdf_xml`).
     """
     if isinstance(source, ET.Element):
         robot = source
     else:
-        try:
-            robot = ET.parse(source).getroot()
-        except (OSError, ET.ParseError) as exc:
-            raise URDFError(f"cannot read URDF {source}: {exc}", name=str(source)) from None
+        robot = parse_urdf_xml(read_urdf_text(source), str(source))
     out: dict[str, tuple[float, float]] = {}
     for el in robot.findall(FRICTION_TAG):
         link = el.get("link")
@@ -219,8 +407,11 @@ def read_friction(source: str | os.PathLike | ET.Element) -> dict[str, tuple[flo
                 raise FrictionError(
                     f"<{FRICTION_TAG} link={link!r}>: {key}={raw!r} is not a number"
                 ) from None
-            if not np.isfinite(value) or value < 0:
-                raise FrictionError(f"<{FRICTION_TAG} link={link!r}>: {key}={value} must be >= 0")
+            if not (0 <= value <= MAX_FRICTION):
+                raise FrictionError(
+                    f"<{FRICTION_TAG} link={link!r}>: {key}={value} must be in "
+                    f"[0, {MAX_FRICTION:g}] N s/m"
+                )
             values.append(value)
         out[link] = (values[0], values[1])
     return out
