@@ -621,7 +621,7 @@ def cmd_show(args) -> int:
 
 
 def _show(args, snake, traj, label, theta_ref, path_line) -> int:
-    from .visualize import SnakeViewer, export_html, wait_for_browser
+    from .viz import SnakeViewer, export_html, wait_for_browser
 
     point, direction, length = path_line
     if args.html is not None:

@@ -28,7 +28,7 @@ import pytest
 pytest.importorskip("meshcat")
 
 import snake_pin  # noqa: E402
-from snake_pin.visualize import SnakeViewer, export_html, offline_visualizer  # noqa: E402
+from snake_pin.viz import SnakeViewer, export_html, offline_visualizer  # noqa: E402
 
 CHROMIUM = next(
     (p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome")) if p),

@@ -1,4 +1,4 @@
-"""Tests of snake_pin.visualize: geometry placement, overlays, replay resampling, HTML export.
+"""Tests of snake_pin.viz: geometry placement, overlays, replay resampling, HTML export.
 
 All but one test use the server-less OfflineWindow (the scene is recorded in
 memory); ``test_live_viewer_kills_its_server`` starts a real meshcat server on
@@ -26,11 +26,10 @@ pytest.importorskip("meshcat")
 import umsgpack  # noqa: E402  (a meshcat dependency)
 
 import snake_pin  # noqa: E402
-from snake_pin import OptionalDependencyError, SnakePinError, StateError  # noqa: E402
-from snake_pin.visualize import (  # noqa: E402
+from snake_pin import MeshError, OptionalDependencyError, SnakePinError, StateError  # noqa: E402
+from snake_pin.viz import (  # noqa: E402
     BODY_RGBA,
     HEAD_RGBA,
-    MeshError,
     OfflineWindow,
     SnakeViewer,
     export_html,

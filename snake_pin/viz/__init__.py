@@ -1,0 +1,66 @@
+"""Looking at a snake: live meshcat viewer, self-contained HTML replay, video.
+
+* :class:`SnakeViewer` (:mod:`.meshcat_viewer`): a live meshcat viewer showing
+  a state, the desired path, the CM trace and the head's reference direction,
+  and replaying trajectories; :func:`wait_for_browser` keeps a script alive
+  until someone has opened its URL.
+* :func:`export_html` (:mod:`.html`): ONE self-contained HTML file replaying a
+  trajectory in any browser, with no server and no network.
+* :class:`OfflineWindow` / :func:`offline_visualizer` (:mod:`.recorder`):
+  a meshcat window recording commands in memory (no server).
+* :func:`write_video` (:mod:`.video`): a top-down ``.mp4`` or ``.gif`` of a
+  trajectory drawn with matplotlib.
+* :func:`resample_trajectory` (:mod:`.timing`): the frame grid every replay uses.
+
+meshcat and matplotlib are optional (extras ``viz`` and ``video``): names are
+imported on first use, so ``import snake_pin`` and ``import snake_pin.viz``
+never import them.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # for type checkers and linters; at run time see __getattr__
+    from .html import export_html
+    from .meshcat_viewer import SnakeViewer, wait_for_browser
+    from .recorder import OfflineWindow, offline_visualizer
+    from .scene import BODY_RGBA, HEAD_RGBA
+    from .timing import resample_trajectory
+
+__all__ = [
+    "BODY_RGBA",
+    "HEAD_RGBA",
+    "OfflineWindow",
+    "SnakeViewer",
+    "export_html",
+    "offline_visualizer",
+    "resample_trajectory",
+    "wait_for_browser",
+]
+
+_HOME = {
+    "BODY_RGBA": "scene",
+    "HEAD_RGBA": "scene",
+    "OfflineWindow": "recorder",
+    "SnakeViewer": "meshcat_viewer",
+    "export_html": "html",
+    "offline_visualizer": "recorder",
+    "resample_trajectory": "timing",
+    "wait_for_browser": "meshcat_viewer",
+}
+
+
+def __getattr__(name: str):
+    """Import a public name from its module on first access (PEP 562)."""
+    module = _HOME.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
