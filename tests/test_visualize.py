@@ -26,14 +26,24 @@ pytest.importorskip("meshcat")
 import umsgpack  # noqa: E402  (a meshcat dependency)
 
 import snake_pin  # noqa: E402
-from snake_pin import MeshError, OptionalDependencyError, SnakePinError, StateError  # noqa: E402
+from snake_pin import (  # noqa: E402
+    MeshError,
+    OptionalDependencyError,
+    SnakePinError,
+    StateError,
+    ViewerError,
+)
 from snake_pin.viz import (  # noqa: E402
     BODY_RGBA,
     HEAD_RGBA,
+    MAX_FPS,
+    MAX_FRAMES,
+    MAX_SPEED,
     OfflineWindow,
     SnakeViewer,
     export_html,
     offline_visualizer,
+    replay_frame_count,
     resample_trajectory,
     wait_for_browser,
 )
@@ -184,8 +194,10 @@ def test_set_camera_shifts_scene_to_orbit_centre(snake):
     # camera offset (0, -1, 3) in meshcat's y-up camera frame: (x, z, -y)
     props = window.properties("/Cameras/default/rotated/<object>")
     assert_allclose(props["position"], [0.0, 3.0, 1.0])
-    with pytest.raises(StateError):
+    with pytest.raises(ViewerError):
         viewer.set_camera((0, 0, 0), (0, 0, 0))
+    with pytest.raises(ViewerError):
+        viewer.set_camera((0, 0), (0, 0, 1))
 
 
 # ----------------------------------------------------------------------------
@@ -229,10 +241,41 @@ def test_resample_trajectory_rejects_bad_input():
         resample_trajectory([0.0, 0.0], np.zeros((2, 2)))  # not increasing
     with pytest.raises(StateError):
         resample_trajectory([0.0, 1.0], [[0.0], [np.inf]])
-    with pytest.raises(ValueError):
-        resample_trajectory([0.0, 1.0], np.zeros((2, 2)), fps=0.0)
-    with pytest.raises(ValueError):
-        resample_trajectory([0.0, 1.0], np.zeros((2, 2)), speed=-1.0)
+    for bad in (0.0, -1.0, math.nan, math.inf, "fast", None):
+        with pytest.raises(ViewerError, match="fps"):
+            resample_trajectory([0.0, 1.0], np.zeros((2, 2)), fps=bad)
+        with pytest.raises(ViewerError, match="speed"):
+            resample_trajectory([0.0, 1.0], np.zeros((2, 2)), speed=bad)
+    with pytest.raises(ViewerError, match="fps"):
+        resample_trajectory([0.0, 1.0], np.zeros((2, 2)), fps=2 * MAX_FPS)
+    with pytest.raises(ViewerError, match="speed"):
+        resample_trajectory([0.0, 1.0], np.zeros((2, 2)), speed=2 * MAX_SPEED)
+    assert issubclass(ViewerError, SnakePinError) and issubclass(ViewerError, ValueError)
+
+
+def test_replay_frame_count_is_bounded_before_anything_is_allocated(monkeypatch):
+    assert replay_frame_count(0.0) == 1
+    assert replay_frame_count(2.0, fps=2.0) == 5  # ceil(2 * 2) + 1, both ends
+    assert replay_frame_count(0.5, fps=3.0) == 3  # ceil(1.5) + 1: last frame off the grid
+    assert replay_frame_count(1.0, fps=4.0, speed=0.5) == 9
+    for duration in (math.nan, math.inf, -1.0):
+        with pytest.raises(ViewerError, match="duration"):
+            replay_frame_count(duration)
+    # the limit itself, then one frame past it
+    limit_s = (MAX_FRAMES - 1) / 30.0
+    assert replay_frame_count(limit_s, fps=30.0) == MAX_FRAMES
+    with pytest.raises(ViewerError, match="MAX_FRAMES"):
+        replay_frame_count(limit_s + 1 / 30.0, fps=30.0)
+
+    # a 1e12 s trajectory is refused before any frame array is made
+    def no_alloc(*args, **kwargs):
+        raise AssertionError("allocated before checking the frame count")
+
+    monkeypatch.setattr(np, "arange", no_alloc)
+    with pytest.raises(ViewerError, match="MAX_FRAMES"):
+        resample_trajectory([0.0, 1e12], np.zeros((2, 6)), fps=30.0)
+    with pytest.raises(ViewerError, match="MAX_FRAMES"):
+        resample_trajectory([0.0, 1e300], np.zeros((2, 6)), fps=240.0, speed=1e-300)
 
 
 def test_play_shows_every_frame_and_ends_at_last_state(snake, monkeypatch):
@@ -387,8 +430,15 @@ def test_export_html_follow_camera_and_single_frame(tmp_path):
     html = export_html(snake, [0.0], xs[:1], tmp_path / "still.html").read_text()
     assert not [c for c in _embedded_commands(html) if c["type"] == "set_animation"]
 
-    with pytest.raises(ValueError):
+    with pytest.raises(ViewerError, match="camera"):
         export_html(snake, times, xs, tmp_path / "x.html", camera="sideways")
+    with pytest.raises(ViewerError, match="camera"):
+        export_html(snake, times, xs, tmp_path / "x.html", camera=(0.0, 0.0, 1.0))
+    with pytest.raises(ViewerError, match="fps"):
+        export_html(snake, times, xs, tmp_path / "x.html", fps=math.nan)
+    with pytest.raises(ViewerError, match="MAX_FRAMES"):
+        export_html(snake, [0.0, 1e9], xs[:2], tmp_path / "x.html")
+    assert not (tmp_path / "x.html").exists()
 
 
 # ----------------------------------------------------------------------------

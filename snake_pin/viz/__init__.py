@@ -27,15 +27,19 @@ if TYPE_CHECKING:  # for type checkers and linters; at run time see __getattr__
     from .meshcat_viewer import SnakeViewer, wait_for_browser
     from .recorder import OfflineWindow, offline_visualizer
     from .scene import BODY_RGBA, HEAD_RGBA
-    from .timing import resample_trajectory
+    from .timing import MAX_FPS, MAX_FRAMES, MAX_SPEED, replay_frame_count, resample_trajectory
 
 __all__ = [
     "BODY_RGBA",
     "HEAD_RGBA",
+    "MAX_FPS",
+    "MAX_FRAMES",
+    "MAX_SPEED",
     "OfflineWindow",
     "SnakeViewer",
     "export_html",
     "offline_visualizer",
+    "replay_frame_count",
     "resample_trajectory",
     "wait_for_browser",
 ]
@@ -43,6 +47,10 @@ __all__ = [
 _HOME = {
     "BODY_RGBA": "scene",
     "HEAD_RGBA": "scene",
+    "MAX_FPS": "timing",
+    "MAX_FRAMES": "timing",
+    "MAX_SPEED": "timing",
+    "replay_frame_count": "timing",
     "OfflineWindow": "recorder",
     "SnakeViewer": "meshcat_viewer",
     "export_html": "html",

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import OptionalDependencyError
+from ..errors import OptionalDependencyError, ViewerError
 from .meshcat_viewer import SnakeViewer
 from .recorder import offline_visualizer
 from .scene import (
@@ -142,7 +142,10 @@ def export_html(
     Raises:
         OptionalDependencyError: meshcat is not installed.
         StateError: xs is not (len(times), N+2), times not increasing, bad theta_ref.
-        MeshError: A visual mesh cannot be loaded.
+        ViewerError: Bad fps, speed, camera or heading_length, or more than
+            :data:`~snake_pin.viz.timing.MAX_FRAMES` frames.
+        MeshError: A visual mesh cannot be loaded or lies outside the URDF's
+            folder and package roots.
     """
     _import_meshcat()
     from meshcat.animation import Animation
@@ -150,8 +153,15 @@ def export_html(
     t, x = _check_times_states(times, xs, snake.layout.size)
     wall, sim, frames = resample_trajectory(t, x, fps=fps, speed=speed)
     ref = _theta_ref_series(theta_ref, t, sim)
-    if isinstance(camera, str) and camera not in _CAMERAS:
-        raise ValueError(f"camera must be one of {_CAMERAS} or (target, position), got {camera!r}")
+    if isinstance(camera, str):
+        if camera not in _CAMERAS:
+            raise ViewerError(
+                f"camera must be one of {_CAMERAS} or (target, position), got {camera!r}"
+            )
+    elif not (isinstance(camera, (tuple, list)) and len(camera) == 2):
+        raise ViewerError(f"camera must be one of {_CAMERAS} or (target, position), got {camera!r}")
+    if not (0 < heading_length < math.inf):
+        raise ViewerError(f"heading_length must be > 0 and finite [m], got {heading_length!r}")
 
     sv = SnakeViewer(snake, viewer=offline_visualizer(), package_dirs=package_dirs)
     vis = sv.viewer

@@ -31,7 +31,7 @@ import warnings
 import numpy as np
 import pinocchio as pin
 
-from ..errors import MeshError, StateError
+from ..errors import MeshError, StateError, ViewerError
 from .meshes import _visual_model
 from .scene import (
     _BACKGROUND,
@@ -264,13 +264,21 @@ class SnakeViewer:
         Args:
             target: Point looked at (3,) [m].
             position: Camera position (3,) [m].
+
+        Raises:
+            ViewerError: Not two finite 3-vectors, or position equal to target.
         """
-        target = np.asarray(target, dtype=float).reshape(3)
-        offset = np.asarray(position, dtype=float).reshape(3) - target
+        try:
+            target = np.asarray(target, dtype=float).reshape(3)
+            offset = np.asarray(position, dtype=float).reshape(3) - target
+        except (TypeError, ValueError):
+            raise ViewerError(
+                f"camera target and position must be 3-vectors [m], got {target!r}, {position!r}"
+            ) from None
         if not (np.all(np.isfinite(target)) and np.all(np.isfinite(offset))):
-            raise StateError("camera target and position must be finite")
+            raise ViewerError("camera target and position must be finite")
         if np.linalg.norm(offset) < 1e-9:
-            raise StateError("camera position must differ from its target")
+            raise ViewerError("camera position must differ from its target")
         shift = _translation(-target)
         self.viewer.set_transform(shift)
         self.viewer["/Grid"].set_transform(shift)
@@ -296,6 +304,8 @@ class SnakeViewer:
 
         Raises:
             StateError: xs is not (len(times), N+2) or times not increasing.
+            ViewerError: fps or speed out of range, or more than
+                :data:`~snake_pin.viz.timing.MAX_FRAMES` frames.
         """
         t, x = _check_times_states(times, xs, self.snake.layout.size)
         wall, sim, frames = resample_trajectory(t, x, fps=fps, speed=speed)

@@ -1,7 +1,11 @@
 """Replay timing: checking trajectories and resampling them to a fixed frame rate.
 
 Frame k of a replay is shown ``k / fps`` seconds of wall-clock time after the
-start and shows the state at simulated time ``times[0] + speed * k / fps``.
+start and shows the state at simulated time ``times[0] + speed * k / fps``; a
+last frame at the final time closes the replay. A trajectory spanning D
+seconds of simulated time therefore gives ``ceil(D * fps / speed) + 1`` frames
+(:func:`replay_frame_count`). Every replay (live viewer, HTML export, video)
+checks that number against :data:`MAX_FRAMES` before allocating anything.
 """
 
 from __future__ import annotations
@@ -10,9 +14,69 @@ import math
 
 import numpy as np
 
-from ..errors import StateError
+from ..errors import StateError, ViewerError
 
-__all__ = ["resample_trajectory"]
+__all__ = ["MAX_FPS", "MAX_FRAMES", "MAX_SPEED", "replay_frame_count", "resample_trajectory"]
+
+#: Most frames one replay may have (a 55 min replay at 30 fps).
+MAX_FRAMES = 100_000
+#: Highest frame rate accepted [1/s].
+MAX_FPS = 240.0
+#: Highest playback speed accepted (times real time).
+MAX_SPEED = 1.0e6
+
+
+def _bounded(value, name: str, limit: float, unit: str = "") -> float:
+    """value as a float in (0, limit]; NaN, inf, <= 0 and non-numbers raise ViewerError."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ViewerError(f"{name} must be a number, got {value!r}") from None
+    if not (v > 0) or not (v <= limit):  # written so that NaN fails
+        raise ViewerError(f"{name} must be > 0 and <= {limit:g}{unit}, got {value!r}")
+    return v
+
+
+def replay_frame_count(duration: float, fps: float = 30.0, speed: float = 1.0) -> int:
+    """Number of frames of a replay of ``duration`` seconds of simulated time.
+
+    ``ceil(duration * fps / speed) + 1``: one frame every ``1 / fps`` seconds
+    of wall-clock time from the first sample, plus a last frame at the final
+    time when it falls between two (to within 1e-9 frame).
+
+    Args:
+        duration: Simulated time spanned, ``times[-1] - times[0]`` [s], >= 0.
+        fps: Frame rate [1/s], in (0, :data:`MAX_FPS`].
+        speed: Playback speed, in (0, :data:`MAX_SPEED`] (2.0: twice real time).
+
+    Returns:
+        The frame count K, 1 <= K <= :data:`MAX_FRAMES`.
+
+    Raises:
+        ViewerError: fps or speed out of range, duration negative or not
+            finite, or more than :data:`MAX_FRAMES` frames.
+    """
+    fps = _bounded(fps, "fps", MAX_FPS, " [1/s]")
+    speed = _bounded(speed, "speed", MAX_SPEED)
+    try:
+        d = float(duration)
+    except (TypeError, ValueError):
+        raise ViewerError(f"duration must be a number [s], got {duration!r}") from None
+    if not (0 <= d < math.inf):
+        raise ViewerError(f"duration must be finite and >= 0 [s], got {duration!r}")
+    grid = d / speed * fps  # frame intervals, a float: nothing allocated yet
+    if not (grid < MAX_FRAMES):
+        raise ViewerError(
+            f"a replay of {d:g} s at {fps:g} fps and speed {speed:g} has about "
+            f"{grid + 1:.3g} frames, more than MAX_FRAMES = {MAX_FRAMES}; "
+            "raise speed or lower fps"
+        )
+    n = int(math.floor(grid + 1e-9)) + 1
+    if d / speed - (n - 1) / fps > 1e-9 / fps:
+        n += 1
+    if n > MAX_FRAMES:
+        raise ViewerError(f"{n} frames is more than MAX_FRAMES = {MAX_FRAMES}")
+    return n
 
 
 def _check_states(xs, width: int) -> np.ndarray:
@@ -67,27 +131,25 @@ def resample_trajectory(times, xs, fps: float = 30.0, speed: float = 1.0):
     Args:
         times: Sample times (T,) [s], strictly increasing.
         xs: States (T, n), one row per sample (any width).
-        fps: Frame rate [1/s] > 0.
-        speed: Playback speed > 0 (2.0 plays twice as fast as real time).
+        fps: Frame rate [1/s], in (0, :data:`MAX_FPS`].
+        speed: Playback speed, in (0, :data:`MAX_SPEED`] (2.0 plays twice as
+            fast as real time).
 
     Returns:
         ``(wall_times, sim_times, frames)``: wall-clock frame times (K,) [s]
-        from 0, the simulated times (K,) [s] and the interpolated states (K, n).
+        from 0, the simulated times (K,) [s] and the interpolated states (K, n),
+        with K = :func:`replay_frame_count` of ``times[-1] - times[0]``.
 
     Raises:
         StateError: Shapes do not match, non-finite values or times not increasing.
-        ValueError: fps or speed not a positive finite number.
+        ViewerError: fps or speed out of range, or more than :data:`MAX_FRAMES` frames.
     """
     t, x = _check_times_states(times, xs)
-    if not (np.isfinite(fps) and fps > 0):
-        raise ValueError(f"fps must be > 0 [1/s], got {fps}")
-    if not (np.isfinite(speed) and speed > 0):
-        raise ValueError(f"speed must be > 0, got {speed}")
+    n = replay_frame_count(t[-1] - t[0], fps, speed)  # checks fps, speed and the count
+    fps, speed = float(fps), float(speed)
     duration = (t[-1] - t[0]) / speed  # wall-clock [s]
-    n = int(math.floor(duration * fps + 1e-9)) + 1
     wall = np.arange(n) / fps
-    if duration - wall[-1] > 1e-9 / fps:
-        wall = np.append(wall, duration)
+    wall[-1] = min(wall[-1], duration)  # the appended last frame, off the grid
     sim = t[0] + speed * wall
     sim[-1] = min(sim[-1], t[-1])
     frames = np.column_stack([np.interp(sim, t, x[:, j]) for j in range(x.shape[1])])
