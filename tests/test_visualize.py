@@ -542,3 +542,91 @@ def test_missing_mesh_raises_mesh_error(tmp_path):
         SnakeViewer(snake, viewer=offline_visualizer())
     assert "missing.stl" in str(info.value)
     assert isinstance(info.value, SnakePinError)
+
+
+# ----------------------------------------------------------------------------
+# mesh paths stay inside the URDF's folder and package roots (issue 13)
+# ----------------------------------------------------------------------------
+_SECRET = "SECRET-BYTES-1234"
+
+
+def _confinement_tree(tmp_path: Path):
+    """tmp/pkgs/robot/urdf/ (the URDF's folder, package root tmp/pkgs) and tmp/secret/."""
+    secret = tmp_path / "secret" / "secret.stl"
+    secret.parent.mkdir()
+    secret.write_text(_STL.replace("solid box", f"solid {_SECRET}"))
+    urdf_dir = tmp_path / "pkgs" / "robot" / "urdf"
+    (urdf_dir / "meshes").mkdir(parents=True)
+    (urdf_dir / "meshes" / "box.stl").write_text(_STL)
+    return urdf_dir, secret
+
+
+def _snake_with_mesh(urdf_dir: Path, filename: str):
+    text = snake_pin.load("paper").snake_model.urdf_text
+    text = text.replace('<box size="0.14 0.042 0.042" />', f'<mesh filename="{filename}" />', 1)
+    (urdf_dir / "snake.urdf").write_text(text)
+    return snake_pin.Snake.from_urdf(urdf_dir / "snake.urdf", c_t=1.0, c_n=10.0)
+
+
+@pytest.mark.parametrize(
+    "filename",
+    [
+        "package://robot/../../secret/secret.stl",
+        "package://../secret/secret.stl",
+        "{secret}",
+        "file://{secret}",
+        "../../../secret/secret.stl",
+        "meshes/link.stl",  # a symbolic link inside the URDF folder, to the secret
+        "http://example.invalid/box.stl",
+    ],
+)
+def test_mesh_paths_outside_the_urdf_roots_are_refused(tmp_path, filename):
+    urdf_dir, secret = _confinement_tree(tmp_path)
+    (urdf_dir / "meshes" / "link.stl").symlink_to(secret)
+    filename = filename.format(secret=secret)
+    snake = _snake_with_mesh(urdf_dir, filename)
+    pkgs = tmp_path / "pkgs"
+    for package_dirs in (None, [pkgs]):
+        with pytest.raises(MeshError) as info:
+            SnakeViewer(snake, viewer=offline_visualizer(), package_dirs=package_dirs)
+        assert filename in str(info.value)
+        assert info.value.name == filename
+        out = tmp_path / "replay.html"
+        with pytest.raises(MeshError, match="mesh path|does not name|cannot find"):
+            export_html(snake, [0.0], [snake.straight_state()], out, package_dirs=package_dirs)
+        assert not out.exists()
+    written = [p for p in tmp_path.rglob("*") if p.is_file() and not p.is_symlink()]
+    assert [p for p in written if _SECRET in p.read_text("latin1")] == [secret]
+
+
+def test_mesh_paths_inside_the_roots_load(tmp_path):
+    urdf_dir, _ = _confinement_tree(tmp_path)
+    box = urdf_dir / "meshes" / "box.stl"
+    for filename in (
+        "meshes/box.stl",
+        "./meshes/../meshes/box.stl",
+        str(box),
+        f"file://{box}",
+        "package://robot/urdf/meshes/box.stl",
+    ):
+        snake = _snake_with_mesh(urdf_dir, filename)
+        viewer = SnakeViewer(snake, viewer=offline_visualizer(), package_dirs=None)
+        assert viewer.visual_model.geometryObjects[0].meshPath == str(box.resolve()), filename
+    # explicit package_dirs replace the ancestors: package:// then resolves only there
+    snake = _snake_with_mesh(urdf_dir, "package://robot/urdf/meshes/box.stl")
+    SnakeViewer(snake, viewer=offline_visualizer(), package_dirs=[tmp_path / "pkgs"])
+    with pytest.raises(MeshError, match="cannot find"):
+        SnakeViewer(snake, viewer=offline_visualizer(), package_dirs=[urdf_dir])
+
+
+def test_collada_texture_outside_the_roots_is_refused(tmp_path):
+    urdf_dir, secret = _confinement_tree(tmp_path)
+    (urdf_dir / "meshes" / "body.dae").write_text(
+        '<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">'
+        "<library_images><image id='i'><init_from>../../../../secret/secret.stl</init_from>"
+        "</image></library_images></COLLADA>"
+    )
+    snake = _snake_with_mesh(urdf_dir, "meshes/body.dae")
+    with pytest.raises(MeshError, match="texture") as info:
+        SnakeViewer(snake, viewer=offline_visualizer())
+    assert str(secret) in str(info.value)
