@@ -630,3 +630,73 @@ def test_collada_texture_outside_the_roots_is_refused(tmp_path):
     with pytest.raises(MeshError, match="texture") as info:
         SnakeViewer(snake, viewer=offline_visualizer())
     assert str(secret) in str(info.value)
+
+
+# ----------------------------------------------------------------------------
+# the replay explains itself (issue 12); outputs are written atomically
+# ----------------------------------------------------------------------------
+def _legend(html: str) -> str:
+    return html.split('id="snake-legend"', 1)[1].split("\n</div>\n<script>", 1)[0]
+
+
+def _legend_labels(html: str) -> list[str]:
+    block = _legend(html)
+    return re.findall(r'<div class="item"><span class="key"[^>]*></span>([^<]+)</div>', block)
+
+
+def test_export_html_shows_time_and_legend(tmp_path):
+    snake = snake_pin.load("paper")
+    times = np.linspace(2.0, 6.0, 41)
+    xs = _wave(snake, times)
+    html = export_html(snake, times, xs, tmp_path / "r.html", theta_ref=0.0).read_text()
+    # the time element, starting at t0 and driven by the animation clock
+    assert re.search(
+        r'<div id="snake-time"[^>]*>\s*t = <span id="snake-time-value">2\.00</span> s', html
+    )
+    assert "var t0 = 2.0, t1 = 6.0, speed = 1.0, digits = 2;" in html
+    assert "viewer.animator" in html and "requestAnimationFrame" in html
+    assert _legend_labels(html) == [
+        "snake (body, head)",
+        "desired path",
+        "CM trace",
+        "head reference direction",
+    ]
+    # the keys use the colours drawn in the scene
+    for colour in ("#268c3f", "#d85919", "#2f5fbf", "#202020", "#8e24aa"):
+        assert colour in _legend(html)
+    # only what is drawn is explained; the speed is shown when not real time
+    html = export_html(
+        snake, times, xs, tmp_path / "r.html", path_line=None, cm_trace=False, speed=10.0
+    ).read_text()
+    assert _legend_labels(html) == ["snake (body, head)"]
+    assert "s (speed &times;10)" in html and "digits = 1;" in html
+
+
+def test_export_html_is_written_atomically(tmp_path, monkeypatch):
+    snake = snake_pin.load("paper")
+    times = np.linspace(0.0, 1.0, 11)
+    out = tmp_path / "r.html"
+    export_html(snake, times, _wave(snake, times), out)
+    assert [p.name for p in tmp_path.iterdir()] == ["r.html"]
+    before = out.read_bytes()
+
+    def fail(*args):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "replace", fail)
+    with pytest.raises(OSError, match="disk full"):
+        export_html(snake, times, _wave(snake, times, speed=0.3), out)
+    assert out.read_bytes() == before  # the old file is intact
+    assert [p.name for p in tmp_path.iterdir()] == ["r.html"]  # no temporary file left
+
+
+def test_import_snake_pin_does_not_import_meshcat_or_matplotlib():
+    import subprocess
+
+    code = (
+        "import sys, snake_pin, snake_pin.viz; snake_pin.viz.resample_trajectory; "
+        "print([m for m in sys.modules if m.split('.')[0] in ('meshcat', 'matplotlib')])"
+    )
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == "[]"

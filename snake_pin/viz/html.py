@@ -16,11 +16,15 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import OptionalDependencyError, ViewerError
+from .files import atomic_output
 from .meshcat_viewer import SnakeViewer
 from .recorder import offline_visualizer
 from .scene import (
     _CAMERAS,
+    _HEADING_COLOR,
     _OVERLAYS,
+    _PATH_COLOR,
+    _TRACE_COLOR,
     _animate_pose,
     _camera_plan,
     _eye_offset,
@@ -63,12 +67,70 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
   }}
 }})();
 </script>
+{overlay}
 </body>
 </html>
 """
 
+# The time and legend drawn over the 3-D view (plain HTML: nothing is fetched).
+_OVERLAY = """<style>
+.snake-overlay {{ position: absolute; left: 10px; padding: 5px 9px; color: #202020;
+  background: rgba(255, 255, 255, 0.88); border: 1px solid #a0a0a0; border-radius: 4px;
+  font: 14px/1.45 sans-serif; pointer-events: none; user-select: none; }}
+#snake-time {{ top: 10px; font: bold 16px/1.3 monospace; }}
+#snake-legend {{ bottom: 10px; }}
+#snake-legend .key {{ display: inline-block; width: 26px; height: 6px; margin-right: 8px;
+  vertical-align: middle; }}
+</style>
+<div id="snake-time" class="snake-overlay">
+t = <span id="snake-time-value">{t0}</span> s{speed}
+</div>
+<div id="snake-legend" class="snake-overlay">
+{legend}
+</div>
+<script>
+(function () {{
+  // simulated time of the frame shown: t0 + speed * (animation clock), at most t1
+  var t0 = {t0_js}, t1 = {t1_js}, speed = {speed_js}, digits = {digits};
+  var out = document.getElementById("snake-time-value");
+  function tick() {{
+    var a = viewer.animator;
+    var wall = (a && a.duration > 0) ? a.time : 0;
+    out.textContent = Math.min(t0 + speed * wall, t1).toFixed(digits);
+    window.requestAnimationFrame(tick);
+  }}
+  tick();
+}})();
+</script>"""
 
-def _scene_html(commands: list[dict], title: str = "snake_pin") -> str:
+
+def _hex(rgba) -> str:
+    """CSS colour of an RGBA (0..1) or 0xRRGGBB colour."""
+    if isinstance(rgba, int):
+        return f"#{rgba:06x}"
+    r, g, b = (min(255, max(0, int(float(c) * 255))) for c in list(rgba)[:3])
+    return f"#{r:02x}{g:02x}{b:02x}"
+
+
+def _overlay_html(t0: float, t1: float, speed: float, fps: float, legend) -> str:
+    """The time display and the legend ``[(label, css background), ...]`` of the page."""
+    digits = max(0, min(3, math.ceil(-math.log10(speed / fps) - 1e-9)))
+    items = "\n".join(
+        f'<div class="item"><span class="key" style="background: {css}"></span>{label}</div>'
+        for label, css in legend
+    )
+    return _OVERLAY.format(
+        t0=f"{t0:.{digits}f}",
+        speed="" if speed == 1.0 else f" (speed &times;{speed:g})",
+        legend=items,
+        t0_js=repr(float(t0)),
+        t1_js=repr(float(t1)),
+        speed_js=repr(float(speed)),
+        digits=digits,
+    )
+
+
+def _scene_html(commands: list[dict], title: str = "snake_pin", overlay: str = "") -> str:
     meshcat, umsgpack = _import_meshcat()
     js_path = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
     try:
@@ -79,7 +141,7 @@ def _scene_html(commands: list[dict], title: str = "snake_pin") -> str:
         '"' + base64.b64encode(umsgpack.packb(c)).decode("ascii") + '"' for c in commands
     )
     safe_title = title.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
-    return _PAGE.format(title=safe_title, mainminjs=mainminjs, commands=encoded)
+    return _PAGE.format(title=safe_title, mainminjs=mainminjs, commands=encoded, overlay=overlay)
 
 
 def export_html(
@@ -108,7 +170,12 @@ def export_html(
     and no network access (nothing is fetched). The meshcat controls (top
     right, "Open Controls" > Animations) pause, scrub and change the speed.
     No meshcat server is started: the scene is recorded by an
-    :class:`OfflineWindow`.
+    :class:`OfflineWindow`. Over the view, HTML elements show the simulated
+    time of the frame on screen (``#snake-time``, top left; it follows the
+    animation clock, pauses and scrubbing included) and a legend
+    (``#snake-legend``, bottom left: snake, desired path, CM trace, head
+    reference direction, those drawn). The file is written atomically (a
+    temporary file in the same folder, then renamed).
 
     Args:
         snake: The :class:`snake_pin.Snake`.
@@ -202,7 +269,18 @@ def export_html(
     if len(frames) > 1:  # a one-frame clip has zero duration: show the static scene
         vis.set_animation(anim, play=True, repetitions=math.inf if loop else 1)
 
-    html = vis.window.get_scene(title=title or "snake_pin replay")
+    geoms = sv.visual_model.geometryObjects
+    body, head = _hex(geoms[0].meshColor), _hex(geoms[-1].meshColor)
+    legend = [("snake (body, head)", f"linear-gradient(90deg, {body} 62%, {head} 62%)")]
+    if path_line is not None:
+        legend.append(("desired path", _hex(_PATH_COLOR)))
+    if cm_trace:
+        legend.append(("CM trace", _hex(_TRACE_COLOR)))
+    if ref is not None:
+        legend.append(("head reference direction", _hex(_HEADING_COLOR)))
+    overlay = _overlay_html(float(t[0]), float(t[-1]), float(speed), float(fps), legend)
+    html = _scene_html(vis.window.commands(), title=title or "snake_pin replay", overlay=overlay)
     out = Path(path)
-    out.write_text(html, encoding="utf-8")
+    with atomic_output(out) as tmp:
+        tmp.write_text(html, encoding="utf-8")
     return out
