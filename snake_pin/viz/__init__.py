@@ -28,6 +28,7 @@ if TYPE_CHECKING:  # for type checkers and linters; at run time see __getattr__
     from .recorder import OfflineWindow, offline_visualizer
     from .scene import BODY_RGBA, HEAD_RGBA
     from .timing import MAX_FPS, MAX_FRAMES, MAX_SPEED, replay_frame_count, resample_trajectory
+    from .video import write_video
 
 __all__ = [
     "BODY_RGBA",
@@ -42,6 +43,7 @@ __all__ = [
     "replay_frame_count",
     "resample_trajectory",
     "wait_for_browser",
+    "write_video",
 ]
 
 _HOME = {
@@ -57,6 +59,7 @@ _HOME = {
     "offline_visualizer": "recorder",
     "resample_trajectory": "timing",
     "wait_for_browser": "meshcat_viewer",
+    "write_video": "video",
 }
 
 
