@@ -67,13 +67,16 @@ class SnakeViewer:
         zmq_url: ZMQ URL of a running meshcat server (``meshcat-server``
             prints it), used only when ``viewer`` is None. Connecting blocks
             until that server answers.
-        package_dirs: Folder(s) where Pinocchio looks for the URDF's meshes
-            (``package://`` and relative paths). None: the URDF file's folder
-            and its two parents, when the snake was loaded from a file.
+        package_dirs: Package root folder(s) for the URDF's ``package://``
+            meshes (also allowed for relative and absolute paths). None: the
+            URDF file's folder and its ancestors up to 5 levels. Every mesh
+            must resolve inside the URDF's folder or these roots (see
+            :mod:`snake_pin.viz.meshes`).
 
     Raises:
         OptionalDependencyError: meshcat is not installed (``pip install 'snake-pin[viz]'``).
-        MeshError: A visual mesh cannot be found or loaded.
+        MeshError: A visual mesh cannot be found or loaded, or resolves
+            outside the URDF's folder and package roots.
 
     Attributes:
         snake: The snake shown.
