@@ -227,7 +227,7 @@ def export_html(
             )
     elif not (isinstance(camera, (tuple, list)) and len(camera) == 2):
         raise ViewerError(f"camera must be one of {_CAMERAS} or (target, position), got {camera!r}")
-    if not (0 < heading_length < math.inf):
+    if not isinstance(heading_length, (int, float)) or not (0 < heading_length < math.inf):
         raise ViewerError(f"heading_length must be > 0 and finite [m], got {heading_length!r}")
 
     sv = SnakeViewer(snake, viewer=offline_visualizer(), package_dirs=package_dirs)
