@@ -1,4 +1,4 @@
-"""Tests of snake_pin.visualize: geometry placement, overlays, replay resampling, HTML export.
+"""Tests of snake_pin.viz: geometry placement, overlays, replay resampling, HTML export.
 
 All but one test use the server-less OfflineWindow (the scene is recorded in
 memory); ``test_live_viewer_kills_its_server`` starts a real meshcat server on
@@ -26,15 +26,24 @@ pytest.importorskip("meshcat")
 import umsgpack  # noqa: E402  (a meshcat dependency)
 
 import snake_pin  # noqa: E402
-from snake_pin import OptionalDependencyError, SnakePinError, StateError  # noqa: E402
-from snake_pin.visualize import (  # noqa: E402
+from snake_pin import (  # noqa: E402
+    MeshError,
+    OptionalDependencyError,
+    SnakePinError,
+    StateError,
+    ViewerError,
+)
+from snake_pin.viz import (  # noqa: E402
     BODY_RGBA,
     HEAD_RGBA,
-    MeshError,
+    MAX_FPS,
+    MAX_FRAMES,
+    MAX_SPEED,
     OfflineWindow,
     SnakeViewer,
     export_html,
     offline_visualizer,
+    replay_frame_count,
     resample_trajectory,
     wait_for_browser,
 )
@@ -185,8 +194,10 @@ def test_set_camera_shifts_scene_to_orbit_centre(snake):
     # camera offset (0, -1, 3) in meshcat's y-up camera frame: (x, z, -y)
     props = window.properties("/Cameras/default/rotated/<object>")
     assert_allclose(props["position"], [0.0, 3.0, 1.0])
-    with pytest.raises(StateError):
+    with pytest.raises(ViewerError):
         viewer.set_camera((0, 0, 0), (0, 0, 0))
+    with pytest.raises(ViewerError):
+        viewer.set_camera((0, 0), (0, 0, 1))
 
 
 # ----------------------------------------------------------------------------
@@ -230,10 +241,41 @@ def test_resample_trajectory_rejects_bad_input():
         resample_trajectory([0.0, 0.0], np.zeros((2, 2)))  # not increasing
     with pytest.raises(StateError):
         resample_trajectory([0.0, 1.0], [[0.0], [np.inf]])
-    with pytest.raises(ValueError):
-        resample_trajectory([0.0, 1.0], np.zeros((2, 2)), fps=0.0)
-    with pytest.raises(ValueError):
-        resample_trajectory([0.0, 1.0], np.zeros((2, 2)), speed=-1.0)
+    for bad in (0.0, -1.0, math.nan, math.inf, "fast", None):
+        with pytest.raises(ViewerError, match="fps"):
+            resample_trajectory([0.0, 1.0], np.zeros((2, 2)), fps=bad)
+        with pytest.raises(ViewerError, match="speed"):
+            resample_trajectory([0.0, 1.0], np.zeros((2, 2)), speed=bad)
+    with pytest.raises(ViewerError, match="fps"):
+        resample_trajectory([0.0, 1.0], np.zeros((2, 2)), fps=2 * MAX_FPS)
+    with pytest.raises(ViewerError, match="speed"):
+        resample_trajectory([0.0, 1.0], np.zeros((2, 2)), speed=2 * MAX_SPEED)
+    assert issubclass(ViewerError, SnakePinError) and issubclass(ViewerError, ValueError)
+
+
+def test_replay_frame_count_is_bounded_before_anything_is_allocated(monkeypatch):
+    assert replay_frame_count(0.0) == 1
+    assert replay_frame_count(2.0, fps=2.0) == 5  # ceil(2 * 2) + 1, both ends
+    assert replay_frame_count(0.5, fps=3.0) == 3  # ceil(1.5) + 1: last frame off the grid
+    assert replay_frame_count(1.0, fps=4.0, speed=0.5) == 9
+    for duration in (math.nan, math.inf, -1.0):
+        with pytest.raises(ViewerError, match="duration"):
+            replay_frame_count(duration)
+    # the limit itself, then one frame past it
+    limit_s = (MAX_FRAMES - 1) / 30.0
+    assert replay_frame_count(limit_s, fps=30.0) == MAX_FRAMES
+    with pytest.raises(ViewerError, match="MAX_FRAMES"):
+        replay_frame_count(limit_s + 1 / 30.0, fps=30.0)
+
+    # a 1e12 s trajectory is refused before any frame array is made
+    def no_alloc(*args, **kwargs):
+        raise AssertionError("allocated before checking the frame count")
+
+    monkeypatch.setattr(np, "arange", no_alloc)
+    with pytest.raises(ViewerError, match="MAX_FRAMES"):
+        resample_trajectory([0.0, 1e12], np.zeros((2, 6)), fps=30.0)
+    with pytest.raises(ViewerError, match="MAX_FRAMES"):
+        resample_trajectory([0.0, 1e300], np.zeros((2, 6)), fps=240.0, speed=1e-300)
 
 
 def test_play_shows_every_frame_and_ends_at_last_state(snake, monkeypatch):
@@ -388,8 +430,15 @@ def test_export_html_follow_camera_and_single_frame(tmp_path):
     html = export_html(snake, [0.0], xs[:1], tmp_path / "still.html").read_text()
     assert not [c for c in _embedded_commands(html) if c["type"] == "set_animation"]
 
-    with pytest.raises(ValueError):
+    with pytest.raises(ViewerError, match="camera"):
         export_html(snake, times, xs, tmp_path / "x.html", camera="sideways")
+    with pytest.raises(ViewerError, match="camera"):
+        export_html(snake, times, xs, tmp_path / "x.html", camera=(0.0, 0.0, 1.0))
+    with pytest.raises(ViewerError, match="fps"):
+        export_html(snake, times, xs, tmp_path / "x.html", fps=math.nan)
+    with pytest.raises(ViewerError, match="MAX_FRAMES"):
+        export_html(snake, [0.0, 1e9], xs[:2], tmp_path / "x.html")
+    assert not (tmp_path / "x.html").exists()
 
 
 # ----------------------------------------------------------------------------
@@ -493,3 +542,161 @@ def test_missing_mesh_raises_mesh_error(tmp_path):
         SnakeViewer(snake, viewer=offline_visualizer())
     assert "missing.stl" in str(info.value)
     assert isinstance(info.value, SnakePinError)
+
+
+# ----------------------------------------------------------------------------
+# mesh paths stay inside the URDF's folder and package roots (issue 13)
+# ----------------------------------------------------------------------------
+_SECRET = "SECRET-BYTES-1234"
+
+
+def _confinement_tree(tmp_path: Path):
+    """tmp/pkgs/robot/urdf/ (the URDF's folder, package root tmp/pkgs) and tmp/secret/."""
+    secret = tmp_path / "secret" / "secret.stl"
+    secret.parent.mkdir()
+    secret.write_text(_STL.replace("solid box", f"solid {_SECRET}"))
+    urdf_dir = tmp_path / "pkgs" / "robot" / "urdf"
+    (urdf_dir / "meshes").mkdir(parents=True)
+    (urdf_dir / "meshes" / "box.stl").write_text(_STL)
+    return urdf_dir, secret
+
+
+def _snake_with_mesh(urdf_dir: Path, filename: str):
+    text = snake_pin.load("paper").snake_model.urdf_text
+    text = text.replace('<box size="0.14 0.042 0.042" />', f'<mesh filename="{filename}" />', 1)
+    (urdf_dir / "snake.urdf").write_text(text)
+    return snake_pin.Snake.from_urdf(urdf_dir / "snake.urdf", c_t=1.0, c_n=10.0)
+
+
+@pytest.mark.parametrize(
+    "filename",
+    [
+        "package://robot/../../secret/secret.stl",
+        "package://../secret/secret.stl",
+        "{secret}",
+        "file://{secret}",
+        "../../../secret/secret.stl",
+        "meshes/link.stl",  # a symbolic link inside the URDF folder, to the secret
+        "http://example.invalid/box.stl",
+    ],
+)
+def test_mesh_paths_outside_the_urdf_roots_are_refused(tmp_path, filename):
+    urdf_dir, secret = _confinement_tree(tmp_path)
+    (urdf_dir / "meshes" / "link.stl").symlink_to(secret)
+    filename = filename.format(secret=secret)
+    snake = _snake_with_mesh(urdf_dir, filename)
+    pkgs = tmp_path / "pkgs"
+    for package_dirs in (None, [pkgs]):
+        with pytest.raises(MeshError) as info:
+            SnakeViewer(snake, viewer=offline_visualizer(), package_dirs=package_dirs)
+        assert filename in str(info.value)
+        assert info.value.name == filename
+        out = tmp_path / "replay.html"
+        with pytest.raises(MeshError, match="mesh path|does not name|cannot find"):
+            export_html(snake, [0.0], [snake.straight_state()], out, package_dirs=package_dirs)
+        assert not out.exists()
+    written = [p for p in tmp_path.rglob("*") if p.is_file() and not p.is_symlink()]
+    assert [p for p in written if _SECRET in p.read_text("latin1")] == [secret]
+
+
+def test_mesh_paths_inside_the_roots_load(tmp_path):
+    urdf_dir, _ = _confinement_tree(tmp_path)
+    box = urdf_dir / "meshes" / "box.stl"
+    for filename in (
+        "meshes/box.stl",
+        "./meshes/../meshes/box.stl",
+        str(box),
+        f"file://{box}",
+        "package://robot/urdf/meshes/box.stl",
+    ):
+        snake = _snake_with_mesh(urdf_dir, filename)
+        viewer = SnakeViewer(snake, viewer=offline_visualizer(), package_dirs=None)
+        assert viewer.visual_model.geometryObjects[0].meshPath == str(box.resolve()), filename
+    # explicit package_dirs replace the ancestors: package:// then resolves only there
+    snake = _snake_with_mesh(urdf_dir, "package://robot/urdf/meshes/box.stl")
+    SnakeViewer(snake, viewer=offline_visualizer(), package_dirs=[tmp_path / "pkgs"])
+    with pytest.raises(MeshError, match="cannot find"):
+        SnakeViewer(snake, viewer=offline_visualizer(), package_dirs=[urdf_dir])
+
+
+def test_collada_texture_outside_the_roots_is_refused(tmp_path):
+    urdf_dir, secret = _confinement_tree(tmp_path)
+    (urdf_dir / "meshes" / "body.dae").write_text(
+        '<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">'
+        "<library_images><image id='i'><init_from>../../../../secret/secret.stl</init_from>"
+        "</image></library_images></COLLADA>"
+    )
+    snake = _snake_with_mesh(urdf_dir, "meshes/body.dae")
+    with pytest.raises(MeshError, match="texture") as info:
+        SnakeViewer(snake, viewer=offline_visualizer())
+    assert str(secret) in str(info.value)
+
+
+# ----------------------------------------------------------------------------
+# the replay explains itself (issue 12); outputs are written atomically
+# ----------------------------------------------------------------------------
+def _legend(html: str) -> str:
+    return html.split('id="snake-legend"', 1)[1].split("\n</div>\n<script>", 1)[0]
+
+
+def _legend_labels(html: str) -> list[str]:
+    block = _legend(html)
+    return re.findall(r'<div class="item"><span class="key"[^>]*></span>([^<]+)</div>', block)
+
+
+def test_export_html_shows_time_and_legend(tmp_path):
+    snake = snake_pin.load("paper")
+    times = np.linspace(2.0, 6.0, 41)
+    xs = _wave(snake, times)
+    html = export_html(snake, times, xs, tmp_path / "r.html", theta_ref=0.0).read_text()
+    # the time element, starting at t0 and driven by the animation clock
+    assert re.search(
+        r'<div id="snake-time"[^>]*>\s*t = <span id="snake-time-value">2\.00</span> s', html
+    )
+    assert "var t0 = 2.0, t1 = 6.0, speed = 1.0, digits = 2;" in html
+    assert "viewer.animator" in html and "requestAnimationFrame" in html
+    assert _legend_labels(html) == [
+        "snake (body, head)",
+        "desired path",
+        "CM trace",
+        "head reference direction",
+    ]
+    # the keys use the colours drawn in the scene
+    for colour in ("#268c3f", "#d85919", "#2f5fbf", "#202020", "#8e24aa"):
+        assert colour in _legend(html)
+    # only what is drawn is explained; the speed is shown when not real time
+    html = export_html(
+        snake, times, xs, tmp_path / "r.html", path_line=None, cm_trace=False, speed=10.0
+    ).read_text()
+    assert _legend_labels(html) == ["snake (body, head)"]
+    assert "s (speed &times;10)" in html and "digits = 1;" in html
+
+
+def test_export_html_is_written_atomically(tmp_path, monkeypatch):
+    snake = snake_pin.load("paper")
+    times = np.linspace(0.0, 1.0, 11)
+    out = tmp_path / "r.html"
+    export_html(snake, times, _wave(snake, times), out)
+    assert [p.name for p in tmp_path.iterdir()] == ["r.html"]
+    before = out.read_bytes()
+
+    def fail(*args):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "replace", fail)
+    with pytest.raises(OSError, match="disk full"):
+        export_html(snake, times, _wave(snake, times, speed=0.3), out)
+    assert out.read_bytes() == before  # the old file is intact
+    assert [p.name for p in tmp_path.iterdir()] == ["r.html"]  # no temporary file left
+
+
+def test_import_snake_pin_does_not_import_meshcat_or_matplotlib():
+    import subprocess
+
+    code = (
+        "import sys, snake_pin, snake_pin.viz; snake_pin.viz.resample_trajectory; "
+        "print([m for m in sys.modules if m.split('.')[0] in ('meshcat', 'matplotlib')])"
+    )
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == "[]"

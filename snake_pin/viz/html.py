@@ -1,0 +1,286 @@
+"""Self-contained HTML replay of a trajectory: :func:`export_html`.
+
+The page is meshcat's viewer script (``main.min.js``, shipped with the meshcat
+package) inlined, with the scene and a keyframe animation embedded as base64
+msgpack commands decoded synchronously by the page: no ``fetch``, no URL is
+loaded, no server is started (the scene is recorded by an
+:class:`~snake_pin.viz.recorder.OfflineWindow`).
+"""
+
+from __future__ import annotations
+
+import base64
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import OptionalDependencyError, ViewerError
+from .files import atomic_output
+from .meshcat_viewer import SnakeViewer
+from .recorder import offline_visualizer
+from .scene import (
+    _CAMERAS,
+    _HEADING_COLOR,
+    _OVERLAYS,
+    _PATH_COLOR,
+    _TRACE_COLOR,
+    _animate_pose,
+    _camera_plan,
+    _eye_offset,
+    _import_meshcat,
+    _link_ends,
+    _translation,
+)
+from .timing import _check_times_states, _theta_ref_series, resample_trajectory
+
+__all__ = ["export_html"]
+
+
+_PAGE = """<!DOCTYPE html>
+<html>
+<head>
+<meta charset="utf-8">
+<title>{title}</title>
+<style>
+body {{ margin: 0; }}
+#meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
+</style>
+</head>
+<body>
+<div id="meshcat-pane"></div>
+<script>
+{mainminjs}
+</script>
+<script>
+var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+(function () {{
+  // meshcat commands (msgpack, base64), replayed synchronously in order.
+  var commands = [
+{commands}
+  ];
+  for (var i = 0; i < commands.length; i++) {{
+    var raw = atob(commands[i]);
+    var bytes = new Uint8Array(raw.length);
+    for (var j = 0; j < raw.length; j++) bytes[j] = raw.charCodeAt(j);
+    viewer.handle_command_bytearray(bytes);
+  }}
+}})();
+</script>
+{overlay}
+</body>
+</html>
+"""
+
+# The time and legend drawn over the 3-D view (plain HTML: nothing is fetched).
+_OVERLAY = """<style>
+.snake-overlay {{ position: absolute; left: 10px; padding: 5px 9px; color: #202020;
+  background: rgba(255, 255, 255, 0.88); border: 1px solid #a0a0a0; border-radius: 4px;
+  font: 14px/1.45 sans-serif; pointer-events: none; user-select: none; }}
+#snake-time {{ top: 10px; font: bold 16px/1.3 monospace; }}
+#snake-legend {{ bottom: 10px; }}
+#snake-legend .key {{ display: inline-block; width: 26px; height: 6px; margin-right: 8px;
+  vertical-align: middle; }}
+</style>
+<div id="snake-time" class="snake-overlay">
+t = <span id="snake-time-value">{t0}</span> s{speed}
+</div>
+<div id="snake-legend" class="snake-overlay">
+{legend}
+</div>
+<script>
+(function () {{
+  // simulated time of the frame shown: t0 + speed * (animation clock), at most t1
+  var t0 = {t0_js}, t1 = {t1_js}, speed = {speed_js}, digits = {digits};
+  var out = document.getElementById("snake-time-value");
+  function tick() {{
+    var a = viewer.animator;
+    var wall = (a && a.duration > 0) ? a.time : 0;
+    out.textContent = Math.min(t0 + speed * wall, t1).toFixed(digits);
+    window.requestAnimationFrame(tick);
+  }}
+  tick();
+}})();
+</script>"""
+
+
+def _hex(rgba) -> str:
+    """CSS colour of an RGBA (0..1) or 0xRRGGBB colour."""
+    if isinstance(rgba, int):
+        return f"#{rgba:06x}"
+    r, g, b = (min(255, max(0, int(float(c) * 255))) for c in list(rgba)[:3])
+    return f"#{r:02x}{g:02x}{b:02x}"
+
+
+def _overlay_html(t0: float, t1: float, speed: float, fps: float, legend) -> str:
+    """The time display and the legend ``[(label, css background), ...]`` of the page."""
+    digits = max(0, min(3, math.ceil(-math.log10(speed / fps) - 1e-9)))
+    items = "\n".join(
+        f'<div class="item"><span class="key" style="background: {css}"></span>{label}</div>'
+        for label, css in legend
+    )
+    return _OVERLAY.format(
+        t0=f"{t0:.{digits}f}",
+        speed="" if speed == 1.0 else f" (speed &times;{speed:g})",
+        legend=items,
+        t0_js=repr(float(t0)),
+        t1_js=repr(float(t1)),
+        speed_js=repr(float(speed)),
+        digits=digits,
+    )
+
+
+def _scene_html(commands: list[dict], title: str = "snake_pin", overlay: str = "") -> str:
+    meshcat, umsgpack = _import_meshcat()
+    js_path = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
+    try:
+        mainminjs = js_path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise OptionalDependencyError("meshcat", "viz") from exc
+    encoded = ",\n".join(
+        '"' + base64.b64encode(umsgpack.packb(c)).decode("ascii") + '"' for c in commands
+    )
+    safe_title = title.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+    return _PAGE.format(title=safe_title, mainminjs=mainminjs, commands=encoded, overlay=overlay)
+
+
+def export_html(
+    snake,
+    times,
+    xs,
+    path,
+    fps: float = 30.0,
+    theta_ref=None,
+    path_line=((0.0, 0.0), (1.0, 0.0)),
+    camera="auto",
+    *,
+    speed: float = 1.0,
+    cm_trace: bool = True,
+    loop: bool = True,
+    heading_length: float = 0.3,
+    path_length: float = 20.0,
+    package_dirs=None,
+    title: str | None = None,
+) -> Path:
+    """Write a replay of a trajectory as ONE self-contained HTML file.
+
+    The page is meshcat's viewer with the scene and a keyframe animation of
+    every link's geometry (position and orientation at each frame) embedded;
+    it plays at once in any WebGL browser, from ``file://``, with no server
+    and no network access (nothing is fetched). The meshcat controls (top
+    right, "Open Controls" > Animations) pause, scrub and change the speed.
+    No meshcat server is started: the scene is recorded by an
+    :class:`OfflineWindow`. Over the view, HTML elements show the simulated
+    time of the frame on screen (``#snake-time``, top left; it follows the
+    animation clock, pauses and scrubbing included) and a legend
+    (``#snake-legend``, bottom left: snake, desired path, CM trace, head
+    reference direction, those drawn). The file is written atomically (a
+    temporary file in the same folder, then renamed).
+
+    Args:
+        snake: The :class:`snake_pin.Snake`.
+        times: Sample times (T,) [s], strictly increasing.
+        xs: States (T, N+2) ``[q_1..q_N-1, theta_N, p_x, p_y]`` [rad, m].
+        path: Output file (``.html``); its folder must exist.
+        fps: Frame rate of the animation [1/s] (the trajectory is resampled
+            by linear interpolation, see :func:`resample_trajectory`).
+        theta_ref: None, one reference heading [rad] or one per sample (T,):
+            an arrow from the head CM in that direction, animated.
+        path_line: ``(point, direction)`` of the desired straight path, drawn
+            as a line of ``path_length`` [m] centred on ``point``; None for none.
+        camera: ``"fit"``: fixed, framing the whole motion (centred on the
+            bounding box of the links over all frames); ``"follow"``: moves with the
+            CM, framing the snake; ``"auto"`` (default): ``"fit"`` unless the
+            motion is so long that the snake would look small, then
+            ``"follow"``; or ``(target, position)``, two 3-vectors [m] in the
+            world frame. The view is from above, tilted 25 degrees towards -y
+            (x to the right), framed for a 4:3 window.
+        speed: Playback speed (> 0; 2.0 is twice real time).
+        cm_trace: Draw the CM trajectory as a polyline.
+        loop: Repeat the animation forever; False plays it once.
+        heading_length: Length of the heading arrow [m].
+        path_length: Length of the path line drawn [m].
+        package_dirs: Mesh folders, as for :class:`SnakeViewer`.
+        title: Page title (default: ``"snake_pin replay"``).
+
+    Returns:
+        The path written.
+
+    Raises:
+        OptionalDependencyError: meshcat is not installed.
+        StateError: xs is not (len(times), N+2), times not increasing, bad theta_ref.
+        ViewerError: Bad fps, speed, camera or heading_length, or more than
+            :data:`~snake_pin.viz.timing.MAX_FRAMES` frames.
+        MeshError: A visual mesh cannot be loaded or lies outside the URDF's
+            folder and package roots.
+    """
+    _import_meshcat()
+    from meshcat.animation import Animation
+
+    t, x = _check_times_states(times, xs, snake.layout.size)
+    wall, sim, frames = resample_trajectory(t, x, fps=fps, speed=speed)
+    ref = _theta_ref_series(theta_ref, t, sim)
+    if isinstance(camera, str):
+        if camera not in _CAMERAS:
+            raise ViewerError(
+                f"camera must be one of {_CAMERAS} or (target, position), got {camera!r}"
+            )
+    elif not (isinstance(camera, (tuple, list)) and len(camera) == 2):
+        raise ViewerError(f"camera must be one of {_CAMERAS} or (target, position), got {camera!r}")
+    if not isinstance(heading_length, (int, float)) or not (0 < heading_length < math.inf):
+        raise ViewerError(f"heading_length must be > 0 and finite [m], got {heading_length!r}")
+
+    sv = SnakeViewer(snake, viewer=offline_visualizer(), package_dirs=package_dirs)
+    vis = sv.viewer
+    vis["/Axes"].set_property("visible", False)
+    sv.display(frames[0])
+    if path_line is not None:
+        point, direction = path_line
+        sv.draw_path(point, direction, length=path_length)
+    if cm_trace:
+        sv.draw_cm_trace(x)
+    if ref is not None:
+        sv.draw_heading(frames[0], ref[0], length=heading_length)
+
+    ends = np.array([_link_ends(snake, f) for f in frames])  # (K, 2N, 2)
+    cm_xy = frames[:, snake.layout.p]
+    width = float(np.max(snake.link_lengths)) * 0.3
+    if isinstance(camera, str):
+        mode, target, dist = _camera_plan(ends, cm_xy, width, camera)
+        sv.set_camera(target, target + _eye_offset(dist))
+    else:
+        mode = "fixed"
+        target, position = camera
+        sv.set_camera(target, position)
+
+    anim = Animation(default_framerate=fps)
+    nodes = sv.node_names
+    for k, xk in enumerate(frames):
+        placements = sv.geometry_placements(xk)
+        with anim.at_frame(vis, float(wall[k] * fps)) as frame:
+            for name, T in zip(nodes, placements, strict=True):
+                _animate_pose(frame[name], T)
+            if ref is not None:
+                _animate_pose(frame[f"{_OVERLAYS}/heading"], sv.heading_transform(xk, ref[k]))
+            if mode == "follow":  # keep the CM at the orbit centre (see set_camera)
+                shift = _translation([-cm_xy[k, 0], -cm_xy[k, 1], 0.0])
+                _animate_pose(frame, shift)
+                _animate_pose(frame["/Grid"], shift)
+    if len(frames) > 1:  # a one-frame clip has zero duration: show the static scene
+        vis.set_animation(anim, play=True, repetitions=math.inf if loop else 1)
+
+    geoms = sv.visual_model.geometryObjects
+    body, head = _hex(geoms[0].meshColor), _hex(geoms[-1].meshColor)
+    legend = [("snake (body, head)", f"linear-gradient(90deg, {body} 62%, {head} 62%)")]
+    if path_line is not None:
+        legend.append(("desired path", _hex(_PATH_COLOR)))
+    if cm_trace:
+        legend.append(("CM trace", _hex(_TRACE_COLOR)))
+    if ref is not None:
+        legend.append(("head reference direction", _hex(_HEADING_COLOR)))
+    overlay = _overlay_html(float(t[0]), float(t[-1]), float(speed), float(fps), legend)
+    html = _scene_html(vis.window.commands(), title=title or "snake_pin replay", overlay=overlay)
+    out = Path(path)
+    with atomic_output(out) as tmp:
+        tmp.write_text(html, encoding="utf-8")
+    return out
