@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-from snake_control.experiments import RunSpec, grid, run_experiments
+from snake_control.experiments import RunSpec, grid, rows_of, run_experiments
 from snake_pin import SnakePinError
 
 DESIGNS = ("paper", "uniform10")
@@ -170,10 +170,10 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     wall = time.perf_counter() - start
-    records = records_of(table.rows)
+    records = records_of(rows_of(table))
     csv_path = write_csv(records, args.out / "gait_speed.csv")
     png = plot(records, DESIGNS, alphas, omegas, deltas, args.out / "gait_speed.png", t_final)
-    print(f"{len(table)} runs ({table.n_run} run now) in {wall:.1f} s")
+    print(f"{len(table)} runs ({table.attrs['n_run']} run now) in {wall:.1f} s")
     print(f"{'design':>10} {'alpha':>6} {'omega':>7} {'delta':>6} {'speed [m/s]':>12}  status")
     for r in records:
         speed = "-" if r["speed_m_per_s"] is None else f"{r['speed_m_per_s']:12.4f}"
@@ -191,7 +191,7 @@ def main(argv=None) -> int:
                 f"deg: {best['speed_m_per_s']:.4f} m/s"
             )
     print(f"wrote {args.out / 'gait_speed_runs.csv'}, {csv_path} and {png}")
-    failed = [r for r in table.rows if r["status"] != "ok"]
+    failed = [r for r in rows_of(table) if r["status"] != "ok"]
     for r in failed:
         print(f"run {r['run_id']}: {r['error']}", file=sys.stderr)
     return 1 if failed else 0

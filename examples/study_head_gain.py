@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 from snake_control.analysis import theta_error_ultimate_bound, ultimate_bound
-from snake_control.experiments import RunSpec, grid, run_experiments
+from snake_control.experiments import RunSpec, grid, rows_of, run_experiments
 from snake_pin import SnakePinError
 
 GAINS = (20.0, 50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0)  # k_theta_p [1/s^2] = k_theta_d [1/s]
@@ -193,7 +193,7 @@ def main(argv=None) -> int:
             out=args.out / "head_gain_runs.csv",
             resume=not args.no_resume,
         )
-        records = compare(table.rows)
+        records = compare(rows_of(table))
     except SnakePinError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -204,7 +204,7 @@ def main(argv=None) -> int:
         args.out / "head_gain.png",
         f"paper scenario, {t_final:g} s runs, measured for t >= {settle:g} s",
     )
-    print(f"{len(table)} runs ({table.n_run} run now) in {wall:.1f} s")
+    print(f"{len(table)} runs ({table.attrs['n_run']} run now) in {wall:.1f} s")
     print(
         f"{'k_theta':>8} {'max|th~|':>10} {'max|Th|':>10} {'sup|f|':>9} "
         + " ".join(f"{m:>10}" for m in METHODS)
@@ -221,7 +221,7 @@ def main(argv=None) -> int:
             + f" {r['bound_theorem2_chain']:10.3e}"
         )
     print(f"wrote {args.out / 'head_gain_runs.csv'}, {csv_path} and {png}")
-    failed = [r for r in table.rows if r["status"] != "ok"]
+    failed = [r for r in rows_of(table) if r["status"] != "ok"]
     for r in failed:
         print(f"run {r['run_id']} (k_theta = {r['k_theta_p']:g}): {r['error']}", file=sys.stderr)
     return 1 if failed else 0

@@ -613,8 +613,8 @@ def test_sweep_writes_the_table_and_resumes(capsys, tmp_path):
 
     table = read_csv(tmp_path / "small.csv")
     assert len(table) == 2
-    assert sorted(table.column("k_theta_p")) == [100.0, 500.0]
-    assert table.column("status") == ["ok", "ok"]
+    assert sorted(table["k_theta_p"]) == [100.0, 500.0]
+    assert list(table["status"]) == ["ok", "ok"]
     assert "2 run now, 0 resumed" in run.stdout
     run = in_process(capsys, "sweep", toml, "--out", tmp_path, "--quiet")
     assert "0 run now, 2 resumed" in run.stdout

@@ -9,16 +9,18 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 import snake_pin
-from snake_control import experiments as ex
 from snake_control.experiments import (
+    COLUMNS,
     NONDETERMINISTIC_COLUMNS,
     OUTCOME_COLUMNS,
     PARAMETER_COLUMNS,
     ExperimentError,
     RunSpec,
+    deterministic,
     from_list,
     grid,
     read_csv,
@@ -26,7 +28,10 @@ from snake_control.experiments import (
     run_experiments,
     run_one,
     sweep_specs,
+    write_csv,
 )
+from snake_control.experiments import runner as runner_module
+from snake_control.experiments.table import rows_of
 
 ROOT = Path(__file__).resolve().parents[2]
 SMALL_TOML = ROOT / "examples" / "sweeps" / "small.toml"
@@ -51,10 +56,27 @@ def _strip(rows) -> list[dict]:
     return [{k: v for k, v in r.items() if k not in NONDETERMINISTIC_COLUMNS} for r in rows]
 
 
+def assert_same_runs(a: pd.DataFrame, b: pd.DataFrame) -> None:
+    """Bit-identical deterministic columns (values, dtypes, order), wall time aside."""
+    pd.testing.assert_frame_equal(deterministic(a), deterministic(b), check_exact=True)
+
+
+def _count_runs(monkeypatch) -> list[str]:
+    """Record the run_id of every run executed in this process."""
+    calls: list[str] = []
+    real = runner_module.run_one
+    monkeypatch.setattr(runner_module, "run_one", lambda s: calls.append(s.run_id) or real(s))
+    return calls
+
+
 @pytest.fixture(scope="module")
-def sequential_rows():
-    table = run_experiments(_specs(), progress=False)
-    return table.rows
+def sequential_table() -> pd.DataFrame:
+    return run_experiments(_specs(), progress=False)
+
+
+@pytest.fixture(scope="module")
+def sequential_rows(sequential_table) -> list[dict]:
+    return rows_of(sequential_table)
 
 
 # --------------------------------------------------------------------------- specs
@@ -204,6 +226,7 @@ def test_bad_executor_arguments():
 def test_run_one_row(sequential_rows):
     row = sequential_rows[1]
     spec = _specs()[1]
+    assert _strip([run_one(spec)]) == _strip([row])  # run_one gives the table's row
     assert row["run_id"] == spec.run_id and row["status"] == "ok"
     assert row["error"] is None and row["diverged"] is False
     assert row["t_stop_s"] == T_SHORT and row["n_rhs"] > 0
@@ -216,13 +239,24 @@ def test_run_one_row(sequential_rows):
     assert all(isinstance(v, (str, float, int, bool, type(None))) for v in row.values())
 
 
-def test_processes_give_identical_rows(sequential_rows):
+def test_table_is_a_typed_dataframe(sequential_table):
+    t = sequential_table
+    assert isinstance(t, pd.DataFrame) and tuple(t.columns) == COLUMNS
+    assert list(t["run_id"]) == [s.run_id for s in _specs()]
+    assert t["k_theta_p"].dtype == "float64" and t["n_rhs"].dtype == "Int64"
+    assert t["diverged"].dtype == bool and isinstance(t["status"].dtype, pd.StringDtype)
+    assert list(t["status"]) == ["ok"] * 4 and t["error"].isna().all()
+    assert t.attrs == {"n_run": 4, "n_resumed": 0}
+    assert t["max_head_error_after_settle_rad"].between(0.0, 2.0).all()
+
+
+def test_processes_give_identical_rows(sequential_table):
     table = run_experiments(_specs(), executor="processes", n_workers=2, progress=False)
-    assert table.n_run == 4
-    assert table.deterministic_rows() == _strip(sequential_rows)
+    assert table.attrs["n_run"] == 4
+    assert_same_runs(table, sequential_table)
 
 
-def test_dask_gives_identical_rows(sequential_rows):
+def test_dask_gives_identical_rows(sequential_table):
     pytest.importorskip("dask")
     distributed = pytest.importorskip("distributed")
     with (
@@ -232,7 +266,7 @@ def test_dask_gives_identical_rows(sequential_rows):
         distributed.Client(cluster) as client,
     ):
         table = run_experiments(_specs(), executor="dask", client=client, progress=False)
-    assert table.deterministic_rows() == _strip(sequential_rows)
+    assert_same_runs(table, sequential_table)
 
 
 def test_missing_dask_is_reported(monkeypatch):
@@ -253,7 +287,7 @@ def test_failing_runs_are_recorded_and_do_not_stop_the_others():
     )
     stiff = ok.replace(design=heavy, max_rhs=300)
     table = run_experiments([diverging, ok, stiff], progress=False)
-    rows = table.rows
+    rows = rows_of(table)
     assert [r["status"] for r in rows] == ["diverged", "ok", "error"]
     assert rows[0]["diverged"] is True and "diverged at t" in rows[0]["error"]
     assert 0 < rows[0]["t_stop_s"] < T_SHORT
@@ -262,25 +296,23 @@ def test_failing_runs_are_recorded_and_do_not_stop_the_others():
     assert _strip([rows[1]]) == _strip([run_one(ok)])
     # also from worker processes
     again = run_experiments([diverging, stiff], executor="processes", n_workers=2, progress=False)
-    assert again.deterministic_rows() == _strip([rows[0], rows[2]])
+    assert_same_runs(again, table.iloc[[0, 2]].reset_index(drop=True))
 
 
 def test_unexpected_exception_is_recorded(monkeypatch):
     def boom(*args, **kwargs):
         raise ZeroDivisionError("boom")
 
-    monkeypatch.setattr(ex, "simulate", boom)
+    monkeypatch.setattr(runner_module, "simulate", boom)
     row = run_one(RunSpec(t_final=1.0))
     assert row["status"] == "error" and row["error"] == "ZeroDivisionError: boom"
 
 
 def test_rows_follow_spec_order_and_duplicates_run_once(monkeypatch):
-    calls = []
-    real = ex.run_one
-    monkeypatch.setattr(ex, "run_one", lambda s: calls.append(s.run_id) or real(s))
+    calls = _count_runs(monkeypatch)
     a, b = RunSpec(t_final=1.0), RunSpec(t_final=1.0, k_p=3.0)
     table = run_experiments([b, a, b], progress=False)
-    assert [r["run_id"] for r in table] == [b.run_id, a.run_id, b.run_id]
+    assert list(table["run_id"]) == [b.run_id, a.run_id, b.run_id]
     assert sorted(calls) == sorted([a.run_id, b.run_id])
 
 
@@ -291,26 +323,27 @@ def test_resume_runs_only_new_specs(tmp_path, monkeypatch, capsys):
     out = tmp_path / "sub" / "table.csv"
     specs = [RunSpec(t_final=1.5, k_theta_p=k, k_theta_d=k) for k in (50.0, 200.0, 800.0, 3200.0)]
     first = run_experiments(specs[:3], out=out, progress=True)
-    assert "3/3 runs" in capsys.readouterr().err
-    assert first.n_run == 3 and len(read_csv(out)) == 3
+    err = capsys.readouterr().err
+    assert "3/3" in err and "nan" not in err  # tqdm's bar
+    assert first.attrs["n_run"] == 3 and len(read_csv(out)) == 3
 
-    calls = []
-    real = ex.run_one
-    monkeypatch.setattr(ex, "run_one", lambda s: calls.append(s.run_id) or real(s))
+    calls = _count_runs(monkeypatch)
     second = run_experiments(specs, out=out, resume=True, progress=False)
     assert calls == [specs[3].run_id]
-    assert (second.n_run, second.n_resumed) == (1, 3)
-    assert second.rows[:3] == first.rows  # read back exactly, wall time included
+    assert second.attrs == {"n_run": 1, "n_resumed": 3}
+    # read back exactly, wall time included
+    pd.testing.assert_frame_equal(second.iloc[:3], first, check_exact=True)
     saved = read_csv(out)
-    assert len(saved) == 4 and {r["run_id"] for r in saved} == {s.run_id for s in specs}
-    assert saved.rows[:3] == first.rows
+    assert len(saved) == 4 and set(saved["run_id"]) == {s.run_id for s in specs}
+    pd.testing.assert_frame_equal(saved.iloc[:3], first, check_exact=True)
 
     # a partly written last line (killed mid-write) is dropped and redone
     with open(out, "a", newline="") as fh:
         fh.write(specs[0].run_id[:5] + ",paper,5.0")
     calls.clear()
     third = run_experiments(specs, out=out, progress=False)
-    assert calls == [] and third.rows == second.rows
+    assert calls == []
+    pd.testing.assert_frame_equal(third, second, check_exact=True)
     with open(out, newline="") as fh:
         assert len(list(csv.reader(fh))) == 5  # header + 4 rows
 
@@ -320,15 +353,13 @@ def test_resume_runs_only_new_specs(tmp_path, monkeypatch, capsys):
     assert calls == [specs[0].run_id] and len(read_csv(out)) == 1
 
 
-def test_csv_keeps_types_exactly(tmp_path, sequential_rows):
-    table = ex.Table(sequential_rows)
-    path = table.to_csv(tmp_path / "t.csv")
+def test_csv_keeps_types_exactly(tmp_path, sequential_table):
+    path = write_csv(sequential_table, tmp_path / "t.csv")
     back = read_csv(path)
-    assert back.rows == sequential_rows and back.columns == table.columns
-    assert back.column("design") == ["paper", "paper", "tapered6", "paper"]
-    assert back.where(design="tapered6")[0]["run_id"] == sequential_rows[2]["run_id"]
-    with pytest.raises(ExperimentError, match="nope"):
-        back.column("nope")
+    pd.testing.assert_frame_equal(back, sequential_table, check_exact=True)
+    assert list(back["design"]) == ["paper", "paper", "tapered6", "paper"]
+    assert back[back["design"] == "tapered6"]["run_id"].item() == sequential_table["run_id"][2]
+    assert back["q0"][3] == "[0.1, -0.1, 0.2]" and back["q0"].isna().sum() == 3
 
 
 def test_resume_refuses_a_foreign_csv(tmp_path):
@@ -362,7 +393,7 @@ def test_toml_driver_writes_the_table(tmp_path, capsys):
     sweep = _load_example("sweep")
     assert sweep.main([str(SMALL_TOML), "--out", str(tmp_path), "--workers", "1"]) == 0
     table = read_csv(tmp_path / "small.csv")
-    assert len(table) == 2 and table.column("status") == ["ok", "ok"]
+    assert len(table) == 2 and list(table["status"]) == ["ok", "ok"]
     assert "2 runs (2 run now, 0 resumed)" in capsys.readouterr().out
     assert sweep.main([str(SMALL_TOML), "--out", str(tmp_path), "--quiet"]) == 0
     assert "(0 run now, 2 resumed)" in capsys.readouterr().out

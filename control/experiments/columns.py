@@ -1,0 +1,115 @@
+"""The columns of a results table: their names, order and pandas dtypes.
+
+One row per run: ``run_id``, the parameters (:data:`PARAMETER_COLUMNS`), the
+status (:data:`STATUS_COLUMNS`), the outcomes (:data:`OUTCOME_COLUMNS`) and the
+wall time (:data:`NONDETERMINISTIC_COLUMNS`). Units are in the column names
+(``_s`` seconds, ``_m`` metres, ``_rad`` radians, ...); the parameter columns
+have the units of :class:`snake_control.experiments.RunSpec`.
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+
+__all__ = [
+    "BOOL_COLUMNS",
+    "COLUMNS",
+    "DETERMINISTIC_COLUMNS",
+    "INT_COLUMNS",
+    "NONDETERMINISTIC_COLUMNS",
+    "OUTCOME_COLUMNS",
+    "PARAMETER_COLUMNS",
+    "STATUSES",
+    "STATUS_COLUMNS",
+    "STR_COLUMNS",
+    "dtype_of",
+]
+
+#: Parameter columns of a row, in order (p0 is split into p0_x, p0_y; q0 is JSON text).
+PARAMETER_COLUMNS = (
+    "design",
+    "k_p",
+    "k_d",
+    "k_theta_p",
+    "k_theta_d",
+    "alpha",
+    "omega",
+    "delta",
+    "look_ahead",
+    "theta_n0",
+    "p0_x",
+    "p0_y",
+    "q0",
+    "t_final",
+    "dt_sample",
+    "method",
+    "rtol",
+    "atol",
+    "settle_time",
+    "path_tolerance",
+    "max_rhs",
+)
+
+#: Status columns of a row: "ok" / "diverged" / "error", whether the run diverged,
+#: the error text (missing if ok), the time it stopped [s] and the number of
+#: right-hand-side evaluations.
+STATUS_COLUMNS = ("status", "diverged", "error", "t_stop_s", "n_rhs")
+
+#: The values of the column ``status``.
+STATUSES = ("ok", "diverged", "error")
+
+#: Outcome columns: those of :func:`snake_control.metrics.path_following_summary`
+#: (measured after ``settle_time``) and the extra ones of :func:`run_one`.
+OUTCOME_COLUMNS = (
+    "t_final_s",
+    "max_joint_error_after_settle_rad",
+    "joint_settle_s",
+    "joint_error_decay_rate_per_s",
+    "max_head_error_after_settle_rad",
+    "head_settle_s",
+    "max_abs_phi_o_rad",
+    "max_abs_phi_o_dot_rad_per_s",
+    "initial_cross_track_error_m",
+    "final_cross_track_error_m",
+    "ultimate_cross_track_error_m",
+    "final_to_initial_cross_track_ratio",
+    "path_convergence_time_s",
+    "path_tolerance_m",
+    "forward_distance_m",
+    "mean_forward_speed_m_per_s",
+    "sum_beta_min",
+    "sum_beta_max",
+    "sum_beta_mean",
+    # extras (all measured for t >= settle_time)
+    "max_head_error_state_norm_after_settle",
+    "max_abs_f_theta_after_settle_rad_per_s2",
+    "max_phi_state_norm_after_settle",
+    "mean_forward_speed_after_settle_m_per_s",
+)
+
+#: Columns that differ between otherwise identical runs (excluded from equality).
+NONDETERMINISTIC_COLUMNS = ("wall_time_s",)
+
+#: The columns that are a deterministic function of the spec.
+DETERMINISTIC_COLUMNS = ("run_id",) + PARAMETER_COLUMNS + STATUS_COLUMNS + OUTCOME_COLUMNS
+
+#: Every column of a table, in order.
+COLUMNS = DETERMINISTIC_COLUMNS + NONDETERMINISTIC_COLUMNS
+
+#: Text columns (pandas ``string`` dtype, missing as ``pd.NA``).
+STR_COLUMNS = frozenset({"run_id", "design", "method", "q0", "status", "error"})
+#: Boolean columns (never missing).
+BOOL_COLUMNS = frozenset({"diverged"})
+#: Integer columns (pandas ``Int64``, missing as ``pd.NA``); every other column is float64.
+INT_COLUMNS = frozenset({"max_rhs", "n_rhs"})
+
+
+def dtype_of(column: str):
+    """The pandas dtype of a known column (float64 for the numeric ones, missing as NaN)."""
+    if column in STR_COLUMNS:
+        return pd.StringDtype()
+    if column in BOOL_COLUMNS:
+        return "bool"
+    if column in INT_COLUMNS:
+        return "Int64"
+    return "float64"

@@ -1,0 +1,210 @@
+"""Where runs execute: this process, local worker processes, or a Dask cluster.
+
+Each backend calls ``finish(row)`` once per finished run, in completion order.
+A run that fails numerically is an ordinary row (``run_one`` never raises); a
+failure of the executor itself (a worker process that dies, a spec that cannot
+be pickled, a script without a main guard) raises :class:`ExperimentError` at
+once, with what to do about it. Worker processes of the process pool exit when
+their parent process dies.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import os
+import pickle
+import threading
+import time
+from collections.abc import Callable, Sequence
+
+from snake_pin.errors import ExperimentError, OptionalDependencyError
+
+from . import runner
+from .spec import RunSpec
+
+__all__ = [
+    "EXECUTORS",
+    "PARENT_POLL_S",
+    "check_main_guard",
+    "executor_failure",
+    "run_dask",
+    "run_pool",
+    "run_sequential",
+    "worker_init",
+]
+
+#: Executors accepted by :func:`run_experiments` (or pass a concurrent.futures.Executor).
+EXECUTORS = ("sequential", "processes", "dask")
+
+#: How often a pool worker checks that its parent process is alive [s].
+PARENT_POLL_S = 0.5
+
+_GUARD_HINT = (
+    "worker processes import the script that started them, so the script must start the "
+    'sweep only under `if __name__ == "__main__":` (e.g. put it in main() and call main() '
+    "from that guard)"
+)
+
+Finish = Callable[[dict], None]
+
+
+def check_main_guard() -> None:
+    """Refuse to start workers from a worker process that is importing the main script.
+
+    Raises:
+        ExperimentError: Called while this process is a spawned worker importing
+            ``__main__`` (the script has no ``if __name__ == "__main__":`` guard).
+    """
+    if getattr(multiprocessing.current_process(), "_inheriting", False):
+        raise ExperimentError(
+            "run_experiments was called while a worker process imported the main script; "
+            + _GUARD_HINT,
+            "executor",
+        )
+
+
+def _watch_parent(parent_pid: int, interval: float) -> None:
+    while True:
+        if os.getppid() != parent_pid:  # re-parented: the parent is gone
+            os._exit(1)
+        time.sleep(interval)
+
+
+def worker_init(parent_pid: int, interval: float = PARENT_POLL_S) -> None:
+    """Pool worker initializer: a daemon thread exits the worker when its parent dies.
+
+    Args:
+        parent_pid: Process id of the process that started the pool.
+        interval: Polling period of ``os.getppid()`` [s].
+    """
+    threading.Thread(
+        target=_watch_parent, args=(parent_pid, interval), name="parent-watch", daemon=True
+    ).start()
+
+
+def executor_failure(spec: RunSpec, exc: BaseException) -> ExperimentError:
+    """The error that reports a failure of the executor (not of the run) on ``spec``."""
+    what = f"{type(exc).__name__}: {exc}"
+    if isinstance(exc, cf.BrokenExecutor) or type(exc).__name__ == "KilledWorker":
+        msg = (
+            f"a worker process died before returning run {spec.run_id} ({what}); it was "
+            "killed (signal, out of memory) or could not start: if a script started the "
+            f"sweep, {_GUARD_HINT}; see the worker's error above"
+        )
+    elif isinstance(exc, pickle.PicklingError) or "pickl" in str(exc).lower():
+        msg = (
+            f"cannot send run {spec.run_id} to a worker process ({what}); specs must be "
+            "picklable: define RunSpec subclasses and designs at module level, or use "
+            "executor='sequential'"
+        )
+    else:
+        msg = f"the executor failed on run {spec.run_id} ({what})"
+    return ExperimentError(
+        msg + "; the runs finished so far are saved in the table (run again to resume)",
+        "executor",
+    )
+
+
+def run_sequential(todo: Sequence[RunSpec], finish: Finish) -> None:
+    """Run the specs one after the other in this process."""
+    for s in todo:
+        finish(runner.run_one(s))
+
+
+def run_pool(
+    todo: Sequence[RunSpec], executor: str | cf.Executor, n_workers: int | None, finish: Finish
+) -> None:
+    """Run the specs on a process pool ("spawn"; ``n_workers``, default the CPUs) or ``executor``.
+
+    A given ``concurrent.futures.Executor`` is not shut down.
+
+    Raises:
+        ExperimentError: The executor failed (see :func:`executor_failure`).
+    """
+    own = not isinstance(executor, cf.Executor)
+    if own:
+        check_main_guard()
+        pool = cf.ProcessPoolExecutor(
+            max_workers=min(n_workers or os.cpu_count() or 1, len(todo)),
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=worker_init,
+            initargs=(os.getpid(),),
+        )
+    else:
+        pool = executor
+    futures: dict[cf.Future, RunSpec] = {}
+    ok = False
+    try:
+        for s in todo:
+            try:
+                futures[pool.submit(runner.run_one, s)] = s
+            except Exception as exc:  # e.g. BrokenProcessPool, or pickling at submit
+                raise executor_failure(s, exc) from exc
+        for fut in cf.as_completed(futures):
+            exc = fut.exception()
+            if exc is not None:
+                raise executor_failure(futures[fut], exc) from exc
+            finish(fut.result())
+        ok = True
+    finally:
+        if not ok:
+            for fut in futures:
+                fut.cancel()
+        if own:
+            pool.shutdown(wait=ok, cancel_futures=not ok)
+
+
+def _dask_client(client, n_workers):
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise OptionalDependencyError("dask", "dask") from None
+    if client is not None:
+        return client, None
+    from distributed import Client, LocalCluster
+
+    check_main_guard()
+    cluster = LocalCluster(
+        n_workers=n_workers or os.cpu_count() or 1,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+    )
+    return Client(cluster), cluster
+
+
+def run_dask(todo: Sequence[RunSpec], client, n_workers: int | None, finish: Finish) -> None:
+    """Run the specs on a Dask ``client`` (or a temporary LocalCluster of ``n_workers``).
+
+    Raises:
+        ExperimentError: A worker or the scheduler failed (e.g. KilledWorker).
+        OptionalDependencyError: dask.distributed is not installed.
+    """
+    client, cluster = _dask_client(client, n_workers)
+    from distributed import as_completed
+
+    futures = []
+    try:
+        spec_of = {}
+        for s in todo:
+            try:
+                fut = client.submit(runner.run_one, s, key=f"snake-pin-run-{s.run_id}", pure=False)
+            except Exception as exc:  # e.g. pickling
+                raise executor_failure(s, exc) from exc
+            futures.append(fut)
+            spec_of[fut.key] = s
+        for fut in as_completed(futures):
+            try:
+                row = fut.result()
+            except Exception as exc:  # e.g. KilledWorker
+                raise executor_failure(spec_of[fut.key], exc) from exc
+            finish(row)
+            fut.release()
+    finally:
+        for fut in futures:
+            if not fut.done():
+                fut.cancel()
+        if cluster is not None:
+            client.close()
+            cluster.close()

@@ -1,0 +1,209 @@
+"""One run: :func:`run_one` simulates a :class:`RunSpec` and returns its outcome row.
+
+The controller and the simulation of a spec are built in one place,
+:func:`simulate_spec`. Each process builds each design's Pinocchio model once
+(:func:`snake_for`), so worker processes pay for a model only on their first run.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Mapping
+from numbers import Integral, Real
+
+import numpy as np
+
+from snake_pin import SimulationError, Snake, SnakePinError, simulate
+from snake_pin.errors import RunBudgetError
+
+from ..gaits import LateralUndulation
+from ..guidance import LOSGuidance
+from ..heading import HeadingController
+from ..joint_tracking import JointTracking
+from ..metrics import path_following_summary
+from ..path_following import PathFollowingController
+from .columns import COLUMNS, OUTCOME_COLUMNS
+from .spec import RunSpec, as_spec, design_json
+
+__all__ = ["run_one", "simulate_spec", "snake_for"]
+
+#: Snakes built in this process, keyed by the design's canonical JSON: each
+#: worker process builds each design's Pinocchio model once.
+_SNAKES: dict[str, Snake] = {}
+
+
+def snake_for(spec: RunSpec) -> Snake:
+    """The :class:`snake_pin.Snake` of ``spec``'s design, built once per process."""
+    d = spec.snake_design()
+    key = json.dumps(design_json(d), sort_keys=True)
+    snake = _SNAKES.get(key)
+    if snake is None:
+        snake = _SNAKES[key] = Snake.from_design(d)
+    return snake
+
+
+class _Counted:
+    """Wraps a controller, counting control() calls and enforcing a budget of them."""
+
+    def __init__(self, controller, max_rhs: int | None):
+        self.max_rhs = max_rhs
+        self.count = 0
+        self.wrapped = False
+        if controller is not None:
+            self.wrap(controller)
+
+    def wrap(self, controller) -> _Counted:
+        """Count (and budget) the calls to ``controller``; returns self."""
+        self._c = controller
+        self.n_links = controller.n_links
+        self.state_names = controller.state_names
+        self.wrapped = True
+        return self
+
+    def initial_state(self):
+        return self._c.initial_state()
+
+    def control(self, snake, t, x, xdot, z):
+        self.count += 1
+        if self.max_rhs is not None and self.count > self.max_rhs:
+            raise RunBudgetError(
+                f"run budget exceeded: more than {self.max_rhs} right-hand-side evaluations "
+                f"by t = {t:.6g} s",
+                t=float(t),
+            )
+        return self._c.control(snake, t, x, xdot, z)
+
+    def signals(self, snake, t, x, xdot, z):
+        return self._c.signals(snake, t, x, xdot, z)
+
+    def describe(self):
+        return self._c.describe()
+
+
+def _clean(value):
+    """Row values: Python scalars only, NaN as None."""
+    if value is None or isinstance(value, (str, bool)):
+        return value
+    if isinstance(value, (Integral, np.integer)):
+        return int(value)
+    if isinstance(value, (Real, np.floating)):
+        value = float(value)
+        return None if math.isnan(value) else value
+    return value
+
+
+def _extras(traj, settle: float) -> dict:
+    t = traj.t
+    s = traj.signals
+    after = t >= settle
+    if not after.any():
+        return dict.fromkeys(OUTCOME_COLUMNS[-4:])
+    e = np.asarray(s["theta_error"])[after]
+    edot = np.asarray(s["theta_error_dot"])[after] if "theta_error_dot" in s else 0 * e
+    f = np.asarray(s["f_theta"])[after] if "f_theta" in s else None
+    z = traj.z[after]
+    n = traj.n_links
+    along = traj.x[after, n + 0]  # p_x: the path is the world x-axis
+    ta = t[after]
+    span = float(ta[-1] - ta[0])
+    return {
+        "max_head_error_state_norm_after_settle": float(np.max(np.hypot(e, edot))),
+        "max_abs_f_theta_after_settle_rad_per_s2": None if f is None else float(np.abs(f).max()),
+        "max_phi_state_norm_after_settle": float(np.max(np.hypot(z[:, 0], z[:, 1])))
+        if z.shape[1] >= 2
+        else None,
+        "mean_forward_speed_after_settle_m_per_s": float((along[-1] - along[0]) / span)
+        if span > 0
+        else None,
+    }
+
+
+def simulate_spec(spec: RunSpec, snake: Snake, counted: _Counted):
+    """Build the controller of ``spec`` and simulate it on ``snake``: the trajectory.
+
+    The one place where a spec becomes a controller and a ``snake_pin.simulate``
+    call; ``counted`` wraps the controller to count (and budget) its evaluations.
+
+    Raises:
+        SimulationError: The run diverged or the solver failed (RunBudgetError
+            when the ``max_rhs`` budget is exceeded).
+    """
+    controller = PathFollowingController(
+        spec.n_links,
+        gait=LateralUndulation(alpha=spec.alpha, omega=spec.omega, delta=spec.delta),
+        tracking=JointTracking(k_p=spec.k_p, k_d=spec.k_d),
+        heading=HeadingController(k_theta_p=spec.k_theta_p, k_theta_d=spec.k_theta_d),
+        guidance=LOSGuidance(look_ahead=spec.look_ahead),
+    )
+    x0, xdot0 = spec.initial_state(snake)
+    return simulate(
+        snake,
+        counted.wrap(controller),
+        x0,
+        xdot0,
+        spec.t_final,
+        dt_sample=spec.dt_sample,
+        method=spec.method,
+        rtol=spec.rtol,
+        atol=spec.atol,
+    )
+
+
+def run_one(spec: RunSpec | Mapping) -> dict:
+    """Run one experiment and return its table row; never raises on a failed run.
+
+    Args:
+        spec: A :class:`RunSpec` (or a mapping of its parameters).
+
+    Returns:
+        A dict with the columns ``run_id``, :data:`PARAMETER_COLUMNS`,
+        :data:`STATUS_COLUMNS`, :data:`OUTCOME_COLUMNS` (None when the run
+        failed or a figure is not measurable, e.g. a decay rate of a short run)
+        and ``wall_time_s`` [s]. ``status`` is "ok"; "diverged" when the run
+        raised :class:`snake_pin.SimulationError` (state diverged or solver
+        gave up; ``error`` says when and why); "error" for any other
+        SnakePinError (e.g. the compensator is undefined), an exceeded
+        ``max_rhs`` budget or an unexpected exception (its type and text, on
+        one line).
+        Every value except ``wall_time_s`` is a deterministic function of the spec.
+
+    Raises:
+        ExperimentError: Only if ``spec`` is not a valid spec.
+    """
+    spec = as_spec(spec)
+    row = {"run_id": spec.run_id, **spec.row_parameters()}
+    start = time.perf_counter()
+    status, error, t_stop = "ok", None, None
+    outcomes = dict.fromkeys(OUTCOME_COLUMNS)
+    counted = _Counted(None, spec.max_rhs)
+    try:
+        snake = snake_for(spec)
+        traj = simulate_spec(spec, snake, counted)
+        settle = spec.settle
+        summary = path_following_summary(
+            traj, joint_settle=settle, head_settle=settle, path_tolerance=spec.path_tolerance
+        )
+        summary.update(_extras(traj, settle))
+        outcomes = {k: summary.get(k) for k in OUTCOME_COLUMNS}
+        t_stop = float(traj.t[-1])
+    except RunBudgetError as exc:
+        status, error, t_stop = "error", f"{type(exc).__name__}: {exc}", exc.t
+    except SimulationError as exc:
+        status, error, t_stop = "diverged", f"{type(exc).__name__}: {exc}", exc.t
+    except SnakePinError as exc:
+        status, error = "error", f"{type(exc).__name__}: {exc}"
+        t_stop = getattr(exc, "t", None)
+    except Exception as exc:  # noqa: BLE001 - a sweep must survive any failing run
+        status, error = "error", f"{type(exc).__name__}: {exc}"
+    row.update(
+        status=status,
+        diverged=status == "diverged",
+        error=None if error is None else " ".join(error.split()),  # one line of CSV
+        t_stop_s=t_stop,
+        n_rhs=counted.count if counted.wrapped else None,
+    )
+    row.update(outcomes)
+    row["wall_time_s"] = time.perf_counter() - start
+    return {k: _clean(row[k]) for k in COLUMNS}

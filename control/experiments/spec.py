@@ -1,0 +1,365 @@
+"""One run's description: :class:`RunSpec`, its validation and its run_id.
+
+A :class:`RunSpec` describes one closed-loop run completely (design, gains,
+gait, guidance, initial state, duration, solver); it is frozen and validated,
+and its :attr:`RunSpec.run_id` hashes the parameters (not the code), so the
+same spec has the same id in every process and on every machine.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field, fields
+from numbers import Integral, Real
+
+import numpy as np
+
+from snake_pin import Snake, SnakeDesign, get_design
+from snake_pin.errors import ExperimentError
+from snake_pin.simulation import DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL
+
+from .. import scenario
+from .columns import PARAMETER_COLUMNS
+
+__all__ = ["ANGLE_ALIASES", "METHODS", "RunSpec", "as_base", "as_spec", "design_json", "number"]
+
+#: Version of the row/run_id schema; part of every run_id.
+_SCHEMA = 1
+
+#: solve_ivp methods a spec accepts.
+METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+
+#: Parameter names that can also be given in degrees with a ``_deg`` suffix.
+ANGLE_ALIASES = {"alpha_deg": "alpha", "delta_deg": "delta", "theta_n0_deg": "theta_n0"}
+
+
+def number(name: str, value, *, positive=False, nonneg=False) -> float:
+    """``value`` as a finite float (> 0 if ``positive``, >= 0 if ``nonneg``).
+
+    Raises:
+        ExperimentError: Not a real number (bools are refused), not finite or out of range.
+    """
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise ExperimentError(f"invalid {name}={value!r}: must be a real number", name)
+    value = float(value)
+    if not math.isfinite(value):
+        raise ExperimentError(f"invalid {name}={value!r}: must be finite", name)
+    if positive and value <= 0.0:
+        raise ExperimentError(f"invalid {name}={value!r}: must be > 0", name)
+    if nonneg and value < 0.0:
+        raise ExperimentError(f"invalid {name}={value!r}: must be >= 0", name)
+    return value
+
+
+def _vector(name: str, value, size: int | None) -> tuple[float, ...]:
+    if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
+        raise ExperimentError(f"invalid {name}={value!r}: must be a sequence of numbers", name)
+    out = tuple(number(name, v) for v in value)
+    if size is not None and len(out) != size:
+        raise ExperimentError(f"invalid {name}={value!r}: expected {size} numbers", name)
+    return out
+
+
+def design_json(design: SnakeDesign) -> dict:
+    """A design as the JSON-friendly ``{"snake_design": {...}}`` of rows and run_ids."""
+    return {"snake_design": dataclasses.asdict(design)}
+
+
+def _coerce_design(value) -> str | SnakeDesign:
+    if isinstance(value, SnakeDesign):
+        return value
+    if isinstance(value, str) and value.lstrip().startswith("{"):
+        try:
+            value = json.loads(value)
+        except ValueError as exc:
+            raise ExperimentError(f"invalid design JSON: {exc}", "design") from None
+    if isinstance(value, Mapping):
+        data = value.get("snake_design", value)
+        try:
+            return SnakeDesign(**data)
+        except TypeError as exc:
+            raise ExperimentError(f"invalid design {value!r}: {exc}", "design") from None
+    if isinstance(value, str):
+        get_design(value)  # DesignNotFoundError lists the shipped names
+        return value
+    raise ExperimentError(
+        f"invalid design={value!r}: a shipped design name or a SnakeDesign", "design"
+    )
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything that defines one closed-loop run (defaults: the paper's Section VI).
+
+    Frozen and validated; numbers are stored as float, sequences as tuples.
+    Initial velocities and the compensator state z = [phi_o, phi_o_dot] are
+    zero; the path is the world x-axis. Use :meth:`from_dict` or
+    :meth:`replace` for the row column names and the degree aliases
+    (``alpha_deg``, ``delta_deg``, ``theta_n0_deg``).
+
+    Attributes:
+        design: Shipped design name (see :data:`snake_pin.SHIPPED_DESIGNS`) or a
+            :class:`snake_pin.SnakeDesign`.
+        k_p: Joint tracking proportional gain [1/s^2] (> 0).
+        k_d: Joint tracking derivative gain [1/s] (> 0).
+        k_theta_p: Head-angle proportional gain [1/s^2] (> 0).
+        k_theta_d: Head-angle derivative gain [1/s] (> 0).
+        alpha: Gait amplitude [rad] (>= 0).
+        omega: Gait angular frequency [rad/s].
+        delta: Gait phase shift between joints [rad].
+        look_ahead: LOS look-ahead distance Delta [m] (> 0); the path is the x-axis.
+        theta_n0: Initial head angle theta_N [rad].
+        p0: Initial centre of mass (2,) [m].
+        q0: Initial joint angles (N-1,) [rad]; None means all zero.
+        t_final: Duration [s] (> 0).
+        dt_sample: Sampling period of the trajectory [s] (0 < dt_sample <= t_final).
+        method: solve_ivp method ("LSODA", "RK45", "DOP853", "RK23", "Radau", "BDF").
+        rtol: Relative solver tolerance (> 0).
+        atol: Absolute solver tolerance (> 0).
+        settle_time: Time after which "ultimate" outcomes are measured [s]
+            (0 <= settle_time <= t_final); None means t_final / 2.
+        path_tolerance: |cross-track error| that counts as on the path [m] (> 0).
+        max_rhs: Budget of right-hand-side evaluations (None: unlimited); a run
+            exceeding it stops with :class:`RunBudgetError` (status "error").
+
+    Example:
+        >>> spec = RunSpec(k_theta_p=100.0, k_theta_d=100.0, t_final=5.0)
+        >>> len(spec.run_id)
+        16
+    """
+
+    design: str | SnakeDesign = "paper"
+    k_p: float = scenario.K_P  # [1/s^2]
+    k_d: float = scenario.K_D  # [1/s]
+    k_theta_p: float = scenario.K_THETA_P  # [1/s^2]
+    k_theta_d: float = scenario.K_THETA_D  # [1/s]
+    alpha: float = scenario.ALPHA  # [rad]
+    omega: float = scenario.OMEGA  # [rad/s]
+    delta: float = scenario.DELTA  # [rad]
+    look_ahead: float = scenario.LOOK_AHEAD  # [m]
+    theta_n0: float = scenario.THETA_N0  # [rad]
+    p0: tuple[float, float] = scenario.P0  # [m]
+    q0: tuple[float, ...] | None = None  # [rad]
+    t_final: float = 20.0  # [s]
+    dt_sample: float = 0.05  # [s]
+    method: str = DEFAULT_METHOD
+    rtol: float = DEFAULT_RTOL
+    atol: float = DEFAULT_ATOL
+    settle_time: float | None = None  # [s]
+    path_tolerance: float = 0.05  # [m]
+    max_rhs: int | None = None
+    _id: str = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        design = _coerce_design(self.design)
+        set_(self, "design", design)
+        n_links = (design if isinstance(design, SnakeDesign) else get_design(design)).n_links
+        for name in ("k_p", "k_d", "k_theta_p", "k_theta_d", "look_ahead", "t_final"):
+            set_(self, name, number(name, getattr(self, name), positive=True))
+        set_(self, "alpha", number("alpha", self.alpha, nonneg=True))
+        for name in ("omega", "delta", "theta_n0"):
+            set_(self, name, number(name, getattr(self, name)))
+        set_(self, "p0", _vector("p0", self.p0, 2))
+        if self.q0 is not None:
+            set_(self, "q0", _vector("q0", self.q0, n_links - 1))
+        dt = number("dt_sample", self.dt_sample, positive=True)
+        if dt > self.t_final:
+            raise ExperimentError(
+                f"invalid dt_sample={dt!r}: must be <= t_final={self.t_final!r} [s]", "dt_sample"
+            )
+        set_(self, "dt_sample", dt)
+        if self.method not in METHODS:
+            raise ExperimentError(
+                f"invalid method={self.method!r}: one of {', '.join(METHODS)}", "method"
+            )
+        set_(self, "rtol", number("rtol", self.rtol, positive=True))
+        set_(self, "atol", number("atol", self.atol, positive=True))
+        if self.settle_time is not None:
+            s = number("settle_time", self.settle_time, nonneg=True)
+            if s > self.t_final:
+                raise ExperimentError(
+                    f"invalid settle_time={s!r}: must be <= t_final={self.t_final!r} [s]",
+                    "settle_time",
+                )
+            set_(self, "settle_time", s)
+        set_(self, "path_tolerance", number("path_tolerance", self.path_tolerance, positive=True))
+        if self.max_rhs is not None:
+            m = self.max_rhs
+            if isinstance(m, float) and m.is_integer():
+                m = int(m)
+            if isinstance(m, bool) or not isinstance(m, Integral) or m < 1:
+                raise ExperimentError(
+                    f"invalid max_rhs={self.max_rhs!r}: must be an integer >= 1 or None", "max_rhs"
+                )
+            set_(self, "max_rhs", int(m))
+        set_(self, "_id", hashlib.sha1(self.canonical_json().encode()).hexdigest()[:16])
+
+    # ---- identity
+
+    @classmethod
+    def parameter_names(cls) -> tuple[str, ...]:
+        """The names of the parameters (the dataclass fields)."""
+        return tuple(f.name for f in fields(cls) if f.init)
+
+    def to_dict(self) -> dict:
+        """The parameters as a JSON-friendly dict (a SnakeDesign as ``{"snake_design": ...}``)."""
+        out = {}
+        for name in self.parameter_names():
+            value = getattr(self, name)
+            if isinstance(value, SnakeDesign):
+                value = design_json(value)
+            elif isinstance(value, tuple):
+                value = list(value)
+            out[name] = value
+        return out
+
+    def canonical_json(self) -> str:
+        """Canonical JSON of the parameters (sorted keys, shortest float repr): hashed by run_id."""
+        data = {"schema": _SCHEMA, **self.to_dict()}
+        return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+    @property
+    def run_id(self) -> str:
+        """Stable id: the first 16 hex digits of sha1 of :meth:`canonical_json`.
+
+        Identical on every process and machine for equal parameters (numbers
+        are normalised to float first, so ``k_p=5`` and ``k_p=5.0`` agree).
+        """
+        return self._id
+
+    @property
+    def n_links(self) -> int:
+        """Number of links N of the design."""
+        return self.snake_design().n_links
+
+    def snake_design(self) -> SnakeDesign:
+        """The :class:`snake_pin.SnakeDesign` of this run."""
+        d = self.design
+        return d if isinstance(d, SnakeDesign) else get_design(d)
+
+    @property
+    def settle(self) -> float:
+        """The settle time actually used [s] (``settle_time`` or t_final / 2)."""
+        return self.t_final / 2 if self.settle_time is None else self.settle_time
+
+    # ---- construction
+
+    @classmethod
+    def from_dict(cls, values: Mapping, base: RunSpec | None = None) -> RunSpec:
+        """Build a spec from parameter values, the others from ``base`` (default: defaults).
+
+        Accepts the field names, the row columns (``p0_x``, ``p0_y``, ``q0`` as
+        JSON text, a design as JSON text or a dict) and the degree aliases of
+        :data:`ANGLE_ALIASES` (``alpha_deg``, ``delta_deg``, ``theta_n0_deg``).
+        The row key ``run_id`` and any outcome/status column are not accepted;
+        pass only parameters.
+
+        Raises:
+            ExperimentError: An unknown parameter name (named in the message),
+                a parameter given twice, or an invalid value.
+        """
+        if not isinstance(values, Mapping):
+            raise ExperimentError(f"expected a mapping of parameters, got {values!r}")
+        names = set(cls.parameter_names())
+        changes: dict = {}
+
+        def put(name, value, given):
+            if name in changes:
+                raise ExperimentError(f"parameter {name!r} given twice (as {given!r})", name)
+            changes[name] = value
+
+        p0_parts = {}
+        for key, value in values.items():
+            if not isinstance(key, str):
+                raise ExperimentError(f"parameter names must be strings, got {key!r}")
+            if key in names:
+                if key == "q0" and isinstance(value, str):
+                    value = _json_value("q0", value)
+                put(key, value, key)
+            elif key in ANGLE_ALIASES:
+                target = ANGLE_ALIASES[key]
+                put(target, math.radians(number(key, value)), key)
+            elif key in ("p0_x", "p0_y"):
+                p0_parts[key] = value
+            else:
+                raise ExperimentError(
+                    f"unknown parameter {key!r}; valid: "
+                    f"{', '.join(sorted(names | set(ANGLE_ALIASES) | {'p0_x', 'p0_y'}))}",
+                    key,
+                )
+        if p0_parts:
+            if "p0" in changes:
+                raise ExperimentError("p0 given twice (as p0 and p0_x/p0_y)", "p0")
+            start = (base or cls()).p0
+            changes["p0"] = (p0_parts.get("p0_x", start[0]), p0_parts.get("p0_y", start[1]))
+        if base is None:
+            return cls(**changes)
+        if not isinstance(base, RunSpec):
+            raise ExperimentError(f"base must be a RunSpec, got {type(base).__name__}")
+        return dataclasses.replace(base, **changes)
+
+    def replace(self, **changes) -> RunSpec:
+        """A copy with some parameters changed (same names as :meth:`from_dict`)."""
+        return type(self).from_dict(changes, base=self)
+
+    # ---- rows
+
+    def initial_state(self, snake: Snake) -> tuple[np.ndarray, np.ndarray]:
+        """(x0, xdot0) for ``snake``: q0 (or zeros), theta_n0, p0; zero velocities."""
+        q0 = np.zeros(snake.n_joints) if self.q0 is None else np.array(self.q0)
+        x0 = snake.layout.join(q0, self.theta_n0, np.array(self.p0))
+        return x0, np.zeros(snake.layout.size)
+
+    def row_parameters(self) -> dict:
+        """The parameter columns of a row (:data:`PARAMETER_COLUMNS`)."""
+        d = self.design
+        q0 = None if self.q0 is None else json.dumps(list(self.q0))
+        out = {}
+        for name in PARAMETER_COLUMNS:
+            if name == "design":
+                out[name] = (
+                    d
+                    if isinstance(d, str)
+                    else json.dumps(design_json(d), sort_keys=True, separators=(",", ":"))
+                )
+            elif name == "p0_x":
+                out[name] = self.p0[0]
+            elif name == "p0_y":
+                out[name] = self.p0[1]
+            elif name == "q0":
+                out[name] = q0
+            else:
+                out[name] = getattr(self, name)
+        return out
+
+
+def _json_value(name: str, text: str):
+    try:
+        return json.loads(text)
+    except ValueError:
+        raise ExperimentError(f"invalid {name}={text!r}: not JSON", name) from None
+
+
+def as_spec(spec) -> RunSpec:
+    """``spec`` itself, or the :class:`RunSpec` of a mapping of parameters."""
+    if isinstance(spec, RunSpec):
+        return spec
+    if isinstance(spec, Mapping):
+        return RunSpec.from_dict(spec)
+    raise ExperimentError(f"expected a RunSpec or a mapping of parameters, got {spec!r}")
+
+
+def as_base(base) -> RunSpec:
+    """The base spec of a grid: the defaults for None, else a RunSpec or a mapping."""
+    if base is None:
+        return RunSpec()
+    if isinstance(base, RunSpec):
+        return base
+    if isinstance(base, Mapping):
+        return RunSpec.from_dict(base)
+    raise ExperimentError(f"base must be a RunSpec, a mapping or None, got {base!r}")
