@@ -88,9 +88,9 @@ def executor_failure(spec: RunSpec, exc: BaseException) -> ExperimentError:
     what = f"{type(exc).__name__}: {exc}"
     if isinstance(exc, cf.BrokenExecutor) or type(exc).__name__ == "KilledWorker":
         msg = (
-            f"a worker process died before returning run {spec.run_id} ({what}); it was "
-            "killed (signal, out of memory) or could not start: if a script started the "
-            f"sweep, {_GUARD_HINT}; see the worker's error above"
+            f"a worker process died with runs unfinished, e.g. run {spec.run_id} ({what}); "
+            "it was killed (signal, out of memory), crashed, or could not start: if a script "
+            f"started the sweep, {_GUARD_HINT}; see the worker's error above"
         )
     elif isinstance(exc, pickle.PicklingError) or "pickl" in str(exc).lower():
         msg = (

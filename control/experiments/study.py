@@ -54,6 +54,8 @@ def _validate(executor, n_workers, client) -> None:
         raise ExperimentError(f"n_workers must be an integer >= 1, got {n_workers!r}", "n_workers")
     if client is not None and executor != "dask":
         raise ExperimentError("client is only used with executor='dask'", "client")
+    if executor in ("processes", "dask"):  # before the table lock: a worker importing an
+        executors.check_main_guard()  # unguarded script must fail with the right message
 
 
 def _resume(path: Path, resume: bool) -> tuple[dict[str, dict], list[dict] | None]:

@@ -30,8 +30,9 @@ from snake_control.experiments import (
     sweep_specs,
     write_csv,
 )
+from snake_control.experiments import report as ex_report
 from snake_control.experiments import runner as runner_module
-from snake_control.experiments.table import rows_of
+from snake_control.experiments.table import read_rows, rows_of
 
 ROOT = Path(__file__).resolve().parents[2]
 SMALL_TOML = ROOT / "examples" / "sweeps" / "small.toml"
@@ -401,3 +402,305 @@ def test_toml_driver_writes_the_table(tmp_path, capsys):
     bad.write_text("[grid]\nfoo = [1]\n")
     assert sweep.main([str(bad), "--out", str(tmp_path)]) == 2
     assert "foo" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- honest failures
+
+
+class _DiesInWorker(RunSpec):
+    """A spec whose unpickling kills the worker process (as a segfault or OOM kill would)."""
+
+    def __reduce__(self):
+        import os
+
+        return (os._exit, (3,))
+
+
+class _Unpicklable(RunSpec):
+    """A spec that cannot be sent to a worker process."""
+
+    def __reduce__(self):
+        import pickle
+
+        raise pickle.PicklingError("this spec refuses to be pickled")
+
+
+def test_a_dying_worker_raises_at_once_and_saves_no_error_row(tmp_path):
+    out = tmp_path / "t.csv"
+    ok = RunSpec(t_final=0.5)
+    dying = _DiesInWorker(t_final=0.5, k_p=2.0)
+    with pytest.raises(ExperimentError, match="worker process died") as info:
+        run_experiments([ok, dying], executor="processes", n_workers=2, out=out, progress=False)
+    assert info.value.parameter == "executor"
+    assert 'if __name__ == "__main__":' in str(info.value)  # the message says how to fix it
+    saved = read_csv(out)
+    assert "error" not in set(saved["status"]) and dying.run_id not in set(saved["run_id"])
+
+
+def test_a_pickling_error_raises(tmp_path):
+    spec = _Unpicklable(t_final=0.5)
+    with pytest.raises(ExperimentError, match="picklable") as info:
+        run_experiments([spec], executor="processes", n_workers=1, progress=False)
+    assert spec.run_id in str(info.value) and "refuses to be pickled" in str(info.value)
+
+
+_UNGUARDED = """\
+from snake_control.experiments import RunSpec, run_experiments
+
+run_experiments(
+    [RunSpec(t_final=0.5), RunSpec(t_final=0.5, k_p=2.0)],
+    executor="processes", n_workers=2, out="t.csv", progress=False,
+)
+print("finished")
+"""
+
+
+def test_a_script_without_main_guard_fails_and_says_so(tmp_path):
+    script = tmp_path / "unguarded.py"
+    script.write_text(_UNGUARDED)
+    run = subprocess.run(
+        [sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=180
+    )
+    assert run.returncode != 0 and "finished" not in run.stdout
+    last = run.stderr.strip().splitlines()[-1]
+    assert last.startswith("snake_pin.errors.ExperimentError: a worker process died"), last
+    # the workers' own error names the fix
+    assert "run_experiments was called while a worker process imported" in run.stderr
+    assert 'if __name__ == "__main__":' in run.stderr
+    assert "error" not in set(read_csv(tmp_path / "t.csv")["status"])
+
+
+def test_run_budget_and_divergence_are_rows_not_exceptions():
+    ok = RunSpec(t_final=1.0)
+    rows = rows_of(
+        run_experiments(
+            [ok.replace(max_rhs=5), ok.replace(theta_n0=0.0, p0=(_LIMIT - 1e-3, 0.0))],
+            executor="processes",
+            n_workers=2,
+            progress=False,
+        )
+    )
+    assert [r["status"] for r in rows] == ["error", "diverged"]
+    assert rows[0]["n_rhs"] == 6 and rows[1]["diverged"] is True
+
+
+# --------------------------------------------------------------------------- files
+
+
+def _lock_holder(path: Path) -> subprocess.Popen:
+    code = (
+        "import sys, time\n"
+        "from snake_control.experiments.files import TableLock\n"
+        "lock = TableLock(sys.argv[1]).__enter__()\n"
+        "print('locked', flush=True)\n"
+        "time.sleep(120)\n"
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, str(path)], stdout=subprocess.PIPE, text=True
+    )
+    assert proc.stdout.readline().strip() == "locked"
+    return proc
+
+
+def test_one_writer_per_table(tmp_path, monkeypatch):
+    import time
+
+    out = tmp_path / "t.csv"
+    holder = _lock_holder(out)
+    try:
+        calls = _count_runs(monkeypatch)
+        start = time.perf_counter()
+        with pytest.raises(snake_pin.TableLockedError, match=r"t\.csv") as info:
+            run_experiments([RunSpec(t_final=0.5)], out=out, progress=False)
+        assert time.perf_counter() - start < 5.0 and calls == []
+        assert isinstance(info.value, ExperimentError) and "t.csv.lock" in str(info.value)
+        assert not out.exists()  # nothing written by the refused writer
+    finally:
+        holder.kill()
+        holder.wait()
+    # the lock dies with its process; then this one writes, and releases it when done
+    assert len(run_experiments([RunSpec(t_final=0.5)], out=out, progress=False)) == 1
+    holder = _lock_holder(out)  # would hang on readline if the lock were still held here
+    holder.kill()
+    holder.wait()
+
+
+def test_each_row_is_fsynced_as_it_finishes(tmp_path, monkeypatch):
+    import os
+
+    out = tmp_path / "t.csv"
+    lines_at_fsync = []
+    real_fsync = os.fsync
+
+    def fsync(fd):
+        real_fsync(fd)
+        if out.exists() and os.fstat(fd).st_ino == out.stat().st_ino:
+            lines_at_fsync.append(out.read_text().count("\n"))
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    specs = [RunSpec(t_final=0.5), RunSpec(t_final=0.5, k_p=2.0)]
+    run_experiments(specs, out=out, progress=False)
+    assert lines_at_fsync == [2, 3]  # after row 1 (header + 1 line), after row 2
+
+
+def test_atomic_write_leaves_no_temp_file(tmp_path, sequential_table, monkeypatch):
+    from snake_control.experiments import table as table_module
+
+    path = write_csv(sequential_table, tmp_path / "t.csv")
+    before = path.read_bytes()
+    calls = []
+
+    def failing_encode(value):
+        calls.append(value)
+        if len(calls) > 60:  # in the middle of the second row
+            raise OSError("disk full")
+        return repr(value)
+
+    monkeypatch.setattr(table_module, "_encode", failing_encode)
+    with pytest.raises(OSError, match="disk full"):
+        write_csv(sequential_table, path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv"]
+    assert path.read_bytes() == before
+
+
+def test_resume_drops_corrupt_and_duplicate_rows_and_reruns_them(tmp_path, monkeypatch):
+    out = tmp_path / "t.csv"
+    specs = [RunSpec(t_final=0.5, k_p=k) for k in (1.0, 2.0, 3.0, 4.0, 5.0)]
+    first = run_experiments(specs, out=out, progress=False)
+    header, *lines = out.read_bytes().split(b"\r\n")[:-1]
+    r0, r1, r2, r3, r4 = lines
+    assert r2.startswith(specs[2].run_id.encode() + b",paper,3.0,")  # run_id, design, k_p
+    corrupt = [
+        header,
+        r0[:20] + b"\x00\x00" + r0[22:],  # NUL bytes
+        r1.replace(b",ok,False,", b",ok,Maybe,"),  # unparsable value
+        r2.replace(b",paper,3.0,", b",paper,3.5,"),  # tampered k_p: run_id does not match
+        r3,
+        r3,  # duplicate run_id: which copy is right cannot be told (both dropped)
+        b"x,y,z",  # wrong number of cells
+        r4,
+        r0[:37],  # torn last line
+    ]
+    out.write_bytes(b"\r\n".join(corrupt))
+    with pytest.warns(UserWarning, match="dropped 7 "):
+        assert list(read_csv(out)["run_id"]) == [specs[4].run_id]
+    calls = _count_runs(monkeypatch)
+    again = run_experiments(specs, out=out, progress=False)
+    assert sorted(calls) == sorted(s.run_id for s in specs[:4])
+    assert again.attrs == {"n_run": 4, "n_resumed": 1}
+    assert_same_runs(again, first)
+    pd.testing.assert_frame_equal(again.iloc[[4]], first.iloc[[4]], check_exact=True)
+    # the file is clean again: every row once, nothing dropped
+    _, rows, dropped = read_rows(out)
+    assert dropped == 0 and sorted(r["run_id"] for r in rows) == sorted(s.run_id for s in specs)
+
+
+def test_parquet_output(tmp_path, monkeypatch):
+    pytest.importorskip("pyarrow")
+    from snake_control.experiments import read_parquet
+
+    out = tmp_path / "t.parquet"
+    specs = [RunSpec(t_final=0.5), RunSpec(t_final=0.5, k_p=2.0, q0=(0.1, 0.0, 0.0))]
+    table = run_experiments(specs, out=out, progress=False)
+    pd.testing.assert_frame_equal(read_parquet(out), table, check_exact=True)
+    pd.testing.assert_frame_equal(read_csv(tmp_path / "t.csv"), table, check_exact=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv", "t.csv.lock", "t.parquet"]
+    calls = _count_runs(monkeypatch)
+    again = run_experiments(specs, out=out, progress=False)  # resumes from t.csv
+    assert calls == [] and again.attrs["n_resumed"] == 2
+
+
+def test_parquet_without_pyarrow_is_a_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "pyarrow", None)
+    calls = _count_runs(monkeypatch)
+    with pytest.raises(snake_pin.OptionalDependencyError, match=r"pyarrow.*snake-pin\[parquet\]"):
+        run_experiments([RunSpec(t_final=0.5)], out=tmp_path / "t.parquet", progress=False)
+    assert calls == [] and list(tmp_path.iterdir()) == []
+
+
+def test_progress_bar_counts_runs_and_failures(capsys):
+    ok = RunSpec(t_final=0.5)
+    run_experiments([ok, ok.replace(max_rhs=5)], progress=True)
+    err = capsys.readouterr().err
+    assert "2/2" in err and "1 failed" in err and "nan" not in err
+    run_experiments([ok], progress=False)
+    assert capsys.readouterr().err == ""
+
+
+# --------------------------------------------------------------------------- sweep names
+
+
+@pytest.mark.parametrize(
+    "name", ["../evil", "/tmp/evil", "", " ", "a/b", "..", ".", "a\\b", "x..y"]
+)
+def test_sweep_name_must_be_a_plain_file_name(tmp_path, name):
+    toml = tmp_path / "s.toml"
+    toml.write_text(f"[sweep]\nname = '{name}'\n[base]\nt_final = 0.5\n")  # literal string
+    with pytest.raises(ExperimentError, match="plain file name") as info:
+        read_sweep(toml)
+    assert info.value.parameter == "name" and repr(name) in str(info.value)
+    out = tmp_path / "out"
+    with pytest.raises(ExperimentError, match="plain file name"):
+        ex_report.run_sweep_file(toml, out, quiet=True)
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+def test_sweep_name_is_used_for_the_table(tmp_path):
+    toml = tmp_path / "s.toml"
+    toml.write_text('[sweep]\nname = "gain-study_1"\n[base]\nt_final = 0.5\n')
+    assert read_sweep(toml)[0] == "gain-study_1"
+    assert ex_report.run_sweep_file(toml, tmp_path / "out", quiet=True) == 0
+    assert len(read_csv(tmp_path / "out" / "gain-study_1.csv")) == 1
+
+
+# --------------------------------------------------------------------------- parent death
+
+
+def _descendants_alive(pids) -> list[int]:
+    psutil = pytest.importorskip("psutil")
+    alive = []
+    for pid in pids:
+        try:
+            if psutil.Process(pid).status() != psutil.STATUS_ZOMBIE:
+                alive.append(pid)
+        except psutil.NoSuchProcess:
+            pass
+    return alive
+
+
+def test_workers_exit_when_the_sweep_process_is_killed(tmp_path):
+    import os
+    import signal
+    import time
+
+    psutil = pytest.importorskip("psutil")
+    toml = tmp_path / "long.toml"
+    # runs of minutes: without the parent watch the workers would outlive the test
+    toml.write_text("[base]\nt_final = 3000.0\ndt_sample = 1.0\n[grid]\nk_p = [1.0, 2.0]\n")
+    parent = subprocess.Popen(
+        [sys.executable, str(ROOT / "examples" / "sweep.py"), str(toml), "--out", str(tmp_path)]
+        + ["--workers", "2", "--quiet"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 90
+        workers = []
+        while time.monotonic() < deadline and parent.poll() is None:
+            kids = psutil.Process(parent.pid).children(recursive=True)
+            workers = [k for k in kids if "spawn_main" in " ".join(k.cmdline())]
+            if len(workers) >= 2 and all(k.cpu_times().user > 1.0 for k in workers):
+                break  # both are simulating
+            time.sleep(0.2)
+        assert len(workers) >= 2, "the sweep did not start its two workers"
+        family = [k.pid for k in psutil.Process(parent.pid).children(recursive=True)]
+        os.kill(parent.pid, signal.SIGKILL)
+        parent.wait()
+        time.sleep(10.0)
+        survivors = _descendants_alive(family)
+        assert survivors == [], f"worker processes {survivors} outlived their parent"
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+        for pid in _descendants_alive(locals().get("family", [])):
+            os.kill(pid, signal.SIGKILL)
