@@ -26,6 +26,16 @@ except ImportError:  # pragma: no cover - not POSIX (Windows): no lock
 __all__ = ["TableLock", "atomic_write", "lock_path"]
 
 
+def _read_umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+#: Permissions of a new file, as open() would give it (mkstemp alone gives 0o600).
+_NEW_FILE_MODE = 0o666 & ~_read_umask()
+
+
 def atomic_write(path: str | os.PathLike, write: Callable[[IO], None], *, binary=False) -> Path:
     """Write ``path`` atomically: ``write(fh)`` into a temporary file beside it, fsync, rename.
 
@@ -45,6 +55,10 @@ def atomic_write(path: str | os.PathLike, write: Callable[[IO], None], *, binary
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        try:  # keep the permissions of the file replaced, or those of a new file
+            os.chmod(tmp, path.stat().st_mode & 0o7777)
+        except FileNotFoundError:
+            os.chmod(tmp, _NEW_FILE_MODE)
         mode = "wb" if binary else "w"
         kwargs = {} if binary else {"newline": "", "encoding": "utf-8"}
         with open(fd, mode, **kwargs) as fh:

@@ -563,6 +563,18 @@ def test_atomic_write_leaves_no_temp_file(tmp_path, sequential_table, monkeypatc
     assert path.read_bytes() == before
 
 
+def test_atomic_write_gives_the_permissions_of_open(tmp_path, sequential_table):
+    import os
+
+    (tmp_path / "plain").write_text("")
+    expected = (tmp_path / "plain").stat().st_mode & 0o777  # what open() gives under the umask
+    path = write_csv(sequential_table, tmp_path / "t.csv")
+    assert path.stat().st_mode & 0o777 == expected
+    os.chmod(path, 0o640)
+    write_csv(sequential_table, path)  # replacing keeps the file's own permissions
+    assert path.stat().st_mode & 0o777 == 0o640
+
+
 def test_resume_drops_corrupt_and_duplicate_rows_and_reruns_them(tmp_path, monkeypatch):
     out = tmp_path / "t.csv"
     specs = [RunSpec(t_final=0.5, k_p=k) for k in (1.0, 2.0, 3.0, 4.0, 5.0)]
