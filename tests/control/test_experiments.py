@@ -9,16 +9,18 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 import snake_pin
-from snake_control import experiments as ex
 from snake_control.experiments import (
+    COLUMNS,
     NONDETERMINISTIC_COLUMNS,
     OUTCOME_COLUMNS,
     PARAMETER_COLUMNS,
     ExperimentError,
     RunSpec,
+    deterministic,
     from_list,
     grid,
     read_csv,
@@ -26,7 +28,11 @@ from snake_control.experiments import (
     run_experiments,
     run_one,
     sweep_specs,
+    write_csv,
 )
+from snake_control.experiments import report as ex_report
+from snake_control.experiments import runner as runner_module
+from snake_control.experiments.table import read_rows, rows_of
 
 ROOT = Path(__file__).resolve().parents[2]
 SMALL_TOML = ROOT / "examples" / "sweeps" / "small.toml"
@@ -51,10 +57,27 @@ def _strip(rows) -> list[dict]:
     return [{k: v for k, v in r.items() if k not in NONDETERMINISTIC_COLUMNS} for r in rows]
 
 
+def assert_same_runs(a: pd.DataFrame, b: pd.DataFrame) -> None:
+    """Bit-identical deterministic columns (values, dtypes, order), wall time aside."""
+    pd.testing.assert_frame_equal(deterministic(a), deterministic(b), check_exact=True)
+
+
+def _count_runs(monkeypatch) -> list[str]:
+    """Record the run_id of every run executed in this process."""
+    calls: list[str] = []
+    real = runner_module.run_one
+    monkeypatch.setattr(runner_module, "run_one", lambda s: calls.append(s.run_id) or real(s))
+    return calls
+
+
 @pytest.fixture(scope="module")
-def sequential_rows():
-    table = run_experiments(_specs(), progress=False)
-    return table.rows
+def sequential_table() -> pd.DataFrame:
+    return run_experiments(_specs(), progress=False)
+
+
+@pytest.fixture(scope="module")
+def sequential_rows(sequential_table) -> list[dict]:
+    return rows_of(sequential_table)
 
 
 # --------------------------------------------------------------------------- specs
@@ -204,6 +227,7 @@ def test_bad_executor_arguments():
 def test_run_one_row(sequential_rows):
     row = sequential_rows[1]
     spec = _specs()[1]
+    assert _strip([run_one(spec)]) == _strip([row])  # run_one gives the table's row
     assert row["run_id"] == spec.run_id and row["status"] == "ok"
     assert row["error"] is None and row["diverged"] is False
     assert row["t_stop_s"] == T_SHORT and row["n_rhs"] > 0
@@ -216,13 +240,24 @@ def test_run_one_row(sequential_rows):
     assert all(isinstance(v, (str, float, int, bool, type(None))) for v in row.values())
 
 
-def test_processes_give_identical_rows(sequential_rows):
+def test_table_is_a_typed_dataframe(sequential_table):
+    t = sequential_table
+    assert isinstance(t, pd.DataFrame) and tuple(t.columns) == COLUMNS
+    assert list(t["run_id"]) == [s.run_id for s in _specs()]
+    assert t["k_theta_p"].dtype == "float64" and t["n_rhs"].dtype == "Int64"
+    assert t["diverged"].dtype == bool and isinstance(t["status"].dtype, pd.StringDtype)
+    assert list(t["status"]) == ["ok"] * 4 and t["error"].isna().all()
+    assert t.attrs == {"n_run": 4, "n_resumed": 0}
+    assert t["max_head_error_after_settle_rad"].between(0.0, 2.0).all()
+
+
+def test_processes_give_identical_rows(sequential_table):
     table = run_experiments(_specs(), executor="processes", n_workers=2, progress=False)
-    assert table.n_run == 4
-    assert table.deterministic_rows() == _strip(sequential_rows)
+    assert table.attrs["n_run"] == 4
+    assert_same_runs(table, sequential_table)
 
 
-def test_dask_gives_identical_rows(sequential_rows):
+def test_dask_gives_identical_rows(sequential_table):
     pytest.importorskip("dask")
     distributed = pytest.importorskip("distributed")
     with (
@@ -232,7 +267,7 @@ def test_dask_gives_identical_rows(sequential_rows):
         distributed.Client(cluster) as client,
     ):
         table = run_experiments(_specs(), executor="dask", client=client, progress=False)
-    assert table.deterministic_rows() == _strip(sequential_rows)
+    assert_same_runs(table, sequential_table)
 
 
 def test_missing_dask_is_reported(monkeypatch):
@@ -253,7 +288,7 @@ def test_failing_runs_are_recorded_and_do_not_stop_the_others():
     )
     stiff = ok.replace(design=heavy, max_rhs=300)
     table = run_experiments([diverging, ok, stiff], progress=False)
-    rows = table.rows
+    rows = rows_of(table)
     assert [r["status"] for r in rows] == ["diverged", "ok", "error"]
     assert rows[0]["diverged"] is True and "diverged at t" in rows[0]["error"]
     assert 0 < rows[0]["t_stop_s"] < T_SHORT
@@ -262,25 +297,23 @@ def test_failing_runs_are_recorded_and_do_not_stop_the_others():
     assert _strip([rows[1]]) == _strip([run_one(ok)])
     # also from worker processes
     again = run_experiments([diverging, stiff], executor="processes", n_workers=2, progress=False)
-    assert again.deterministic_rows() == _strip([rows[0], rows[2]])
+    assert_same_runs(again, table.iloc[[0, 2]].reset_index(drop=True))
 
 
 def test_unexpected_exception_is_recorded(monkeypatch):
     def boom(*args, **kwargs):
         raise ZeroDivisionError("boom")
 
-    monkeypatch.setattr(ex, "simulate", boom)
+    monkeypatch.setattr(runner_module, "simulate", boom)
     row = run_one(RunSpec(t_final=1.0))
     assert row["status"] == "error" and row["error"] == "ZeroDivisionError: boom"
 
 
 def test_rows_follow_spec_order_and_duplicates_run_once(monkeypatch):
-    calls = []
-    real = ex.run_one
-    monkeypatch.setattr(ex, "run_one", lambda s: calls.append(s.run_id) or real(s))
+    calls = _count_runs(monkeypatch)
     a, b = RunSpec(t_final=1.0), RunSpec(t_final=1.0, k_p=3.0)
     table = run_experiments([b, a, b], progress=False)
-    assert [r["run_id"] for r in table] == [b.run_id, a.run_id, b.run_id]
+    assert list(table["run_id"]) == [b.run_id, a.run_id, b.run_id]
     assert sorted(calls) == sorted([a.run_id, b.run_id])
 
 
@@ -291,26 +324,27 @@ def test_resume_runs_only_new_specs(tmp_path, monkeypatch, capsys):
     out = tmp_path / "sub" / "table.csv"
     specs = [RunSpec(t_final=1.5, k_theta_p=k, k_theta_d=k) for k in (50.0, 200.0, 800.0, 3200.0)]
     first = run_experiments(specs[:3], out=out, progress=True)
-    assert "3/3 runs" in capsys.readouterr().err
-    assert first.n_run == 3 and len(read_csv(out)) == 3
+    err = capsys.readouterr().err
+    assert "3/3" in err and "nan" not in err  # tqdm's bar
+    assert first.attrs["n_run"] == 3 and len(read_csv(out)) == 3
 
-    calls = []
-    real = ex.run_one
-    monkeypatch.setattr(ex, "run_one", lambda s: calls.append(s.run_id) or real(s))
+    calls = _count_runs(monkeypatch)
     second = run_experiments(specs, out=out, resume=True, progress=False)
     assert calls == [specs[3].run_id]
-    assert (second.n_run, second.n_resumed) == (1, 3)
-    assert second.rows[:3] == first.rows  # read back exactly, wall time included
+    assert second.attrs == {"n_run": 1, "n_resumed": 3}
+    # read back exactly, wall time included
+    pd.testing.assert_frame_equal(second.iloc[:3], first, check_exact=True)
     saved = read_csv(out)
-    assert len(saved) == 4 and {r["run_id"] for r in saved} == {s.run_id for s in specs}
-    assert saved.rows[:3] == first.rows
+    assert len(saved) == 4 and set(saved["run_id"]) == {s.run_id for s in specs}
+    pd.testing.assert_frame_equal(saved.iloc[:3], first, check_exact=True)
 
     # a partly written last line (killed mid-write) is dropped and redone
     with open(out, "a", newline="") as fh:
         fh.write(specs[0].run_id[:5] + ",paper,5.0")
     calls.clear()
     third = run_experiments(specs, out=out, progress=False)
-    assert calls == [] and third.rows == second.rows
+    assert calls == []
+    pd.testing.assert_frame_equal(third, second, check_exact=True)
     with open(out, newline="") as fh:
         assert len(list(csv.reader(fh))) == 5  # header + 4 rows
 
@@ -320,15 +354,13 @@ def test_resume_runs_only_new_specs(tmp_path, monkeypatch, capsys):
     assert calls == [specs[0].run_id] and len(read_csv(out)) == 1
 
 
-def test_csv_keeps_types_exactly(tmp_path, sequential_rows):
-    table = ex.Table(sequential_rows)
-    path = table.to_csv(tmp_path / "t.csv")
+def test_csv_keeps_types_exactly(tmp_path, sequential_table):
+    path = write_csv(sequential_table, tmp_path / "t.csv")
     back = read_csv(path)
-    assert back.rows == sequential_rows and back.columns == table.columns
-    assert back.column("design") == ["paper", "paper", "tapered6", "paper"]
-    assert back.where(design="tapered6")[0]["run_id"] == sequential_rows[2]["run_id"]
-    with pytest.raises(ExperimentError, match="nope"):
-        back.column("nope")
+    pd.testing.assert_frame_equal(back, sequential_table, check_exact=True)
+    assert list(back["design"]) == ["paper", "paper", "tapered6", "paper"]
+    assert back[back["design"] == "tapered6"]["run_id"].item() == sequential_table["run_id"][2]
+    assert back["q0"][3] == "[0.1, -0.1, 0.2]" and back["q0"].isna().sum() == 3
 
 
 def test_resume_refuses_a_foreign_csv(tmp_path):
@@ -362,7 +394,7 @@ def test_toml_driver_writes_the_table(tmp_path, capsys):
     sweep = _load_example("sweep")
     assert sweep.main([str(SMALL_TOML), "--out", str(tmp_path), "--workers", "1"]) == 0
     table = read_csv(tmp_path / "small.csv")
-    assert len(table) == 2 and table.column("status") == ["ok", "ok"]
+    assert len(table) == 2 and list(table["status"]) == ["ok", "ok"]
     assert "2 runs (2 run now, 0 resumed)" in capsys.readouterr().out
     assert sweep.main([str(SMALL_TOML), "--out", str(tmp_path), "--quiet"]) == 0
     assert "(0 run now, 2 resumed)" in capsys.readouterr().out
@@ -370,3 +402,317 @@ def test_toml_driver_writes_the_table(tmp_path, capsys):
     bad.write_text("[grid]\nfoo = [1]\n")
     assert sweep.main([str(bad), "--out", str(tmp_path)]) == 2
     assert "foo" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- honest failures
+
+
+class _DiesInWorker(RunSpec):
+    """A spec whose unpickling kills the worker process (as a segfault or OOM kill would)."""
+
+    def __reduce__(self):
+        import os
+
+        return (os._exit, (3,))
+
+
+class _Unpicklable(RunSpec):
+    """A spec that cannot be sent to a worker process."""
+
+    def __reduce__(self):
+        import pickle
+
+        raise pickle.PicklingError("this spec refuses to be pickled")
+
+
+def test_a_dying_worker_raises_at_once_and_saves_no_error_row(tmp_path):
+    out = tmp_path / "t.csv"
+    ok = RunSpec(t_final=0.5)
+    dying = _DiesInWorker(t_final=0.5, k_p=2.0)
+    with pytest.raises(ExperimentError, match="worker process died") as info:
+        run_experiments([ok, dying], executor="processes", n_workers=2, out=out, progress=False)
+    assert info.value.parameter == "executor"
+    assert 'if __name__ == "__main__":' in str(info.value)  # the message says how to fix it
+    saved = read_csv(out)
+    assert "error" not in set(saved["status"]) and dying.run_id not in set(saved["run_id"])
+
+
+def test_a_pickling_error_raises(tmp_path):
+    spec = _Unpicklable(t_final=0.5)
+    with pytest.raises(ExperimentError, match="picklable") as info:
+        run_experiments([spec], executor="processes", n_workers=1, progress=False)
+    assert spec.run_id in str(info.value) and "refuses to be pickled" in str(info.value)
+
+
+_UNGUARDED = """\
+from snake_control.experiments import RunSpec, run_experiments
+
+run_experiments(
+    [RunSpec(t_final=0.5), RunSpec(t_final=0.5, k_p=2.0)],
+    executor="processes", n_workers=2, out="t.csv", progress=False,
+)
+print("finished")
+"""
+
+
+def test_a_script_without_main_guard_fails_and_says_so(tmp_path):
+    script = tmp_path / "unguarded.py"
+    script.write_text(_UNGUARDED)
+    run = subprocess.run(
+        [sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=180
+    )
+    assert run.returncode != 0 and "finished" not in run.stdout
+    last = run.stderr.strip().splitlines()[-1]
+    assert last.startswith("snake_pin.errors.ExperimentError: a worker process died"), last
+    # the workers' own error names the fix
+    assert "run_experiments was called while a worker process imported" in run.stderr
+    assert 'if __name__ == "__main__":' in run.stderr
+    assert "error" not in set(read_csv(tmp_path / "t.csv")["status"])
+
+
+def test_run_budget_and_divergence_are_rows_not_exceptions():
+    ok = RunSpec(t_final=1.0)
+    rows = rows_of(
+        run_experiments(
+            [ok.replace(max_rhs=5), ok.replace(theta_n0=0.0, p0=(_LIMIT - 1e-3, 0.0))],
+            executor="processes",
+            n_workers=2,
+            progress=False,
+        )
+    )
+    assert [r["status"] for r in rows] == ["error", "diverged"]
+    assert rows[0]["n_rhs"] == 6 and rows[1]["diverged"] is True
+
+
+# --------------------------------------------------------------------------- files
+
+
+def _lock_holder(path: Path) -> subprocess.Popen:
+    code = (
+        "import sys, time\n"
+        "from snake_control.experiments.files import TableLock\n"
+        "lock = TableLock(sys.argv[1]).__enter__()\n"
+        "print('locked', flush=True)\n"
+        "time.sleep(120)\n"
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, str(path)], stdout=subprocess.PIPE, text=True
+    )
+    assert proc.stdout.readline().strip() == "locked"
+    return proc
+
+
+def test_one_writer_per_table(tmp_path, monkeypatch):
+    import time
+
+    out = tmp_path / "t.csv"
+    holder = _lock_holder(out)
+    try:
+        calls = _count_runs(monkeypatch)
+        start = time.perf_counter()
+        with pytest.raises(snake_pin.TableLockedError, match=r"t\.csv") as info:
+            run_experiments([RunSpec(t_final=0.5)], out=out, progress=False)
+        assert time.perf_counter() - start < 5.0 and calls == []
+        assert isinstance(info.value, ExperimentError) and "t.csv.lock" in str(info.value)
+        assert not out.exists()  # nothing written by the refused writer
+    finally:
+        holder.kill()
+        holder.wait()
+    # the lock dies with its process; then this one writes, and releases it when done
+    assert len(run_experiments([RunSpec(t_final=0.5)], out=out, progress=False)) == 1
+    holder = _lock_holder(out)  # would hang on readline if the lock were still held here
+    holder.kill()
+    holder.wait()
+
+
+def test_each_row_is_fsynced_as_it_finishes(tmp_path, monkeypatch):
+    import os
+
+    out = tmp_path / "t.csv"
+    lines_at_fsync = []
+    real_fsync = os.fsync
+
+    def fsync(fd):
+        real_fsync(fd)
+        if out.exists() and os.fstat(fd).st_ino == out.stat().st_ino:
+            lines_at_fsync.append(out.read_text().count("\n"))
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    specs = [RunSpec(t_final=0.5), RunSpec(t_final=0.5, k_p=2.0)]
+    run_experiments(specs, out=out, progress=False)
+    assert lines_at_fsync == [2, 3]  # after row 1 (header + 1 line), after row 2
+
+
+def test_atomic_write_leaves_no_temp_file(tmp_path, sequential_table, monkeypatch):
+    from snake_control.experiments import table as table_module
+
+    path = write_csv(sequential_table, tmp_path / "t.csv")
+    before = path.read_bytes()
+    calls = []
+
+    def failing_encode(value):
+        calls.append(value)
+        if len(calls) > 60:  # in the middle of the second row
+            raise OSError("disk full")
+        return repr(value)
+
+    monkeypatch.setattr(table_module, "_encode", failing_encode)
+    with pytest.raises(OSError, match="disk full"):
+        write_csv(sequential_table, path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv"]
+    assert path.read_bytes() == before
+
+
+def test_atomic_write_gives_the_permissions_of_open(tmp_path, sequential_table):
+    import os
+
+    (tmp_path / "plain").write_text("")
+    expected = (tmp_path / "plain").stat().st_mode & 0o777  # what open() gives under the umask
+    path = write_csv(sequential_table, tmp_path / "t.csv")
+    assert path.stat().st_mode & 0o777 == expected
+    os.chmod(path, 0o640)
+    write_csv(sequential_table, path)  # replacing keeps the file's own permissions
+    assert path.stat().st_mode & 0o777 == 0o640
+
+
+def test_resume_drops_corrupt_and_duplicate_rows_and_reruns_them(tmp_path, monkeypatch):
+    out = tmp_path / "t.csv"
+    specs = [RunSpec(t_final=0.5, k_p=k) for k in (1.0, 2.0, 3.0, 4.0, 5.0)]
+    first = run_experiments(specs, out=out, progress=False)
+    header, *lines = out.read_bytes().split(b"\r\n")[:-1]
+    r0, r1, r2, r3, r4 = lines
+    assert r2.startswith(specs[2].run_id.encode() + b",paper,3.0,")  # run_id, design, k_p
+    corrupt = [
+        header,
+        r0[:20] + b"\x00\x00" + r0[22:],  # NUL bytes
+        r1.replace(b",ok,False,", b",ok,Maybe,"),  # unparsable value
+        r2.replace(b",paper,3.0,", b",paper,3.5,"),  # tampered k_p: run_id does not match
+        r3,
+        r3,  # duplicate run_id: which copy is right cannot be told (both dropped)
+        b"x,y,z",  # wrong number of cells
+        r4,
+        r0[:37],  # torn last line
+    ]
+    out.write_bytes(b"\r\n".join(corrupt))
+    with pytest.warns(UserWarning, match="dropped 7 "):
+        assert list(read_csv(out)["run_id"]) == [specs[4].run_id]
+    calls = _count_runs(monkeypatch)
+    again = run_experiments(specs, out=out, progress=False)
+    assert sorted(calls) == sorted(s.run_id for s in specs[:4])
+    assert again.attrs == {"n_run": 4, "n_resumed": 1}
+    assert_same_runs(again, first)
+    pd.testing.assert_frame_equal(again.iloc[[4]], first.iloc[[4]], check_exact=True)
+    # the file is clean again: every row once, nothing dropped
+    _, rows, dropped = read_rows(out)
+    assert dropped == 0 and sorted(r["run_id"] for r in rows) == sorted(s.run_id for s in specs)
+
+
+def test_parquet_output(tmp_path, monkeypatch):
+    pytest.importorskip("pyarrow")
+    from snake_control.experiments import read_parquet
+
+    out = tmp_path / "t.parquet"
+    specs = [RunSpec(t_final=0.5), RunSpec(t_final=0.5, k_p=2.0, q0=(0.1, 0.0, 0.0))]
+    table = run_experiments(specs, out=out, progress=False)
+    pd.testing.assert_frame_equal(read_parquet(out), table, check_exact=True)
+    pd.testing.assert_frame_equal(read_csv(tmp_path / "t.csv"), table, check_exact=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv", "t.csv.lock", "t.parquet"]
+    calls = _count_runs(monkeypatch)
+    again = run_experiments(specs, out=out, progress=False)  # resumes from t.csv
+    assert calls == [] and again.attrs["n_resumed"] == 2
+
+
+def test_parquet_without_pyarrow_is_a_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "pyarrow", None)
+    calls = _count_runs(monkeypatch)
+    with pytest.raises(snake_pin.OptionalDependencyError, match=r"pyarrow.*snake-pin\[parquet\]"):
+        run_experiments([RunSpec(t_final=0.5)], out=tmp_path / "t.parquet", progress=False)
+    assert calls == [] and list(tmp_path.iterdir()) == []
+
+
+def test_progress_bar_counts_runs_and_failures(capsys):
+    ok = RunSpec(t_final=0.5)
+    run_experiments([ok, ok.replace(max_rhs=5)], progress=True)
+    err = capsys.readouterr().err
+    assert "2/2" in err and "1 failed" in err and "nan" not in err
+    run_experiments([ok], progress=False)
+    assert capsys.readouterr().err == ""
+
+
+# --------------------------------------------------------------------------- sweep names
+
+
+@pytest.mark.parametrize(
+    "name", ["../evil", "/tmp/evil", "", " ", "a/b", "..", ".", "a\\b", "x..y"]
+)
+def test_sweep_name_must_be_a_plain_file_name(tmp_path, name):
+    toml = tmp_path / "s.toml"
+    toml.write_text(f"[sweep]\nname = '{name}'\n[base]\nt_final = 0.5\n")  # literal string
+    with pytest.raises(ExperimentError, match="plain file name") as info:
+        read_sweep(toml)
+    assert info.value.parameter == "name" and repr(name) in str(info.value)
+    out = tmp_path / "out"
+    with pytest.raises(ExperimentError, match="plain file name"):
+        ex_report.run_sweep_file(toml, out, quiet=True)
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+def test_sweep_name_is_used_for_the_table(tmp_path):
+    toml = tmp_path / "s.toml"
+    toml.write_text('[sweep]\nname = "gain-study_1"\n[base]\nt_final = 0.5\n')
+    assert read_sweep(toml)[0] == "gain-study_1"
+    assert ex_report.run_sweep_file(toml, tmp_path / "out", quiet=True) == 0
+    assert len(read_csv(tmp_path / "out" / "gain-study_1.csv")) == 1
+
+
+# --------------------------------------------------------------------------- parent death
+
+
+def _descendants_alive(pids) -> list[int]:
+    psutil = pytest.importorskip("psutil")
+    alive = []
+    for pid in pids:
+        try:
+            if psutil.Process(pid).status() != psutil.STATUS_ZOMBIE:
+                alive.append(pid)
+        except psutil.NoSuchProcess:
+            pass
+    return alive
+
+
+def test_workers_exit_when_the_sweep_process_is_killed(tmp_path):
+    import os
+    import signal
+    import time
+
+    psutil = pytest.importorskip("psutil")
+    toml = tmp_path / "long.toml"
+    # runs of minutes: without the parent watch the workers would outlive the test
+    toml.write_text("[base]\nt_final = 3000.0\ndt_sample = 1.0\n[grid]\nk_p = [1.0, 2.0]\n")
+    parent = subprocess.Popen(
+        [sys.executable, str(ROOT / "examples" / "sweep.py"), str(toml), "--out", str(tmp_path)]
+        + ["--workers", "2", "--quiet"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 90
+        workers = []
+        while time.monotonic() < deadline and parent.poll() is None:
+            kids = psutil.Process(parent.pid).children(recursive=True)
+            workers = [k for k in kids if "spawn_main" in " ".join(k.cmdline())]
+            if len(workers) >= 2 and all(k.cpu_times().user > 1.0 for k in workers):
+                break  # both are simulating
+            time.sleep(0.2)
+        assert len(workers) >= 2, "the sweep did not start its two workers"
+        family = [k.pid for k in psutil.Process(parent.pid).children(recursive=True)]
+        os.kill(parent.pid, signal.SIGKILL)
+        parent.wait()
+        time.sleep(10.0)
+        survivors = _descendants_alive(family)
+        assert survivors == [], f"worker processes {survivors} outlived their parent"
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+        for pid in _descendants_alive(locals().get("family", [])):
+            os.kill(pid, signal.SIGKILL)
