@@ -149,10 +149,14 @@ class PathFollowingController:
         xdot = np.asarray(xdot, dtype=float).reshape(len(t), -1)
         z = np.asarray(z, dtype=float).reshape(len(t), -1)
         nj = self._nj
-        rows = [self._law(*row) for row in zip(t.tolist(), x, xdot, z, strict=True)]
-        terms = [r[0] for r in rows]
-        beta = np.array([tm.coupling[0] for tm in terms]).reshape(len(t), nj)
-        f = np.array([tm.f for tm in terms]).reshape(len(t), 3)
+        beta = np.empty((len(t), nj))
+        f = np.empty((len(t), 3))
+        rows = []
+        for i, row in enumerate(zip(t.tolist(), x, xdot, z, strict=True)):
+            law = self._law(*row)
+            beta[i] = law[0].coupling[0]  # copies: the terms are the model's scratch buffers
+            f[i] = law[0].f
+            rows.append(law)
         S = np.array([r[1] for r in rows]).reshape(len(t), nj)
         dS = np.array([r[2] for r in rows]).reshape(len(t), nj)
         guid = np.array([r[3] for r in rows]).reshape(len(t), 5)

@@ -40,7 +40,7 @@ from .errors import (
     ViewerError,
 )
 from .linearization import PartialLinearization
-from .simulation import Controller, ControlOutput, Trajectory, simulate
+from .simulation import Controller, ControlOutput, Trajectory, TrajectoryMeta, simulate
 from .state import StateLayout
 from .urdf import read_friction, urdf_string, write_urdf
 
@@ -77,6 +77,7 @@ __all__ = [
     "StateError",
     "StateLayout",
     "Trajectory",
+    "TrajectoryMeta",
     "URDFError",
     "get_design",
     "load",

@@ -38,7 +38,7 @@ from .errors import ForceModelError, FrictionError, StateError, URDFError
 from .linearization import PartialLinearization
 from .model import SnakeModel, build_snake_model
 from .state import StateLayout, StateMap, check_vector, kernel_geometry
-from .urdf import read_friction, urdf_string
+from .urdf import parse_urdf_xml, read_friction, read_urdf_text, urdf_string
 
 __all__ = ["DynamicsTerms", "Snake"]
 
@@ -119,7 +119,7 @@ class Snake:
         self.source = source
         #: The URDF text it was loaded from (None for a design).
         self.urdf_text: str | None = None
-        self._geometry = kernel_geometry(snake_model)
+        self._geometry = kernel_geometry(snake_model, self.data)
         self._size = self.layout.size
         self._tau_shape = (self.n_joints,)
         self._set_environment(environment)
@@ -209,13 +209,7 @@ class Snake:
                 name the offending link or joint).
             FrictionError: Friction is neither given nor in the URDF, or invalid.
         """
-        path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise URDFError(
-                f"cannot read URDF {str(path)!r}: {exc.strerror}", name=str(path)
-            ) from None
+        text = read_urdf_text(path)  # bounded size, regular files only, UTF-8
         return cls.from_urdf_text(
             text, source=str(path), c_t=c_t, c_n=c_n, head=head, environment=environment
         )
@@ -508,9 +502,7 @@ class Snake:
 def _urdf_friction(text: str, sm: SnakeModel, path: str, c_t, c_n) -> ViscousGround:
     """The viscous ground of a URDF: c_t, c_n given, or its <viscous_friction> elements."""
     if c_t is None or c_n is None:
-        import xml.etree.ElementTree as ET
-
-        stored = read_friction(ET.fromstring(text))
+        stored = read_friction(parse_urdf_xml(text, source=path))
         missing = [name for name in sm.link_names if name not in stored]
         if missing:
             raise FrictionError(

@@ -153,7 +153,9 @@ def root_configuration(x, xdot, geo, q):
 
 @njit(cache=True)
 def root_velocity(xdot, M, c, s, geo, v):
-    """Write Pinocchio's v (nv,) of xdot into ``v``: v[2:] = w = G xdot[:N], v[:2] = R^T pdot - B w / m.
+    """Write Pinocchio's v (nv,) of xdot into ``v``.
+
+    v[2:] = w = G xdot[:N] and v[:2] = R^T pdot - B w / m (root LOCAL frame).
 
     w is the root's rate and Pinocchio's joint rates; the first two rows of M v are the
     linear momentum in the root frame, m R^T pdot, with M[:2, :2] = m I and B = M[:2, 2:].

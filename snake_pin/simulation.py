@@ -97,6 +97,8 @@ MAX_SAMPLES = 10_000_000
 #: Smallest relative tolerance (below it, double precision cannot meet the request).
 MIN_RTOL = 1e-13
 _MAX_META_CHARS = 10_000_000
+_MAX_ARRAYS = 10_000  # arrays in a trajectory file
+_RESERVED = ("t", "x", "xdot", "z", "state_names", "meta")  # names of the file's own arrays
 
 
 class ControlOutput(NamedTuple):
@@ -315,15 +317,18 @@ class Trajectory:
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write to ``.npz`` atomically (a temporary file in the same folder, then a
-        rename): arrays t, x, xdot, z, ``signal__NAME`` for each signal, ``state_names``
-        and ``meta`` (JSON text of :meth:`TrajectoryMeta.to_dict`)."""
+        rename): arrays t, x, xdot, z, the signals, ``state_names``
+        and ``meta`` (JSON text of :meth:`TrajectoryMeta.to_dict`); each signal once, by its
+        name (a signal may not take one of those six names)."""
         path = Path(path)
         arrays = {"t": self.t, "x": self.x, "xdot": self.xdot, "z": self.z}
         for name, value in self.signals.items():
-            arrays[f"signal__{name}"] = value
+            if name in _RESERVED or name in arrays:
+                raise SnakePinError(f"a signal cannot be named {name!r} (reserved in the file)")
+            arrays[name] = value
         arrays["state_names"] = np.array(self.state_names, dtype=str)
         arrays["meta"] = np.array(json.dumps(self.meta.to_dict(), allow_nan=True))
-        atomic_write(path, lambda f: np.savez_compressed(f, **arrays))
+        atomic_write(path, lambda f: np.savez_compressed(f, **arrays), binary=True)
         return path
 
     @classmethod
@@ -338,9 +343,9 @@ class Trajectory:
             with np.load(path, allow_pickle=False) as data:
                 if not hasattr(data, "files"):
                     raise ValueError("not an .npz archive")
-                signals = {
-                    k[len("signal__") :]: data[k] for k in data.files if k.startswith("signal__")
-                }
+                if len(data.files) > _MAX_ARRAYS:
+                    raise ValueError(f"more than {_MAX_ARRAYS} arrays")
+                signals = {k: data[k] for k in data.files if k not in _RESERVED}
                 t, x, xdot, z = (np.asarray(data[k], dtype=float) for k in ("t", "x", "xdot", "z"))
                 names = tuple(str(s) for s in np.atleast_1d(data["state_names"]))
                 meta_text = str(data["meta"])
@@ -416,7 +421,7 @@ class _ClosedLoopRHS:
         self.forward = plant.forward_dynamics
         self.control = controller.control
         self.progress = progress
-        self.size = plant.layout.size
+        self.size = plant.n_links + 2
         self.n_calls = 0
 
     def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
@@ -578,7 +583,7 @@ def _positive_number(name: str, value, unit: str, upper: float = math.inf) -> fl
         value = float(value)
     except (TypeError, ValueError):
         raise SimulationError(f"{name} must be a number [{unit}], got {value!r}") from None
-    if not (value > 0) or not (value <= upper):
+    if not (value > 0) or not (value <= upper) or not math.isfinite(value):
         bound = "" if upper == math.inf else f" and <= {upper:g}"
         raise SimulationError(f"{name} must be finite, > 0{bound} [{unit}], got {value}")
     return value
@@ -609,7 +614,9 @@ def simulate(
     model of the robot (which may differ from the plant).
 
     Args:
-        plant: The simulated robot (a :class:`snake_pin.Snake` with its environment).
+        plant: The simulated robot: a :class:`snake_pin.Snake` with its environment, or any
+            object with ``n_links`` and ``forward_dynamics(x, xdot, tau)`` (e.g. an
+            independent reference model; then the meta records only ``n_links``).
         controller: Any object following the :class:`Controller` protocol.
         x0: Initial state (N+2,) [rad, rad, m].
         xdot0: Initial velocity (N+2,) [rad/s, rad/s, m/s].
@@ -642,7 +649,7 @@ def simulate(
         raise ControllerError(
             f"controller is built for {n_links} links, the plant has {plant.n_links}"
         )
-    size = plant.layout.size
+    size = plant.n_links + 2
     x0 = check_vector(x0, size, "x0")
     xdot0 = check_vector(xdot0, size, "xdot0")
     names = tuple(getattr(controller, "state_names", ()))
@@ -690,8 +697,8 @@ def simulate(
         z=Y[:, 2 * size :].reshape(len(t_out), nz),
         state_names=names,
         meta=TrajectoryMeta(
-            plant=plant_record(plant),
-            environment=plant.environment.describe(),
+            plant=plant_record(plant) if isinstance(plant, Snake) else {"n_links": plant.n_links},
+            environment=plant.environment.describe() if isinstance(plant, Snake) else {},
             controller=describe(controller),
             solver={
                 "method": method_name,

@@ -127,16 +127,16 @@ def check_vector(value, size: int, name: str) -> np.ndarray:
     return arr
 
 
-def kernel_geometry(snake_model: SnakeModel) -> np.ndarray:
+def kernel_geometry(snake_model: SnakeModel, data: pin.Data) -> np.ndarray:
     """The packed constants of :func:`snake_pin.kernels.pack_geometry`, read off Pinocchio once.
 
     Every link's CM frame has its z-axis along the plane normal and its x-axis at the
     absolute link angle theta_i (see :mod:`snake_pin.model`), and every joint is fixed in
     both links it joins; so the joint k (between links k and k + 1) has constant
     in-plane coordinates a_k in the CM frame of link k and b_k in that of link k + 1.
+    ``data`` is scratch space (Pinocchio's createData costs O(N^3): build it once).
     """
     model = snake_model.model
-    data = model.createData()
     pin.forwardKinematics(model, data, pin.neutral(model))
     pin.updateFramePlacements(model, data)
 

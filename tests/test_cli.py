@@ -498,7 +498,7 @@ def test_simulate_tapered6_writes_trajectory_figures_and_a_sane_summary(runs):
     traj = snake_pin.Trajectory.load(out / "trajectory.npz")
     assert traj.n_links == 6
     assert traj.t[-1] == pytest.approx(5.0)
-    assert traj.meta["snake"]["source"] == "<design tapered6>"
+    assert traj.meta.plant["source"] == "<design tapered6>"
     assert traj.x[0].tolist() == pytest.approx([0, 0, 0, 0, 0, np.pi / 2, 0, 1])
 
     summary = json.loads((out / "summary.json").read_text(), parse_constant=_no_constant)

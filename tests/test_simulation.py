@@ -14,8 +14,8 @@ class ZeroTorque:
     def initial_state(self):
         return np.zeros(0)
 
-    def control(self, snake, t, x, xdot, z):
-        return ControlOutput(tau=np.zeros(snake.n_joints), z_dot=np.zeros(0))
+    def control(self, t, x, xdot, z):
+        return ControlOutput(tau=np.zeros(len(x) - 3), z_dot=np.zeros(0))
 
 
 class Runaway:
@@ -27,8 +27,8 @@ class Runaway:
     def initial_state(self):
         return np.array([1.0])
 
-    def control(self, snake, t, x, xdot, z):
-        return ControlOutput(tau=np.full(snake.n_joints, 1e-3), z_dot=np.array([z[0] ** 2]))
+    def control(self, t, x, xdot, z):
+        return ControlOutput(tau=np.full(len(x) - 3, 1e-3), z_dot=np.array([z[0] ** 2]))
 
 
 def test_free_snake_coasting_with_friction_slows_down():
@@ -40,8 +40,8 @@ def test_free_snake_coasting_with_friction_slows_down():
     # straight snake sliding along its axis: p_x_dot = v0 exp(-c_t t / m) exactly
     expected = 0.2 * np.exp(-1.0 * traj.t / 0.3)
     np.testing.assert_allclose(traj.xdot[:, 4], expected, rtol=1e-6, atol=1e-9)
-    assert isinstance(snake_pin.Controller, type)
     assert isinstance(ZeroTorque(), snake_pin.Controller)
+    assert not isinstance(object(), snake_pin.Controller)
 
 
 def test_trajectory_round_trip(tmp_path):
@@ -57,8 +57,14 @@ def test_trajectory_round_trip(tmp_path):
         np.testing.assert_array_equal(getattr(back, name), getattr(traj, name))
     np.testing.assert_array_equal(back.s, traj.z[:, 0])
     np.testing.assert_array_equal(back.extra, traj.signals["extra"])
-    assert back.meta["snake"]["n_links"] == 4
-    assert back.meta["n_rhs"] == traj.meta["n_rhs"]
+    assert back.meta == traj.meta  # the typed meta round-trips
+    assert back.meta.plant["design"]["n_links"] == 4
+    rebuilt = back.meta.rebuild_plant()  # the plant again, from the file alone
+    np.testing.assert_allclose(
+        rebuilt.forward_dynamics(traj.x[3], traj.xdot[3], np.full(3, 1e-3)),
+        snake.forward_dynamics(traj.x[3], traj.xdot[3], np.full(3, 1e-3)),
+        rtol=0, atol=0,
+    )
 
 
 def test_divergence_stops_with_time_and_reason():
@@ -101,7 +107,7 @@ def test_progress_bar_is_written_to_stderr(capsys):
         snake, ZeroTorque(), snake.straight_state(0.0), np.zeros(6), 0.5, progress=True
     )
     err = capsys.readouterr().err
-    assert "100.0%" in err and "t = " in err
+    assert "100%" in err and "0.5/0.5 s" in err and "nan" not in err
 
 
 @pytest.mark.parametrize(

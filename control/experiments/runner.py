@@ -65,7 +65,7 @@ class _Counted:
     def initial_state(self):
         return self._c.initial_state()
 
-    def control(self, snake, t, x, xdot, z):
+    def control(self, t, x, xdot, z):
         self.count += 1
         if self.max_rhs is not None and self.count > self.max_rhs:
             raise RunBudgetError(
@@ -73,10 +73,10 @@ class _Counted:
                 f"by t = {t:.6g} s",
                 t=float(t),
             )
-        return self._c.control(snake, t, x, xdot, z)
+        return self._c.control(t, x, xdot, z)
 
-    def signals(self, snake, t, x, xdot, z):
-        return self._c.signals(snake, t, x, xdot, z)
+    def signals_batch(self, t, x, xdot, z):
+        return self._c.signals_batch(t, x, xdot, z)
 
     def describe(self):
         return self._c.describe()
@@ -125,7 +125,7 @@ def simulate_spec(spec: RunSpec, snake: Snake, counted: _Counted):
             when the ``max_rhs`` budget is exceeded).
     """
     controller = PathFollowingController(
-        spec.n_links,
+        snake,  # the controller's model is the plant (see the model-error study for others)
         gait=LateralUndulation(alpha=spec.alpha, omega=spec.omega, delta=spec.delta),
         tracking=JointTracking(k_p=spec.k_p, k_d=spec.k_d),
         heading=HeadingController(k_theta_p=spec.k_theta_p, k_theta_d=spec.k_theta_d),

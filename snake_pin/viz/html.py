@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import OptionalDependencyError, ViewerError
-from .files import atomic_output
+from ..io import atomic_output
 from .meshcat_viewer import SnakeViewer
 from .recorder import offline_visualizer
 from .scene import (

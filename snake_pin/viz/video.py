@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import OptionalDependencyError, ViewerError
-from .files import atomic_output
+from ..io import atomic_output
 from .scene import (
     _HEADING_COLOR,
     _PATH_COLOR,

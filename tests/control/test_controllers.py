@@ -94,16 +94,19 @@ def test_compensator_rejects_zero_sum_beta():
 
 def test_closed_loop_torques_make_the_model_follow_vartheta():
     snake = snake_pin.load("paper")
-    ctrl = PathFollowingController(snake.n_links)
+    ctrl = PathFollowingController(snake)
     rng = np.random.default_rng(7)
     x = np.concatenate([rng.uniform(-0.5, 0.5, 3), [0.4, 0.2, 0.7]])
     xdot = rng.normal(size=6) * 0.3
     z = np.array([0.1, -0.2])
-    out = ctrl.control(snake, 1.3, x, xdot, z)
-    xddot = snake.forward_dynamics(x, xdot, out.tau)
-    np.testing.assert_allclose(out.xddot, xddot, rtol=1e-9, atol=1e-9)
-    sig = ctrl.signals(snake, 1.3, x, xdot, z)
-    np.testing.assert_allclose(xddot[:3], sig["vartheta"], rtol=1e-9, atol=1e-10)
+    out = ctrl.control(1.3, x, xdot, z)
+    sig = ctrl.signals_batch([1.3], [x], [xdot], [z])
+    # the plant (here the same robot, through an independent path: Pinocchio's ABA with
+    # per-frame friction) follows vartheta: qddot = vartheta (15)
+    q, v = snake.to_pinocchio(x, xdot)
+    vdot = snake.aba_pin(q, v, out.tau)
+    xddot = snake.map.velocity_matrix(q) @ vdot  # joint rows: d xdot / dt = T vdot there
+    np.testing.assert_allclose(xddot[:3], sig["vartheta"][0], rtol=1e-9, atol=1e-10)
 
 
 @pytest.mark.parametrize(
@@ -118,8 +121,8 @@ def test_closed_loop_torques_make_the_model_follow_vartheta():
         lambda: LOSGuidance(look_ahead=-3.0),
         lambda: LOSGuidance(direction=(0.0, 0.0)),
         lambda: LateralUndulation(alpha=-0.1),
-        lambda: PathFollowingController(1),
-        lambda: PathFollowingController(4, tracking="fast"),
+        lambda: PathFollowingController(4),
+        lambda: PathFollowingController(snake_pin.load("paper"), tracking="fast"),
     ],
 )
 def test_bad_parameters_raise_controller_error(make):
@@ -129,9 +132,9 @@ def test_bad_parameters_raise_controller_error(make):
 
 def test_controller_for_another_number_of_links_is_rejected():
     snake = snake_pin.load("paper")
-    ctrl = PathFollowingController(10)
+    ctrl = PathFollowingController(snake_pin.load("uniform10"))
     x0 = snake.straight_state(0.0)
     with pytest.raises(ControllerError, match="10 links.*4"):
         snake_pin.simulate(snake, ctrl, x0, np.zeros(6), 1.0)
-    with pytest.raises(ControllerError, match="10 links"):
-        ctrl.control(snake, 0.0, x0, np.zeros(6), np.zeros(2))
+    with pytest.raises(snake_pin.StateError):
+        ctrl.control(0.0, x0, np.zeros(6), np.zeros(2))

@@ -60,7 +60,7 @@ def test_joints_that_start_apart_are_not_merged():
 
 def test_a_tapered6_run_groups_q1_q4_and_q2_q5_and_plots(tmp_path):
     snake = snake_pin.load("tapered6")
-    ctrl = paper_controller(snake.n_links)
+    ctrl = paper_controller(snake)
     x0 = snake.straight_state(theta_n=math.pi / 2, p=(0.0, 1.0))
     traj = snake_pin.simulate(snake, ctrl, x0, np.zeros_like(x0), 3.0, dt_sample=0.05)
     q = traj.x[:, snake.layout.q]

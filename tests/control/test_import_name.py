@@ -14,7 +14,7 @@ def test_snake_control_and_python_control_share_an_environment(tmp_path):
         "assert hasattr(control, 'tf'), control.__file__\n"
         "sys_ = control.tf([1.0], [1.0, 1.0])\n"
         "print(float(control.dcgain(sys_)))\n"
-        "print(snake_control.PathFollowingController(4).n_links)\n"
+        "print(snake_control.PathFollowingController(snake_pin.load('paper')).n_links)\n"
         "print('snake_control' in sys.modules, 'control.figures' in sys.modules)\n"
     )
     out = subprocess.run(

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from snake_control.metrics import mean_forward_speed, path_following_summary
-from snake_pin import SnakePinError, StateLayout, Trajectory
+from snake_pin import SnakePinError, StateLayout, Trajectory, TrajectoryMeta
 
 N_LINKS = 4
 V = 0.1  # [m/s] the CM's speed along the path
@@ -27,9 +27,9 @@ def synthetic(direction=(1.0, 0.0), t_final=40.0, dt=0.05, meta_direction=None, 
     x = np.zeros((t.size, lay.size))
     x[:, lay.q] = 0.3 * np.sin(W * t)[:, None]  # joints: irrelevant to the speed
     x[:, lay.p] = p0 + np.outer(V * t + A * np.sin(W * t), d) + np.outer(B * np.cos(W * t), n)
-    meta = {}
+    meta = TrajectoryMeta()
     if meta_direction is not None:
-        meta = {"controller": {"guidance": {"direction": list(meta_direction)}}}
+        meta = TrajectoryMeta(controller={"guidance": {"direction": list(meta_direction)}})
     return Trajectory(
         t=t, x=x, xdot=np.zeros_like(x), z=np.zeros((t.size, 2)), signals=signals or {}, meta=meta
     )

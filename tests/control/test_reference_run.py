@@ -12,7 +12,6 @@ from reference.closed_form import ReferenceSnake
 import snake_pin
 from snake_control import PathFollowingController
 from snake_control.metrics import path_following_summary, reduced_dynamics_residual
-from snake_pin import PartialLinearization
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "examples"))
 import paper_section6 as ps6  # noqa: E402
@@ -80,22 +79,11 @@ def test_reduced_dynamics_hold_independently_of_the_recorded_signal(reference_ru
 
 
 class _ReferenceAdapter:
-    """The closed-form model dressed as a Snake for the controller and simulate()."""
+    """The closed-form model as a plant for simulate() (n_links and forward_dynamics)."""
 
     def __init__(self, ref: ReferenceSnake):
         self.ref = ref
         self.n_links = ref.n_links
-        self.n_joints = ref.n_joints
-        self.layout = snake_pin.StateLayout(ref.n_links)
-        self.source = "<closed-form reference>"
-        self.link_names = tuple(f"ref_{i}" for i in range(ref.n_links))
-
-    def partial_linearization(self, x, xdot):
-        d = self.ref.partial_linearization(x, xdot)
-        M = self.ref.mass_matrix(x)
-        n = self.n_joints
-        coupling = -np.linalg.solve(M[n:, n:], M[n:, :n])
-        return PartialLinearization(d["alpha"], d["zeta"], d["beta"], d["f"], coupling)
 
     def forward_dynamics(self, x, xdot, tau):
         return self.ref.forward_dynamics(x, xdot, tau)
@@ -105,7 +93,7 @@ def test_closed_loop_agrees_with_the_closed_form_model_over_20s():
     design = snake_pin.PAPER_DESIGN
     snake = snake_pin.Snake.from_design(design)
     ref = _ReferenceAdapter(ReferenceSnake.uniform(4, 0.14, 0.3, 0.0016, c_t=1.0, c_n=10.0))
-    ctrl = PathFollowingController(4)
+    ctrl = PathFollowingController(snake)
     x0 = snake.straight_state(math.pi / 2, (0.0, 1.0))
     kw = dict(dt_sample=0.5, rtol=1e-10, atol=1e-11, record_signals=False)
     a = snake_pin.simulate(snake, ctrl, x0, np.zeros(6), 20.0, **kw)
@@ -129,8 +117,10 @@ def test_summary_and_figures_of_the_example(tmp_path):
     ):
         assert (tmp_path / name).stat().st_size > 1000, name
     data = np.load(tmp_path / "trajectory.npz")
-    for key in ("t", "x", "xdot", "phi_o", "phi_o_dot", "theta_ref"):
+    for key in ("t", "x", "xdot", "z", "state_names", "meta", "theta_ref", "q_error"):
         assert key in data.files
+    assert list(data["state_names"]) == ["phi_o", "phi_o_dot"]
+    assert "signal__theta_ref" not in data.files  # each signal once (issue 12)
     assert data["x"].shape == (61, 6)
     assert np.max(np.diff(data["t"])) <= 0.1 + 1e-12
     traj = snake_pin.Trajectory.load(tmp_path / "trajectory.npz")
