@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import math
 import os
-from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -34,7 +33,7 @@ import pinocchio as pin
 from . import kernels
 from .design import SnakeDesign
 from .environments import Environment, EnvironmentTables, ViscousGround
-from .errors import ForceModelError, FrictionError, StateError, URDFError
+from .errors import ForceModelError, FrictionError, StateError
 from .linearization import PartialLinearization
 from .model import SnakeModel, build_snake_model
 from .state import StateLayout, StateMap, check_vector, kernel_geometry

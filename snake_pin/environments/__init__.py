@@ -1,6 +1,8 @@
 """Environments: the forces of the ground or the water on a planar snake's links.
 
 * :class:`ViscousGround`: anisotropic viscous friction, the paper's (10)-(11) (default);
+* :class:`CoulombGround`: anisotropic Coulomb friction with a smooth sign (dry ground);
+* :class:`Water`: linear and quadratic drag, added mass and fluid torques, with a current.
 
 Environments add (``a + b``). Each is a frozen, validated dataclass; the arithmetic is in
 the compiled kernels of :mod:`snake_pin.kernels`.
@@ -8,20 +10,29 @@ the compiled kernels of :mod:`snake_pin.kernels`.
 
 from ..errors import ForceModelError
 from .base import Environment, EnvironmentTables, SumEnvironment, per_link
+from .coulomb import STANDARD_GRAVITY, CoulombGround
 from .viscous import ViscousGround
+from .water import Water
 
 __all__ = [
     "ENVIRONMENTS",
+    "STANDARD_GRAVITY",
+    "CoulombGround",
     "Environment",
     "EnvironmentTables",
     "SumEnvironment",
     "ViscousGround",
+    "Water",
     "environment_from_dict",
     "per_link",
 ]
 
 #: The environment classes by name (what ``describe()["type"]`` says).
-ENVIRONMENTS: dict[str, type[Environment]] = {"ViscousGround": ViscousGround}
+ENVIRONMENTS: dict[str, type[Environment]] = {
+    "ViscousGround": ViscousGround,
+    "CoulombGround": CoulombGround,
+    "Water": Water,
+}
 
 
 def environment_from_dict(data: dict) -> Environment:
