@@ -1,15 +1,21 @@
 """Shipped snake designs, loadable by name like ``example_robot_data.load``.
 
 The repository's ``urdf/`` folder holds the URDF generated from each design
-(``urdf/<name>.urdf``); a test checks they match the generator.
+(``urdf/<name>.urdf``); a test checks they match the generator. ``erd:NAME``
+names a URDF of example-robot-data (e.g. ``erd:double_pendulum``).
 """
 
 from __future__ import annotations
 
-from .design import PAPER_DESIGN, SnakeDesign
-from .errors import DesignNotFoundError
+from pathlib import Path
 
-__all__ = ["SHIPPED_DESIGNS", "get_design", "load"]
+from .design import PAPER_DESIGN, SnakeDesign
+from .errors import DesignError, DesignNotFoundError
+
+__all__ = ["ERD_PREFIX", "SHIPPED_DESIGNS", "erd_names", "erd_urdf_path", "get_design", "load"]
+
+#: Prefix of the names of example-robot-data URDFs: ``erd:double_pendulum``.
+ERD_PREFIX = "erd:"
 
 #: The shipped designs by name.
 SHIPPED_DESIGNS: dict[str, SnakeDesign] = {
@@ -50,14 +56,70 @@ def get_design(name: str) -> SnakeDesign:
         raise DesignNotFoundError(name, sorted(SHIPPED_DESIGNS)) from None
 
 
-def load(name: str):
-    """Load a shipped design as a :class:`snake_pin.Snake`.
+def _erd_loaders() -> dict:
+    """example-robot-data's loader classes by robot name, those with a URDF only."""
+    try:
+        from example_robot_data.robots_loader import ROBOTS
+    except ImportError:  # the loaders package is a dependency; without it, no erd: names
+        return {}
+    return {k: v for k, v in ROBOTS.items() if getattr(v, "urdf_filename", "")}
+
+
+def erd_names() -> list[str]:
+    """The ``erd:NAME`` names of example-robot-data's URDFs (sorted)."""
+    return [ERD_PREFIX + k for k in sorted(_erd_loaders())]
+
+
+def erd_urdf_path(robot: str) -> Path:
+    """The URDF file of example-robot-data's robot ``robot`` (e.g. ``"double_pendulum"``).
+
+    Found with ``example_robot_data.getModelPath`` from the loader's class attributes
+    (the robot itself is not built).
+
+    Raises:
+        DesignNotFoundError: Unknown robot or its file is not installed (lists the names).
+    """
+    loader = _erd_loaders().get(robot)
+    if loader is not None:
+        from example_robot_data.robots_loader import getModelPath
+
+        rel = "/".join((loader.path, loader.urdf_subpath, loader.urdf_filename))
+        try:
+            return Path(getModelPath(rel)).resolve() / rel
+        except OSError:  # the loaders know it, example-robot-data lacks the file
+            pass
+    raise DesignNotFoundError(ERD_PREFIX + robot, erd_names())
+
+
+def load(name: str, *, c_t=None, c_n=None, head: str = "tip"):
+    """Load a shipped design, or example-robot-data's URDF ``erd:NAME``, as a Snake.
+
+    Args:
+        name: A shipped design (``"paper"``, ...) or ``"erd:NAME"``.
+        c_t, c_n: Friction [N s/m], one number or one per link (tail first): override the
+            design's or the URDF's (required for a URDF without ``<viscous_friction>``).
+        head: ``"tip"`` or ``"root"``: which end of a URDF chain is the head
+            (a shipped design's head is its last link).
+
+    Raises:
+        DesignNotFoundError: Unknown name (the message lists the valid ones).
+        DesignError: ``head="root"`` for a shipped design, or invalid friction.
+        URDFError, FrictionError: see :meth:`Snake.from_urdf`.
 
     Example:
         >>> import snake_pin
         >>> snake_pin.load("paper").n_links
         4
+        >>> snake_pin.load("erd:double_pendulum", c_t=1.0, c_n=1.0).n_links
+        3
     """
     from .dynamics import Snake
 
-    return Snake.from_design(get_design(name))
+    if isinstance(name, str) and name.startswith(ERD_PREFIX):
+        path = erd_urdf_path(name[len(ERD_PREFIX) :])
+        return Snake.from_urdf(path, c_t=c_t, c_n=c_n, head=head)
+    design = get_design(name)
+    if head != "tip":
+        raise DesignError("head", head, "only a URDF (erd:NAME) has a choice of head")
+    friction = {k: v for k, v in (("c_t", c_t), ("c_n", c_n)) if v is not None}
+    return Snake.from_design(design.replace(**friction) if friction else design)
