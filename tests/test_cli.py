@@ -369,41 +369,41 @@ ERRORS = {
         1,
         ("nosuch.urdf", "No such file"),
     ),
-    "unknown_design": (["urdf", "--design", "nosuch"], 1, ("nosuch", "paper, tapered6, uniform10")),
+    "unknown_design": (["urdf", "--design", "nosuch"], 2, ("nosuch", "paper, tapered6, uniform10")),
     "unknown_design_simulate": (
         ["simulate", "--design", "nosuch", "--out", "{out}/never"],
-        1,
+        2,
         ("nosuch", "paper, tapered6, uniform10"),
     ),
     "unknown_design_show": (
         ["show", "{files}/custom.npz", "--design", "nosuch", "--html", "{out}/e.html"],
-        1,
+        2,
         ("nosuch", "paper, tapered6, uniform10"),
     ),
     "unknown_info_target": (["info", "nosuch"], 1, ("nosuch", "paper, tapered6, uniform10")),
     "list_length": (
         _design("--n-links", 4, "--link-mass", "0.2,0.3"),
-        1,
+        2,
         ("--link-mass", "4 numbers", "0.2,0.3"),
     ),
     "list_lengths_differ": (
         _design("--link-mass", "0.2,0.3", "--c-n", "1,2,3"),
-        1,
+        2,
         ("--n-links", "2, 3"),
     ),
     "negative_mass": (
         _design("--n-links", 3, "--link-mass=0.2,-0.3,0.4"),
-        1,
+        2,
         ("--link-mass", "> 0", "-0.3"),
     ),
-    "one_link": (_design("--n-links", 1, "--link-mass", 1), 1, ("--n-links", ">= 2")),
-    "missing_design_option": (["urdf", "--n-links", 3, "--link-mass", 1], 1, ("--link-length",)),
+    "one_link": (_design("--n-links", 1, "--link-mass", 1), 2, ("--n-links", ">= 2")),
+    "missing_design_option": (["urdf", "--n-links", 3, "--link-mass", 1], 2, ("--link-length",)),
     "design_and_options": (
         ["urdf", "--design", "paper", "--n-links", 3],
-        1,
+        2,
         ("--design", "--n-links"),
     ),
-    "nothing_to_write": (["urdf"], 1, ("--design", "--list")),
+    "nothing_to_write": (["urdf"], 2, ("--design", "--list")),
     "not_a_number_simulate": (
         ["simulate", "--design", "paper", "--alpha", "x", "--out", "{out}/never"],
         2,
@@ -431,10 +431,10 @@ ERRORS = {
     ),
     "friction_for_a_design": (
         ["simulate", "--design", "paper", "--c-t", 1, "--out", "{out}/never"],
-        1,
+        2,
         ("--c-t", "URDF"),
     ),
-    "head_for_a_design": (["info", "paper", "--head", "root"], 1, ("--head", "URDF")),
+    "head_for_a_design": (["info", "paper", "--head", "root"], 2, ("--head", "URDF")),
     "design_and_urdf": (
         ["simulate", "--design", "paper", "--urdf", "x.urdf", "--out", "{out}/never"],
         2,
@@ -590,7 +590,8 @@ def test_show_finds_meshes_with_package_dir(capsys, tmp_path):
 def test_main_returns_the_exit_status(capsys):
     assert main(["urdf", "--list"]) == 0
     assert main(["--help"]) == 0
-    assert main(["urdf", "--design", "nosuch"]) == 1
+    assert main(["urdf", "--design", "nosuch"]) == 2
+    assert main(["info", "nosuch"]) == 1
     assert main(["simulate", "--design", "paper", "--k-p", "-1", "--out", "x"]) == 2
 
 

@@ -1,0 +1,389 @@
+"""What every ``snake-pin`` subcommand shares: the parser, value types, limits, snake loading.
+
+Errors are one line ``snake-pin: error: <message>`` on stderr. Exit status 2: a bad
+command line (argparse, or :func:`usage_error` after parsing); 1: anything else
+(:class:`~snake_pin.errors.CLIError`, a URDF that is not a planar snake, a missing
+file, a diverged run); 130: Ctrl-C; 128 + N: signal N (SIGTERM, SIGHUP).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import os
+import signal
+import stat
+import sys
+import textwrap
+from pathlib import Path
+from typing import NoReturn
+
+from ..designs import ERD_PREFIX, SHIPPED_DESIGNS, erd_urdf_path, get_design
+from ..dynamics import Snake
+from ..errors import CLIError, FrictionError, SnakePinError
+
+__all__ = [
+    "PROG",
+    "MAX_LINKS",
+    "MAX_SAMPLES",
+    "MAX_FRAMES",
+    "MAX_URDF_BYTES",
+    "MAX_WAIT",
+    "Parser",
+    "Formatter",
+    "add_command",
+    "add_friction_options",
+    "add_snake_source",
+    "one_line",
+    "number",
+    "positive",
+    "nonnegative",
+    "count",
+    "n_links",
+    "design_name",
+    "per_link",
+    "pair",
+    "shipped_list",
+    "usage_error",
+    "check_urdf_file",
+    "load_snake",
+    "from_urdf",
+    "check_urdf_only",
+    "table",
+    "exit_on_signals",
+    "run_command",
+]
+
+PROG = "snake-pin"
+
+#: Largest --n-links (and longest per-link list) accepted.
+MAX_LINKS = 1_000
+#: Largest number of saved samples of a simulation, t_final / dt_sample.
+MAX_SAMPLES = 10_000_000
+#: Largest number of frames of a replay, (duration / speed) * fps.
+MAX_FRAMES = 1_000_000
+#: Largest URDF file read [bytes] (10 MB).
+MAX_URDF_BYTES = 10_000_000
+#: Longest ``show --wait`` [s] (one day).
+MAX_WAIT = 86_400.0
+
+
+# ----------------------------------------------------------------------------
+# argparse plumbing
+# ----------------------------------------------------------------------------
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are ONE line ``snake-pin: error: ...`` (exit 2)."""
+
+    def error(self, message) -> NoReturn:  # argparse API
+        hint = f" (see '{self.prog} --help')"
+        self.exit(2, f"{PROG}: error: {one_line(message)}{hint}\n")
+
+
+class Formatter(argparse.RawDescriptionHelpFormatter):
+    """Help with the option column at 30 characters, 100 wide, epilogs kept as written."""
+
+    def __init__(self, prog):
+        super().__init__(prog, max_help_position=30, width=100)
+
+
+def add_command(sub, name: str, help: str, description: str, epilog: str, run) -> Parser:
+    """A subcommand parser of ``sub`` that runs ``run(args)``; ``args.parser`` is itself."""
+    p = sub.add_parser(
+        name,
+        help=help,
+        description=textwrap.fill(description, width=88),
+        epilog=epilog,
+        formatter_class=Formatter,
+        allow_abbrev=False,
+    )
+    p.set_defaults(func=run, parser=p)
+    return p
+
+
+def one_line(message) -> str:
+    """``message`` on one line (whitespace runs, newlines included, become one space)."""
+    return " ".join(str(message).split()) or "unknown error"
+
+
+def usage_error(args, message: str) -> NoReturn:
+    """Report a bad command line found after parsing: one line, exit status 2."""
+    parser = getattr(args, "parser", None)
+    if parser is None:
+        raise SystemExit(2)
+    parser.error(message)
+
+
+# ----------------------------------------------------------------------------
+# value types (argparse ``type=``): they reject NaN with ``not (x > 0)`` style checks
+# ----------------------------------------------------------------------------
+def number(text: str) -> float:
+    """A finite number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def positive(text: str) -> float:
+    """A finite number > 0."""
+    value = number(text)
+    if not (value > 0):
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return value
+
+
+def nonnegative(text: str) -> float:
+    """A finite number >= 0."""
+    value = number(text)
+    if not (value >= 0):
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return value
+
+
+def count(text: str) -> int:
+    """An integer."""
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+
+
+def n_links(text: str) -> int:
+    """A number of links, 2 <= N <= MAX_LINKS."""
+    value = count(text)
+    if not (2 <= value <= MAX_LINKS):
+        raise argparse.ArgumentTypeError(
+            f"must be an integer >= 2 (a snake needs a joint) and <= {MAX_LINKS:,}, got {text!r}"
+        )
+    return value
+
+
+def design_name(text: str) -> str:
+    """The name of a shipped design."""
+    if text not in SHIPPED_DESIGNS:
+        raise argparse.ArgumentTypeError(
+            f"no shipped design named {text!r}; available: {shipped_list()}"
+        )
+    return text
+
+
+def per_link(text: str):
+    """One number, or a comma-separated list (one per link, tail first, <= MAX_LINKS)."""
+    items = [s.strip() for s in text.split(",")]
+    if len(items) > MAX_LINKS:
+        raise argparse.ArgumentTypeError(f"at most {MAX_LINKS:,} values, got {len(items):,}")
+    try:
+        values = [float(s) for s in items]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a number or a comma-separated list of numbers (one per link, tail "
+            f"first), got {text!r}"
+        ) from None
+    if not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"values must be finite, got {text!r}")
+    return values[0] if len(values) == 1 else tuple(values)
+
+
+def pair(text: str) -> tuple[float, float]:
+    """Two comma-separated numbers X,Y."""
+    items = text.split(",")
+    if len(items) != 2:
+        raise argparse.ArgumentTypeError(f"expected two numbers X,Y, got {text!r}")
+    try:
+        x, y = (number(s.strip()) for s in items)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"expected two numbers X,Y, got {text!r}") from None
+    return (x, y)
+
+
+def shipped_list() -> str:
+    """The shipped design names, comma-separated."""
+    return ", ".join(sorted(SHIPPED_DESIGNS))
+
+
+def add_friction_options(group, prefix: str) -> None:
+    """--c-t, --c-n and --head (URDF options), each help starting with ``prefix``."""
+    group.add_argument(
+        "--c-t",
+        type=per_link,
+        metavar="C",
+        help=f"{prefix}tangential friction [N s/m], one or one per link (tail first); "
+        "overrides the URDF's <viscous_friction>",
+    )
+    group.add_argument(
+        "--c-n", type=per_link, metavar="C", help=f"{prefix}normal friction [N s/m], likewise"
+    )
+    group.add_argument(
+        "--head",
+        choices=("tip", "root"),
+        help=f"{prefix}which end of the URDF chain is the head: the tip (default) or the root",
+    )
+
+
+def add_snake_source(parser, required: bool) -> None:
+    """--design NAME | --urdf PATH|erd:NAME, with the URDF friction and head options."""
+    group = parser.add_argument_group("snake")
+    src = group.add_mutually_exclusive_group(required=required)
+    src.add_argument(
+        "--design", type=design_name, metavar="NAME", help=f"a shipped design ({shipped_list()})"
+    )
+    src.add_argument(
+        "--urdf",
+        metavar="PATH",
+        help="a URDF file of a planar snake, or erd:NAME (example-robot-data)",
+    )
+    add_friction_options(group, "with --urdf: ")
+
+
+# ----------------------------------------------------------------------------
+# loading snakes
+# ----------------------------------------------------------------------------
+def check_urdf_file(path) -> Path:
+    """``path`` (or the file of ``erd:NAME``), refused unless a regular file <= MAX_URDF_BYTES.
+
+    Raises:
+        CLIError: Not a regular file (a device, a FIFO, a folder) or too large.
+        DesignNotFoundError: An unknown ``erd:`` name.
+        OSError: The file does not exist.
+    """
+    text = os.fspath(path)
+    p = erd_urdf_path(text[len(ERD_PREFIX) :]) if text.startswith(ERD_PREFIX) else Path(text)
+    st = os.stat(p)  # FileNotFoundError names the file
+    if not stat.S_ISREG(st.st_mode):
+        raise CLIError(f"{text}: not a regular file (a URDF file is expected)")
+    if st.st_size > MAX_URDF_BYTES:
+        raise CLIError(
+            f"{text}: {st.st_size:,} bytes, more than the {MAX_URDF_BYTES:,} bytes a URDF "
+            "may have here"
+        )
+    return p.resolve()  # absolute, so 'show' finds the file from any working directory
+
+
+def from_urdf(path, c_t=None, c_n=None, head: str = "tip") -> Snake:
+    """:meth:`Snake.from_urdf` of a checked file, friction hints in option names."""
+    path = check_urdf_file(path)
+    try:
+        return Snake.from_urdf(path, c_t=c_t, c_n=c_n, head=head)
+    except FrictionError as exc:
+        text = str(exc).replace("pass c_t=... and c_n=...", "pass --c-t and --c-n")
+        raise FrictionError(text) from None
+
+
+def check_urdf_only(args, what: str) -> None:
+    """Usage error if URDF-only options (--c-t, --c-n, --head) come with a shipped design."""
+    given = [
+        opt
+        for opt, value in (("--c-t", args.c_t), ("--c-n", args.c_n), ("--head", args.head))
+        if value is not None
+    ]
+    if given:
+        verb = "applies" if len(given) == 1 else "apply"
+        usage_error(
+            args,
+            f"{'/'.join(given)} {verb} to a URDF file only, not to the shipped design {what!r} "
+            f"(write its URDF with '{PROG} urdf --design {what} -o FILE' and edit it, or use "
+            f"'{PROG} urdf --n-links ...')",
+        )
+
+
+def load_snake(args, need_friction: bool = True) -> Snake:
+    """The snake of ``--design NAME`` or ``--urdf PATH|erd:NAME [--c-t --c-n --head]``.
+
+    With ``need_friction=False`` (a replay) a URDF without friction loads with zero friction.
+    """
+    if args.design is not None:
+        check_urdf_only(args, args.design)
+        return Snake.from_design(get_design(args.design))
+    head = args.head or "tip"
+    try:
+        return from_urdf(args.urdf, c_t=args.c_t, c_n=args.c_n, head=head)
+    except FrictionError:
+        if need_friction or args.c_t is not None or args.c_n is not None:
+            raise
+        return from_urdf(args.urdf, c_t=0.0, c_n=0.0, head=head)
+
+
+def table(rows) -> str:
+    """Rows of strings as aligned columns (numbers right-aligned, the first column left)."""
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    return "\n".join(
+        "  ".join(
+            c.ljust(w) if i == 0 or not _numeric(c) else c.rjust(w)
+            for i, (c, w) in enumerate(zip(row, widths, strict=True))
+        ).rstrip()
+        for row in rows
+    )
+
+
+def _numeric(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+# ----------------------------------------------------------------------------
+# signals and exit status
+# ----------------------------------------------------------------------------
+_received: list[int] = []
+
+
+@contextlib.contextmanager
+def exit_on_signals(signals=("SIGTERM", "SIGHUP")):
+    """Within the block, SIGTERM/SIGHUP raise KeyboardInterrupt (``with``/``finally`` clean up:
+    a viewer kills its meshcat server); :func:`run_command` then exits with 128 + N."""
+
+    def handler(signum, frame):
+        _received.append(signum)
+        raise KeyboardInterrupt
+
+    previous = {}
+    for name in signals:
+        sig = getattr(signal, name, None)
+        if sig is not None:
+            previous[sig] = signal.signal(sig, handler)
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+def _os_message(exc: OSError) -> str:
+    if exc.filename is not None and exc.strerror:
+        return f"{exc.filename}: {exc.strerror}"
+    return str(exc)
+
+
+def run_command(func, args) -> int:
+    """Run ``func(args)``; turn every failure into one stderr line and an exit status."""
+    del _received[:]
+    try:
+        return func(args)
+    except SystemExit as exc:  # usage_error() after parsing (already printed)
+        return exc.code if isinstance(exc.code, int) else 2
+    except KeyboardInterrupt:
+        if _received:
+            name = signal.Signals(_received[-1]).name
+            print(f"{PROG}: terminated by {name}", file=sys.stderr)
+            return 128 + _received[-1]
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # e.g. 'snake-pin urdf --design paper | head'
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
+    except (SnakePinError, OSError, ValueError, MemoryError) as exc:
+        if isinstance(exc, OSError):
+            message = _os_message(exc)
+        elif isinstance(exc, MemoryError):
+            message = "out of memory"
+        else:
+            message = str(exc)
+        print(f"{PROG}: error: {one_line(message)}", file=sys.stderr)
+        return 1

@@ -1,0 +1,124 @@
+"""The option tables: controller gains and gait, initial state and run, solver.
+
+Each option is declared once, as an :class:`Option` (flag, destination, type,
+default, unit, help); :func:`add_options` adds a table to a parser in one loop,
+with the unit and the default in the help. Defaults come from
+``snake_control.scenario`` (the paper's Section VI) and ``snake_pin.simulation``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from typing import Any
+
+from snake_control import scenario as sc
+
+from ..simulation import _METHODS, DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL
+from .common import number, pair, positive
+
+__all__ = [
+    "Option",
+    "add_options",
+    "values",
+    "CONTROLLER_OPTIONS",
+    "RUN_OPTIONS",
+    "SOLVER_OPTIONS",
+]
+
+
+@dataclass(frozen=True)
+class Option:
+    """One command-line option.
+
+    ``default`` is in ``unit`` (what the user types); ``to_si`` converts the parsed value
+    to what the library takes (``math.radians`` for degrees). ``shown`` replaces
+    ``f"{default:g}"`` in the help; ``choices`` replaces ``type``; ``group`` is the title
+    of the help section.
+    """
+
+    flag: str
+    dest: str
+    type: Callable[[str], Any] | None
+    default: Any
+    unit: str
+    help: str
+    group: str
+    metavar: str | None = None
+    choices: tuple | None = None
+    to_si: Callable[[Any], Any] | None = None
+    shown: str | None = None
+
+
+def add_options(parser, options: Iterable[Option]) -> None:
+    """Add each option to ``parser``, a help section per group; help ends ``[unit] (default X)``."""
+    groups = {}
+    for o in options:
+        if o.group not in groups:
+            groups[o.group] = parser.add_argument_group(o.group)
+        shown = o.shown if o.shown is not None else _shown(o.default)
+        unit = f" [{o.unit}]" if o.unit else ""
+        kwargs = {"dest": o.dest, "default": o.default, "help": f"{o.help}{unit} (default {shown})"}
+        if o.choices is not None:
+            kwargs["choices"] = o.choices
+        else:
+            kwargs.update(type=o.type, metavar=o.metavar)
+        groups[o.group].add_argument(o.flag, **kwargs)
+
+
+def values(args, options: Iterable[Option]) -> dict:
+    """``{dest: parsed value in the library's unit}`` of ``options``."""
+    out = {}
+    for o in options:
+        v = getattr(args, o.dest)
+        out[o.dest] = v if o.to_si is None else o.to_si(v)
+    return out
+
+
+def _shown(value) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+_GAIT = "gait (23): q_ref_i = alpha sin(omega t + (i-1) delta) + phi_o"
+_GAINS = "gains and guidance"
+_RUN = "initial state (straight snake at rest) and run"
+_SOLVER = "solver (scipy)"
+
+#: Gait (23), joint tracking (24), heading (29)/(32) and LOS guidance (26).
+CONTROLLER_OPTIONS: tuple[Option, ...] = (
+    Option("--alpha", "alpha", number, math.degrees(sc.ALPHA), "deg", "amplitude", _GAIT,
+           "DEG", to_si=math.radians),
+    Option("--omega", "omega", number, sc.OMEGA, "rad/s", "angular frequency", _GAIT,
+           "RAD_S", shown="pi" if sc.OMEGA == math.pi else None),
+    Option("--delta", "delta", number, math.degrees(sc.DELTA), "deg",
+           "phase shift between joints", _GAIT, "DEG", to_si=math.radians),
+    Option("--k-p", "k_p", positive, sc.K_P, "1/s^2", "joint tracking k_p", _GAINS, "K"),
+    Option("--k-d", "k_d", positive, sc.K_D, "1/s", "joint tracking k_d", _GAINS, "K"),
+    Option("--k-theta-p", "k_theta_p", positive, sc.K_THETA_P, "1/s^2", "head angle k_theta_p",
+           _GAINS, "K"),
+    Option("--k-theta-d", "k_theta_d", positive, sc.K_THETA_D, "1/s", "head angle k_theta_d",
+           _GAINS, "K"),
+    Option("--look-ahead", "look_ahead", positive, sc.LOOK_AHEAD, "m",
+           "LOS look-ahead distance Delta", _GAINS, "M"),
+)  # fmt: skip
+
+#: Initial state and duration of a run.
+RUN_OPTIONS: tuple[Option, ...] = (
+    Option("--theta0", "theta0", number, sc.THETA_N0, "rad",
+           "initial head angle theta_N from the x-axis", _RUN, "RAD",
+           shown="pi/2" if sc.THETA_N0 == math.pi / 2 else None),
+    Option("--p0", "p0", pair, sc.P0, "m", "initial CM position", _RUN, "X,Y",
+           shown=",".join(f"{v:g}" for v in sc.P0) + "; negative: --p0=-1,2"),
+    Option("--t-final", "t_final", positive, sc.T_FINAL, "s", "simulated duration", _RUN, "S"),
+    Option("--dt-sample", "dt_sample", positive, sc.DT_SAMPLE, "s",
+           "sampling period of the saved trajectory", _RUN, "S"),
+)  # fmt: skip
+
+#: The ODE solver: the methods of snake_pin.simulation and its default tolerances.
+SOLVER_OPTIONS: tuple[Option, ...] = (
+    Option("--method", "method", None, DEFAULT_METHOD, "", "solve_ivp method", _SOLVER,
+           choices=tuple(_METHODS)),
+    Option("--rtol", "rtol", positive, DEFAULT_RTOL, "", "relative tolerance", _SOLVER, "R"),
+    Option("--atol", "atol", positive, DEFAULT_ATOL, "", "absolute tolerance", _SOLVER, "A"),
+)  # fmt: skip

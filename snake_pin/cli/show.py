@@ -1,0 +1,274 @@
+"""``snake-pin show``: replay a trajectory in meshcat, or export it as one HTML file.
+
+The live viewer owns a meshcat server subprocess; SIGTERM and SIGHUP (as well as
+Ctrl-C) close it before the command exits, so no server outlives the command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import select
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from ..designs import SHIPPED_DESIGNS
+from ..dynamics import Snake
+from ..errors import CLIError, FrictionError, MeshError
+from .common import (
+    MAX_FRAMES,
+    MAX_WAIT,
+    PROG,
+    add_command,
+    add_snake_source,
+    check_urdf_file,
+    exit_on_signals,
+    load_snake,
+    nonnegative,
+    positive,
+    shipped_list,
+    usage_error,
+)
+
+__all__ = ["add_parser", "run"]
+
+_EPILOG = f"""\
+Without --design/--urdf the snake is taken from the trajectory: a shipped design or
+the URDF file it was simulated with (if that file still exists). Without --html a
+meshcat server is started and its URL printed; the replay starts once Enter is
+pressed (interactive terminal) or after --wait seconds; with no interactive input
+and no --wait it starts at once. After the replay, Enter (or Ctrl-C) closes the
+viewer. A replay lasts (simulated time) / --speed and has at most {MAX_FRAMES:,}
+frames: (simulated time) / --speed * --fps <= {MAX_FRAMES:,}.
+
+examples:
+  {PROG} show runs/tapered6/trajectory.npz --speed 5
+  {PROG} show runs/tapered6/trajectory.npz --html replay.html --speed 10
+  {PROG} show run.npz --urdf my_snake.urdf --wait 10
+  {PROG} show run.npz --package-dir /opt/ros/share --html replay.html
+"""
+
+
+def _load_trajectory(path: str):
+    from ..simulation import Trajectory
+
+    p = Path(path)
+    if not p.is_file():
+        raise CLIError(f"cannot read trajectory {path}: no such file")
+    if not zipfile.is_zipfile(p):
+        raise CLIError(
+            f"cannot read trajectory {path}: not an .npz archive (write one with "
+            f"'{PROG} simulate ... --out DIR')"
+        )
+    try:
+        with np.load(p, allow_pickle=False) as data:
+            missing = [k for k in ("t", "x", "xdot", "z", "meta") if k not in data.files]
+        if missing:
+            raise CLIError(f"{path} is not a snake-pin trajectory (it lacks {', '.join(missing)})")
+        return Trajectory.load(p)
+    except (zipfile.BadZipFile, EOFError) as exc:
+        raise CLIError(f"cannot read trajectory {path}: {exc}") from None
+
+
+def _infer_snake(traj, path: str) -> tuple[Snake, str]:
+    """The snake a trajectory was simulated with, from its meta (or CLIError)."""
+    meta = traj.meta if isinstance(traj.meta, dict) else {}
+    snake_meta = meta.get("snake") if isinstance(meta.get("snake"), dict) else {}
+    source = snake_meta.get("source")
+    names = snake_meta.get("link_names")
+    ask = f"pass --design NAME (shipped: {shipped_list()}) or --urdf PATH"
+    if not isinstance(source, str):
+        raise CLIError(f"{path} does not say which snake it was simulated with; {ask}")
+    match = re.fullmatch(r"<design (.+)>", source)
+    if match:
+        for design in SHIPPED_DESIGNS.values():
+            if design.name == match.group(1):
+                return Snake.from_design(design), f"shipped design {match.group(1)}"
+        raise CLIError(
+            f"{path} was simulated with the design {match.group(1)!r}, which is not shipped; {ask}"
+        )
+    if not Path(source).is_file():
+        raise CLIError(f"{path} was simulated with the URDF {source}, which is not found; {ask}")
+    check_urdf_file(source)
+    for head in ("tip", "root"):
+        try:
+            snake = Snake.from_urdf(source, head=head)
+        except FrictionError:  # friction does not matter for a replay
+            snake = Snake.from_urdf(source, c_t=0.0, c_n=0.0, head=head)
+        if names is None or list(snake.link_names) == list(names):
+            return snake, source
+    raise CLIError(f"the links of {source} no longer match those in {path}; {ask}")
+
+
+def _path_line(traj):
+    """(point, direction, length) of the guidance path, covering the CM motion [m]."""
+    guidance = traj.meta.get("controller", {}).get("guidance", {}) if traj.meta else {}
+    point = np.asarray(guidance.get("point", (0.0, 0.0)), dtype=float)
+    direction = np.asarray(guidance.get("direction", (1.0, 0.0)), dtype=float)
+    direction = direction / np.linalg.norm(direction)
+    n = traj.n_links
+    p = traj.x[:, n : n + 2]  # x = [q_1..q_{N-1}, theta_N, p_x, p_y]
+    along = (p - point) @ direction
+    lo, hi = float(along.min()) - 2.0, float(along.max()) + 2.0
+    centre = point + 0.5 * (lo + hi) * direction
+    return tuple(centre), tuple(direction), hi - lo
+
+
+def _check_frame_count(args, traj) -> None:
+    duration = float(traj.t[-1] - traj.t[0]) / args.speed  # wall-clock [s], inf on overflow
+    frames = duration * args.fps + 1
+    if not (frames <= MAX_FRAMES):
+        usage_error(
+            args,
+            f"{traj.t[-1] - traj.t[0]:g} s at --speed {args.speed:g} and --fps {args.fps:g} is "
+            f"{frames:.3g} frames, more than the {MAX_FRAMES:,} of a replay (a higher --speed "
+            "or a lower --fps)",
+        )
+
+
+def run(args) -> int:
+    """Replay or export the trajectory; 0 on success."""
+    traj = _load_trajectory(args.trajectory)
+    _check_frame_count(args, traj)
+    if args.design is not None or args.urdf is not None:
+        snake = load_snake(args, need_friction=False)
+        label = args.design if args.design is not None else str(args.urdf)
+    else:
+        snake, label = _infer_snake(traj, args.trajectory)
+    if snake.n_links != traj.n_links:
+        raise CLIError(
+            f"{args.trajectory} is of a {traj.n_links}-link snake, "
+            f"{label} has {snake.n_links} links"
+        )
+    try:
+        if args.html is not None:
+            return _export(args, snake, traj, label)
+        with exit_on_signals():
+            return _live(args, snake, traj, label)
+    except MeshError as exc:
+        text = str(exc).replace("pass package_dirs=[...]", "pass --package-dir DIR")
+        raise MeshError(text, name=exc.name) from None
+
+
+def _export(args, snake, traj, label) -> int:
+    from ..visualize import export_html
+
+    point, direction, length = _path_line(traj)
+    path = export_html(
+        snake,
+        traj.t,
+        traj.x,
+        args.html,
+        fps=args.fps,
+        theta_ref=traj.signals.get("theta_ref"),
+        path_line=(point, direction),
+        speed=args.speed,
+        path_length=length,
+        package_dirs=args.package_dir,
+        title=f"snake-pin replay: {Path(args.trajectory).name}",
+    )
+    print(
+        f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB; {label}, "
+        f"{traj.t[-1] - traj.t[0]:g} s at speed {args.speed:g})"
+    )
+    return 0
+
+
+def _interactive() -> bool:
+    stdin = sys.stdin
+    return stdin is not None and hasattr(stdin, "isatty") and stdin.isatty()
+
+
+def _wait(prompt: str, timeout: float | None) -> None:
+    """Print ``prompt`` and wait for Enter (interactive stdin) or ``timeout`` seconds.
+
+    No interactive input and no timeout: return at once (never hang a batch run).
+    """
+    if not _interactive():
+        if timeout:
+            print(f"continuing in {timeout:g} s", flush=True)
+            time.sleep(timeout)
+        return
+    print(prompt, flush=True)
+    try:
+        ready, _, _ = select.select([sys.stdin], [], [], timeout)
+        if ready:
+            sys.stdin.readline()
+    except (OSError, ValueError):  # no select() on this stream
+        if timeout:
+            time.sleep(timeout)
+
+
+def _live(args, snake, traj, label) -> int:
+    from ..visualize import SnakeViewer
+
+    point, direction, length = _path_line(traj)
+    with SnakeViewer(snake, package_dirs=args.package_dir) as viewer:
+        viewer.draw_path(point, direction, length=length)
+        viewer.draw_cm_trace(traj.x)
+        viewer.display(traj.x[0])
+        print(f"meshcat viewer: open {viewer.url()} in a browser", flush=True)
+        within = "" if args.wait is None else f" (or wait {args.wait:g} s)"
+        _wait(f"then press Enter to start the replay{within}; Ctrl-C quits", args.wait)
+        duration = (traj.t[-1] - traj.t[0]) / args.speed
+        print(f"replaying {label}: {duration:.1f} s at speed {args.speed:g} (Ctrl-C stops)")
+        theta_ref = traj.signals.get("theta_ref")
+        viewer.play(traj.t, traj.x, speed=args.speed, theta_ref=theta_ref, fps=args.fps)
+        if _interactive():
+            _wait("replay finished; press Enter to close the viewer (Ctrl-C also works)", None)
+        else:
+            print("replay finished; closing the viewer")
+    return 0
+
+
+def _wait_seconds(text: str) -> float:
+    value = nonnegative(text)
+    if not (value <= MAX_WAIT):
+        raise argparse.ArgumentTypeError(f"must be <= {MAX_WAIT:g} s, got {text!r}")
+    return value
+
+
+def add_parser(sub) -> None:
+    """Add ``show`` to the subparsers ``sub``."""
+    p = add_command(
+        sub,
+        "show",
+        "replay a trajectory in meshcat, or export it as a self-contained HTML file",
+        "Replay a trajectory.npz written by 'snake-pin simulate' in a meshcat viewer "
+        "(browser), or export it as one HTML file that plays offline.",
+        _EPILOG,
+        run,
+    )
+    p.add_argument("trajectory", metavar="TRAJECTORY.npz", help="trajectory file")
+    add_snake_source(p, required=False)
+    p.add_argument(
+        "--html", metavar="FILE", help="write a self-contained HTML animation instead of a viewer"
+    )
+    p.add_argument(
+        "--package-dir",
+        action="append",
+        metavar="DIR",
+        help="folder where the URDF's meshes (package://, relative paths) are looked up; "
+        "repeatable (default: the URDF's folder and its two parents)",
+    )
+    p.add_argument(
+        "--speed",
+        type=positive,
+        default=1.0,
+        metavar="X",
+        help="playback speed, 2 = twice real time (default 1)",
+    )
+    p.add_argument(
+        "--fps", type=positive, default=30.0, metavar="F", help="frame rate [1/s] (default 30)"
+    )
+    p.add_argument(
+        "--wait",
+        type=_wait_seconds,
+        metavar="SECONDS",
+        help="live viewer: wait at most this long for Enter before playing, <= "
+        f"{MAX_WAIT:g} (default: wait for Enter on a terminal, not at all otherwise)",
+    )

@@ -1,0 +1,174 @@
+"""``snake-pin simulate``: the paper's path-following closed loop; trajectory, summary, figures.
+
+The only module of ``snake_pin`` that builds a ``snake_control`` controller
+(``snake_control`` imports ``snake_pin``, the library never imports it).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import CLIError, OptionalDependencyError
+from .common import MAX_SAMPLES, PROG, add_command, add_snake_source, load_snake, usage_error
+from .options import CONTROLLER_OPTIONS, RUN_OPTIONS, SOLVER_OPTIONS, add_options, values
+
+__all__ = ["add_parser", "run", "run_summary"]
+
+_EPILOG = f"""\
+Runs the path-following controller of Rezapour et al. (2014): lateral undulation
+gait (23), joint tracking (24), dynamic heading compensator (29)/(32) and LOS guidance
+(26) towards the path p_y = 0 (the world x-axis), from the straight snake at rest with
+head angle --theta0 and CM --p0. The defaults are the paper's Section VI parameters.
+At most {MAX_SAMPLES:,} samples are saved: --t-final / --dt-sample <= {MAX_SAMPLES:,}.
+
+Writes into DIR: trajectory.npz (replay it with '{PROG} show'), summary.json (measured
+errors, convergence, speed, sum(beta) range, solver statistics) and the paper's
+Figures 3-7 as PNG: fig3_compensator.png, fig4_joints.png, fig5_link_angles.png,
+fig6_head_angle.png, fig7_path.png.
+
+examples:
+  {PROG} simulate --design paper --out results/paper             # Section VI, 400 s
+  {PROG} simulate --design tapered6 --t-final 60 --out runs/tapered6
+  {PROG} simulate --urdf my_snake.urdf --c-t 1 --c-n 10 --k-theta-p 50 --k-theta-d 50 \\
+      --p0=0,-2 --theta0 0 --t-final 100 --out runs/mine
+  {PROG} simulate --urdf erd:double_pendulum --c-t 1 --c-n 10 --t-final 20 --out runs/pendulum
+"""
+
+
+def run_summary(traj, controller) -> dict:
+    """summary.json of a path-following run (snake_control.metrics.run_summary)."""
+    from snake_control import scenario
+    from snake_control.metrics import run_summary as summary_of
+
+    return summary_of(
+        traj, controller, joint_settle=scenario.JOINT_SETTLE, head_settle=scenario.HEAD_SETTLE
+    )
+
+
+def _json_safe(value):
+    """``value`` with NaN -> null and +-inf -> "inf"/"-inf": strict JSON, no NaN/Infinity."""
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    return value
+
+
+def _import_control():
+    """This project's controllers (``snake_control``, the folder ``control/``)."""
+    try:
+        import snake_control
+        from snake_control.figures import plot_paper_figures
+    except ImportError as exc:
+        raise CLIError(
+            f"cannot import the controllers of this project ({exc}); reinstall snake-pin"
+        ) from None
+    return snake_control, plot_paper_figures
+
+
+def closed_loop(control, snake, args, x0, xdot0):
+    """Build the controller of the options and simulate it: ``(controller, trajectory)``.
+
+    The one place that calls the controller constructors and ``snake_pin.simulate``.
+    """
+    from ..simulation import simulate
+
+    c = values(args, CONTROLLER_OPTIONS)
+    controller = control.PathFollowingController(
+        snake.n_links,
+        gait=control.LateralUndulation(alpha=c["alpha"], omega=c["omega"], delta=c["delta"]),
+        tracking=control.JointTracking(k_p=c["k_p"], k_d=c["k_d"]),
+        heading=control.HeadingController(k_theta_p=c["k_theta_p"], k_theta_d=c["k_theta_d"]),
+        guidance=control.LOSGuidance(look_ahead=c["look_ahead"]),
+    )
+    traj = simulate(
+        snake,
+        controller,
+        x0,
+        xdot0,
+        args.t_final,
+        dt_sample=args.dt_sample,
+        progress=not args.no_progress,
+        **values(args, SOLVER_OPTIONS),
+    )
+    return controller, traj
+
+
+def _check_sample_count(args) -> None:
+    n = args.t_final / args.dt_sample  # inf when it overflows
+    if not (n <= MAX_SAMPLES):
+        usage_error(
+            args,
+            f"--t-final {args.t_final:g} / --dt-sample {args.dt_sample:g} = {n:.3g} samples, "
+            f"more than the {MAX_SAMPLES:,} a trajectory may have (a longer --dt-sample or a "
+            "shorter --t-final)",
+        )
+
+
+def run(args) -> int:
+    """Simulate, then write trajectory.npz, summary.json and the figures; 0 on success."""
+    _check_sample_count(args)
+    control, plot_paper_figures = _import_control()
+    if importlib.util.find_spec("matplotlib") is None:  # fail before the run, not after it
+        raise OptionalDependencyError("matplotlib", "plot")
+    snake = load_snake(args)
+    x0 = snake.straight_state(theta_n=args.theta0, p=args.p0)
+    xdot0 = np.zeros(snake.layout.size)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)  # fail before a long run, not after it
+    print(
+        f"simulating {snake.source} ({snake.n_links} links) for {args.t_final:g} s ...",
+        file=sys.stderr,
+    )
+    try:
+        controller, traj = closed_loop(control, snake, args, x0, xdot0)
+    except KeyboardInterrupt:
+        if not args.no_progress:
+            sys.stderr.write("\n")
+        raise
+    traj.meta["initial_state"] = {
+        "theta_n_rad": args.theta0,
+        "p_m": list(args.p0),
+        "x0": x0.tolist(),
+        "xdot0": xdot0.tolist(),
+    }
+    traj_path = traj.save(out / "trajectory.npz")
+    summary = run_summary(traj, controller)
+    summary_path = out / "summary.json"
+    summary_path.write_text(
+        json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n", encoding="utf-8"
+    )
+    figures = plot_paper_figures(traj, out)
+    print(
+        f"simulated {args.t_final:g} s in {traj.meta['wall_time']:.1f} s "
+        f"({traj.meta['n_rhs']} right-hand-side evaluations)"
+    )
+    from snake_control.metrics import summary_lines
+
+    print("\n".join(summary_lines(summary)))
+    print(f"wrote {traj_path}, {summary_path} and {', '.join(p.name for p in figures)}")
+    return 0
+
+
+def add_parser(sub) -> None:
+    """Add ``simulate`` to the subparsers ``sub``."""
+    p = add_command(
+        sub,
+        "simulate",
+        "run the path-following controller; write trajectory, figures and summary",
+        "Simulate the closed loop of a snake under the paper's path-following controller.",
+        _EPILOG,
+        run,
+    )
+    add_snake_source(p, required=True)
+    add_options(p, CONTROLLER_OPTIONS + RUN_OPTIONS + SOLVER_OPTIONS)
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")

@@ -1,0 +1,69 @@
+"""``snake-pin sweep``: run a parameter sweep described by a TOML file; one CSV table."""
+
+from __future__ import annotations
+
+import argparse
+
+from .common import PROG, add_command, count
+
+__all__ = ["add_parser", "run"]
+
+_EPILOG = f"""\
+The TOML file has [sweep] (name, description), [base] (parameters shared by all
+runs: any field of snake_control.experiments.RunSpec, or alpha_deg, delta_deg,
+theta_n0_deg), [grid] (axes: lists of values; "k_theta_p,k_theta_d" sets both
+together) and [[runs]] (explicit runs). Finished runs are appended to
+OUT/<name>.csv as they end; running again skips them unless --no-resume.
+Exit status 1 if a run failed (its row records why).
+
+examples:
+  {PROG} sweep examples/sweeps/small.toml --out sweeps/
+  {PROG} sweep examples/sweeps/head_gain.toml --out sweeps/ --workers 2
+"""
+
+
+def _workers(text: str) -> int:
+    value = count(text)
+    if not (value >= 1):
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text!r}")
+    return value
+
+
+def run(args) -> int:
+    """Run the sweep (snake_control.experiments.run_sweep_file); its exit status."""
+    from snake_control.experiments import run_sweep_file
+
+    return run_sweep_file(
+        args.sweep,
+        args.out,
+        workers=args.workers,
+        executor=args.executor,
+        resume=not args.no_resume,
+        quiet=args.quiet,
+    )
+
+
+def add_parser(sub) -> None:
+    """Add ``sweep`` to the subparsers ``sub``."""
+    p = add_command(
+        sub,
+        "sweep",
+        "run a parameter sweep described by a TOML file; write one CSV table",
+        "Run many closed loops (a grid or a list over gains, gait, design, initial state, "
+        "duration) sequentially, on local worker processes or on a Dask cluster, and "
+        "write one row per run to a CSV table.",
+        _EPILOG,
+        run,
+    )
+    p.add_argument("sweep", metavar="FILE.toml", help="the sweep description")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument(
+        "--workers", type=_workers, default=1, metavar="N", help="worker processes (default 1)"
+    )
+    p.add_argument(
+        "--executor",
+        choices=("sequential", "processes", "dask"),
+        help="default: sequential for 1 worker, processes otherwise",
+    )
+    p.add_argument("--no-resume", action="store_true", help="rerun finished runs too")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or summary table")

@@ -1,0 +1,188 @@
+"""``snake-pin urdf``: write the URDF of a shipped design or of a design given on the line.
+
+Every problem with the options (a missing or contradictory option, a value the
+design refuses) is a usage error: exit status 2.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ..design import SnakeDesign
+from ..designs import SHIPPED_DESIGNS, get_design
+from ..errors import DesignError
+from ..urdf import urdf_string
+from .common import (
+    MAX_LINKS,
+    PROG,
+    add_command,
+    design_name,
+    n_links,
+    per_link,
+    positive,
+    shipped_list,
+    table,
+    usage_error,
+)
+
+__all__ = ["add_parser", "run"]
+
+_DESIGN_OPTIONS = ("n_links", "link_length", "link_mass", "link_inertia", "c_t", "c_n", "name")
+_DESIGN_OPTIONS += ("visual", "link_width")
+
+_EPILOG = f"""\
+Per-link options take one number (every link) or a comma-separated list with one
+number per link, tail (link 1) first. Write negative values as --opt=-X. At most
+{MAX_LINKS:,} links.
+
+examples:
+  {PROG} urdf --list
+  {PROG} urdf --design paper -o paper.urdf
+  {PROG} urdf --n-links 6 --link-length 0.14 --link-mass 0.3 --link-inertia 0.0016 \\
+      --c-t 1 --c-n 10 --name mysnake -o mysnake.urdf
+  {PROG} urdf --link-length 0.1,0.12,0.14 --link-mass 0.2,0.3,0.4 --link-inertia 0.001 \\
+      --name three > three.urdf      # --n-links inferred from the lists
+"""
+
+
+def _option(field: str) -> str:
+    return "--" + field.replace("_", "-")
+
+
+def _reason(exc: DesignError) -> str:
+    text = str(exc)
+    head = f"invalid {exc.field}={exc.value!r}: "
+    return text[len(head) :] if text.startswith(head) else text
+
+
+def _command_line_design(args) -> SnakeDesign:
+    required = ("link_length", "link_mass", "link_inertia")
+    missing = [_option(f) for f in required if getattr(args, f) is None]
+    if missing:
+        usage_error(
+            args,
+            f"a design on the command line needs {', '.join(missing)} (or use --design NAME; "
+            f"shipped: {shipped_list()})",
+        )
+    n = args.n_links
+    if n is None:
+        lengths = {
+            len(v)
+            for v in (getattr(args, f) for f in required + ("c_t", "c_n"))
+            if isinstance(v, tuple)
+        }
+        if not lengths:
+            usage_error(args, "give --n-links N (every per-link option is one number)")
+        if len(lengths) != 1:
+            usage_error(
+                args,
+                "give --n-links N (the per-link lists have different lengths: "
+                f"{', '.join(str(k) for k in sorted(lengths))})",
+            )
+        n = lengths.pop()
+    params = {f: getattr(args, f) for f in _DESIGN_OPTIONS if getattr(args, f) is not None}
+    params["n_links"] = n
+    try:
+        return SnakeDesign(**params)
+    except DesignError as exc:
+        value = exc.value
+        if isinstance(value, tuple):
+            value = ",".join(f"{v:g}" for v in value)
+        usage_error(args, f"{_option(exc.field)}: {_reason(exc)}, got {value}")
+
+
+def _list_designs() -> str:
+    rows = [("name", "links", "length [m]", "mass [kg]", "uniform", "robot name")]
+    for key in sorted(SHIPPED_DESIGNS):
+        d = SHIPPED_DESIGNS[key]
+        rows.append(
+            (
+                key,
+                str(d.n_links),
+                f"{d.total_length:.4g}",
+                f"{d.total_mass:.4g}",
+                "yes" if d.is_uniform else "no",
+                d.name,
+            )
+        )
+    return table(rows)
+
+
+def run(args) -> int:
+    """Write the URDF (or list the designs); 0 on success."""
+    if args.list:
+        print(_list_designs())
+        return 0
+    custom = [_option(f) for f in _DESIGN_OPTIONS if getattr(args, f) is not None]
+    if args.design is not None:
+        if custom:
+            usage_error(args, f"--design cannot be combined with {', '.join(custom)}")
+        design = get_design(args.design)
+    elif custom:
+        design = _command_line_design(args)
+    else:
+        usage_error(
+            args,
+            f"give --design NAME (shipped: {shipped_list()}) or a design with --n-links, "
+            "--link-length, --link-mass and --link-inertia (or --list)",
+        )
+    text = urdf_string(design)
+    if args.output is None:
+        sys.stdout.write(text)
+        return 0
+    Path(args.output).write_text(text, encoding="utf-8")
+    print(
+        f"wrote {args.output} ({design.name}: {design.n_links} links, "
+        f"{design.total_mass:.4g} kg, {design.total_length:.4g} m)"
+    )
+    return 0
+
+
+def add_parser(sub) -> None:
+    """Add ``urdf`` to the subparsers ``sub``."""
+    p = add_command(
+        sub,
+        "urdf",
+        "write the URDF of a shipped design or of a design given on the command line",
+        "Write the URDF (with its <viscous_friction> elements) of a shipped design or of a "
+        "design given on the command line, to FILE or to standard output.",
+        _EPILOG,
+        run,
+    )
+    p.add_argument("--list", action="store_true", help="list the shipped designs and exit")
+    p.add_argument(
+        "--design", type=design_name, metavar="NAME", help=f"a shipped design ({shipped_list()})"
+    )
+    p.add_argument("-o", "--output", metavar="FILE", help="output file (default: standard output)")
+    g = p.add_argument_group("a design on the command line (instead of --design)")
+    g.add_argument(
+        "--n-links",
+        type=n_links,
+        metavar="N",
+        help=f"number of links, 2 <= N <= {MAX_LINKS:,} (default: from the lists)",
+    )
+    g.add_argument("--link-length", type=per_link, metavar="L", help="link length(s) 2l [m] > 0")
+    g.add_argument("--link-mass", type=per_link, metavar="M", help="link mass(es) [kg] > 0")
+    g.add_argument(
+        "--link-inertia",
+        type=per_link,
+        metavar="J",
+        help="link moment(s) of inertia about the CM, normal to the plane [kg m^2] > 0",
+    )
+    g.add_argument(
+        "--c-t", type=per_link, metavar="C", help="tangential friction [N s/m] >= 0 (default 1)"
+    )
+    g.add_argument(
+        "--c-n", type=per_link, metavar="C", help="normal friction [N s/m] >= 0 (default 10)"
+    )
+    g.add_argument("--name", help="robot name in the URDF (default: snake)")
+    g.add_argument(
+        "--visual", choices=("box", "capsule"), help="visual shape of the links (default: box)"
+    )
+    g.add_argument(
+        "--link-width",
+        type=positive,
+        metavar="W",
+        help="width of the visual shapes [m] (default: 0.3 x the shortest link)",
+    )
