@@ -94,6 +94,7 @@ def _erd(rel: str) -> Path:
 
 UR5 = "/ur_description/urdf/ur5_robot.urdf"
 PENDULUM = "/double_pendulum_description/urdf/double_pendulum.urdf"
+ERD_PENDULUM = "erd:double_pendulum"  # the same file, by name
 
 
 def _sigint_run(out: Path) -> Run:
@@ -145,7 +146,7 @@ def runs(tmp_path_factory, files):
     """Start the subprocess commands of this module in parallel; ``{name: Run or tuple}``."""
     out = tmp_path_factory.mktemp("cli_out")
     t6 = out / "tapered6"
-    ur5, pendulum = _erd(UR5), _erd(PENDULUM)
+    ur5 = _erd(UR5)
     mine = out / "mine.urdf"
     design = ["--link-length", "0.1,0.12,0.14", "--link-mass", "0.2,0.3,0.4"]
     design += ["--link-inertia", 0.0016, "--c-t", "0.5,1,1.5", "--c-n", 10, "--name", "mysnake"]
@@ -162,12 +163,15 @@ def runs(tmp_path_factory, files):
             cli("info", mine, "--json"),
         ),
         "info_paper_json": lambda: cli("info", REPO / "urdf" / "paper.urdf", "--json"),
-        "info_pendulum": lambda: cli("info", pendulum, "--c-t", 1, "--c-n", 1, "--json"),
+        # the README's line, by name: the file is example-robot-data's
+        "info_pendulum": lambda: cli(
+            "info", "erd:double_pendulum", "--c-t", 1, "--c-n", 1, "--json"
+        ),
         "help": lambda: cli("--help"),
         "console_script": _console_script,
         # errors of each kind, as the shell sees them
         "info_ur5": lambda: cli("info", ur5),
-        "no_friction": lambda: cli("info", pendulum),
+        "no_friction": lambda: cli("info", ERD_PENDULUM),
         "show_corrupt": lambda: cli("show", files / "corrupt.npz", "--html", out / "b.html"),
         "not_a_number": lambda: cli(
             "urdf", "--n-links", 3, "--link-length", 0.1, "--link-mass", "heavy"
@@ -336,6 +340,7 @@ def test_info_of_the_double_pendulum_with_friction(runs):
     assert data["n_joints"] == 2
     assert {link["c_t_N_s_per_m"] for link in data["links"]} == {1.0}
     assert data["sum_beta_straight"] < 0
+    assert data["source"] == str(_erd(PENDULUM).resolve())
 
 
 # ----------------------------------------------------------------------------
@@ -381,6 +386,18 @@ ERRORS = {
         ("nosuch", "paper, tapered6, uniform10"),
     ),
     "unknown_info_target": (["info", "nosuch"], 1, ("nosuch", "paper, tapered6, uniform10")),
+    "unknown_erd": (["info", "erd:nosuch"], 1, ("erd:nosuch", "erd:double_pendulum")),
+    "unknown_erd_simulate": (
+        ["simulate", "--urdf", "erd:nosuch", "--out", "{out}/never"],
+        1,
+        ("erd:nosuch", "erd:ur5"),
+    ),
+    "scalars_without_n_links": (_design("--link-mass", 1), 2, ("--n-links", "one number")),
+    "friction_for_a_design_show": (
+        ["show", "{files}/custom.npz", "--design", "paper", "--c-n", 1, "--html", "{out}/g.html"],
+        2,
+        ("--c-n", "URDF"),
+    ),
     "list_length": (
         _design("--n-links", 4, "--link-mass", "0.2,0.3"),
         2,
@@ -630,3 +647,163 @@ def test_sweep_errors_are_one_line(capsys, tmp_path):
     assert_one_line_error(run, 1, "missing.toml")
     run = in_process(capsys, "sweep", bad, "--out", tmp_path, "--workers", "0")
     assert run.returncode == 2
+
+
+# ----------------------------------------------------------------------------
+# show: the live viewer's waits and its meshcat server
+# ----------------------------------------------------------------------------
+def _children(pid: int) -> list[int]:
+    """Child processes of ``pid`` (Linux /proc)."""
+    kids = []
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        text = (task / "children").read_text()
+        kids += [int(k) for k in text.split()]
+    return kids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return False
+    return "\nState:\tZ" not in status  # a zombie is dead
+
+
+def _port_open(url: str) -> bool:
+    import socket
+    from urllib.parse import urlparse
+
+    u = urlparse(url)
+    with socket.socket() as s:
+        s.settimeout(2.0)
+        return s.connect_ex((u.hostname, u.port)) == 0
+
+
+def _start_viewer(tmp_path, *extra, stdin=subprocess.DEVNULL):
+    """Start ``show`` with a live viewer; return (process, server pid, viewer URL)."""
+    pytest.importorskip("meshcat")
+    if not Path("/proc/self/task").is_dir():
+        pytest.skip("needs Linux /proc")
+    paper = snake_pin.load("paper")
+    npz = _replay_of(tmp_path, paper.source, paper.link_names, 4)
+    proc = subprocess.Popen(
+        CLI + ["show", str(npz), *map(str, extra)],
+        stdin=stdin,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=REPO,
+        env=dict(os.environ, PYTHONUNBUFFERED="1"),
+    )
+    seen = []
+    while not (seen and seen[-1].startswith("meshcat viewer: open http")):
+        seen.append(proc.stdout.readline())  # meshcat prints its own lines first
+        if not seen[-1] or len(seen) > 10:
+            proc.kill()
+            pytest.fail("no viewer URL: " + "".join(seen) + proc.communicate()[1])
+    url = seen[-1].split()[3]
+    (server,) = _children(proc.pid)
+    assert _alive(server) and _port_open(url)
+    return proc, server, url
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGHUP"])
+def test_show_closes_its_meshcat_server_on_sigterm_and_sighup(tmp_path, sig):
+    proc, server, url = _start_viewer(tmp_path, "--wait", 60)
+    proc.send_signal(getattr(signal, sig))
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + getattr(signal, sig), stderr
+    assert "Traceback" not in stderr
+    assert stderr.strip().splitlines()[-1] == f"snake-pin: terminated by {sig}"
+    deadline = time.monotonic() + 10
+    while _alive(server) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _alive(server), "the meshcat server outlived the command"
+    assert not _port_open(url), "the viewer's port is still open"
+
+
+def test_show_on_a_terminal_says_what_enter_does(tmp_path):
+    import pty
+
+    master, slave = pty.openpty()
+    try:
+        proc, server, url = _start_viewer(tmp_path, "--speed", 10, stdin=slave)
+        prompt = proc.stdout.readline()
+        assert "press Enter to start the replay" in prompt and "Ctrl-C" in prompt
+        os.write(master, b"\n")
+        lines = [proc.stdout.readline() for _ in range(2)]
+        assert lines[0].startswith("replaying shipped design"), lines
+        assert lines[1].strip() == (
+            "replay finished; press Enter to close the viewer (Ctrl-C also works)"
+        )
+        assert proc.poll() is None  # waiting for Enter
+        os.write(master, b"\n")
+        proc.communicate(timeout=60)
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert proc.returncode == 0
+    assert not _alive(server) and not _port_open(url)
+    assert "press Enter to continue" not in (lines[0] + lines[1])
+
+
+# ----------------------------------------------------------------------------
+# the option tables
+# ----------------------------------------------------------------------------
+def test_every_table_option_is_in_simulate_help_with_unit_and_default(capsys):
+    from snake_pin.cli.options import CONTROLLER_OPTIONS, RUN_OPTIONS, SOLVER_OPTIONS
+
+    text = " ".join(in_process(capsys, "simulate", "--help").stdout.split())
+    for o in CONTROLLER_OPTIONS + RUN_OPTIONS + SOLVER_OPTIONS:
+        assert o.flag in text, o.flag
+        assert (f"[{o.unit}]" if o.unit else "(default") in text.split(o.flag, 2)[-1][:300]
+
+
+def test_table_defaults_units_and_solver_list_come_from_their_sources():
+    from snake_control import scenario
+    from snake_pin.cli import build_parser
+    from snake_pin.cli.options import CONTROLLER_OPTIONS, SOLVER_OPTIONS, values
+    from snake_pin.simulation import _METHODS, DEFAULT_RTOL
+
+    args = build_parser().parse_args(["simulate", "--design", "paper", "--out", "x"])
+    c = values(args, CONTROLLER_OPTIONS)
+    assert c["alpha"] == pytest.approx(scenario.ALPHA)
+    assert c["delta"] == pytest.approx(scenario.DELTA)
+    assert c["k_theta_p"] == scenario.K_THETA_P and c["look_ahead"] == scenario.LOOK_AHEAD
+    assert values(args, SOLVER_OPTIONS)["rtol"] == DEFAULT_RTOL
+    args = build_parser().parse_args(
+        ["simulate", "--design", "paper", "--out", "x", "--alpha", "10", "--method", "RK23"]
+    )
+    assert values(args, CONTROLLER_OPTIONS)["alpha"] == pytest.approx(np.radians(10))
+    (method,) = (o for o in SOLVER_OPTIONS if o.flag == "--method")
+    assert method.choices == tuple(_METHODS)
+    assert values(args, SOLVER_OPTIONS)["method"] == "RK23"
+
+
+def test_simulate_an_erd_urdf_by_name(capsys, tmp_path):
+    run = in_process(
+        capsys,
+        "simulate",
+        "--urdf",
+        "erd:double_pendulum",
+        "--c-t",
+        1,
+        "--c-n",
+        10,
+        "--t-final",
+        1,
+        "--no-progress",
+        "--out",
+        tmp_path,
+    )
+    assert run.returncode == 0, str(run)
+    traj = snake_pin.Trajectory.load(tmp_path / "trajectory.npz")
+    assert traj.n_links == 3
+    assert traj.meta["snake"]["source"].endswith("double_pendulum.urdf")
+
+
+def test_readme_command_lines_use_files_that_exist_or_erd_names():
+    """Issue 12: no README command names a URDF that neither the repo nor a prior line makes."""
+    text = (REPO / "README.md").read_text(encoding="utf-8")
+    assert "snake-pin info erd:double_pendulum --c-t 1 --c-n 1" in text
+    assert "double_pendulum.urdf" not in text
