@@ -148,8 +148,8 @@ class TrajectoryMeta:
 
     Attributes:
         plant: The plant's record: ``n_links``, ``link_names``, ``source`` and either
-            ``design`` (the :class:`SnakeDesign` fields) or ``urdf_text`` and
-            ``urdf_path`` (the URDF that was loaded, and where from).
+            ``design`` (the :class:`SnakeDesign` fields) or ``urdf_text``, ``urdf_path``
+            and ``head`` (the URDF that was loaded, where from, which end is the head).
         environment: The plant's environment (``Environment.describe()``).
         controller: The controller's description (its ``describe()``).
         solver: method, rtol, atol, max_step, jac_reuse.
@@ -204,13 +204,17 @@ class TrajectoryMeta:
         if "design" in self.plant:
             design = SnakeDesign(**self.plant["design"])
             return Snake.from_design(design, environment=env)
+        head = str(self.plant.get("head", "tip"))
         if "urdf_text" in self.plant:
             return Snake.from_urdf_text(
                 self.plant["urdf_text"],
                 source=str(self.plant.get("urdf_path", "<string>")),
-                head=str(self.plant.get("head", "tip")),
+                head=head,
                 environment=env,
             )
+        if "urdf_path" in self.plant:  # a record without the text: the file, if still there
+            kwargs = {} if env is not None else {"c_t": 0.0, "c_n": 0.0}
+            return Snake.from_urdf(self.plant["urdf_path"], head=head, environment=env, **kwargs)
         raise SnakePinError("the trajectory records neither a design nor a URDF of its plant")
 
 

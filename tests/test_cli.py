@@ -130,7 +130,7 @@ def files(tmp_path_factory):
         x=x,
         xdot=np.zeros_like(x),
         z=np.zeros((t.size, 0)),
-        meta={"snake": {"source": "<design custom>"}},
+        meta=snake_pin.TrajectoryMeta(plant={"source": "<design custom>"}),
     )
     traj.save(d / "custom.npz")
     return d
@@ -468,7 +468,7 @@ ERRORS = {
     "show_without_inferable_design": (
         ["show", "{files}/custom.npz", "--html", "{out}/d.html"],
         1,
-        ("'custom'", "--design", "--urdf"),
+        ("'<design custom>'", "--design", "--urdf"),
     ),
     "show_with_a_design_of_another_size": (
         ["show", "{files}/custom.npz", "--design", "tapered6", "--html", "{out}/f.html"],
@@ -508,7 +508,7 @@ def test_simulate_tapered6_writes_trajectory_figures_and_a_sane_summary(runs):
     run = runs["simulate"][0]
     assert run.returncode == 0, str(run)
     assert "Traceback" not in run.stderr
-    assert "100.0%" in run.stderr  # the progress bar
+    assert "100%" in run.stderr and "5.0/5 s" in run.stderr  # the progress bar (tqdm)
     out = runs["out"] / "tapered6"
     for name in ("trajectory.npz", "summary.json") + FIGURES:
         assert (out / name).stat().st_size > 0, name
@@ -554,8 +554,9 @@ def test_show_html_exports_the_animation(runs):
     assert "tapered6" in run.stdout  # the snake was inferred from the trajectory
 
 
-def _replay_of(tmp_path, source: str, link_names, n_links: int) -> Path:
-    """A short synthetic trajectory whose meta says it was simulated with ``source``."""
+def _replay_of(tmp_path, source, link_names, n_links: int, head: str = "tip") -> Path:
+    """A short synthetic trajectory whose meta says it was simulated with ``source``: a URDF
+    path, or a Snake (whose own record is used)."""
     t = np.linspace(0.0, 1.0, 11)
     x = np.zeros((t.size, n_links + 2))
     x[:, n_links] = 0.1 * t  # p_x [m]
@@ -564,7 +565,16 @@ def _replay_of(tmp_path, source: str, link_names, n_links: int) -> Path:
         x=x,
         xdot=np.zeros_like(x),
         z=np.zeros((t.size, 0)),
-        meta={"snake": {"source": source, "link_names": list(link_names)}},
+        meta=snake_pin.TrajectoryMeta(
+            plant=snake_pin.simulation.plant_record(source)
+            if isinstance(source, snake_pin.Snake)
+            else {
+                "source": source,
+                "urdf_path": source,
+                "head": head,
+                "link_names": list(link_names),
+            }
+        ),
     )
     return traj.save(tmp_path / "run.npz")
 
@@ -573,7 +583,7 @@ def _replay_of(tmp_path, source: str, link_names, n_links: int) -> Path:
 def test_show_infers_the_urdf_a_trajectory_was_simulated_with(capsys, tmp_path, head):
     urdf = snake_pin.write_urdf(snake_pin.PAPER_DESIGN, tmp_path / "mine.urdf")
     names = snake_pin.Snake.from_urdf(urdf, head=head).link_names
-    npz = _replay_of(tmp_path, str(urdf), names, 4)
+    npz = _replay_of(tmp_path, str(urdf), names, 4, head=head)
     run = in_process(capsys, "show", npz, "--html", tmp_path / "r.html")
     assert run.returncode == 0, str(run)
     assert str(urdf) in run.stdout
@@ -685,7 +695,7 @@ def _start_viewer(tmp_path, *extra, stdin=subprocess.DEVNULL):
     if not Path("/proc/self/task").is_dir():
         pytest.skip("needs Linux /proc")
     paper = snake_pin.load("paper")
-    npz = _replay_of(tmp_path, paper.source, paper.link_names, 4)
+    npz = _replay_of(tmp_path, paper, paper.link_names, 4)
     proc = subprocess.Popen(
         CLI + ["show", str(npz), *map(str, extra)],
         stdin=stdin,
@@ -732,7 +742,7 @@ def test_show_on_a_terminal_says_what_enter_does(tmp_path):
         assert "press Enter to start the replay" in prompt and "Ctrl-C" in prompt
         os.write(master, b"\n")
         lines = [proc.stdout.readline() for _ in range(2)]
-        assert lines[0].startswith("replaying shipped design"), lines
+        assert lines[0].startswith("replaying design"), lines
         assert lines[1].strip() == (
             "replay finished; press Enter to close the viewer (Ctrl-C also works)"
         )
@@ -799,7 +809,8 @@ def test_simulate_an_erd_urdf_by_name(capsys, tmp_path):
     assert run.returncode == 0, str(run)
     traj = snake_pin.Trajectory.load(tmp_path / "trajectory.npz")
     assert traj.n_links == 3
-    assert traj.meta["snake"]["source"].endswith("double_pendulum.urdf")
+    assert traj.meta.plant["source"].endswith("double_pendulum.urdf")
+    assert "robot" in traj.meta.plant["urdf_text"]  # the URDF itself travels with the run
 
 
 def test_readme_command_lines_use_files_that_exist_or_erd_names():

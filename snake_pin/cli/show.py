@@ -7,7 +7,6 @@ Ctrl-C) close it before the command exits, so no server outlives the command.
 from __future__ import annotations
 
 import argparse
-import re
 import select
 import sys
 import time
@@ -16,16 +15,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..designs import SHIPPED_DESIGNS
 from ..dynamics import Snake
-from ..errors import CLIError, FrictionError, MeshError
+from ..errors import CLIError, MeshError, SnakePinError
 from .common import (
     MAX_FRAMES,
     MAX_WAIT,
     PROG,
     add_command,
     add_snake_source,
-    check_urdf_file,
     exit_on_signals,
     load_snake,
     nonnegative,
@@ -75,43 +72,29 @@ def _load_trajectory(path: str):
 
 
 def _infer_snake(traj, path: str) -> tuple[Snake, str]:
-    """The snake a trajectory was simulated with, from its meta (or CLIError)."""
-    meta = traj.meta if isinstance(traj.meta, dict) else {}
-    snake_meta = meta.get("snake") if isinstance(meta.get("snake"), dict) else {}
-    source = snake_meta.get("source")
-    names = snake_meta.get("link_names")
+    """The plant a trajectory was simulated with, rebuilt from its meta (or CLIError)."""
     ask = f"pass --design NAME (shipped: {shipped_list()}) or --urdf PATH"
-    if not isinstance(source, str):
-        raise CLIError(f"{path} does not say which snake it was simulated with; {ask}")
-    match = re.fullmatch(r"<design (.+)>", source)
-    if match:
-        for design in SHIPPED_DESIGNS.values():
-            if design.name == match.group(1):
-                return Snake.from_design(design), f"shipped design {match.group(1)}"
-        raise CLIError(
-            f"{path} was simulated with the design {match.group(1)!r}, which is not shipped; {ask}"
-        )
-    if not Path(source).is_file():
-        raise CLIError(f"{path} was simulated with the URDF {source}, which is not found; {ask}")
-    check_urdf_file(source)
-    for head in ("tip", "root"):
-        try:
-            snake = Snake.from_urdf(source, head=head)
-        except FrictionError:  # friction does not matter for a replay
-            snake = Snake.from_urdf(source, c_t=0.0, c_n=0.0, head=head)
-        if names is None or list(snake.link_names) == list(names):
-            return snake, source
-    raise CLIError(f"the links of {source} no longer match those in {path}; {ask}")
+    plant = traj.meta.plant
+    if not {"design", "urdf_text", "urdf_path"} & set(plant):
+        source = plant.get("source")
+        said = f" (it names {source!r} only)" if source else ""
+        raise CLIError(f"{path} does not record the snake it was simulated with{said}; {ask}")
+    try:
+        snake = traj.meta.rebuild_plant()
+    except SnakePinError as exc:
+        raise CLIError(f"{path}: cannot rebuild its snake ({exc}); {ask}") from None
+    if "design" in plant:
+        return snake, f"design {snake.design.name if snake.design else '?'}"
+    return snake, str(plant.get("source", "the recorded snake"))
 
 
 def _path_line(traj):
     """(point, direction, length) of the guidance path, covering the CM motion [m]."""
-    guidance = traj.meta.get("controller", {}).get("guidance", {}) if traj.meta else {}
+    guidance = traj.meta.controller.get("guidance", {})
     point = np.asarray(guidance.get("point", (0.0, 0.0)), dtype=float)
     direction = np.asarray(guidance.get("direction", (1.0, 0.0)), dtype=float)
     direction = direction / np.linalg.norm(direction)
-    n = traj.n_links
-    p = traj.x[:, n : n + 2]  # x = [q_1..q_{N-1}, theta_N, p_x, p_y]
+    p = traj.p
     along = (p - point) @ direction
     lo, hi = float(along.min()) - 2.0, float(along.max()) + 2.0
     centre = point + 0.5 * (lo + hi) * direction

@@ -6,6 +6,7 @@ The only module of ``snake_pin`` that builds a ``snake_control`` controller
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import json
 import math
@@ -15,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CLIError, OptionalDependencyError
+from ..io import atomic_write_text
 from .common import MAX_SAMPLES, PROG, add_command, add_snake_source, load_snake, usage_error
 from .options import CONTROLLER_OPTIONS, RUN_OPTIONS, SOLVER_OPTIONS, add_options, values
 
@@ -83,7 +85,7 @@ def closed_loop(control, snake, args, x0, xdot0):
 
     c = values(args, CONTROLLER_OPTIONS)
     controller = control.PathFollowingController(
-        snake.n_links,
+        snake,  # the controller's model; the plant below is the same robot
         gait=control.LateralUndulation(alpha=c["alpha"], omega=c["omega"], delta=c["delta"]),
         tracking=control.JointTracking(k_p=c["k_p"], k_d=c["k_d"]),
         heading=control.HeadingController(k_theta_p=c["k_theta_p"], k_theta_d=c["k_theta_d"]),
@@ -134,22 +136,23 @@ def run(args) -> int:
         if not args.no_progress:
             sys.stderr.write("\n")
         raise
-    traj.meta["initial_state"] = {
+    initial = {
         "theta_n_rad": args.theta0,
         "p_m": list(args.p0),
         "x0": x0.tolist(),
         "xdot0": xdot0.tolist(),
     }
+    traj.meta = dataclasses.replace(traj.meta, extra={**traj.meta.extra, "initial_state": initial})
     traj_path = traj.save(out / "trajectory.npz")
     summary = run_summary(traj, controller)
     summary_path = out / "summary.json"
-    summary_path.write_text(
-        json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n", encoding="utf-8"
+    atomic_write_text(
+        summary_path, json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n"
     )
     figures = plot_paper_figures(traj, out)
     print(
-        f"simulated {args.t_final:g} s in {traj.meta['wall_time']:.1f} s "
-        f"({traj.meta['n_rhs']} right-hand-side evaluations)"
+        f"simulated {args.t_final:g} s: integration {traj.meta.wall_time:.2f} s "
+        f"({traj.meta.n_rhs} right-hand-side evaluations)"
     )
     from snake_control.metrics import summary_lines
 

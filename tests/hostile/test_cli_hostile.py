@@ -73,7 +73,8 @@ def files(tmp_path_factory):
     d = tmp_path_factory.mktemp("hostile_inputs")
     t = np.linspace(0.0, 1.0, 11)
     x = np.zeros((t.size, 6))
-    meta = {"snake": {"source": snake_pin.load("paper").source}}
+    paper = snake_pin.load("paper")
+    meta = snake_pin.simulation.TrajectoryMeta(plant=snake_pin.simulation.plant_record(paper))
     snake_pin.Trajectory(t, x, np.zeros_like(x), np.zeros((t.size, 0)), meta=meta).save(
         d / "paper.npz"
     )
