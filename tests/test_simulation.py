@@ -63,7 +63,8 @@ def test_trajectory_round_trip(tmp_path):
     np.testing.assert_allclose(
         rebuilt.forward_dynamics(traj.x[3], traj.xdot[3], np.full(3, 1e-3)),
         snake.forward_dynamics(traj.x[3], traj.xdot[3], np.full(3, 1e-3)),
-        rtol=0, atol=0,
+        rtol=0,
+        atol=0,
     )
 
 
