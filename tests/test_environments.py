@@ -127,25 +127,35 @@ def as_reference(env: Environment):
     raise TypeError(env)
 
 
-def reference(design: SnakeDesign) -> ReferenceSnake:
+def reference(design: SnakeDesign, reverse: bool = False) -> ReferenceSnake:
     arrays = [np.asarray(getattr(design, k), dtype=float)
               for k in ("link_length", "link_mass", "link_inertia", "c_t", "c_n")]  # fmt: skip
-    return ReferenceSnake(*arrays)
+    return ReferenceSnake(*[a[::-1] if reverse else a for a in arrays])
+
+
+#: the designs, and tapered6 loaded from its URDF with the URDF root as the head
+PLANTS = (*DESIGNS, "tapered6_urdf_head_root")
 
 
 @pytest.fixture(scope="module")
-def plants():
-    """(design, env) -> (Snake, ReferenceSnake, reference law); the robots are built once."""
-    robots = {name: Snake.from_design(d) for name, d in DESIGNS.items()}
+def plants(tmp_path_factory):
+    """(plant, env) -> (Snake, ReferenceSnake, reference law); the robots are built once."""
+    robots = {name: (Snake.from_design(d), reference(d)) for name, d in DESIGNS.items()}
+    path = tmp_path_factory.mktemp("urdf") / "tapered6.urdf"
+    path.write_text(snake_pin.urdf_string(DESIGNS["tapered6"]))
+    # the URDF root (the design's tail) is the head: the links, tail first, are reversed
+    robots["tapered6_urdf_head_root"] = (
+        Snake.from_urdf(path, head="root"),
+        reference(DESIGNS["tapered6"], reverse=True),
+    )
     cache = {}
 
-    def get(design_name, env_name):
-        key = design_name, env_name
+    def get(plant_name, env_name):
+        key = plant_name, env_name
         if key not in cache:
-            base = robots[design_name]
+            base, ref = robots[plant_name]
             env = environments(base.n_links)[env_name]
-            cache[key] = (base.with_environment(env), reference(DESIGNS[design_name]),
-                          as_reference(env))  # fmt: skip
+            cache[key] = base.with_environment(env), ref, as_reference(env)
         return cache[key]
 
     return get
@@ -172,9 +182,9 @@ def energy(snake: Snake, x, xdot) -> float:
 
 # ------------------------------------------------------------------ against the reference
 @pytest.mark.parametrize("env_name", ENV_NAMES)
-@pytest.mark.parametrize("design_name", DESIGNS)
-def test_dynamics_equal_the_reference(design_name, env_name, plants, rng, random_state):
-    snake, ref, law = plants(design_name, env_name)
+@pytest.mark.parametrize("plant_name", PLANTS)
+def test_dynamics_equal_the_reference(plant_name, env_name, plants, rng, random_state):
+    snake, ref, law = plants(plant_name, env_name)
     k = snake.n_joints
     for _ in range(N_STATES):
         x, xdot = random_state(rng, snake.n_links)
