@@ -306,13 +306,14 @@ def test_partial_linearization(name, snakes, rng, random_state):
 def test_solve_spd_equals_numpy(n, rng):
     for _ in range(5):
         B = rng.normal(size=(n, n))
-        A = B @ B.T + 0.1 * np.eye(n)
+        A = B @ B.T / n + np.eye(n)  # SPD, cond(A) of order 5
         b = rng.normal(size=n)
-        expected = np.linalg.solve(A, b)
-        # relative to the conditioning: Cholesky is backward stable
-        close(kernels.solve_spd(A, b), expected, tol=TOL * max(1.0, np.linalg.cond(A)),
-              what="solve_spd vs numpy (x cond(A))")  # fmt: skip
-        close(A @ kernels.solve_spd(A, b), b, what="solve_spd residual A x - b")
+        close(kernels.solve_spd(A, b), np.linalg.solve(A, b), what="solve_spd vs numpy")
+        # badly conditioned (cond up to ~1e8): the backward error stays at rounding
+        A = B @ B.T + 1e-6 * np.eye(n)
+        x = kernels.solve_spd(A, b)
+        scale = np.abs(A).max() * np.abs(x).max() + np.abs(b).max()
+        close((A @ x - b) / scale, np.zeros(n), what="solve_spd backward error, cond <= 1e8")
 
 
 @pytest.mark.parametrize(
