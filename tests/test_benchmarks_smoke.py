@@ -1,7 +1,7 @@
-"""A fast smoke run of benchmarks/bench.py: it runs and reports finite positive numbers.
+"""A fast smoke run of benchmarks/bench.py: it runs and reports finite numbers.
 
 Timings are never asserted (the machine may be shared); only that the table and the
-JSON have every key with finite positive values.
+JSON have every key, with finite (mostly positive) values.
 """
 
 from __future__ import annotations
@@ -18,39 +18,103 @@ if str(ROOT) not in sys.path:
 from benchmarks import bench  # noqa: E402
 
 COST_KEYS = ("seconds", "seconds_min", "aba_ratio", "aba_ratio_min_over_min", "aba_seconds")
+FIRST_CALL_KEYS = (
+    "subprocess_wall_s",
+    "import_s",
+    "first_forward_dynamics_s",
+    "first_control_s",
+    "in_process_s",
+)
 
 
 def positive(value) -> bool:
     return isinstance(value, (int, float)) and math.isfinite(value) and value > 0
 
 
+def finite(value) -> bool:
+    return isinstance(value, (int, float)) and math.isfinite(value)
+
+
 def test_quick_benchmark_writes_table_and_json(tmp_path, capsys):
     out = tmp_path / "bench.json"
     assert bench.main(["--quick", "--json", str(out), "--t-final", "1.5"]) == 0
     printed = capsys.readouterr().out
-    for text in ("forward_dynamics", "partial_linearization", "closed-loop RHS",
-                 "Reference run", "aba-equivalents", "max CM error vs tight"):  # fmt: skip
+    for text in (
+        "| N  | aba [us] | forward_dynamics [aba] | dynamics_terms [aba] | closed-loop RHS [aba] |",
+        "Per environment",
+        "Reference run",
+        "max CM error vs tight",
+        "Sweep:",
+        "cold numba cache",
+        "simulate --design paper",
+        "read-only NUMBA_CACHE_DIR",
+        "Targets:",
+    ):
         assert text in printed, text
+    for gone in ("scalar", "SCALAR_MAX_LINKS", "factored_linearization", "partial_linearization"):
+        assert gone not in printed, gone
 
     result = json.loads(out.read_text())
     assert result["quick"] is True
     (row,) = result["per_call"]
-    assert row["N"] == 4 and row["path"] in ("scalar", "numpy")
+    assert row["N"] == 4 and row["environment"] == "viscous"
     assert positive(row["aba_seconds"])
-    for name in ("forward_dynamics", "partial_linearization", "rhs"):
+    for name in ("forward_dynamics", "dynamics_terms", "rhs", "rhs_separate_model"):
         for key in COST_KEYS:
             assert positive(row[name][key]), (name, key)
 
+    envs = {(r["environment"], r["N"]): r for r in result["environments"]}
+    assert set(envs) == {("viscous", 4), ("coulomb", 4), ("water_current", 4)}
+    for r in envs.values():
+        for name in ("forward_dynamics", "rhs"):
+            assert positive(r[name]["aba_ratio"]), (r["environment"], name)
+
     (prof,) = result["profile"]
     assert prof["N"] == 4 and positive(prof["rhs_seconds"]) and positive(prof["aba_seconds"])
-    assert all(math.isfinite(p["seconds"]) for p in prof["pieces"].values())
-    for name in ("pin.crba", "pin.nonLinearEffects", "friction (closed form)"):
-        assert positive(prof["pieces"][name]["seconds"]), name
+    assert all(finite(p["seconds"]) for p in prof["pieces"].values())
+    parts = sum(p["seconds"] for p in prof["pieces"].values())
+    assert math.isclose(parts, prof["rhs_seconds"], rel_tol=1e-9)  # the parts add up
+    for name in ("pin.crba", "pin.nonLinearEffects", *bench.KERNELS, "gait.evaluate"):
+        assert positive(prof["details"][name]["seconds"]), name
 
     run = result["reference_run"]
-    for key in ("wall_s", "integration_wall_s", "rhs_evaluations", "evaluations_per_simulated_s",
-                "aba_seconds", "aba_equivalents", "max_cm_error_vs_tight_m"):  # fmt: skip
+    for key in (
+        "wall_s",
+        "integration_wall_s",
+        "rhs_evaluations",
+        "evaluations_per_simulated_s",
+        "aba_seconds",
+        "aba_equivalents",
+        "integration_aba_equivalents",
+        "max_cm_error_vs_tight_m",
+    ):
         assert positive(run[key]), key
     assert run["t_final_s"] == 1.5
     assert run["max_cm_error_vs_tight_m"] < 1e-3
     assert result["defaults"]["method"] == run["solver"]["method"]
+
+    sweep = result["sweep"]
+    assert sweep["n_runs"] == 4 and sweep["t_final_s"] == 2.0 and sweep["n_workers"] == 2
+    for key in ("wall_s", "runs_per_s", "sum_run_wall_s", "median_run_wall_s"):
+        assert positive(sweep[key]), key
+    assert sum(sweep["status_counts"].values()) == 4
+
+    st = result["startup"]
+    for name in ("cold_cache", "warm_cache"):
+        entry = st[name]
+        assert entry["returncode"] == 0 and entry["correct"] is True, (name, entry["stderr"])
+        for key in FIRST_CALL_KEYS:
+            assert positive(entry[key]), (name, key)
+    assert st["cold_cache"]["cache_misses"] > 0  # it compiled: the cache really was cold
+    assert st["warm_cache"]["cache_misses"] == 0
+    # the read-only case and the CLI are reported, whatever they do
+    ro = st["readonly_cache"]
+    assert isinstance(ro["ok"], bool) and isinstance(ro["ran_as"], str)
+    assert isinstance(ro["stderr"], list) and positive(ro["subprocess_wall_s"])
+    cli = st["warm_cli_simulate"]
+    assert isinstance(cli["ok"], bool)
+    assert positive(cli["wall_s"]) if cli["ok"] else isinstance(cli["error"], str)
+
+    assert set(result["targets"]) == set(bench.TARGETS)
+    assert positive(result["targets"]["rhs_aba_ratio_N4"]["value"])
+    assert result["targets"]["rhs_aba_ratio_N64"]["value"] is None  # not measured in --quick
