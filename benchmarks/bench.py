@@ -853,9 +853,23 @@ def main(argv=None) -> int:
     ]
     run["integration_wall_min_s"] = repeats[0]["integration_wall_s"]
     run["tight"] = {**TIGHT, "wall_s": tight_wall, "rhs_evaluations": tight_rhs}
+    n4 = [r for r in rows if r["N"] == 4]
+    if n4:  # how much of the integration is the RHS, at its cost per call measured above
+        rhs_s = n4[0]["rhs"]["seconds"]
+        in_rhs = run["rhs_evaluations"] * rhs_s
+        run["rhs_share_of_integration_estimate"] = in_rhs / run["integration_wall_s"]
+        run["solver_overhead_per_rhs_s_estimate"] = (run["integration_wall_s"] - in_rhs) / run[
+            "rhs_evaluations"
+        ]
     result["reference_run"] = run
     print()
     print(format_run(run, f"Reference run (default solver, median of {len(repeats)})"))
+    if n4:
+        print(
+            f"  at the RHS cost per call measured above ({rhs_s * 1e6:.1f} us), the RHS is "
+            f"~{100 * run['rhs_share_of_integration_estimate']:.0f} % of the integration; the "
+            f"solver adds ~{run['solver_overhead_per_rhs_s_estimate'] * 1e6:.1f} us per evaluation"
+        )
     if len(repeats) > 1:
         print(
             "  integration wall of the repeats: "

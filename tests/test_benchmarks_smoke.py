@@ -90,6 +90,8 @@ def test_quick_benchmark_writes_table_and_json(tmp_path, capsys):
     ):
         assert positive(run[key]), key
     assert run["t_final_s"] == 1.5
+    assert positive(run["rhs_share_of_integration_estimate"])
+    assert finite(run["solver_overhead_per_rhs_s_estimate"])
     assert run["max_cm_error_vs_tight_m"] < 1e-3
     assert result["defaults"]["method"] == run["solver"]["method"]
 
