@@ -210,14 +210,12 @@ class Case:
             ),
             # what the RHS pays after controller.control on the same Snake: a memo hit
             "plant.forward_dynamics (memo hit)": lambda: s.forward_dynamics(x, xdot, tau),
-            "gait.evaluate": lambda: ctrl.gait.evaluate(t, s.n_joints),
-            "guidance.terms": lambda: ctrl.guidance.terms(x[s.layout.p], xdot[s.layout.p]),
         }
         # the compiled kernels, called as Snake.dynamics_terms calls them (this reads the
         # Snake's packed geometry and environment tables: internals, so optional)
         try:
-            geo, tables = s._geometry, s._tables
-            gains, wrap = ctrl._gains, ctrl.heading.wrap
+            geo, tables, buf = s._geometry, s._tables, s._buf
+            params, path, diag = ctrl._params, ctrl._path, ctrl._diag
         except AttributeError as exc:
             print(f"  (profile without the kernel pieces: {exc})")
             return out
@@ -226,21 +224,9 @@ class Case:
         M = np.array(pin.crba(model, data, q, pin.Convention.WORLD))
         kernels.root_velocity(xdot, M, c, sn, geo, v)
         nle = np.array(pin.nonLinearEffects(model, data, q, v))
-        nb, nj = s.n_links + 2, s.n_joints
-        bufs = (
-            np.zeros((nb, nb)),
-            np.zeros(nb),
-            np.zeros((nj, nj)),
-            np.zeros(nj),
-            np.zeros((3, nj)),
-            np.zeros(3),
-        )
-        kernels.dynamics_terms(M, nle, x, xdot, geo, *tables, *bufs)
-        alpha, zeta, coupling, f = bufs[2:]
-        S, dS, ddS = ctrl.gait.evaluate(t, nj)
-        guid = ctrl.guidance.terms(x[s.layout.p], xdot[s.layout.p])
-        law = snake_control_kernels().path_following_law
-        z0, z1 = float(z[0]), float(z[1])
+        buf = buf.copy()
+        kernels.dynamics_terms(M, nle, x, xdot, geo, *tables, buf)
+        law = snake_control_kernels().control_law
         out.update(
             {
                 "pin.crba": lambda: pin.crba(model, data, q, pin.Convention.WORLD),
@@ -248,13 +234,11 @@ class Case:
                 "kernels.root_configuration": lambda: kernels.root_configuration(x, xdot, geo, q),
                 "kernels.root_velocity": lambda: kernels.root_velocity(xdot, M, c, sn, geo, v),
                 "kernels.dynamics_terms": lambda: kernels.dynamics_terms(
-                    M, nle, x, xdot, geo, *tables, *bufs
+                    M, nle, x, xdot, geo, *tables, buf
                 ),
-                "kernels.forward_from_terms": lambda: kernels.forward_from_terms(
-                    alpha, zeta, coupling, f, tau
-                ),
-                "snake_control.kernels.path_following_law": lambda: law(
-                    x, xdot, z0, z1, S, dS, ddS, guid, alpha, zeta, coupling, f, gains, wrap
+                "kernels.forward_from_terms": lambda: kernels.forward_from_terms(buf, tau),
+                "snake_control.kernels.control_law": lambda: law(
+                    t, x, xdot, z, params, *path, buf, diag
                 ),
             }
         )
@@ -311,18 +295,16 @@ def profile(case: Case, rounds: int, target_s: float) -> dict:
             fd_hit - sec["kernels.forward_from_terms"]
         )
         details = {k: sec[k] for k in ("pin.crba", "pin.nonLinearEffects", *KERNELS)}
-        details["snake_control.kernels.path_following_law"] = sec[
-            "snake_control.kernels.path_following_law"
-        ]
+        details["snake_control.kernels.control_law"] = sec["snake_control.kernels.control_law"]
     else:
         parts["Snake.dynamics_terms (Pinocchio + kernels + glue)"] = dt
         parts["plant.forward_dynamics (memo hit)"] = fd_hit
-    parts["controller law (gait, guidance, compiled law, output)"] = sec["controller.control"] - dt
+    parts["controller law (one compiled call: gait, guidance, law; output)"] = (
+        sec["controller.control"] - dt
+    )
     parts["simulate glue (slices, dy assembly, finiteness)"] = (
         sec["rhs"] - sec["controller.control"] - fd_hit
     )
-    details["gait.evaluate"] = sec["gait.evaluate"]
-    details["guidance.terms"] = sec["guidance.terms"]
     total = sec["rhs"]
     return {
         "N": case.n,

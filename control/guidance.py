@@ -1,99 +1,152 @@
-"""Line-of-sight guidance, eq. (26), for a straight path.
+"""Line-of-sight guidance on any path: LOS (26) and integral LOS.
 
-For the path through ``point`` with unit ``direction`` (path angle gamma),
-the cross-track error is e = n . (p - point) with n the direction turned by
-+90 deg, and
+At the point of the path closest to the CM, with gamma_p the path's tangent angle and e
+the signed cross-track error (positive to the left of travel),
 
-    theta_ref = gamma - atan(e / Delta).
+    LOS (26):   theta_ref = gamma_p - atan(e / Delta)
+    ILOS:       theta_ref = gamma_p - atan((e + sigma y_int) / Delta),
+                y_int' = Delta e / ((e + sigma y_int)^2 + Delta^2)
 
-For the paper's path (the x-axis) this is theta_ref = -atan(p_y / Delta).
-With u = e / Delta the derivatives are
-theta_ref' = -u' / (1 + u^2) and theta_ref'' = -u'' / (1 + u^2) + 2 u u'^2 / (1 + u^2)^2,
-where e' = n . p_dot and e'' = n . p_ddot (p_ddot = (f_x, f_y) of (17)-(18)).
+(Kelasidi et al., "Integral line-of-sight guidance for path following control of
+underwater snake robots", IEEE T-RO). For the paper's path (the x-axis) LOS is
+theta_ref = -atan(p_y / Delta). Under a constant drift (a current, a model error) LOS
+keeps a steady cross-track offset; ILOS removes it. y_int is a controller state.
+
+theta_ref' and theta_ref'' follow exactly from the path's closest-point frame
+(:mod:`snake_control.path_kernels`); theta_ref'' = dd0 + g . p_ddot is linear in the CM
+acceleration, which the controller takes from its model.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from snake_pin.errors import ControllerError
+from snake_pin.errors import ControllerError, GuidanceError, PathError
 
 from .joint_tracking import positive_gain
-from .kernels import los_terms
+from .path_kernels import los_reference
+from .paths import Line, Path
 
-__all__ = ["LOSGuidance"]
+__all__ = ["IntegralLOS", "LOSGuidance"]
 
 
 @dataclass(frozen=True)
 class LOSGuidance:
-    """LOS guidance law for a straight line.
+    """LOS guidance (26) on a path (default: the x-axis, travelled in +x).
 
     Attributes:
         look_ahead: Look-ahead distance Delta [m] (> 0).
-        point: A point on the path, WORLD frame [m].
-        direction: Direction of travel along the path, WORLD frame (normalised).
+        path: The path (:mod:`snake_control.paths`); default ``Line(point, direction)``.
+        point, direction: Shorthand for a straight path: a point on it [m] and the
+            direction of travel (WORLD). Ignored when ``path`` is given.
     """
 
     look_ahead: float = 3.0  # [m]
     point: tuple[float, float] = (0.0, 0.0)  # [m]
     direction: tuple[float, float] = (1.0, 0.0)
-    _normal: np.ndarray = field(init=False, repr=False, compare=False)
+    path: Path | None = None
+    sigma: float = field(default=0.0, init=False)  # [-] 0: plain LOS
 
     def __post_init__(self):
-        object.__setattr__(
-            self, "look_ahead", positive_gain("look_ahead Delta [m]", self.look_ahead)
-        )
-        point = np.asarray(self.point, dtype=float)
-        d = np.asarray(self.direction, dtype=float)
-        if point.shape != (2,) or not np.all(np.isfinite(point)):
-            raise ControllerError(f"point must be two finite numbers [m], got {self.point!r}")
-        if d.shape != (2,) or not np.all(np.isfinite(d)) or np.hypot(*d) < 1e-12:
-            raise ControllerError(f"direction must be a nonzero 2-vector, got {self.direction!r}")
-        d = d / np.hypot(*d)
-        object.__setattr__(self, "point", (float(point[0]), float(point[1])))
-        object.__setattr__(self, "direction", (float(d[0]), float(d[1])))
-        object.__setattr__(self, "_normal", np.array([-d[1], d[0]]))
+        try:
+            delta = positive_gain("look_ahead Delta [m]", self.look_ahead)
+        except ControllerError as exc:  # re-raised as the guidance error it is
+            raise GuidanceError(str(exc)) from None
+        object.__setattr__(self, "look_ahead", delta)
+        path = self.path
+        if path is None:
+            try:
+                path = Line(point=self.point, direction=self.direction)
+            except PathError as exc:
+                raise GuidanceError(str(exc)) from None
+        if not isinstance(path, Path):
+            raise GuidanceError(f"path must be a snake_control.paths.Path, got {path!r}")
+        object.__setattr__(self, "path", path)
+        if isinstance(path, Line):
+            object.__setattr__(self, "point", path.point)
+            object.__setattr__(self, "direction", path.direction)
 
     @property
     def path_angle(self) -> float:
-        """gamma, the angle of the path direction from the world x-axis [rad]."""
-        return math.atan2(self.direction[1], self.direction[0])
+        """gamma of a straight path [rad] (its tangent angle; for a curved path, use
+        ``path.tangent_angle(p)``)."""
+        return float(np.arctan2(self.direction[1], self.direction[0]))
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """The guidance's own controller states (none for LOS)."""
+        return ()
 
     def cross_track_error(self, p) -> float:
-        """Signed distance e of the CM p from the path [m], positive to the path's left."""
-        return float(self._normal @ (np.asarray(p, dtype=float) - self.point))
+        """Signed distance of the CM p from the path [m], positive to the path's left."""
+        return self.path.cross_track_error(p)
 
     def along_track(self, p) -> float:
-        """Position of the CM along the path from ``point`` [m]."""
-        return float(np.asarray(self.direction) @ (np.asarray(p, dtype=float) - self.point))
+        """Progress of the CM's closest point along the path [m]."""
+        return self.path.along_track(p)
 
-    def reference(self, p, p_dot, p_ddot) -> tuple[float, float, float]:
+    def reference(self, p, p_dot, p_ddot, y_int: float = 0.0, segment: int = 0):
         """theta_ref [rad] and its first two time derivatives [rad/s, rad/s^2].
 
         Args:
-            p: CM position (2,) [m], WORLD frame.
-            p_dot: CM velocity (2,) [m/s].
-            p_ddot: CM acceleration (2,) [m/s^2] (from the model: (f_x, f_y)).
+            p, p_dot, p_ddot: CM position [m], velocity [m/s], acceleration [m/s^2], WORLD.
+            y_int: The ILOS integral state [m] (ignored by plain LOS).
+            segment: The active segment of a way-point path.
         """
-        theta, dtheta, dd0, gx, gy = self.terms(p, p_dot)
+        theta, dtheta, dd0, gx, gy, _, _ = self.terms(p, p_dot, y_int, segment)
         return theta, dtheta, dd0 + gx * p_ddot[0] + gy * p_ddot[1]
 
-    def terms(self, p, p_dot) -> tuple[float, float, float, float, float]:
-        """(theta_ref, theta_ref', dd0, g_x, g_y) with theta_ref'' = dd0 + g . p_ddot.
+    def terms(self, p, p_dot, y_int: float = 0.0, segment: int = 0):
+        """(theta_ref, theta_ref', dd0, g_x, g_y, y_int', e): theta_ref'' = dd0 + g . p_ddot."""
+        params, points = self.path._kernel
+        return los_reference(params, points, np.asarray(p, dtype=float),
+                             np.asarray(p_dot, dtype=float), float(y_int), float(segment),
+                             self.look_ahead, self.sigma)  # fmt: skip
 
-        Args:
-            p: CM position (2,) [m], WORLD frame.
-            p_dot: CM velocity (2,) [m/s], WORLD frame.
+    def describe(self) -> dict:
+        """Parameters as a JSON-friendly dict."""
+        out = {"type": type(self).__name__, "look_ahead": self.look_ahead,
+               "path": self.path.describe()}  # fmt: skip
+        if isinstance(self.path, Line):
+            out["point"] = list(self.point)
+            out["direction"] = list(self.direction)
+        return out
 
-        Returns:
-            [rad], [rad/s], [rad/s^2] and the gradient g [rad/m] (theta_ref'' is linear in
-            the CM acceleration, so a controller whose model has added mass can solve for it).
-        """
-        nx, ny = -self.direction[1], self.direction[0]
-        e = nx * (p[0] - self.point[0]) + ny * (p[1] - self.point[1])
-        e_dot = nx * p_dot[0] + ny * p_dot[1]
-        theta, dtheta, dd0, k = los_terms(self.path_angle, e, e_dot, self.look_ahead)
-        return theta, dtheta, dd0, k * nx, k * ny
+
+@dataclass(frozen=True)
+class IntegralLOS(LOSGuidance):
+    """Integral LOS on a path: LOS plus the integral state y_int, which cancels a steady drift.
+
+    Attributes:
+        look_ahead: Delta [m] (> 0).
+        integral_gain: sigma [-] (>= 0; 0 is plain LOS).
+        path, point, direction: As :class:`LOSGuidance`.
+    """
+
+    integral_gain: float = 1.0  # [-]
+
+    def __post_init__(self):
+        super().__post_init__()
+        try:
+            sigma = float(self.integral_gain)
+        except (TypeError, ValueError):
+            raise GuidanceError(
+                f"integral_gain must be a number, got {self.integral_gain!r}"
+            ) from None
+        if not (sigma >= 0) or not np.isfinite(sigma):
+            raise GuidanceError(
+                f"integral_gain sigma must be finite and >= 0, got {self.integral_gain!r}"
+            )
+        object.__setattr__(self, "integral_gain", sigma)
+        object.__setattr__(self, "sigma", sigma)
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return ("y_int",)
+
+    def describe(self) -> dict:
+        out = super().describe()
+        out["integral_gain"] = self.integral_gain
+        return out

@@ -3,7 +3,8 @@
 Each law exists once, here, on plain floats and arrays:
 
 * :func:`lateral_undulation`: the gait (23), S_i, S_i', S_i'';
-* :func:`los_terms`: LOS guidance (26) in a path's tangential frame;
+* :func:`control_law`: the whole controller at one instant (gait, guidance on the path of
+  :mod:`snake_control.path_kernels`, heading law, compensator, tracking, torques);
 * :func:`compensator`: the head-angle compensator (29) (the NOTES reading);
 * :func:`path_following_law`: gait + joint tracking (24) + heading law (32) +
   compensator (29) + the torques (14), solved exactly when the controller's model has
@@ -20,7 +21,19 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["compensator", "lateral_undulation", "los_terms", "path_following_law", "wrap_angle"]
+from snake_pin.kernels import unpack_terms
+
+from .path_kernels import los_reference
+
+__all__ = [
+    "N_DIAG",
+    "N_PARAMS",
+    "compensator",
+    "control_law",
+    "lateral_undulation",
+    "path_following_law",
+    "wrap_angle",
+]
 
 
 @njit(cache=True)
@@ -49,25 +62,6 @@ def lateral_undulation(t, n_joints, amplitude, omega, delta):
 
 
 @njit(cache=True)
-def los_terms(gamma, e, e_dot, look_ahead):
-    """LOS guidance (26) in the frame of a path with tangent angle gamma [rad].
-
-    theta_ref = gamma - atan(e / Delta) for the signed cross-track error e [m] (positive
-    to the path's left), with u = e / Delta:
-    theta_ref' = -u' / (1 + u^2) and theta_ref'' = -u'' / (1 + u^2) + 2 u u'^2 / (1 + u^2)^2.
-    For a straight path u'' = n . p_ddot / Delta; so theta_ref'' = dd0 + k e_ddot.
-
-    Returns:
-        theta_ref [rad], theta_ref' [rad/s], dd0 [rad/s^2] (theta_ref'' at e_ddot = 0) and
-        k = d theta_ref'' / d e_ddot [rad/m].
-    """
-    u = e / look_ahead
-    du = e_dot / look_ahead
-    w = 1.0 + u * u
-    return gamma - math.atan(u), -du / w, 2.0 * u * du * du / (w * w), -1.0 / (look_ahead * w)
-
-
-@njit(cache=True)
 def compensator(beta, f_theta, e, phi, dphi, sigma, k_p, k_d):
     """phi_o'' of (29) [rad/s^2], with e_i = S_i'' + k_d (S_i' - q_i') + k_p (S_i - q_i):
 
@@ -85,6 +79,75 @@ def compensator(beta, f_theta, e, phi, dphi, sigma, k_p, k_d):
         return math.nan
     offset = k_p * phi + k_d * dphi
     return (-f_theta - beta_e - 2.0 * offset * sum_beta + sigma) / sum_beta
+
+
+# Layout of the parameter vector of :func:`control_law` (built by PathFollowingController).
+P_KP, P_KD, P_KTP, P_KTD, P_WRAP = 0, 1, 2, 3, 4
+P_AMPLITUDE, P_OMEGA, P_DELTA = 5, 6, 7
+P_LOOK_AHEAD, P_SIGMA, P_I_YINT, P_I_SEGMENT = 8, 9, 10, 11
+N_PARAMS = 12
+# Layout of its diagnostics buffer.
+D_THETA_REF, D_THETA_REF_DOT, D_THETA_REF_DDOT, D_SIGMA, D_PHI_DDOT = 0, 1, 2, 3, 4
+D_CROSS_TRACK, D_YINT_DOT = 5, 6
+N_DIAG = 7
+
+
+@njit(cache=True)
+def control_law(t, x, xdot, z, params, path_params, path_points, terms, diag):
+    """The composed path-following controller at one instant (Sections IV-V of the paper).
+
+    Gait (23) -> guidance on the path (26) (LOS, or integral LOS when sigma > 0) ->
+    heading law (32) -> compensator (29) -> joint tracking (24) -> torques (14), with the
+    model's partial linearisation (alpha, zeta, coupling, f). When the model has added
+    mass, p_ddot (so theta_ref'') depends on vartheta: the one scalar unknown phi_o'' is
+    solved exactly.
+
+    Args:
+        t: Time [s].
+        x, xdot: The measured state and its rate (N+2,).
+        z: The controller state [phi_o, phi_o', (y_int), (segment)].
+        params: Gains, gait and guidance (the P_* layout).
+        path_params, path_points: The path (see :mod:`snake_control.path_kernels`).
+        terms: The model's dynamics terms, flat (``DynamicsTerms.flat``): its partial
+            linearisation (14)-(18) alpha, zeta, coupling, f.
+        diag: Output buffer (N_DIAG,): theta_ref, its two derivatives, sigma, phi_o'', the
+            cross-track error and y_int'.
+
+    Returns:
+        tau (N-1,) [N m] and z_dot (like z). phi_o'' is nan where the compensator is
+        undefined (sum(beta) = 0).
+    """
+    nj = x.shape[0] - 3
+    n = nj + 1
+    Mx, hx, alpha, zeta, coupling, f = unpack_terms(terms, n)
+    S, dS, ddS = lateral_undulation(t, nj, params[P_AMPLITUDE], params[P_OMEGA], params[P_DELTA])
+    i_yint = int(params[P_I_YINT])
+    i_seg = int(params[P_I_SEGMENT])
+    y_int = z[i_yint] if i_yint >= 0 else 0.0
+    segment = z[i_seg] if i_seg >= 0 else 0.0
+    p = x[n : n + 2]
+    p_dot = xdot[n : n + 2]
+    theta_ref, dtheta_ref, dd0, gx, gy, y_dot, cross = los_reference(
+        path_params, path_points, p, p_dot, y_int, segment, params[P_LOOK_AHEAD], params[P_SIGMA]
+    )
+    guidance = (theta_ref, dtheta_ref, dd0, gx, gy)
+    tau, vartheta, ddphi, sigma, ddref = path_following_law(
+        x, xdot, z[0], z[1], S, dS, ddS, guidance, alpha, zeta, coupling, f,
+        params[P_KP:P_KTD + 1], params[P_WRAP] != 0.0,
+    )  # fmt: skip
+    z_dot = np.zeros(z.shape[0])
+    z_dot[0] = z[1]
+    z_dot[1] = ddphi
+    if i_yint >= 0:
+        z_dot[i_yint] = y_dot
+    diag[D_THETA_REF] = theta_ref
+    diag[D_THETA_REF_DOT] = dtheta_ref
+    diag[D_THETA_REF_DDOT] = ddref
+    diag[D_SIGMA] = sigma
+    diag[D_PHI_DDOT] = ddphi
+    diag[D_CROSS_TRACK] = cross
+    diag[D_YINT_DOT] = y_dot
+    return tau, z_dot
 
 
 @njit(cache=True)
@@ -137,5 +200,10 @@ def path_following_law(x, xdot, phi, dphi, S, dS, ddS, guidance, alpha, zeta, co
         ddphi = ddphi * sum_beta / (sum_beta - r1)
     shift = ddphi + offset
     vartheta = e + shift
-    tau = alpha @ vartheta + zeta
+    tau = zeta.copy()  # (14): psi = alpha vartheta + zeta
+    for i in range(nj):
+        acc = 0.0
+        for j in range(nj):
+            acc += alpha[i, j] * vartheta[j]
+        tau[i] += acc
     return tau, vartheta, ddphi, sigma0 + r1 * ddphi, r0 + r1 * ddphi

@@ -11,7 +11,7 @@ z = [phi_o, phi_o_dot], with the controller's OWN model of the robot:
 5. joint tracking gives vartheta (24) with q_ref = S + phi_o;
 6. the torques are psi = alpha vartheta + zeta (14).
 
-Steps 4-6 are one compiled law, :func:`snake_control.kernels.path_following_law`.
+Steps 2-6 are one compiled call, :func:`snake_control.kernels.control_law`.
 """
 
 from __future__ import annotations
@@ -23,23 +23,27 @@ import numpy as np
 from snake_pin import ControlOutput, Snake
 from snake_pin.errors import ControllerError
 
+from . import kernels as kern
 from .gaits import LateralUndulation
 from .guidance import LOSGuidance
 from .heading import HeadingController, head_error_perturbation
 from .joint_tracking import JointTracking
-from .kernels import path_following_law
+from .kernels import control_law
+from .path_kernels import waypoint_switch
+from .paths import Waypoints
 
 __all__ = ["PathFollowingController"]
 
 
 class PathFollowingController:
-    """Gait + joint tracking + dynamic heading compensator + LOS guidance.
+    """Gait + joint tracking + dynamic heading compensator + (integral) LOS guidance on a path.
 
     Follows the :class:`snake_pin.Controller` protocol; its state is
-    z = [phi_o [rad], phi_o_dot [rad/s]]. It computes its torques from its own model
-    of the robot, which :func:`snake_pin.simulate` never replaces by the plant: give it
-    the plant itself for the nominal case, or any other Snake (other friction, masses,
-    environment) to study model error.
+    z = [phi_o [rad], phi_o_dot [rad/s]], then ``y_int`` [m] with integral LOS, then the
+    active ``segment`` with a way-point path (switched by :meth:`jump`). It computes its
+    torques from its own model of the robot, which :func:`snake_pin.simulate` never
+    replaces by the plant: give it the plant itself for the nominal case, or any other
+    Snake (other friction, masses, environment) to study model error.
 
     Args:
         model: The controller's model of the robot (a :class:`snake_pin.Snake`).
@@ -47,15 +51,14 @@ class PathFollowingController:
             alpha = 30 deg, omega = pi rad/s, delta = 120 deg).
         tracking: Joint tracking gains (default k_p = k_d = 5).
         heading: Head-angle gains (default k_theta_p = k_theta_d = 500).
-        guidance: LOS guidance (default Delta = 3 m, the x-axis).
+        guidance: :class:`LOSGuidance` or :class:`IntegralLOS` on any path (default: LOS,
+            Delta = 3 m, the x-axis).
 
     Example:
         >>> import snake_pin
         >>> snake = snake_pin.load("paper")
         >>> ctrl = PathFollowingController(snake)
     """
-
-    state_names = ("phi_o", "phi_o_dot")
 
     def __init__(
         self,
@@ -84,16 +87,30 @@ class PathFollowingController:
         ):
             if not isinstance(obj, cls):
                 raise ControllerError(f"{name} must be a {cls.__name__}, got {type(obj).__name__}")
-        self._gains = np.array(
-            [self.tracking.k_p, self.tracking.k_d, self.heading.k_theta_p, self.heading.k_theta_d]
-        )
-        self._nj = self.n_links - 1
-        lay = model.layout
-        self._p = lay.p
+        names = ["phi_o", "phi_o_dot", *self.guidance.state_names]
+        self._waypoints = isinstance(self.guidance.path, Waypoints)
+        if self._waypoints:
+            names.append("segment")
+        self.state_names = tuple(names)
+        params = np.zeros(kern.N_PARAMS)
+        params[kern.P_KP], params[kern.P_KD] = self.tracking.k_p, self.tracking.k_d
+        params[kern.P_KTP] = self.heading.k_theta_p
+        params[kern.P_KTD] = self.heading.k_theta_d
+        params[kern.P_WRAP] = 1.0 if self.heading.wrap else 0.0
+        params[kern.P_AMPLITUDE] = self.gait.alpha
+        params[kern.P_OMEGA] = self.gait.omega
+        params[kern.P_DELTA] = self.gait.delta
+        params[kern.P_LOOK_AHEAD] = self.guidance.look_ahead
+        params[kern.P_SIGMA] = self.guidance.sigma
+        params[kern.P_I_YINT] = names.index("y_int") if "y_int" in names else -1
+        params[kern.P_I_SEGMENT] = names.index("segment") if self._waypoints else -1
+        self._params = params
+        self._path = self.guidance.path.kernel()
+        self._diag = np.zeros(kern.N_DIAG)
 
     def initial_state(self) -> np.ndarray:
-        """z(0) = [phi_o, phi_o_dot] = [0, 0]."""
-        return np.zeros(2)
+        """z(0): zeros (phi_o = phi_o' = 0, y_int = 0, the first segment)."""
+        return np.zeros(len(self.state_names))
 
     def describe(self) -> dict:
         """Parameters as a JSON-friendly dict (the model's environment included)."""
@@ -107,84 +124,89 @@ class PathFollowingController:
             "gait": asdict(self.gait),
             "tracking": asdict(self.tracking),
             "heading": asdict(self.heading),
-            "guidance": {
-                "type": type(self.guidance).__name__,
-                "look_ahead": self.guidance.look_ahead,
-                "point": list(self.guidance.point),
-                "direction": list(self.guidance.direction),
-            },
+            "guidance": self.guidance.describe(),
         }
 
-    def _law(self, t: float, x: np.ndarray, xdot: np.ndarray, z: np.ndarray):
-        """(terms, S, dS, guidance, tau, vartheta, ddphi, sigma, theta_ref_ddot) at one instant."""
-        terms = self.model.dynamics_terms(x, xdot)
-        S, dS, ddS = self.gait.evaluate(t, self._nj)
-        p = self._p
-        guidance = self.guidance.terms(x[p], xdot[p])
-        tau, vartheta, ddphi, sigma, ddref = path_following_law(
-            x, xdot, float(z[0]), float(z[1]), S, dS, ddS, guidance,
-            terms.alpha, terms.zeta, terms.coupling, terms.f, self._gains, self.heading.wrap,
-        )  # fmt: skip
-        if ddphi != ddphi:  # nan
-            raise ControllerError("sum(beta) = 0: the dynamic compensator (29) is undefined here")
-        return terms, S, dS, guidance, tau, vartheta, ddphi, sigma, ddref
-
     def control(self, t: float, x, xdot, z) -> ControlOutput:
-        """Joint torques [N m] and z_dot = [phi_o_dot, phi_o_ddot] at time t [s]."""
-        law = self._law(t, x, xdot, z)
-        return ControlOutput(law[4], np.array((z[1], law[6])))
+        """Joint torques [N m] and z_dot at time t [s] from the measured state."""
+        terms = self.model.dynamics_terms(x, xdot)
+        z = z if z.__class__ is np.ndarray else np.asarray(z, dtype=float)
+        tau, z_dot = control_law(t, x, xdot, z, self._params, *self._path, terms.flat,
+                                 self._diag)  # fmt: skip
+        if z_dot[1] != z_dot[1]:  # nan
+            raise ControllerError("sum(beta) = 0: the dynamic compensator (29) is undefined here")
+        return ControlOutput(tau, z_dot)
+
+    def jump(self, t: float, x, xdot, z) -> np.ndarray | None:
+        """Way-point switching (called by simulate after each accepted step): the new z when
+        the CM is inside the circle of acceptance of the active segment's end, else None."""
+        if not self._waypoints:
+            return None
+        i = self.state_names.index("segment")
+        params, points = self._path
+        p = np.asarray(x, dtype=float)[self.model.layout.p]
+        new = waypoint_switch(points, p, z[i], params[1], params[2] != 0.0)
+        if new == int(z[i]):
+            return None
+        z = np.array(z, dtype=float)
+        z[i] = new
+        return z
 
     def signals_batch(self, t, x, xdot, z) -> dict:
         """References, errors, torques, sum(beta), f_Theta at many instants (what simulate
         records), from the controller's model.
 
         Args:
-            t: Times (T,) [s]; x, xdot: states (T, N+2); z: controller states (T, 2).
+            t: Times (T,) [s]; x, xdot: states (T, N+2); z: controller states (T, n_z).
 
         Returns:
             Arrays (T,) or (T, k) by name.
         """
         t = np.asarray(t, dtype=float)
-        x = np.asarray(x, dtype=float).reshape(len(t), -1)
-        xdot = np.asarray(xdot, dtype=float).reshape(len(t), -1)
-        z = np.asarray(z, dtype=float).reshape(len(t), -1)
-        nj = self._nj
-        beta = np.empty((len(t), nj))
-        f = np.empty((len(t), 3))
-        rows = []
-        for i, row in enumerate(zip(t.tolist(), x, xdot, z, strict=True)):
-            law = self._law(*row)
-            beta[i] = law[0].coupling[0]  # copies: the terms are the model's scratch buffers
-            f[i] = law[0].f
-            rows.append(law)
-        S = np.array([r[1] for r in rows]).reshape(len(t), nj)
-        dS = np.array([r[2] for r in rows]).reshape(len(t), nj)
-        guid = np.array([r[3] for r in rows]).reshape(len(t), 5)
-        tau = np.array([r[4] for r in rows]).reshape(len(t), nj)
-        vartheta = np.array([r[5] for r in rows]).reshape(len(t), nj)
-        ddphi = np.array([r[6] for r in rows])
-        sigma = np.array([r[7] for r in rows])
-        ddref = np.array([r[8] for r in rows])
+        T = len(t)
+        x = np.asarray(x, dtype=float).reshape(T, -1)
+        xdot = np.asarray(xdot, dtype=float).reshape(T, -1)
+        z = np.asarray(z, dtype=float).reshape(T, -1)
+        nj = self.n_links - 1
+        beta = np.empty((T, nj))
+        f = np.empty((T, 3))
+        tau = np.empty((T, nj))
+        vartheta = np.empty((T, nj))
+        diag = np.empty((T, kern.N_DIAG))
+        S = np.empty((T, nj))
+        dS = np.empty((T, nj))
+        for i in range(T):
+            terms = self.model.dynamics_terms(x[i], xdot[i])
+            beta[i] = terms.coupling[0]  # copies: the terms are the model's scratch buffers
+            f[i] = terms.f
+            tau[i], _ = control_law(t[i], x[i], xdot[i], z[i], self._params, *self._path,
+                                    terms.flat, diag[i])  # fmt: skip
+            # qddot = vartheta exactly under the model: solve the model's own (14)
+            vartheta[i] = np.linalg.solve(terms.alpha, tau[i] - terms.zeta)
+            S[i], dS[i], _ = self.gait.evaluate(t[i], nj)
         q_ref = S + z[:, :1]
         dq_ref = dS + z[:, 1:2]
-        theta_n = x[:, nj]
+        theta_ref = diag[:, kern.D_THETA_REF]
+        dtheta_ref = diag[:, kern.D_THETA_REF_DOT]
+        ddtheta_ref = diag[:, kern.D_THETA_REF_DDOT]
         theta_ddot = f[:, 0] + np.einsum("ij,ij->i", beta, vartheta)  # (16), the model's
         sum_beta = beta.sum(axis=1)
+        theta_n = x[:, nj]
         return {
             "q_ref": q_ref,
             "q_ref_dot": dq_ref,
             "q_error": q_ref - x[:, :nj],
             "q_error_dot": dq_ref - xdot[:, :nj],
-            "theta_ref": guid[:, 0],
-            "theta_ref_dot": guid[:, 1],
-            "theta_ref_ddot": ddref,
+            "theta_ref": theta_ref,
+            "theta_ref_dot": dtheta_ref,
+            "theta_ref_ddot": ddtheta_ref,
             "theta_error": np.array(
-                [self.heading.error(r, th) for r, th in zip(guid[:, 0], theta_n, strict=True)]
+                [self.heading.error(r, th) for r, th in zip(theta_ref, theta_n, strict=True)]
             ),
-            "theta_error_dot": guid[:, 1] - xdot[:, nj],
-            "theta_error_ddot": ddref - theta_ddot,
-            "phi_o_ddot": ddphi,
-            "sigma": sigma,
+            "theta_error_dot": dtheta_ref - xdot[:, nj],
+            "theta_error_ddot": ddtheta_ref - theta_ddot,
+            "phi_o_ddot": diag[:, kern.D_PHI_DDOT],
+            "sigma": diag[:, kern.D_SIGMA],
             "tau": tau,
             "vartheta": vartheta,
             "beta": beta,
@@ -193,7 +215,5 @@ class PathFollowingController:
             "f_theta": head_error_perturbation(
                 sum_beta, z[:, 0], z[:, 1], self.tracking.k_p, self.tracking.k_d
             ),
-            "cross_track_error": np.array(
-                [self.guidance.cross_track_error(pp) for pp in x[:, self._p]]
-            ),
+            "cross_track_error": diag[:, kern.D_CROSS_TRACK],
         }

@@ -23,7 +23,6 @@ against it and against the independent closed-form model to 1e-12.
 
 from __future__ import annotations
 
-import math
 import os
 from typing import NamedTuple
 
@@ -65,6 +64,8 @@ class DynamicsTerms(NamedTuple):
         alpha: (N-1, N-1) [kg m^2]; zeta: (N-1,) [N m].
         coupling: (3, N-1) -m22^-1 m21; row 0 is beta [-].
         f: (3,) [f_thetaN, f_x, f_y] [rad/s^2, m/s^2, m/s^2].
+        flat: All of the above in one array, the others being views into it (the layout of
+            :func:`snake_pin.kernels.unpack_terms`; what compiled controllers take).
     """
 
     mass_matrix: np.ndarray
@@ -73,6 +74,7 @@ class DynamicsTerms(NamedTuple):
     zeta: np.ndarray
     coupling: np.ndarray
     f: np.ndarray
+    flat: np.ndarray
 
 
 class Snake:
@@ -125,11 +127,10 @@ class Snake:
         self._frames = snake_model.cm_frame_ids
         self._no_environment = EnvironmentTables.empty(self.n_links)
         # scratch buffers of the compiled path (like Pinocchio's data): q, v and the terms
-        n, nj = self.n_links + 2, self.n_joints
         self._q = np.zeros(self.model.nq)
         self._v = np.zeros(self.model.nv)
-        self._terms = DynamicsTerms(np.zeros((n, n)), np.zeros(n), np.zeros((nj, nj)),
-                                    np.zeros(nj), np.zeros((3, nj)), np.zeros(3))  # fmt: skip
+        self._buf = np.zeros(kernels.terms_size(self.n_links))
+        self._terms = DynamicsTerms(*kernels.unpack_terms(self._buf, self.n_links), self._buf)
         self._memo_key: bytes | None = None
 
     def _set_environment(self, environment: Environment) -> None:
@@ -422,7 +423,7 @@ class Snake:
         M = pin.crba(self.model, self.data, q, _CRBA_CONVENTION)
         kernels.root_velocity(xdot, M, c, s, geo, v)
         nle = pin.nonLinearEffects(self.model, self.data, q, v)
-        kernels.dynamics_terms(M, nle, x, xdot, geo, *self._tables, *out)
+        kernels.dynamics_terms(M, nle, x, xdot, geo, *self._tables, self._buf)
         self._memo_key = key
         return out
 
@@ -440,7 +441,7 @@ class Snake:
         M = pin.crba(self.model, self.data, q, _CRBA_CONVENTION)
         kernels.root_velocity(xdot, M, c, s, geo, v)
         nle = pin.nonLinearEffects(self.model, self.data, q, v)
-        kernels.dynamics_terms(M, nle, x, xdot, geo, *self._no_environment, *out)
+        kernels.dynamics_terms(M, nle, x, xdot, geo, *self._no_environment, self._buf)
         return out.bias.copy()
 
     def friction_force(self, x, xdot) -> np.ndarray:
@@ -466,12 +467,14 @@ class Snake:
         Returns:
             xddot [rad/s^2, m/s^2].
         """
-        terms = self.dynamics_terms(x, xdot)
+        self.dynamics_terms(x, xdot)
         if not (tau.__class__ is np.ndarray and tau.dtype is _F64 and tau.shape == self._tau_shape):
             tau = check_vector(tau, self.n_joints, "tau")
-        out = kernels.forward_from_terms(terms.alpha, terms.zeta, terms.coupling, terms.f, tau)
-        if not math.isfinite(out.sum()):
-            check_vector(tau, self.n_joints, "tau")  # names a non-finite torque
+        out = kernels.forward_from_terms(self._buf, tau)
+        if out[0] != out[0]:  # nan: a non-finite torque (or a mass matrix not positive definite)
+            check_vector(tau, self.n_joints, "tau")
+            if not np.all(np.isfinite(out)):
+                raise StateError(f"the mass matrix at x = {np.asarray(x).tolist()} is singular")
         return out
 
     def partial_linearization(self, x, xdot) -> PartialLinearization:

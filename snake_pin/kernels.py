@@ -55,6 +55,9 @@ __all__ = [
     "root_configuration",
     "root_velocity",
     "solve_spd",
+    "stack_derivative",
+    "terms_size",
+    "unpack_terms",
 ]
 
 # Kinds of force-law components (rows of an environment table, see snake_pin.environments).
@@ -126,6 +129,18 @@ def _all_finite(v):
         if not math.isfinite(value):
             return False
     return True
+
+
+@njit(cache=True)
+def stack_derivative(xdot, xddot, z_dot):
+    """dy = [xdot, xddot, z_dot] of the integrated state y = [x, xdot, z], and whether it is
+    all finite (one pass; what simulate's right-hand side returns)."""
+    n, m = xdot.shape[0], z_dot.shape[0]
+    dy = np.empty(2 * n + m)
+    dy[:n] = xdot
+    dy[n : 2 * n] = xddot
+    dy[2 * n :] = z_dot
+    return dy, _all_finite(dy)
 
 
 @njit(cache=True)
@@ -372,9 +387,37 @@ def _added_mass_matrix(E, added_mass, added_inertia, geo):
     return A
 
 
+def terms_size(n_links: int) -> int:
+    """Length of the flat terms buffer of a snake of N links (see :func:`unpack_terms`)."""
+    n, nj = n_links + 2, n_links - 1
+    return n * n + n + nj * nj + nj + 3 * nj + 3
+
+
 @njit(cache=True)
-def dynamics_terms(M, nle, x, xdot, geo, link_params, global_params, Mx, hx, alpha, zeta,
-                   coupling, f):  # fmt: skip
+def unpack_terms(buf, n_links):
+    """Views (Mx, hx, alpha, zeta, coupling, f) into a flat terms buffer.
+
+    Layout, all C-ordered: Mx (N+2, N+2), hx (N+2,), alpha (N-1, N-1), zeta (N-1,),
+    coupling (3, N-1), f (3,).
+    """
+    n, nj = n_links + 2, n_links - 1
+    i = 0
+    Mx = buf[i : i + n * n].reshape((n, n))
+    i += n * n
+    hx = buf[i : i + n]
+    i += n
+    alpha = buf[i : i + nj * nj].reshape((nj, nj))
+    i += nj * nj
+    zeta = buf[i : i + nj]
+    i += nj
+    coupling = buf[i : i + 3 * nj].reshape((3, nj))
+    i += 3 * nj
+    f = buf[i : i + 3]
+    return Mx, hx, alpha, zeta, coupling, f
+
+
+@njit(cache=True)
+def dynamics_terms(M, nle, x, xdot, geo, link_params, global_params, buf):
     """The equations of motion in the paper's coordinates and their partial linearisation.
 
     From Pinocchio's M and nonlinear effects at the root-at-origin configuration and
@@ -386,7 +429,7 @@ def dynamics_terms(M, nle, x, xdot, geo, link_params, global_params, Mx, hx, alp
     * minus the environment's generalised force, plus its added-mass matrix;
     * the Schur complement on x = [q_a, q_u], q_u = (theta_N, p_x, p_y) (14)-(18).
 
-    Writes (the output buffers):
+    Writes into ``buf`` (see :func:`unpack_terms`):
         Mx (N+2, N+2), hx (N+2,) with Mx xddot + hx = [tau; 0]; alpha (N-1, N-1),
         zeta (N-1,), coupling (3, N-1) = -m22^-1 m21 (row 0 is beta) and f (3,).
     """
@@ -409,6 +452,7 @@ def dynamics_terms(M, nle, x, xdot, geo, link_params, global_params, Mx, hx, alp
             wk = int(geo[ROW_W_INDEX, k])
             KG[r, k] = geo[ROW_SIGN, k] * (K[r, wk] - geo[ROW_HEAD_PATH, k] * K[r, 0])
         KG[r, nj] = K[r, 0]
+    Mx, hx, alpha, zeta, coupling, f = unpack_terms(buf, n)
     Mx[:, :] = 0.0
     hx[:] = 0.0
     for k in range(nj):
@@ -504,13 +548,18 @@ def solve_spd(A, b):
 
 
 @njit(cache=True)
-def forward_from_terms(alpha, zeta, coupling, f, tau):
-    """xddot (N+2,) under joint torques tau (N-1,) [N m]: alpha qddot = tau - zeta and
-    (theta_N, p)'' = f + coupling qddot, (14)-(18) read backwards (alpha is the Schur
-    complement of a positive definite mass matrix, so it is positive definite)."""
+def forward_from_terms(buf, tau):
+    """xddot (N+2,) under joint torques tau (N-1,) [N m] from the terms in ``buf``:
+    alpha qddot = tau - zeta and (theta_N, p)'' = f + coupling qddot, (14)-(18) read
+    backwards (alpha is the Schur complement of a positive definite mass matrix, so it is
+    positive definite). All nan if a torque is not finite."""
     nj = tau.shape[0]
-    qdd = solve_spd(alpha, tau - zeta)
+    Mx, hx, alpha, zeta, coupling, f = unpack_terms(buf, nj + 1)
     out = np.empty(nj + 3)
+    if not _all_finite(tau):
+        out[:] = np.nan
+        return out
+    qdd = solve_spd(alpha, tau - zeta)
     out[:nj] = qdd
     for r in range(3):
         acc = f[r]

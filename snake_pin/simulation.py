@@ -22,8 +22,9 @@ from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, OdeSolver, Radau
 from scipy.optimize import brentq
 
 from .dynamics import Snake
-from .errors import ControllerError, SimulationError, SnakePinError, StateError
+from .errors import ControllerError, RunBudgetError, SimulationError, SnakePinError, StateError
 from .io import atomic_write
+from .kernels import stack_derivative
 from .state import StateLayout, check_vector
 
 __all__ = [
@@ -96,6 +97,12 @@ _DIVERGENCE_LIMIT = 1e6  # |state entry| beyond this is called divergence
 MAX_SAMPLES = 10_000_000
 #: Smallest relative tolerance (below it, double precision cannot meet the request).
 MIN_RTOL = 1e-13
+#: Default evaluation budget of simulate(): max(DEFAULT_MIN_RHS, DEFAULT_RHS_PER_SECOND *
+#: t_final) (the paper's reference run needs about 145 per simulated second).
+DEFAULT_RHS_PER_SECOND = 20_000
+DEFAULT_MIN_RHS = 1_000_000
+_STALL_STEP = 1e-12  # relative step below which a step counts as stalled
+_STALL_STEPS = 1000  # stalled steps in a row before simulate gives up
 _MAX_META_CHARS = 10_000_000
 _MAX_ARRAYS = 10_000  # arrays in a trajectory file
 _RESERVED = ("t", "x", "xdot", "z", "state_names", "meta")  # names of the file's own arrays
@@ -440,11 +447,10 @@ class _ClosedLoopRHS:
             raise _not_finite(t, y, None) from None
         if self.progress is not None:
             self.progress.update(t)
-        dy = np.concatenate((xdot, xddot, z_dot))
-        # one cheap reduction: a sum of finite numbers is finite unless it overflows
-        # (then the full check decides). y needs no check of its own: y0 is finite, and
-        # y stays finite as long as every dy is.
-        if not math.isfinite(dy.sum()) and not np.all(np.isfinite(dy)):
+        # y needs no check of its own: y0 is finite, and y stays finite as long as every
+        # dy is
+        dy, finite = stack_derivative(xdot, xddot, z_dot)
+        if not finite:
             raise _not_finite(t, y, tau)
         return dy
 
@@ -498,14 +504,20 @@ _METHODS = {"LSODA": LSODA, "RK45": RK45, "RK23": RK23, "DOP853": DOP853, "Radau
 SOLVERS = tuple(_METHODS)
 
 
-def _integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac):
+def _integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac, *, jump=None,
+               size=0, max_rhs=None, max_wall_time=None):  # fmt: skip
     """Step a scipy OdeSolver from 0 to t_final; return (t_eval, Y) sampled on t_eval.
 
     What solve_ivp does for simulate(), without its generic event machinery (which
     costs about as much per step as a right-hand side of the paper robot): the
     divergence check runs on each accepted step only (never on Jacobian probes or
     rejected trial steps); when max |y| crosses the limit, the crossing is located on the
-    step's dense output as solve_ivp locates a terminal event.
+    step's dense output as solve_ivp locates a terminal event. After each accepted step,
+    ``jump(t, x, xdot, z)`` may return a new controller state (a discrete switch, e.g. of
+    the active way-point): the solver then restarts from there. The work is bounded: more
+    than ``max_rhs`` evaluations or ``max_wall_time`` seconds raise RunBudgetError, and
+    a solver whose steps stay below ``_STALL_STEP`` x max(1, t) for ``_STALL_STEPS`` steps
+    in a row raises SimulationError (stalled).
     """
     solver_class = _METHODS.get(method) if isinstance(method, str) else method
     if not (isinstance(solver_class, type) and issubclass(solver_class, OdeSolver)):
@@ -516,15 +528,21 @@ def _integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac):
     options = {"rtol": rtol, "atol": atol, "max_step": max_step}
     if jac is not None:
         options["jac"] = jac
-    try:
-        solver = solver_class(rhs, 0.0, y0, t_final, **options)
-    except ValueError as exc:
-        raise SimulationError(f"solver setup failed: {exc}") from None
+
+    def start(t0, y_start):
+        try:
+            return solver_class(rhs, t0, y_start, t_final, **options)
+        except ValueError as exc:
+            raise SimulationError(f"solver setup failed: {exc}") from None
+
+    solver = start(0.0, y0)
     name = method if isinstance(method, str) else method.__name__
     limit = _DIVERGENCE_LIMIT
     ts, ys = [t_eval[:1]], [y0[:, None]]  # the first sample is y0 itself
     i = 1
     n_eval = len(t_eval)
+    clock = time.perf_counter()
+    tiny = 0
     while solver.status == "running":
         try:
             message = solver.step()
@@ -545,6 +563,32 @@ def _integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac):
             ts.append(t_eval[i:j])
             ys.append(solver.dense_output()(t_eval[i:j]))
             i = j
+        step = t - solver.t_old if solver.t_old is not None else math.inf
+        tiny = tiny + 1 if step < _STALL_STEP * max(1.0, abs(t)) else 0
+        if tiny >= _STALL_STEPS:
+            raise SimulationError(
+                f"solver {name} stalled at t = {t:.6g} s: {tiny} steps in a row below "
+                f"{_STALL_STEP:g} x max(1, t) (a stiff or singular closed loop; check the gains "
+                "and the tolerances)",
+                t=float(t),
+            )
+        if max_rhs is not None and rhs.n_calls > max_rhs:
+            raise RunBudgetError(
+                f"run budget exceeded: more than {max_rhs} right-hand-side evaluations by "
+                f"t = {t:.6g} s",
+                t=float(t),
+            )
+        if max_wall_time is not None and time.perf_counter() - clock > max_wall_time:
+            raise RunBudgetError(
+                f"wall-time budget of {max_wall_time:g} s exceeded at t = {t:.6g} s", t=float(t)
+            )
+        if jump is not None and solver.status == "running":
+            z_new = jump(t, y[:size], y[size : 2 * size], y[2 * size :])
+            if z_new is not None:
+                y_new = np.concatenate([y[: 2 * size], np.asarray(z_new, dtype=float)])
+                if jac is not None:
+                    jac.J = None  # the loop changed: a fresh Jacobian
+                solver = start(t, y_new)
     return np.concatenate(ts), np.hstack(ys).T
 
 
@@ -609,6 +653,8 @@ def simulate(
     jac_reuse: float | None = DEFAULT_JAC_REUSE,
     progress: bool = False,
     record_signals: bool = True,
+    max_rhs: int | None = None,
+    max_wall_time: float | None = None,
 ) -> Trajectory:
     """Integrate the closed loop: the controller's torques drive the PLANT's dynamics.
 
@@ -637,6 +683,13 @@ def simulate(
             None: the solver's own numerical Jacobian.
         progress: Show a progress bar (tqdm) on stderr.
         record_signals: Record ``controller.signals_batch`` at the sample times.
+        max_rhs: Evaluation budget (RunBudgetError beyond it); default
+            max(DEFAULT_MIN_RHS, DEFAULT_RHS_PER_SECOND x t_final).
+        max_wall_time: Wall-time budget of the integration [s] (RunBudgetError beyond it);
+            default none.
+
+    A controller with a method ``jump(t, x, xdot, z)`` may switch its state after each
+    accepted step (return the new z, or None); the solver restarts from there.
 
     Returns:
         The :class:`Trajectory`; its :class:`TrajectoryMeta` records the plant, the
@@ -645,8 +698,9 @@ def simulate(
     Raises:
         StateError: x0, xdot0 or z0 of the wrong shape or not finite.
         ControllerError: The controller is built for another number of links.
-        SimulationError: Bad tolerances or durations, the state diverged or the solver
-            failed (says when and why).
+        SimulationError: Bad tolerances or durations, the state diverged, the solver
+            failed or stalled (says when and why); RunBudgetError (a SimulationError) when
+            a budget is exceeded.
     """
     n_links = getattr(controller, "n_links", None)
     if n_links is not None and n_links != plant.n_links:
@@ -667,6 +721,12 @@ def simulate(
         raise SimulationError(f"rtol must be >= {MIN_RTOL:g} (double precision), got {rtol}")
     if not (max_step > 0):
         raise SimulationError(f"max_step must be > 0 [s], got {max_step}")
+    if max_rhs is None:
+        max_rhs = int(max(DEFAULT_MIN_RHS, DEFAULT_RHS_PER_SECOND * t_final))
+    elif isinstance(max_rhs, bool) or not isinstance(max_rhs, int) or max_rhs < 1:
+        raise SimulationError(f"max_rhs must be a whole number >= 1, got {max_rhs!r}")
+    if max_wall_time is not None:
+        max_wall_time = _positive_number("max_wall_time", max_wall_time, "s")
     n_samples = math.floor(t_final / dt_sample + 1e-9) + 1
     if n_samples > MAX_SAMPLES:
         raise SimulationError(
@@ -689,7 +749,9 @@ def simulate(
         jac = _ReusedJacobian(rhs, float(jac_reuse))
     start = time.perf_counter()
     try:
-        t_out, Y = _integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac)
+        t_out, Y = _integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac,
+                              jump=getattr(controller, "jump", None), size=size,
+                              max_rhs=max_rhs, max_wall_time=max_wall_time)  # fmt: skip
     finally:
         if bar is not None:
             bar.close()
