@@ -1,17 +1,19 @@
 """Partial feedback linearisation (12)-(18) and the paper's Remark I on beta.
 
 Remark I claims each beta_i < 0 and sum_i beta_i nearly constant and below -1 for any
-N. Measured here along the Section VI gait (alpha = 30 deg, omega = pi rad/s,
-delta = 120 deg) for uniform paper links; run with ``pytest -s`` to see the numbers.
+N. Checked along the Section VI gait (alpha = 30 deg, omega = pi rad/s, delta = 120 deg)
+for uniform paper links against the reference model and the tail-head reversal law;
+run with ``pytest -s`` to see the numbers.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from reference.closed_form import ReferenceSnake
 
 import snake_pin
-from snake_pin import PartialLinearization, Snake, SnakeDesign
+from snake_pin import Snake, SnakeDesign
 
 DESIGNS = {
     "uniform2": SnakeDesign(2, 0.2, 0.5, 0.002, c_t=1.0, c_n=5.0),
@@ -36,7 +38,6 @@ def test_linearizing_torques_give_the_commanded_joint_accelerations(
         x, xdot = random_state(rng, snake.n_links)
         vartheta = rng.normal(0.0, 5.0, k)
         pl = snake.partial_linearization(x, xdot)
-        assert isinstance(pl, PartialLinearization)
         tau = snake.joint_torques(x, xdot, vartheta)
         np.testing.assert_allclose(tau, pl.torques(vartheta), rtol=1e-14, atol=1e-15)
         xddot = snake.forward_dynamics(x, xdot, tau)
@@ -92,13 +93,17 @@ def test_beta_depends_on_the_joint_angles_only(name, snakes, rng, random_state):
         assert np.abs(snake.partial_linearization(y, xdot).beta - beta).max() > 1e-4
 
 
-def test_without_friction_the_cm_does_not_accelerate(rng, random_state):
-    snake = Snake.from_design(snake_pin.PAPER_DESIGN.replace(c_t=0.0, c_n=0.0))
+def test_without_friction_the_cm_does_not_accelerate(rng, random_state, reference_of):
+    design = snake_pin.PAPER_DESIGN.replace(c_t=0.0, c_n=0.0)
+    snake, ref = Snake.from_design(design), reference_of(design)
     for _ in range(5):
         x, xdot = random_state(rng, 4)
         pl = snake.partial_linearization(x, xdot)
         np.testing.assert_allclose(pl.f[1:], 0.0, atol=1e-13)
-        assert abs(pl.f[0]) > 1e-6  # theta_N still has its Coriolis drift
+        # theta_N keeps its Coriolis drift: the reference's frictionless f_thetaN
+        f_theta = ref.partial_linearization(x, xdot)["f"][0]
+        assert abs(f_theta) > 1e-3
+        np.testing.assert_allclose(pl.f[0], f_theta, rtol=1e-9)
 
 
 @pytest.mark.parametrize("n", [2, 3, 4, 7, 10])
@@ -120,62 +125,93 @@ def test_two_links_beta_is_minus_one_half_for_any_shape(rng):
 
 
 # -- Remark I along the Section VI gait ------------------------------------------------
+#
+# Two laws of the uniform snake fix what Remark I is about, independently of the code:
+# (a) tail-head reversal: read from the head, the same physical snake has its joint
+# angles reversed (and negated, which beta ignores by mirror symmetry) and head angle
+# theta_1 = theta_N - sum q, so the angular momentum row gives
+# beta_i(q) + beta_{N-i}(reversed q) = -1 for ANY shape q; (b) the gait
+# q_i = alpha sin(omega t + (i-1) delta), reversed, is the gait at
+# t' = (pi - (N-2) delta) / omega - t. Hence sum beta(t) + sum beta(t') = -(N-1): the
+# mean over a period is -(N-1)/2 exactly, and for N = 3, sum beta + 1 is odd under
+# t -> t', so sum beta > -1 for exactly half the period. The values of beta are checked
+# against the closed-form reference model.
 
 GAIT_ALPHA = np.deg2rad(30.0)  # [rad]
 GAIT_OMEGA = np.pi  # [rad/s]
 GAIT_DELTA = np.deg2rad(120.0)  # [rad]
 N_SAMPLES = 200
-
-# What was measured (uniform paper links), with the tolerances asserted below:
-# N: (min sum beta, max sum beta, mean sum beta, relative variation, max_i max_t beta_i)
-MEASURED = {
-    2: (-0.5, -0.5, -0.5, 0.0, -0.5),
-    3: (-1.01059, -0.98941, -1.0, 0.021184, -0.26838),
-    4: (-1.50864, -1.49137, -1.5, 0.011513, -0.16483),
-    10: (-4.50320, -4.49680, -4.5, 0.0014224, -0.029048),
-}
+GAIT_DESIGN = dict(link_length=0.14, link_mass=0.3, link_inertia=0.0016, c_t=1.0, c_n=10.0)
 
 
-def gait_betas(n_links: int) -> np.ndarray:
-    """beta along one period of q_i(t) = alpha sin(omega t + (i-1) delta), (N_SAMPLES, N-1)."""
-    snake = Snake.from_design(SnakeDesign(n_links, 0.14, 0.3, 0.0016, c_t=1.0, c_n=10.0))
-    t = np.linspace(0.0, 2 * np.pi / GAIT_OMEGA, N_SAMPLES, endpoint=False)
+def gait_shapes(n_links: int, t) -> np.ndarray:
+    """q_i(t) = alpha sin(omega t + (i-1) delta), shape (len(t), N-1)."""
     phases = np.arange(n_links - 1) * GAIT_DELTA
-    betas = []
-    for tk in t:
-        q = GAIT_ALPHA * np.sin(GAIT_OMEGA * tk + phases)
-        x = snake.layout.join(q, 0.0, [0.0, 0.0])
-        betas.append(snake.partial_linearization(x, np.zeros(n_links + 2)).beta)
-    return np.array(betas)
+    return GAIT_ALPHA * np.sin(GAIT_OMEGA * np.asarray(t, dtype=float)[:, None] + phases)
 
 
-@pytest.mark.parametrize("n_links", sorted(MEASURED))
+def betas_of(snake: Snake, shapes: np.ndarray) -> np.ndarray:
+    """beta of snake_pin at each shape (heading 0, CM at the origin, at rest)."""
+    zero = np.zeros(snake.layout.size)
+    return np.array(
+        [snake.partial_linearization(snake.layout.join(q, 0.0, [0.0, 0.0]), zero).beta
+         for q in shapes]
+    )  # fmt: skip
+
+
+def reference_betas_of(ref: ReferenceSnake, shapes: np.ndarray) -> np.ndarray:
+    """beta of the closed-form reference at each shape."""
+    zero = np.zeros(ref.n_links + 2)
+    return np.array(
+        [ref.partial_linearization(np.concatenate([q, [0.0, 0.0, 0.0]]), zero)["beta"]
+         for q in shapes]
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("n_links", [2, 3, 4, 7])
+def test_beta_tail_head_reversal_law_at_random_shapes(n_links, rng):
+    """beta_i(q) + beta_{N-i}(reversed q) = -1 and beta(-q) = beta(q), uniform snake."""
+    snake = Snake.from_design(SnakeDesign(n_links, **GAIT_DESIGN))
+    shapes = rng.uniform(-1.2, 1.2, (20, n_links - 1))
+    beta = betas_of(snake, shapes)
+    beta_rev = betas_of(snake, shapes[:, ::-1])
+    np.testing.assert_allclose(beta + beta_rev[:, ::-1], -1.0, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(betas_of(snake, -shapes), beta, rtol=0, atol=1e-13)
+    assert np.ptp(beta.sum(axis=1)) > 1e-3 or n_links == 2  # the shapes do move sum beta
+
+
+@pytest.mark.parametrize("n_links", [2, 3, 4, 10])
 def test_remark_1_along_the_section_vi_gait(n_links):
-    betas = gait_betas(n_links)
+    snake = Snake.from_design(SnakeDesign(n_links, **GAIT_DESIGN))
+    ref = ReferenceSnake.uniform(n_links, **GAIT_DESIGN)
+    t = np.linspace(0.0, 2 * np.pi / GAIT_OMEGA, N_SAMPLES, endpoint=False)
+    betas = betas_of(snake, gait_shapes(n_links, t))
     sums = betas.sum(axis=1)
-    lo, hi, mean = sums.min(), sums.max(), sums.mean()
-    variation = (hi - lo) / abs(mean)
+    np.testing.assert_allclose(betas, reference_betas_of(ref, gait_shapes(n_links, t)),
+                               rtol=1e-10, atol=1e-13)  # fmt: skip
+    # (b): sum beta(t) + sum beta(t') = -(N-1), t' the reversed gait's time
+    t_rev = (np.pi - (n_links - 2) * GAIT_DELTA) / GAIT_OMEGA - t
+    sums_rev = betas_of(snake, gait_shapes(n_links, t_rev)).sum(axis=1)
+    np.testing.assert_allclose(sums + sums_rev, -(n_links - 1), rtol=0, atol=1e-12)
+    # so the mean over a period is -(N-1)/2 (200 samples of a smooth periodic function:
+    # the sample mean is the integral mean to round-off)
+    np.testing.assert_allclose(sums.mean(), -(n_links - 1) / 2, rtol=1e-12)
+    variation = np.ptp(sums) / abs(sums.mean())
     print(
-        f"\nRemark I, N={n_links}: all beta_i < 0: {bool(np.all(betas < 0))} "
-        f"(max beta_i = {betas.max():.5f}); sum beta min {lo:.5f} max {hi:.5f} "
-        f"mean {mean:.5f}; relative variation (max-min)/|mean| = {variation:.3e}; "
-        f"sum beta < -1 always: {bool(np.all(sums < -1))}"
+        f"\nRemark I, N={n_links}: max beta_i = {betas.max():.5f}; sum beta in "
+        f"[{sums.min():.5f}, {sums.max():.5f}], relative variation {variation:.3e}"
     )
-    m_lo, m_hi, m_mean, m_var, m_max_beta = MEASURED[n_links]
-    # TRUE: every beta_i is negative along the gait
+    # TRUE for every N: each beta_i < 0 along the gait
     assert np.all(betas < 0)
-    np.testing.assert_allclose(betas.max(), m_max_beta, rtol=1e-4)
-    np.testing.assert_allclose([lo, hi], [m_lo, m_hi], rtol=1e-5)
-    np.testing.assert_allclose(mean, m_mean, rtol=1e-9)  # mean is -(N-1)/2
-    np.testing.assert_allclose(variation, m_var, rtol=1e-3, atol=1e-12)
     if n_links == 2:
-        # sum beta = -0.5 exactly (NOTES.md): NOT below -1, Remark I fails for N = 2
-        np.testing.assert_allclose(sums, -0.5, rtol=1e-12)
-        assert np.all(sums > -1)
+        # equal links, the joint at the CM: L = (I + m l^2/4)(2 thetadot_2 - qdot), so
+        # beta = -1/2 for any shape. NOT below -1: Remark I fails for N = 2
+        np.testing.assert_allclose(sums, -0.5, rtol=1e-13)
     elif n_links == 3:
-        # sum beta oscillates about -1: above -1 for half the period, Remark I fails
-        np.testing.assert_allclose(np.mean(sums > -1), 0.5, atol=0.02)
+        # sum beta + 1 is odd under t -> t': above -1 for half the period, Remark I fails
+        assert np.ptp(sums) > 1e-3
+        np.testing.assert_allclose(np.mean(sums > -1), 0.5, atol=1.0 / N_SAMPLES)
     else:
-        # nearly constant along this gait (< 1.2 % for N = 4) and below -1
-        assert variation < 0.012
+        # below -1 all along this gait (the mean -(N-1)/2 <= -1.5 and the variation
+        # is small): Remark I holds for N >= 4 here
         assert np.all(sums < -1)
