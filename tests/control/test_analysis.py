@@ -10,7 +10,6 @@ import scipy.linalg
 
 from snake_control.analysis import (
     HURWITZ_RTOL,
-    StabilityReport,
     analyze,
     analyze_range,
     exact_input_matrix,
@@ -61,10 +60,22 @@ def test_paper_a_hat_entries():
     np.testing.assert_array_equal(paper_c_hat(), [[1.0, 1.0, 1.0, 1.0]])
 
 
+def paper_characteristic_roots(k_p, k_d, k_tp, k_td, sum_beta):
+    """Roots of det(sI - A_hat) by hand: with x = (theta~, phi, theta~', phi'), (42) is
+    theta~'' = -k_tp theta~ - k_td theta~' - k_p phi - k_d phi' and
+    phi'' = (k_tp theta~ + k_td theta~') / b - k_p phi - k_d phi', so
+    det = (s^2 + k_td s + k_tp)(s^2 + k_d s + k_p) + (k_d s + k_p)(k_td s + k_tp) / b."""
+    pq = np.polymul([1.0, k_td, k_tp], [1.0, k_d, k_p])
+    r = np.polymul([k_d, k_p], [k_td, k_tp]) / sum_beta
+    return np.sort_complex(np.roots(np.polyadd(pq, r)))
+
+
 @pytest.mark.parametrize("sum_beta", [-2.0, -1.5, -1.2])
 def test_paper_a_hat_hurwitz_below_minus_one(sum_beta):
-    eig = np.linalg.eigvals(paper_a_hat(*PAPER_GAINS, sum_beta))
-    assert np.all(eig.real < -0.4)
+    eig = np.sort_complex(np.linalg.eigvals(paper_a_hat(*PAPER_GAINS, sum_beta)))
+    expected = paper_characteristic_roots(*PAPER_GAINS, sum_beta)
+    np.testing.assert_allclose(eig, expected, rtol=1e-10)
+    assert np.all(expected.real < 0)
     assert is_hurwitz(paper_a_hat(*PAPER_GAINS, sum_beta))
 
 
@@ -361,12 +372,13 @@ def test_l1_bound_underdamped_against_dense_quadrature_and_bang_bang():
 
 def test_analyze_report_values():
     rep = analyze(*PAPER_GAINS, -1.5)
-    assert isinstance(rep, StabilityReport)
     assert rep.paper_is_hurwitz and not rep.exact_is_hurwitz
     np.testing.assert_allclose(rep.a_paper, paper_a_hat(*PAPER_GAINS, -1.5))
     np.testing.assert_allclose(rep.a_exact, exact_reduced_matrix(*PAPER_GAINS, -1.5))
     np.testing.assert_allclose(rep.eig_exact[:2], 0.0)
-    assert rep.eig_paper.real.max() == pytest.approx(-0.827796, rel=1e-5)
+    expected = paper_characteristic_roots(*PAPER_GAINS, -1.5)
+    np.testing.assert_allclose(np.sort_complex(rep.eig_paper), expected, rtol=1e-10)
+    assert rep.eig_paper.real.max() == pytest.approx(expected.real.max(), rel=1e-10)
     assert rep.hinf_paper == pytest.approx(hinf_norm(rep.a_paper, rep.b_hat, rep.c_hat)[0])
     assert rep.gamma_bound_paper == pytest.approx(l2_gain_bound(rep.a_paper, rep.b_hat, rep.c_hat))
     assert rep.gamma_bound_paper > rep.hinf_paper
@@ -381,7 +393,9 @@ def test_analyze_not_hurwitz_report():
     rep = analyze(*PAPER_GAINS, -0.5)
     assert not rep.paper_is_hurwitz
     assert rep.p_hat_paper is None and rep.gamma_bound_paper is None and rep.hinf_paper is None
-    assert rep.eig_paper.real.max() == pytest.approx(5.75485, rel=1e-5)
+    expected = paper_characteristic_roots(*PAPER_GAINS, -0.5)
+    np.testing.assert_allclose(np.sort_complex(rep.eig_paper), expected, rtol=1e-10)
+    assert expected.real.max() > 1.0  # a real unstable root (5.75 1/s)
 
 
 def test_analyze_range_and_table():
