@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from reference.closed_form import RefCoulomb, ReferenceSnake, RefSum, RefViscous, RefWater
+from scipy.integrate import cumulative_simpson
 
 import snake_pin
 from snake_pin import ControlOutput, ForceModelError, Snake, SnakeDesign
@@ -232,13 +233,15 @@ def test_viscous_coefficients_of_a_sum():
 @pytest.mark.parametrize("env_name", ["coulomb", "water", "viscous+water", "viscous+coulomb+water"])
 def test_energy_never_rises_without_a_current(env_name, rng, random_state):
     """tau = 0, V_c = 0, 2 s: E = T + sum 1/2 mu_n v_n^2 + sum 1/2 lambda_1 thetadot^2 never
-    rises between samples (to the integration error), and equals the reference's energy."""
+    rises between samples (to the integration error), equals the reference's energy, and
+    its loss is the work of the reference's dissipative force: E(t) - E(0) = integral of
+    xdot . Q_diss dt (Simpson on the 0.01 s samples)."""
     design = DESIGNS["tapered6"]
     env = environments(6, current=(0.0, 0.0))[env_name]
     snake = Snake.from_design(design, environment=env)
     ref, law = reference(design), as_reference(env)
     x0, xdot0 = random_state(rng, 6)
-    traj = snake_pin.simulate(snake, ZeroTorque(), x0, 0.5 * xdot0, 2.0, dt_sample=0.05,
+    traj = snake_pin.simulate(snake, ZeroTorque(), x0, 0.5 * xdot0, 2.0, dt_sample=0.01,
                               rtol=1e-10, atol=1e-11, record_signals=False)  # fmt: skip
     E = np.array([energy(snake, x, xd) for x, xd in zip(traj.x, traj.xdot)])
     E_ref = np.array([ref.energy(x, xd, env=law) for x, xd in zip(traj.x, traj.xdot)])
@@ -246,13 +249,21 @@ def test_energy_never_rises_without_a_current(env_name, rng, random_state):
     rise = np.diff(E).max() / E[0]
     WORST["energy: largest rise / E(0)"] = max(WORST.get("energy: largest rise / E(0)", -1), rise)
     assert rise <= 1e-9, rise
-    assert E[-1] < 0.5 * E[0]
+    power = [xd @ law.dissipative_force(ref, x, xd) for x, xd in zip(traj.x, traj.xdot)]
+    work = cumulative_simpson(power, x=traj.t, initial=0.0)
+    balance = np.abs(E - E[0] - work).max() / E[0]
+    WORST["energy: |E - E(0) - W_diss| / E(0)"] = max(
+        WORST.get("energy: |E - E(0) - W_diss| / E(0)", 0.0), balance
+    )
+    # Simpson on the fast initial decay limits this (measured <= 1.1e-3); E itself falls
+    # by 1e3 .. 1e15 in 2 s, so the work done is checked to 1 % of E(0)
+    assert balance < 1e-2, balance
 
 
 def test_free_snake_drifts_with_the_current():
     """tau = 0, linear drag + added mass + fluid torques, V_c = (0.1, 0.05) m/s, from rest:
     after 30 s the CM and every link move at V_c within 1e-6 m/s and the links stop
-    turning (the slowest mode decays in ~2.3 s)."""
+    turning (the slowest mode decays in ~2.3 s), along the reference model's trajectory."""
     snake = Snake.from_design(
         snake_pin.PAPER_DESIGN,
         environment=Water(c_t=0.5, c_n=5.0, mu_n=0.1, lambda_1=1e-4, lambda_2=1e-4,
@@ -267,9 +278,22 @@ def test_free_snake_drifts_with_the_current():
     assert err < 1e-6
     np.testing.assert_allclose(snake.link_velocities(x, xdot), np.tile(CURRENT, (4, 1)), atol=1e-6)
     np.testing.assert_allclose(xdot[:4], 0.0, atol=1e-6)
-    # carried along: moved by about V_c t (less the start-up lag)
-    lag = x[4:] - x0[4:] - 30.0 * np.array(CURRENT)
-    assert np.linalg.norm(lag) < 0.1 * 30.0 * np.linalg.norm(CURRENT)
+    # carried along by V_c t less a start-up lag (-0.017, -0.038) m, which no closed form
+    # gives: the reference model integrated from the same state gives the same trajectory
+    # (measured 4e-11 rad, 2e-13 m)
+    ref, law = reference(snake_pin.PAPER_DESIGN), as_reference(snake.environment)
+
+    class ReferencePlant:
+        n_links = 4
+
+        def forward_dynamics(self, x, xdot, tau):
+            return ref.forward_dynamics(x, xdot, tau, env=law)
+
+    expected = snake_pin.simulate(ReferencePlant(), ZeroTorque(), x0, np.zeros(6), 30.0,
+                                  dt_sample=5.0, rtol=1e-10, atol=1e-11,
+                                  record_signals=False)  # fmt: skip
+    np.testing.assert_allclose(traj.x, expected.x, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(traj.xdot, expected.xdot, rtol=0, atol=1e-8)
 
 
 def test_coulomb_stopping_distance_converges_as_eps_shrinks():
