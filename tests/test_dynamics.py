@@ -251,13 +251,27 @@ def test_energy_and_momenta_are_conserved_without_friction(rng, random_state):
 
 
 def test_friction_without_torque_dissipates_energy(rng, random_state):
+    """KE(t) - KE(0) = integral of xdot . F_fric dt (the work integrated with the state),
+    and the friction power -sum(c_t v_t^2 + c_n v_n^2) <= 0 keeps KE decreasing."""
     snake = Snake.from_design(snake_pin.PAPER_DESIGN)
+    n = snake.layout.size
     x0, xdot0 = random_state(rng, 4)
-    _, xs, xdots = _integrate(snake, x0, xdot0, 2.0)
+    zeros = np.zeros(snake.n_joints)
+
+    def rhs(_, y):
+        x, xdot = y[:n], y[n : 2 * n]
+        work = xdot @ snake.friction_force(x, xdot)
+        return np.concatenate([xdot, snake.forward_dynamics(x, xdot, zeros), [work]])
+
+    sol = solve_ivp(rhs, (0.0, 2.0), np.concatenate([x0, xdot0, [0.0]]), method="DOP853",
+                    rtol=1e-11, atol=1e-12, t_eval=np.linspace(0.0, 2.0, 41))  # fmt: skip
+    assert sol.success, sol.message
+    xs, xdots, work = sol.y[:n].T, sol.y[n : 2 * n].T, sol.y[-1]
     energy = np.array([snake.kinetic_energy(x, v) for x, v in zip(xs, xdots)])
     print(f"\nwith friction, N=4: E(2 s)/E(0) = {energy[-1] / energy[0]:.3e}")
     assert np.all(np.diff(energy) <= 1e-12 * energy[0])
-    assert energy[-1] < 0.1 * energy[0]
+    # E falls to 8e-5 E(0): the balance to 1e-9 E(0) (measured 7e-13) is a real check
+    np.testing.assert_allclose(energy - energy[0], work, rtol=0, atol=1e-9 * energy[0])
 
 
 def test_energy_balance_along_a_driven_run(rng, random_state):
