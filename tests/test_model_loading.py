@@ -182,12 +182,26 @@ def test_double_pendulum_conserves_energy_without_friction(rng):
     assert np.ptp(xs[:, 0]) > 0.1  # the joints really moved
     np.testing.assert_allclose(energy, energy[0], rtol=1e-7)
     np.testing.assert_allclose(momentum, momentum[0], rtol=1e-7, atol=1e-9 * abs(momentum[0]))
-    # with friction the same run dissipates energy
+    # with friction the same run loses exactly the friction's work (integrated with the
+    # state), KE(t) - KE(0) = integral of xdot . F_fric dt
     lossy = Snake.from_urdf(erd_path(DOUBLE_PENDULUM), c_t=1.0, c_n=10.0)
-    xs, xdots = _integrate(lossy, x0, xdot0, 1.0)
-    e_lossy = np.array([lossy.kinetic_energy(x, xd) for x, xd in zip(xs, xdots)])
+    n = lossy.layout.size
+    zeros = np.zeros(lossy.n_joints)
+
+    def rhs(_, y):
+        x, xdot = y[:n], y[n : 2 * n]
+        work = xdot @ lossy.friction_force(x, xdot)
+        return np.concatenate([xdot, lossy.forward_dynamics(x, xdot, zeros), [work]])
+
+    sol = solve_ivp(rhs, (0.0, 1.0), np.concatenate([x0, xdot0, [0.0]]), method="DOP853",
+                    rtol=1e-11, atol=1e-12, t_eval=np.linspace(0.0, 1.0, 21))  # fmt: skip
+    assert sol.success, sol.message
+    e_lossy = np.array(
+        [lossy.kinetic_energy(x, xd) for x, xd in zip(sol.y[:n].T, sol.y[n : 2 * n].T)]
+    )
     assert np.all(np.diff(e_lossy) <= 1e-12 * e_lossy[0])
-    assert e_lossy[-1] < 0.5 * e_lossy[0]
+    assert e_lossy[-1] < 0.5 * e_lossy[0]  # a real loss, so the balance below means something
+    np.testing.assert_allclose(e_lossy - e_lossy[0], sol.y[-1], rtol=0, atol=1e-9 * e_lossy[0])
 
 
 # -- hand-made URDFs: rejections --------------------------------------------------------
