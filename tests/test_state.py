@@ -317,7 +317,11 @@ def test_bad_input_raises_state_error(case, snakes):
     assert isinstance(info.value, snake_pin.SnakePinError) and isinstance(info.value, ValueError)
 
 
-def test_lists_are_accepted_as_vectors(snakes):
+def test_lists_are_accepted_as_vectors(snakes, reference_of):
     snake = snakes["paper"]
     out = snake.forward_dynamics([0.1, 0.2, 0.3, 0.0, 0.0, 0.0], [0.0] * 6, [1, 0, 0])
-    assert out.shape == (6,) and np.all(np.isfinite(out)) and abs(out[0]) > 0
+    expected = reference_of(snake_pin.PAPER_DESIGN).forward_dynamics(
+        np.array([0.1, 0.2, 0.3, 0.0, 0.0, 0.0]), np.zeros(6), np.array([1.0, 0.0, 0.0])
+    )
+    assert np.abs(expected[0]) > 1.0  # the torque does accelerate the first joint
+    np.testing.assert_allclose(out, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())

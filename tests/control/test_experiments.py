@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -236,6 +237,16 @@ def test_run_one_row(sequential_rows):
             assert isinstance(row[name], float), name
     assert row["head_settle_s"] == 1.0
     assert row["initial_cross_track_error_m"] == 1.0
+    # values, not only types: from the straight snake at rest the joint errors solve
+    # e'' + 5 e' + 5 e = 0 with e(0) = S(0), e'(0) = S'(0), S the paper's gait, so the
+    # largest after 1 s (0.05 s samples) is known in closed form
+    t = np.arange(20, 41) * 0.05
+    phases = np.arange(3) * math.radians(120.0)
+    e0, de0 = math.radians(30.0) * np.sin(phases), math.radians(30.0) * math.pi * np.cos(phases)
+    r1, r2 = (-5.0 + math.sqrt(5.0)) / 2, (-5.0 - math.sqrt(5.0)) / 2
+    b = (de0 - r1 * e0) / (r2 - r1)
+    e = (e0 - b) * np.exp(r1 * t[:, None]) + b * np.exp(r2 * t[:, None])
+    assert row["max_joint_error_after_settle_rad"] == pytest.approx(np.abs(e).max(), abs=1e-7)
     assert row["wall_time_s"] > 0
     assert all(isinstance(v, (str, float, int, bool, type(None))) for v in row.values())
 
