@@ -134,8 +134,15 @@ class PathFollowingController:
         tau, z_dot = control_law(t, x, xdot, z, self._params, *self._path, terms.flat,
                                  self._diag)  # fmt: skip
         if z_dot[1] != z_dot[1]:  # nan
-            raise ControllerError("sum(beta) = 0: the dynamic compensator (29) is undefined here")
+            raise ControllerError(self._undefined(x))
         return ControlOutput(tau, z_dot)
+
+    def _undefined(self, x) -> str:
+        if self._diag[kern.D_THETA_REF] != self._diag[kern.D_THETA_REF]:
+            p = np.asarray(x)[self.model.layout.p].tolist()
+            return (f"the guidance is undefined at the CM {p} m: it is at a centre of curvature "
+                    "of the path (no unique closest point)")  # fmt: skip
+        return "sum(beta) = 0: the dynamic compensator (29) is undefined here"
 
     def jump(self, t: float, x, xdot, z) -> np.ndarray | None:
         """Way-point switching (called by simulate after each accepted step): the new z when

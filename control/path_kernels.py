@@ -121,6 +121,8 @@ def path_frame(path_params, path_points, px, py, segment):
         cx, cy, radius, s = path_params[1], path_params[2], path_params[3], path_params[4]
         dx, dy = px - cx, py - cy
         r = math.hypot(dx, dy)
+        if r == 0.0:  # the centre: every point of the circle is closest
+            return math.nan, math.nan, s / radius, 0.0
         phi = math.atan2(dy, dx)
         return s * (radius - r), phi + s * 0.5 * math.pi, s / radius, 0.0
     if kind == POLYLINE:
@@ -144,6 +146,8 @@ def frame_derivatives(e, gamma, kappa, dkappa):
     tx, ty = math.cos(gamma), math.sin(gamma)
     nx, ny = -ty, tx
     w = 1.0 - kappa * e
+    if not (w > 1e-12):  # p at (or beyond) the centre of curvature: no unique closest point
+        w = math.nan
     w2, w3 = w * w, w * w * w
     # hess s = kappa (n t^T + t n^T) / w^2 + kappa' e t t^T / w^3
     s_xx = kappa * 2.0 * nx * tx / w2 + dkappa * e * tx * tx / w3
@@ -189,6 +193,8 @@ def los_reference(path_params, path_points, p, p_dot, y_int, segment, look_ahead
     es_dot = e_dot + sigma * y_dot
     # y_int'' = Delta e'/D - Delta e 2 es es'/D^2, with e'' entering only through es''
     y_ddot = look_ahead * e_dot / D - look_ahead * e * 2.0 * es * es_dot / (D * D)
+    if not (D > 0.0):
+        D = math.nan
     u = es / look_ahead
     u_dot = es_dot / look_ahead
     wu = 1.0 + u * u
