@@ -19,8 +19,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from snake_pin.compile import compiled
 from snake_pin.kernels import unpack_terms
 
 from .path_kernels import los_reference
@@ -36,13 +36,13 @@ __all__ = [
 ]
 
 
-@njit(cache=True)
+@compiled
 def wrap_angle(a):
     """An angle wrapped to [-pi, pi) [rad]."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@njit(cache=True)
+@compiled
 def lateral_undulation(t, n_joints, amplitude, omega, delta):
     """S_i = a sin(omega t + i delta) (23) and its first two time derivatives, i = 0..n-1.
 
@@ -61,7 +61,7 @@ def lateral_undulation(t, n_joints, amplitude, omega, delta):
     return S, dS, ddS
 
 
-@njit(cache=True)
+@compiled
 def compensator(beta, f_theta, e, phi, dphi, sigma, k_p, k_d):
     """phi_o'' of (29) [rad/s^2], with e_i = S_i'' + k_d (S_i' - q_i') + k_p (S_i - q_i):
 
@@ -92,7 +92,7 @@ D_CROSS_TRACK, D_YINT_DOT = 5, 6
 N_DIAG = 7
 
 
-@njit(cache=True)
+@compiled
 def control_law(t, x, xdot, z, params, path_params, path_points, terms, diag):
     """The composed path-following controller at one instant (Sections IV-V of the paper).
 
@@ -150,7 +150,7 @@ def control_law(t, x, xdot, z, params, path_params, path_points, terms, diag):
     return tau, z_dot
 
 
-@njit(cache=True)
+@compiled
 def path_following_law(x, xdot, phi, dphi, S, dS, ddS, guidance, alpha, zeta, coupling, f,
                        gains, wrap):  # fmt: skip
     """The composed controller at one instant (Sections IV-V of the paper).

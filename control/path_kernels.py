@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from snake_pin.compile import compiled
 
 __all__ = [
     "CIRCLE",
@@ -45,13 +45,13 @@ SPLINE = 3  # [SPLINE, samples per piece]; path_points: (K, 8) cubic pieces, see
 # path_points[k] = [X0, X1, X2, X3, Y0, Y1, Y2, Y3].
 
 
-@njit(cache=True)
+@compiled
 def _line_frame(px, py, ox, oy, dx, dy):
     e = -dy * (px - ox) + dx * (py - oy)
     return e, math.atan2(dy, dx), 0.0, 0.0
 
 
-@njit(cache=True)
+@compiled
 def _cubic(c, u):
     """Value and first three derivatives of c0 + c1 u + c2 u^2 + c3 u^3."""
     return (
@@ -62,7 +62,7 @@ def _cubic(c, u):
     )
 
 
-@njit(cache=True)
+@compiled
 def _spline_closest(pieces, samples, px, py):
     """(piece, u) of the point of the spline closest to p: sampling, then Newton on u."""
     best_k, best_u, best_d = 0, 0.0, math.inf
@@ -91,7 +91,7 @@ def _spline_closest(pieces, samples, px, py):
     return k, u
 
 
-@njit(cache=True)
+@compiled
 def _spline_frame(pieces, samples, px, py):
     k, u = _spline_closest(pieces, samples, px, py)
     x, x1, x2, x3 = _cubic(pieces[k, :4], u)
@@ -107,7 +107,7 @@ def _spline_frame(pieces, samples, px, py):
     return e, gamma, kappa, dkappa_du / speed
 
 
-@njit(cache=True)
+@compiled
 def path_frame(path_params, path_points, px, py, segment):
     """(e [m], gamma [rad], kappa [1/m], kappa' [1/m^2]) at the point closest to p.
 
@@ -134,7 +134,7 @@ def path_frame(path_params, path_points, px, py, segment):
     return _spline_frame(path_points, int(path_params[1]), px, py)
 
 
-@njit(cache=True)
+@compiled
 def frame_derivatives(e, gamma, kappa, dkappa):
     """Gradients and Hessians w.r.t. p of e and gamma (closest-point formulas above).
 
@@ -167,7 +167,7 @@ def frame_derivatives(e, gamma, kappa, dkappa):
     )
 
 
-@njit(cache=True)
+@compiled
 def los_reference(path_params, path_points, p, p_dot, y_int, segment, look_ahead, sigma):
     """(Integral) line-of-sight guidance on any path, in the closest-point frame.
 
@@ -208,7 +208,7 @@ def los_reference(path_params, path_points, p, p_dot, y_int, segment, look_ahead
     return theta, theta_dot, dd0, gx, gy, y_dot, e
 
 
-@njit(cache=True)
+@compiled
 def waypoint_switch(path_points, p, segment, accept_radius, loop):
     """The active segment after way-point switching: the next segment once the CM is within
     ``accept_radius`` [m] of the current segment's end; at the last way-point, back to the

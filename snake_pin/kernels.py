@@ -37,7 +37,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from .compile import compiled
 
 __all__ = [
     "ADDED_MASS",
@@ -123,7 +124,7 @@ def pack_geometry(sign, offset, head_path, head_offset, q_index, q_pair, w_index
     return geo
 
 
-@njit(cache=True)
+@compiled
 def _all_finite(v):
     for value in v:
         if not math.isfinite(value):
@@ -131,7 +132,7 @@ def _all_finite(v):
     return True
 
 
-@njit(cache=True)
+@compiled
 def stack_derivative(xdot, xddot, z_dot):
     """dy = [xdot, xddot, z_dot] of the integrated state y = [x, xdot, z], and whether it is
     all finite (one pass; what simulate's right-hand side returns)."""
@@ -143,7 +144,7 @@ def stack_derivative(xdot, xddot, z_dot):
     return dy, _all_finite(dy)
 
 
-@njit(cache=True)
+@compiled
 def root_configuration(x, xdot, geo, q):
     """Write Pinocchio's q (nq,) of x, with the root frame at the world origin, into ``q``;
     return cos and sin of the root angle phi, and whether x and xdot are all finite."""
@@ -166,7 +167,7 @@ def root_configuration(x, xdot, geo, q):
     return c, s, _all_finite(x) and _all_finite(xdot)
 
 
-@njit(cache=True)
+@compiled
 def root_velocity(xdot, M, c, s, geo, v):
     """Write Pinocchio's v (nv,) of xdot into ``v``.
 
@@ -195,17 +196,17 @@ def root_velocity(xdot, M, c, s, geo, v):
     v[1] = c * py - s * px - by / m
 
 
-@njit(cache=True)
+@compiled
 def _a(geo, k):
     return complex(geo[ROW_A_RE, k], geo[ROW_A_IM, k])
 
 
-@njit(cache=True)
+@compiled
 def _b(geo, k):
     return complex(geo[ROW_B_RE, k], geo[ROW_B_IM, k])
 
 
-@njit(cache=True)
+@compiled
 def link_kinematics(x, xdot, geo):
     """Link angles, rates, CM positions, velocities and velocity-product accelerations.
 
@@ -258,7 +259,7 @@ def link_kinematics(x, xdot, geo):
     return theta, rate, E, c, cdot, cdd
 
 
-@njit(cache=True)
+@compiled
 def environment_forces(rate, E, cdot, cdd, link_params, global_params):
     """The forces of the environment on each link, from its components.
 
@@ -315,7 +316,7 @@ def environment_forces(rate, E, cdot, cdd, link_params, global_params):
     return F, torque, added_mass, added_inertia
 
 
-@njit(cache=True)
+@compiled
 def _generalized(F, torque, E, geo):
     """sum_i J_i^T F_i + J_theta^T torque on x (N+2,): O(N) (see the module docstring)."""
     n = E.shape[0]
@@ -342,7 +343,7 @@ def _generalized(F, torque, E, geo):
     return out
 
 
-@njit(cache=True)
+@compiled
 def generalized_force(x, xdot, geo, link_params, global_params):
     """The environment's generalised force on x (N+2,), velocity-dependent part only
     [N m, N]; with added mass, the part that multiplies xddot is in :func:`dynamics_terms`."""
@@ -351,7 +352,7 @@ def generalized_force(x, xdot, geo, link_params, global_params):
     return _generalized(F, torque, E, geo)
 
 
-@njit(cache=True)
+@compiled
 def _added_mass_matrix(E, added_mass, added_inertia, geo):
     """sum_i mu_n,i J_n,i^T J_n,i + U^T diag(lambda_1) U on x, (N+2, N+2)."""
     n = E.shape[0]
@@ -393,7 +394,7 @@ def terms_size(n_links: int) -> int:
     return n * n + n + nj * nj + nj + 3 * nj + 3
 
 
-@njit(cache=True)
+@compiled
 def unpack_terms(buf, n_links):
     """Views (Mx, hx, alpha, zeta, coupling, f) into a flat terms buffer.
 
@@ -416,7 +417,7 @@ def unpack_terms(buf, n_links):
     return Mx, hx, alpha, zeta, coupling, f
 
 
-@njit(cache=True)
+@compiled
 def dynamics_terms(M, nle, x, xdot, geo, link_params, global_params, buf):
     """The equations of motion in the paper's coordinates and their partial linearisation.
 
@@ -495,7 +496,7 @@ def dynamics_terms(M, nle, x, xdot, geo, link_params, global_params, buf):
             alpha[k, j] = a
 
 
-@njit(cache=True)
+@compiled
 def _inverse3(A):
     """The inverse of a 3x3 matrix (the unactuated block, symmetric positive definite)."""
     a, b, c = A[0, 0], A[0, 1], A[0, 2]
@@ -514,7 +515,7 @@ def _inverse3(A):
     return out
 
 
-@njit(cache=True)
+@compiled
 def solve_spd(A, b):
     """x with A x = b for a symmetric positive definite A (Cholesky, A = L L^T), or nan."""
     n = b.shape[0]
@@ -547,7 +548,7 @@ def solve_spd(A, b):
     return x
 
 
-@njit(cache=True)
+@compiled
 def forward_from_terms(buf, tau):
     """xddot (N+2,) under joint torques tau (N-1,) [N m] from the terms in ``buf``:
     alpha qddot = tau - zeta and (theta_N, p)'' = f + coupling qddot, (14)-(18) read
