@@ -1,0 +1,81 @@
+"""The compiled kernels load from a read-only install with no writable home (issue 9)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+CODE = """
+import json, sys, numpy as np
+sys.path.insert(0, {root!r})
+import snake_pin
+from snake_pin import compile as c
+s = snake_pin.load("paper")
+xddot = s.forward_dynamics(s.straight_state(0.3), np.full(6, 0.1), np.ones(3))
+print(json.dumps([snake_pin.__file__, xddot.tolist(), c.config.CACHE_DIR]))
+"""
+
+
+@pytest.mark.skipif(
+    not hasattr(os, "geteuid") or os.geteuid() != 0 or shutil.which("setpriv") is None,
+    reason="needs root and setpriv to run as an unprivileged user",
+)
+def test_read_only_install_and_home_fall_back_cleanly(tmp_path):
+    root = tmp_path / "site"
+    shutil.copytree(REPO / "snake_pin", root / "snake_pin",
+                    ignore=shutil.ignore_patterns("__pycache__"))  # fmt: skip
+    shutil.copytree(REPO / "urdf", root / "urdf")
+    for p in [root, *root.rglob("*")]:  # read-only for everyone
+        p.chmod(0o555 if p.is_dir() else 0o444)
+    tmp_path.chmod(0o755)
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
+    env["HOME"] = "/nonexistent"
+    probe = subprocess.run(
+        ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", sys.executable, "-c",
+         "import numpy, numba, pinocchio"],
+        cwd="/", env=env, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    if probe.returncode != 0:
+        pytest.skip("this interpreter's packages are not readable by an unprivileged user")
+    run = subprocess.run(
+        ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", sys.executable, "-c",
+         CODE.format(root=str(root))],
+        cwd="/", env=env, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    where, values, cache = json.loads(run.stdout.strip().splitlines()[-1])
+    assert where.startswith(str(root))  # the read-only copy was imported, not the repository
+    import snake_pin
+
+    s = snake_pin.load("paper")
+    expected = s.forward_dynamics(s.straight_state(0.3), np.full(6, 0.1), np.ones(3))
+    np.testing.assert_allclose(values, expected, rtol=1e-14, atol=0)
+    assert "snake_pin-numba-65534" in cache or cache == ""  # the temporary fallback
+    assert not any(root.rglob("*.nbi"))  # nothing was written into the install
+
+
+def test_no_cache_location_at_all_compiles_in_memory(tmp_path):
+    """With no usable cache locator (numba's own setting), the kernels still load and give
+    the same numbers: compiled in memory at the first call."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
+    env["NUMBA_CACHE_LOCATOR_CLASSES"] = "numba.core.caching.ZipCacheLocator"  # never applies
+    code = CODE.format(root=str(REPO))
+    run = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env,
+                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    _, values, cache = json.loads(run.stdout.strip().splitlines()[-1])
+    assert cache == ""  # no cache folder: compiled in memory
+    import snake_pin
+
+    s = snake_pin.load("paper")
+    expected = s.forward_dynamics(s.straight_state(0.3), np.full(6, 0.1), np.ones(3))
+    np.testing.assert_allclose(values, expected, rtol=1e-14, atol=0)
