@@ -1,0 +1,658 @@
+"""A Gymnasium environment: path following on the exact snake_pin plant (issue 14).
+
+``PathFollowingEnv`` puts a planar snake (a shipped design or any
+:class:`snake_pin.SnakeDesign`) in an environment (viscous or Coulomb ground, water)
+and asks it to follow a path (the x-axis by default). One ``step`` holds the action
+for one control period and integrates the PLANT with :func:`snake_pin.simulate`, so
+the dynamics are those of every other run of the project.
+
+Importing this module registers ``"snake_pin/PathFollowing-v0"``::
+
+    import gymnasium
+    import snake_control.gym_env  # noqa: F401  (registers the id)
+
+    env = gymnasium.make("snake_pin/PathFollowing-v0", design="uniform10")
+
+or, with no import, with Gymnasium's ``module:id`` form (Gymnasium >= 1.0 has no
+plugin entry points: it imports the module named before the colon)::
+
+    env = gymnasium.make("snake_control.gym_env:snake_pin/PathFollowing-v0")
+
+Observation (float64, ``2 (N - 1) + 4`` entries, clipped to the Box):
+
+====================  ==========  =====================================================
+entries               unit        bound
+====================  ==========  =====================================================
+q_1..q_{N-1}          rad         [-pi, pi] (wrapped: the configuration is periodic)
+qdot_1..qdot_{N-1}    rad/s       +-``rate_bound``
+theta_ref - theta_N   rad         [-pi, pi] (the LOS head-angle error, wrapped)
+e                     m           +-``max_cross_track`` (signed cross-track error,
+                                  positive to the path's left)
+e_dot                 m/s         +-``speed_bound``
+along-track speed     m/s         +-``speed_bound``
+====================  ==========  =====================================================
+
+Actions:
+
+* ``action_mode="torque"``: the joint torques (N - 1,) [N m], clipped to
+  +-``torque_limit``, held over the period.
+* ``action_mode="gait"``: (alpha [rad], omega [rad/s], offset [rad]) of the lateral
+  undulation q_ref_i = alpha sin(phase + (i - 1) delta) + offset, phase' = omega, held
+  over the period (the phase runs on continuously from period to period); the paper's
+  joint tracking law (24) turns it into vartheta, and the plant's partial linearisation
+  (14) into torques, clipped to +-``torque_limit`` (the actuators saturate in both
+  modes). Clipped to ``[0, alpha_max] x [0, omega_max] x [-offset_max, offset_max]``.
+
+Reward per step = w_progress * (along-track advance [m]) - w_cross_track * int |e| dt
+[m s] - w_energy * int sum_i tau_i qdot_i dt [J] (net mechanical work of the joints over
+the step), minus ``termination_penalty`` on a terminating step. The terms are time
+integrals, so a return does not depend on the control period. ``info`` holds each term.
+
+Episodes end by truncation at ``episode_length`` [s], or by termination when the plant
+diverges (``snake_pin.SimulationError``: ``info["reason"] = "diverged"`` and the
+previous observation is returned), when ``|e| > max_cross_track`` (``"off_path"``) or
+when a rate leaves its bound (``"state_bound"``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+import snake_pin
+from snake_pin import ControlOutput, Snake, SnakeDesign
+from snake_pin.environments import CoulombGround, Environment, ViscousGround, Water
+from snake_pin.errors import (
+    DesignError,
+    ForceModelError,
+    PathError,
+    SimulationError,
+    SnakePinError,
+    StateError,
+)
+
+from .guidance import LOSGuidance
+from .joint_tracking import JointTracking
+from .scenario import DELTA, P0, THETA_N0
+
+__all__ = [
+    "ENV_ID",
+    "ActionError",
+    "GaitController",
+    "GymEnvError",
+    "HeldTorque",
+    "LOSGaitPolicy",
+    "PaperTorquePolicy",
+    "PathFollowingEnv",
+    "REWARD_WEIGHTS",
+]
+
+#: The registered id.
+ENV_ID = "snake_pin/PathFollowing-v0"
+
+#: Default reward weights: progress [1/m], cross-track [1/(m s)], energy [1/J].
+REWARD_WEIGHTS = {"progress": 1.0, "cross_track": 0.05, "energy": 0.5}
+
+_TWO_PI = 2.0 * math.pi
+
+
+class GymEnvError(SnakePinError, ValueError):
+    """A parameter of :class:`PathFollowingEnv` is invalid.
+
+    Attributes:
+        parameter: Name of the offending parameter.
+    """
+
+    def __init__(self, message: str, parameter: str | None = None):
+        self.parameter = parameter
+        super().__init__(message)
+
+
+class ActionError(StateError):
+    """An action of the wrong shape, not a number, or not finite (NaN, inf)."""
+
+
+def _wrap(a):
+    """Wrap angles to [-pi, pi) [rad]."""
+    return np.mod(np.asarray(a, dtype=float) + math.pi, _TWO_PI) - math.pi
+
+
+def _positive(name: str, value, unit: str) -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise GymEnvError(f"{name} must be a number [{unit}], got {value!r}", name) from None
+    if not (math.isfinite(value) and value > 0):
+        raise GymEnvError(f"{name} must be finite and > 0 [{unit}], got {value}", name)
+    return value
+
+
+def _nonnegative(name: str, value, unit: str) -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise GymEnvError(f"{name} must be a number [{unit}], got {value!r}", name) from None
+    if not (math.isfinite(value) and value >= 0):
+        raise GymEnvError(f"{name} must be finite and >= 0 [{unit}], got {value}", name)
+    return value
+
+
+# -- the controllers one step integrates ------------------------------------------------
+class HeldTorque:
+    """Joint torques held constant (zero-order hold): a :class:`snake_pin.Controller`.
+
+    Args:
+        tau: The torques (N - 1,) [N m].
+    """
+
+    state_names: tuple[str, ...] = ()
+
+    def __init__(self, tau):
+        self.tau = np.array(tau, dtype=float)
+        self.n_links = len(self.tau) + 1
+        self._z_dot = np.zeros(0)
+
+    def initial_state(self) -> np.ndarray:
+        return np.zeros(0)
+
+    def control(self, t, x, xdot, z) -> ControlOutput:
+        return ControlOutput(self.tau, self._z_dot)
+
+
+class GaitController:
+    """Lateral undulation with fixed parameters tracked through the partial linearisation.
+
+    q_ref_i = alpha sin(phase0 + omega t + (i - 1) delta) + offset; vartheta of (24) with
+    ``tracking``; tau = ``model.joint_torques(x, xdot, vartheta)`` (14), clipped to
+    +-``torque_limit``. Its one state is the joints' work E = int sum_i tau_i qdot_i dt [J].
+
+    Args:
+        model: The Snake whose partial linearisation gives the torques.
+        alpha: Amplitude [rad]; omega: frequency [rad/s]; offset: joint offset [rad].
+        phase0: Gait phase at t = 0 [rad]; delta: phase shift between joints [rad].
+        tracking: Joint tracking gains; torque_limit: actuator limit [N m].
+    """
+
+    state_names = ("work",)
+
+    def __init__(self, model: Snake, alpha, omega, offset, phase0, delta, tracking,
+                 torque_limit):  # fmt: skip
+        self.model = model
+        self.n_links = model.n_links
+        nj = model.n_joints
+        self.alpha, self.omega, self.offset = float(alpha), float(omega), float(offset)
+        self.phase = float(phase0) + float(delta) * np.arange(nj)
+        self.k_p, self.k_d = tracking.k_p, tracking.k_d
+        self.limit = float(torque_limit)
+        self._nj = nj
+
+    def initial_state(self) -> np.ndarray:
+        return np.zeros(1)
+
+    def control(self, t, x, xdot, z) -> ControlOutput:
+        nj = self._nj
+        arg = self.phase + self.omega * t
+        s, c = np.sin(arg), np.cos(arg)
+        a, w = self.alpha, self.omega
+        q, qdot = x[:nj], xdot[:nj]
+        vartheta = (
+            -a * w * w * s + self.k_d * (a * w * c - qdot) + self.k_p * (a * s + self.offset - q)
+        )
+        tau = self.model.joint_torques(x, xdot, vartheta)
+        np.clip(tau, -self.limit, self.limit, out=tau)
+        return ControlOutput(tau, np.array((float(tau @ qdot),)))
+
+
+# -- construction helpers --------------------------------------------------------------
+def _make_design(design) -> SnakeDesign:
+    if isinstance(design, SnakeDesign):
+        return design
+    if isinstance(design, str):
+        return snake_pin.get_design(design)  # DesignNotFoundError lists the names
+    raise DesignError("design", design, "must be a shipped design's name or a SnakeDesign")
+
+
+def _make_environment(environment, design: SnakeDesign) -> Environment:
+    if isinstance(environment, Environment):
+        return environment
+    if environment is None or environment == "viscous":
+        return ViscousGround(c_t=tuple(design.c_t), c_n=tuple(design.c_n))
+    if environment == "coulomb":
+        return CoulombGround()
+    if environment == "water":
+        return Water(c_t=0.5, c_n=5.0, mu_n=0.1, lambda_1=1e-4, lambda_2=1e-4)
+    raise ForceModelError(
+        f"unknown environment {environment!r}: give 'viscous', 'coulomb', 'water' or a "
+        "snake_pin.environments.Environment"
+    )
+
+
+def _make_path(path):
+    """A guidance object: LOSGuidance for None / (point, direction) / a dict, or any object
+    with cross_track_error(p), along_track(p) and terms(p, p_dot)."""
+    if path is None:
+        return LOSGuidance()
+    if isinstance(path, Mapping):
+        try:
+            return LOSGuidance(**path)
+        except (TypeError, ValueError) as exc:
+            raise PathError(f"bad straight path {dict(path)!r}: {exc}") from None
+    if isinstance(path, (tuple, list)) and len(path) == 2:
+        try:
+            return LOSGuidance(point=tuple(path[0]), direction=tuple(path[1]))
+        except (TypeError, ValueError) as exc:
+            raise PathError(f"bad straight path (point, direction) = {path!r}: {exc}") from None
+    needed = ("cross_track_error", "along_track", "terms")
+    if all(callable(getattr(path, name, None)) for name in needed):
+        return path
+    raise PathError(
+        f"path must be None (the x-axis), (point, direction), a dict of LOSGuidance "
+        f"arguments or an object with {', '.join(needed)}; got {path!r}"
+    )
+
+
+# -- the environment -------------------------------------------------------------------
+class PathFollowingEnv(gymnasium.Env):
+    """Path following by a planar snake on the exact snake_pin plant.
+
+    See the module docstring for the observation, actions, reward and episode end.
+
+    Args:
+        design: A shipped design's name (``"paper"``, ``"uniform10"``, ``"tapered6"``) or
+            a :class:`snake_pin.SnakeDesign`.
+        environment: ``"viscous"`` (the design's ground friction, default), ``"coulomb"``
+            (``CoulombGround()``), ``"water"`` (``Water(c_t=0.5, c_n=5, mu_n=0.1,
+            lambda_1=lambda_2=1e-4)``) or any :class:`snake_pin.environments.Environment`
+            (e.g. ``Water(..., current=(vx, vy))``).
+        path: None (the x-axis, travelled in +x), ``(point, direction)`` of a straight
+            line [m], a dict of :class:`snake_control.LOSGuidance` arguments, or any object
+            with ``cross_track_error(p)``, ``along_track(p)`` and the LOS ``terms(p,
+            p_dot)`` (its theta_ref is the reference of the head-angle error).
+        episode_length: Duration of an episode [s] (truncation).
+        control_period: Time the action is held [s] (> 0).
+        initial_state: ``(x0, xdot0)``; default the paper's straight snake at rest, head
+            angle pi/2, CM at (0, 1) m, perturbed at each reset (below).
+        init_angle_noise: Half-width of the uniform perturbation of q and theta_N [rad].
+        init_position_noise: Half-width of the uniform perturbation of the CM [m].
+        action_mode: ``"torque"`` or ``"gait"``.
+        torque_limit: Actuator limit [N m] (both modes).
+        alpha_max, omega_max, offset_max: Gait action bounds [rad, rad/s, rad].
+        delta: Gait phase shift between joints [rad] (gait mode).
+        tracking: Joint tracking gains (gait mode); default the paper's k_p = k_d = 5.
+        reward_weights: Overrides of :data:`REWARD_WEIGHTS` (keys progress, cross_track,
+            energy).
+        termination_penalty: Subtracted from the reward of a terminating step.
+        max_cross_track: |e| bound [m]; beyond it the episode terminates.
+        rate_bound: Bound of the joint and head rates [rad/s]; speed_bound of the CM
+            speeds [m/s]; beyond either the episode terminates.
+        method, rtol, atol: The solver of :func:`snake_pin.simulate`.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        design: str | SnakeDesign = "paper",
+        environment: str | Environment | None = "viscous",
+        path=None,
+        episode_length: float = 60.0,
+        control_period: float = 0.05,
+        initial_state=None,
+        init_angle_noise: float = 0.05,
+        init_position_noise: float = 0.05,
+        action_mode: str = "torque",
+        torque_limit: float = 1.0,
+        alpha_max: float = math.pi / 3,
+        omega_max: float = 2 * math.pi,
+        offset_max: float = math.pi / 4,
+        delta: float = DELTA,
+        tracking: JointTracking | None = None,
+        reward_weights: Mapping[str, float] | None = None,
+        termination_penalty: float = 1.0,
+        max_cross_track: float = 10.0,
+        rate_bound: float = 100.0,
+        speed_bound: float = 10.0,
+        method: str = snake_pin.simulation.DEFAULT_METHOD,
+        rtol: float = snake_pin.simulation.DEFAULT_RTOL,
+        atol: float = snake_pin.simulation.DEFAULT_ATOL,
+        render_mode: str | None = None,
+    ):
+        if render_mode is not None:
+            raise GymEnvError(f"render_mode must be None, got {render_mode!r}", "render_mode")
+        self.render_mode = None
+        self.design = _make_design(design)
+        self.plant = Snake.from_design(
+            self.design, environment=_make_environment(environment, self.design)
+        )
+        self.path = _make_path(path)
+        self.control_period = _positive("control_period", control_period, "s")
+        self.episode_length = _positive("episode_length", episode_length, "s")
+        self.n_steps = round(self.episode_length / self.control_period)
+        if self.n_steps < 1:
+            raise GymEnvError(
+                f"episode_length {self.episode_length} s is shorter than one control period "
+                f"({self.control_period} s)",
+                "episode_length",
+            )
+        if action_mode not in ("torque", "gait"):
+            raise GymEnvError(
+                f"action_mode must be 'torque' or 'gait', got {action_mode!r}", "action_mode"
+            )
+        self.action_mode = action_mode
+        self.torque_limit = _positive("torque_limit", torque_limit, "N m")
+        self.alpha_max = _positive("alpha_max", alpha_max, "rad")
+        self.omega_max = _positive("omega_max", omega_max, "rad/s")
+        self.offset_max = _positive("offset_max", offset_max, "rad")
+        self.delta = float(delta)
+        if not math.isfinite(self.delta):
+            raise GymEnvError(f"delta must be finite [rad], got {delta}", "delta")
+        self.tracking = tracking if tracking is not None else JointTracking()
+        if not isinstance(self.tracking, JointTracking):
+            raise GymEnvError("tracking must be a snake_control.JointTracking", "tracking")
+        weights = dict(REWARD_WEIGHTS)
+        for key, value in dict(reward_weights or {}).items():
+            if key not in REWARD_WEIGHTS:
+                raise GymEnvError(
+                    f"unknown reward weight {key!r}; known: {', '.join(REWARD_WEIGHTS)}",
+                    "reward_weights",
+                )
+            weights[key] = _nonnegative(f"reward_weights[{key!r}]", value, "-")
+        self.reward_weights = weights
+        self.termination_penalty = _nonnegative("termination_penalty", termination_penalty, "-")
+        self.max_cross_track = _positive("max_cross_track", max_cross_track, "m")
+        self.rate_bound = _positive("rate_bound", rate_bound, "rad/s")
+        self.speed_bound = _positive("speed_bound", speed_bound, "m/s")
+        self.init_angle_noise = _nonnegative("init_angle_noise", init_angle_noise, "rad")
+        self.init_position_noise = _nonnegative("init_position_noise", init_position_noise, "m")
+        if method not in snake_pin.simulation.SOLVERS:
+            raise GymEnvError(
+                f"method must be one of {', '.join(snake_pin.simulation.SOLVERS)}, got {method!r}",
+                "method",
+            )
+        self.method = method
+        self.rtol = _positive("rtol", rtol, "-")
+        self.atol = _positive("atol", atol, "-")
+
+        lay = self.plant.layout
+        self._lay = lay
+        self._nj = nj = self.plant.n_joints
+        size = lay.size
+        if initial_state is None:
+            self._x_init = self.plant.straight_state(THETA_N0, P0)
+            self._xdot_init = np.zeros(size)
+        else:
+            try:
+                x0, xdot0 = initial_state
+            except (TypeError, ValueError):
+                raise GymEnvError("initial_state must be (x0, xdot0)", "initial_state") from None
+            self._x_init = snake_pin.state.check_vector(x0, size, "initial_state x0")
+            self._xdot_init = snake_pin.state.check_vector(xdot0, size, "initial_state xdot0")
+
+        high = np.concatenate((
+            np.full(nj, math.pi), np.full(nj, self.rate_bound),
+            [math.pi, self.max_cross_track, self.speed_bound, self.speed_bound],
+        ))  # fmt: skip
+        self.observation_space = spaces.Box(-high, high, dtype=np.float64)
+        if action_mode == "torque":
+            self.action_space = spaces.Box(
+                -self.torque_limit, self.torque_limit, shape=(nj,), dtype=np.float64
+            )
+        else:
+            self.action_space = spaces.Box(
+                np.array([0.0, 0.0, -self.offset_max]),
+                np.array([self.alpha_max, self.omega_max, self.offset_max]),
+                dtype=np.float64,
+            )
+        self._x = self._x_init.copy()
+        self._xdot = self._xdot_init.copy()
+        self._t = 0.0
+        self._k = 0
+        self._phase = 0.0
+        self._obs = None
+        self._done = True
+
+    # -- state and observation ------------------------------------------------------
+    @property
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of the plant's (x, xdot) now."""
+        return self._x.copy(), self._xdot.copy()
+
+    @property
+    def time(self) -> float:
+        """Simulated time since the reset [s]."""
+        return self._t
+
+    def _rates(self, p, p_dot) -> tuple[float, float]:
+        """(e_dot, along-track speed) [m/s]: exact for a straight LOSGuidance, otherwise
+        a central difference along p_dot."""
+        path = self.path
+        if isinstance(path, LOSGuidance):
+            d = path.direction
+            return (-d[1] * p_dot[0] + d[0] * p_dot[1], d[0] * p_dot[0] + d[1] * p_dot[1])
+        h = 1e-6
+        a, b = p + h * p_dot, p - h * p_dot
+        return (
+            (path.cross_track_error(a) - path.cross_track_error(b)) / (2 * h),
+            (path.along_track(a) - path.along_track(b)) / (2 * h),
+        )
+
+    def _raw_observation(self, x, xdot) -> np.ndarray:
+        lay, nj = self._lay, self._nj
+        p, p_dot = x[lay.p], xdot[lay.p]
+        theta_ref = float(self.path.terms(p, p_dot)[0])
+        e = float(self.path.cross_track_error(p))
+        e_dot, v_along = self._rates(p, p_dot)
+        return np.concatenate((
+            _wrap(x[:nj]), xdot[:nj],
+            [float(_wrap(theta_ref - x[lay.theta_n])), e, e_dot, v_along],
+        ))  # fmt: skip
+
+    def _observe(self, x, xdot) -> tuple[np.ndarray, str | None]:
+        """The clipped observation and why the state is out of bounds (or None)."""
+        raw = self._raw_observation(x, xdot)
+        nj = self._nj
+        reason = None
+        if abs(raw[2 * nj + 1]) > self.max_cross_track:
+            reason = "off_path"
+        elif (
+            np.max(np.abs(xdot[: nj + 1])) > self.rate_bound
+            or np.max(np.abs(xdot[nj + 1 :])) > self.speed_bound
+        ):
+            reason = "state_bound"
+        obs = np.clip(raw, self.observation_space.low, self.observation_space.high)
+        return obs, reason
+
+    def _info(self, **extra) -> dict[str, Any]:
+        info = {"t": self._t, "x": self._x.copy(), "xdot": self._xdot.copy()}
+        if self.action_mode == "gait":
+            info["gait_phase"] = self._phase
+        info.update(extra)
+        return info
+
+    # -- the Gymnasium API ----------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode. ``options`` may give ``initial_state=(x0, xdot0)`` (no noise)."""
+        super().reset(seed=seed)
+        lay = self._lay
+        if options and "initial_state" in options:
+            x0, xdot0 = options["initial_state"]
+            self._x = snake_pin.state.check_vector(x0, lay.size, "initial_state x0").copy()
+            self._xdot = snake_pin.state.check_vector(xdot0, lay.size, "initial_state xdot0").copy()
+        else:
+            rng = self.np_random
+            x = self._x_init.copy()
+            x[: self._nj + 1] += rng.uniform(-1, 1, self._nj + 1) * self.init_angle_noise
+            x[lay.p] += rng.uniform(-1, 1, 2) * self.init_position_noise
+            self._x, self._xdot = x, self._xdot_init.copy()
+        self._t, self._k, self._phase = 0.0, 0, 0.0
+        self._obs, _ = self._observe(self._x, self._xdot)
+        self._done = False
+        return self._obs.copy(), self._info()
+
+    def _check_action(self, action) -> np.ndarray:
+        try:
+            a = np.asarray(action, dtype=float)
+        except (TypeError, ValueError):
+            raise ActionError(f"action must be numbers, got {action!r}") from None
+        shape = self.action_space.shape
+        if a.shape != shape:
+            if a.size == shape[0] and a.ndim <= 1:
+                a = a.reshape(shape)
+            else:
+                raise ActionError(f"action must have shape {shape}, got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ActionError(f"action must be finite, got {a.tolist()}")
+        return np.clip(a, self.action_space.low, self.action_space.high)
+
+    def controller_for(self, action) -> HeldTorque | GaitController:
+        """The :class:`snake_pin.Controller` one step integrates for ``action`` (clipped)."""
+        a = self._check_action(action)
+        if self.action_mode == "torque":
+            return HeldTorque(a)
+        return GaitController(self.plant, a[0], a[1], a[2], self._phase, self.delta,
+                              self.tracking, self.torque_limit)  # fmt: skip
+
+    def step(self, action):
+        if self._done:
+            raise GymEnvError("step() called on a finished episode: call reset()", "step")
+        controller = self.controller_for(action)
+        T = self.control_period
+        lay = self._lay
+        x0, xdot0 = self._x, self._xdot
+        path = self.path
+        along0 = path.along_track(x0[lay.p])
+        e0 = abs(self._obs_e(x0))
+        try:
+            traj = snake_pin.simulate(
+                self.plant, controller, x0, xdot0, T, dt_sample=T, method=self.method,
+                rtol=self.rtol, atol=self.atol, record_signals=False,
+            )  # fmt: skip
+        except SimulationError as exc:
+            self._done = True
+            self._t += T
+            self._k += 1
+            info = self._info(reason="diverged", message=str(exc),
+                              progress=0.0, cross_track_integral=0.0, energy=0.0,
+                              reward_terms={"termination": -self.termination_penalty})  # fmt: skip
+            return self._obs.copy(), -self.termination_penalty, True, False, info
+        x1, xdot1 = traj.x[-1].copy(), traj.xdot[-1].copy()
+        if self.action_mode == "torque":
+            work = float(controller.tau @ (x1[: self._nj] - x0[: self._nj]))  # tau constant
+        else:
+            work = float(traj.z[-1, 0])
+            self._phase = float(np.mod(self._phase + controller.omega * T, _TWO_PI))
+        self._x, self._xdot = x1, xdot1
+        self._k += 1
+        self._t = self._k * T
+        obs, reason = self._observe(x1, xdot1)
+        self._obs = obs
+        progress = path.along_track(x1[lay.p]) - along0
+        cross = 0.5 * (e0 + abs(self._obs_e(x1))) * T  # trapezoid of int |e| dt [m s]
+        w = self.reward_weights
+        terms = {
+            "progress": w["progress"] * progress,
+            "cross_track": -w["cross_track"] * cross,
+            "energy": -w["energy"] * work,
+        }
+        terminated = reason is not None
+        if terminated:
+            terms["termination"] = -self.termination_penalty
+        truncated = not terminated and self._k >= self.n_steps
+        self._done = terminated or truncated
+        reward = float(sum(terms.values()))
+        extra = {"progress": progress, "cross_track_integral": cross, "energy": work,
+                 "reward_terms": terms, "n_rhs": traj.meta.n_rhs}  # fmt: skip
+        if reason is not None:
+            extra["reason"] = reason
+        elif truncated:
+            extra["reason"] = "time_limit"
+        return obs.copy(), reward, terminated, truncated, self._info(**extra)
+
+    def _obs_e(self, x) -> float:
+        return float(self.path.cross_track_error(x[self._lay.p]))
+
+
+# -- model-based policies (baselines) ---------------------------------------------------
+class PaperTorquePolicy:
+    """The paper's path-following controller as a torque-mode policy.
+
+    At each period start it evaluates :func:`snake_control.scenario.paper_controller`
+    (built on the environment's plant, i.e. no model error) at the measured state
+    ``info["t"], info["x"], info["xdot"]`` and its compensator state z = [phi_o,
+    phi_o_dot], returns the torques (held by the environment for the period) and advances
+    z by one explicit Euler step of its own dynamics, z += T z_dot.
+
+    Args:
+        env: A torque-mode :class:`PathFollowingEnv` (or a wrapper of one).
+
+    Example:
+        >>> policy = PaperTorquePolicy(env)
+        >>> obs, info = env.reset(seed=0); policy.reset()
+        >>> obs, r, term, trunc, info = env.step(policy(obs, info))
+    """
+
+    def __init__(self, env):
+        from .scenario import paper_controller
+
+        self.env = env.unwrapped
+        if self.env.action_mode != "torque":
+            raise GymEnvError("PaperTorquePolicy needs action_mode='torque'", "action_mode")
+        self.controller = paper_controller(self.env.plant)
+        self.reset()
+
+    def reset(self) -> None:
+        """z = 0 (call at every env.reset)."""
+        self.z = self.controller.initial_state()
+
+    def __call__(self, obs, info) -> np.ndarray:
+        out = self.controller.control(float(info["t"]), info["x"], info["xdot"], self.z)
+        self.z = self.z + self.env.control_period * np.asarray(out.z_dot)
+        return np.array(out.tau, dtype=float)
+
+
+class LOSGaitPolicy:
+    """A gait-mode baseline: the paper's gait, steered by the LOS reference.
+
+    alpha, omega as in the paper (30 deg, pi rad/s) and the joint offset
+    phi_o = -k_phi wrap(theta_ref - theta_bar), theta_bar the mean link angle, clipped to
+    +-offset_max (the cascaded LOS steering of Liljebaeck et al. 2012, held per period; not
+    the paper's dynamic compensator). With q_i = theta_i - theta_{i+1}, a positive offset
+    turns the moving snake clockwise, hence the minus sign (measured: k_phi = -0.5 drives
+    the paper robot away from the path).
+
+    Args:
+        env: A gait-mode :class:`PathFollowingEnv`; k_phi: steering gain [-].
+    """
+
+    def __init__(self, env, k_phi: float = 0.5, alpha: float = math.radians(30.0),
+                 omega: float = math.pi):  # fmt: skip
+        self.env = env.unwrapped
+        if self.env.action_mode != "gait":
+            raise GymEnvError("LOSGaitPolicy needs action_mode='gait'", "action_mode")
+        self.k_phi, self.alpha, self.omega = float(k_phi), float(alpha), float(omega)
+
+    def reset(self) -> None:
+        """Nothing to reset (the policy has no state)."""
+
+    def __call__(self, obs, info) -> np.ndarray:
+        env = self.env
+        x, xdot = info["x"], info["xdot"]
+        lay = env.plant.layout
+        theta_ref = float(env.path.terms(x[lay.p], xdot[lay.p])[0])
+        theta_bar = float(np.mean(lay.link_angles(x)))
+        offset = -self.k_phi * float(_wrap(theta_ref - theta_bar))
+        offset = min(max(offset, -env.offset_max), env.offset_max)
+        return np.array([self.alpha, self.omega, offset])
+
+
+def _register() -> None:
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=ENV_ID, entry_point="snake_control.gym_env:PathFollowingEnv")
+
+
+_register()
