@@ -118,8 +118,10 @@ class ActionError(StateError):
 
 
 def _wrap(a):
-    """Wrap angles to [-pi, pi) [rad]."""
-    return np.mod(np.asarray(a, dtype=float) + math.pi, _TWO_PI) - math.pi
+    """Wrap angles to [-pi, pi) [rad] (angles already inside are returned unchanged)."""
+    a = np.asarray(a, dtype=float)
+    inside = (a >= -math.pi) & (a < math.pi)
+    return np.where(inside, a, np.mod(a + math.pi, _TWO_PI) - math.pi)
 
 
 def _positive(name: str, value, unit: str) -> float:
