@@ -7,6 +7,7 @@ import math
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -322,3 +323,47 @@ def test_registration_without_importing_the_module():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=300, check=True)  # fmt: skip
     assert out.stdout.strip() == "(10,)"
+
+
+def _readme_snippet() -> str:
+    text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    section = text.split("\n## Gymnasium\n", 1)[1].split("\n## ", 1)[0]
+    return section.split("```python\n", 1)[1].split("```", 1)[0]
+
+
+def test_readme_snippet_runs_as_written(tmp_path):
+    """The README's Gymnasium snippet (check_env, the paper-controller baseline, an async
+    vectorised rollout), as a script in a temporary folder."""
+    script = tmp_path / "snippet.py"
+    script.write_text(_readme_snippet())
+    out = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=600)  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert "paper controller: return" in out.stdout
+    assert "vectorised: (2, 10)" in out.stdout
+
+
+def test_baseline_example_and_benchmark_run(tmp_path, capsys):
+    import importlib.util
+    import json
+
+    root = Path(__file__).resolve().parents[2]
+
+    def load(rel):
+        spec = importlib.util.spec_from_file_location(rel.replace("/", "_")[:-3], root / rel)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+
+    rows = load("examples/gym_baseline.py").main(
+        ["--quick", "--designs", "paper", "--policies", "paper", "LOS gait", "random"]
+    )
+    assert [r["policy"] for r in rows] == ["paper", "LOS gait", "random"]
+    assert all(math.isfinite(r["return"]) and r["reason"] == "time_limit" for r in rows)
+    assert "return" in capsys.readouterr().out
+    out = tmp_path / "gym.json"
+    assert load("benchmarks/bench_gym.py").main(["--quick", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    snake = [r for r in data["rows"] if r["env"].startswith("snake_pin")]
+    assert len(snake) == 4 and all(r["steps_per_s"] > 0 for r in snake)
+    assert data["note"] is None or "skipped" in data["note"]
