@@ -32,6 +32,7 @@ import pinocchio as pin
 from . import kernels
 from .design import SnakeDesign
 from .environments import Environment, EnvironmentTables, ViscousGround
+from .environments.forces import VISCOUS
 from .errors import ForceModelError, FrictionError, StateError
 from .linearization import PartialLinearization
 from .model import SnakeModel, build_snake_model
@@ -161,7 +162,7 @@ class Snake:
 
     def _viscous_column(self, column: int) -> np.ndarray:
         lp, gp = self._tables
-        return _readonly(lp[self._tables.kinds == kernels.VISCOUS, :, column].sum(axis=0))
+        return _readonly(lp[self._tables.kinds == VISCOUS, :, column].sum(axis=0))
 
     # -- construction ---------------------------------------------------
     @classmethod

@@ -2,7 +2,7 @@
 
 An :class:`Environment` is a frozen, validated parameter set with one value per link
 (or one for all), independent of any particular snake; :meth:`Environment.tables` turns
-it into the plain arrays of :func:`snake_pin.kernels.environment_forces` for a snake of
+it into the plain arrays of :func:`snake_pin.environments.forces.environment_forces` for a snake of
 N links. Environments add: ``ground + water`` is a :class:`SumEnvironment`, whose forces
 (and added masses) add. Every force acts at a link CM, through the link's CM frame
 (x-axis along the link, the paper's (v_t, v_n) of eq. (9)).
@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import ForceModelError
-from ..kernels import N_GLOBAL_PARAMS, N_LINK_PARAMS
+from .forces import N_GLOBAL_PARAMS, N_LINK_PARAMS
 
 __all__ = [
     "Environment",
@@ -30,7 +30,7 @@ __all__ = [
 
 
 class EnvironmentTables(NamedTuple):
-    """The arrays the kernels read (see :func:`snake_pin.kernels.environment_forces`).
+    """The arrays the kernels read (see :func:`snake_pin.environments.forces.environment_forces`).
 
     Attributes:
         link_params: (C, N, N_LINK_PARAMS) per-link parameters of each component.
@@ -56,7 +56,7 @@ class EnvironmentTables(NamedTuple):
 
     @property
     def kinds(self) -> np.ndarray:
-        """The kind of each component (snake_pin.kernels.VISCOUS, ...)."""
+        """The kind of each component (snake_pin.environments.forces.VISCOUS, ...)."""
         return self.global_params[:, 3].astype(int)
 
     @staticmethod

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..kernels import COULOMB
 from .base import Environment, EnvironmentTables, check_scalar, link_values, per_link
+from .forces import COULOMB
 
 __all__ = ["STANDARD_GRAVITY", "CoulombGround"]
 

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..kernels import VISCOUS
 from .base import Environment, EnvironmentTables, link_values, per_link
+from .forces import VISCOUS
 
 __all__ = ["ViscousGround"]
 

@@ -29,8 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ForceModelError
-from ..kernels import ADDED_MASS, QUADRATIC_DRAG, VISCOUS
 from .base import Environment, EnvironmentTables, link_values, per_link
+from .forces import ADDED_MASS, QUADRATIC_DRAG, VISCOUS
 
 __all__ = ["Water"]
 
