@@ -249,7 +249,7 @@ def test_dynamics_terms_equal_pinocchio_and_the_reference(name, snakes, rng, ran
         vdot = snake.aba_pin(ref["q"], ref["v"], tau)  # ABA with the per-frame friction
         expected = ref["T"] @ vdot + ref["drift"]
         terms = snake.dynamics_terms(x, xdot)
-        direct = kernels.forward_from_terms(terms.alpha, terms.zeta, terms.coupling, terms.f, tau)
+        direct = kernels.forward_from_terms(terms.flat, tau)
         xddot = snake.forward_dynamics(x, xdot, tau)
         np.testing.assert_array_equal(direct, xddot)
         # Backward error: xddot solves M_x xddot + h_x = [tau; 0] to rounding.
