@@ -773,7 +773,7 @@ def test_table_defaults_units_and_solver_list_come_from_their_sources():
     from snake_control import scenario
     from snake_pin.cli import build_parser
     from snake_pin.cli.options import CONTROLLER_OPTIONS, SOLVER_OPTIONS, values
-    from snake_pin.simulation import _METHODS, DEFAULT_RTOL
+    from snake_pin.simulation import DEFAULT_RTOL, SOLVERS
 
     args = build_parser().parse_args(["simulate", "--design", "paper", "--out", "x"])
     c = values(args, CONTROLLER_OPTIONS)
@@ -786,7 +786,7 @@ def test_table_defaults_units_and_solver_list_come_from_their_sources():
     )
     assert values(args, CONTROLLER_OPTIONS)["alpha"] == pytest.approx(np.radians(10))
     (method,) = (o for o in SOLVER_OPTIONS if o.flag == "--method")
-    assert method.choices == tuple(_METHODS)
+    assert method.choices == SOLVERS
     assert values(args, SOLVER_OPTIONS)["method"] == "RK23"
 
 

@@ -15,7 +15,7 @@ from typing import Any
 
 from snake_control import scenario as sc
 
-from ..simulation import _METHODS, DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL
+from ..simulation import DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, SOLVERS
 from .common import number, pair, positive
 
 __all__ = [
@@ -118,7 +118,7 @@ RUN_OPTIONS: tuple[Option, ...] = (
 #: The ODE solver: the methods of snake_pin.simulation and its default tolerances.
 SOLVER_OPTIONS: tuple[Option, ...] = (
     Option("--method", "method", None, DEFAULT_METHOD, "", "solve_ivp method", _SOLVER,
-           choices=tuple(_METHODS)),
+           choices=SOLVERS),
     Option("--rtol", "rtol", positive, DEFAULT_RTOL, "", "relative tolerance", _SOLVER, "R"),
     Option("--atol", "atol", positive, DEFAULT_ATOL, "", "absolute tolerance", _SOLVER, "A"),
 )  # fmt: skip

@@ -1,0 +1,240 @@
+"""Stepping scipy's ODE solvers for :func:`snake_pin.simulate`: defaults, a reused
+finite-difference Jacobian, divergence, stall and budget checks, discrete jumps.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, OdeSolver, Radau
+from scipy.optimize import brentq
+
+from .errors import RunBudgetError, SimulationError
+
+__all__ = [
+    "DEFAULT_ATOL",
+    "DEFAULT_JAC_REUSE",
+    "DEFAULT_METHOD",
+    "DEFAULT_MIN_RHS",
+    "DEFAULT_RHS_PER_SECOND",
+    "DEFAULT_RTOL",
+    "MIN_RTOL",
+    "SOLVERS",
+    "integrate",
+    "ReusedJacobian",
+]
+
+# Default integrator, tolerances and Jacobian reuse, chosen from measurements
+# (python benchmarks/bench.py --integrators): the paper's reference run (N = 4, 400 s);
+# the numbers of right-hand-side evaluations are deterministic; the CM error is against
+# LSODA at rtol 1e-11, atol 1e-13 (which agrees with DOP853 at 1e-12 / 1e-14 to 1.1e-9 m):
+#
+#   method  rtol / atol  Jacobian                   RHS evaluations   max CM error
+#   RK45    1e-6 / 1e-8  -                                  381,470   1.2e-9 m
+#   RK45    1e-4 / 1e-6  -                                  416,870   1.0e-9 m
+#   DOP853  1e-6 / 1e-8  -                                  585,998   1.1e-9 m
+#   Radau   1e-6 / 1e-8  scipy's                 fails at t = 40 s (*)
+#   Radau   1e-6 / 1e-8  reused 2 s                         172,227   3.9e-8 m
+#   BDF     1e-6 / 1e-8  scipy's                 fails at t = 247 s (*)
+#   BDF     1e-6 / 1e-8  reused 2 s                          68,317   2.7e-5 m  (**)
+#   LSODA   1e-8 / 1e-9  its own (the old default)           97,612   6.2e-7 m
+#   LSODA   1e-6 / 1e-8  its own                             98,759   9.5e-6 m
+#   LSODA   1e-4 / 1e-6  its own                             64,473   3.5e-4 m
+#   LSODA   1e-6 / 1e-8  fresh at every request             103,933   8.7e-6 m
+#   LSODA   1e-6 / 1e-8  reused 0.5 / 2 / 10 s   53,242 / 45,739 / 44,397   ~5e-6 m
+#   LSODA   1e-8 / 1e-9  reused 2 / 5 / 20 s     60,052 / 58,026 / 57,440   5.4e-7 m
+#   LSODA   1e-7 / 1e-9  reused 2 s                          56,820   1.5e-6 m
+#   LSODA   1e-5 / 1e-7  reused 2 s                          35,403   7.1e-6 m
+#   LSODA   1e-4 / 1e-6  reused 2 s                          28,380   1.8e-4 m
+#
+# The head-angle loop (k_theta = 500) has an eigenvalue near -499 1/s, so the explicit
+# methods are held to steps of a few ms by stability (looser tolerances do not help).
+# The implicit ones take 8-25 ms steps but, with their own numerical Jacobian, spend half
+# of the evaluations or more on it (N + 2 ... 2N + 6 each). The closed loop's Jacobian
+# changes slowly (the stiff part has constant gains), so simulate() supplies a
+# finite-difference one and reuses it (ReusedJacobian); the Newton iteration converges
+# as well with it, and the error control is unaffected. (*) scipy's num_jac grows its
+# step without bound on the column d/dp_x, which is exactly zero for a path along the
+# x-axis, until it probes the model at infinity. (**) scipy's BDF and Radau are Python
+# and cost 2-4x more per evaluation than LSODA (Fortran). The tolerances stay at the old
+# 1e-8 / 1e-9: tests/test_simulation.py's coasting test needs the exponential decay of
+# the CM speed to 1e-6 relative, which rtol = 1e-6 misses by 3.6x and 1e-7 meets by only
+# 1.5x, for a saving of 5 %. With the reused Jacobian the reference run takes 58,026
+# evaluations instead of 97,612, at the same accuracy.
+
+#: Default solve_ivp-style method of :func:`simulate`.
+DEFAULT_METHOD = "LSODA"
+#: Default relative tolerance.
+DEFAULT_RTOL = 1e-8
+#: Default absolute tolerance.
+DEFAULT_ATOL = 1e-9
+#: Seconds of simulated time for which the implicit solvers reuse a Jacobian (see simulate).
+DEFAULT_JAC_REUSE = 5.0
+_IMPLICIT = ("LSODA", "Radau", "BDF")
+
+_DIVERGENCE_LIMIT = 1e6  # |state entry| beyond this is called divergence
+#: Smallest relative tolerance (below it, double precision cannot meet the request).
+MIN_RTOL = 1e-13
+#: Default evaluation budget of simulate(): max(DEFAULT_MIN_RHS, DEFAULT_RHS_PER_SECOND *
+#: t_final) (the paper's reference run needs about 145 per simulated second).
+DEFAULT_RHS_PER_SECOND = 20_000
+DEFAULT_MIN_RHS = 1_000_000
+_STALL_STEP = 1e-12  # relative step below which a step counts as stalled
+_STALL_STEPS = 1000  # stalled steps in a row before simulate gives up
+
+
+class ReusedJacobian:
+    """Finite-difference Jacobian of rhs(t, y), reused for up to ``reuse`` seconds of t.
+
+    For the implicit solvers the Jacobian only enters the Newton iteration matrix, not the
+    error control: an older one costs at most a few more iterations, never accuracy. The
+    closed loop's stiff part (the head-angle loop, k_theta = 500) has constant gains, so
+    its Jacobian changes slowly; reusing it saves most of the N + 2 ... 2N + 6
+    evaluations each fresh one costs. (It also avoids scipy's own numerical Jacobian for
+    Radau/BDF, whose step factor grows without bound on a column that is exactly zero,
+    e.g. d/dp_x for a path along the x-axis, until it probes the model at infinity.)
+    """
+
+    def __init__(self, rhs, reuse: float):
+        self.rhs = rhs
+        self.reuse = reuse
+        self.t = -math.inf  # where the Jacobian in use was computed
+        self.t_asked = math.nan  # the last time the solver asked for one
+        self.J = None
+        self.n_fresh = 0
+
+    def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
+        # a second request at the same t means the Newton iteration failed with the
+        # Jacobian given: then a fresh one
+        again, self.t_asked = t == self.t_asked, t
+        if self.J is not None and abs(t - self.t) <= self.reuse and not again:
+            return self.J
+        f0 = self.rhs(t, y)
+        h = _FD_STEP * np.maximum(np.abs(y), 1.0)
+        J = np.empty((len(f0), len(y)))
+        yj = y.copy()
+        for j, hj in enumerate(h.tolist()):
+            yj[j] = y[j] + hj
+            J[:, j] = (self.rhs(t, yj) - f0) / (yj[j] - y[j])
+            yj[j] = y[j]
+        self.t, self.J = t, J
+        self.n_fresh += 1
+        return J
+
+
+_EPS = np.finfo(float).eps
+_FD_STEP = math.sqrt(_EPS)
+
+
+_METHODS = {"LSODA": LSODA, "RK45": RK45, "RK23": RK23, "DOP853": DOP853, "Radau": Radau,
+            "BDF": BDF}  # fmt: skip
+#: The solver names :func:`simulate` accepts (scipy's OdeSolver classes).
+SOLVERS = tuple(_METHODS)
+
+
+def integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac, *, jump=None,
+               size=0, max_rhs=None, max_wall_time=None):  # fmt: skip
+    """Step a scipy OdeSolver from 0 to t_final; return (t_eval, Y) sampled on t_eval.
+
+    What solve_ivp does for simulate(), without its generic event machinery (which
+    costs about as much per step as a right-hand side of the paper robot): the
+    divergence check runs on each accepted step only (never on Jacobian probes or
+    rejected trial steps); when max |y| crosses the limit, the crossing is located on the
+    step's dense output as solve_ivp locates a terminal event. After each accepted step,
+    ``jump(t, x, xdot, z)`` may return a new controller state (a discrete switch, e.g. of
+    the active way-point): the solver then restarts from there. The work is bounded: more
+    than ``max_rhs`` evaluations or ``max_wall_time`` seconds raise RunBudgetError, and
+    a solver whose steps stay below ``_STALL_STEP`` x max(1, t) for ``_STALL_STEPS`` steps
+    in a row raises SimulationError (stalled).
+    """
+    solver_class = _METHODS.get(method) if isinstance(method, str) else method
+    if not (isinstance(solver_class, type) and issubclass(solver_class, OdeSolver)):
+        raise SimulationError(
+            f"solver setup failed: method must be one of {', '.join(_METHODS)} or an "
+            f"OdeSolver class, got {method!r}"
+        )
+    options = {"rtol": rtol, "atol": atol, "max_step": max_step}
+    if jac is not None:
+        options["jac"] = jac
+
+    def start(t0, y_start):
+        try:
+            return solver_class(rhs, t0, y_start, t_final, **options)
+        except ValueError as exc:
+            raise SimulationError(f"solver setup failed: {exc}") from None
+
+    solver = start(0.0, y0)
+    name = method if isinstance(method, str) else method.__name__
+    limit = _DIVERGENCE_LIMIT
+    ts, ys = [t_eval[:1]], [y0[:, None]]  # the first sample is y0 itself
+    i = 1
+    n_eval = len(t_eval)
+    clock = time.perf_counter()
+    tiny = 0
+    while solver.status == "running":
+        try:
+            message = solver.step()
+        except ValueError as exc:  # e.g. a StateError or ControllerError from the loop
+            raise SimulationError(
+                f"solver {name} failed at t = {solver.t:.6g} s: {exc}", t=float(solver.t)
+            ) from None
+        if solver.status == "failed":
+            raise SimulationError(
+                f"solver {name} failed at t = {solver.t:.6g} s: {message}", t=float(solver.t)
+            )
+        t, y = solver.t, solver.y
+        values = y.tolist()
+        if max(values) >= limit or -min(values) >= limit:
+            raise _diverged(solver)
+        if i < n_eval and t_eval[i] <= t:
+            j = int(np.searchsorted(t_eval, t, side="right"))
+            ts.append(t_eval[i:j])
+            ys.append(solver.dense_output()(t_eval[i:j]))
+            i = j
+        step = t - solver.t_old if solver.t_old is not None else math.inf
+        tiny = tiny + 1 if step < _STALL_STEP * max(1.0, abs(t)) else 0
+        if tiny >= _STALL_STEPS:
+            raise SimulationError(
+                f"solver {name} stalled at t = {t:.6g} s: {tiny} steps in a row below "
+                f"{_STALL_STEP:g} x max(1, t) (a stiff or singular closed loop; check the gains "
+                "and the tolerances)",
+                t=float(t),
+            )
+        if max_rhs is not None and rhs.n_calls > max_rhs:
+            raise RunBudgetError(
+                f"run budget exceeded: more than {max_rhs} right-hand-side evaluations by "
+                f"t = {t:.6g} s",
+                t=float(t),
+            )
+        if max_wall_time is not None and time.perf_counter() - clock > max_wall_time:
+            raise RunBudgetError(
+                f"wall-time budget of {max_wall_time:g} s exceeded at t = {t:.6g} s", t=float(t)
+            )
+        if jump is not None and solver.status == "running":
+            z_new = jump(t, y[:size], y[size : 2 * size], y[2 * size :])
+            if z_new is not None:
+                y_new = np.concatenate([y[: 2 * size], np.asarray(z_new, dtype=float)])
+                if jac is not None:
+                    jac.J = None  # the loop changed: a fresh Jacobian
+                solver = start(t, y_new)
+    return np.concatenate(ts), np.hstack(ys).T
+
+
+def _diverged(solver) -> SimulationError:
+    """The error of a step on which max |y| reached the divergence limit."""
+    limit = _DIVERGENCE_LIMIT
+    sol = solver.dense_output()
+
+    def margin(t):
+        return limit - float(np.max(np.abs(sol(t))))
+
+    t_old, t = solver.t_old, solver.t
+    t_stop = t if margin(t_old) <= 0 else brentq(margin, t_old, t, xtol=4 * _EPS, rtol=4 * _EPS)
+    bad = np.flatnonzero(np.abs(sol(t_stop)) >= 0.999 * limit)
+    return SimulationError(
+        f"simulation diverged at t = {t_stop:.6g} s: state entries {bad.tolist()} reached "
+        f"{limit:g} (layout [x, xdot, z])",
+        t=float(t_stop),
+    )
