@@ -13,7 +13,7 @@ import os
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 __all__ = ["atomic_output", "atomic_write", "atomic_write_text"]
 
@@ -28,7 +28,9 @@ def _read_umask() -> int:
 _NEW_FILE_MODE = 0o666 & ~_read_umask()
 
 
-def atomic_write(path: str | os.PathLike, write: Callable[[IO], None], *, binary=False) -> Path:
+def atomic_write(
+    path: str | os.PathLike[str], write: Callable[[IO[Any]], object], *, binary: bool = False
+) -> Path:
     """Write ``path`` atomically: ``write(fh)`` into a temporary file beside it, fsync, rename.
 
     Args:
@@ -51,9 +53,12 @@ def atomic_write(path: str | os.PathLike, write: Callable[[IO], None], *, binary
             os.chmod(tmp, path.stat().st_mode & 0o7777)
         except FileNotFoundError:
             os.chmod(tmp, _NEW_FILE_MODE)
-        mode = "wb" if binary else "w"
-        kwargs = {} if binary else {"newline": "", "encoding": "utf-8"}
-        with open(fd, mode, **kwargs) as fh:
+        fh: IO[Any]
+        if binary:
+            fh = open(fd, "wb")
+        else:
+            fh = open(fd, "w", newline="", encoding="utf-8")
+        with fh:
             write(fh)
             fh.flush()
             os.fsync(fh.fileno())
@@ -81,7 +86,7 @@ def _fsync_dir(folder: Path) -> None:
 
 
 @contextlib.contextmanager
-def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
+def atomic_output(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path beside ``path`` (same suffix); on success move it onto ``path``.
 
     For writers that take a file name (matplotlib, ffmpeg). The temporary file keeps the
@@ -108,6 +113,6 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
     _fsync_dir(out.parent)
 
 
-def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
+def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     return atomic_write(path, lambda fh: fh.write(text))
