@@ -9,8 +9,10 @@ number for all links or one number per link, ordered tail (link 1) to head
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
 from numbers import Real
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 import numpy as np
 
@@ -53,14 +55,23 @@ _UPPER = {
 _VISUAL_SHAPES = ("box", "capsule")
 
 
-def _length(value) -> int | None:
+#: A per-link parameter as given: one number for all links, or one per link (tail first).
+PerLink: TypeAlias = float | Sequence[float] | np.ndarray
+
+
+def _default(value: object) -> Any:
+    """A dataclass default that __post_init__ converts (typed Any for that reason)."""
+    return value
+
+
+def _length(value: Any) -> int | None:
     try:
         return len(value)
     except TypeError:  # no len(), or a 0-d array
         return None
 
 
-def _shown(value):
+def _shown(value: object) -> object:
     """The value for an error message: a long sequence is summarised, not printed."""
     n = _length(value)
     if n is not None and n > MAX_LINKS and not isinstance(value, str):
@@ -68,7 +79,7 @@ def _shown(value):
     return value
 
 
-def _broadcast(name: str, value, n_links: int) -> tuple[float, ...]:
+def _broadcast(name: str, value: object, n_links: int) -> tuple[float, ...]:
     """Return ``value`` as a tuple of ``n_links`` finite floats, or raise DesignError."""
     if isinstance(value, Real) and not isinstance(value, bool):
         values = (float(value),) * n_links
@@ -129,17 +140,36 @@ class SnakeDesign:
         (0.3, 0.3, 0.3, 0.3)
     """
 
+    # After construction every per-link field holds a tuple of N floats and link_width
+    # a float; the constructor (typed below) also takes one number for all links and
+    # link_width=None. The defaults are typed Any: __post_init__ replaces them.
     n_links: int
-    link_length: float | tuple[float, ...]
-    link_mass: float | tuple[float, ...]
-    link_inertia: float | tuple[float, ...]
-    c_t: float | tuple[float, ...] = 1.0
-    c_n: float | tuple[float, ...] = 10.0
+    link_length: tuple[float, ...]
+    link_mass: tuple[float, ...]
+    link_inertia: tuple[float, ...]
+    c_t: tuple[float, ...] = _default(1.0)
+    c_n: tuple[float, ...] = _default(10.0)
     name: str = "snake"
     visual: str = "box"
-    link_width: float | None = field(default=None)
+    link_width: float = _default(None)
 
-    def __post_init__(self):
+    if TYPE_CHECKING:
+        # What the generated __init__ accepts (mypy reads this one; at run time the
+        # dataclass __init__ is generated as usual).
+        def __init__(
+            self,
+            n_links: int,
+            link_length: PerLink,
+            link_mass: PerLink,
+            link_inertia: PerLink,
+            c_t: PerLink = 1.0,
+            c_n: PerLink = 10.0,
+            name: str = "snake",
+            visual: str = "box",
+            link_width: float | None = None,
+        ) -> None: ...
+
+    def __post_init__(self) -> None:
         n = self.n_links
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
             raise DesignError("n_links", n, "must be an integer >= 2 (a snake needs a joint)")
@@ -213,7 +243,7 @@ class SnakeDesign:
         """True when all links have the same length, mass, inertia and friction."""
         return all(len(set(getattr(self, name))) == 1 for name in _PER_LINK)
 
-    def replace(self, **changes) -> SnakeDesign:
+    def replace(self, **changes: Any) -> SnakeDesign:
         """Return a copy with some fields changed (validated again).
 
         When ``n_links`` changes, per-link fields that are the same for every

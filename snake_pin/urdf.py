@@ -30,11 +30,15 @@ import os
 import stat
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import TYPE_CHECKING, NoReturn
 
 import numpy as np
 
 from .design import MAX_FRICTION, SnakeDesign
 from .errors import FrictionError, URDFError
+
+if TYPE_CHECKING:
+    import yourdfpy
 
 __all__ = [
     "MAX_URDF_BYTES",
@@ -87,7 +91,7 @@ def _decode(data: bytes, source: str) -> str:
     return text[1:] if text.startswith("\ufeff") else text  # a byte-order mark
 
 
-def read_urdf_text(path: str | os.PathLike) -> str:
+def read_urdf_text(path: str | os.PathLike[str]) -> str:
     """Read a URDF file as text, refusing anything that is not a sane URDF file.
 
     The file is checked before it is read: it must be a regular file (not a
@@ -160,7 +164,7 @@ class _DoctypeFound(Exception):
 class _NoDoctypeBuilder(ET.TreeBuilder):
     """An ElementTree builder that stops the parse at a DOCTYPE, before its entities."""
 
-    def doctype(self, name, pubid, system):
+    def doctype(self, name: str, pubid: str | None, system: str | None) -> NoReturn:
         raise _DoctypeFound(name)
 
 
@@ -216,7 +220,9 @@ def parse_urdf_xml(text: str | bytes, source: str = "<string>") -> ET.Element:
     except ET.ParseError as exc:
         raise URDFError(f"{source}: not valid XML: {exc}", name=source) from None
     except UnicodeError as exc:  # e.g. a lone surrogate in a str
-        raise URDFError(f"{source}: not valid text: {exc.reason}", name=source) from None
+        # A plain UnicodeError (not a decode/encode error) has no .reason.
+        reason = getattr(exc, "reason", exc)
+        raise URDFError(f"{source}: not valid text: {reason}", name=source) from None
     stack = [(root, 1)]
     while stack:
         el, depth = stack.pop()
@@ -250,7 +256,7 @@ def _origin(x: float = 0.0) -> np.ndarray:
     return T
 
 
-def design_to_urdf(design: SnakeDesign):
+def design_to_urdf(design: SnakeDesign) -> yourdfpy.URDF:
     """Build the URDF of a design as a yourdfpy object (friction not included).
 
     Args:
@@ -365,14 +371,14 @@ def urdf_string(design: SnakeDesign) -> str:
     )
 
 
-def write_urdf(design: SnakeDesign, path: str | os.PathLike) -> Path:
+def write_urdf(design: SnakeDesign, path: str | os.PathLike[str]) -> Path:
     """Write the URDF of a design (with friction) to ``path`` and return the path."""
     path = Path(path)
     path.write_text(urdf_string(design), encoding="utf-8")
     return path
 
 
-def read_friction(source: str | os.PathLike | ET.Element) -> dict[str, tuple[float, float]]:
+def read_friction(source: str | os.PathLike[str] | ET.Element) -> dict[str, tuple[float, float]]:
     """Read the ``<viscous_friction>`` elements of a URDF.
 
     Args:
@@ -401,12 +407,13 @@ def read_friction(source: str | os.PathLike | ET.Element) -> dict[str, tuple[flo
         values = []
         for key in ("c_t", "c_n"):
             raw = el.get(key)
+            not_a_number = f"<{FRICTION_TAG} link={link!r}>: {key}={raw!r} is not a number"
+            if raw is None:
+                raise FrictionError(not_a_number)
             try:
                 value = float(raw)
-            except (TypeError, ValueError):
-                raise FrictionError(
-                    f"<{FRICTION_TAG} link={link!r}>: {key}={raw!r} is not a number"
-                ) from None
+            except ValueError:
+                raise FrictionError(not_a_number) from None
             if not (0 <= value <= MAX_FRICTION):
                 raise FrictionError(
                     f"<{FRICTION_TAG} link={link!r}>: {key}={value} must be in "
