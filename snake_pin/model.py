@@ -57,6 +57,7 @@ import re
 import sys
 import tempfile
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -282,13 +283,13 @@ def parse_urdf_text(text: str | bytes, source: str = "<string>") -> tuple[ET.Ele
                 name=source,
             )
     masses: dict[str, float] = {}
-    for link in link_elements:
-        name = link.get("name")
+    for link_el in link_elements:
+        name = link_el.get("name")
         if not name:
             raise URDFError(f"{source}: a <link> has no name", name=source)
         if name in masses:
             raise URDFError(f"{source}: link {name!r} is defined twice", name=name)
-        masses[name] = _link_mass(link, name)
+        masses[name] = _link_mass(link_el, name)
     if not masses:
         raise ChainError(f"{source}: the URDF has no links", name=source)
 
@@ -307,10 +308,13 @@ def parse_urdf_text(text: str | bytes, source: str = "<string>") -> tuple[ET.Ele
         parent_el, child_el = el.find("parent"), el.find("child")
         if parent_el is None or child_el is None:
             raise URDFError(f"joint {name!r} lacks a <parent> or <child>", name=name)
-        parent, child = parent_el.get("link"), child_el.get("link")
-        for role, link in (("parent", parent), ("child", child)):
-            if link not in masses:
+        ends: list[str] = []
+        for role, end_el in (("parent", parent_el), ("child", child_el)):
+            link = end_el.get("link")
+            if link is None or link not in masses:
                 raise URDFError(f"joint {name!r}: {role} link {link!r} is not defined", name=name)
+            ends.append(link)
+        parent, child = ends
         if jtype is None:
             raise JointTypeError(
                 f"joint {name!r} has no type attribute; a planar snake takes revolute or "
@@ -646,14 +650,17 @@ def _check_body(link: str, mass: float, lever: np.ndarray, inertia: np.ndarray) 
         )
 
 
-def _neutral_kinematics(model: pin.Model, chain_ids) -> tuple[list, list]:
+def _neutral_kinematics(
+    model: pin.Model, chain_ids: Sequence[int]
+) -> tuple[list[pin.SE3], list[np.ndarray | None]]:
     """World placement and world joint axis of each chain joint at ``pin.neutral``.
 
     chain_ids[0] is the root joint (no axis: None); each next id is the child of
     the one before. O(N): one joint-level ``calc`` per joint.
     """
     q0 = pin.neutral(model)
-    placements, axes = [], []
+    placements: list[pin.SE3] = []
+    axes: list[np.ndarray | None] = []
     parent_placement = pin.SE3.Identity()
     for k, jid in enumerate(chain_ids):
         jmodel = model.joints[jid]
@@ -726,13 +733,9 @@ def build_snake_model(text: str | bytes, source: str = "<string>", head: str = "
         cm = np.array(inertia.lever)
         _check_body(link, float(inertia.mass), cm, np.asarray(inertia.inertia))
         toward_root = np.zeros(3)
-        toward_tip = (
-            np.array(model.jointPlacements[chain_ids[k + 1]].translation) if k < n - 1 else None
-        )
-        if 0 < k < n - 1:
-            u = toward_tip - toward_root
-        elif k == 0:
-            u = toward_tip - cm
+        if k < n - 1:  # toward the next joint, from the previous one (the root: its CM)
+            toward_tip = np.array(model.jointPlacements[chain_ids[k + 1]].translation)
+            u = toward_tip - (toward_root if k > 0 else cm)
         else:
             u = cm - toward_root
         u = u - (u @ normal) * normal
