@@ -130,7 +130,8 @@ class Snake:
         self._q = np.zeros(self.model.nq)
         self._v = np.zeros(self.model.nv)
         self._buf = np.zeros(kernels.terms_size(self.n_links))
-        self._terms = DynamicsTerms(*kernels.unpack_terms(self._buf, self.n_links), self._buf)
+        mx, hx, alpha, zeta, coupling, f = kernels.unpack_terms(self._buf, self.n_links)
+        self._terms = DynamicsTerms(mx, hx, alpha, zeta, coupling, f, self._buf)
         self._memo_key: bytes | None = None
 
     def _set_environment(self, environment: Environment) -> None:
