@@ -13,6 +13,7 @@ import math
 import os
 import time
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import NamedTuple, Protocol, runtime_checkable
@@ -106,6 +107,9 @@ _STALL_STEPS = 1000  # stalled steps in a row before simulate gives up
 _MAX_META_CHARS = 10_000_000
 _MAX_ARRAYS = 10_000  # arrays in a trajectory file
 _RESERVED = ("t", "x", "xdot", "z", "state_names", "meta")  # names of the file's own arrays
+# numpy.savez_compressed(file, *args, allow_pickle=True, **kwds) would take a signal of
+# one of these names as its own argument (dropping it, or raising TypeError).
+_SAVEZ_KEYWORDS = ("file", "allow_pickle")
 
 
 class ControlOutput(NamedTuple):
@@ -330,16 +334,23 @@ class Trajectory:
         """Write to ``.npz`` atomically (a temporary file in the same folder, then a
         rename): arrays t, x, xdot, z, the signals, ``state_names``
         and ``meta`` (JSON text of :meth:`TrajectoryMeta.to_dict`); each signal once, by its
-        name (a signal may not take one of those six names)."""
+        name (a signal may not take one of those six names, nor ``file`` or
+        ``allow_pickle``, the keywords of numpy.savez_compressed)."""
         path = Path(path)
         arrays = {"t": self.t, "x": self.x, "xdot": self.xdot, "z": self.z}
         for name, value in self.signals.items():
             if name in _RESERVED or name in arrays:
                 raise SnakePinError(f"a signal cannot be named {name!r} (reserved in the file)")
+            if name in _SAVEZ_KEYWORDS:
+                raise SnakePinError(
+                    f"a signal cannot be named {name!r} (a keyword of numpy.savez_compressed)"
+                )
             arrays[name] = value
         arrays["state_names"] = np.array(self.state_names, dtype=str)
         arrays["meta"] = np.array(json.dumps(self.meta.to_dict(), allow_nan=True))
-        atomic_write(path, lambda f: np.savez_compressed(f, **arrays), binary=True)
+        atomic_write(
+            path, lambda f: np.savez_compressed(f, allow_pickle=True, **arrays), binary=True
+        )
         return path
 
     @classmethod
@@ -361,9 +372,10 @@ class Trajectory:
                 names = tuple(str(s) for s in np.atleast_1d(data["state_names"]))
                 meta_text = str(data["meta"])
         except (OSError, KeyError, ValueError, TypeError, zipfile.BadZipFile, EOFError) as exc:
+            reason: object = exc
             if "allow_pickle" in str(exc):  # numpy's message for a file that is not .npz
-                exc = "not an .npz archive"
-            raise SnakePinError(f"cannot read trajectory {path}: {exc}") from None
+                reason = "not an .npz archive"
+            raise SnakePinError(f"cannot read trajectory {path}: {reason}") from None
         if t.ndim != 1 or x.ndim != 2 or x.shape[0] != len(t) or x.shape[1] < 4:
             raise SnakePinError(f"cannot read trajectory {path}: t must be (T,), x (T, N+2)")
         if xdot.shape != x.shape or z.ndim != 2 or z.shape != (len(t), len(names)):
@@ -467,12 +479,12 @@ class _ReusedJacobian:
     e.g. d/dp_x for a path along the x-axis, until it probes the model at infinity.)
     """
 
-    def __init__(self, rhs, reuse: float):
+    def __init__(self, rhs: Callable[[float, np.ndarray], np.ndarray], reuse: float) -> None:
         self.rhs = rhs
         self.reuse = reuse
         self.t = -math.inf  # where the Jacobian in use was computed
         self.t_asked = math.nan  # the last time the solver asked for one
-        self.J = None
+        self.J: np.ndarray | None = None
         self.n_fresh = 0
 
     def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
