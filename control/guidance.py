@@ -20,6 +20,7 @@ acceleration, which the controller takes from its model.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -30,6 +31,10 @@ from .path_kernels import los_reference
 from .paths import Line, Path
 
 __all__ = ["IntegralLOS", "LOSGuidance"]
+
+#: The default of LOSGuidance.path: __post_init__ replaces it by Line(point, direction)
+#: (typed Any so that the field is a Path once constructed).
+_DEFAULT_PATH: Any = None
 
 
 @dataclass(frozen=True)
@@ -46,7 +51,7 @@ class LOSGuidance:
     look_ahead: float = 3.0  # [m]
     point: tuple[float, float] = (0.0, 0.0)  # [m]
     direction: tuple[float, float] = (1.0, 0.0)
-    path: Path | None = None
+    path: Path = _DEFAULT_PATH
     sigma: float = field(default=0.0, init=False)  # [-] 0: plain LOS
 
     def __post_init__(self):
