@@ -71,7 +71,7 @@ class Path:
         derivative [1/m^2]) at the point of the path closest to p."""
         params, points = self._kernel
         p = _point(p, "p")
-        return tuple(path_frame(params, points, p[0], p[1], float(segment)))  # type: ignore
+        return tuple(path_frame(params, points, p[0], p[1], float(segment)))
 
     def cross_track_error(self, p) -> float:
         """Signed distance of p from the path [m], positive to the left of travel."""
@@ -378,9 +378,10 @@ def parse_path(text: str) -> Path:
             raise PathError(f"circle:X,Y,R takes 3 numbers, got {len(v)} in {text!r}")
         return Circle(center=(v[0], v[1]), radius=v[2], clockwise=clockwise)
     if kind in ("waypoints", "spline", "spline-closed"):
-        pts = [numbers(q) for q in rest.split(";") if q.strip()]
-        if any(len(q) != 2 for q in pts):
+        given = [numbers(q) for q in rest.split(";") if q.strip()]
+        if any(len(q) != 2 for q in given):
             raise PathError(f"{kind}: each point is X,Y, separated by ';', got {text!r}")
+        pts = tuple((q[0], q[1]) for q in given)
         if kind == "waypoints":
             return Waypoints(points=pts)
         return Spline(points=pts, closed=kind == "spline-closed")
