@@ -23,6 +23,7 @@ Notes on the paper's text (what this module does instead):
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -149,25 +150,26 @@ def ultimate_bound(
         gamma = _positive("gamma_young", gamma_young)
     alpha = -q_min + gamma * big_k
     negative = alpha < 0.0
-    common = {
-        "alpha_star": float(alpha),
-        "alpha_star_negative": bool(negative),
-        "gamma_young": float(gamma),
-        "k_p_star": float(kps),
-        "k_d_star": float(kds),
-        "p_eig_min": p_min,
-        "p_eig_max": p_max,
-        "q_eig_min": float(q_min),
-    }
+    bound = functools.partial(
+        UltimateBound,
+        alpha_star=float(alpha),
+        alpha_star_negative=bool(negative),
+        gamma_young=float(gamma),
+        k_p_star=float(kps),
+        k_d_star=float(kds),
+        p_eig_min=p_min,
+        p_eig_max=p_max,
+        q_eig_min=float(q_min),
+    )
     if not negative:
-        return UltimateBound(r=math.inf, lam=None, lam_max=None, **common)
+        return bound(r=math.inf, lam=None, lam_max=None)
     lam_max = -alpha / p_max
     if lam is None:
         lam = lam_max
     elif lam > lam_max * (1.0 + 1e-12):
         raise ControllerError(f"lam={lam!r} exceeds the largest admissible {lam_max:.6g}")
     r = zeta / math.sqrt(2.0 * p_min * gamma * lam)
-    return UltimateBound(r=float(r), lam=float(lam), lam_max=float(lam_max), **common)
+    return bound(r=float(r), lam=float(lam), lam_max=float(lam_max))
 
 
 def _expm_2x2(a: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -148,7 +148,7 @@ def analyze(k_p, k_d, k_theta_p, k_theta_d, sum_beta) -> StabilityReport:
     eig_p = eig_p[np.argsort(-eig_p.real, kind="stable")]
     eig_e = exact_reduced_eigenvalues(*gains, b)
     p_p, gb_p, hi_p, fr_p = _gains_of(a_p, b_hat, c_hat)
-    exact_hurwitz = bool(eig_e.real.max() < -HURWITZ_RTOL * max(1.0, np.linalg.norm(a_e, 2)))
+    exact_hurwitz = bool(eig_e.real.max() < -HURWITZ_RTOL * max(1.0, float(np.linalg.norm(a_e, 2))))
     p_e, gb_e, hi_e, _ = _gains_of(a_e, b_hat, c_hat) if exact_hurwitz else (None,) * 4
     return StabilityReport(
         k_p=gains[0],
