@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -138,11 +138,11 @@ class Environment:
         """
         raise NotImplementedError
 
-    def describe(self) -> dict:
+    def describe(self) -> dict[str, Any]:
         """A JSON-friendly description (type and parameters), enough to rebuild it."""
         from dataclasses import asdict
 
-        out = {"type": type(self).__name__}
+        out: dict[str, Any] = {"type": type(self).__name__}
         for key, value in asdict(self).items():  # type: ignore[call-overload]
             out[key] = list(value) if isinstance(value, tuple) else value
         return out
