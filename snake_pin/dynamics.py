@@ -24,10 +24,11 @@ against it and against the independent closed-form model to 1e-12.
 from __future__ import annotations
 
 import os
-from typing import NamedTuple
+from typing import NamedTuple, overload
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from . import kernels
 from .design import SnakeDesign
@@ -185,10 +186,10 @@ class Snake:
     @classmethod
     def from_urdf(
         cls,
-        path: str | os.PathLike,
+        path: str | os.PathLike[str],
         *,
-        c_t=None,
-        c_n=None,
+        c_t: ArrayLike | None = None,
+        c_n: ArrayLike | None = None,
         head: str = "tip",
         environment: Environment | None = None,
     ) -> Snake:
@@ -221,8 +222,8 @@ class Snake:
         text: str,
         *,
         source: str = "<string>",
-        c_t=None,
-        c_n=None,
+        c_t: ArrayLike | None = None,
+        c_n: ArrayLike | None = None,
         head: str = "tip",
         environment: Environment | None = None,
     ) -> Snake:
@@ -278,7 +279,13 @@ class Snake:
         )
 
     # -- input checks ----------------------------------------------------
-    def check_state(self, x, xdot=None):
+    @overload
+    def check_state(self, x: ArrayLike, xdot: None = None) -> tuple[np.ndarray, None]: ...
+    @overload
+    def check_state(self, x: ArrayLike, xdot: ArrayLike) -> tuple[np.ndarray, np.ndarray]: ...
+    def check_state(
+        self, x: ArrayLike, xdot: ArrayLike | None = None
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         """Validate x (and xdot) as finite vectors of length N + 2; return arrays."""
         x = check_vector(x, self.layout.size, "x")
         if xdot is None:
@@ -286,37 +293,49 @@ class Snake:
         return x, check_vector(xdot, self.layout.size, "xdot")
 
     # -- coordinates ------------------------------------------------------
-    def to_pinocchio(self, x, xdot=None):
+    @overload
+    def to_pinocchio(self, x: ArrayLike, xdot: None = None) -> tuple[np.ndarray, None]: ...
+    @overload
+    def to_pinocchio(self, x: ArrayLike, xdot: ArrayLike) -> tuple[np.ndarray, np.ndarray]: ...
+    def to_pinocchio(
+        self, x: ArrayLike, xdot: ArrayLike | None = None
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         """Pinocchio's (q, v) of the paper's (x, xdot); v root part in LOCAL frame."""
         x, xdot = self.check_state(x, xdot)
         return self.map.to_pinocchio(x, xdot)
 
-    def from_pinocchio(self, q, v=None):
+    @overload
+    def from_pinocchio(self, q: ArrayLike, v: None = None) -> tuple[np.ndarray, None]: ...
+    @overload
+    def from_pinocchio(self, q: ArrayLike, v: ArrayLike) -> tuple[np.ndarray, np.ndarray]: ...
+    def from_pinocchio(
+        self, q: ArrayLike, v: ArrayLike | None = None
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         """The paper's (x, xdot) of Pinocchio's (q, v)."""
         q = check_vector(q, self.model.nq, "q")
         if v is not None:
             v = check_vector(v, self.model.nv, "v")
         return self.map.from_pinocchio(q, v)
 
-    def link_angles(self, x) -> np.ndarray:
+    def link_angles(self, x: ArrayLike) -> np.ndarray:
         """Absolute link angles theta_1..theta_N [rad]: theta_i = theta_N + sum_{j>=i} q_j."""
         x, _ = self.check_state(x)
         return self.layout.link_angles(x)
 
-    def _kinematics(self, q, v=None):
+    def _kinematics(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
         if v is None:
             pin.forwardKinematics(self.model, self.data, q)
         else:
             pin.forwardKinematics(self.model, self.data, q, v)
         pin.updateFramePlacements(self.model, self.data)
 
-    def link_positions(self, x) -> np.ndarray:
+    def link_positions(self, x: ArrayLike) -> np.ndarray:
         """Link CM positions in the world frame, (N, 2) [m], tail first."""
         q, _ = self.to_pinocchio(x)
         self._kinematics(q)
         return np.array([self.data.oMf[f].translation[:2] for f in self._frames])
 
-    def link_velocities(self, x, xdot) -> np.ndarray:
+    def link_velocities(self, x: ArrayLike, xdot: ArrayLike) -> np.ndarray:
         """Link CM velocities in the WORLD frame, (N, 2) [m/s], tail first."""
         q, v = self.to_pinocchio(x, xdot)
         self._kinematics(q, v)
@@ -327,7 +346,7 @@ class Snake:
             ]
         )
 
-    def link_tangent_velocities(self, x, xdot) -> np.ndarray:
+    def link_tangent_velocities(self, x: ArrayLike, xdot: ArrayLike) -> np.ndarray:
         """(v_t, v_n) of each link CM in its link frame (LOCAL), (N, 2) [m/s], eq. (9)."""
         q, v = self.to_pinocchio(x, xdot)
         self._kinematics(q, v)
@@ -338,22 +357,22 @@ class Snake:
             ]
         )
 
-    def center_of_mass(self, x) -> np.ndarray:
+    def center_of_mass(self, x: ArrayLike) -> np.ndarray:
         """The robot's CM (p_x, p_y) [m], computed by Pinocchio from the configuration."""
         q, _ = self.to_pinocchio(x)
         return np.array(pin.centerOfMass(self.model, self.data, q)[:2])
 
-    def kinetic_energy(self, x, xdot) -> float:
+    def kinetic_energy(self, x: ArrayLike, xdot: ArrayLike) -> float:
         """Kinetic energy (4)-(5) [J]."""
         q, v = self.to_pinocchio(x, xdot)
         return float(pin.computeKineticEnergy(self.model, self.data, q, v))
 
-    def linear_momentum(self, x, xdot) -> np.ndarray:
+    def linear_momentum(self, x: ArrayLike, xdot: ArrayLike) -> np.ndarray:
         """Total linear momentum in the WORLD frame (2,) [kg m/s]."""
         x, xdot = self.check_state(x, xdot)
         return self.total_mass * xdot[self.layout.p]
 
-    def angular_momentum(self, x, xdot) -> float:
+    def angular_momentum(self, x: ArrayLike, xdot: ArrayLike) -> float:
         """Total angular momentum about the world origin, z component [kg m^2/s]."""
         q, v = self.to_pinocchio(x, xdot)
         pin.computeCentroidalMomentum(self.model, self.data, q, v)
@@ -363,7 +382,7 @@ class Snake:
         return float(h_g.angular[2] + com[0] * lin[1] - com[1] * lin[0])
 
     # -- dynamics in Pinocchio coordinates -------------------------------
-    def cm_jacobians(self, q) -> np.ndarray:
+    def cm_jacobians(self, q: np.ndarray) -> np.ndarray:
         """Stacked (2N, nv) LOCAL Jacobians of the link CM frames, rows (v_t, v_n) per link.
 
         Expressed in each link's CM frame (pin.LOCAL), x along the link.
@@ -374,7 +393,9 @@ class Snake:
             [pin.getFrameJacobian(self.model, self.data, f, pin.LOCAL)[:2] for f in self._frames]
         )
 
-    def friction_force_pin(self, q, v, J=None) -> np.ndarray:
+    def friction_force_pin(
+        self, q: np.ndarray, v: np.ndarray, J: np.ndarray | None = None
+    ) -> np.ndarray:
         """Viscous friction (10)-(11) in Pinocchio's velocity coordinates (nv,) [N, N m],
         per frame: -J^T diag(c_t, c_n) J v with the stacked LOCAL CM Jacobians J (the
         independent path the tests compare the kernels with)."""
@@ -383,19 +404,19 @@ class Snake:
         diag = np.column_stack([self.c_t, self.c_n]).reshape(-1)
         return -J.T @ (diag * (J @ v))
 
-    def joint_torques_pin(self, tau) -> np.ndarray:
+    def joint_torques_pin(self, tau: ArrayLike) -> np.ndarray:
         """Generalised force on Pinocchio's v (nv,) of the paper's joint torques tau [N m]."""
         out = np.zeros(self.model.nv)
         out[self.map.v_index] = self.map.d * tau
         return out
 
-    def aba_pin(self, q, v, tau) -> np.ndarray:
+    def aba_pin(self, q: np.ndarray, v: np.ndarray, tau: ArrayLike) -> np.ndarray:
         """Pinocchio's acceleration dv/dt under joint torques tau [N m] and friction."""
         tau_v = self.joint_torques_pin(tau) + self.friction_force_pin(q, v)
         return np.array(pin.aba(self.model, self.data, q, v, tau_v))
 
     # -- the compiled path: every method below goes through dynamics_terms ---
-    def dynamics_terms(self, x, xdot) -> DynamicsTerms:
+    def dynamics_terms(self, x: ArrayLike, xdot: ArrayLike) -> DynamicsTerms:
         """M_x, h_x and the partial linearisation at (x, xdot), in the paper's coordinates.
 
         Two Pinocchio calls (crba, nonLinearEffects) and three compiled kernels. Like
@@ -407,8 +428,8 @@ class Snake:
         """
         size = self._size
         if not (
-            x.__class__ is np.ndarray
-            and xdot.__class__ is np.ndarray
+            type(x) is np.ndarray
+            and type(xdot) is np.ndarray
             and x.dtype is _F64
             and xdot.dtype is _F64
             and x.shape == xdot.shape == (size,)
@@ -428,12 +449,12 @@ class Snake:
         self._memo_key = key
         return out
 
-    def mass_matrix(self, x) -> np.ndarray:
+    def mass_matrix(self, x: ArrayLike) -> np.ndarray:
         """M(x) of (7), (N+2, N+2), in the paper's coordinates [kg, kg m, kg m^2]."""
         x, _ = self.check_state(x)
         return self.dynamics_terms(x, np.zeros_like(x)).mass_matrix.copy()
 
-    def coriolis(self, x, xdot) -> np.ndarray:
+    def coriolis(self, x: ArrayLike, xdot: ArrayLike) -> np.ndarray:
         """C(x, xdot) xdot of (7), (N+2,) in the paper's coordinates (no environment)."""
         x, xdot = self.check_state(x, xdot)
         self._memo_key = None  # the buffers are reused below
@@ -445,18 +466,18 @@ class Snake:
         kernels.dynamics_terms(M, nle, x, xdot, geo, *self._no_environment, self._buf)
         return out.bias.copy()
 
-    def friction_force(self, x, xdot) -> np.ndarray:
+    def friction_force(self, x: ArrayLike, xdot: ArrayLike) -> np.ndarray:
         """The environment's generalised force F_env = -tau_ext of (11), (N+2,), paper
         coordinates [N m, N]: sum_i J_i^T f_i (velocity-dependent part; with added mass,
         the part proportional to xddot is in :meth:`mass_matrix`)."""
         x, xdot = self.check_state(x, xdot)
         return kernels.generalized_force(x, xdot, self._geometry, *self._tables)
 
-    def bias(self, x, xdot) -> np.ndarray:
+    def bias(self, x: ArrayLike, xdot: ArrayLike) -> np.ndarray:
         """h(x, xdot) = C xdot + tau_ext = C xdot - F_env, so that M xddot + h = B tau."""
         return self.dynamics_terms(x, xdot).bias.copy()
 
-    def forward_dynamics(self, x, xdot, tau) -> np.ndarray:
+    def forward_dynamics(self, x: ArrayLike, xdot: ArrayLike, tau: ArrayLike) -> np.ndarray:
         """Accelerations xddot (N+2,) under joint torques tau (N-1,) [N m] and the environment.
 
         Args:
@@ -469,7 +490,7 @@ class Snake:
             xddot [rad/s^2, m/s^2].
         """
         self.dynamics_terms(x, xdot)
-        if not (tau.__class__ is np.ndarray and tau.dtype is _F64 and tau.shape == self._tau_shape):
+        if not (type(tau) is np.ndarray and tau.dtype is _F64 and tau.shape == self._tau_shape):
             tau = check_vector(tau, self.n_joints, "tau")
         out = kernels.forward_from_terms(self._buf, tau)
         if out[0] != out[0]:  # nan: a non-finite torque (or a mass matrix not positive definite)
@@ -478,7 +499,7 @@ class Snake:
                 raise StateError(f"the mass matrix at x = {np.asarray(x).tolist()} is singular")
         return out
 
-    def partial_linearization(self, x, xdot) -> PartialLinearization:
+    def partial_linearization(self, x: ArrayLike, xdot: ArrayLike) -> PartialLinearization:
         """The terms alpha, zeta, beta, f of (14)-(18) at (x, xdot)."""
         t = self.dynamics_terms(x, xdot)
         return PartialLinearization(
@@ -489,20 +510,22 @@ class Snake:
             coupling=t.coupling.copy(),
         )
 
-    def joint_torques(self, x, xdot, vartheta) -> np.ndarray:
+    def joint_torques(self, x: ArrayLike, xdot: ArrayLike, vartheta: ArrayLike) -> np.ndarray:
         """Torques psi = alpha vartheta + zeta (14) [N m] that give qddot = vartheta [rad/s^2]."""
         vartheta = check_vector(vartheta, self.n_joints, "vartheta")
         t = self.dynamics_terms(x, xdot)
         return t.alpha @ vartheta + t.zeta
 
-    def straight_state(self, theta_n: float = 0.0, p=(0.0, 0.0)) -> np.ndarray:
+    def straight_state(self, theta_n: float = 0.0, p: ArrayLike = (0.0, 0.0)) -> np.ndarray:
         """x of the straight snake (q = 0) with head angle theta_n [rad] and CM p [m]."""
         if not np.isfinite(theta_n):
             raise StateError(f"theta_n must be finite, got {theta_n}")
         return self.layout.join(np.zeros(self.n_joints), theta_n, check_vector(p, 2, "p"))
 
 
-def _urdf_friction(text: str, sm: SnakeModel, path: str, c_t, c_n) -> ViscousGround:
+def _urdf_friction(
+    text: str, sm: SnakeModel, path: str, c_t: ArrayLike | None, c_n: ArrayLike | None
+) -> ViscousGround:
     """The viscous ground of a URDF: c_t, c_n given, or its <viscous_friction> elements."""
     if c_t is None or c_n is None:
         stored = read_friction(parse_urdf_xml(text, source=path))

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from .errors import StateError
 from .kernels import pack_geometry
@@ -100,7 +101,7 @@ class StateLayout:
         """Return (q, theta_N, p) views of a state vector."""
         return x[self.q], float(x[self.theta_n]), x[self.p]
 
-    def join(self, q, theta_n: float, p) -> np.ndarray:
+    def join(self, q: ArrayLike, theta_n: float, p: ArrayLike) -> np.ndarray:
         """Assemble x from joint angles, head angle and CM position."""
         x = np.empty(self.size)
         x[self.q] = q
@@ -109,7 +110,7 @@ class StateLayout:
         return x
 
 
-def check_vector(value, size: int, name: str) -> np.ndarray:
+def check_vector(value: ArrayLike, size: int, name: str) -> np.ndarray:
     """Return ``value`` as a finite float vector of length ``size`` or raise StateError."""
     if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (size,):
         # the common case, cheaply: a sum of finite numbers is finite unless it overflows
@@ -258,14 +259,18 @@ class StateMap:
         Ti[0:2, :] -= Rt @ Jrest @ Ti[2:, :]
         return Ti
 
-    def to_pinocchio(self, x: np.ndarray, xdot: np.ndarray | None = None):
+    def to_pinocchio(
+        self, x: np.ndarray, xdot: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         """Convert (x, xdot) to Pinocchio's (q, v); v is None when xdot is None."""
         q = self.configuration(x)
         if xdot is None:
             return q, None
         return q, self.velocity_matrix_inverse(q) @ xdot
 
-    def from_pinocchio(self, q: np.ndarray, v: np.ndarray | None = None):
+    def from_pinocchio(
+        self, q: np.ndarray, v: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         """Convert Pinocchio's (q, v) to (x, xdot); xdot is None when v is None.
 
         theta_N is returned in (-pi, pi] plus the joint contributions; unwrap a
