@@ -8,9 +8,15 @@ names a URDF of example-robot-data (e.g. ``erd:double_pendulum``).
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .design import PAPER_DESIGN, SnakeDesign
 from .errors import DesignError, DesignNotFoundError
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from .dynamics import Snake
 
 __all__ = ["ERD_PREFIX", "SHIPPED_DESIGNS", "erd_names", "erd_urdf_path", "get_design", "load"]
 
@@ -91,7 +97,9 @@ def erd_urdf_path(robot: str) -> Path:
     raise DesignNotFoundError(ERD_PREFIX + robot, erd_names())
 
 
-def load(name: str, *, c_t=None, c_n=None, head: str = "tip"):
+def load(
+    name: str, *, c_t: ArrayLike | None = None, c_n: ArrayLike | None = None, head: str = "tip"
+) -> Snake:
     """Load a shipped design, or example-robot-data's URDF ``erd:NAME``, as a Snake.
 
     Args:

@@ -7,6 +7,8 @@ offending name or value in its attributes as well as in its message.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 __all__ = [
     "SnakePinError",
     "DesignError",
@@ -45,7 +47,7 @@ class DesignError(SnakePinError, ValueError):
         value: The offending value.
     """
 
-    def __init__(self, field: str, value, reason: str):
+    def __init__(self, field: str, value: object, reason: str) -> None:
         self.field = field
         self.value = value
         super().__init__(f"invalid {field}={value!r}: {reason}")
@@ -58,7 +60,7 @@ class URDFError(SnakePinError, ValueError):
         name: Name of the offending link or joint (or the file path).
     """
 
-    def __init__(self, message: str, name: str | None = None):
+    def __init__(self, message: str, name: str | None = None) -> None:
         self.name = name
         super().__init__(message)
 
@@ -102,7 +104,7 @@ class SimulationError(SnakePinError, RuntimeError):
         t: Simulated time at which the run stopped [s], or None.
     """
 
-    def __init__(self, message: str, t: float | None = None):
+    def __init__(self, message: str, t: float | None = None) -> None:
         self.t = t
         super().__init__(message)
 
@@ -115,7 +117,7 @@ class DesignNotFoundError(SnakePinError, KeyError):
         available: The valid names.
     """
 
-    def __init__(self, name: str, available):
+    def __init__(self, name: str, available: Iterable[str]) -> None:
         self.name = name
         self.available = tuple(available)
         super().__init__(
@@ -129,7 +131,7 @@ class DesignNotFoundError(SnakePinError, KeyError):
 class OptionalDependencyError(SnakePinError, ImportError):
     """An optional extra (meshcat, plotting, dask) is not installed."""
 
-    def __init__(self, package: str, extra: str):
+    def __init__(self, package: str, extra: str) -> None:
         self.package = package
         self.extra = extra
         super().__init__(
@@ -149,7 +151,7 @@ class ExperimentError(SnakePinError, ValueError):
         parameter: Name of the offending parameter (or None).
     """
 
-    def __init__(self, message: str, parameter: str | None = None):
+    def __init__(self, message: str, parameter: str | None = None) -> None:
         self.parameter = parameter
         super().__init__(message)
 
