@@ -16,9 +16,10 @@ import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import NamedTuple, Protocol, runtime_checkable
+from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, OdeSolver, Radau
 from scipy.optimize import brentq
 
@@ -153,6 +154,12 @@ class Controller(Protocol):
         ...
 
 
+class ProgressSink(Protocol):
+    """What :func:`closed_loop_rhs` reports progress to: ``update(t)`` at every evaluation."""
+
+    def update(self, t: float) -> None: ...
+
+
 @dataclass(frozen=True)
 class TrajectoryMeta:
     """How a trajectory was made: enough to rebuild the plant and rerun it.
@@ -186,7 +193,7 @@ class TrajectoryMeta:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
     @classmethod
-    def from_dict(cls, data) -> TrajectoryMeta:
+    def from_dict(cls, data: object) -> TrajectoryMeta:
         """The meta of :meth:`to_dict`; SnakePinError on anything else."""
         if not isinstance(data, dict):
             raise SnakePinError(f"trajectory meta must be a JSON object, got {type(data).__name__}")
@@ -398,7 +405,7 @@ class Trajectory:
 class _Progress:
     """A tqdm progress bar over simulated time [s] (renders in terminals and Jupyter)."""
 
-    def __init__(self, t_final: float):
+    def __init__(self, t_final: float) -> None:
         from tqdm.auto import tqdm
 
         fmt = "{l_bar}{bar}| {n:.1f}/{total:g} s [{elapsed}<{remaining}]"
@@ -407,19 +414,19 @@ class _Progress:
         self.t_shown = 0.0
         self.step = t_final / 200.0
 
-    def update(self, t: float):
+    def update(self, t: float) -> None:
         if t > self.t_max:
             self.t_max = t
             if t - self.t_shown >= self.step:
                 self.bar.update(t - self.t_shown)
                 self.t_shown = t
 
-    def close(self):
+    def close(self) -> None:
         self.bar.update(self.t_max - self.t_shown)
         self.bar.close()
 
 
-def _not_finite(t: float, y: np.ndarray, tau) -> SimulationError:
+def _not_finite(t: float, y: np.ndarray, tau: ArrayLike | None) -> SimulationError:
     """The error to raise when the state or its derivative is not finite."""
     if not np.all(np.isfinite(y)):
         bad = np.flatnonzero(~np.isfinite(y))
@@ -440,7 +447,9 @@ class _ClosedLoopRHS:
     Counts its calls in ``n_calls``.
     """
 
-    def __init__(self, plant: Snake, controller: Controller, progress=None):
+    def __init__(
+        self, plant: Snake, controller: Controller, progress: ProgressSink | None = None
+    ) -> None:
         self.forward = plant.forward_dynamics
         self.control = controller.control
         self.progress = progress
@@ -622,7 +631,9 @@ def _diverged(solver) -> SimulationError:
     )
 
 
-def closed_loop_rhs(plant: Snake, controller: Controller, *, progress=None) -> _ClosedLoopRHS:
+def closed_loop_rhs(
+    plant: Snake, controller: Controller, *, progress: ProgressSink | None = None
+) -> _ClosedLoopRHS:
     """The right-hand side ``rhs(t, y)`` that :func:`simulate` integrates, y = [x, xdot, z].
 
     Args:
@@ -652,11 +663,11 @@ def _positive_number(name: str, value, unit: str, upper: float = math.inf) -> fl
 def simulate(
     plant: Snake,
     controller: Controller,
-    x0,
-    xdot0,
+    x0: ArrayLike,
+    xdot0: ArrayLike,
     t_final: float,
     *,
-    z0=None,
+    z0: ArrayLike | None = None,
     dt_sample: float = 0.05,
     method: str = DEFAULT_METHOD,
     rtol: float = DEFAULT_RTOL,
@@ -796,7 +807,7 @@ def simulate(
     return traj
 
 
-def describe(obj) -> dict:
+def describe(obj: object) -> dict[str, Any]:
     """A JSON-friendly description of a controller (its ``describe()`` if it has one)."""
     if hasattr(obj, "describe"):
         return obj.describe()
