@@ -11,10 +11,12 @@ N links. Environments add: ``ground + water`` is a :class:`SumEnvironment`, whos
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import ForceModelError
 from ..kernels import N_GLOBAL_PARAMS, N_LINK_PARAMS
@@ -48,7 +50,9 @@ class EnvironmentTables(NamedTuple):
         )
 
     @staticmethod
-    def component(kind: int, n_links: int, current=(0.0, 0.0), eps: float = 0.0):
+    def component(
+        kind: int, n_links: int, current: Sequence[float] = (0.0, 0.0), eps: float = 0.0
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Arrays for one component: (link_params (1, N, P) to fill, global_params (1, G))."""
         lp = np.zeros((1, n_links, N_LINK_PARAMS))
         gp = np.array([[float(current[0]), float(current[1]), float(eps), float(kind)]])
@@ -68,7 +72,9 @@ class EnvironmentTables(NamedTuple):
         )
 
 
-def per_link(value, n_links: int, name: str, unit: str, *, positive: bool = False) -> np.ndarray:
+def per_link(
+    value: ArrayLike, n_links: int, name: str, unit: str, *, positive: bool = False
+) -> np.ndarray:
     """``value`` as N finite numbers >= 0 (> 0 if ``positive``), tail first, or ForceModelError.
 
     Args:
@@ -98,7 +104,9 @@ def per_link(value, n_links: int, name: str, unit: str, *, positive: bool = Fals
     return arr
 
 
-def link_values(value, name: str, unit: str, *, positive: bool = False):
+def link_values(
+    value: ArrayLike, name: str, unit: str, *, positive: bool = False
+) -> float | tuple[float, ...]:
     """Validate a dataclass field given as one number or a per-link sequence.
 
     Returns a float, or a tuple of floats (length checked later against the snake, by
@@ -114,7 +122,7 @@ def link_values(value, name: str, unit: str, *, positive: bool = False):
     return float(checked[0]) if arr.ndim == 0 else tuple(checked.tolist())
 
 
-def check_scalar(value, name: str, unit: str, *, positive: bool = False) -> float:
+def check_scalar(value: float, name: str, unit: str, *, positive: bool = False) -> float:
     """``value`` as a finite float >= 0 (> 0 if ``positive``), or ForceModelError."""
     try:
         value = float(value)
@@ -165,7 +173,7 @@ class SumEnvironment(Environment):
 
     parts: tuple[Environment, ...]
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         parts = tuple(self.parts)
         if not parts or not all(isinstance(p, Environment) for p in parts):
             raise ForceModelError("a sum of environments needs one or more Environment objects")
@@ -174,5 +182,5 @@ class SumEnvironment(Environment):
     def tables(self, n_links: int, masses: np.ndarray) -> EnvironmentTables:
         return EnvironmentTables.concatenate([p.tables(n_links, masses) for p in self.parts])
 
-    def describe(self) -> dict:
+    def describe(self) -> dict[str, Any]:
         return {"type": "SumEnvironment", "parts": [p.describe() for p in self.parts]}

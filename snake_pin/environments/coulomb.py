@@ -43,7 +43,7 @@ class CoulombGround(Environment):
     eps: float = 1e-3  # [m/s]
     g: float = STANDARD_GRAVITY  # [m/s^2]
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "mu_t", link_values(self.mu_t, "mu_t", "-"))
         object.__setattr__(self, "mu_n", link_values(self.mu_n, "mu_n", "-"))
         object.__setattr__(self, "eps", check_scalar(self.eps, "eps", "m/s", positive=True))

@@ -36,7 +36,7 @@ class ViscousGround(Environment):
     c_t: float | tuple[float, ...] = 1.0  # [N s/m]
     c_n: float | tuple[float, ...] = 10.0  # [N s/m]
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "c_t", link_values(self.c_t, "c_t", "N s/m"))
         object.__setattr__(self, "c_n", link_values(self.c_n, "c_n", "N s/m"))
 

@@ -71,7 +71,7 @@ class Water(Environment):
     lambda_3: float | tuple[float, ...] = 0.0
     current: tuple[float, float] = (0.0, 0.0)  # [m/s] WORLD
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name, unit in _FIELDS.items():
             object.__setattr__(self, name, link_values(getattr(self, name), name, unit))
         try:
@@ -85,7 +85,7 @@ class Water(Environment):
         object.__setattr__(self, "current", vc)
 
     def tables(self, n_links: int, masses: np.ndarray) -> EnvironmentTables:
-        def col(name):
+        def col(name: str) -> np.ndarray:
             return per_link(getattr(self, name), n_links, name, _FIELDS[name])
 
         parts = []
@@ -111,7 +111,7 @@ class Water(Environment):
         a: float,
         b: float,
         half_length: float,
-        current=(0.0, 0.0),
+        current: tuple[float, float] = (0.0, 0.0),
     ) -> Water:
         """Coefficients of elliptic-cylinder links from the fluid, as in NOTES.md.
 
