@@ -46,7 +46,7 @@ class LateralUndulation:
     omega: float = math.pi  # [rad/s]
     delta: float = math.radians(120.0)  # [rad]
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("alpha", "omega", "delta"):
             object.__setattr__(self, name, _finite(name, getattr(self, name)))
         if self.alpha < 0:

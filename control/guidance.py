@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from snake_pin.errors import ControllerError, GuidanceError, PathError
 
@@ -54,7 +55,7 @@ class LOSGuidance:
     path: Path = _DEFAULT_PATH
     sigma: float = field(default=0.0, init=False)  # [-] 0: plain LOS
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         try:
             delta = positive_gain("look_ahead Delta [m]", self.look_ahead)
         except ControllerError as exc:  # re-raised as the guidance error it is
@@ -84,15 +85,22 @@ class LOSGuidance:
         """The guidance's own controller states (none for LOS)."""
         return ()
 
-    def cross_track_error(self, p) -> float:
+    def cross_track_error(self, p: ArrayLike) -> float:
         """Signed distance of the CM p from the path [m], positive to the path's left."""
         return self.path.cross_track_error(p)
 
-    def along_track(self, p) -> float:
+    def along_track(self, p: ArrayLike) -> float:
         """Progress of the CM's closest point along the path [m]."""
         return self.path.along_track(p)
 
-    def reference(self, p, p_dot, p_ddot, y_int: float = 0.0, segment: int = 0):
+    def reference(
+        self,
+        p: ArrayLike,
+        p_dot: ArrayLike,
+        p_ddot: np.ndarray,
+        y_int: float = 0.0,
+        segment: int = 0,
+    ) -> tuple[float, float, float]:
         """theta_ref [rad] and its first two time derivatives [rad/s, rad/s^2].
 
         Args:
@@ -103,7 +111,9 @@ class LOSGuidance:
         theta, dtheta, dd0, gx, gy, _, _ = self.terms(p, p_dot, y_int, segment)
         return theta, dtheta, dd0 + gx * p_ddot[0] + gy * p_ddot[1]
 
-    def terms(self, p, p_dot, y_int: float = 0.0, segment: int = 0):
+    def terms(
+        self, p: ArrayLike, p_dot: ArrayLike, y_int: float = 0.0, segment: int = 0
+    ) -> tuple[float, float, float, float, float, float, float]:
         """(theta_ref, theta_ref', dd0, g_x, g_y, y_int', e): theta_ref'' = dd0 + g . p_ddot."""
         params, points = self.path._kernel
         return los_reference(params, points, np.asarray(p, dtype=float),
@@ -132,7 +142,7 @@ class IntegralLOS(LOSGuidance):
 
     integral_gain: float = 1.0  # [-]
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         super().__post_init__()
         try:
             sigma = float(self.integral_gain)

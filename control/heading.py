@@ -29,6 +29,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from snake_pin.errors import ControllerError
 
@@ -59,7 +60,7 @@ class HeadingController:
     k_theta_d: float = 500.0  # [1/s]
     wrap: bool = True
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "k_theta_p", positive_gain("k_theta_p", self.k_theta_p))
         object.__setattr__(self, "k_theta_d", positive_gain("k_theta_d", self.k_theta_d))
 
@@ -68,7 +69,14 @@ class HeadingController:
         e = theta_ref - theta_n
         return wrap_angle(e) if self.wrap else e
 
-    def sigma(self, theta_ref, dtheta_ref, ddtheta_ref, theta_n, dtheta_n) -> float:
+    def sigma(
+        self,
+        theta_ref: float,
+        dtheta_ref: float,
+        ddtheta_ref: float,
+        theta_n: float,
+        dtheta_n: float,
+    ) -> float:
         """sigma of (32) [rad/s^2]."""
         return (
             ddtheta_ref
@@ -114,6 +122,8 @@ def compensator_acceleration(
     return float(out)
 
 
-def head_error_perturbation(sum_beta: float, phi_o, dphi_o, k_p: float, k_d: float):
+def head_error_perturbation(
+    sum_beta: float, phi_o: ArrayLike, dphi_o: ArrayLike, k_p: float, k_d: float
+) -> np.ndarray:
     """f_Theta = (sum beta)(k_p phi_o + k_d phi_o'): the exact right-hand side of (33)."""
     return sum_beta * (k_p * np.asarray(phi_o) + k_d * np.asarray(dphi_o))

@@ -16,7 +16,7 @@ from snake_pin.errors import ControllerError
 __all__ = ["JointTracking", "positive_gain"]
 
 
-def positive_gain(name: str, value) -> float:
+def positive_gain(name: str, value: float) -> float:
     """Return ``value`` as a float, or raise ControllerError unless finite and > 0."""
     try:
         value = float(value)
@@ -39,11 +39,18 @@ class JointTracking:
     k_p: float = 5.0  # [1/s^2]
     k_d: float = 5.0  # [1/s]
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "k_p", positive_gain("k_p", self.k_p))
         object.__setattr__(self, "k_d", positive_gain("k_d", self.k_d))
 
-    def vartheta(self, q_ref, qdot_ref, qddot_ref, q, qdot) -> np.ndarray:
+    def vartheta(
+        self,
+        q_ref: np.ndarray,
+        qdot_ref: np.ndarray,
+        qddot_ref: np.ndarray,
+        q: np.ndarray,
+        qdot: np.ndarray,
+    ) -> np.ndarray:
         """The new input vartheta [rad/s^2] of (24)."""
         return qddot_ref + self.k_d * (qdot_ref - qdot) + self.k_p * (q_ref - q)
 

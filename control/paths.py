@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from snake_pin.errors import PathError
 
@@ -25,7 +26,7 @@ from .path_kernels import CIRCLE, LINE, POLYLINE, SPLINE, path_frame
 __all__ = ["Circle", "Line", "Path", "Spline", "Waypoints", "parse_path", "path_from_dict"]
 
 
-def _point(value, name: str) -> tuple[float, float]:
+def _point(value: ArrayLike, name: str) -> tuple[float, float]:
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -35,7 +36,7 @@ def _point(value, name: str) -> tuple[float, float]:
     return float(arr[0]), float(arr[1])
 
 
-def _points(value, name: str, minimum: int = 2) -> tuple[tuple[float, float], ...]:
+def _points(value: ArrayLike, name: str, minimum: int = 2) -> tuple[tuple[float, float], ...]:
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -66,22 +67,22 @@ class Path:
         """A JSON-friendly description (type and parameters), enough to rebuild it."""
         raise NotImplementedError
 
-    def frame(self, p, segment: int = 0) -> tuple[float, float, float, float]:
+    def frame(self, p: ArrayLike, segment: int = 0) -> tuple[float, float, float, float]:
         """(cross-track error e [m], tangent angle [rad], curvature [1/m], its arc-length
         derivative [1/m^2]) at the point of the path closest to p."""
         params, points = self._kernel
         p = _point(p, "p")
         return tuple(path_frame(params, points, p[0], p[1], float(segment)))
 
-    def cross_track_error(self, p) -> float:
+    def cross_track_error(self, p: ArrayLike) -> float:
         """Signed distance of p from the path [m], positive to the left of travel."""
         return float(self.frame(p)[0])
 
-    def tangent_angle(self, p) -> float:
+    def tangent_angle(self, p: ArrayLike) -> float:
         """Angle of the direction of travel at the closest point [rad]."""
         return float(self.frame(p)[1])
 
-    def along_track(self, p) -> float:
+    def along_track(self, p: ArrayLike) -> float:
         """Arc length from the path's start to the point closest to p [m] (see subclasses)."""
         raise NotImplementedError
 
@@ -90,7 +91,7 @@ class Path:
         raise NotImplementedError
 
     @property
-    def _kernel(self):
+    def _kernel(self) -> tuple[np.ndarray, np.ndarray]:
         cached = self.__dict__.get("_kernel_cache")
         if cached is None:
             cached = self.kernel()
@@ -110,7 +111,7 @@ class Line(Path):
     point: tuple[float, float] = (0.0, 0.0)  # [m]
     direction: tuple[float, float] = (1.0, 0.0)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "point", _point(self.point, "point"))
         d = np.asarray(_point(self.direction, "direction"))
         norm = float(np.hypot(*d))
@@ -118,16 +119,16 @@ class Line(Path):
             raise PathError(f"direction must be a nonzero 2-vector, got {self.direction!r}")
         object.__setattr__(self, "direction", (float(d[0] / norm), float(d[1] / norm)))
 
-    def kernel(self):
+    def kernel(self) -> tuple[np.ndarray, np.ndarray]:
         return np.array([LINE, *self.point, *self.direction], dtype=float), np.zeros((0, 2))
 
-    def along_track(self, p) -> float:
+    def along_track(self, p: ArrayLike) -> float:
         p = _point(p, "p")
         return (p[0] - self.point[0]) * self.direction[0] + (p[1] - self.point[1]) * self.direction[
             1
         ]
 
-    def draw_points(self, n: int = 200, span=(-10.0, 10.0)) -> np.ndarray:
+    def draw_points(self, n: int = 200, span: tuple[float, float] = (-10.0, 10.0)) -> np.ndarray:
         s = np.linspace(span[0], span[1], n)
         return np.asarray(self.point) + s[:, None] * np.asarray(self.direction)
 
@@ -149,7 +150,7 @@ class Circle(Path):
     radius: float = 2.0  # [m]
     clockwise: bool = False
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "center", _point(self.center, "center"))
         try:
             radius = float(self.radius)
@@ -160,11 +161,11 @@ class Circle(Path):
         object.__setattr__(self, "radius", radius)
         object.__setattr__(self, "clockwise", bool(self.clockwise))
 
-    def kernel(self):
+    def kernel(self) -> tuple[np.ndarray, np.ndarray]:
         s = -1.0 if self.clockwise else 1.0
         return np.array([CIRCLE, *self.center, self.radius, s]), np.zeros((0, 2))
 
-    def along_track(self, p) -> float:
+    def along_track(self, p: ArrayLike) -> float:
         """Arc length from angle 0, in [0, 2 pi R) (unwrap over time for laps)."""
         p = _point(p, "p")
         phi = math.atan2(p[1] - self.center[1], p[0] - self.center[0])
@@ -201,7 +202,7 @@ class Waypoints(Path):
     accept_radius: float = 0.5  # [m]
     loop: bool = False
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "points", _points(self.points, "points"))
         r = float(self.accept_radius)
         if not (r > 0) or not math.isfinite(r):
@@ -209,11 +210,11 @@ class Waypoints(Path):
         object.__setattr__(self, "accept_radius", r)
         object.__setattr__(self, "loop", bool(self.loop))
 
-    def kernel(self):
+    def kernel(self) -> tuple[np.ndarray, np.ndarray]:
         params = np.array([POLYLINE, self.accept_radius, 1.0 if self.loop else 0.0])
         return params, np.asarray(self.points, dtype=float)
 
-    def closest_segment(self, p) -> tuple[int, float]:
+    def closest_segment(self, p: ArrayLike) -> tuple[int, float]:
         """(segment k, arc length) of the closest point over all segments."""
         p = np.asarray(_point(p, "p"))
         pts = np.asarray(self.points)
@@ -225,7 +226,7 @@ class Waypoints(Path):
         k = int(np.argmin(dist))
         return k, float(np.sum(length[:k]) + u[k] * length[k])
 
-    def cross_track_error(self, p) -> float:
+    def cross_track_error(self, p: ArrayLike) -> float:
         """Signed distance to the closest point of the polyline (any segment) [m]."""
         k, _ = self.closest_segment(p)
         pts = np.asarray(self.points)
@@ -237,12 +238,12 @@ class Waypoints(Path):
         side = 1.0 if (-d[1] * q[0] + d[0] * q[1]) >= 0 else -1.0
         return side * float(np.hypot(*r))
 
-    def tangent_angle(self, p) -> float:
+    def tangent_angle(self, p: ArrayLike) -> float:
         k, _ = self.closest_segment(p)
         a, b = np.asarray(self.points[k]), np.asarray(self.points[k + 1])
         return float(math.atan2(b[1] - a[1], b[0] - a[0]))
 
-    def along_track(self, p) -> float:
+    def along_track(self, p: ArrayLike) -> float:
         return self.closest_segment(p)[1]
 
     def draw_points(self, n: int = 200) -> np.ndarray:
@@ -269,7 +270,7 @@ class Spline(Path):
     samples: int = 16
     _pieces: np.ndarray = field(init=False, repr=False, compare=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         pts = np.asarray(self.points, dtype=float)
         closed = bool(self.closed)
         if closed and pts.ndim == 2 and len(pts) >= 2 and np.allclose(pts[0], pts[-1]):
@@ -300,7 +301,7 @@ class Spline(Path):
             pieces[:, 4 * dim + 3] = c[0, :, dim] * h**3
         object.__setattr__(self, "_pieces", pieces)
 
-    def kernel(self):
+    def kernel(self) -> tuple[np.ndarray, np.ndarray]:
         return np.array([SPLINE, float(self.samples)]), self._pieces
 
     def _position(self, k: int, u: np.ndarray) -> np.ndarray:
@@ -308,7 +309,7 @@ class Spline(Path):
         powers = np.vander(np.atleast_1d(u), 4, increasing=True)
         return np.column_stack([powers @ X, powers @ Y])
 
-    def along_track(self, p) -> float:
+    def along_track(self, p: ArrayLike) -> float:
         """Arc length to the closest point [m] (Gauss-Legendre quadrature on the pieces)."""
         from .path_kernels import _spline_closest
 
