@@ -127,7 +127,7 @@ class PathFollowingController:
             "guidance": self.guidance.describe(),
         }
 
-    def control(self, t: float, x, xdot, z) -> ControlOutput:
+    def control(self, t: float, x: np.ndarray, xdot: np.ndarray, z: np.ndarray) -> ControlOutput:
         """Joint torques [N m] and z_dot at time t [s] from the measured state."""
         terms = self.model.dynamics_terms(x, xdot)
         z = z if z.__class__ is np.ndarray else np.asarray(z, dtype=float)
@@ -137,7 +137,7 @@ class PathFollowingController:
             raise ControllerError("sum(beta) = 0: the dynamic compensator (29) is undefined here")
         return ControlOutput(tau, z_dot)
 
-    def jump(self, t: float, x, xdot, z) -> np.ndarray | None:
+    def jump(self, t: float, x: np.ndarray, xdot: np.ndarray, z: np.ndarray) -> np.ndarray | None:
         """Way-point switching (called by simulate after each accepted step): the new z when
         the CM is inside the circle of acceptance of the active segment's end, else None."""
         if not self._waypoints:
@@ -152,7 +152,9 @@ class PathFollowingController:
         z[i] = new
         return z
 
-    def signals_batch(self, t, x, xdot, z) -> dict:
+    def signals_batch(
+        self, t: np.ndarray, x: np.ndarray, xdot: np.ndarray, z: np.ndarray
+    ) -> dict[str, np.ndarray]:
         """References, errors, torques, sum(beta), f_Theta at many instants (what simulate
         records), from the controller's model.
 

@@ -6,11 +6,12 @@ import math
 from numbers import Real
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from snake_pin.errors import ControllerError
 
 
-def _finite_scalar(name: str, value) -> float:
+def _finite_scalar(name: str, value: object) -> float:
     if isinstance(value, bool) or not isinstance(value, Real):
         raise ControllerError(f"{name} must be a real number, got {value!r}")
     value = float(value)
@@ -19,21 +20,23 @@ def _finite_scalar(name: str, value) -> float:
     return value
 
 
-def _positive(name: str, value) -> float:
+def _positive(name: str, value: object) -> float:
     value = _finite_scalar(name, value)
     if value <= 0.0:
         raise ControllerError(f"{name} must be > 0, got {value!r}")
     return value
 
 
-def _negative_sum_beta(value) -> float:
+def _negative_sum_beta(value: object) -> float:
     value = _finite_scalar("sum_beta", value)
     if value >= 0.0:
         raise ControllerError(f"sum_beta must be < 0 (Assumption I), got {value!r}")
     return value
 
 
-def _gains(k_p, k_d, k_theta_p, k_theta_d) -> tuple[float, float, float, float]:
+def _gains(
+    k_p: float, k_d: float, k_theta_p: float, k_theta_d: float
+) -> tuple[float, float, float, float]:
     return (
         _positive("k_p", k_p),
         _positive("k_d", k_d),
@@ -42,7 +45,9 @@ def _gains(k_p, k_d, k_theta_p, k_theta_d) -> tuple[float, float, float, float]:
     )
 
 
-def _matrix(name: str, value, shape: tuple[int | None, int | None] = (None, None)) -> np.ndarray:
+def _matrix(
+    name: str, value: ArrayLike, shape: tuple[int | None, int | None] = (None, None)
+) -> np.ndarray:
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
@@ -56,14 +61,14 @@ def _matrix(name: str, value, shape: tuple[int | None, int | None] = (None, None
     return arr
 
 
-def _square(name: str, value) -> np.ndarray:
+def _square(name: str, value: ArrayLike) -> np.ndarray:
     arr = _matrix(name, value)
     if arr.shape[0] != arr.shape[1]:
         raise ControllerError(f"{name} must be square, got shape {arr.shape}")
     return arr
 
 
-def _as_2d(name: str, value, column: bool) -> np.ndarray:
+def _as_2d(name: str, value: ArrayLike, column: bool) -> np.ndarray:
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
@@ -73,7 +78,7 @@ def _as_2d(name: str, value, column: bool) -> np.ndarray:
     return arr
 
 
-def _system(a, b, c) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _system(a: ArrayLike, b: ArrayLike, c: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Validate (A, B, C); B may be 1-D (one input column), C 1-D (one output row)."""
     a = _square("a_hat", a)
     n = a.shape[0]

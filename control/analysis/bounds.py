@@ -72,15 +72,15 @@ class UltimateBound:
 
 
 def ultimate_bound(
-    k_theta_p,
-    k_theta_d,
-    k_p,
-    k_d,
-    zeta,
-    gamma_young=None,
-    lam=None,
+    k_theta_p: float,
+    k_theta_d: float,
+    k_p: float,
+    k_d: float,
+    zeta: float,
+    gamma_young: float | None = None,
+    lam: float | None = None,
     *,
-    sum_beta=-1.0,
+    sum_beta: float = -1.0,
     starred: bool = False,
 ) -> UltimateBound:
     """Ultimate bound r of (66) on the head-angle error, following (56)-(66).
@@ -223,7 +223,9 @@ def _l1_norms(a: np.ndarray) -> np.ndarray:
     return out
 
 
-def theta_error_ultimate_bound(k_theta_p, k_theta_d, f_bound, *, method: str = "lyapunov") -> float:
+def theta_error_ultimate_bound(
+    k_theta_p: float, k_theta_d: float, f_bound: float, *, method: str = "lyapunov"
+) -> float:
     """Ultimate bound on ``||Theta_s||_2`` for (38) with ``|f_Theta| <= f_bound``.
 
     Direct bounds, not relying on the chain (58)-(66). With ``V = Theta^T P

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
+from numpy.typing import ArrayLike
 
 from snake_pin.errors import ControllerError
 
@@ -15,7 +16,7 @@ from .matrices import is_hurwitz
 __all__ = ["head_error_lyapunov", "hinf_norm", "l2_gain_bound", "lyapunov_p_hat"]
 
 
-def lyapunov_p_hat(a_hat, q=None) -> np.ndarray:
+def lyapunov_p_hat(a_hat: ArrayLike, q: ArrayLike | None = None) -> np.ndarray:
     """Solution P of ``A^T P + P A = -Q`` (Q = I gives (47)).
 
     Uses ``scipy.linalg.solve_continuous_lyapunov``. A must be Hurwitz in the
@@ -53,7 +54,7 @@ def lyapunov_p_hat(a_hat, q=None) -> np.ndarray:
     return p
 
 
-def l2_gain_bound(a_hat, b_hat, c_hat) -> float:
+def l2_gain_bound(a_hat: ArrayLike, b_hat: ArrayLike, c_hat: ArrayLike) -> float:
     """Finite-gain L_p bound (46): ``gamma = 2 lambda_max(P)^2 ||B||_2 ||C||_2 / lambda_min(P)``.
 
     P solves (47). This is [Khalil, Cor. 5.2] for ``D = 0`` and bounds the L_p
@@ -82,7 +83,9 @@ def _sigma_max(a: np.ndarray, b: np.ndarray, c: np.ndarray, omega: float) -> flo
     return float(np.linalg.svd(g, compute_uv=False)[0])
 
 
-def hinf_norm(a_hat, b_hat, c_hat, rtol: float = 1e-10) -> tuple[float, float]:
+def hinf_norm(
+    a_hat: ArrayLike, b_hat: ArrayLike, c_hat: ArrayLike, rtol: float = 1e-10
+) -> tuple[float, float]:
     """True L_2 gain: H-infinity norm of ``G(s) = C (sI - A)^-1 B``.
 
     Two-step algorithm of Bruinsma and Steinbuch (1990): given a lower bound
@@ -144,7 +147,7 @@ def hinf_norm(a_hat, b_hat, c_hat, rtol: float = 1e-10) -> tuple[float, float]:
     return float(g_lb), float(w_peak)
 
 
-def head_error_lyapunov(k_theta_p, k_theta_d) -> np.ndarray:
+def head_error_lyapunov(k_theta_p: float, k_theta_d: float) -> np.ndarray:
     """P of (52) with Q = diag(k_theta_p, k_theta_d) of (53).
 
     Closed form (used here; equal to the Lyapunov solve), with ``a = k_theta_p``,

@@ -8,6 +8,7 @@ State ordering ``x_hat = [theta_tilde, phi_o, theta_tilde_dot, phi_o_dot]``
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from snake_pin.errors import ControllerError
 
@@ -33,7 +34,9 @@ reduced matrix (about 2e-7 absolute for ``||A||_2 ~ 700``).
 """
 
 
-def paper_a_hat(k_p, k_d, k_theta_p, k_theta_d, sum_beta) -> np.ndarray:
+def paper_a_hat(
+    k_p: float, k_d: float, k_theta_p: float, k_theta_d: float, sum_beta: float
+) -> np.ndarray:
     """The paper's augmented matrix A_hat of (42).
 
     State ordering ``x_hat = [theta_tilde, phi_o, theta_tilde_dot, phi_o_dot]``
@@ -81,7 +84,9 @@ def paper_c_hat() -> np.ndarray:
     return np.ones((1, 4))
 
 
-def exact_reduced_matrix(k_p, k_d, k_theta_p, k_theta_d, sum_beta) -> np.ndarray:
+def exact_reduced_matrix(
+    k_p: float, k_d: float, k_theta_p: float, k_theta_d: float, sum_beta: float
+) -> np.ndarray:
     """Matrix of the exact reduced (theta_tilde, phi_o) closed loop.
 
     Same state ordering as (42). Derivation, with ``b = sum_i beta_i`` (constant,
@@ -138,7 +143,7 @@ def exact_reduced_matrix(k_p, k_d, k_theta_p, k_theta_d, sum_beta) -> np.ndarray
     )
 
 
-def exact_input_matrix(sum_beta) -> np.ndarray:
+def exact_input_matrix(sum_beta: float) -> np.ndarray:
     """Exogenous input matrix of the exact reduced model, shape (4, 3).
 
     For ``w = [f_thetaN, sum_i beta_i S_i'', theta_ref'']`` [rad/s^2] the exact
@@ -159,7 +164,9 @@ def exact_input_matrix(sum_beta) -> np.ndarray:
     return out
 
 
-def exact_reduced_eigenvalues(k_p, k_d, k_theta_p, k_theta_d, sum_beta) -> np.ndarray:
+def exact_reduced_eigenvalues(
+    k_p: float, k_d: float, k_theta_p: float, k_theta_d: float, sum_beta: float
+) -> np.ndarray:
     """Closed-form eigenvalues of :func:`exact_reduced_matrix`.
 
     ``0, 0`` and the roots of ``s^2 + (k_d + k_theta_d) s + (k_p + k_theta_p)``
@@ -176,7 +183,7 @@ def exact_reduced_eigenvalues(k_p, k_d, k_theta_p, k_theta_d, sum_beta) -> np.nd
     return np.array(sorted(roots, key=lambda z: -z.real), dtype=complex)
 
 
-def is_hurwitz(a, rtol: float = HURWITZ_RTOL) -> bool:
+def is_hurwitz(a: ArrayLike, rtol: float = HURWITZ_RTOL) -> bool:
     """True if every eigenvalue of ``a`` has real part < -rtol * max(1, ||a||_2).
 
     Args:
@@ -194,7 +201,7 @@ def is_hurwitz(a, rtol: float = HURWITZ_RTOL) -> bool:
     return bool(np.max(np.linalg.eigvals(a).real) < -tol)
 
 
-def head_error_matrix(k_theta_p, k_theta_d) -> np.ndarray:
+def head_error_matrix(k_theta_p: float, k_theta_d: float) -> np.ndarray:
     """Nominal head-angle error matrix A of (50): ``[[0, 1], [-k_theta_p, -k_theta_d]]``."""
     k_tp = _positive("k_theta_p", k_theta_p)
     k_td = _positive("k_theta_d", k_theta_d)

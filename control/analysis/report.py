@@ -4,9 +4,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from snake_pin.errors import ControllerError
 
@@ -118,7 +120,9 @@ class StabilityReport:
         return "\n".join(lines)
 
 
-def _gains_of(a: np.ndarray, b: np.ndarray, c: np.ndarray):
+def _gains_of(
+    a: np.ndarray, b: np.ndarray, c: np.ndarray
+) -> tuple[np.ndarray | None, float | None, float | None, float | None]:
     if not is_hurwitz(a):
         return None, None, None, None
     p = lyapunov_p_hat(a)
@@ -126,7 +130,9 @@ def _gains_of(a: np.ndarray, b: np.ndarray, c: np.ndarray):
     return p, l2_gain_bound(a, b, c), gain, freq
 
 
-def analyze(k_p, k_d, k_theta_p, k_theta_d, sum_beta) -> StabilityReport:
+def analyze(
+    k_p: float, k_d: float, k_theta_p: float, k_theta_d: float, sum_beta: float
+) -> StabilityReport:
     """Build both models for one sum_beta and compute their stability quantities.
 
     Args:
@@ -175,7 +181,9 @@ def analyze(k_p, k_d, k_theta_p, k_theta_d, sum_beta) -> StabilityReport:
     )
 
 
-def analyze_range(k_p, k_d, k_theta_p, k_theta_d, sum_betas) -> list[StabilityReport]:
+def analyze_range(
+    k_p: float, k_d: float, k_theta_p: float, k_theta_d: float, sum_betas: ArrayLike
+) -> list[StabilityReport]:
     """:func:`analyze` for each value of a 1-D sequence of sum_beta values (all < 0).
 
     Raises:
@@ -194,7 +202,7 @@ def analyze_range(k_p, k_d, k_theta_p, k_theta_d, sum_betas) -> list[StabilityRe
     return [analyze(k_p, k_d, k_theta_p, k_theta_d, float(v)) for v in values]
 
 
-def range_table(reports) -> str:
+def range_table(reports: Sequence[StabilityReport]) -> str:
     """A plain-text table, one line per report of :func:`analyze_range`."""
     header = (
         "sum_beta",
