@@ -38,6 +38,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numpy.typing import ArrayLike
 
 __all__ = [
     "ADDED_MASS",
@@ -94,8 +95,10 @@ ROW_SCALARS = 13  # [head_offset gamma_N (rad), total mass m (kg), N, nq]
 _N_ROWS = 14
 
 
-def pack_geometry(sign, offset, head_path, head_offset, q_index, q_pair, w_index, q_template,
-                  a, b, masses) -> np.ndarray:  # fmt: skip
+def pack_geometry(sign: ArrayLike, offset: ArrayLike, head_path: ArrayLike, head_offset: float,
+                  q_index: ArrayLike, q_pair: ArrayLike, w_index: ArrayLike,
+                  q_template: np.ndarray, a: np.ndarray, b: np.ndarray,
+                  masses: ArrayLike) -> np.ndarray:  # fmt: skip
     """The constants of one snake in one array (what every kernel takes as ``geo``).
 
     Args:
@@ -106,18 +109,18 @@ def pack_geometry(sign, offset, head_path, head_offset, q_index, q_pair, w_index
         a, b: (N-1,) complex: joint k in the CM frames of links k and k + 1 [m].
         masses: (N,) link masses [kg].
     """
-    masses = np.asarray(masses, dtype=float)
-    n = masses.size
+    mass = np.asarray(masses, dtype=float)
+    n = mass.size
     nq = len(q_template)
     geo = np.zeros((_N_ROWS, max(n, nq, 4)))
-    total = float(masses.sum())
+    total = float(mass.sum())
     rows = {ROW_SIGN: sign, ROW_OFFSET: offset, ROW_HEAD_PATH: head_path, ROW_Q_INDEX: q_index,
             ROW_Q_PAIR: q_pair, ROW_W_INDEX: w_index, ROW_A_RE: np.real(a), ROW_A_IM: np.imag(a),
             ROW_B_RE: np.real(b), ROW_B_IM: np.imag(b),
-            ROW_MU: (total - np.cumsum(masses)[:-1]) / total, ROW_MASS: masses,
+            ROW_MU: (total - np.cumsum(mass)[:-1]) / total, ROW_MASS: mass,
             ROW_Q_TEMPLATE: q_template}  # fmt: skip
-    for row, values in rows.items():
-        values = np.asarray(values, dtype=float)
+    for row, given in rows.items():
+        values = np.asarray(given, dtype=float)
         geo[row, : values.size] = values
     geo[ROW_SCALARS, :4] = (head_offset, total, n, nq)
     return geo
