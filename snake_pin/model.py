@@ -57,6 +57,7 @@ import re
 import sys
 import tempfile
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -247,14 +248,17 @@ def _check_body(link: str, mass: float, lever: np.ndarray, inertia: np.ndarray) 
         )
 
 
-def _neutral_kinematics(model: pin.Model, chain_ids) -> tuple[list, list]:
+def _neutral_kinematics(
+    model: pin.Model, chain_ids: Sequence[int]
+) -> tuple[list[pin.SE3], list[np.ndarray | None]]:
     """World placement and world joint axis of each chain joint at ``pin.neutral``.
 
     chain_ids[0] is the root joint (no axis: None); each next id is the child of
     the one before. O(N): one joint-level ``calc`` per joint.
     """
     q0 = pin.neutral(model)
-    placements, axes = [], []
+    placements: list[pin.SE3] = []
+    axes: list[np.ndarray | None] = []
     parent_placement = pin.SE3.Identity()
     for k, jid in enumerate(chain_ids):
         jmodel = model.joints[jid]
@@ -327,13 +331,9 @@ def build_snake_model(text: str | bytes, source: str = "<string>", head: str = "
         cm = np.array(inertia.lever)
         _check_body(link, float(inertia.mass), cm, np.asarray(inertia.inertia))
         toward_root = np.zeros(3)
-        toward_tip = (
-            np.array(model.jointPlacements[chain_ids[k + 1]].translation) if k < n - 1 else None
-        )
-        if 0 < k < n - 1:
-            u = toward_tip - toward_root
-        elif k == 0:
-            u = toward_tip - cm
+        if k < n - 1:  # toward the next joint, from the previous one (the root: its CM)
+            toward_tip = np.array(model.jointPlacements[chain_ids[k + 1]].translation)
+            u = toward_tip - (toward_root if k > 0 else cm)
         else:
             u = cm - toward_root
         u = u - (u @ normal) * normal

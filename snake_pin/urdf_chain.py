@@ -235,13 +235,13 @@ def parse_urdf_text(text: str | bytes, source: str = "<string>") -> tuple[ET.Ele
                 name=source,
             )
     masses: dict[str, float] = {}
-    for link in link_elements:
-        name = link.get("name")
+    for link_el in link_elements:
+        name = link_el.get("name")
         if not name:
             raise URDFError(f"{source}: a <link> has no name", name=source)
         if name in masses:
             raise URDFError(f"{source}: link {name!r} is defined twice", name=name)
-        masses[name] = _link_mass(link, name)
+        masses[name] = _link_mass(link_el, name)
     if not masses:
         raise ChainError(f"{source}: the URDF has no links", name=source)
 
@@ -260,10 +260,13 @@ def parse_urdf_text(text: str | bytes, source: str = "<string>") -> tuple[ET.Ele
         parent_el, child_el = el.find("parent"), el.find("child")
         if parent_el is None or child_el is None:
             raise URDFError(f"joint {name!r} lacks a <parent> or <child>", name=name)
-        parent, child = parent_el.get("link"), child_el.get("link")
-        for role, link in (("parent", parent), ("child", child)):
-            if link not in masses:
+        ends: list[str] = []
+        for role, end_el in (("parent", parent_el), ("child", child_el)):
+            link = end_el.get("link")
+            if link is None or link not in masses:
                 raise URDFError(f"joint {name!r}: {role} link {link!r} is not defined", name=name)
+            ends.append(link)
+        parent, child = ends
         if jtype is None:
             raise JointTypeError(
                 f"joint {name!r} has no type attribute; a planar snake takes revolute or "

@@ -23,6 +23,7 @@ Notes on the paper's text (what this module does instead):
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -71,15 +72,15 @@ class UltimateBound:
 
 
 def ultimate_bound(
-    k_theta_p,
-    k_theta_d,
-    k_p,
-    k_d,
-    zeta,
-    gamma_young=None,
-    lam=None,
+    k_theta_p: float,
+    k_theta_d: float,
+    k_p: float,
+    k_d: float,
+    zeta: float,
+    gamma_young: float | None = None,
+    lam: float | None = None,
     *,
-    sum_beta=-1.0,
+    sum_beta: float = -1.0,
     starred: bool = False,
 ) -> UltimateBound:
     """Ultimate bound r of (66) on the head-angle error, following (56)-(66).
@@ -149,25 +150,26 @@ def ultimate_bound(
         gamma = _positive("gamma_young", gamma_young)
     alpha = -q_min + gamma * big_k
     negative = alpha < 0.0
-    common = {
-        "alpha_star": float(alpha),
-        "alpha_star_negative": bool(negative),
-        "gamma_young": float(gamma),
-        "k_p_star": float(kps),
-        "k_d_star": float(kds),
-        "p_eig_min": p_min,
-        "p_eig_max": p_max,
-        "q_eig_min": float(q_min),
-    }
+    bound = functools.partial(
+        UltimateBound,
+        alpha_star=float(alpha),
+        alpha_star_negative=bool(negative),
+        gamma_young=float(gamma),
+        k_p_star=float(kps),
+        k_d_star=float(kds),
+        p_eig_min=p_min,
+        p_eig_max=p_max,
+        q_eig_min=float(q_min),
+    )
     if not negative:
-        return UltimateBound(r=math.inf, lam=None, lam_max=None, **common)
+        return bound(r=math.inf, lam=None, lam_max=None)
     lam_max = -alpha / p_max
     if lam is None:
         lam = lam_max
     elif lam > lam_max * (1.0 + 1e-12):
         raise ControllerError(f"lam={lam!r} exceeds the largest admissible {lam_max:.6g}")
     r = zeta / math.sqrt(2.0 * p_min * gamma * lam)
-    return UltimateBound(r=float(r), lam=float(lam), lam_max=float(lam_max), **common)
+    return bound(r=float(r), lam=float(lam), lam_max=float(lam_max))
 
 
 def _expm_2x2(a: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -221,7 +223,9 @@ def _l1_norms(a: np.ndarray) -> np.ndarray:
     return out
 
 
-def theta_error_ultimate_bound(k_theta_p, k_theta_d, f_bound, *, method: str = "lyapunov") -> float:
+def theta_error_ultimate_bound(
+    k_theta_p: float, k_theta_d: float, f_bound: float, *, method: str = "lyapunov"
+) -> float:
     """Ultimate bound on ``||Theta_s||_2`` for (38) with ``|f_Theta| <= f_bound``.
 
     Direct bounds, not relying on the chain (58)-(66). With ``V = Theta^T P
