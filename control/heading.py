@@ -37,12 +37,24 @@ from .joint_tracking import positive_gain
 from .kernels import compensator
 from .kernels import wrap_angle as _wrap
 
-__all__ = ["HeadingController", "compensator_acceleration", "head_error_perturbation", "wrap_angle"]
+__all__ = [
+    "HeadingController",
+    "compensator_acceleration",
+    "head_error_perturbation",
+    "wrap_angle",
+    "wrap_angles",
+]
 
 
 def wrap_angle(a: float) -> float:
     """Wrap an angle to [-pi, pi) [rad]."""
     return float(_wrap(float(a)))
+
+
+def wrap_angles(a) -> np.ndarray:
+    """Wrap angles (any shape) to [-pi, pi) [rad], as :func:`wrap_angle` does each."""
+    a = np.asarray(a, dtype=float)
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)

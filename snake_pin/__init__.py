@@ -16,6 +16,7 @@ from .design import PAPER_DESIGN, SnakeDesign
 from .designs import SHIPPED_DESIGNS, get_design, load
 from .dynamics import Snake
 from .errors import (
+    ActionError,
     ChainError,
     CLIError,
     ControllerError,
@@ -25,6 +26,7 @@ from .errors import (
     ForceModelError,
     FrictionError,
     GuidanceError,
+    GymEnvError,
     InertiaError,
     JointAxisError,
     JointTypeError,
@@ -47,6 +49,8 @@ from .urdf import read_friction, urdf_string, write_urdf
 __version__ = "0.1.0"
 
 __all__ = [
+    "ActionError",
+    "GymEnvError",
     "CLIError",
     "ExperimentError",
     "ForceModelError",

@@ -32,6 +32,8 @@ __all__ = [
     "ForceModelError",
     "PathError",
     "GuidanceError",
+    "GymEnvError",
+    "ActionError",
 ]
 
 
@@ -179,3 +181,19 @@ class PathError(SnakePinError, ValueError):
 
 class GuidanceError(ControllerError):
     """A guidance law parameter is invalid (look-ahead <= 0, sigma < 0...)."""
+
+
+class GymEnvError(SnakePinError, ValueError):
+    """A parameter of the Gymnasium environment (snake_control.gym_env) is invalid.
+
+    Attributes:
+        parameter: Name of the offending parameter.
+    """
+
+    def __init__(self, message: str, parameter: str | None = None):
+        self.parameter = parameter
+        super().__init__(message)
+
+
+class ActionError(StateError):
+    """An action of the wrong shape, not a number, or not finite (NaN, inf)."""
