@@ -48,6 +48,25 @@ PARAMETER_COLUMNS = (
     "settle_time",
     "path_tolerance",
     "max_rhs",
+    # the plant's environment (parameters it does not use are missing) and the model error
+    "environment",
+    "c_t",
+    "c_n",
+    "mu_t",
+    "mu_n",
+    "eps",
+    "c_t2",
+    "c_n2",
+    "mu_n_added",
+    "lambda_1",
+    "lambda_2",
+    "lambda_3",
+    "current_x",
+    "current_y",
+    "model_environment",
+    "model_c_t_scale",
+    "model_c_n_scale",
+    "model_mass_scale",
 )
 
 #: Status columns of a row: "ok" / "diverged" / "error", whether the run diverged,
@@ -97,7 +116,9 @@ DETERMINISTIC_COLUMNS = ("run_id",) + PARAMETER_COLUMNS + STATUS_COLUMNS + OUTCO
 COLUMNS = DETERMINISTIC_COLUMNS + NONDETERMINISTIC_COLUMNS
 
 #: Text columns (pandas ``string`` dtype, missing as ``pd.NA``).
-STR_COLUMNS = frozenset({"run_id", "design", "method", "q0", "status", "error"})
+STR_COLUMNS = frozenset(
+    {"run_id", "design", "method", "q0", "status", "error", "environment", "model_environment"}
+)
 #: Boolean columns (never missing).
 BOOL_COLUMNS = frozenset({"diverged"})
 #: Integer columns (pandas ``Int64``, missing as ``pd.NA``); every other column is float64.

@@ -1,8 +1,11 @@
 """One run: :func:`run_one` simulates a :class:`RunSpec` and returns its outcome row.
 
 The controller and the simulation of a spec are built in one place,
-:func:`simulate_spec`. Each process builds each design's Pinocchio model once
-(:func:`snake_for`), so worker processes pay for a model only on their first run.
+:func:`simulate_spec`: the plant is :func:`snake_for` (the design in the spec's
+environment), the controller's model :func:`model_for` (the model's design in the
+model's environment, :mod:`.plant`). Each process builds each Snake once (keyed by
+the JSON of its design and environment) and each design's Pinocchio model once, so
+worker processes pay for a model only on their first run.
 """
 
 from __future__ import annotations
@@ -27,21 +30,43 @@ from ..path_following import PathFollowingController
 from .columns import COLUMNS, OUTCOME_COLUMNS
 from .spec import RunSpec, as_spec, design_json
 
-__all__ = ["run_one", "simulate_spec", "snake_for"]
+__all__ = ["model_for", "run_one", "simulate_spec", "snake_for"]
 
-#: Snakes built in this process, keyed by the design's canonical JSON: each
-#: worker process builds each design's Pinocchio model once.
+#: Snakes built in this process, keyed by the canonical JSON of their design and
+#: environment; _MODELS: one per design (the Pinocchio model the Snakes share).
 _SNAKES: dict[str, Snake] = {}
+_MODELS: dict[str, Snake] = {}
+
+
+def _snake(design, environment) -> Snake:
+    dkey = json.dumps(design_json(design), sort_keys=True)
+    key = json.dumps([dkey, environment.describe()], sort_keys=True)
+    snake = _SNAKES.get(key)
+    if snake is None:
+        first = _MODELS.get(dkey)
+        if first is None:
+            snake = _MODELS[dkey] = Snake.from_design(design, environment=environment)
+        else:  # the same robot in another environment: reuse its Pinocchio model
+            snake = first.with_environment(environment)
+        _SNAKES[key] = snake
+    return snake
 
 
 def snake_for(spec: RunSpec) -> Snake:
-    """The :class:`snake_pin.Snake` of ``spec``'s design, built once per process."""
-    d = spec.snake_design()
-    key = json.dumps(design_json(d), sort_keys=True)
-    snake = _SNAKES.get(key)
-    if snake is None:
-        snake = _SNAKES[key] = Snake.from_design(d)
-    return snake
+    """The plant of ``spec``: its design in its environment, built once per process."""
+    return _snake(spec.snake_design(), spec.plant_environment())
+
+
+def model_for(spec: RunSpec) -> Snake:
+    """The controller's model of ``spec``, built once per process.
+
+    The plant itself when the model is exact; else the design with its link masses and
+    inertias times ``model_mass_scale``, in ``model_environment`` (or the plant's kind of
+    environment) with its friction scaled (see :mod:`snake_control.experiments.plant`).
+    """
+    if spec.exact_model:
+        return snake_for(spec)
+    return _snake(spec.model_snake_design(), spec.model_environment_object())
 
 
 class _Counted:
@@ -114,18 +139,22 @@ def _extras(traj, settle: float) -> dict:
     }
 
 
-def simulate_spec(spec: RunSpec, snake: Snake, counted: _Counted):
-    """Build the controller of ``spec`` and simulate it on ``snake``: the trajectory.
+def simulate_spec(spec: RunSpec, snake: Snake, counted: _Counted, model: Snake | None = None):
+    """Build the controller of ``spec`` and simulate it on the plant ``snake``: the trajectory.
 
     The one place where a spec becomes a controller and a ``snake_pin.simulate``
     call; ``counted`` wraps the controller to count (and budget) its evaluations.
+    The controller is built on ``model`` (default :func:`model_for`), the plant is
+    ``snake`` (normally :func:`snake_for`).
 
     Raises:
         SimulationError: The run diverged or the solver failed (RunBudgetError
             when the ``max_rhs`` budget is exceeded).
     """
+    if model is None:
+        model = model_for(spec)
     controller = PathFollowingController(
-        snake,  # the controller's model is the plant (see the model-error study for others)
+        model,  # the controller's model: the plant unless the spec has a model error
         gait=LateralUndulation(alpha=spec.alpha, omega=spec.omega, delta=spec.delta),
         tracking=JointTracking(k_p=spec.k_p, k_d=spec.k_d),
         heading=HeadingController(k_theta_p=spec.k_theta_p, k_theta_d=spec.k_theta_d),

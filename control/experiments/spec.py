@@ -1,7 +1,8 @@
 """One run's description: :class:`RunSpec`, its validation and its run_id.
 
 A :class:`RunSpec` describes one closed-loop run completely (design, gains,
-gait, guidance, initial state, duration, solver); it is frozen and validated,
+gait, guidance, initial state, duration, solver, the plant's environment and
+the controller's model error); it is frozen and validated,
 and its :attr:`RunSpec.run_id` hashes the parameters (not the code), so the
 same spec has the same id in every process and on every machine.
 """
@@ -23,12 +24,14 @@ from snake_pin.errors import ExperimentError
 from snake_pin.simulation import DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL
 
 from .. import scenario
+from . import plant
 from .columns import PARAMETER_COLUMNS
 
 __all__ = ["ANGLE_ALIASES", "METHODS", "RunSpec", "as_base", "as_spec", "design_json", "number"]
 
-#: Version of the row/run_id schema; part of every run_id.
-_SCHEMA = 1
+#: Version of the row/run_id schema; part of every run_id. 2: the plant's environment
+#: and the controller's model error are parameters (every run_id of schema 1 changed).
+_SCHEMA = 2
 
 #: solve_ivp methods a spec accepts.
 METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
@@ -125,6 +128,32 @@ class RunSpec:
         path_tolerance: |cross-track error| that counts as on the path [m] (> 0).
         max_rhs: Budget of right-hand-side evaluations (None: unlimited); a run
             exceeding it stops with :class:`RunBudgetError` (status "error").
+        environment: The plant's environment: "viscous" (default: the design's
+            c_t, c_n, the paper's (10)-(11)), "coulomb" or "water"
+            (see :mod:`snake_control.experiments.plant`).
+        c_t, c_n: Viscous ground friction, or the water's linear drag [N s/m]
+            (None: the design's per-link values).
+        mu_t, mu_n: Coulomb friction coefficients [-] (default 0.1, 0.5).
+        eps: Coulomb smoothing velocity of tanh(v / eps) [m/s] (default 1e-3).
+        c_t2, c_n2: Quadratic drag in water [N s^2/m^2] (default 0).
+        mu_n_added: Added mass along the link normal in water [kg] (default 0).
+        lambda_1: Added moment of inertia of a link in water [kg m^2] (default 0).
+        lambda_2, lambda_3: Linear [N m s] and quadratic [N m s^2] fluid torque
+            damping (default 0).
+        current_x, current_y: The water's current, world frame [m/s] (default 0).
+        model_environment: The environment the controller's model assumes (None:
+            the plant's kind), built from the same parameter fields.
+        model_c_t_scale: The model's tangential friction over the plant's (> 0; 1 exact):
+            c_t on viscous ground, mu_t on Coulomb ground, c_t and c_t2 in water.
+        model_c_n_scale: Likewise for the normal friction (c_n; mu_n; c_n and c_n2).
+        model_mass_scale: The model's link masses and link inertias over the plant's
+            (> 0; 1 exact).
+
+    The environment parameters a run uses are those of ``environment`` and
+    ``model_environment``; the others are stored as None (they do not change the
+    run_id), and used ones that are not given take their defaults, so a grid can put
+    ``environment`` on an axis with every environment's parameters in its base.
+    Each value is validated by its environment class (ExperimentError naming the field).
 
     Example:
         >>> spec = RunSpec(k_theta_p=100.0, k_theta_d=100.0, t_final=5.0)
@@ -152,6 +181,24 @@ class RunSpec:
     settle_time: float | None = None  # [s]
     path_tolerance: float = 0.05  # [m]
     max_rhs: int | None = None
+    environment: str = "viscous"
+    c_t: float | None = None  # [N s/m]
+    c_n: float | None = None  # [N s/m]
+    mu_t: float | None = None  # [-]
+    mu_n: float | None = None  # [-]
+    eps: float | None = None  # [m/s]
+    c_t2: float | None = None  # [N s^2/m^2]
+    c_n2: float | None = None  # [N s^2/m^2]
+    mu_n_added: float | None = None  # [kg]
+    lambda_1: float | None = None  # [kg m^2]
+    lambda_2: float | None = None  # [N m s]
+    lambda_3: float | None = None  # [N m s^2]
+    current_x: float | None = None  # [m/s]
+    current_y: float | None = None  # [m/s]
+    model_environment: str | None = None
+    model_c_t_scale: float = 1.0
+    model_c_n_scale: float = 1.0
+    model_mass_scale: float = 1.0
     _id: str = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -197,7 +244,32 @@ class RunSpec:
                     f"invalid max_rhs={self.max_rhs!r}: must be an integer >= 1 or None", "max_rhs"
                 )
             set_(self, "max_rhs", int(m))
+        self._check_environment(design)
         set_(self, "_id", hashlib.sha1(self.canonical_json().encode()).hexdigest()[:16])
+
+    def _check_environment(self, design) -> None:
+        set_ = object.__setattr__
+        kind = plant.check_kind("environment", self.environment)
+        model_kind = plant.check_kind("model_environment", self.model_environment, optional=True)
+        if model_kind == kind:
+            model_kind = None  # the same run as leaving it out
+        set_(self, "model_environment", model_kind)
+        used = {kind, model_kind or kind}
+        for f in plant.ENVIRONMENT_FIELDS:
+            value = getattr(self, f.name)
+            if not used.intersection(f.kinds):
+                value = None  # not used by this run: not part of its identity
+            elif value is None:
+                value = f.default
+            else:
+                value = plant.check_field(f, number(f.name, value))
+            set_(self, f.name, value)
+        for name in plant.MODEL_SCALES:
+            set_(self, name, number(name, getattr(self, name), positive=True))
+        d = design if isinstance(design, SnakeDesign) else get_design(design)
+        plant.model_design(d, self.model_mass_scale)  # the scaled design is valid
+        self.plant_environment()  # per-link lengths etc.
+        self.model_environment_object()
 
     # ---- identity
 
@@ -241,6 +313,40 @@ class RunSpec:
         """The :class:`snake_pin.SnakeDesign` of this run."""
         d = self.design
         return d if isinstance(d, SnakeDesign) else get_design(d)
+
+    def _environment_params(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in plant.ENVIRONMENT_FIELDS}
+
+    def plant_environment(self):
+        """The plant's :class:`snake_pin.environments.Environment`."""
+        return plant.make_environment(
+            self.environment, self._environment_params(), self.snake_design()
+        )
+
+    def model_environment_object(self):
+        """The environment of the controller's model: ``model_environment`` (or the plant's
+        kind) with its friction scaled by ``model_c_t_scale`` and ``model_c_n_scale``."""
+        return plant.make_environment(
+            self.model_environment or self.environment,
+            self._environment_params(),
+            self.snake_design(),
+            self.model_c_t_scale,
+            self.model_c_n_scale,
+        )
+
+    def model_snake_design(self):
+        """The design of the controller's model (masses and inertias times model_mass_scale)."""
+        return plant.model_design(self.snake_design(), self.model_mass_scale)
+
+    @property
+    def exact_model(self) -> bool:
+        """True when the controller's model is the plant (no model error)."""
+        return (
+            self.model_environment is None
+            and self.model_c_t_scale == 1.0
+            and self.model_c_n_scale == 1.0
+            and self.model_mass_scale == 1.0
+        )
 
     @property
     def settle(self) -> float:
