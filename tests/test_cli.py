@@ -446,10 +446,25 @@ ERRORS = {
         2,
         ("--k-p", "> 0"),
     ),
-    "friction_for_a_design": (
-        ["simulate", "--design", "paper", "--c-t", 1, "--out", "{out}/never"],
+    "friction_for_a_design": (  # info has no environment: --c-t is the URDF's friction
+        ["info", "paper", "--c-t", 1],
         2,
         ("--c-t", "URDF"),
+    ),
+    "viscous_friction_on_coulomb_ground": (
+        [
+            "simulate",
+            "--design",
+            "paper",
+            "--environment",
+            "coulomb",
+            "--c-t",
+            1,
+            "--out",
+            "{out}/n",
+        ],
+        2,
+        ("--c-t", "viscous or water"),
     ),
     "head_for_a_design": (["info", "paper", "--head", "root"], 2, ("--head", "URDF")),
     "design_and_urdf": (

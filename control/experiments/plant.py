@@ -30,6 +30,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from snake_pin import SnakeDesign
 from snake_pin.environments import CoulombGround, Environment, ViscousGround, Water
 from snake_pin.errors import DesignError, ExperimentError, ForceModelError
@@ -100,6 +102,9 @@ MODEL_SCALES = {
 }
 
 
+_DEFAULTS = {f.name: f.default for f in ENVIRONMENT_FIELDS}
+
+
 def fields_of(kind: str) -> tuple[EnvField, ...]:
     """The parameter fields an environment kind uses."""
     return tuple(f for f in ENVIRONMENT_FIELDS if kind in f.kinds)
@@ -130,25 +135,31 @@ def check_field(f: EnvField, value: float) -> float:
 
 
 def make_environment(
-    kind: str, params: dict, design: SnakeDesign, c_t_scale: float = 1.0, c_n_scale: float = 1.0
+    kind: str,
+    params: dict,
+    friction,
+    c_t_scale: float = 1.0,
+    c_n_scale: float = 1.0,
 ) -> Environment:
     """The environment ``kind`` from a spec's parameter values, friction scaled.
 
     Args:
         kind: "viscous", "coulomb" or "water".
-        params: The spec's environment fields by name (None: the default; for c_t and
-            c_n the design's per-link values).
-        design: The plant's design (its c_t, c_n are the defaults).
+        params: Environment fields by name (missing or None: the default; for c_t and
+            c_n the ``friction`` values). c_t and c_n may be per link (tail first).
+        friction: The default (c_t, c_n) [N s/m], e.g. a design's per-link values, or a
+            :class:`snake_pin.SnakeDesign` (its c_t, c_n).
         c_t_scale, c_n_scale: Multiply the tangential / normal friction (see the module).
     """
+    if isinstance(friction, SnakeDesign):
+        friction = (friction.c_t, friction.c_n)
+    defaults = {"c_t": friction[0], "c_n": friction[1]}
 
     def value(name):
         v = params.get(name)
-        if v is not None:
-            return v
-        if name in ("c_t", "c_n"):
-            return tuple(getattr(design, name))
-        return next(f.default for f in ENVIRONMENT_FIELDS if f.name == name)
+        if v is None:
+            v = defaults[name] if name in defaults else _DEFAULTS[name]
+        return tuple(float(x) for x in v) if np.ndim(v) == 1 else v
 
     def scaled(name, scale):
         v = value(name)

@@ -205,17 +205,24 @@ def shipped_list() -> str:
     return ", ".join(sorted(SHIPPED_DESIGNS))
 
 
-def add_friction_options(group, prefix: str) -> None:
-    """--c-t, --c-n and --head (URDF options), each help starting with ``prefix``."""
+def add_friction_options(
+    group, prefix: str, c_t_help: str | None = None, c_n_help: str | None = None
+) -> None:
+    """--c-t, --c-n and --head (URDF options), each help starting with ``prefix``
+    (``c_t_help``, ``c_n_help`` replace the help of --c-t, --c-n)."""
     group.add_argument(
         "--c-t",
         type=per_link,
         metavar="C",
-        help=f"{prefix}tangential friction [N s/m], one or one per link (tail first); "
+        help=c_t_help
+        or f"{prefix}tangential friction [N s/m], one or one per link (tail first); "
         "overrides the URDF's <viscous_friction>",
     )
     group.add_argument(
-        "--c-n", type=per_link, metavar="C", help=f"{prefix}normal friction [N s/m], likewise"
+        "--c-n",
+        type=per_link,
+        metavar="C",
+        help=c_n_help or f"{prefix}normal friction [N s/m], likewise",
     )
     group.add_argument(
         "--head",
@@ -224,8 +231,11 @@ def add_friction_options(group, prefix: str) -> None:
     )
 
 
-def add_snake_source(parser, required: bool) -> None:
-    """--design NAME | --urdf PATH|erd:NAME, with the URDF friction and head options."""
+def add_snake_source(parser, required: bool, environment: bool = False) -> None:
+    """--design NAME | --urdf PATH|erd:NAME, with the URDF friction and head options.
+
+    With ``environment`` (simulate), --c-t/--c-n are the plant environment's viscous
+    friction or linear drag, for a design too (see ``snake_pin.cli.simulate``)."""
     group = parser.add_argument_group("snake")
     src = group.add_mutually_exclusive_group(required=required)
     src.add_argument(
@@ -236,7 +246,17 @@ def add_snake_source(parser, required: bool) -> None:
         metavar="PATH",
         help="a URDF file of a planar snake, or erd:NAME (example-robot-data)",
     )
-    add_friction_options(group, "with --urdf: ")
+    if environment:
+        add_friction_options(
+            group,
+            "",
+            "tangential viscous friction (viscous ground) or linear drag (water) [N s/m], "
+            "one or one per link (tail first); default the design's or the URDF's "
+            "<viscous_friction>",
+            "normal viscous friction or linear drag [N s/m], likewise",
+        )
+    else:
+        add_friction_options(group, "with --urdf: ")
 
 
 # ----------------------------------------------------------------------------

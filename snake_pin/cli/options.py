@@ -1,4 +1,5 @@
-"""The option tables: controller gains and gait, initial state and run, solver.
+"""The option tables: controller gains and gait, initial state and run, solver,
+the plant's environment and the controller's model error.
 
 Each option is declared once, as an :class:`Option` (flag, destination, type,
 default, unit, help); :func:`add_options` adds a table to a parser in one loop,
@@ -14,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from snake_control import scenario as sc
+from snake_control.experiments import plant as env_fields
 
 from ..simulation import _METHODS, DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL
 from .common import number, pair, positive
@@ -25,6 +27,9 @@ __all__ = [
     "CONTROLLER_OPTIONS",
     "RUN_OPTIONS",
     "SOLVER_OPTIONS",
+    "ENVIRONMENT_OPTIONS",
+    "MODEL_OPTIONS",
+    "ENV_FIELD_OF",
 ]
 
 
@@ -122,3 +127,41 @@ SOLVER_OPTIONS: tuple[Option, ...] = (
     Option("--rtol", "rtol", positive, DEFAULT_RTOL, "", "relative tolerance", _SOLVER, "R"),
     Option("--atol", "atol", positive, DEFAULT_ATOL, "", "absolute tolerance", _SOLVER, "A"),
 )  # fmt: skip
+
+_ENV = "the plant's environment (--c-t/--c-n: viscous ground friction or water's linear drag)"
+_MODEL = "the controller's model (1 = exact; default: the plant itself)"
+_KINDS = tuple(env_fields.ENVIRONMENT_KINDS)
+
+
+def _env_option(f: env_fields.EnvField) -> Option:
+    kinds = " and ".join(f.kinds)
+    return Option(f"--{f.name.replace('_', '-')}", f.name, number, None, f.unit,
+                  f"{kinds}: {f.help}", _ENV, "V", shown=f"{f.default:g}")  # fmt: skip
+
+
+#: The plant's environment: its kind and the parameters of env_fields.ENVIRONMENT_FIELDS
+#: (c_t, c_n are the snake source's --c-t/--c-n; the current is one option X,Y). Every
+#: default is None (= not given; the help shows the value used), so a parameter the
+#: chosen environments do not use can be refused.
+ENVIRONMENT_OPTIONS: tuple[Option, ...] = (
+    Option("--environment", "environment", None, "viscous", "",
+           "the plant's environment: viscous ground (the design's or URDF's c_t, c_n), "
+           "Coulomb ground or water", _ENV, choices=_KINDS),
+    *(_env_option(f) for f in env_fields.ENVIRONMENT_FIELDS
+      if f.name not in ("c_t", "c_n", "current_x", "current_y")),
+    Option("--current", "current", pair, None, "m/s", "water: the current's velocity, world frame",
+           _ENV, "X,Y", shown="0,0; negative: --current=-0.1,0"),
+)  # fmt: skip
+
+#: The controller's model error: the model's environment kind and the scales of
+#: snake_control.experiments.plant.MODEL_SCALES.
+MODEL_OPTIONS: tuple[Option, ...] = (
+    Option("--model-environment", "model_environment", None, None, "",
+           "the environment the controller's model assumes, from the same parameters",
+           _MODEL, choices=_KINDS, shown="the plant's"),
+    *(Option(f"--{name.replace('_', '-')}", name, positive, 1.0, "", what, _MODEL, "S")
+      for name, what in env_fields.MODEL_SCALES.items()),
+)  # fmt: skip
+
+#: The spec field each environment option sets (--current sets current_x and current_y).
+ENV_FIELD_OF = {o.flag: o.dest for o in ENVIRONMENT_OPTIONS}

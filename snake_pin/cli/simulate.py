@@ -15,12 +15,22 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import CLIError, OptionalDependencyError
+from ..designs import get_design
+from ..dynamics import Snake
+from ..errors import CLIError, ExperimentError, ForceModelError, OptionalDependencyError
 from ..io import atomic_write_text
 from .common import MAX_SAMPLES, PROG, add_command, add_snake_source, load_snake, usage_error
-from .options import CONTROLLER_OPTIONS, RUN_OPTIONS, SOLVER_OPTIONS, add_options, values
+from .options import (
+    CONTROLLER_OPTIONS,
+    ENVIRONMENT_OPTIONS,
+    MODEL_OPTIONS,
+    RUN_OPTIONS,
+    SOLVER_OPTIONS,
+    add_options,
+    values,
+)
 
-__all__ = ["add_parser", "run", "run_summary"]
+__all__ = ["add_parser", "closed_loop", "plant_and_model", "run", "run_summary"]
 
 _EPILOG = f"""\
 Runs the path-following controller of Rezapour et al. (2014): lateral undulation
@@ -40,7 +50,114 @@ examples:
   {PROG} simulate --urdf my_snake.urdf --c-t 1 --c-n 10 --k-theta-p 50 --k-theta-d 50 \\
       --p0=0,-2 --theta0 0 --t-final 100 --out runs/mine
   {PROG} simulate --urdf erd:double_pendulum --c-t 1 --c-n 10 --t-final 20 --out runs/pendulum
+
+environments (the plant's; --c-t/--c-n default to the design's or URDF's friction):
+  {PROG} simulate --design paper --environment coulomb --mu-t 0.08 --mu-n 0.5 --eps 1e-3 \
+      --t-final 60 --out runs/coulomb
+  {PROG} simulate --design paper --environment water --c-t 0.26 --c-n 8.4 --c-t2 0.26 \
+      --c-n2 8.4 --mu-n-added 0.4 --lambda-2 4.3e-4 --current 0,0.05 --t-final 60 --out runs/water
+model error (the controller's model differs from the plant; 1 = exact):
+  {PROG} simulate --design paper --model-mass-scale 1.5 --model-c-n-scale 0.5 --out runs/err
+  {PROG} simulate --design paper --environment water --c-t 0.26 --c-n 8.4 --current 0,0.05 \
+      --model-environment viscous --out runs/water_viscous_model
 """
+
+
+def _given_environment(args) -> dict[str, tuple[str, object]]:
+    """{spec field: (flag, value)} of the environment options given on the command line."""
+    out = {}
+    for o in ENVIRONMENT_OPTIONS:
+        value = getattr(args, o.dest)
+        if o.dest == "environment" or value is None:
+            continue
+        if o.dest == "current":
+            out["current_x"], out["current_y"] = (o.flag, value[0]), (o.flag, value[1])
+        else:
+            out[o.dest] = (o.flag, value)
+    for name in ("c_t", "c_n"):
+        if getattr(args, name) is not None:
+            out[name] = ("--" + name.replace("_", "-"), getattr(args, name))
+    return out
+
+
+def plant_and_model(args) -> tuple[Snake, Snake, dict]:
+    """The plant, the controller's model and the record of the model error, from the options.
+
+    The plant is the snake of --design/--urdf in --environment (its parameters from the
+    options; --c-t/--c-n default to the design's or URDF's friction). The model is the
+    plant unless a --model-* option differs: then the design with its link masses and
+    inertias times --model-mass-scale (designs only), in --model-environment (default the
+    plant's kind) with its friction times --model-c-t-scale/--model-c-n-scale, built by
+    ``snake_control.experiments.plant`` (the rules of a RunSpec).
+
+    Raises:
+        SystemExit(2): An option the chosen environments do not use, or a bad value.
+    """
+    from snake_control.experiments import plant as ef
+
+    kind = args.environment
+    m = values(args, MODEL_OPTIONS)
+    model_kind = m["model_environment"] if m["model_environment"] != kind else None
+    used = {kind, model_kind or kind}
+    given = _given_environment(args)
+    fields = {f.name: f for f in ef.ENVIRONMENT_FIELDS}
+    for name, (flag, value) in given.items():
+        f = fields[name]
+        if not used.intersection(f.kinds):
+            usage_error(
+                args,
+                f"{flag} applies to --environment {' or '.join(f.kinds)}, not to "
+                f"{' and '.join(sorted(used))}",
+            )
+        try:
+            if name in ("c_t", "c_n"):
+                ef.make_environment("viscous", {name: value}, (0.0, 0.0))
+            else:
+                ef.check_field(f, value)
+        except ExperimentError as exc:
+            usage_error(args, f"{flag} {value}: {str(exc).split(': ', 1)[-1]}")
+    if args.design is not None:
+        if args.head is not None:
+            usage_error(args, f"--head applies to a URDF file only, not to {args.design!r}")
+        snake = Snake.from_design(get_design(args.design))
+    else:  # a URDF without <viscous_friction> is fine unless viscous ground needs it
+        snake = load_snake(args, need_friction="viscous" in used)
+    params = {name: value for name, (_, value) in given.items()}
+    defaults = (snake.c_t, snake.c_n)
+    scales = {k: m[k] for k in ef.MODEL_SCALES}
+    try:
+        plant = snake.with_environment(ef.make_environment(kind, params, defaults))
+        if model_kind is None and all(v == 1.0 for v in scales.values()):
+            model = plant
+        else:
+            model_env = ef.make_environment(
+                model_kind or kind,
+                params,
+                defaults,
+                scales["model_c_t_scale"],
+                scales["model_c_n_scale"],
+            )
+            if scales["model_mass_scale"] == 1.0:
+                model = snake.with_environment(model_env)
+            elif snake.design is None:
+                usage_error(
+                    args, "--model-mass-scale applies to --design only (a URDF's masses are kept)"
+                )
+            else:
+                design = ef.model_design(snake.design, scales["model_mass_scale"])
+                model = Snake.from_design(design, environment=model_env)
+    except (ExperimentError, ForceModelError) as exc:  # e.g. 3 values of --c-t for 4 links
+        text = str(exc).replace("model_mass_scale=", "--model-mass-scale ")
+        usage_error(args, text.replace("invalid viscous environment: ", "--c-t/--c-n: "))
+    record = {
+        "exact": model is plant,
+        "model_environment": model_kind or kind,
+        **scales,
+        "model_total_mass_kg": model.total_mass,
+        "plant_total_mass_kg": plant.total_mass,
+        "model_environment_record": model.environment.describe(),
+    }
+    return plant, model, record
 
 
 def run_summary(traj, controller) -> dict:
@@ -76,16 +193,17 @@ def _import_control():
     return snake_control, plot_paper_figures
 
 
-def closed_loop(control, snake, args, x0, xdot0):
+def closed_loop(control, snake, args, x0, xdot0, model=None):
     """Build the controller of the options and simulate it: ``(controller, trajectory)``.
 
-    The one place that calls the controller constructors and ``snake_pin.simulate``.
+    The one place that calls the controller constructors and ``snake_pin.simulate``;
+    the controller is built on ``model`` (default: the plant ``snake`` itself).
     """
     from ..simulation import simulate
 
     c = values(args, CONTROLLER_OPTIONS)
     controller = control.PathFollowingController(
-        snake,  # the controller's model; the plant below is the same robot
+        snake if model is None else model,  # the controller's model; the plant is snake
         gait=control.LateralUndulation(alpha=c["alpha"], omega=c["omega"], delta=c["delta"]),
         tracking=control.JointTracking(k_p=c["k_p"], k_d=c["k_d"]),
         heading=control.HeadingController(k_theta_p=c["k_theta_p"], k_theta_d=c["k_theta_d"]),
@@ -121,7 +239,7 @@ def run(args) -> int:
     control, plot_paper_figures = _import_control()
     if importlib.util.find_spec("matplotlib") is None:  # fail before the run, not after it
         raise OptionalDependencyError("matplotlib", "plot")
-    snake = load_snake(args)
+    snake, model, model_error = plant_and_model(args)
     x0 = snake.straight_state(theta_n=args.theta0, p=args.p0)
     xdot0 = np.zeros(snake.layout.size)
     out = Path(args.out)
@@ -131,7 +249,7 @@ def run(args) -> int:
         file=sys.stderr,
     )
     try:
-        controller, traj = closed_loop(control, snake, args, x0, xdot0)
+        controller, traj = closed_loop(control, snake, args, x0, xdot0, model=model)
     except KeyboardInterrupt:
         if not args.no_progress:
             sys.stderr.write("\n")
@@ -142,9 +260,11 @@ def run(args) -> int:
         "x0": x0.tolist(),
         "xdot0": xdot0.tolist(),
     }
-    traj.meta = dataclasses.replace(traj.meta, extra={**traj.meta.extra, "initial_state": initial})
+    extra = {**traj.meta.extra, "initial_state": initial, "model_error": model_error}
+    traj.meta = dataclasses.replace(traj.meta, extra=extra)
     traj_path = traj.save(out / "trajectory.npz")
     summary = run_summary(traj, controller)
+    summary["model_error"] = model_error
     summary_path = out / "summary.json"
     atomic_write_text(
         summary_path, json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n"
@@ -171,7 +291,10 @@ def add_parser(sub) -> None:
         _EPILOG,
         run,
     )
-    add_snake_source(p, required=True)
-    add_options(p, CONTROLLER_OPTIONS + RUN_OPTIONS + SOLVER_OPTIONS)
+    add_snake_source(p, required=True, environment=True)
+    add_options(
+        p,
+        CONTROLLER_OPTIONS + RUN_OPTIONS + SOLVER_OPTIONS + ENVIRONMENT_OPTIONS + MODEL_OPTIONS,
+    )
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
