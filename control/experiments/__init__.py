@@ -41,7 +41,7 @@ from .columns import (
 from .executors import EXECUTORS
 from .grid import from_list, grid, read_sweep, sweep_specs
 from .report import format_table, run_sweep_file
-from .runner import run_one
+from .runner import run_one, trajectory_for
 from .spec import ANGLE_ALIASES, RunSpec
 from .study import run_experiments
 from .table import deterministic, read_csv, read_parquet, rows_of, write_csv, write_parquet
@@ -70,6 +70,7 @@ __all__ = [
     "rows_of",
     "run_sweep_file",
     "sweep_specs",
+    "trajectory_for",
     "write_csv",
     "write_parquet",
 ]

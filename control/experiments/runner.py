@@ -30,7 +30,7 @@ from ..path_following import PathFollowingController
 from .columns import COLUMNS, OUTCOME_COLUMNS
 from .spec import RunSpec, as_spec, design_json
 
-__all__ = ["model_for", "run_one", "simulate_spec", "snake_for"]
+__all__ = ["model_for", "run_one", "simulate_spec", "snake_for", "trajectory_for"]
 
 #: Snakes built in this process, keyed by the canonical JSON of their design and
 #: environment; _MODELS: one per design (the Pinocchio model the Snakes share).
@@ -172,6 +172,17 @@ def simulate_spec(spec: RunSpec, snake: Snake, counted: _Counted, model: Snake |
         rtol=spec.rtol,
         atol=spec.atol,
     )
+
+
+def trajectory_for(spec: RunSpec | Mapping):
+    """The trajectory of ``spec`` (what :func:`run_one` measures), e.g. to plot one run.
+
+    Raises:
+        SimulationError: The run diverged, the solver failed or exceeded ``max_rhs``.
+        ExperimentError: ``spec`` is not a valid spec.
+    """
+    spec = as_spec(spec)
+    return simulate_spec(spec, snake_for(spec), _Counted(None, spec.max_rhs))
 
 
 def run_one(spec: RunSpec | Mapping) -> dict:

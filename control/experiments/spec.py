@@ -150,10 +150,12 @@ class RunSpec:
             (> 0; 1 exact).
 
     The environment parameters a run uses are those of ``environment`` and
-    ``model_environment``; the others are stored as None (they do not change the
-    run_id), and used ones that are not given take their defaults, so a grid can put
-    ``environment`` on an axis with every environment's parameters in its base.
-    Each value is validated by its environment class (ExperimentError naming the field).
+    ``model_environment``; used ones that are not given take their defaults. The
+    others are kept as given (a grid can put ``environment`` on an axis with every
+    environment's parameters in its base) but are not part of the run: they are None
+    in :meth:`to_dict` and in the row, do not change the run_id, and two specs that
+    differ only in them are equal. Each given value is validated by its environment
+    class (ExperimentError naming the field).
 
     Example:
         >>> spec = RunSpec(k_theta_p=100.0, k_theta_d=100.0, t_final=5.0)
@@ -257,12 +259,10 @@ class RunSpec:
         used = {kind, model_kind or kind}
         for f in plant.ENVIRONMENT_FIELDS:
             value = getattr(self, f.name)
-            if not used.intersection(f.kinds):
-                value = None  # not used by this run: not part of its identity
-            elif value is None:
-                value = f.default
-            else:
+            if value is not None:
                 value = plant.check_field(f, number(f.name, value))
+            elif used.intersection(f.kinds):
+                value = f.default
             set_(self, f.name, value)
         for name in plant.MODEL_SCALES:
             set_(self, name, number(name, getattr(self, name), positive=True))
@@ -273,16 +273,32 @@ class RunSpec:
 
     # ---- identity
 
+    def _unused(self) -> set[str]:
+        """Environment fields neither the plant's nor the model's environment uses."""
+        used = {self.environment, self.model_environment or self.environment}
+        return {f.name for f in plant.ENVIRONMENT_FIELDS if not used.intersection(f.kinds)}
+
+    def __eq__(self, other) -> bool:
+        """Equal parameters of the run (unused environment parameters aside)."""
+        if not isinstance(other, RunSpec):
+            return NotImplemented
+        return self.canonical_json() == other.canonical_json()
+
+    def __hash__(self) -> int:
+        return hash(self._id)
+
     @classmethod
     def parameter_names(cls) -> tuple[str, ...]:
         """The names of the parameters (the dataclass fields)."""
         return tuple(f.name for f in fields(cls) if f.init)
 
     def to_dict(self) -> dict:
-        """The parameters as a JSON-friendly dict (a SnakeDesign as ``{"snake_design": ...}``)."""
+        """The parameters as a JSON-friendly dict (a SnakeDesign as ``{"snake_design": ...}``;
+        environment parameters the run does not use as None)."""
         out = {}
+        unused = self._unused()
         for name in self.parameter_names():
-            value = getattr(self, name)
+            value = None if name in unused else getattr(self, name)
             if isinstance(value, SnakeDesign):
                 value = design_json(value)
             elif isinstance(value, tuple):
@@ -425,6 +441,7 @@ class RunSpec:
         """The parameter columns of a row (:data:`PARAMETER_COLUMNS`)."""
         d = self.design
         q0 = None if self.q0 is None else json.dumps(list(self.q0))
+        unused = self._unused()
         out = {}
         for name in PARAMETER_COLUMNS:
             if name == "design":
@@ -439,6 +456,8 @@ class RunSpec:
                 out[name] = self.p0[1]
             elif name == "q0":
                 out[name] = q0
+            elif name in unused:
+                out[name] = None
             else:
                 out[name] = getattr(self, name)
         return out

@@ -146,9 +146,12 @@ def plant_and_model(args) -> tuple[Snake, Snake, dict]:
             else:
                 design = ef.model_design(snake.design, scales["model_mass_scale"])
                 model = Snake.from_design(design, environment=model_env)
-    except (ExperimentError, ForceModelError) as exc:  # e.g. 3 values of --c-t for 4 links
-        text = str(exc).replace("model_mass_scale=", "--model-mass-scale ")
-        usage_error(args, text.replace("invalid viscous environment: ", "--c-t/--c-n: "))
+    except ForceModelError as exc:  # e.g. 2 values of --c-t for 4 links
+        name = str(exc).split(" ", 1)[0]
+        flag = "--mu-n-added" if name == "mu_n" and "water" in used else name.replace("_", "-")
+        usage_error(args, f"--{flag.lstrip('-')}: {exc}")
+    except ExperimentError as exc:
+        usage_error(args, str(exc).replace("model_mass_scale=", "--model-mass-scale "))
     record = {
         "exact": model is plant,
         "model_environment": model_kind or kind,
