@@ -63,19 +63,10 @@ def _cubic(c, u):
 
 
 @njit(cache=True)
-def _spline_closest(pieces, samples, px, py):
-    """(piece, u) of the point of the spline closest to p: sampling, then Newton on u."""
-    best_k, best_u, best_d = 0, 0.0, math.inf
-    for k in range(pieces.shape[0]):
-        for j in range(samples + 1):
-            u = j / samples
-            x = _cubic(pieces[k, :4], u)[0]
-            y = _cubic(pieces[k, 4:], u)[0]
-            d = (x - px) ** 2 + (y - py) ** 2
-            if d < best_d:
-                best_k, best_u, best_d = k, u, d
-    k, u = best_k, best_u
-    for _ in range(30):  # Newton on g(u) = r'(u) . (r(u) - p) = 0, clamped to the piece
+def _spline_newton(pieces, k, u, px, py):
+    """Newton on g(u) = r'(u) . (r(u) - p) = 0 within piece k, clamped to [0, 1]; returns
+    (u, g(u)) (g < 0 at u = 1 or g > 0 at u = 0: the distance still falls past the end)."""
+    for _ in range(30):
         x, x1, x2, _x3 = _cubic(pieces[k, :4], u)
         y, y1, y2, _y3 = _cubic(pieces[k, 4:], u)
         g = x1 * (x - px) + y1 * (y - py)
@@ -88,6 +79,42 @@ def _spline_closest(pieces, samples, px, py):
             u = u_new
             break
         u = u_new
+    x, x1 = _cubic(pieces[k, :4], u)[:2]
+    y, y1 = _cubic(pieces[k, 4:], u)[:2]
+    return u, x1 * (x - px) + y1 * (y - py)
+
+
+@njit(cache=True)
+def _spline_closest(pieces, samples, px, py):
+    """(piece, u) of the point of the spline closest to p: sampling, then Newton on u.
+
+    Newton continues into the neighbouring piece when it stops at a piece's end with the
+    distance still falling (the closest point just past a knot); a closed spline (its last
+    piece ends where the first starts) wraps around.
+    """
+    n_pieces = pieces.shape[0]
+    best_k, best_u, best_d = 0, 0.0, math.inf
+    for k in range(n_pieces):
+        for j in range(samples + 1):
+            u = j / samples
+            x = _cubic(pieces[k, :4], u)[0]
+            y = _cubic(pieces[k, 4:], u)[0]
+            d = (x - px) ** 2 + (y - py) ** 2
+            if d < best_d:
+                best_k, best_u, best_d = k, u, d
+    x_end = _cubic(pieces[n_pieces - 1, :4], 1.0)[0]
+    y_end = _cubic(pieces[n_pieces - 1, 4:], 1.0)[0]
+    scale = 1.0 + abs(pieces[0, 0]) + abs(pieces[0, 4])
+    closed = math.hypot(x_end - pieces[0, 0], y_end - pieces[0, 4]) <= 1e-9 * scale
+    k, u = best_k, best_u
+    for _ in range(n_pieces + 1):
+        u, g = _spline_newton(pieces, k, u, px, py)
+        if u >= 1.0 and g < 0.0 and (k < n_pieces - 1 or closed):
+            k, u = (k + 1) % n_pieces, 0.0
+        elif u <= 0.0 and g > 0.0 and (k > 0 or closed):
+            k, u = (k - 1) % n_pieces, 1.0
+        else:
+            break
     return k, u
 
 
