@@ -17,11 +17,22 @@ import numpy as np
 
 from snake_pin import SnakePinError, Trajectory
 
+from .paths import Circle, Line, Path, Spline, path_from_dict
+
 __all__ = [
+    "G",
+    "along_track_progress",
+    "along_track_speed",
+    "convergence_time",
+    "cost_of_transport",
+    "joint_work",
     "joint_error_decay_rate",
     "mean_forward_speed",
+    "path_cross_track_error",
     "path_direction",
     "path_following_summary",
+    "path_of",
+    "total_mass_of",
     "reduced_dynamics_residual",
     "run_summary",
     "summary_lines",
@@ -43,6 +54,9 @@ HEADLINE_KEYS = (
 )
 
 _REQUIRED = ("q_error", "theta_error", "cross_track_error", "sum_beta")
+
+#: Standard gravity [m/s^2] of the cost of transport.
+G = 9.81
 
 
 def _require(traj: Trajectory):
@@ -67,6 +81,154 @@ def path_direction(traj: Trajectory) -> np.ndarray:
     if not math.isfinite(norm) or norm == 0.0:
         raise SnakePinError(f"trajectory meta has a bad path direction {d.tolist()!r}")
     return d / norm
+
+
+def path_of(traj: Trajectory) -> Path:
+    """The path the run followed, rebuilt from its record.
+
+    ``traj.meta.controller["guidance"]["path"]`` (a path's ``describe()``) when present;
+    else, for records made before paths existed, the straight line through
+    ``guidance["point"]`` (default the origin) along :func:`path_direction`.
+    """
+    guidance = traj.meta.controller.get("guidance", {})
+    if "path" in guidance:
+        return path_from_dict(guidance["path"])
+    path_direction(traj)  # the same check of the recorded direction
+    return Line(
+        point=guidance.get("point", (0.0, 0.0)), direction=guidance.get("direction", (1.0, 0.0))
+    )
+
+
+def path_cross_track_error(traj: Trajectory, path: Path | None = None) -> np.ndarray:
+    """Signed distance of the CM from the path at each sample (T,) [m], positive to the left.
+
+    Against the whole path (default :func:`path_of`): for way-points the signed distance
+    to the NEAREST segment (the controller's signal ``cross_track_error`` is the distance
+    to the active segment's line instead); for line, circle and spline the same closest
+    point as the controller's.
+    """
+    path = path_of(traj) if path is None else path
+    return np.array([path.cross_track_error(p) for p in traj.p])
+
+
+def _period(path: Path) -> float | None:
+    """Arc length of one lap of a closed path [m] (None for an open one)."""
+    if isinstance(path, Circle):
+        return 2.0 * math.pi * path.radius
+    if isinstance(path, Spline) and path.closed:
+        pieces = path.kernel()[1]
+        nodes, weights = np.polynomial.legendre.leggauss(8)
+        u = 0.5 * (nodes + 1.0)
+        powers = np.vander(u, 3, increasing=True) * np.array([1.0, 2.0, 3.0])
+        dx, dy = powers @ pieces[:, 1:4].T, powers @ pieces[:, 5:8].T  # (8, K)
+        return float(0.5 * np.sum(weights[:, None] * np.hypot(dx, dy)))
+    return None
+
+
+def along_track_progress(traj: Trajectory, path: Path | None = None) -> np.ndarray:
+    """Arc length of the CM's closest point along the path at each sample (T,) [m].
+
+    ``path.along_track`` of each sample, unwrapped over laps on a closed path (a circle, a
+    closed spline): one lap adds 2 pi R (the spline's length), a lap backwards subtracts
+    it, so s(t) - s(0) is the distance travelled along the path. The unwrapping assumes
+    less than half a lap between samples.
+    """
+    path = path_of(traj) if path is None else path
+    s = np.array([path.along_track(p) for p in traj.p])
+    period = _period(path)
+    if period is not None and len(s) > 1:
+        s = np.unwrap(s, period=period)
+    return s
+
+
+def along_track_speed(
+    traj: Trajectory,
+    t_start: float | None = None,
+    t_end: float | None = None,
+    path: Path | None = None,
+) -> float | None:
+    """Mean speed along the path [m/s]: (s(t_b) - s(t_a)) / (t_b - t_a) with s of
+    :func:`along_track_progress` and t_a, t_b the first and last samples in the window
+    (the whole run by default). None with fewer than two samples at distinct times."""
+    t = np.asarray(traj.t, dtype=float)
+    mask = np.ones(t.shape, dtype=bool)
+    if t_start is not None:
+        mask &= t >= t_start
+    if t_end is not None:
+        mask &= t <= t_end
+    idx = np.flatnonzero(mask)
+    if idx.size < 2 or t[idx[-1]] <= t[idx[0]]:
+        return None
+    s = along_track_progress(traj, path)
+    a, b = idx[0], idx[-1]
+    return float((s[b] - s[a]) / (t[b] - t[a]))
+
+
+def convergence_time(t, e, tolerance: float) -> float | None:
+    """The first sample time after which |e| stays <= ``tolerance`` to the end [s]: t[0]
+    when it always does, None when the last sample is still outside."""
+    e = np.asarray(e, dtype=float)
+    outside = np.flatnonzero(~(np.abs(e) <= tolerance))
+    if outside.size == 0:
+        return float(t[0])
+    if outside[-1] == len(e) - 1:
+        return None
+    return float(t[outside[-1] + 1])
+
+
+def joint_work(traj: Trajectory) -> tuple[float, float]:
+    """(net, positive) work of the joint torques over the run [J].
+
+    Joint power P_i = tau_i q_i' [W] from the recorded torques (signal ``tau``, what the
+    controller applied) and the joint rates of the state. Net work: integral of sum_i P_i
+    (energy returned by a joint that is being driven back counts against it); positive
+    work: integral of sum_i max(P_i, 0), the energy spent by actuators that cannot
+    regenerate. Trapezoidal rule on the samples: sample well below the gait period (the
+    default dt_sample 0.05 s against the paper's 2 s); max(P, 0) between samples of
+    opposite sign is not resolved.
+    """
+    if "tau" not in traj.signals:
+        raise SnakePinError("trajectory lacks the signal 'tau'; run it with record_signals=True")
+    power = np.asarray(traj.signals["tau"], dtype=float) * traj.q_dot
+    t = np.asarray(traj.t, dtype=float)
+    if len(t) < 2:
+        return 0.0, 0.0
+    net = float(np.trapezoid(power.sum(axis=1), t))
+    positive = float(np.trapezoid(np.maximum(power, 0.0).sum(axis=1), t))
+    return net, positive
+
+
+def total_mass_of(traj: Trajectory) -> float | None:
+    """The plant's total mass [kg] from the record (a design's link masses, else the
+    rebuilt plant); None when the record holds neither."""
+    plant = traj.meta.plant
+    if "design" in plant:
+        design = plant["design"]
+        masses = np.broadcast_to(np.asarray(design["link_mass"], float), (design["n_links"],))
+        return float(masses.sum())
+    if "urdf_text" in plant or "urdf_path" in plant:
+        try:
+            return float(traj.meta.rebuild_plant().total_mass)
+        except (SnakePinError, OSError):
+            return None
+    return None
+
+
+def cost_of_transport(
+    traj: Trajectory, mass: float | None = None, path: Path | None = None
+) -> float | None:
+    """Dimensionless cost of transport W+ / (m g d): the positive joint work of
+    :func:`joint_work` [J] over the total mass m [kg] (default :func:`total_mass_of`),
+    G = 9.81 m/s^2 and the distance d travelled along the path [m] (the change of
+    :func:`along_track_progress`). None when m is unknown or d <= 0."""
+    mass = total_mass_of(traj) if mass is None else float(mass)
+    if mass is None or not (mass > 0):
+        return None
+    s = along_track_progress(traj, path)
+    distance = float(s[-1] - s[0]) if len(s) else 0.0
+    if not (distance > 0):
+        return None
+    return joint_work(traj)[1] / (mass * G * distance)
 
 
 def mean_forward_speed(
@@ -172,28 +334,39 @@ def path_following_summary(
     Returns:
         Keys (units in the names): max joint error after ``joint_settle`` [rad],
         fitted joint error decay rate [1/s], max head-angle error after
-        ``head_settle`` [rad], max |phi_o| [rad] and |phi_o_dot| [rad/s],
-        initial / final / ultimate cross-track error [m], convergence time to
-        ``path_tolerance`` [s] (None if never), forward distance along the path
-        [m] and :func:`mean_forward_speed` over the whole run [m/s] (None for
-        a run of one sample), and the range of sum(beta).
+        ``head_settle`` [rad], max |phi_o| [rad] and |phi_o_dot| [rad/s];
+        against the path the run followed (:func:`path_of`, ``path_type``): initial /
+        final cross-track error [m] (:func:`path_cross_track_error`), the ultimate one
+        (max |e| over the last 20% of the run) [m], the convergence time to
+        ``path_tolerance`` [s] (:func:`convergence_time`, None if never), the distance
+        travelled along the path [m] and its mean speed [m/s]
+        (:func:`along_track_progress`, unwrapped over laps; ``path_laps`` on a closed
+        path); forward distance along the straight path direction [m] and
+        :func:`mean_forward_speed` [m/s] (None for a run of one sample); the joint work,
+        net and positive [J] (:func:`joint_work`), the total mass [kg] and the
+        dimensionless cost of transport (:func:`cost_of_transport`) (None without the
+        ``tau`` signal or the plant's mass); and the range of sum(beta).
     """
     _require(traj)
     s = traj.signals
     t = traj.t
     p = traj.p
     forward_distance = float(path_direction(traj) @ (p[-1] - p[0]))
-    e = np.asarray(s["cross_track_error"])
+    path = path_of(traj)
+    e = path_cross_track_error(traj, path)
+    progress = along_track_progress(traj, path)
+    period = _period(path)
+    distance = float(progress[-1] - progress[0])
     after_j = t >= joint_settle
     after_h = t >= head_settle
     last = t >= t[0] + 0.8 * (t[-1] - t[0])
-    off_path = np.flatnonzero(np.abs(e) > path_tolerance)
-    if off_path.size == 0:
-        t_conv = float(t[0])
-    elif off_path[-1] == len(t) - 1:
-        t_conv = None
+    t_conv = convergence_time(t, e, path_tolerance)
+    if "tau" in s:
+        work_net, work_positive = joint_work(traj)
     else:
-        t_conv = float(t[off_path[-1] + 1])
+        work_net = work_positive = None
+    mass = total_mass_of(traj)
+    cot = cost_of_transport(traj, mass, path) if work_positive is not None and mass else None
     qerr = np.max(np.abs(s["q_error"]), axis=1)
     herr = np.abs(s["theta_error"])
     phi = traj.z[:, 0] if traj.z.shape[1] else np.zeros_like(t)
@@ -214,8 +387,16 @@ def path_following_summary(
         "final_to_initial_cross_track_ratio": float(abs(e[-1]) / abs(e[0])) if e[0] else None,
         "path_convergence_time_s": t_conv,
         "path_tolerance_m": path_tolerance,
+        "path_type": type(path).__name__,
+        "along_track_distance_m": distance,
+        "along_track_speed_m_per_s": along_track_speed(traj, path=path),
+        "path_laps": distance / period if period else None,
         "forward_distance_m": forward_distance,
         "mean_forward_speed_m_per_s": mean_forward_speed(traj),
+        "joint_work_net_J": work_net,
+        "joint_work_positive_J": work_positive,
+        "total_mass_kg": mass,
+        "cost_of_transport_dimensionless": cot,
         "sum_beta_min": float(sb.min()),
         "sum_beta_max": float(sb.max()),
         "sum_beta_mean": float(sb.mean()),
