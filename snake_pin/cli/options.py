@@ -8,21 +8,26 @@ with the unit and the default in the help. Defaults come from
 
 from __future__ import annotations
 
+import argparse
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
 from snake_control import scenario as sc
+from snake_control.guidance import IntegralLOS
+from snake_control.paths import Waypoints, parse_path
 
+from ..errors import PathError
 from ..simulation import _METHODS, DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL
-from .common import number, pair, positive
+from .common import nonnegative, number, pair, positive
 
 __all__ = [
     "Option",
     "add_options",
     "values",
     "CONTROLLER_OPTIONS",
+    "GUIDANCE_OPTIONS",
     "RUN_OPTIONS",
     "SOLVER_OPTIONS",
 ]
@@ -34,8 +39,8 @@ class Option:
 
     ``default`` is in ``unit`` (what the user types); ``to_si`` converts the parsed value
     to what the library takes (``math.radians`` for degrees). ``shown`` replaces
-    ``f"{default:g}"`` in the help; ``choices`` replaces ``type``; ``group`` is the title
-    of the help section.
+    ``f"{default:g}"`` in the help; ``choices`` replaces ``type``; ``action`` (e.g.
+    ``"store_true"``) makes a flag of it; ``group`` is the title of the help section.
     """
 
     flag: str
@@ -49,6 +54,7 @@ class Option:
     choices: tuple | None = None
     to_si: Callable[[Any], Any] | None = None
     shown: str | None = None
+    action: str | None = None
 
 
 def add_options(parser, options: Iterable[Option]) -> None:
@@ -60,7 +66,9 @@ def add_options(parser, options: Iterable[Option]) -> None:
         shown = o.shown if o.shown is not None else _shown(o.default)
         unit = f" [{o.unit}]" if o.unit else ""
         kwargs = {"dest": o.dest, "default": o.default, "help": f"{o.help}{unit} (default {shown})"}
-        if o.choices is not None:
+        if o.action is not None:  # a flag, e.g. "store_true": no type, no value
+            kwargs["action"] = o.action
+        elif o.choices is not None:
             kwargs["choices"] = o.choices
         else:
             kwargs.update(type=o.type, metavar=o.metavar)
@@ -84,6 +92,8 @@ _GAIT = "gait (23): q_ref_i = alpha sin(omega t + (i-1) delta) + phi_o"
 _GAINS = "gains and guidance"
 _RUN = "initial state (straight snake at rest) and run"
 _SOLVER = "solver (scipy)"
+ILOS_SIGMA = IntegralLOS.integral_gain  # [-] --sigma when not given (the class default)
+ACCEPT_RADIUS = Waypoints.accept_radius  # [m] --accept-radius when not given (likewise)
 
 #: Gait (23), joint tracking (24), heading (29)/(32) and LOS guidance (26).
 CONTROLLER_OPTIONS: tuple[Option, ...] = (
@@ -101,6 +111,39 @@ CONTROLLER_OPTIONS: tuple[Option, ...] = (
            _GAINS, "K"),
     Option("--look-ahead", "look_ahead", positive, sc.LOOK_AHEAD, "m",
            "LOS look-ahead distance Delta", _GAINS, "M"),
+)  # fmt: skip
+
+_PATH = "path and guidance: LOS theta_ref = gamma_p - atan(e / Delta) at the closest point"
+
+
+def path_spec(text: str):
+    """A path of ``snake_control.paths.parse_path`` (``line:X,Y,DX,DY``, ``circle:X,Y,R[,cw]``,
+    ``waypoints:X,Y;X,Y;...``, ``spline:...``, ``spline-closed:...``)."""
+    try:
+        return parse_path(text)
+    except PathError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+#: The path and the guidance law on it (snake_control.paths, snake_control.guidance).
+#: --sigma, --accept-radius and --loop default to None (= not given; the help shows the
+#: value used) so that one given where it does not apply can be refused.
+GUIDANCE_OPTIONS: tuple[Option, ...] = (
+    Option("--path", "path", path_spec, "line:0,0,1,0", "m",
+           "the path: line:X,Y,DX,DY | circle:X,Y,R[,cw] | waypoints:X,Y;X,Y;... | "
+           "spline:X,Y;... | spline-closed:X,Y;... (quote the ';')", _PATH, "KIND:VALUES",
+           shown="line:0,0,1,0, the x-axis"),
+    Option("--guidance", "guidance", None, "los", "",
+           "LOS, or integral LOS (theta_ref = gamma_p - atan((e + sigma y_int) / Delta))",
+           _PATH, choices=("los", "ilos")),
+    Option("--sigma", "sigma", nonnegative, None, "", "ILOS integral gain sigma (>= 0)",
+           _PATH, "SIGMA", shown=f"{ILOS_SIGMA:g}, with --guidance ilos only"),
+    Option("--accept-radius", "accept_radius", positive, None, "m",
+           "way-points: radius of the circle of acceptance", _PATH, "M",
+           shown=f"{ACCEPT_RADIUS:g}, with a waypoints: path only"),
+    Option("--loop", "loop", None, False, "",
+           "way-points: start again at the first segment after the last way-point", _PATH,
+           action="store_true", shown="stop: keep the last segment's line"),
 )  # fmt: skip
 
 #: Initial state and duration of a run.

@@ -18,16 +18,31 @@ import numpy as np
 from ..errors import CLIError, OptionalDependencyError
 from ..io import atomic_write_text
 from .common import MAX_SAMPLES, PROG, add_command, add_snake_source, load_snake, usage_error
-from .options import CONTROLLER_OPTIONS, RUN_OPTIONS, SOLVER_OPTIONS, add_options, values
+from .options import (
+    CONTROLLER_OPTIONS,
+    GUIDANCE_OPTIONS,
+    RUN_OPTIONS,
+    SOLVER_OPTIONS,
+    add_options,
+    values,
+)
 
-__all__ = ["add_parser", "run", "run_summary"]
+__all__ = ["add_parser", "closed_loop", "guidance_of", "run", "run_summary"]
 
 _EPILOG = f"""\
 Runs the path-following controller of Rezapour et al. (2014): lateral undulation
 gait (23), joint tracking (24), dynamic heading compensator (29)/(32) and LOS guidance
-(26) towards the path p_y = 0 (the world x-axis), from the straight snake at rest with
-head angle --theta0 and CM --p0. The defaults are the paper's Section VI parameters.
-At most {MAX_SAMPLES:,} samples are saved: --t-final / --dt-sample <= {MAX_SAMPLES:,}.
+(26) towards --path (default the world x-axis, the paper's), from the straight snake at
+rest with head angle --theta0 and CM --p0. The defaults are the paper's Section VI
+parameters. At most {MAX_SAMPLES:,} samples are saved: --t-final / --dt-sample <= {MAX_SAMPLES:,}.
+
+paths and guidance (e: signed cross-track error at the closest point, gamma_p: the path's
+tangent angle there; a waypoints: path switches segment inside the circle of acceptance):
+  {PROG} simulate --design paper --path circle:0,0,2 --p0=0,-2.5 --theta0 0 --out runs/circle
+  {PROG} simulate --design paper --path "waypoints:0,0;4,0;4,4;0,4" --look-ahead 1.5 \\
+      --accept-radius 0.5 --loop --p0=0,0 --theta0 0 --t-final 300 --out runs/course
+  {PROG} simulate --design paper --path "spline:0,0;4,1;8,-1;12,0" --guidance ilos \\
+      --sigma 1 --p0=0,0 --theta0 0 --out runs/spline
 
 Writes into DIR: trajectory.npz (replay it with '{PROG} show'), summary.json (measured
 errors, convergence, speed, sum(beta) range, solver statistics) and the paper's
@@ -76,6 +91,43 @@ def _import_control():
     return snake_control, plot_paper_figures
 
 
+def guidance_of(args, x0=None):
+    """The guidance law of --guidance/--sigma on the path of --path/--accept-radius/--loop.
+
+    Exits 2 (one line) for an option that does not apply (--sigma without --guidance
+    ilos; --accept-radius or --loop without a waypoints: path) and for a start ``x0`` at
+    the centre of a circle (where no closest point is defined).
+    """
+    from snake_control.guidance import IntegralLOS, LOSGuidance
+    from snake_control.paths import Circle, Waypoints
+
+    from .options import ACCEPT_RADIUS, ILOS_SIGMA
+
+    g = values(args, GUIDANCE_OPTIONS)
+    path = g["path"]
+    if g["sigma"] is not None and g["guidance"] != "ilos":
+        usage_error(args, f"--sigma applies to --guidance ilos, not to {g['guidance']}")
+    if not isinstance(path, Waypoints):
+        for flag, given in (("--accept-radius", g["accept_radius"] is not None),
+                            ("--loop", g["loop"])):  # fmt: skip
+            if given:
+                kind = type(path).__name__.lower()
+                usage_error(args, f"{flag} applies to a waypoints: path, not to a {kind}")
+    else:
+        radius = ACCEPT_RADIUS if g["accept_radius"] is None else g["accept_radius"]
+        path = dataclasses.replace(path, accept_radius=radius, loop=g["loop"])
+    if isinstance(path, Circle) and x0 is not None:
+        p = np.asarray(x0)[-2:]
+        if np.hypot(*(p - path.center)) < 1e-9 * path.radius:
+            usage_error(args, "--p0 is the centre of the circle, where no closest point "
+                        "(hence no cross-track error) is defined")  # fmt: skip
+    look_ahead = values(args, CONTROLLER_OPTIONS)["look_ahead"]
+    if g["guidance"] == "ilos":
+        sigma = ILOS_SIGMA if g["sigma"] is None else g["sigma"]
+        return IntegralLOS(look_ahead=look_ahead, integral_gain=sigma, path=path)
+    return LOSGuidance(look_ahead=look_ahead, path=path)
+
+
 def closed_loop(control, snake, args, x0, xdot0):
     """Build the controller of the options and simulate it: ``(controller, trajectory)``.
 
@@ -89,7 +141,7 @@ def closed_loop(control, snake, args, x0, xdot0):
         gait=control.LateralUndulation(alpha=c["alpha"], omega=c["omega"], delta=c["delta"]),
         tracking=control.JointTracking(k_p=c["k_p"], k_d=c["k_d"]),
         heading=control.HeadingController(k_theta_p=c["k_theta_p"], k_theta_d=c["k_theta_d"]),
-        guidance=control.LOSGuidance(look_ahead=c["look_ahead"]),
+        guidance=guidance_of(args, x0),
     )
     traj = simulate(
         snake,
@@ -118,6 +170,7 @@ def _check_sample_count(args) -> None:
 def run(args) -> int:
     """Simulate, then write trajectory.npz, summary.json and the figures; 0 on success."""
     _check_sample_count(args)
+    guidance_of(args, (*args.p0,))  # a bad --path/--guidance combination exits 2 at once
     control, plot_paper_figures = _import_control()
     if importlib.util.find_spec("matplotlib") is None:  # fail before the run, not after it
         raise OptionalDependencyError("matplotlib", "plot")
@@ -172,6 +225,6 @@ def add_parser(sub) -> None:
         run,
     )
     add_snake_source(p, required=True)
-    add_options(p, CONTROLLER_OPTIONS + RUN_OPTIONS + SOLVER_OPTIONS)
+    add_options(p, CONTROLLER_OPTIONS + GUIDANCE_OPTIONS + RUN_OPTIONS + SOLVER_OPTIONS)
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
