@@ -13,7 +13,15 @@ import numpy as np
 
 from snake_pin import OptionalDependencyError, Trajectory
 
-__all__ = ["FIGURE_FILES", "ZOOM_WINDOW", "coinciding_joint_groups", "plot_paper_figures"]
+__all__ = [
+    "FIGURE_FILES",
+    "PATH_MARGIN",
+    "ZOOM_WINDOW",
+    "coinciding_joint_groups",
+    "desired_path_xy",
+    "plot_paper_figures",
+    "plot_path",
+]
 
 #: File names of the figures, by the paper's figure number.
 FIGURE_FILES = {
@@ -29,6 +37,59 @@ FIGURE_FILES = {
 #: that the gait's oscillations (period 2 pi / omega = 2 s in Sec. VI) are readable
 #: on a 400 s run.
 ZOOM_WINDOW = 10.0
+
+
+#: How far a straight path is drawn beyond the CM motion, at each end [m].
+PATH_MARGIN = 2.0
+
+
+def desired_path_xy(traj: Trajectory, n: int = 400, margin: float = PATH_MARGIN) -> np.ndarray:
+    """The path a run followed, as points (M, 2) [m] for figures and viewers.
+
+    Rebuilt from the trajectory's record (``traj.meta.controller["guidance"]["path"]``,
+    :func:`snake_control.paths.path_from_dict`) and drawn with its ``draw_points(n)``: a
+    circle's circumference, a polyline's way-points, a spline's curve. A straight line is
+    drawn over the span covering the CM's motion along it, ``margin`` beyond each end. A
+    record without ``"path"`` (older runs) is the straight line of its ``"point"`` and
+    ``"direction"`` (default the x-axis).
+    """
+    from .paths import Line, path_from_dict
+
+    guidance = traj.meta.controller.get("guidance", {})
+    record = guidance.get("path")
+    if record is None:
+        path = Line(point=guidance.get("point", (0.0, 0.0)),
+                    direction=guidance.get("direction", (1.0, 0.0)))  # fmt: skip
+    else:
+        path = path_from_dict(record)
+    if not isinstance(path, Line):
+        return np.asarray(path.draw_points(n), dtype=float)
+    along = (traj.p - np.asarray(path.point)) @ np.asarray(path.direction)
+    span = (float(along.min()) - margin, float(along.max()) + margin)
+    return path.draw_points(2, span=span)
+
+
+def plot_path(ax, traj: Trajectory, margin: float = 0.2):
+    """Draw the CM path of ``traj`` over its desired path (Fig. 7) into the axes ``ax``.
+
+    The desired path is :func:`desired_path_xy` (a straight one ``margin`` [m] beyond the
+    CM motion at each end), a dashed black line whose ``gid`` is ``"desired_path"``.
+
+    Returns:
+        The desired path's matplotlib ``Line2D``.
+    """
+    p = traj.p
+    ax.plot(p[:, 0], p[:, 1], color="C0", label="CM of the robot")
+    ax.plot(p[0, 0], p[0, 1], "o", color="C0", label="start")
+    path_xy = desired_path_xy(traj, margin=margin)
+    (line,) = ax.plot(path_xy[:, 0], path_xy[:, 1], "k--", gid="desired_path",
+                      label="desired path")  # fmt: skip
+    ax.set_xlabel(r"$p_x$ [m]")
+    ax.set_ylabel(r"$p_y$ [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(loc="upper right")
+    ax.grid(alpha=0.3)
+    return line
 
 
 def coinciding_joint_groups(q, q_ref, atol: float = 1e-6) -> list[tuple[int, ...]]:
@@ -211,24 +272,9 @@ def plot_paper_figures(traj: Trajectory, out_dir: str | os.PathLike, dpi: int = 
     fig.suptitle("Fig. 6: head angle tracking")
     save(fig, 6)
 
-    # Fig. 7: CM path in the plane.
+    # Fig. 7: CM path in the plane, over the desired path.
     fig, ax = plt.subplots(figsize=(7, 4))
-    p = traj.p
-    ax.plot(p[:, 0], p[:, 1], color="C0", label="CM of the robot")
-    ax.plot(p[0, 0], p[0, 1], "o", color="C0", label="start")
-    guidance = traj.meta.controller.get("guidance", {})
-    p0 = np.asarray(guidance.get("point", (0.0, 0.0)))
-    d = np.asarray(guidance.get("direction", (1.0, 0.0)))
-    span = np.array([p[:, 0].min() - 0.2, p[:, 0].max() + 0.2])
-    if abs(d[0]) > 1e-9:
-        ax.plot(span, p0[1] + (span - p0[0]) * d[1] / d[0], "k--", label="desired path")
-    else:
-        ax.axvline(p0[0], color="k", ls="--", label="desired path")
-    ax.set_xlabel(r"$p_x$ [m]")
-    ax.set_ylabel(r"$p_y$ [m]")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.legend(loc="upper right")
-    ax.grid(alpha=0.3)
+    plot_path(ax, traj)
     ax.set_title("Fig. 7: CM path converging to the desired path")
     save(fig, 7)
     return written

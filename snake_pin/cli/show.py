@@ -1,4 +1,6 @@
-"""``snake-pin show``: replay a trajectory in meshcat, or export it as one HTML file.
+"""``snake-pin show``: replay a trajectory in meshcat, or export it as one HTML file or a video.
+
+Each draws the recorded guidance path (line, circle, way-points, spline) as points.
 
 The live viewer owns a meshcat server subprocess; SIGTERM and SIGHUP (as well as
 Ctrl-C) close it before the command exits, so no server outlives the command.
@@ -35,16 +37,18 @@ __all__ = ["add_parser", "run"]
 
 _EPILOG = f"""\
 Without --design/--urdf the snake is taken from the trajectory: a shipped design or
-the URDF file it was simulated with (if that file still exists). Without --html a
-meshcat server is started and its URL printed; the replay starts once Enter is
-pressed (interactive terminal) or after --wait seconds; with no interactive input
-and no --wait it starts at once. After the replay, Enter (or Ctrl-C) closes the
-viewer. A replay lasts (simulated time) / --speed and has at most {MAX_FRAMES:,}
-frames: (simulated time) / --speed * --fps <= {MAX_FRAMES:,}.
+the URDF file it was simulated with (if that file still exists). The desired path
+drawn is the one the run followed (a line over the CM's motion, a circle, the
+way-points, a spline). Without --html or --video a meshcat server is started and its
+URL printed; the replay starts once Enter is pressed (interactive terminal) or after
+--wait seconds; with no interactive input and no --wait it starts at once. After the
+replay, Enter (or Ctrl-C) closes the viewer. A replay lasts (simulated time) / --speed
+and has at most {MAX_FRAMES:,} frames: (simulated time) / --speed * --fps <= {MAX_FRAMES:,}.
 
 examples:
   {PROG} show runs/tapered6/trajectory.npz --speed 5
   {PROG} show runs/tapered6/trajectory.npz --html replay.html --speed 10
+  {PROG} show runs/course/trajectory.npz --video course.mp4 --speed 20 --fps 15
   {PROG} show run.npz --urdf my_snake.urdf --wait 10
   {PROG} show run.npz --package-dir /opt/ros/share --html replay.html
 """
@@ -88,17 +92,22 @@ def _infer_snake(traj, path: str) -> tuple[Snake, str]:
     return snake, str(plant.get("source", "the recorded snake"))
 
 
-def _path_line(traj):
-    """(point, direction, length) of the guidance path, covering the CM motion [m]."""
-    guidance = traj.meta.controller.get("guidance", {})
-    point = np.asarray(guidance.get("point", (0.0, 0.0)), dtype=float)
-    direction = np.asarray(guidance.get("direction", (1.0, 0.0)), dtype=float)
-    direction = direction / np.linalg.norm(direction)
-    p = traj.p
-    along = (p - point) @ direction
-    lo, hi = float(along.min()) - 2.0, float(along.max()) + 2.0
-    centre = point + 0.5 * (lo + hi) * direction
-    return tuple(centre), tuple(direction), hi - lo
+def _path_xy(traj) -> np.ndarray:
+    """The recorded guidance path as points (M, 2) [m] (a line over the CM motion).
+
+    ``snake_control.figures.desired_path_xy``: the viewers take plain points, the path
+    objects stay in snake_control (imported here, lazily, by the command line only).
+    """
+    try:
+        from snake_control.figures import desired_path_xy
+    except ImportError as exc:
+        raise CLIError(
+            f"cannot import the controllers of this project ({exc}); reinstall snake-pin"
+        ) from None
+    try:
+        return desired_path_xy(traj)
+    except SnakePinError as exc:
+        raise CLIError(f"the trajectory's path record is invalid ({exc})") from None
 
 
 def _check_frame_count(args, traj) -> None:
@@ -115,6 +124,8 @@ def _check_frame_count(args, traj) -> None:
 
 def run(args) -> int:
     """Replay or export the trajectory; 0 on success."""
+    if args.video is not None and Path(args.video).suffix.lower() not in (".mp4", ".gif"):
+        usage_error(args, f"--video takes a .mp4 or .gif file, got {args.video!r}")
     traj = _load_trajectory(args.trajectory)
     _check_frame_count(args, traj)
     if args.design is not None or args.urdf is not None:
@@ -128,8 +139,12 @@ def run(args) -> int:
             f"{label} has {snake.n_links} links"
         )
     try:
-        if args.html is not None:
-            return _export(args, snake, traj, label)
+        if args.html is not None or args.video is not None:
+            if args.html is not None:
+                _export(args, snake, traj, label)
+            if args.video is not None:
+                _video(args, snake, traj, label)
+            return 0
         with exit_on_signals():
             return _live(args, snake, traj, label)
     except MeshError as exc:
@@ -140,7 +155,6 @@ def run(args) -> int:
 def _export(args, snake, traj, label) -> int:
     from ..viz import export_html
 
-    point, direction, length = _path_line(traj)
     path = export_html(
         snake,
         traj.t,
@@ -148,11 +162,30 @@ def _export(args, snake, traj, label) -> int:
         args.html,
         fps=args.fps,
         theta_ref=traj.signals.get("theta_ref"),
-        path_line=(point, direction),
+        path_xy=_path_xy(traj),
         speed=args.speed,
-        path_length=length,
         package_dirs=args.package_dir,
         title=f"snake-pin replay: {Path(args.trajectory).name}",
+    )
+    print(
+        f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB; {label}, "
+        f"{traj.t[-1] - traj.t[0]:g} s at speed {args.speed:g})"
+    )
+    return 0
+
+
+def _video(args, snake, traj, label) -> int:
+    from ..viz import write_video
+
+    path = write_video(
+        snake,
+        traj.t,
+        traj.x,
+        args.video,
+        fps=args.fps,
+        speed=args.speed,
+        path_xy=_path_xy(traj),
+        theta_ref=traj.signals.get("theta_ref"),
     )
     print(
         f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB; {label}, "
@@ -189,9 +222,9 @@ def _wait(prompt: str, timeout: float | None) -> None:
 def _live(args, snake, traj, label) -> int:
     from ..viz import SnakeViewer
 
-    point, direction, length = _path_line(traj)
+    path_xy = _path_xy(traj)
     with SnakeViewer(snake, package_dirs=args.package_dir) as viewer:
-        viewer.draw_path(point, direction, length=length)
+        viewer.draw_path_xy(path_xy)
         viewer.draw_cm_trace(traj.x)
         viewer.display(traj.x[0])
         print(f"meshcat viewer: open {viewer.url()} in a browser", flush=True)
@@ -230,6 +263,12 @@ def add_parser(sub) -> None:
     add_snake_source(p, required=False)
     p.add_argument(
         "--html", metavar="FILE", help="write a self-contained HTML animation instead of a viewer"
+    )
+    p.add_argument(
+        "--video",
+        metavar="FILE.mp4|FILE.gif",
+        help="write a top-down video (matplotlib; .mp4 through imageio-ffmpeg, .gif through "
+        "Pillow) instead of a viewer; with --html, both",
     )
     p.add_argument(
         "--package-dir",

@@ -161,6 +161,7 @@ def export_html(
     path_length: float = 20.0,
     package_dirs=None,
     title: str | None = None,
+    path_xy=None,
 ) -> Path:
     """Write a replay of a trajectory as ONE self-contained HTML file.
 
@@ -200,6 +201,8 @@ def export_html(
         loop: Repeat the animation forever; False plays it once.
         heading_length: Length of the heading arrow [m].
         path_length: Length of the path line drawn [m].
+        path_xy: The desired path as points (M, 2) [m] (any path: a circle's or a
+            spline's samples, way-points), drawn as a polyline instead of ``path_line``.
         package_dirs: Mesh folders, as for :class:`SnakeViewer`.
         title: Page title (default: ``"snake_pin replay"``).
 
@@ -208,7 +211,8 @@ def export_html(
 
     Raises:
         OptionalDependencyError: meshcat is not installed.
-        StateError: xs is not (len(times), N+2), times not increasing, bad theta_ref.
+        StateError: xs is not (len(times), N+2), times not increasing, bad theta_ref
+            or path_xy.
         ViewerError: Bad fps, speed, camera or heading_length, or more than
             :data:`~snake_pin.viz.timing.MAX_FRAMES` frames.
         MeshError: A visual mesh cannot be loaded or lies outside the URDF's
@@ -234,7 +238,9 @@ def export_html(
     vis = sv.viewer
     vis["/Axes"].set_property("visible", False)
     sv.display(frames[0])
-    if path_line is not None:
+    if path_xy is not None:
+        sv.draw_path_xy(path_xy)
+    elif path_line is not None:
         point, direction = path_line
         sv.draw_path(point, direction, length=path_length)
     if cm_trace:
@@ -272,7 +278,7 @@ def export_html(
     geoms = sv.visual_model.geometryObjects
     body, head = _hex(geoms[0].meshColor), _hex(geoms[-1].meshColor)
     legend = [("snake (body, head)", f"linear-gradient(90deg, {body} 62%, {head} 62%)")]
-    if path_line is not None:
+    if path_xy is not None or path_line is not None:
         legend.append(("desired path", _hex(_PATH_COLOR)))
     if cm_trace:
         legend.append(("CM trace", _hex(_TRACE_COLOR)))

@@ -44,6 +44,7 @@ from .scene import (
     _arrow_points,
     _import_meshcat,
     _line,
+    _path_points,
     _rot_z,
     _translation,
     _vec2,
@@ -213,8 +214,19 @@ class SnakeViewer:
         if not (np.isfinite(length) and length > 0):
             raise StateError(f"length must be > 0 [m], got {length}")
         d = d / norm
-        ends = [p0 - 0.5 * length * d, p0 + 0.5 * length * d]
-        self.viewer[f"{_OVERLAYS}/path"].set_object(_line(ends, _PATH_COLOR))
+        self.draw_path_xy([p0 - 0.5 * length * d, p0 + 0.5 * length * d])
+
+    def draw_path_xy(self, points) -> None:
+        """Draw the desired path as the polyline through ``points`` (any path: a line's
+        ends, a circle's or a spline's samples, way-points), replacing the one drawn.
+
+        Args:
+            points: At least two finite points (M, 2) [m], WORLD.
+
+        Raises:
+            StateError: points is not a finite (M, 2) array with M >= 2.
+        """
+        self.viewer[f"{_OVERLAYS}/path"].set_object(_line(_path_points(points), _PATH_COLOR))
 
     def draw_cm_trace(self, xs) -> None:
         """Draw the polyline of the CM positions p of a trajectory.

@@ -56,6 +56,19 @@ def _vec2(value, name: str) -> np.ndarray:
     return arr
 
 
+def _path_points(points) -> np.ndarray:
+    """A desired path as a finite (M, 2) polyline, M >= 2 [m] (raises StateError)."""
+    try:
+        pts = np.asarray(points, dtype=float)
+    except (TypeError, ValueError):
+        raise StateError(f"path points must be an (M, 2) array [m], got {points!r}") from None
+    if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2 or not np.all(np.isfinite(pts)):
+        raise StateError(
+            f"path points must be at least two finite points (M, 2) [m], got shape {pts.shape}"
+        )
+    return pts
+
+
 def _translation(p) -> np.ndarray:
     """4x4 pose translating by p (3,) [m]."""
     T = np.eye(4)
