@@ -172,7 +172,7 @@ def run_current(look_ahead: float, sigma: float | None, cfg: dict):
         sigma_m_per_s=sigma,
         offset_m=offset,
         ultimate_cross_track_m=ultimate,
-        predicted_los_offset_m=look_ahead * CURRENT[1] / u,
+        predicted_los_offset_m=look_ahead * CURRENT[1] / u if sigma is None else None,
         speed_along_path_m_per_s=u,
         time_below_tolerance_s=time_below(t, e, TOLERANCE),
         y_int_final_s=float(traj.z[-1, 2]) if sigma is not None else None,
@@ -372,8 +372,9 @@ def summary_lines(rows: list[dict]) -> list[str]:
             out.append(
                 f"current  {r['guidance']:4s} Delta={r['look_ahead_m']:g} sigma="
                 f"{f(r['sigma_m_per_s'])}: offset {f(r['offset_m'])} m, max|e| "
-                f"{f(r['ultimate_cross_track_m'])} m (LOS predicts {f(r['predicted_los_offset_m'])}"
-                f" m), below 1 cm from {f(r['time_below_tolerance_s'])} s"
+                f"{f(r['ultimate_cross_track_m'])} m (Delta V_c / u = "
+                f"{f(r['predicted_los_offset_m'])} m), below 1 cm from "
+                f"{f(r['time_below_tolerance_s'])} s"
             )
         elif r["study"] == "circle":
             out.append(

@@ -90,11 +90,11 @@ def test_quick_study_end_to_end(study, tmp_path, capsys):
     ]
     assert all(r["status"] == "ok" for r in rows)
     assert [float(r["t_final_s"]) for r in rows] == [8.0, 8.0, 8.0, 8.0]
-    for r in rows[:2]:  # LOS's steady-state offset Delta V_c / u, from the measured u
-        u = float(r["speed_along_path_m_per_s"])
-        assert float(r["predicted_los_offset_m"]) == pytest.approx(
-            float(r["look_ahead_m"]) * study.CURRENT[1] / u, rel=1e-12
-        )
+    u = float(rows[0]["speed_along_path_m_per_s"])  # LOS's offset Delta V_c / u, measured u
+    assert float(rows[0]["predicted_los_offset_m"]) == pytest.approx(
+        1.5 * study.CURRENT[1] / u, rel=1e-12
+    )
+    assert rows[1]["predicted_los_offset_m"] == ""  # LOS only
     assert rows[1]["sigma_m_per_s"] == "0.1" and rows[0]["sigma_m_per_s"] == ""
     assert float(rows[1]["y_int_final_s"]) > 0  # the current pushes +y: e > 0, y_int grows
     assert float(rows[3]["max_theta_ref_jump_rad"]) > 1.0  # the course turns 90 degrees
