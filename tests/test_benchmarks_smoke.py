@@ -74,8 +74,7 @@ def test_quick_benchmark_writes_table_and_json(tmp_path, capsys):
     assert all(finite(p["seconds"]) for p in prof["pieces"].values())
     parts = sum(p["seconds"] for p in prof["pieces"].values())
     assert math.isclose(parts, prof["rhs_seconds"], rel_tol=1e-9)  # the parts add up
-    names = ("pin.crba", "pin.nonLinearEffects", *bench.KERNELS, "snake_control.kernels.control_law")
-    for name in names:
+    for name in (
         "pin.crba",
         "pin.nonLinearEffects",
         *bench.KERNELS,
