@@ -24,6 +24,7 @@ from . import runner
 from .spec import RunSpec
 
 __all__ = [
+    "DASK_CONNECT_TIMEOUT_S",
     "EXECUTORS",
     "PARENT_POLL_S",
     "check_main_guard",
@@ -155,14 +156,35 @@ def run_pool(
             pool.shutdown(wait=ok, cancel_futures=not ok)
 
 
-def _dask_client(client, n_workers):
+#: How long to wait for a Dask scheduler given by its address to answer [s].
+DASK_CONNECT_TIMEOUT_S = 30.0
+
+
+def _dask_client(client, scheduler: str | None, n_workers: int | None):
+    """(client, closers): the given client, one connected to ``scheduler``, or a LocalCluster's.
+
+    ``closers`` are what this call created (closed after the sweep); a given client is not.
+    """
     try:
         import distributed  # noqa: F401
     except ImportError:
         raise OptionalDependencyError("dask", "dask") from None
+    from distributed import Client
+
     if client is not None:
-        return client, None
-    from distributed import Client, LocalCluster
+        return client, []
+    if scheduler is not None:
+        try:
+            own = Client(scheduler, timeout=DASK_CONNECT_TIMEOUT_S, set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ExperimentError(
+                f"cannot connect to the Dask scheduler at {scheduler} ({type(exc).__name__}: "
+                f"{exc}); start it first (`dask scheduler`) and give the address it prints "
+                "(tcp://HOST:PORT)",
+                "scheduler",
+            ) from exc
+        return own, [own]
+    from distributed import LocalCluster
 
     check_main_guard()
     cluster = LocalCluster(
@@ -171,17 +193,34 @@ def _dask_client(client, n_workers):
         processes=True,
         dashboard_address=None,
     )
-    return Client(cluster), cluster
+    own = Client(cluster, set_as_default=False)
+    return own, [own, cluster]
 
 
-def run_dask(todo: Sequence[RunSpec], client, n_workers: int | None, finish: Finish) -> None:
-    """Run the specs on a Dask ``client`` (or a temporary LocalCluster of ``n_workers``).
+def run_dask(
+    todo: Sequence[RunSpec],
+    client,
+    n_workers: int | None,
+    finish: Finish,
+    scheduler: str | None = None,
+) -> None:
+    """Run the specs on a Dask cluster: ``client``, the scheduler at ``scheduler``, or a
+    temporary LocalCluster of ``n_workers`` single-threaded worker processes.
+
+    One task per spec (key ``snake-pin-run-<run_id>``). A worker that dies (killed, out of
+    memory, its machine lost) is survived: the scheduler reruns the tasks it held on
+    the other workers (up to ``distributed.scheduler.allowed-failures`` deaths per task,
+    default 3, then the task fails with KilledWorker). A run is deterministic, so its
+    rerun gives the same row; each run_id is passed to ``finish`` at most once, so the
+    table never gets a duplicate row. A client or scheduler given by its address is
+    used as is (not closed); one connected here, or a LocalCluster, is closed at the end.
 
     Raises:
-        ExperimentError: A worker or the scheduler failed (e.g. KilledWorker).
+        ExperimentError: A task failed for good (e.g. KilledWorker), the scheduler was
+            lost, or ``scheduler`` does not answer.
         OptionalDependencyError: dask.distributed is not installed.
     """
-    client, cluster = _dask_client(client, n_workers)
+    client, closers = _dask_client(client, scheduler, n_workers)
     from distributed import as_completed
 
     futures = []
@@ -194,17 +233,21 @@ def run_dask(todo: Sequence[RunSpec], client, n_workers: int | None, finish: Fin
                 raise executor_failure(s, exc) from exc
             futures.append(fut)
             spec_of[fut.key] = s
-        for fut in as_completed(futures):
+        finished: set[str] = set()
+        for fut in as_completed(futures, loop=client.loop):  # not the default client's
+            spec = spec_of[fut.key]
             try:
                 row = fut.result()
-            except Exception as exc:  # e.g. KilledWorker
-                raise executor_failure(spec_of[fut.key], exc) from exc
-            finish(row)
+            except Exception as exc:  # e.g. KilledWorker, a lost scheduler
+                raise executor_failure(spec, exc) from exc
             fut.release()
+            if spec.run_id in finished:  # defence in depth: never journal a run twice
+                continue
+            finished.add(spec.run_id)
+            finish(row)
     finally:
         for fut in futures:
             if not fut.done():
                 fut.cancel()
-        if cluster is not None:
-            client.close()
-            cluster.close()
+        for obj in closers:
+            obj.close()

@@ -57,6 +57,7 @@ def run_sweep_file(
     *,
     workers: int = 1,
     executor: str | None = None,
+    scheduler: str | None = None,
     resume: bool = True,
     quiet: bool = False,
 ) -> int:
@@ -70,7 +71,9 @@ def run_sweep_file(
         out_dir: Output directory (created); every output stays in it.
         workers: Number of worker processes (>= 1).
         executor: "sequential", "processes" or "dask"; default sequential for
-            one worker, processes otherwise.
+            one worker, processes otherwise; "dask" with ``scheduler``.
+        scheduler: Address of a running Dask scheduler (``tcp://HOST:PORT``): run on
+            that cluster's workers (``workers`` is then not used).
         resume: Skip the runs already in the CSV.
         quiet: No progress bar and no table.
 
@@ -86,18 +89,27 @@ def run_sweep_file(
     out = out_dir / f"{sweep_name(name)}.csv"
     if out.resolve().parent != out_dir.resolve():  # defence in depth: sweep_name checked
         raise ExperimentError(f"sweep table {out} would leave {out_dir}", "name")
+    if scheduler is not None:
+        executor = executor or "dask"
     executor = executor or ("sequential" if workers == 1 else "processes")
     start = time.perf_counter()
     table = run_experiments(
-        specs, executor=executor, n_workers=workers, out=out, resume=resume, progress=not quiet
+        specs,
+        executor=executor,
+        n_workers=None if scheduler is not None else workers,
+        scheduler=scheduler,
+        out=out,
+        resume=resume,
+        progress=not quiet,
     )
     wall = time.perf_counter() - start
+    where = f"dask at {scheduler}" if scheduler is not None else f"{executor} x {workers}"
     n_ok = int((table["status"] == "ok").sum())
     if not quiet:
         print(format_table(table))
     print(
         f"{name}: {len(table)} runs ({table.attrs['n_run']} run now, "
-        f"{table.attrs['n_resumed']} resumed), {n_ok} ok; {executor} x {workers}; "
+        f"{table.attrs['n_resumed']} resumed), {n_ok} ok; {where}; "
         f"wall time {wall:.2f} s; table: {out}"
     )
     for row in rows_of(table[table["status"] != "ok"]):

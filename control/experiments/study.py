@@ -39,7 +39,7 @@ def table_paths(out: str | os.PathLike | None) -> tuple[Path | None, Path | None
     return out, None
 
 
-def _validate(executor, n_workers, client) -> None:
+def _validate(executor, n_workers, client, scheduler) -> None:
     if isinstance(executor, str) and executor not in executors.EXECUTORS:
         raise ExperimentError(
             f"unknown executor {executor!r}; one of {', '.join(executors.EXECUTORS)} "
@@ -54,6 +54,22 @@ def _validate(executor, n_workers, client) -> None:
         raise ExperimentError(f"n_workers must be an integer >= 1, got {n_workers!r}", "n_workers")
     if client is not None and executor != "dask":
         raise ExperimentError("client is only used with executor='dask'", "client")
+    if scheduler is not None:
+        if executor != "dask":
+            raise ExperimentError("scheduler is only used with executor='dask'", "scheduler")
+        if client is not None:
+            raise ExperimentError("give client or scheduler, not both", "scheduler")
+        if not isinstance(scheduler, str) or not scheduler.strip():
+            raise ExperimentError(
+                f"scheduler must be an address such as 'tcp://HOST:PORT', got {scheduler!r}",
+                "scheduler",
+            )
+    if n_workers is not None and (client is not None or scheduler is not None):
+        raise ExperimentError(
+            "n_workers sizes a temporary LocalCluster; a cluster given by client or "
+            "scheduler runs on its own workers (start more with `dask worker`)",
+            "n_workers",
+        )
     if executor in ("processes", "dask"):  # before the table lock: a worker importing an
         executors.check_main_guard()  # unguarded script must fail with the right message
 
@@ -78,6 +94,7 @@ def run_experiments(
     executor: str | cf.Executor = "sequential",
     n_workers: int | None = None,
     client=None,
+    scheduler: str | None = None,
     out: str | os.PathLike | None = None,
     resume: bool = True,
     progress: bool = True,
@@ -90,12 +107,16 @@ def run_experiments(
         executor: ``"sequential"`` (this process), ``"processes"`` (a
             ProcessPoolExecutor with the "spawn" start method; each worker
             builds each design's model once and exits if this process dies),
-            ``"dask"`` (``client``, or a temporary LocalCluster of ``n_workers``
-            single-threaded worker processes), or any
+            ``"dask"`` (``client``, the scheduler at ``scheduler``, or a temporary
+            LocalCluster of ``n_workers`` single-threaded worker processes), or any
             ``concurrent.futures.Executor`` (not shut down).
         n_workers: Worker processes for "processes" / a temporary Dask cluster
             (default: the number of CPUs).
-        client: A ``dask.distributed.Client`` (for ``executor="dask"``).
+        client: A ``dask.distributed.Client`` (for ``executor="dask"``; not closed).
+        scheduler: Or the address of a running Dask scheduler (``"tcp://HOST:PORT"``,
+            for ``executor="dask"``): connected to for this call and disconnected
+            after. A worker of that cluster that dies mid-sweep loses nothing: the
+            scheduler reruns its tasks on the others, and each run is one row.
         out: The table's file. A CSV file gets one row appended, flushed and
             fsynced per finished run (written afresh if it does not exist or
             ``resume`` is False); ``x.parquet`` keeps that CSV as ``x.csv`` and
@@ -116,15 +137,16 @@ def run_experiments(
     Raises:
         ExperimentError: Unknown executor, bad n_workers, an invalid spec,
             ``out`` is a CSV with other columns (use another file or
-            resume=False), or the executor itself failed (a worker died, a spec
-            could not be pickled, a script lacks its main guard): the message
-            says what to do; the rows finished so far are in the CSV.
+            resume=False), the scheduler does not answer, or the executor itself
+            failed (a worker died, a spec could not be pickled, a script lacks
+            its main guard): the message says what to do; the rows finished so
+            far are in the CSV.
         TableLockedError: Another process is writing the same table.
         OptionalDependencyError: executor="dask" without dask.distributed, or a
             Parquet ``out`` without pyarrow.
     """
     specs = [as_spec(s) for s in specs]
-    _validate(executor, n_workers, client)
+    _validate(executor, n_workers, client, scheduler)
     csv_path, parquet_path = table_paths(out)
     if parquet_path is not None:
         require_pyarrow()
@@ -170,7 +192,7 @@ def run_experiments(
         elif executor == "sequential":
             executors.run_sequential(todo, finish)
         elif executor == "dask":
-            executors.run_dask(todo, client, n_workers, finish)
+            executors.run_dask(todo, client, n_workers, finish, scheduler=scheduler)
         else:
             executors.run_pool(todo, executor, n_workers, finish)
         table = frame_of([results[s.run_id] for s in specs])

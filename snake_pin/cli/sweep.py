@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import PROG, add_command, count
+from .common import PROG, add_command, count, usage_error
 
 __all__ = ["add_parser", "run"]
 
@@ -19,6 +19,11 @@ Exit status 1 if a run failed (its row records why).
 examples:
   {PROG} sweep examples/sweeps/small.toml --out sweeps/
   {PROG} sweep examples/sweeps/head_gain.toml --out sweeps/ --workers 2
+  {PROG} sweep examples/sweeps/head_gain.toml --out sweeps/ --scheduler tcp://127.0.0.1:8786
+
+--scheduler runs on a Dask cluster that is already up (`dask scheduler`, then
+`dask worker tcp://HOST:PORT` on each machine, with snake-pin installed there
+too); a worker that dies mid-sweep is survived (its runs are rerun elsewhere).
 """
 
 
@@ -29,15 +34,31 @@ def _workers(text: str) -> int:
     return value
 
 
+def _address(text: str) -> str:
+    if "://" not in text or not text.split("://", 1)[1]:
+        raise argparse.ArgumentTypeError(
+            f"expected a scheduler address such as tcp://127.0.0.1:8786, got {text!r}"
+        )
+    return text
+
+
 def run(args) -> int:
     """Run the sweep (snake_control.experiments.run_sweep_file); its exit status."""
     from snake_control.experiments import run_sweep_file
 
+    if args.scheduler is not None:
+        if args.executor not in (None, "dask"):
+            usage_error(args, f"--scheduler runs on Dask; it cannot be --executor {args.executor}")
+        if args.workers is not None:
+            usage_error(
+                args, "--workers sizes a local pool; with --scheduler the cluster's workers run"
+            )
     return run_sweep_file(
         args.sweep,
         args.out,
-        workers=args.workers,
+        workers=args.workers or 1,
         executor=args.executor,
+        scheduler=args.scheduler,
         resume=not args.no_resume,
         quiet=args.quiet,
     )
@@ -58,7 +79,13 @@ def add_parser(sub) -> None:
     p.add_argument("sweep", metavar="FILE.toml", help="the sweep description")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument(
-        "--workers", type=_workers, default=1, metavar="N", help="worker processes (default 1)"
+        "--workers", type=_workers, default=None, metavar="N", help="worker processes (default 1)"
+    )
+    p.add_argument(
+        "--scheduler",
+        type=_address,
+        metavar="tcp://HOST:PORT",
+        help="run on the Dask cluster of this running scheduler (implies --executor dask)",
     )
     p.add_argument(
         "--executor",
