@@ -2,10 +2,12 @@
 
 Each backend calls ``finish(row)`` once per finished run, in completion order.
 A run that fails numerically is an ordinary row (``run_one`` never raises); a
-failure of the executor itself (a worker process that dies, a spec that cannot
-be pickled, a script without a main guard) raises :class:`ExperimentError` at
-once, with what to do about it. Worker processes of the process pool exit when
-their parent process dies.
+failure of the executor itself (a worker of the process pool that dies, a spec
+that cannot be pickled, a script without a main guard) raises
+:class:`ExperimentError` at once, with what to do about it. Worker processes of
+the process pool exit when their parent process dies. On Dask (a temporary
+LocalCluster, a given client, or a running scheduler by its address) a worker
+that dies is survived: the scheduler reruns its tasks elsewhere.
 """
 
 from __future__ import annotations
