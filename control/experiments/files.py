@@ -9,14 +9,17 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import BinaryIO
 
 from snake_pin.errors import TableLockedError
 from snake_pin.io import atomic_write
 
 try:
     import fcntl
+
+    _HAVE_FCNTL = True
 except ImportError:  # pragma: no cover - not POSIX (Windows): no lock
-    fcntl = None
+    _HAVE_FCNTL = False
 
 __all__ = ["TableLock", "atomic_write", "lock_path"]
 
@@ -43,10 +46,10 @@ class TableLock:
     def __init__(self, table: str | os.PathLike):
         self.table = Path(table)
         self.path = lock_path(self.table)
-        self._fh = None
+        self._fh: BinaryIO | None = None
 
     def __enter__(self) -> TableLock:
-        if fcntl is None:  # pragma: no cover
+        if not _HAVE_FCNTL:  # pragma: no cover
             return self
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fh = open(self.path, "a+b")  # noqa: SIM115 - held until __exit__
