@@ -102,7 +102,7 @@ class ReusedJacobian:
         self.reuse = reuse
         self.t = -math.inf  # where the Jacobian in use was computed
         self.t_asked = math.nan  # the last time the solver asked for one
-        self.J = None
+        self.J: np.ndarray | None = None
         self.n_fresh = 0
 
     def __call__(self, t: float, y: np.ndarray) -> np.ndarray:

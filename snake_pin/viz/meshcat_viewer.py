@@ -110,7 +110,7 @@ class SnakeViewer:
             ]
             self.viewer["/Background"].set_property("top_color", _BACKGROUND[0])
             self.viewer["/Background"].set_property("bottom_color", _BACKGROUND[1])
-            self._heading_length = None
+            self._heading_length: float | None = None
             self.display(snake.straight_state())
         except BaseException:
             self.close()

@@ -174,11 +174,12 @@ def _confined_urdf(snake, package_dirs) -> tuple[str, list[Path]]:
     """
     text = snake.snake_model.urdf_text
     urdf_dir = _urdf_dir(snake)
+    named: list[str] = []
     if package_dirs is None:
-        pkg, named = _default_package_dirs(snake), []
+        pkg = _default_package_dirs(snake)
     else:
-        named = [package_dirs] if isinstance(package_dirs, (str, os.PathLike)) else package_dirs
-        pkg = named = [str(p) for p in named]
+        given = [package_dirs] if isinstance(package_dirs, (str, os.PathLike)) else package_dirs
+        pkg = named = [str(p) for p in given]
     base = ([] if urdf_dir is None else [urdf_dir]) + [Path(p).resolve() for p in named]
     roots = list(base)
     root = ET.fromstring(text)
