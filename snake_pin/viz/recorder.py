@@ -19,12 +19,12 @@ __all__ = ["OfflineWindow", "offline_visualizer"]
 class _Node:
     __slots__ = ("children", "object", "properties", "transform", "animation")
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.children: dict[str, _Node] = {}
-        self.object = None
+        self.object: dict | None = None
         self.properties: list[dict] = []
-        self.transform = None
-        self.animation = None
+        self.transform: dict | None = None
+        self.animation: dict | None = None
 
     def walk(self):
         yield self
@@ -106,13 +106,19 @@ class OfflineWindow:
         raise SnakePinError("an offline meshcat window cannot capture images (no browser)")
 
     # -- inspection -----------------------------------------------------
-    def _find(self, path, create: bool = True) -> _Node | None:
+    def _find(self, path) -> _Node:
+        """The node at ``path``, created (with its parents) if missing."""
+        node = self._tree
+        for name in path:
+            node = node.children.setdefault(name, _Node())
+        return node
+
+    def _lookup(self, path) -> _Node | None:
+        """The node at ``path``, or None if nothing was recorded there."""
         node = self._tree
         for name in path:
             if name not in node.children:
-                if not create:
-                    return None
-                node.children[name] = _Node()
+                return None
             node = node.children[name]
         return node
 
@@ -131,12 +137,12 @@ class OfflineWindow:
 
     def object(self, path: str) -> dict | None:
         """The ``set_object`` command recorded at ``path`` (e.g. ``"/meshcat/snake"``), or None."""
-        node = self._find(_split(path), create=False)
+        node = self._lookup(_split(path))
         return None if node is None else node.object
 
     def transform(self, path: str) -> np.ndarray | None:
         """The 4x4 homogeneous transform last set at ``path``, or None if never set."""
-        node = self._find(_split(path), create=False)
+        node = self._lookup(_split(path))
         if node is None or node.transform is None:
             return None
         # meshcat sends matrix.T.flatten(): column-major, as three.js reads it
@@ -144,7 +150,7 @@ class OfflineWindow:
 
     def properties(self, path: str) -> dict:
         """The properties set at ``path``, ``{name: last value}``."""
-        node = self._find(_split(path), create=False)
+        node = self._lookup(_split(path))
         if node is None:
             return {}
         return {p["property"]: p["value"] for p in node.properties}

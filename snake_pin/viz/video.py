@@ -170,7 +170,8 @@ def write_video(
             for k in range(len(frames)):
                 links.set_segments(np.stack([ends[k, :n], ends[k, n:]], axis=1))
                 trace.set_data(cm[: k + 1, 0], cm[: k + 1, 1])
-                if heading is not None:  # from the head CM (middle of link N), along ref[k]
+                # from the head CM (middle of link N), along ref[k]; heading exists iff ref does
+                if heading is not None and ref is not None:
                     c, s = math.cos(ref[k]), math.sin(ref[k])
                     head_cm = 0.5 * (ends[k, n - 1] + ends[k, 2 * n - 1])
                     heading.set_segments(arrow @ np.array([[c, s], [-s, c]]) + head_cm)
