@@ -109,7 +109,7 @@ def one_line(message) -> str:
 def usage_error(args, message: str) -> NoReturn:
     """Report a bad command line found after parsing: one line, exit status 2."""
     parser = getattr(args, "parser", None)
-    if parser is None:
+    if not isinstance(parser, argparse.ArgumentParser):  # None: not from add_command
         raise SystemExit(2)
     parser.error(message)
 

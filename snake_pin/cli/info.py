@@ -111,8 +111,9 @@ def _print_text(info: dict) -> None:
     if info["robot_name"]:
         print(f"robot:      {info['robot_name']}")
     print(f"links:      {info['n_links']} (tail first; head link {info['head_link']!r})")
-    rows = [("#", "link", "length [m]", "mass [kg]", "inertia [kg m^2]", "c_t [N s/m]")]
-    rows[0] += ("c_n [N s/m]",)
+    rows: list[tuple[str, ...]] = [
+        ("#", "link", "length [m]", "mass [kg]", "inertia [kg m^2]", "c_t [N s/m]", "c_n [N s/m]")
+    ]
     for link in info["links"]:
         rows.append(
             (

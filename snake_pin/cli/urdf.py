@@ -28,8 +28,17 @@ from .common import (
 
 __all__ = ["add_parser", "run"]
 
-_DESIGN_OPTIONS = ("n_links", "link_length", "link_mass", "link_inertia", "c_t", "c_n", "name")
-_DESIGN_OPTIONS += ("visual", "link_width")
+_DESIGN_OPTIONS = (
+    "n_links",
+    "link_length",
+    "link_mass",
+    "link_inertia",
+    "c_t",
+    "c_n",
+    "name",
+    "visual",
+    "link_width",
+)
 
 _EPILOG = f"""\
 Per-link options take one number (every link) or a comma-separated list with one
