@@ -442,7 +442,7 @@ class RunSpec:
         d = self.design
         q0 = None if self.q0 is None else json.dumps(list(self.q0))
         unused = self._unused()
-        out = {}
+        out: dict[str, object] = {}
         for name in PARAMETER_COLUMNS:
             if name == "design":
                 out[name] = (
