@@ -54,9 +54,11 @@ def desired_path_xy(traj: Trajectory, n: int = 400, margin: float = PATH_MARGIN)
     ``"direction"`` (default the x-axis).
     """
     from .paths import Line, path_from_dict
+    from .paths import Path as GuidancePath
 
     guidance = traj.meta.controller.get("guidance", {})
     record = guidance.get("path")
+    path: GuidancePath
     if record is None:
         path = Line(point=guidance.get("point", (0.0, 0.0)),
                     direction=guidance.get("direction", (1.0, 0.0)))  # fmt: skip

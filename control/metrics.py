@@ -361,6 +361,8 @@ def path_following_summary(
     after_h = t >= head_settle
     last = t >= t[0] + 0.8 * (t[-1] - t[0])
     t_conv = convergence_time(t, e, path_tolerance)
+    work_net: float | None
+    work_positive: float | None
     if "tau" in s:
         work_net, work_positive = joint_work(traj)
     else:
