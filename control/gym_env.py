@@ -212,6 +212,9 @@ class PathFollowingEnv(gymnasium.Env):
     """
 
     metadata = {"render_modes": []}
+    # Both spaces are Boxes (set in __init__); gymnasium.Env declares them as any Space.
+    observation_space: spaces.Box
+    action_space: spaces.Box
 
     def __init__(
         self,
@@ -331,7 +334,7 @@ class PathFollowingEnv(gymnasium.Env):
         self._t = 0.0
         self._k = 0
         self._phase = 0.0
-        self._obs = None
+        self._obs: np.ndarray | None = None  # the last observation; set by reset()
         self._done = True
 
     # -- state and observation ------------------------------------------------------
@@ -436,7 +439,7 @@ class PathFollowingEnv(gymnasium.Env):
                               self.tracking, self.torque_limit)  # fmt: skip
 
     def step(self, action):
-        if self._done:
+        if self._done or self._obs is None:  # _obs is None only before the first reset
             raise GymEnvError("step() called on a finished episode: call reset()", "step")
         controller = self.controller_for(action)
         T = self.control_period
