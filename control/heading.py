@@ -54,7 +54,8 @@ def wrap_angle(a: float) -> float:
 def wrap_angles(a) -> np.ndarray:
     """Wrap angles (any shape) to [-pi, pi) [rad], as :func:`wrap_angle` does each."""
     a = np.asarray(a, dtype=float)
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+    inside = (a >= -math.pi) & (a < math.pi)  # returned unchanged (no rounding)
+    return np.where(inside, a, (a + math.pi) % (2.0 * math.pi) - math.pi)
 
 
 @dataclass(frozen=True)

@@ -306,6 +306,10 @@ def simulate(
         t_out, Y = integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac,
                               jump=getattr(controller, "jump", None), size=size,
                               max_rhs=max_rhs, max_wall_time=max_wall_time)  # fmt: skip
+    except SystemError as exc:  # Ctrl-C while a compiled kernel ran: numba wraps it
+        if isinstance(exc.__cause__, KeyboardInterrupt):
+            raise KeyboardInterrupt from None
+        raise
     finally:
         if bar is not None:
             bar.close()
