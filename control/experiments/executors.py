@@ -126,7 +126,8 @@ def run_pool(
         ExperimentError: The executor failed (see :func:`executor_failure`).
     """
     own = not isinstance(executor, cf.Executor)
-    if own:
+    pool: cf.Executor
+    if not isinstance(executor, cf.Executor):
         check_main_guard()
         pool = cf.ProcessPoolExecutor(
             max_workers=min(n_workers or os.cpu_count() or 1, len(todo)),
@@ -145,9 +146,9 @@ def run_pool(
             except Exception as exc:  # e.g. BrokenProcessPool, or pickling at submit
                 raise executor_failure(s, exc) from exc
         for fut in cf.as_completed(futures):
-            exc = fut.exception()
-            if exc is not None:
-                raise executor_failure(futures[fut], exc) from exc
+            failure = fut.exception()
+            if failure is not None:
+                raise executor_failure(futures[fut], failure) from failure
             finish(fut.result())
         ok = True
     finally:

@@ -145,13 +145,13 @@ def run_experiments(
         OptionalDependencyError: executor="dask" without dask.distributed, or a
             Parquet ``out`` without pyarrow.
     """
-    specs = [as_spec(s) for s in specs]
+    checked: list[RunSpec] = [as_spec(s) for s in specs]
     _validate(executor, n_workers, client, scheduler)
     csv_path, parquet_path = table_paths(out)
     if parquet_path is not None:
         require_pyarrow()
     unique: dict[str, RunSpec] = {}
-    for s in specs:
+    for s in checked:
         unique.setdefault(s.run_id, s)
 
     with contextlib.ExitStack() as stack:
@@ -195,7 +195,7 @@ def run_experiments(
             executors.run_dask(todo, client, n_workers, finish, scheduler=scheduler)
         else:
             executors.run_pool(todo, executor, n_workers, finish)
-        table = frame_of([results[s.run_id] for s in specs])
+        table = frame_of([results[s.run_id] for s in checked])
         table.attrs.update(n_run=len(todo), n_resumed=n_resumed)
         if parquet_path is not None:
             write_parquet(table, parquet_path)
