@@ -234,39 +234,19 @@ def cost_of_transport(
 def mean_forward_speed(
     traj: Trajectory, t_start: float | None = None, t_end: float | None = None
 ) -> float | None:
-    """Mean forward speed of the robot's CM along the path direction [m/s].
+    """Mean forward speed of the robot's CM [m/s]: its speed along the path.
 
-    Displacement over time between the first and the last sample in the window
-    ``t_start <= t <= t_end`` (the whole run by default), projected on the path
-    direction d of :func:`path_direction`::
-
-        v = d . (p(t_b) - p(t_a)) / (t_b - t_a)
-
-    with p the CM position (the state's (p_x, p_y)) [m] and t_a, t_b [s] the
-    window's first and last sample times. Motion across the path and the gait's
-    oscillation within the window do not count, only the net progress along it.
-
-    Args:
-        traj: Any run (only ``t``, ``x`` and ``meta`` are read).
-        t_start: Start of the window [s], or None for the first sample.
-        t_end: End of the window [s], or None for the last sample.
+    The one definition of the project's forward speed: :func:`along_track_speed` on the
+    run's recorded path (for a straight path, d . (p(t_b) - p(t_a)) / (t_b - t_a) with d
+    the path direction), between the first and last samples in ``t_start <= t <= t_end``
+    (the whole run by default). Motion across the path and the gait's oscillation within
+    the window do not count, only the net progress along it.
 
     Returns:
-        The speed [m/s] (negative when the CM moved backwards along the path),
-        or None when the window holds fewer than two samples at distinct times.
+        The speed [m/s] (negative when the CM moved backwards along the path), or None
+        when the window holds fewer than two samples at distinct times.
     """
-    t = np.asarray(traj.t, dtype=float)
-    mask = np.ones(t.shape, dtype=bool)
-    if t_start is not None:
-        mask &= t >= t_start
-    if t_end is not None:
-        mask &= t <= t_end
-    idx = np.flatnonzero(mask)
-    if idx.size < 2 or t[idx[-1]] <= t[idx[0]]:
-        return None
-    p = traj.p
-    a, b = idx[0], idx[-1]
-    return float(path_direction(traj) @ (p[b] - p[a]) / (t[b] - t[a]))
+    return along_track_speed(traj, t_start, t_end)
 
 
 def joint_error_decay_rate(
@@ -341,8 +321,8 @@ def path_following_summary(
         ``path_tolerance`` [s] (:func:`convergence_time`, None if never), the distance
         travelled along the path [m] and its mean speed [m/s]
         (:func:`along_track_progress`, unwrapped over laps; ``path_laps`` on a closed
-        path); forward distance along the straight path direction [m] and
-        :func:`mean_forward_speed` [m/s] (None for a run of one sample); the joint work,
+        path); ``forward_distance_m`` and ``mean_forward_speed_m_per_s`` are the same
+        along-track distance and speed (:func:`mean_forward_speed`); the joint work,
         net and positive [J] (:func:`joint_work`), the total mass [kg] and the
         dimensionless cost of transport (:func:`cost_of_transport`) (None without the
         ``tau`` signal or the plant's mass); and the range of sum(beta).
@@ -350,8 +330,6 @@ def path_following_summary(
     _require(traj)
     s = traj.signals
     t = traj.t
-    p = traj.p
-    forward_distance = float(path_direction(traj) @ (p[-1] - p[0]))
     path = path_of(traj)
     e = path_cross_track_error(traj, path)
     progress = along_track_progress(traj, path)
@@ -393,7 +371,7 @@ def path_following_summary(
         "along_track_distance_m": distance,
         "along_track_speed_m_per_s": along_track_speed(traj, path=path),
         "path_laps": distance / period if period else None,
-        "forward_distance_m": forward_distance,
+        "forward_distance_m": distance,  # along the path: the forward speed's distance
         "mean_forward_speed_m_per_s": mean_forward_speed(traj),
         "joint_work_net_J": work_net,
         "joint_work_positive_J": work_positive,
