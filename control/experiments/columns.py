@@ -36,6 +36,11 @@ PARAMETER_COLUMNS = (
     "omega",
     "delta",
     "look_ahead",
+    "path",
+    "guidance",
+    "sigma",
+    "accept_radius",
+    "loop",
     "theta_n0",
     "p0_x",
     "p0_y",
@@ -94,6 +99,11 @@ OUTCOME_COLUMNS = (
     "final_to_initial_cross_track_ratio",
     "path_convergence_time_s",
     "path_tolerance_m",
+    "along_track_distance_m",
+    "path_laps",
+    "joint_work_net_J",
+    "joint_work_positive_J",
+    "cost_of_transport_dimensionless",
     "forward_distance_m",
     "mean_forward_speed_m_per_s",
     "sum_beta_min",
@@ -117,7 +127,18 @@ COLUMNS = DETERMINISTIC_COLUMNS + NONDETERMINISTIC_COLUMNS
 
 #: Text columns (pandas ``string`` dtype, missing as ``pd.NA``).
 STR_COLUMNS = frozenset(
-    {"run_id", "design", "method", "q0", "status", "error", "environment", "model_environment"}
+    {
+        "run_id",
+        "design",
+        "method",
+        "q0",
+        "status",
+        "error",
+        "environment",
+        "model_environment",
+        "path",
+        "guidance",
+    }  # fmt: skip
 )
 #: Boolean columns (never missing).
 BOOL_COLUMNS = frozenset({"diverged"})

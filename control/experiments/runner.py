@@ -22,7 +22,6 @@ from snake_pin import SimulationError, Snake, SnakePinError, simulate
 from snake_pin.errors import RunBudgetError
 
 from ..gaits import LateralUndulation
-from ..guidance import LOSGuidance
 from ..heading import HeadingController
 from ..joint_tracking import JointTracking
 from ..metrics import mean_forward_speed, path_following_summary
@@ -158,7 +157,7 @@ def simulate_spec(spec: RunSpec, snake: Snake, counted: _Counted, model: Snake |
         gait=LateralUndulation(alpha=spec.alpha, omega=spec.omega, delta=spec.delta),
         tracking=JointTracking(k_p=spec.k_p, k_d=spec.k_d),
         heading=HeadingController(k_theta_p=spec.k_theta_p, k_theta_d=spec.k_theta_d),
-        guidance=LOSGuidance(look_ahead=spec.look_ahead),
+        guidance=spec.guidance_object(),
     )
     x0, xdot0 = spec.initial_state(snake)
     return simulate(

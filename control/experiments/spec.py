@@ -30,8 +30,12 @@ from .columns import PARAMETER_COLUMNS
 __all__ = ["ANGLE_ALIASES", "METHODS", "RunSpec", "as_base", "as_spec", "design_json", "number"]
 
 #: Version of the row/run_id schema; part of every run_id. 2: the plant's environment
-#: and the controller's model error are parameters (every run_id of schema 1 changed).
-_SCHEMA = 2
+#: and the controller's model error are parameters (every run_id of schema 1 changed);
+#: 3: the path and the guidance law are parameters (every run_id of schema 2 changed).
+_SCHEMA = 3
+
+#: Guidance laws a spec accepts: "los" (26) or "ilos" (integral LOS).
+GUIDANCE_LAWS = ("los", "ilos")
 
 #: solve_ivp methods a spec accepts.
 METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
@@ -114,7 +118,15 @@ class RunSpec:
         alpha: Gait amplitude [rad] (>= 0).
         omega: Gait angular frequency [rad/s].
         delta: Gait phase shift between joints [rad].
-        look_ahead: LOS look-ahead distance Delta [m] (> 0); the path is the x-axis.
+        look_ahead: LOS look-ahead distance Delta [m] (> 0).
+        path: The path, in the command line's form (``line:X,Y,DX,DY``, ``circle:X,Y,R[,cw]``,
+            ``waypoints:X,Y;X,Y;...``, ``spline:...``; :func:`snake_control.paths.parse_path`);
+            default the x-axis.
+        guidance: "los" (26) or "ilos" (integral LOS).
+        sigma: The ILOS integral gain (>= 0; default 1.0); not part of a "los" run (None).
+        accept_radius: Way-point circle of acceptance [m] (> 0; default 0.5); not part of a
+            run on another path (None), likewise ``loop``.
+        loop: Start the way-points again after the last one.
         theta_n0: Initial head angle theta_N [rad].
         p0: Initial centre of mass (2,) [m].
         q0: Initial joint angles (N-1,) [rad]; None means all zero.
@@ -172,6 +184,11 @@ class RunSpec:
     omega: float = scenario.OMEGA  # [rad/s]
     delta: float = scenario.DELTA  # [rad]
     look_ahead: float = scenario.LOOK_AHEAD  # [m]
+    path: str = "line:0,0,1,0"
+    guidance: str = "los"
+    sigma: float | None = None  # [-]
+    accept_radius: float | None = None  # [m]
+    loop: bool | None = None
     theta_n0: float = scenario.THETA_N0  # [rad]
     p0: tuple[float, float] = scenario.P0  # [m]
     q0: tuple[float, ...] | None = None  # [rad]
@@ -246,8 +263,63 @@ class RunSpec:
                     f"invalid max_rhs={self.max_rhs!r}: must be an integer >= 1 or None", "max_rhs"
                 )
             set_(self, "max_rhs", int(m))
+        self._check_guidance()
         self._check_environment(design)
         set_(self, "_id", hashlib.sha1(self.canonical_json().encode()).hexdigest()[:16])
+
+    def _check_guidance(self) -> None:
+        """Validate path and guidance; store the defaults of what the run uses, None else."""
+        from snake_pin.errors import GuidanceError, PathError
+
+        from ..paths import Waypoints, parse_path
+
+        set_ = object.__setattr__
+        if not isinstance(self.path, str):
+            raise ExperimentError(f"invalid path={self.path!r}: a text like 'circle:0,0,2'", "path")
+        try:
+            path = parse_path(self.path)
+        except PathError as exc:
+            raise ExperimentError(f"invalid path={self.path!r}: {exc}", "path") from None
+        if self.guidance not in GUIDANCE_LAWS:
+            raise ExperimentError(
+                f"invalid guidance={self.guidance!r}: one of {', '.join(GUIDANCE_LAWS)}", "guidance"
+            )
+        # a parameter the run does not use is kept as given (a grid may change the guidance
+        # or the path later) but left out of the row and the run_id (see _unused)
+        sigma = self.sigma
+        if sigma is not None:
+            sigma = number("sigma", sigma, nonneg=True)
+        elif self.guidance == "ilos":
+            sigma = 1.0
+        set_(self, "sigma", sigma)
+        waypoints = isinstance(path, Waypoints)
+        radius = self.accept_radius
+        if radius is not None:
+            set_(self, "accept_radius", number("accept_radius", radius, positive=True))
+        elif waypoints:
+            set_(self, "accept_radius", 0.5)
+        loop = self.loop
+        if isinstance(loop, float) and loop in (0.0, 1.0):  # a table's 0/1 column
+            loop = bool(loop)
+        if loop is not None and not isinstance(loop, bool):
+            raise ExperimentError(f"invalid loop={self.loop!r}: true or false", "loop")
+        set_(self, "loop", bool(loop) if waypoints or loop is not None else None)
+        try:
+            self.guidance_object()
+        except (GuidanceError, PathError) as exc:
+            raise ExperimentError(f"invalid guidance: {exc}", "guidance") from None
+
+    def guidance_object(self):
+        """The :class:`snake_control.guidance.LOSGuidance` (or IntegralLOS) of this run."""
+        from ..guidance import IntegralLOS, LOSGuidance
+        from ..paths import Waypoints, parse_path
+
+        path = parse_path(self.path)
+        if isinstance(path, Waypoints):
+            path = dataclasses.replace(path, accept_radius=self.accept_radius, loop=self.loop)
+        if self.guidance == "ilos":
+            return IntegralLOS(look_ahead=self.look_ahead, integral_gain=self.sigma, path=path)
+        return LOSGuidance(look_ahead=self.look_ahead, path=path)
 
     def _check_environment(self, design) -> None:
         set_ = object.__setattr__
@@ -274,9 +346,16 @@ class RunSpec:
     # ---- identity
 
     def _unused(self) -> set[str]:
-        """Environment fields neither the plant's nor the model's environment uses."""
+        """Parameters the run does not use: environment fields neither the plant's nor the
+        model's environment uses, sigma of a plain LOS run, the way-point parameters of a
+        run on another path."""
         used = {self.environment, self.model_environment or self.environment}
-        return {f.name for f in plant.ENVIRONMENT_FIELDS if not used.intersection(f.kinds)}
+        out = {f.name for f in plant.ENVIRONMENT_FIELDS if not used.intersection(f.kinds)}
+        if self.guidance != "ilos":
+            out.add("sigma")
+        if not self.path.strip().lower().startswith("waypoints:"):
+            out.update(("accept_radius", "loop"))
+        return out
 
     def __eq__(self, other) -> bool:
         """Equal parameters of the run (unused environment parameters aside)."""

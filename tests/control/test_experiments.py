@@ -233,7 +233,12 @@ def test_run_one_row(sequential_rows):
     assert row["error"] is None and row["diverged"] is False
     assert row["t_stop_s"] == T_SHORT and row["n_rhs"] > 0
     for name in OUTCOME_COLUMNS:  # all present; the metrics' names have not drifted
-        if name not in ("path_convergence_time_s", "final_to_initial_cross_track_ratio"):
+        if name not in (
+            "path_convergence_time_s",
+            "final_to_initial_cross_track_ratio",
+            "path_laps",  # None on an open path
+            "cost_of_transport_dimensionless",  # None until the CM progresses along the path
+        ):
             assert isinstance(row[name], float), name
     assert row["head_settle_s"] == 1.0
     assert row["initial_cross_track_error_m"] == 1.0
@@ -727,3 +732,20 @@ def test_workers_exit_when_the_sweep_process_is_killed(tmp_path):
             parent.kill()
         for pid in _descendants_alive(locals().get("family", [])):
             os.kill(pid, signal.SIGKILL)
+
+
+def test_a_sweep_compares_los_and_ilos_in_a_current():
+    """Issue 11: a guidance axis in a sweep; in a cross current LOS keeps a steady offset
+    (about Delta V_c / sqrt(U^2 - V_c^2) = 0.095 m at U = 0.033 m/s) and ILOS removes it."""
+    from snake_control.experiments import grid
+
+    base = RunSpec(environment="water", current_y=0.01, look_ahead=0.3, theta_n0=0.0,
+                   p0=(0.0, 0.0), t_final=160.0, dt_sample=0.5, settle_time=120.0)  # fmt: skip
+    specs = grid(base, **{"guidance,sigma": [("los", None), ("ilos", 0.01)]})
+    assert specs == read_sweep(ROOT / "examples" / "sweeps" / "guidance_current.toml")[1]
+    table = run_experiments(specs, progress=False)
+    los, ilos = (table[table["guidance"] == g].iloc[0] for g in ("los", "ilos"))
+    assert los["status"] == ilos["status"] == "ok"
+    assert 0.06 < los["ultimate_cross_track_error_m"] < 0.15  # the steady offset
+    assert ilos["ultimate_cross_track_error_m"] < 0.01  # below 1 cm
+    assert ilos["sigma"] == 0.01 and math.isnan(los["sigma"])
