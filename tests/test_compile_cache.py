@@ -7,6 +7,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,8 @@ REPO = Path(__file__).resolve().parents[1]
 CODE = """
 import json, sys, numpy as np
 sys.path.insert(0, {root!r})
+# an editable install's finder would import the repository's snake_pin instead of the copy
+sys.meta_path = [f for f in sys.meta_path if "editable" not in repr(f).lower()]
 import snake_pin
 from snake_pin import compile as c
 s = snake_pin.load("paper")
@@ -30,13 +33,23 @@ print(json.dumps([snake_pin.__file__, xddot.tolist(), c.config.CACHE_DIR]))
     reason="needs root and setpriv to run as an unprivileged user",
 )
 def test_read_only_install_and_home_fall_back_cleanly(tmp_path):
-    root = tmp_path / "site"
+    # pytest's tmp_path sits in a folder only root can enter: the copy goes to /tmp
+    base = Path(tempfile.mkdtemp(prefix="snake_pin_readonly_"))
+    base.chmod(0o755)
+    try:
+        _check_read_only_copy(base / "site")
+    finally:
+        for p in [base, *base.rglob("*")]:
+            p.chmod(0o755 if p.is_dir() else 0o644)
+        shutil.rmtree(base)
+
+
+def _check_read_only_copy(root: Path) -> None:
     shutil.copytree(REPO / "snake_pin", root / "snake_pin",
                     ignore=shutil.ignore_patterns("__pycache__"))  # fmt: skip
     shutil.copytree(REPO / "urdf", root / "urdf")
     for p in [root, *root.rglob("*")]:  # read-only for everyone
         p.chmod(0o555 if p.is_dir() else 0o444)
-    tmp_path.chmod(0o755)
     env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
     env["HOME"] = "/nonexistent"
     probe = subprocess.run(
