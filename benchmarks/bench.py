@@ -740,6 +740,30 @@ def targets(result: dict) -> dict:
     }
 
 
+def loading(n_values) -> list[dict]:
+    """Wall time to check and load a generated URDF of N links (``build_snake_model``), and
+    to build the whole Snake (Pinocchio's createData, O(N^3) in Pinocchio 4.1, dominates
+    it: measured only up to N = 200)."""
+    from snake_pin.model import build_snake_model
+    from snake_pin.urdf import urdf_string
+
+    rows = []
+    for n in n_values:
+        design = SnakeDesign(n, 0.14, 0.3, 0.0016, c_t=1.0, c_n=10.0, name=f"load{n}")
+        text = urdf_string(design)
+        start = time.perf_counter()
+        sm = build_snake_model(text, source=f"<design load{n}>")
+        built = time.perf_counter() - start
+        assert sm.n_links == n
+        snake_s = None
+        if n <= 200:
+            start = time.perf_counter()
+            Snake.from_design(design)
+            snake_s = time.perf_counter() - start
+        rows.append({"N": n, "build_snake_model_s": built, "snake_s": snake_s})
+    return rows
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="smoke mode: N = 4, short runs")
@@ -869,6 +893,16 @@ def main(argv=None) -> int:
             f"median run {sw['median_run_wall_s']:.3f} s, sum of runs {sw['sum_run_wall_s']:.1f} "
             f"s, pool overhead {sw['overhead_s']:.1f} s), status {sw['status_counts']}"
         )
+
+    result["loading"] = ld = loading((100,) if quick else (100, 200, 500))
+    print(
+        "Loading (issue 13: O(N^2) or better): "
+        + ", ".join(
+            f"N = {r['N']}: build_snake_model {r['build_snake_model_s']:.3f} s"
+            + (f", Snake.from_design {r['snake_s']:.2f} s" if r["snake_s"] is not None else "")
+            for r in ld
+        )
+    )
 
     st = startup(repeats=1 if quick else 3)
     result["startup"] = st

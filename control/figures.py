@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from snake_pin import OptionalDependencyError, Trajectory
+from snake_pin.io import atomic_output
 
 __all__ = [
     "FIGURE_FILES",
@@ -163,7 +164,8 @@ def plot_paper_figures(traj: Trajectory, out_dir: str | os.PathLike, dpi: int = 
     def save(fig, number):
         path = out / FIGURE_FILES[number]
         fig.tight_layout()
-        fig.savefig(path, dpi=dpi)
+        with atomic_output(path) as tmp:  # a reader never sees half a PNG
+            fig.savefig(tmp, dpi=dpi)
         plt.close(fig)
         written.append(path)
 

@@ -271,6 +271,6 @@ class Trajectory:
             )
         try:
             meta = TrajectoryMeta.from_dict(json.loads(meta_text))
-        except (ValueError, RecursionError, TypeError) as exc:
+        except (ValueError, RecursionError, TypeError, SnakePinError) as exc:
             raise SnakePinError(f"cannot read trajectory {path}: bad meta ({exc})") from None
         return cls(t=t, x=x, xdot=xdot, z=z, state_names=names, signals=signals, meta=meta)

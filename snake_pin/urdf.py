@@ -36,6 +36,7 @@ import numpy as np
 
 from .design import MAX_FRICTION, SnakeDesign
 from .errors import FrictionError, URDFError
+from .io import atomic_write_text
 
 if TYPE_CHECKING:
     import yourdfpy
@@ -374,7 +375,7 @@ def urdf_string(design: SnakeDesign) -> str:
 def write_urdf(design: SnakeDesign, path: str | os.PathLike[str]) -> Path:
     """Write the URDF of a design (with friction) to ``path`` and return the path."""
     path = Path(path)
-    path.write_text(urdf_string(design), encoding="utf-8")
+    atomic_write_text(path, urdf_string(design))
     return path
 
 

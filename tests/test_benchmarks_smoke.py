@@ -78,6 +78,9 @@ def test_quick_benchmark_writes_table_and_json(tmp_path, capsys):
     for name in ("pin.crba", "pin.nonLinearEffects", *bench.KERNELS, law):
         assert positive(prof["details"][name]["seconds"]), name
 
+    (load,) = result["loading"]  # N = 100 in the quick mode
+    assert load["N"] == 100 and positive(load["build_snake_model_s"]) and positive(load["snake_s"])
+
     run = result["reference_run"]
     for key in (
         "wall_s",
