@@ -163,7 +163,7 @@ class Snake:
         return self._viscous_column(1)
 
     def _viscous_column(self, column: int) -> np.ndarray:
-        lp, gp = self._tables
+        lp = self._tables.link_params
         return _readonly(lp[self._tables.kinds == VISCOUS, :, column].sum(axis=0))
 
     # -- construction ---------------------------------------------------

@@ -56,16 +56,15 @@ def _vec2(value, name: str) -> np.ndarray:
     return arr
 
 
-def _path_points(points) -> np.ndarray:
-    """A desired path as a finite (M, 2) polyline, M >= 2 [m] (raises StateError)."""
+def _path_points(points, name: str = "path points", error: type[Exception] = StateError):
+    """A desired path as a finite (M, 2) polyline, M >= 2 [m]; ``error`` (naming ``name``)
+    otherwise: StateError for the viewer, ViewerError for the video."""
     try:
         pts = np.asarray(points, dtype=float)
     except (TypeError, ValueError):
-        raise StateError(f"path points must be an (M, 2) array [m], got {points!r}") from None
+        raise error(f"{name} must be an (M, 2) array [m], got {points!r}") from None
     if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2 or not np.all(np.isfinite(pts)):
-        raise StateError(
-            f"path points must be at least two finite points (M, 2) [m], got shape {pts.shape}"
-        )
+        raise error(f"{name} must be at least two finite points (M, 2) [m], got shape {pts.shape}")
     return pts
 
 

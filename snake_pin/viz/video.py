@@ -22,6 +22,7 @@ from .scene import (
     HEAD_RGBA,
     _arrow_points,
     _link_ends,
+    _path_points,
 )
 from .timing import _check_times_states, _theta_ref_series, resample_trajectory
 
@@ -51,21 +52,6 @@ def _import_matplotlib(suffix: str):
     except ImportError:
         raise OptionalDependencyError("pillow", "video") from None
     return matplotlib, None
-
-
-def _path_points(path_xy) -> np.ndarray | None:
-    """The desired path as a finite (M, 2) polyline, M >= 2 [m], or None."""
-    if path_xy is None:
-        return None
-    try:
-        pts = np.asarray(path_xy, dtype=float)
-    except (TypeError, ValueError):
-        raise ViewerError(f"path_xy must be points (M, 2) [m], got {path_xy!r}") from None
-    if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2 or not np.all(np.isfinite(pts)):
-        raise ViewerError(
-            f"path_xy must be at least two finite points (M, 2) [m], got shape {pts.shape}"
-        )
-    return pts
 
 
 def _frame_box(ends: np.ndarray, margin: float, aspect: float):
@@ -141,7 +127,7 @@ def write_video(
     wall, sim, frames = resample_trajectory(times, x, fps=fps, speed=speed)
     fps, speed = float(fps), float(speed)
     ref = _theta_ref_series(theta_ref, times, sim)
-    line = _path_points(path_xy)
+    line = None if path_xy is None else _path_points(path_xy, "path_xy", ViewerError)
     matplotlib, imageio_ffmpeg = _import_matplotlib(suffix)
 
     n = snake.n_links
