@@ -173,7 +173,7 @@ class Case:
         self.tau = np.full(snake.n_joints, 0.1)
         q, v = snake.to_pinocchio(self.x, self.xdot)
         tau_v = snake.joint_torques_pin(self.tau)
-        model, data = snake.model, snake.model.createData()
+        model, data = snake.model, pin.Data(snake.model)
         self.aba = lambda: pin.aba(model, data, q, v, tau_v)
         self.rhs = closed_loop_rhs(snake, self.controller)
         # the same closed loop with the controller on a separate model (no memo reuse)
@@ -198,7 +198,7 @@ class Case:
     def pieces(self) -> dict:
         """The pieces of one closed-loop evaluation, for the profile (see :func:`profile`)."""
         s, ctrl, t, x, xdot, z = self.snake, self.controller, self.t, self.x, self.xdot, self.z
-        model, data = s.model, s.model.createData()
+        model, data = s.model, pin.Data(s.model)
         tau, _ = ctrl.control(t, x, xdot, z)
         out = {
             "rhs": alternating(self.rhs, self.ys()),
@@ -741,10 +741,12 @@ def targets(result: dict) -> dict:
 
 
 def loading(n_values) -> list[dict]:
-    """Wall time to check and load a generated URDF of N links (``build_snake_model``), and
-    to build the whole Snake (Pinocchio's createData, O(N^3) in Pinocchio 4.1, dominates
-    it: measured only up to N = 200)."""
-    from snake_pin.model import build_snake_model
+    """Wall time to check and load a generated URDF of N links (``build_snake_model``),
+    to build the whole Snake (``Snake.from_design``, URDF generation included), and,
+    as the yardstick, Pinocchio's bare ``pin.Data(model)`` for the same model: its four
+    nv^3 tensors dominate a long Snake (see ``snake_pin.model.data_bytes``). A row is
+    skipped (None) when the Data would not fit in the free memory."""
+    from snake_pin.model import _available_memory, build_snake_model, data_bytes
     from snake_pin.urdf import urdf_string
 
     rows = []
@@ -755,12 +757,23 @@ def loading(n_values) -> list[dict]:
         sm = build_snake_model(text, source=f"<design load{n}>")
         built = time.perf_counter() - start
         assert sm.n_links == n
-        snake_s = None
-        if n <= 200:
+        row = {"N": n, "build_snake_model_s": built, "data_s": None, "snake_s": None}
+        row["data_gib"] = data_bytes(sm.model.nv) / 2**30
+        free = _available_memory()
+        if free is not None and 2 * data_bytes(sm.model.nv) > free:
+            rows.append(row)
+            continue
+        try:
+            start = time.perf_counter()
+            data = pin.Data(sm.model)
+            row["data_s"] = time.perf_counter() - start
+            del data
             start = time.perf_counter()
             Snake.from_design(design)
-            snake_s = time.perf_counter() - start
-        rows.append({"N": n, "build_snake_model_s": built, "snake_s": snake_s})
+            row["snake_s"] = time.perf_counter() - start
+        except MemoryError:
+            pass
+        rows.append(row)
     return rows
 
 
@@ -899,7 +912,9 @@ def main(argv=None) -> int:
         "Loading (issue 13: O(N^2) or better): "
         + ", ".join(
             f"N = {r['N']}: build_snake_model {r['build_snake_model_s']:.3f} s"
+            + (f", pin.Data {r['data_s']:.2f} s" if r["data_s"] is not None else "")
             + (f", Snake.from_design {r['snake_s']:.2f} s" if r["snake_s"] is not None else "")
+            + f" (Data about {r['data_gib']:.2f} GiB)"
             for r in ld
         )
     )

@@ -36,7 +36,7 @@ from .environments import Environment, EnvironmentTables, ViscousGround
 from .environments.forces import VISCOUS
 from .errors import ForceModelError, FrictionError, StateError
 from .linearization import PartialLinearization
-from .model import SnakeModel, build_snake_model
+from .model import SnakeModel, build_snake_model, make_data
 from .state import StateLayout, StateMap, check_vector, kernel_geometry
 from .urdf import parse_urdf_xml, read_friction, read_urdf_text, urdf_string
 
@@ -113,7 +113,7 @@ class Snake:
             )
         self.snake_model = snake_model
         self.model = snake_model.model
-        self.data = self.model.createData()
+        self.data = make_data(self.model, snake_model.n_links)
         self.layout = StateLayout(snake_model.n_links)
         self.map = StateMap(snake_model, self.data)
         self.link_names = snake_model.link_names

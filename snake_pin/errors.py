@@ -34,6 +34,7 @@ __all__ = [
     "GuidanceError",
     "GymEnvError",
     "ActionError",
+    "ModelSizeError",
 ]
 
 
@@ -197,3 +198,21 @@ class GymEnvError(SnakePinError, ValueError):
 
 class ActionError(StateError):
     """An action of the wrong shape, not a number, or not finite (NaN, inf)."""
+
+
+class ModelSizeError(SnakePinError, MemoryError):
+    """A model needs more memory than this machine has free.
+
+    Attributes:
+        n_links: Number of links N of the model.
+        needed_bytes: Estimated memory the model needs [bytes].
+        available_bytes: Memory available when it was asked for [bytes], or None.
+    """
+
+    def __init__(
+        self, message: str, n_links: int, needed_bytes: int, available_bytes: int | None
+    ) -> None:
+        self.n_links = n_links
+        self.needed_bytes = needed_bytes
+        self.available_bytes = available_bytes
+        super().__init__(message)

@@ -136,7 +136,7 @@ def straightforward(snake: Snake, x, xdot):
     v = Ti @ xdot
     J = snake.cm_jacobians(q)  # computeJointJacobians + getFrameJacobian LOCAL per link
     fric_v = snake.friction_force_pin(q, v, J)
-    model, data = snake.model, snake.model.createData()
+    model, data = snake.model, pin.Data(snake.model)
     M = pin.crba(model, data, q)
     nle = pin.nonLinearEffects(model, data, q, v)
     pin.centerOfMass(model, data, q, v, np.zeros(model.nv))
@@ -162,7 +162,7 @@ def test_root_configuration_and_velocity(name, snakes, rng, random_state):
         assert q[0] == q[1] == 0.0  # the root at the origin
         assert (c, s) == (q[2], q[3])
         close(q[2:], ref["q"][2:], what="root_configuration (angles)")
-        M = pin.crba(snake.model, snake.model.createData(), q)
+        M = pin.crba(snake.model, pin.Data(snake.model), q)
         close(M, ref["M"], what="M at the root-at-origin q")
         kernels.root_velocity(xdot, M, c, s, geo, v)
         close(v, ref["v"], what="root_velocity = T^-1 xdot")
@@ -182,7 +182,7 @@ def test_root_configuration_and_velocity(name, snakes, rng, random_state):
 @pytest.mark.parametrize("name", NAMES)
 def test_link_kinematics_equal_pinocchio_frames(name, snakes, rng, random_state):
     snake, _ = snakes(name)
-    model, data = snake.model, snake.model.createData()
+    model, data = snake.model, pin.Data(snake.model)
     frames = snake.snake_model.cm_frame_ids
     for x, xdot in states(snake, name, rng, random_state):
         ref = straightforward(snake, x, xdot)

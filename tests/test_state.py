@@ -107,7 +107,7 @@ def test_pinocchio_center_of_mass_is_p_and_its_velocity_is_pdot(name, snakes, rn
     for _ in range(10):
         x, xdot = random_state(rng, snake.n_links)
         q, v = snake.to_pinocchio(x, xdot)
-        data = snake.model.createData()
+        data = pin.Data(snake.model)
         pin.centerOfMass(snake.model, data, q, v)
         np.testing.assert_allclose(data.com[0][:2], x[-2:], rtol=0, atol=1e-12)
         np.testing.assert_allclose(data.vcom[0][:2], xdot[-2:], rtol=0, atol=1e-12)
@@ -116,7 +116,7 @@ def test_pinocchio_center_of_mass_is_p_and_its_velocity_is_pdot(name, snakes, rn
 
 def test_pinocchio_cm_velocity_with_the_head_at_the_root(tapered_both_ways, rng, random_state):
     _, root = tapered_both_ways
-    data = root.model.createData()
+    data = pin.Data(root.model)
     for _ in range(10):
         x, xdot = random_state(rng, root.n_links)
         q, v = root.to_pinocchio(x, xdot)
@@ -131,7 +131,7 @@ def test_pinocchio_cm_velocity_with_the_head_at_the_root(tapered_both_ways, rng,
 def test_root_linear_velocity_is_in_the_local_frame(snakes, rng, random_state):
     """The root joint's world velocity (finite difference) is R(phi) v[:2], not v[:2]."""
     snake = snakes["tapered6"]
-    data = snake.model.createData()
+    data = pin.Data(snake.model)
     h = 1e-6
     gaps = []
     for _ in range(5):

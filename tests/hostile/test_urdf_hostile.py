@@ -16,6 +16,7 @@ import threading
 import numpy as np
 import pinocchio as pin
 import pytest
+from reference.closed_form import ReferenceSnake
 
 from snake_pin import (
     ChainError,
@@ -23,6 +24,8 @@ from snake_pin import (
     InertiaError,
     JointAxisError,
     JointTypeError,
+    ModelSizeError,
+    Snake,
     SnakeDesign,
     SnakePinError,
     URDFError,
@@ -543,14 +546,60 @@ def test_a_300_link_snake_loads_correctly():
     np.testing.assert_array_equal(sm.head_path, np.ones(n - 1))
 
 
+def test_a_snake_whose_pinocchio_data_does_not_fit_is_refused_before_allocating(monkeypatch):
+    """A Data costs O(nv^3) memory (Pinocchio 4.1); a Snake too long for the free memory
+    is a named ModelSizeError, and Pinocchio is never asked for the Data."""
+    import snake_pin.model as model_module
+
+    monkeypatch.setattr(model_module, "_available_memory", lambda: 2**20)  # 1 MiB free
+
+    def no_data(*args):
+        raise AssertionError("pin.Data was called")
+
+    monkeypatch.setattr(model_module.pin, "Data", no_data)
+    with pytest.raises(ModelSizeError) as info:
+        Snake.from_design(SnakeDesign(60, 0.1, 0.3, 1e-3))
+    err = info.value
+    assert isinstance(err, SnakePinError) and isinstance(err, MemoryError)
+    assert err.n_links == 60 and err.available_bytes == 2**20
+    assert err.needed_bytes == model_module.data_bytes(62)  # nv = N + 2
+    assert "60 links" in str(err) and "GiB" in str(err)
+
+
+def test_data_bytes_is_what_pinocchio_allocates():
+    """The estimate behind that refusal, against the resident memory a Data really adds."""
+    psutil = pytest.importorskip("psutil")
+    from snake_pin.model import data_bytes
+
+    sm = build_snake_model(urdf_string(SnakeDesign(150, 0.1, 0.3, 1e-3)), source="<n150>")
+    process = psutil.Process()
+    before = process.memory_info().rss
+    data = pin.Data(sm.model)
+    grown = process.memory_info().rss - before
+    assert data.M.shape == (152, 152)
+    # 4 nv^3 doubles = 112 MB at nv = 152; the rest of the Data is O(nv^2).
+    np.testing.assert_allclose(grown, data_bytes(sm.model.nv), rtol=0.25)
+
+
+def test_a_200_link_snake_builds_with_the_reference_dynamics():
+    """The whole Snake at N = 200 (its Data is 0.26 GB; the bench times it): M_x and h_x
+    of the long chain against the independent closed-form model."""
+    rng = np.random.default_rng(200)
+    n = 200
+    snake = Snake.from_design(SnakeDesign(n, 0.07, 0.3, 1e-4, c_t=1.0, c_n=10.0))
+    # x = [q (N - 1 joint angles) [rad], theta_N [rad], p_x, p_y [m]] and its rate
+    x = np.concatenate([rng.uniform(-0.3, 0.3, n - 1), [0.2, 0.5, -0.1]])
+    xdot = rng.uniform(-0.1, 0.1, n + 2)
+    reference = ReferenceSnake.uniform(n, 0.07, 0.3, 1e-4, c_t=1.0, c_n=10.0)
+    M_ref, h_ref = reference.mass_matrix(x), reference.bias(x, xdot)
+    np.testing.assert_allclose(snake.mass_matrix(x), M_ref, rtol=0, atol=1e-11 * abs(M_ref).max())
+    np.testing.assert_allclose(snake.bias(x, xdot), h_ref, rtol=0, atol=1e-11 * abs(h_ref).max())
+
+
 def test_parse_accepts_bytes_and_reports_the_chain():
     robot, chain = parse_urdf_text(_chain().encode("utf-8"))
     assert robot.tag == "robot" and chain.joints == ("j1", "j2")
     np.testing.assert_allclose(chain.limits, [[-3.0, 3.0], [-3.0, 3.0]])
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(pytest.main([__file__, "-q"]))
 
 
 def test_recorded_limits_match_pinocchio_and_the_state_conversion(tmp_path):
@@ -575,3 +624,7 @@ def test_recorded_limits_match_pinocchio_and_the_state_conversion(tmp_path):
             x[i] = q_paper
             q_pin, _ = snake.to_pinocchio(x)
             assert min(abs(q_pin[idx] - b) for b in pin_limits) < 1e-12, (i, q_pin[idx])
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(pytest.main([__file__, "-q"]))
