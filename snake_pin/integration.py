@@ -83,6 +83,14 @@ DEFAULT_RHS_PER_SECOND = 20_000
 DEFAULT_MIN_RHS = 1_000_000
 _STALL_STEP = 1e-12  # relative step below which a step counts as stalled
 _STALL_STEPS = 1000  # stalled steps in a row before simulate gives up
+# The pace check: once a run has spent this fraction of its evaluation budget, it stops
+# if, at its pace so far, finishing would take more than this many times the budget
+# (e.g. a constant 1e5 N m torque spins the joints at ~1e6 rad/s: 1.2e7 evaluations per
+# simulated second, 600 times the default budget's pace, the paper run's ~145 per second).
+# (never before _PACE_MIN_CALLS evaluations: a solver's first steps are tiny by design).
+_PACE_CHECK_FRACTION = 0.1
+_PACE_MIN_CALLS = 10_000
+_PACE_FACTOR = 10.0
 
 
 class ReusedJacobian:
@@ -145,7 +153,9 @@ def integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac, *, ju
     step's dense output as solve_ivp locates a terminal event. After each accepted step,
     ``jump(t, x, xdot, z)`` may return a new controller state (a discrete switch, e.g. of
     the active way-point): the solver then restarts from there. The work is bounded: more
-    than ``max_rhs`` evaluations or ``max_wall_time`` seconds raise RunBudgetError, and
+    than ``max_rhs`` evaluations (or, once a tenth of them is spent, a pace that would need
+    more than ten times as many by ``t_final``) or ``max_wall_time`` seconds raise
+    RunBudgetError, and
     a solver whose steps stay below ``_STALL_STEP`` x max(1, t) for ``_STALL_STEPS`` steps
     in a row raises SimulationError (stalled).
     """
@@ -202,12 +212,8 @@ def integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac, *, ju
                 "and the tolerances)",
                 t=float(t),
             )
-        if max_rhs is not None and rhs.n_calls > max_rhs:
-            raise RunBudgetError(
-                f"run budget exceeded: more than {max_rhs} right-hand-side evaluations by "
-                f"t = {t:.6g} s",
-                t=float(t),
-            )
+        if max_rhs is not None:
+            _check_budget(rhs.n_calls, max_rhs, t, t_final)
         if max_wall_time is not None and time.perf_counter() - clock > max_wall_time:
             raise RunBudgetError(
                 f"wall-time budget of {max_wall_time:g} s exceeded at t = {t:.6g} s", t=float(t)
@@ -220,6 +226,29 @@ def integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac, *, ju
                     jac.J = None  # the loop changed: a fresh Jacobian
                 solver = start(t, y_new)
     return np.concatenate(ts), np.hstack(ys).T
+
+
+def _check_budget(n_calls: int, max_rhs: int, t: float, t_final: float) -> None:
+    """Raise RunBudgetError if the run is over its evaluation budget, or on pace for more
+    than ``_PACE_FACTOR`` times it (checked once it has spent ``_PACE_CHECK_FRACTION`` of
+    it and at least ``_PACE_MIN_CALLS`` evaluations)."""
+    if n_calls > max_rhs:
+        raise RunBudgetError(
+            f"run budget exceeded: more than {max_rhs} right-hand-side evaluations by "
+            f"t = {t:.6g} s",
+            t=float(t),
+        )
+    if n_calls >= max(_PACE_MIN_CALLS, _PACE_CHECK_FRACTION * max_rhs) and 0.0 < t < t_final:
+        projected = n_calls * (t_final / t)
+        if projected > _PACE_FACTOR * max_rhs:
+            raise RunBudgetError(
+                f"run budget would be exceeded: {n_calls} right-hand-side evaluations by "
+                f"t = {t:.6g} s ({n_calls / t:.3g} per simulated second), on pace for about "
+                f"{projected:.2g} by t_final = {t_final:g} s, more than {_PACE_FACTOR:g} x the "
+                f"budget of {max_rhs} (a stiff or fast-spinning closed loop: check the torques "
+                "and the gains, or raise max_rhs)",
+                t=float(t),
+            )
 
 
 def _diverged(solver) -> SimulationError:

@@ -237,7 +237,8 @@ def simulate(
             None: the solver's own numerical Jacobian.
         progress: Show a progress bar (tqdm) on stderr.
         record_signals: Record ``controller.signals_batch`` at the sample times.
-        max_rhs: Evaluation budget (RunBudgetError beyond it); default
+        max_rhs: Evaluation budget (RunBudgetError beyond it, or as soon as a run that has
+            spent a tenth of it is on pace to need ten times it by t_final); default
             max(DEFAULT_MIN_RHS, DEFAULT_RHS_PER_SECOND x t_final).
         max_wall_time: Wall-time budget of the integration [s] (RunBudgetError beyond it);
             default none.

@@ -69,17 +69,17 @@ def model_for(spec: RunSpec) -> Snake:
 
 
 class _Counted:
-    """Wraps a controller, counting control() calls and enforcing a budget of them."""
+    """Wraps a controller, counting its control() calls (the run's evaluations, also when
+    it fails); ``simulate``'s own ``max_rhs`` enforces the budget."""
 
-    def __init__(self, controller, max_rhs: int | None):
-        self.max_rhs = max_rhs
+    def __init__(self, controller=None):
         self.count = 0
         self.wrapped = False
         if controller is not None:
             self.wrap(controller)
 
     def wrap(self, controller) -> _Counted:
-        """Count (and budget) the calls to ``controller``; returns self."""
+        """Count the calls to ``controller``; returns self."""
         self._c = controller
         self.n_links = controller.n_links
         self.state_names = controller.state_names
@@ -91,12 +91,6 @@ class _Counted:
 
     def control(self, t, x, xdot, z):
         self.count += 1
-        if self.max_rhs is not None and self.count > self.max_rhs:
-            raise RunBudgetError(
-                f"run budget exceeded: more than {self.max_rhs} right-hand-side evaluations "
-                f"by t = {t:.6g} s",
-                t=float(t),
-            )
         return self._c.control(t, x, xdot, z)
 
     def signals_batch(self, t, x, xdot, z):
@@ -142,7 +136,8 @@ def simulate_spec(spec: RunSpec, snake: Snake, counted: _Counted, model: Snake |
     """Build the controller of ``spec`` and simulate it on the plant ``snake``: the trajectory.
 
     The one place where a spec becomes a controller and a ``snake_pin.simulate``
-    call; ``counted`` wraps the controller to count (and budget) its evaluations.
+    call; ``counted`` wraps the controller to count its evaluations, and ``simulate``
+    enforces the spec's ``max_rhs`` (its default budget when None).
     The controller is built on ``model`` (default :func:`model_for`), the plant is
     ``snake`` (normally :func:`snake_for`).
 
@@ -170,6 +165,7 @@ def simulate_spec(spec: RunSpec, snake: Snake, counted: _Counted, model: Snake |
         method=spec.method,
         rtol=spec.rtol,
         atol=spec.atol,
+        max_rhs=spec.max_rhs,
     )
 
 
@@ -181,7 +177,7 @@ def trajectory_for(spec: RunSpec | Mapping):
         ExperimentError: ``spec`` is not a valid spec.
     """
     spec = as_spec(spec)
-    return simulate_spec(spec, snake_for(spec), _Counted(None, spec.max_rhs))
+    return simulate_spec(spec, snake_for(spec), _Counted())
 
 
 def run_one(spec: RunSpec | Mapping) -> dict:
@@ -210,7 +206,7 @@ def run_one(spec: RunSpec | Mapping) -> dict:
     start = time.perf_counter()
     status, error, t_stop = "ok", None, None
     outcomes = dict.fromkeys(OUTCOME_COLUMNS)
-    counted = _Counted(None, spec.max_rhs)
+    counted = _Counted()
     try:
         snake = snake_for(spec)
         traj = simulate_spec(spec, snake, counted)

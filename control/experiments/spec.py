@@ -138,8 +138,9 @@ class RunSpec:
         settle_time: Time after which "ultimate" outcomes are measured [s]
             (0 <= settle_time <= t_final); None means t_final / 2.
         path_tolerance: |cross-track error| that counts as on the path [m] (> 0).
-        max_rhs: Budget of right-hand-side evaluations (None: unlimited); a run
-            exceeding it stops with :class:`RunBudgetError` (status "error").
+        max_rhs: Budget of right-hand-side evaluations (None: ``simulate``'s default,
+            max(1e6, 2e4 per simulated second)); a run exceeding it, or on pace to need
+            ten times it, stops with :class:`RunBudgetError` (status "error").
         environment: The plant's environment: "viscous" (default: the design's
             c_t, c_n, the paper's (10)-(11)), "coulomb" or "water"
             (see :mod:`snake_control.experiments.plant`).
