@@ -22,6 +22,7 @@ from typing import NoReturn
 from ..designs import ERD_PREFIX, SHIPPED_DESIGNS, erd_urdf_path, get_design
 from ..dynamics import Snake
 from ..errors import CLIError, FrictionError, SnakePinError
+from ..integration import MIN_RTOL
 
 __all__ = [
     "PROG",
@@ -39,6 +40,7 @@ __all__ = [
     "number",
     "positive",
     "nonnegative",
+    "relative_tolerance",
     "count",
     "n_links",
     "design_name",
@@ -133,6 +135,16 @@ def positive(text: str) -> float:
     value = number(text)
     if not (value > 0):
         raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return value
+
+
+def relative_tolerance(text: str) -> float:
+    """A finite number >= MIN_RTOL (1e-13: double precision cannot meet less)."""
+    value = positive(text)
+    if not (value >= MIN_RTOL):
+        raise argparse.ArgumentTypeError(
+            f"must be >= {MIN_RTOL:g} (double precision), got {text!r}"
+        )
     return value
 
 
@@ -380,11 +392,49 @@ def _os_message(exc: OSError) -> str:
     return str(exc)
 
 
+_interrupted: list[bool] = []
+
+
+def _on_sigint(signum, frame):
+    _interrupted.append(True)
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _noting_sigint():
+    """Within the block, Ctrl-C raises KeyboardInterrupt as usual and is also noted.
+
+    A KeyboardInterrupt can be swallowed where Python cannot propagate it: numba compiles
+    through ctypes callbacks ("Exception ignored on calling ctypes callback"), and the
+    half-done compilation then fails later with an unrelated error. Noting the signal
+    lets :func:`run_command` report that error as the interruption it is (exit 130).
+    """
+    del _interrupted[:]
+    try:
+        previous = signal.signal(signal.SIGINT, _on_sigint)
+    except ValueError:  # not the main thread: signals are not ours to handle
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _report_interrupt() -> int:
+    print(f"{PROG}: interrupted", file=sys.stderr)
+    return 130
+
+
 def run_command(func, args) -> int:
-    """Run ``func(args)``; turn every failure into one stderr line and an exit status."""
+    """Run ``func(args)``; turn every failure into one stderr line and an exit status.
+
+    After a Ctrl-C, any failure (even one the interrupted code raised later) exits 130.
+    """
     del _received[:]
     try:
-        return func(args)
+        with _noting_sigint():
+            return func(args)
     except SystemExit as exc:  # usage_error() after parsing (already printed)
         return exc.code if isinstance(exc.code, int) else 2
     except KeyboardInterrupt:
@@ -392,18 +442,21 @@ def run_command(func, args) -> int:
             name = signal.Signals(_received[-1]).name
             print(f"{PROG}: terminated by {name}", file=sys.stderr)
             return 128 + _received[-1]
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:  # e.g. 'snake-pin urdf --design paper | head'
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return 1
-    except (SnakePinError, OSError, ValueError, MemoryError) as exc:
+        return _report_interrupt()
+    except Exception as exc:
+        if _interrupted:
+            return _report_interrupt()
+        if isinstance(exc, BrokenPipeError):  # e.g. 'snake-pin urdf --design paper | head'
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+            return 1
         if isinstance(exc, OSError):
             message = _os_message(exc)
+        elif isinstance(exc, SnakePinError | ValueError):
+            message = str(exc)
         elif isinstance(exc, MemoryError):
             message = "out of memory"
         else:
-            message = str(exc)
+            raise  # a bug: its traceback
         print(f"{PROG}: error: {one_line(message)}", file=sys.stderr)
         return 1

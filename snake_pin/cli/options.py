@@ -22,7 +22,7 @@ from snake_control.paths import Waypoints, parse_path
 
 from ..errors import PathError
 from ..simulation import DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, SOLVERS
-from .common import nonnegative, number, pair, positive
+from .common import nonnegative, number, pair, positive, relative_tolerance
 
 __all__ = [
     "Option",
@@ -167,7 +167,8 @@ RUN_OPTIONS: tuple[Option, ...] = (
 SOLVER_OPTIONS: tuple[Option, ...] = (
     Option("--method", "method", None, DEFAULT_METHOD, "", "solve_ivp method", _SOLVER,
            choices=SOLVERS),
-    Option("--rtol", "rtol", positive, DEFAULT_RTOL, "", "relative tolerance", _SOLVER, "R"),
+    Option("--rtol", "rtol", relative_tolerance, DEFAULT_RTOL, "", "relative tolerance",
+           _SOLVER, "R"),
     Option("--atol", "atol", positive, DEFAULT_ATOL, "", "absolute tolerance", _SOLVER, "A"),
 )  # fmt: skip
 

@@ -32,6 +32,7 @@ CASES = {
     "t_final_1e308": (SIM + ["--t-final", "1e308"], 2, ("--t-final", "samples")),
     "t_final_nan": (SIM + ["--t-final", "nan"], 2, ("--t-final",)),
     "dt_sample_tiny": (SIM + ["--dt-sample", "1e-300"], 2, ("--dt-sample", "samples")),
+    "rtol_1e-300": (SIM + ["--rtol", "1e-300"], 2, ("--rtol", ">= 1e-13")),
     "show_speed_1e-9": (["show", "{files}/paper.npz", "--speed", "1e-9"], 2, ("--speed", "frames")),
     "show_speed_nan": (["show", "{files}/paper.npz", "--speed", "nan"], 2, ("--speed",)),
     "show_fps_1e6": (["show", "{files}/paper.npz", "--fps", "1000000"], 2, ("--fps", "frames")),
@@ -126,3 +127,27 @@ def test_hostile_input_fails_at_once_with_one_line(results, name):
     assert proc.stdout == "", report
     assert seconds < 30, report  # start-up only: no work was done
     assert list(out.iterdir()) == [], report  # nothing written
+
+
+# Runs that start and cannot finish (they used to hang at t = 0): the solver's stall is
+# detected. Each prints its "simulating ..." line, then ONE error line; no file is written.
+STALLS = {
+    "alpha_1e300": SIM + ["--alpha", "1e300"],
+    "atol_1e-300": SIM + ["--atol", "1e-300", "--rtol", "1e-13"],
+}
+
+
+@pytest.mark.parametrize("name", sorted(STALLS))
+def test_a_run_that_cannot_advance_stops_with_one_line(name, tmp_path):
+    argv = [str(a).format(out=tmp_path, files=tmp_path) for a in STALLS[name]]
+    proc, seconds = _run(argv, tmp_path)
+    report = f"{name}: exit {proc.returncode} in {seconds:.1f} s\n{proc.stdout}\n{proc.stderr}"
+    assert proc.returncode == 1, report
+    assert "Traceback" not in proc.stderr, report
+    lines = proc.stderr.strip().splitlines()
+    assert lines[0].startswith("simulating <design paper_snake> (4 links) for 400 s"), report
+    assert len(lines) == 2 and lines[1].startswith(
+        "snake-pin: error: solver LSODA stalled at t = 0 s"
+    )
+    # --out is made before the run (to fail before a long run, not after it); it stays empty
+    assert proc.stdout == "" and list(tmp_path.rglob("*")) == [tmp_path / "never"], report
