@@ -405,19 +405,31 @@ def _noting_sigint():
     """Within the block, Ctrl-C raises KeyboardInterrupt as usual and is also noted.
 
     A KeyboardInterrupt can be swallowed where Python cannot propagate it: numba compiles
-    through ctypes callbacks ("Exception ignored on calling ctypes callback"), and the
-    half-done compilation then fails later with an unrelated error. Noting the signal
-    lets :func:`run_command` report that error as the interruption it is (exit 130).
+    through ctypes callbacks, which report it as "Exception ignored on calling ctypes
+    callback" (through ``sys.unraisablehook``) and go on; the half-done compilation may
+    then fail later with an unrelated error, or the command may even finish. Noting the
+    signal lets :func:`run_command` exit 130 in every case; the hook keeps such reports
+    (and any that follow the interruption) off the terminal.
     """
     del _interrupted[:]
+    previous_hook = sys.unraisablehook
+
+    def hook(unraisable):
+        if _interrupted or issubclass(unraisable.exc_type, KeyboardInterrupt):
+            _interrupted.append(True)
+            return
+        previous_hook(unraisable)
+
     try:
         previous = signal.signal(signal.SIGINT, _on_sigint)
     except ValueError:  # not the main thread: signals are not ours to handle
         yield
         return
+    sys.unraisablehook = hook
     try:
         yield
     finally:
+        sys.unraisablehook = previous_hook
         signal.signal(signal.SIGINT, previous)
 
 
@@ -429,12 +441,14 @@ def _report_interrupt() -> int:
 def run_command(func, args) -> int:
     """Run ``func(args)``; turn every failure into one stderr line and an exit status.
 
-    After a Ctrl-C, any failure (even one the interrupted code raised later) exits 130.
+    After a Ctrl-C the exit status is 130, even if the interrupted code swallowed the
+    KeyboardInterrupt and then failed with another error, or finished.
     """
     del _received[:]
     try:
         with _noting_sigint():
-            return func(args)
+            status = func(args)
+        return _report_interrupt() if _interrupted else status
     except SystemExit as exc:  # usage_error() after parsing (already printed)
         return exc.code if isinstance(exc.code, int) else 2
     except KeyboardInterrupt:

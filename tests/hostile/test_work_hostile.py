@@ -12,6 +12,8 @@ from __future__ import annotations
 import math
 import os
 import signal
+import sys
+import types
 
 import numpy as np
 import pytest
@@ -160,6 +162,41 @@ def test_a_failure_after_a_swallowed_ctrl_c_exits_130(capsys):
     assert run_command(compile_interrupted, None) == 130
     err = capsys.readouterr().err
     assert err.strip() == "snake-pin: interrupted"
+
+
+def test_a_command_that_finishes_after_a_swallowed_ctrl_c_exits_130(capsys):
+    """The swallowed interrupt as a ctypes callback reports it (sys.unraisablehook): the
+    report stays off the terminal, and the command's Ctrl-C still exits 130."""
+
+    def callback():
+        raise KeyboardInterrupt
+
+    def finishes(args):
+        sys.unraisablehook(_unraisable(KeyboardInterrupt(), callback))
+        return 0
+
+    assert run_command(finishes, None) == 130
+    assert capsys.readouterr().err.strip() == "snake-pin: interrupted"
+    assert run_command(lambda args: 0, None) == 0  # the next command starts afresh
+
+
+def test_other_unraisable_reports_go_to_the_previous_hook(monkeypatch):
+    seen = []
+    monkeypatch.setattr(sys, "unraisablehook", seen.append)
+
+    def finishes(args):
+        sys.unraisablehook(_unraisable(ValueError("a real problem"), finishes))
+        return 0
+
+    assert run_command(finishes, None) == 0
+    assert [str(u.exc_value) for u in seen] == ["a real problem"]
+    assert sys.unraisablehook == seen.append  # restored
+
+
+def _unraisable(exc, obj):
+    return types.SimpleNamespace(
+        exc_type=type(exc), exc_value=exc, exc_traceback=None, err_msg=None, object=obj
+    )
 
 
 def test_the_same_failure_without_ctrl_c_is_a_bug_with_its_traceback():
