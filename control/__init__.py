@@ -8,17 +8,24 @@ Import name ``snake_control`` (the folder ``control/`` of the repository, mapped
 """
 
 from .gaits import LateralUndulation
-from .guidance import LOSGuidance
+from .guidance import IntegralLOS, LOSGuidance
 from .heading import HeadingController, compensator_acceleration, head_error_perturbation
 from .joint_tracking import JointTracking
 from .path_following import PathFollowingController
+from .paths import Circle, Line, Spline, Waypoints, parse_path
 
 __all__ = [
+    "Circle",
     "HeadingController",
+    "IntegralLOS",
+    "Line",
     "JointTracking",
     "LOSGuidance",
     "LateralUndulation",
     "PathFollowingController",
+    "Spline",
+    "Waypoints",
     "compensator_acceleration",
     "head_error_perturbation",
+    "parse_path",
 ]

@@ -53,7 +53,7 @@ class LOSGuidance:
     point: tuple[float, float] = (0.0, 0.0)  # [m]
     direction: tuple[float, float] = (1.0, 0.0)
     path: Path = _DEFAULT_PATH
-    sigma: float = field(default=0.0, init=False)  # [-] 0: plain LOS
+    sigma: float = field(default=0.0, init=False)  # [m/s] 0: plain LOS
 
     def __post_init__(self) -> None:
         try:
@@ -105,7 +105,7 @@ class LOSGuidance:
 
         Args:
             p, p_dot, p_ddot: CM position [m], velocity [m/s], acceleration [m/s^2], WORLD.
-            y_int: The ILOS integral state [m] (ignored by plain LOS).
+            y_int: The ILOS integral state [s] (ignored by plain LOS).
             segment: The active segment of a way-point path.
         """
         theta, dtheta, dd0, gx, gy, _, _ = self.terms(p, p_dot, y_int, segment)
@@ -136,11 +136,13 @@ class IntegralLOS(LOSGuidance):
 
     Attributes:
         look_ahead: Delta [m] (> 0).
-        integral_gain: sigma [-] (>= 0; 0 is plain LOS).
+        integral_gain: sigma [m/s] (>= 0; 0 is plain LOS): sigma y_int is a
+            cross-track offset [m], y_int' = Delta e / (...) is dimensionless, so y_int is
+            in [s].
         path, point, direction: As :class:`LOSGuidance`.
     """
 
-    integral_gain: float = 1.0  # [-]
+    integral_gain: float = 1.0  # [m/s]
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -39,7 +39,7 @@ class PathFollowingController:
     """Gait + joint tracking + dynamic heading compensator + (integral) LOS guidance on a path.
 
     Follows the :class:`snake_pin.Controller` protocol; its state is
-    z = [phi_o [rad], phi_o_dot [rad/s]], then ``y_int`` [m] with integral LOS, then the
+    z = [phi_o [rad], phi_o_dot [rad/s]], then ``y_int`` [s] with integral LOS, then the
     active ``segment`` with a way-point path (switched by :meth:`jump`). It computes its
     torques from its own model of the robot, which :func:`snake_pin.simulate` never
     replaces by the plant: give it the plant itself for the nominal case, or any other

@@ -203,7 +203,8 @@ def los_reference(path_params, path_points, p, p_dot, y_int, segment, look_ahead
 
     Returns:
         theta_ref [rad], theta_ref' [rad/s], dd0 [rad/s^2], g_x, g_y [rad/m] with
-        theta_ref'' = dd0 + g . p_ddot, y_int' [m/s], and e [m].
+        theta_ref'' = dd0 + g . p_ddot, y_int' [-] (y_int is in [s], sigma in [m/s]),
+        and e [m].
     """
     e, gamma, kappa, dkappa = path_frame(path_params, path_points, p[0], p[1], segment)
     gex, gey, ggx, ggy, hexx, hexy, heyy, hgxx, hgxy, hgyy = frame_derivatives(

@@ -123,7 +123,8 @@ class RunSpec:
             ``waypoints:X,Y;X,Y;...``, ``spline:...``; :func:`snake_control.paths.parse_path`);
             default the x-axis.
         guidance: "los" (26) or "ilos" (integral LOS).
-        sigma: The ILOS integral gain (>= 0; default 1.0); not part of a "los" run (None).
+        sigma: The ILOS integral gain [m/s] (>= 0; default 1.0); not part of a "los" run
+            (None).
         accept_radius: Way-point circle of acceptance [m] (> 0; default 0.5); not part of a
             run on another path (None), likewise ``loop``.
         loop: Start the way-points again after the last one.
@@ -187,7 +188,7 @@ class RunSpec:
     look_ahead: float = scenario.LOOK_AHEAD  # [m]
     path: str = "line:0,0,1,0"
     guidance: str = "los"
-    sigma: float | None = None  # [-]
+    sigma: float | None = None  # [m/s]
     accept_radius: float | None = None  # [m]
     loop: bool | None = None
     theta_n0: float = scenario.THETA_N0  # [rad]

@@ -97,7 +97,7 @@ _GAIT = "gait (23): q_ref_i = alpha sin(omega t + (i-1) delta) + phi_o"
 _GAINS = "gains and guidance"
 _RUN = "initial state (straight snake at rest) and run"
 _SOLVER = "solver (scipy)"
-ILOS_SIGMA = IntegralLOS.integral_gain  # [-] --sigma when not given (the class default)
+ILOS_SIGMA = IntegralLOS.integral_gain  # [m/s] --sigma when not given (the class default)
 ACCEPT_RADIUS = Waypoints.accept_radius  # [m] --accept-radius when not given (likewise)
 
 #: Gait (23), joint tracking (24), heading (29)/(32) and LOS guidance (26).
@@ -141,7 +141,7 @@ GUIDANCE_OPTIONS: tuple[Option, ...] = (
     Option("--guidance", "guidance", None, "los", "",
            "LOS, or integral LOS (theta_ref = gamma_p - atan((e + sigma y_int) / Delta))",
            _PATH, choices=("los", "ilos")),
-    Option("--sigma", "sigma", nonnegative, None, "", "ILOS integral gain sigma (>= 0)",
+    Option("--sigma", "sigma", nonnegative, None, "m/s", "ILOS integral gain sigma (>= 0)",
            _PATH, "SIGMA", shown=f"{ILOS_SIGMA:g}, with --guidance ilos only"),
     Option("--accept-radius", "accept_radius", positive, None, "m",
            "way-points: radius of the circle of acceptance", _PATH, "M",

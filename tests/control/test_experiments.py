@@ -309,7 +309,7 @@ def test_failing_runs_are_recorded_and_do_not_stop_the_others():
     assert rows[0]["diverged"] is True and "diverged at t" in rows[0]["error"]
     assert 0 < rows[0]["t_stop_s"] < T_SHORT
     # simulate checks the budget at accepted steps: the count stops within a step of it
-    assert "RunBudgetError" in rows[2]["error"] and 300 < rows[2]["n_rhs"] <= 330
+    assert "RunBudgetError" in rows[2]["error"] and 300 < rows[2]["n_rhs"] <= 300 + 15 + 5
     assert all(rows[i][c] is None for i in (0, 2) for c in OUTCOME_COLUMNS)
     assert _strip([rows[1]]) == _strip([run_one(ok)])
     # also from worker processes
@@ -498,7 +498,9 @@ def test_run_budget_and_divergence_are_rows_not_exceptions():
         )
     )
     assert [r["status"] for r in rows] == ["error", "diverged"]
-    assert rows[0]["n_rhs"] == 6 and rows[1]["diverged"] is True
+    # the budget is checked at accepted steps: past it by at most one step, which may
+    # include a fresh finite-difference Jacobian (14 columns + 1 for y = [x, xdot, z])
+    assert 5 < rows[0]["n_rhs"] <= 5 + 15 + 5 and rows[1]["diverged"] is True
 
 
 # --------------------------------------------------------------------------- files

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import subprocess
 import sys
 import threading
 
@@ -566,19 +567,31 @@ def test_a_snake_whose_pinocchio_data_does_not_fit_is_refused_before_allocating(
     assert "60 links" in str(err) and "GiB" in str(err)
 
 
-def test_data_bytes_is_what_pinocchio_allocates():
-    """The estimate behind that refusal, against the resident memory a Data really adds."""
-    psutil = pytest.importorskip("psutil")
-    from snake_pin.model import data_bytes
+_MEASURE_DATA = """
+import sys, psutil, pinocchio as pin
+from snake_pin.design import SnakeDesign
+from snake_pin.model import build_snake_model, data_bytes
+from snake_pin.urdf import urdf_string
+sm = build_snake_model(urdf_string(SnakeDesign(150, 0.1, 0.3, 1e-3)), source="<n150>")
+process = psutil.Process()
+before = process.memory_info().rss
+data = pin.Data(sm.model)
+print(process.memory_info().rss - before, data_bytes(sm.model.nv), data.M.shape[0])
+"""
 
-    sm = build_snake_model(urdf_string(SnakeDesign(150, 0.1, 0.3, 1e-3)), source="<n150>")
-    process = psutil.Process()
-    before = process.memory_info().rss
-    data = pin.Data(sm.model)
-    grown = process.memory_info().rss - before
-    assert data.M.shape == (152, 152)
+
+def test_data_bytes_is_what_pinocchio_allocates():
+    """The estimate behind that refusal, against the resident memory a Data really adds
+    (in a fresh process: in this one, freed memory would be reused)."""
+    pytest.importorskip("psutil")
+    out = subprocess.run(
+        [sys.executable, "-c", _MEASURE_DATA], capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0, out.stderr
+    grown, estimate, nv = (int(v) for v in out.stdout.split())
+    assert nv == 152
     # 4 nv^3 doubles = 112 MB at nv = 152; the rest of the Data is O(nv^2).
-    np.testing.assert_allclose(grown, data_bytes(sm.model.nv), rtol=0.25)
+    np.testing.assert_allclose(grown, estimate, rtol=0.25)
 
 
 def test_a_200_link_snake_builds_with_the_reference_dynamics():
