@@ -744,9 +744,10 @@ def loading(n_values) -> list[dict]:
     """Wall time to check and load a generated URDF of N links (``build_snake_model``),
     to build the whole Snake (``Snake.from_design``, URDF generation included), and,
     as the yardstick, Pinocchio's bare ``pin.Data(model)`` for the same model: its four
-    nv^3 tensors dominate a long Snake (see ``snake_pin.model.data_bytes``). A row is
+    nv^3 tensors dominate a long Snake (see ``snake_pin.pin_data.data_bytes``). A row is
     skipped (None) when the Data would not fit in the free memory."""
-    from snake_pin.model import _available_memory, build_snake_model, data_bytes
+    from snake_pin.model import build_snake_model
+    from snake_pin.pin_data import available_memory, data_bytes
     from snake_pin.urdf import urdf_string
 
     rows = []
@@ -759,7 +760,7 @@ def loading(n_values) -> list[dict]:
         assert sm.n_links == n
         row = {"N": n, "build_snake_model_s": built, "data_s": None, "snake_s": None}
         row["data_gib"] = data_bytes(sm.model.nv) / 2**30
-        free = _available_memory()
+        free = available_memory()
         if free is not None and 2 * data_bytes(sm.model.nv) > free:
             rows.append(row)
             continue

@@ -36,7 +36,8 @@ from .environments import Environment, EnvironmentTables, ViscousGround
 from .environments.forces import VISCOUS
 from .errors import ForceModelError, FrictionError, StateError
 from .linearization import PartialLinearization
-from .model import SnakeModel, build_snake_model, make_data
+from .model import SnakeModel, build_snake_model
+from .pin_data import make_data
 from .state import StateLayout, StateMap, check_vector, kernel_geometry
 from .urdf import parse_urdf_xml, read_friction, read_urdf_text, urdf_string
 

@@ -64,7 +64,7 @@ import numpy as np
 import pinocchio as pin
 
 from .design import MAX_LINK_INERTIA, MAX_LINK_LENGTH, MAX_LINK_MASS, MAX_LINKS
-from .errors import ChainError, InertiaError, ModelSizeError, URDFError
+from .errors import ChainError, InertiaError, URDFError
 from .urdf import MAX_URDF_BYTES, read_urdf_text
 from .urdf_chain import AXIS_TOL, MAX_OFFSET, MAX_URDF_LINKS, parse_urdf_text, wrap_in_plane
 
@@ -73,8 +73,6 @@ _TANGENT_TOL = 1e-9  # [m] shortest in-plane offset that defines a link directio
 __all__ = [
     "SnakeModel",
     "build_snake_model",
-    "make_data",
-    "data_bytes",
     "parse_urdf_text",
     "read_urdf_text",
     "MAX_LINKS",
@@ -141,69 +139,6 @@ class SnakeModel:
     def n_joints(self) -> int:
         """Number of joints N - 1."""
         return len(self.joint_names)
-
-
-def data_bytes(nv: int) -> int:
-    """Estimated size of a ``pin.Data`` for a model of ``nv`` velocity dofs [bytes].
-
-    Pinocchio 4.1's Data always allocates four nv x nv x nv tensors (the second-order
-    RNEA derivatives) and a 6 x nv x nv one (kinematic Hessians), whether or not they
-    are used (upstream: stack-of-tasks/pinocchio#2949). They dominate for long snakes:
-    0.26 GB at N = 200, 4.1 GB at N = 500, 32 GB at N = 1000.
-    """
-    return 8 * (4 * nv**3 + 6 * nv**2 + 64 * nv**2)
-
-
-def _available_memory() -> int | None:
-    """MemAvailable of /proc/meminfo [bytes], or None where there is none (not Linux)."""
-    try:
-        with open("/proc/meminfo", encoding="ascii") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        return None
-    return None
-
-
-def make_data(model: pin.Model, n_links: int | None = None) -> pin.Data:
-    """A ``pin.Data`` for ``model``, checked against the free memory first.
-
-    Built with ``pin.Data(model)``, not ``model.createData()``: the latter returns the
-    Data by value and the Python binding copies it, which doubles its memory and costs
-    ten times the time for long snakes (measured at N = 400: 8.8 s and 4.2 GB against
-    0.67 s and 2.1 GB). See :func:`data_bytes` for why a Data costs O(nv^3).
-
-    Args:
-        model: The Pinocchio model.
-        n_links: Number of links N, for the error message (default nv - 2).
-
-    Raises:
-        ModelSizeError: if the Data needs more memory than is available, before any
-            is allocated (or if the allocation fails anyway).
-    """
-    n = model.nv - 2 if n_links is None else n_links
-    needed = data_bytes(model.nv)
-    available = _available_memory()
-    if available is not None and needed > available:
-        raise ModelSizeError(
-            f"a snake of {n} links needs about {needed / 2**30:.1f} GiB for Pinocchio's "
-            f"Data (four nv^3 tensors of second-order derivatives, nv = {model.nv}), "
-            f"but only {available / 2**30:.1f} GiB is available",
-            n_links=n,
-            needed_bytes=needed,
-            available_bytes=available,
-        )
-    try:
-        return pin.Data(model)
-    except MemoryError as exc:
-        raise ModelSizeError(
-            f"Pinocchio could not allocate the Data of a snake of {n} links "
-            f"(about {needed / 2**30:.1f} GiB)",
-            n_links=n,
-            needed_bytes=needed,
-            available_bytes=available,
-        ) from exc
 
 
 def _wrap_angle(a: float) -> float:
@@ -381,7 +316,7 @@ def build_snake_model(text: str | bytes, source: str = "<string>", head: str = "
     n = len(chain_ids)
 
     # One kinematics pass along the chain, without a pin.Data: a Data costs O(N^3)
-    # memory (see data_bytes), and checking a URDF should not.
+    # memory (see snake_pin.pin_data), and checking a URDF should not.
     placements, axes_world = _neutral_kinematics(model, chain_ids)
     normal_world = np.array([0.0, 0.0, 1.0])
 

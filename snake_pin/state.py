@@ -135,7 +135,7 @@ def kernel_geometry(snake_model: SnakeModel, data: pin.Data) -> np.ndarray:
     absolute link angle theta_i (see :mod:`snake_pin.model`), and every joint is fixed in
     both links it joins; so the joint k (between links k and k + 1) has constant
     in-plane coordinates a_k in the CM frame of link k and b_k in that of link k + 1.
-    ``data`` is scratch space (a Data costs O(N^3) memory: see :func:`snake_pin.model.make_data`).
+    ``data`` is scratch space (a Data costs O(N^3) memory: see :mod:`snake_pin.pin_data`).
     """
     model = snake_model.model
     pin.forwardKinematics(model, data, pin.neutral(model))

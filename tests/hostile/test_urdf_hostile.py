@@ -550,27 +550,28 @@ def test_a_300_link_snake_loads_correctly():
 def test_a_snake_whose_pinocchio_data_does_not_fit_is_refused_before_allocating(monkeypatch):
     """A Data costs O(nv^3) memory (Pinocchio 4.1); a Snake too long for the free memory
     is a named ModelSizeError, and Pinocchio is never asked for the Data."""
-    import snake_pin.model as model_module
+    import snake_pin.pin_data as pin_data
 
-    monkeypatch.setattr(model_module, "_available_memory", lambda: 2**20)  # 1 MiB free
+    monkeypatch.setattr(pin_data, "available_memory", lambda: 2**20)  # 1 MiB free
 
     def no_data(*args):
         raise AssertionError("pin.Data was called")
 
-    monkeypatch.setattr(model_module.pin, "Data", no_data)
+    monkeypatch.setattr(pin_data.pin, "Data", no_data)
     with pytest.raises(ModelSizeError) as info:
         Snake.from_design(SnakeDesign(60, 0.1, 0.3, 1e-3))
     err = info.value
     assert isinstance(err, SnakePinError) and isinstance(err, MemoryError)
     assert err.n_links == 60 and err.available_bytes == 2**20
-    assert err.needed_bytes == model_module.data_bytes(62)  # nv = N + 2
+    assert err.needed_bytes == pin_data.data_bytes(62)  # nv = N + 2
     assert "60 links" in str(err) and "GiB" in str(err)
 
 
 _MEASURE_DATA = """
 import sys, psutil, pinocchio as pin
 from snake_pin.design import SnakeDesign
-from snake_pin.model import build_snake_model, data_bytes
+from snake_pin.model import build_snake_model
+from snake_pin.pin_data import data_bytes
 from snake_pin.urdf import urdf_string
 sm = build_snake_model(urdf_string(SnakeDesign(150, 0.1, 0.3, 1e-3)), source="<n150>")
 process = psutil.Process()
@@ -595,7 +596,7 @@ def test_data_bytes_is_what_pinocchio_allocates():
 
 
 def test_a_200_link_snake_builds_with_the_reference_dynamics():
-    """The whole Snake at N = 200 (its Data is 0.26 GB; the bench times it): M_x and h_x
+    """The whole Snake at N = 200 (its Data is 0.27 GiB; the bench times it): M_x and h_x
     of the long chain against the independent closed-form model."""
     rng = np.random.default_rng(200)
     n = 200
