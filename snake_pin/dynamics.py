@@ -24,7 +24,7 @@ against it and against the independent closed-form model to 1e-12.
 from __future__ import annotations
 
 import os
-from typing import NamedTuple, overload
+from typing import overload
 
 import numpy as np
 import pinocchio as pin
@@ -34,14 +34,14 @@ from . import kernels
 from .design import SnakeDesign
 from .environments import Environment, EnvironmentTables, ViscousGround
 from .environments.forces import VISCOUS
-from .errors import ForceModelError, FrictionError, StateError
-from .linearization import PartialLinearization
+from .errors import ForceModelError, StateError
+from .linearization import DynamicsTerms, PartialLinearization
 from .model import SnakeModel, build_snake_model
 from .pin_data import make_data
 from .state import StateLayout, StateMap, check_vector, kernel_geometry
-from .urdf import parse_urdf_xml, read_friction, read_urdf_text, urdf_string
+from .urdf import read_urdf_text, urdf_string, viscous_ground_of_urdf
 
-__all__ = ["DynamicsTerms", "Snake"]
+__all__ = ["Snake"]
 
 # CRBA's WORLD variant gives the same M as LOCAL (to 1e-15 relative) and is ~2.5x faster
 # at N = 64 (measured with benchmarks/bench.py, Pinocchio 4.1); it is equal at N = 4.
@@ -53,31 +53,6 @@ def _readonly(value) -> np.ndarray:
     arr = np.array(value, dtype=float)
     arr.setflags(write=False)
     return arr
-
-
-class DynamicsTerms(NamedTuple):
-    """The equations of motion at one state, in the paper's coordinates.
-
-    ``mass_matrix @ xddot + bias = [tau; 0, 0, 0]``, and their partial linearisation
-    (14)-(18): ``alpha @ qddot + zeta = tau``, ``(theta_N, p)'' = f + coupling @ qddot``.
-
-    Attributes:
-        mass_matrix: M_x (N+2, N+2) [kg, kg m, kg m^2] (added mass included).
-        bias: h_x = C xdot - F_env (N+2,) [N m, N].
-        alpha: (N-1, N-1) [kg m^2]; zeta: (N-1,) [N m].
-        coupling: (3, N-1) -m22^-1 m21; row 0 is beta [-].
-        f: (3,) [f_thetaN, f_x, f_y] [rad/s^2, m/s^2, m/s^2].
-        flat: All of the above in one array, the others being views into it (the layout of
-            :func:`snake_pin.kernels.unpack_terms`; what compiled controllers take).
-    """
-
-    mass_matrix: np.ndarray
-    bias: np.ndarray
-    alpha: np.ndarray
-    zeta: np.ndarray
-    coupling: np.ndarray
-    f: np.ndarray
-    flat: np.ndarray
 
 
 class Snake:
@@ -232,7 +207,7 @@ class Snake:
         """Load a snake from URDF text (as :meth:`from_urdf`; ``source`` names it)."""
         sm = build_snake_model(text, source=source, head=head)
         if environment is None:
-            environment = _urdf_friction(text, sm, source, c_t, c_n)
+            environment = viscous_ground_of_urdf(text, sm.link_names, sm.masses, source, c_t, c_n)
         snake = cls(sm, environment, source=source)
         snake.urdf_text = text
         return snake
@@ -523,33 +498,3 @@ class Snake:
         if not np.isfinite(theta_n):
             raise StateError(f"theta_n must be finite, got {theta_n}")
         return self.layout.join(np.zeros(self.n_joints), theta_n, check_vector(p, 2, "p"))
-
-
-def _urdf_friction(
-    text: str, sm: SnakeModel, path: str, c_t: ArrayLike | None, c_n: ArrayLike | None
-) -> ViscousGround:
-    """The viscous ground of a URDF: c_t, c_n given, or its <viscous_friction> elements."""
-    if c_t is None or c_n is None:
-        stored = read_friction(parse_urdf_xml(text, source=path))
-        missing = [name for name in sm.link_names if name not in stored]
-        if missing:
-            raise FrictionError(
-                f"{path}: no <viscous_friction> for link(s) {', '.join(missing)}; pass c_t=... "
-                "and c_n=... [N s/m] (0 for frictionless)"
-            )
-        if c_t is None:
-            c_t = [stored[name][0] for name in sm.link_names]
-        if c_n is None:
-            c_n = [stored[name][1] for name in sm.link_names]
-    try:
-        env = ViscousGround(c_t=_as_field(c_t), c_n=_as_field(c_n))
-        env.tables(sm.n_links, sm.masses)  # the length check
-    except ForceModelError as exc:
-        names = ", ".join(sm.link_names)
-        raise FrictionError(f"{exc} (links, tail first: {names})") from None
-    return env
-
-
-def _as_field(value):
-    arr = np.asarray(value, dtype=float) if not isinstance(value, (int, float)) else value
-    return arr if isinstance(arr, (int, float)) or arr.ndim == 0 else tuple(arr.tolist())

@@ -10,7 +10,8 @@ gives qddot_a = vartheta (15), thetaN_ddot = f_thetaN + beta . vartheta (16),
 and p_ddot = (f_x, f_y) + (coupling rows 1, 2) . vartheta (17)-(18); those rows vanish
 without added mass (p is the CM).
 
-:class:`PartialLinearization` holds the terms at one state;
+:class:`PartialLinearization` holds the terms at one state, and :class:`DynamicsTerms`
+the equations of motion with them (what :meth:`snake_pin.Snake.dynamics_terms` returns);
 :func:`partial_linearization_terms` computes them from any (M, h) in numpy (the snake's
 own path is the compiled :func:`snake_pin.kernels.dynamics_terms`, the same algebra).
 """
@@ -18,10 +19,11 @@ own path is the compiled :func:`snake_pin.kernels.dynamics_terms`, the same alge
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["PartialLinearization", "partial_linearization_terms"]
+__all__ = ["DynamicsTerms", "PartialLinearization", "partial_linearization_terms"]
 
 
 @dataclass(frozen=True)
@@ -82,3 +84,28 @@ def partial_linearization_terms(
     return PartialLinearization(
         alpha=alpha, zeta=zeta, beta=coupling[0].copy(), f=-m22_inv_h2, coupling=coupling
     )
+
+
+class DynamicsTerms(NamedTuple):
+    """The equations of motion at one state, in the paper's coordinates.
+
+    ``mass_matrix @ xddot + bias = [tau; 0, 0, 0]``, and their partial linearisation
+    (14)-(18): ``alpha @ qddot + zeta = tau``, ``(theta_N, p)'' = f + coupling @ qddot``.
+
+    Attributes:
+        mass_matrix: M_x (N+2, N+2) [kg, kg m, kg m^2] (added mass included).
+        bias: h_x = C xdot - F_env (N+2,) [N m, N].
+        alpha: (N-1, N-1) [kg m^2]; zeta: (N-1,) [N m].
+        coupling: (3, N-1) -m22^-1 m21; row 0 is beta [-].
+        f: (3,) [f_thetaN, f_x, f_y] [rad/s^2, m/s^2, m/s^2].
+        flat: All of the above in one array, the others being views into it (the layout of
+            :func:`snake_pin.kernels.unpack_terms`; what compiled controllers take).
+    """
+
+    mass_matrix: np.ndarray
+    bias: np.ndarray
+    alpha: np.ndarray
+    zeta: np.ndarray
+    coupling: np.ndarray
+    f: np.ndarray
+    flat: np.ndarray

@@ -29,13 +29,16 @@ from __future__ import annotations
 import os
 import stat
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .design import MAX_FRICTION, SnakeDesign
-from .errors import FrictionError, URDFError
+from .environments import ViscousGround
+from .errors import ForceModelError, FrictionError, URDFError
 from .io import atomic_write_text
 
 if TYPE_CHECKING:
@@ -52,6 +55,7 @@ __all__ = [
     "urdf_string",
     "write_urdf",
     "read_friction",
+    "viscous_ground_of_urdf",
     "link_name",
     "joint_name",
 ]
@@ -423,3 +427,50 @@ def read_friction(source: str | os.PathLike[str] | ET.Element) -> dict[str, tupl
             values.append(value)
         out[link] = (values[0], values[1])
     return out
+
+
+def viscous_ground_of_urdf(
+    text: str,
+    link_names: Sequence[str],
+    masses: np.ndarray,
+    source: str = "<string>",
+    c_t: ArrayLike | None = None,
+    c_n: ArrayLike | None = None,
+) -> ViscousGround:
+    """The viscous ground of a URDF's links: c_t, c_n [N s/m] as given, else (each one
+    not given) from its ``<viscous_friction>`` elements.
+
+    Args:
+        text: The URDF document.
+        link_names: Its snake's links, tail (1) to head (N).
+        masses: Their masses [kg], tail to head.
+        source: Where the URDF came from, for messages.
+        c_t, c_n: Tangential and normal coefficients [N s/m] (a scalar or one per link),
+            or None to read them.
+
+    Raises:
+        FrictionError: A coefficient is neither given nor in the URDF, or is invalid.
+    """
+    if c_t is None or c_n is None:
+        stored = read_friction(parse_urdf_xml(text, source=source))
+        missing = [name for name in link_names if name not in stored]
+        if missing:
+            raise FrictionError(
+                f"{source}: no <viscous_friction> for link(s) {', '.join(missing)}; pass "
+                "c_t=... and c_n=... [N s/m] (0 for frictionless)"
+            )
+        if c_t is None:
+            c_t = [stored[name][0] for name in link_names]
+        if c_n is None:
+            c_n = [stored[name][1] for name in link_names]
+    try:
+        env = ViscousGround(c_t=_as_field(c_t), c_n=_as_field(c_n))
+        env.tables(len(link_names), masses)  # the length check
+    except ForceModelError as exc:
+        raise FrictionError(f"{exc} (links, tail first: {', '.join(link_names)})") from None
+    return env
+
+
+def _as_field(value):
+    arr = np.asarray(value, dtype=float) if not isinstance(value, (int, float)) else value
+    return arr if isinstance(arr, (int, float)) or arr.ndim == 0 else tuple(arr.tolist())

@@ -13,9 +13,9 @@ import dataclasses
 import hashlib
 import json
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from numbers import Integral, Real
+from numbers import Integral
 
 import numpy as np
 
@@ -26,6 +26,7 @@ from snake_pin.simulation import DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL
 from .. import scenario
 from . import plant
 from .columns import PARAMETER_COLUMNS
+from .values import coerce_design, design_json, json_value, number, vector
 
 __all__ = ["ANGLE_ALIASES", "METHODS", "RunSpec", "as_base", "as_spec", "design_json", "number"]
 
@@ -42,60 +43,6 @@ METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 
 #: Parameter names that can also be given in degrees with a ``_deg`` suffix.
 ANGLE_ALIASES = {"alpha_deg": "alpha", "delta_deg": "delta", "theta_n0_deg": "theta_n0"}
-
-
-def number(name: str, value, *, positive=False, nonneg=False) -> float:
-    """``value`` as a finite float (> 0 if ``positive``, >= 0 if ``nonneg``).
-
-    Raises:
-        ExperimentError: Not a real number (bools are refused), not finite or out of range.
-    """
-    if isinstance(value, bool) or not isinstance(value, Real):
-        raise ExperimentError(f"invalid {name}={value!r}: must be a real number", name)
-    value = float(value)
-    if not math.isfinite(value):
-        raise ExperimentError(f"invalid {name}={value!r}: must be finite", name)
-    if positive and value <= 0.0:
-        raise ExperimentError(f"invalid {name}={value!r}: must be > 0", name)
-    if nonneg and value < 0.0:
-        raise ExperimentError(f"invalid {name}={value!r}: must be >= 0", name)
-    return value
-
-
-def _vector(name: str, value, size: int | None) -> tuple[float, ...]:
-    if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
-        raise ExperimentError(f"invalid {name}={value!r}: must be a sequence of numbers", name)
-    out = tuple(number(name, v) for v in value)
-    if size is not None and len(out) != size:
-        raise ExperimentError(f"invalid {name}={value!r}: expected {size} numbers", name)
-    return out
-
-
-def design_json(design: SnakeDesign) -> dict:
-    """A design as the JSON-friendly ``{"snake_design": {...}}`` of rows and run_ids."""
-    return {"snake_design": dataclasses.asdict(design)}
-
-
-def _coerce_design(value) -> str | SnakeDesign:
-    if isinstance(value, SnakeDesign):
-        return value
-    if isinstance(value, str) and value.lstrip().startswith("{"):
-        try:
-            value = json.loads(value)
-        except ValueError as exc:
-            raise ExperimentError(f"invalid design JSON: {exc}", "design") from None
-    if isinstance(value, Mapping):
-        data = value.get("snake_design", value)
-        try:
-            return SnakeDesign(**data)
-        except TypeError as exc:
-            raise ExperimentError(f"invalid design {value!r}: {exc}", "design") from None
-    if isinstance(value, str):
-        get_design(value)  # DesignNotFoundError lists the shipped names
-        return value
-    raise ExperimentError(
-        f"invalid design={value!r}: a shipped design name or a SnakeDesign", "design"
-    )
 
 
 @dataclass(frozen=True)
@@ -224,7 +171,7 @@ class RunSpec:
 
     def __post_init__(self):
         set_ = object.__setattr__
-        design = _coerce_design(self.design)
+        design = coerce_design(self.design)
         set_(self, "design", design)
         n_links = (design if isinstance(design, SnakeDesign) else get_design(design)).n_links
         for name in ("k_p", "k_d", "k_theta_p", "k_theta_d", "look_ahead", "t_final"):
@@ -232,9 +179,9 @@ class RunSpec:
         set_(self, "alpha", number("alpha", self.alpha, nonneg=True))
         for name in ("omega", "delta", "theta_n0"):
             set_(self, name, number(name, getattr(self, name)))
-        set_(self, "p0", _vector("p0", self.p0, 2))
+        set_(self, "p0", vector("p0", self.p0, 2))
         if self.q0 is not None:
-            set_(self, "q0", _vector("q0", self.q0, n_links - 1))
+            set_(self, "q0", vector("q0", self.q0, n_links - 1))
         dt = number("dt_sample", self.dt_sample, positive=True)
         if dt > self.t_final:
             raise ExperimentError(
@@ -482,7 +429,7 @@ class RunSpec:
                 raise ExperimentError(f"parameter names must be strings, got {key!r}")
             if key in names:
                 if key == "q0" and isinstance(value, str):
-                    value = _json_value("q0", value)
+                    value = json_value("q0", value)
                 put(key, value, key)
             elif key in ANGLE_ALIASES:
                 target = ANGLE_ALIASES[key]
@@ -542,13 +489,6 @@ class RunSpec:
             else:
                 out[name] = getattr(self, name)
         return out
-
-
-def _json_value(name: str, text: str):
-    try:
-        return json.loads(text)
-    except ValueError:
-        raise ExperimentError(f"invalid {name}={text!r}: not JSON", name) from None
 
 
 def as_spec(spec) -> RunSpec:
