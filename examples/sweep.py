@@ -14,6 +14,12 @@ Finished runs are appended to the CSV as they end; running the command again
 skips them (unless --no-resume). ``snake-pin sweep`` does the same. Example:
 
     python examples/sweep.py examples/sweeps/head_gain.toml --out out/ --workers 2
+
+On a Dask cluster that is already up (``dask scheduler``, then ``dask worker ADDRESS`` on
+each machine), give its scheduler's address:
+
+    python examples/sweep.py examples/sweeps/head_gain.toml --out out/ \
+        --scheduler tcp://127.0.0.1:8786
 """
 
 from __future__ import annotations
@@ -33,24 +39,37 @@ def main(argv=None) -> int:
     )
     parser.add_argument("sweep", type=Path, help="the sweep TOML file")
     parser.add_argument("--out", type=Path, default=Path("sweep_out"), help="output directory")
-    parser.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    parser.add_argument(
+        "--workers", type=int, default=None, help="local worker processes (default 1)"
+    )
     parser.add_argument(
         "--executor",
         choices=("sequential", "processes", "dask"),
         default=None,
         help="default: sequential for 1 worker, processes otherwise",
     )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on the Dask cluster of this running scheduler, e.g. tcp://127.0.0.1:8786",
+    )
     parser.add_argument("--no-resume", action="store_true", help="rerun finished runs too")
     parser.add_argument("--quiet", action="store_true", help="no progress bar or summary table")
     args = parser.parse_args(argv)
-    if args.workers < 1:
+    if args.workers is not None and args.workers < 1:
         parser.error("--workers must be >= 1")
+    if args.scheduler is not None:
+        if args.executor not in (None, "dask"):
+            parser.error(f"--scheduler runs on Dask; it cannot be --executor {args.executor}")
+        if args.workers is not None:
+            parser.error("--workers sizes a local pool; with --scheduler the cluster's run")
     try:
         return run_sweep_file(
             args.sweep,
             args.out,
-            workers=args.workers,
+            workers=args.workers or 1,
             executor=args.executor,
+            scheduler=args.scheduler,
             resume=not args.no_resume,
             quiet=args.quiet,
         )

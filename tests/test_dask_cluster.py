@@ -41,6 +41,8 @@ distributed = pytest.importorskip("distributed")
 
 HOST = "127.0.0.1"  # loopback only
 #: 12 runs of 60 s of the paper's scenario over the head gains (about 0.5-1 s each).
+REPO = Path(__file__).resolve().parents[1]
+
 SWEEP_TOML = """\
 [sweep]
 name = "cluster"
@@ -274,8 +276,15 @@ def test_sweep_on_an_external_cluster_survives_a_killed_worker(cluster, tmp_path
     )
 
 
-def test_run_experiments_on_a_scheduler_address_and_a_client(cluster):
+def test_run_experiments_on_a_scheduler_address_and_a_client(cluster, tmp_path):
+    """The Python API (an address, a Client) and examples/sweep.py --scheduler."""
     specs = [RunSpec(t_final=2.0, settle_time=1.0, k_theta_p=k, k_theta_d=k) for k in (50.0, 500.0)]
+    toml = tmp_path / "two.toml"
+    toml.write_text(
+        '[sweep]\nname = "two"\n[base]\nt_final = 2.0\nsettle_time = 1.0\n'
+        '[grid]\n"k_theta_p,k_theta_d" = [50.0, 500.0]\n',
+        encoding="utf-8",
+    )
     with distributed.Client(cluster.address, timeout=30, set_as_default=False) as client:
         client.wait_for_workers(2, timeout=START_TIMEOUT_S)
         by_address = run_experiments(
@@ -283,9 +292,19 @@ def test_run_experiments_on_a_scheduler_address_and_a_client(cluster):
         )
         by_client = run_experiments(specs, executor="dask", client=client, progress=False)
         assert client.status == "running"  # a given client is not closed
+        example = subprocess.run(
+            [sys.executable, str(REPO / "examples" / "sweep.py"), str(toml), "--out"]
+            + [str(tmp_path / "out"), "--scheduler", cluster.address, "--quiet"],
+            capture_output=True,
+            text=True,
+            timeout=SWEEP_TIMEOUT_S,
+            cwd=tmp_path,
+        )
+    assert example.returncode == 0, example.stdout + example.stderr
     sequential = run_experiments(specs, progress=False)
     _same_runs(by_address, sequential)
     _same_runs(by_client, sequential)
+    _same_runs(read_csv(tmp_path / "out" / "two.csv"), sequential)
 
 
 def test_scheduler_arguments_are_checked(monkeypatch):
