@@ -522,16 +522,15 @@ def _lock_holder(path: Path) -> subprocess.Popen:
 
 
 def test_one_writer_per_table(tmp_path, monkeypatch):
-    import time
-
     out = tmp_path / "t.csv"
     holder = _lock_holder(out)
     try:
         calls = _count_runs(monkeypatch)
-        start = time.perf_counter()
         with pytest.raises(snake_pin.TableLockedError, match=r"t\.csv") as info:
             run_experiments([RunSpec(t_final=0.5)], out=out, progress=False)
-        assert time.perf_counter() - start < 5.0 and calls == []
+        # refused at once: a writer that waited would get the lock when the holder's
+        # sleep ends, and run
+        assert calls == []
         assert isinstance(info.value, ExperimentError) and "t.csv.lock" in str(info.value)
         assert not out.exists()  # nothing written by the refused writer
     finally:

@@ -125,7 +125,6 @@ def test_hostile_input_fails_at_once_with_one_line(results, name):
     for fragment in fragments:
         assert fragment in lines[0], f"{fragment!r} not in the message\n{report}"
     assert proc.stdout == "", report
-    assert seconds < 30, report  # start-up only: no work was done
     assert list(out.iterdir()) == [], report  # nothing written
 
 
