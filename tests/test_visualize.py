@@ -413,6 +413,26 @@ def test_export_html_is_self_contained_with_animation(snake, tmp_path):
     )
 
 
+def test_the_fit_camera_frames_the_drawn_path_too():
+    """A run that only begins a 2 m circle: "fit" centres on (and frames) the circle, not
+    only the snake's short motion."""
+    from snake_pin.viz.scene import _camera_distance, _camera_plan
+
+    # a 0.5 m snake moving 0.2 m along +x near (2, 0), on a circle of radius 2 about 0
+    ends = np.array([[[1.75, 0.0], [2.25, 0.0]], [[1.95, 0.0], [2.45, 0.0]]])  # [m]
+    cm = ends.mean(axis=1)
+    angles = np.linspace(0.0, 2 * np.pi, 181)
+    circle = 2.0 * np.column_stack([np.cos(angles), np.sin(angles)])  # [m]
+    mode, target, dist = _camera_plan(ends, cm, 0.1, "fit", circle)
+    assert mode == "fit"
+    assert_allclose(target, [0.225, 0.0, 0.0], atol=1e-12)  # box [-2, 2.45] x [-2, 2]
+    assert_allclose(dist, 1.3 * _camera_distance(4.45 + 0.2, 4.0 + 0.2), rtol=1e-12)
+    # without the path, the same motion is framed alone
+    _, target_alone, dist_alone = _camera_plan(ends, cm, 0.1, "fit")
+    assert_allclose(target_alone, [2.1, 0.0, 0.0], atol=1e-12)
+    assert dist_alone < dist / 5
+
+
 def test_export_html_follow_camera_and_single_frame(tmp_path):
     snake = snake_pin.load("paper")
     times = np.linspace(0.0, 20.0, 201)

@@ -189,8 +189,9 @@ def export_html(
             an arrow from the head CM in that direction, animated.
         path_line: ``(point, direction)`` of the desired straight path, drawn
             as a line of ``path_length`` [m] centred on ``point``; None for none.
-        camera: ``"fit"``: fixed, framing the whole motion (centred on the
-            bounding box of the links over all frames); ``"follow"``: moves with the
+        camera: ``"fit"``: fixed, framing the whole motion and ``path_xy`` (centred
+            on the bounding box of the links over all frames and the path's points);
+            ``"follow"``: moves with the
             CM, framing the snake; ``"auto"`` (default): ``"fit"`` unless the
             motion is so long that the snake would look small, then
             ``"follow"``; or ``(target, position)``, two 3-vectors [m] in the
@@ -252,7 +253,7 @@ def export_html(
     cm_xy = frames[:, snake.layout.p]
     width = float(np.max(snake.link_lengths)) * 0.3
     if isinstance(camera, str):
-        mode, target, dist = _camera_plan(ends, cm_xy, width, camera)
+        mode, target, dist = _camera_plan(ends, cm_xy, width, camera, path_xy)
         sv.set_camera(target, target + _eye_offset(dist))
     else:
         mode = "fixed"

@@ -133,7 +133,7 @@ def _link_ends(snake, x) -> np.ndarray:
     return np.vstack([cm - half, cm + half])
 
 
-def _camera_plan(ends: np.ndarray, cm_xy: np.ndarray, width: float, camera):
+def _camera_plan(ends: np.ndarray, cm_xy: np.ndarray, width: float, camera, path_xy=None):
     """(mode, target, distance) of the export camera.
 
     Args:
@@ -141,9 +141,13 @@ def _camera_plan(ends: np.ndarray, cm_xy: np.ndarray, width: float, camera):
         cm_xy: CM per frame (K, 2) [m].
         width: Margin added around the snake [m].
         camera: "auto", "fit" or "follow".
+        path_xy: Points of the drawn path (M, 2) [m] in the world frame, or None: "fit"
+            frames them too (a circle or a way-point course the run only begins).
     """
     margin = 1.3
     pts = ends.reshape(-1, 2)
+    if path_xy is not None:
+        pts = np.vstack([pts, np.asarray(path_xy, dtype=float).reshape(-1, 2)])
     lo = pts.min(axis=0) - width
     hi = pts.max(axis=0) + width
     fit_d = margin * _camera_distance(*(hi - lo))
