@@ -740,40 +740,62 @@ def targets(result: dict) -> dict:
     }
 
 
+_LOAD_SCRIPT = """
+import json, sys, time
+import pinocchio as pin
+from snake_pin import Snake, SnakeDesign
+from snake_pin.model import build_snake_model
+from snake_pin.urdf import urdf_string
+n, what = int(sys.argv[1]), sys.argv[2]
+design = SnakeDesign(n, 0.14, 0.3, 0.0016, c_t=1.0, c_n=10.0, name=f"load{n}")
+Snake.from_design(design.replace(n_links=4, name="warm"))  # the compiled kernels' cache
+start = time.perf_counter()
+if what == "snake":
+    Snake.from_design(design)
+else:
+    sm = build_snake_model(urdf_string(design), source=f"<design load{n}>")
+    built = time.perf_counter() - start
+    start = time.perf_counter()
+    pin.Data(sm.model)
+result = {what: time.perf_counter() - start}
+if what == "data":
+    result["built"] = built
+print(json.dumps(result))
+"""
+
+
 def loading(n_values) -> list[dict]:
     """Wall time to check and load a generated URDF of N links (``build_snake_model``),
     to build the whole Snake (``Snake.from_design``, URDF generation included), and,
     as the yardstick, Pinocchio's bare ``pin.Data(model)`` for the same model: its four
-    nv^3 tensors dominate a long Snake (see ``snake_pin.pin_data.data_bytes``). A row is
-    skipped (None) when the Data would not fit in the free memory."""
-    from snake_pin.model import build_snake_model
+    nv^3 tensors dominate a long Snake (see ``snake_pin.pin_data.data_bytes``).
+
+    Each is measured in a fresh process (after loading the compiled kernels' cache), so
+    that neither reuses pages the other freed: zeroing fresh pages is most of a long
+    Data's cost. A row's times are None when the Data would not fit in the free memory.
+    """
     from snake_pin.pin_data import available_memory, data_bytes
-    from snake_pin.urdf import urdf_string
 
     rows = []
     for n in n_values:
-        design = SnakeDesign(n, 0.14, 0.3, 0.0016, c_t=1.0, c_n=10.0, name=f"load{n}")
-        text = urdf_string(design)
-        start = time.perf_counter()
-        sm = build_snake_model(text, source=f"<design load{n}>")
-        built = time.perf_counter() - start
-        assert sm.n_links == n
-        row = {"N": n, "build_snake_model_s": built, "data_s": None, "snake_s": None}
-        row["data_gib"] = data_bytes(sm.model.nv) / 2**30
+        nv = n + 2
+        row = {"N": n, "build_snake_model_s": None, "data_s": None, "snake_s": None}
+        row["data_gib"] = data_bytes(nv) / 2**30
         free = available_memory()
-        if free is not None and 2 * data_bytes(sm.model.nv) > free:
-            rows.append(row)
-            continue
-        try:
-            start = time.perf_counter()
-            data = pin.Data(sm.model)
-            row["data_s"] = time.perf_counter() - start
-            del data
-            start = time.perf_counter()
-            Snake.from_design(design)
-            row["snake_s"] = time.perf_counter() - start
-        except MemoryError:
-            pass
+        if free is None or data_bytes(nv) < 0.8 * free:
+            for what in ("data", "snake"):
+                out = subprocess.run(
+                    [sys.executable, "-c", _LOAD_SCRIPT, str(n), what],
+                    capture_output=True,
+                    text=True,
+                    timeout=600,
+                )
+                if out.returncode != 0:
+                    raise RuntimeError(f"loading N = {n} ({what}) failed:\n{out.stderr}")
+                got = json.loads(out.stdout.strip().splitlines()[-1])
+                row[f"{what}_s"] = got[what]
+                if what == "data":
+                    row["build_snake_model_s"] = got["built"]
         rows.append(row)
     return rows
 
@@ -910,11 +932,15 @@ def main(argv=None) -> int:
 
     result["loading"] = ld = loading((100,) if quick else (100, 200, 500))
     print(
-        "Loading (issue 13: O(N^2) or better): "
+        "Loading, each in a fresh process: "
         + ", ".join(
-            f"N = {r['N']}: build_snake_model {r['build_snake_model_s']:.3f} s"
-            + (f", pin.Data {r['data_s']:.2f} s" if r["data_s"] is not None else "")
-            + (f", Snake.from_design {r['snake_s']:.2f} s" if r["snake_s"] is not None else "")
+            f"N = {r['N']}: "
+            + (
+                f"build_snake_model {r['build_snake_model_s']:.3f} s, pin.Data "
+                f"{r['data_s']:.2f} s, Snake.from_design {r['snake_s']:.2f} s"
+                if r["snake_s"] is not None
+                else "not measured (the Data would not fit in the free memory)"
+            )
             + f" (Data about {r['data_gib']:.2f} GiB)"
             for r in ld
         )
