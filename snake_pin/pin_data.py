@@ -8,6 +8,8 @@ pays for them: a Data is O(N^3) in memory and in the time to zero it.
 
 from __future__ import annotations
 
+import os
+
 import pinocchio as pin
 
 from .errors import ModelSizeError
@@ -27,15 +29,20 @@ def data_bytes(nv: int) -> int:
 
 
 def available_memory() -> int | None:
-    """MemAvailable of /proc/meminfo [bytes], or None where there is none (not Linux)."""
+    """Memory a new allocation can have [bytes]: MemAvailable of /proc/meminfo (Linux);
+    elsewhere the physical memory (``os.sysconf``), an upper bound; None if neither is
+    known."""
     try:
         with open("/proc/meminfo", encoding="ascii") as f:
             for line in f:
                 if line.startswith("MemAvailable:"):
                     return int(line.split()[1]) * 1024
     except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, OSError, ValueError):
         return None
-    return None
 
 
 def make_data(model: pin.Model, n_links: int | None = None) -> pin.Data:

@@ -567,6 +567,31 @@ def test_a_snake_whose_pinocchio_data_does_not_fit_is_refused_before_allocating(
     assert "60 links" in str(err) and "GiB" in str(err)
 
 
+def test_available_memory_reads_meminfo_then_falls_back_to_physical_memory(monkeypatch):
+    import builtins
+
+    import snake_pin.pin_data as pin_data
+
+    meminfo = os.path.exists("/proc/meminfo")
+    if meminfo:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            line = next(ln for ln in f if ln.startswith("MemTotal:"))
+        total = int(line.split()[1]) * 1024
+        assert 0 < pin_data.available_memory() <= total
+    real_open = builtins.open
+
+    def no_proc(path, *args, **kwargs):
+        if str(path) == "/proc/meminfo":
+            raise FileNotFoundError(path)
+        return real_open(path, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "open", no_proc)  # as on macOS
+    physical = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    assert pin_data.available_memory() == physical
+    if meminfo:
+        assert physical == pytest.approx(total, rel=0.01)
+
+
 _MEASURE_DATA = """
 import sys, psutil, pinocchio as pin
 from snake_pin.design import SnakeDesign
