@@ -304,7 +304,9 @@ def test_run_experiments_on_a_scheduler_address_and_a_client(cluster, tmp_path):
     sequential = run_experiments(specs, progress=False)
     _same_runs(by_address, sequential)
     _same_runs(by_client, sequential)
-    _same_runs(read_csv(tmp_path / "out" / "two.csv"), sequential)
+    # the CSV is in the order the runs finished
+    by_example = read_csv(tmp_path / "out" / "two.csv").set_index("run_id", drop=False)
+    _same_runs(by_example.loc[list(sequential["run_id"])], sequential)
 
 
 def test_scheduler_arguments_are_checked(monkeypatch):

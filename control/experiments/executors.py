@@ -13,9 +13,11 @@ that dies is survived: the scheduler reruns its tasks elsewhere.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import multiprocessing
 import os
 import pickle
+import signal
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -75,12 +77,15 @@ def _watch_parent(parent_pid: int, interval: float) -> None:
 
 
 def worker_init(parent_pid: int, interval: float = PARENT_POLL_S) -> None:
-    """Pool worker initializer: a daemon thread exits the worker when its parent dies.
+    """Pool worker initializer: a daemon thread exits the worker when its parent dies, and
+    the worker ignores Ctrl-C (SIGINT, which a terminal sends to the whole process group):
+    the parent handles it and stops the workers (see :func:`run_pool`).
 
     Args:
         parent_pid: Process id of the process that started the pool.
         interval: Polling period of ``os.getppid()`` [s].
     """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     threading.Thread(
         target=_watch_parent, args=(parent_pid, interval), name="parent-watch", daemon=True
     ).start()
@@ -140,11 +145,12 @@ def run_pool(
     futures: dict[cf.Future, RunSpec] = {}
     ok = False
     try:
-        for s in todo:
-            try:
-                futures[pool.submit(runner.run_one, s)] = s
-            except Exception as exc:  # e.g. BrokenProcessPool, or pickling at submit
-                raise executor_failure(s, exc) from exc
+        with _sigint_blocked():  # the workers start here: they inherit the mask
+            for s in todo:
+                try:
+                    futures[pool.submit(runner.run_one, s)] = s
+                except Exception as exc:  # e.g. BrokenProcessPool, or pickling at submit
+                    raise executor_failure(s, exc) from exc
         for fut in cf.as_completed(futures):
             failure = fut.exception()
             if failure is not None:
@@ -156,7 +162,39 @@ def run_pool(
             for fut in futures:
                 fut.cancel()
         if own:
+            if not ok:  # interrupted or failed: the runs in flight are lost anyway
+                _stop_workers(pool)
             pool.shutdown(wait=ok, cancel_futures=not ok)
+
+
+@contextlib.contextmanager
+def _sigint_blocked():
+    """Within the block, SIGINT waits (POSIX): the pool's workers, started here, inherit
+    the blocked mask, so a Ctrl-C during their start-up (before :func:`worker_init` runs)
+    does not interrupt their imports; in this process it is delivered at the block's end."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def _stop_workers(pool: cf.Executor, timeout: float = 10.0) -> None:
+    """Terminate the pool's worker processes and wait for them (at most ``timeout`` [s]
+    each), so that neither they nor the interpreter's exit (which joins the pool) hang
+    on a run in progress."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(timeout)
+        if process.is_alive():
+            process.kill()
+            process.join(timeout)
 
 
 #: How long to wait for a Dask scheduler given by its address to answer [s].

@@ -736,6 +736,56 @@ def test_workers_exit_when_the_sweep_process_is_killed(tmp_path):
             os.kill(pid, signal.SIGKILL)
 
 
+def test_ctrl_c_stops_a_sweep_and_its_workers_with_one_line(tmp_path):
+    """A terminal's Ctrl-C goes to the whole process group: the workers ignore it, the
+    parent stops them, writes nothing torn, prints one line and exits 130; the finished
+    rows are kept for the resume."""
+    import os
+    import signal
+    import time
+
+    psutil = pytest.importorskip("psutil")
+    toml = tmp_path / "long.toml"
+    toml.write_text("[base]\nt_final = 3000.0\ndt_sample = 1.0\n[grid]\nk_p = [1.0, 2.0, 3.0]\n")
+    parent = subprocess.Popen(
+        [sys.executable, "-m", "snake_pin.cli", "sweep", str(toml), "--out", str(tmp_path)]
+        + ["--workers", "2", "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own process group, as a terminal's foreground job
+        # an empty kernel cache: the interrupt comes while the workers start and compile,
+        # which used to print their tracebacks (and could hang the exit)
+        env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba_cache")),
+    )
+    family: list[int] = []
+    try:
+        deadline = time.monotonic() + 90
+        workers = []
+        while time.monotonic() < deadline and parent.poll() is None:
+            kids = psutil.Process(parent.pid).children(recursive=True)
+            workers = [k for k in kids if "spawn_main" in " ".join(k.cmdline())]
+            if len(workers) >= 2:
+                break  # both are starting (importing, then compiling)
+            time.sleep(0.05)
+        assert len(workers) >= 2, "the sweep did not start its two workers"
+        family = [k.pid for k in psutil.Process(parent.pid).children(recursive=True)]
+        os.killpg(parent.pid, signal.SIGINT)
+        out, err = parent.communicate(timeout=60)
+        assert parent.returncode == 130, err
+        assert err.strip().splitlines() == ["snake-pin: interrupted"], err
+        time.sleep(1.0)
+        assert _descendants_alive(family) == [], "worker processes outlived the interrupt"
+        table = tmp_path / "long.csv"
+        if table.exists():  # a header and whole rows only
+            assert all(line.count(",") > 10 for line in table.read_text().splitlines())
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+        for pid in _descendants_alive(family):
+            os.kill(pid, signal.SIGKILL)
+
+
 def test_a_sweep_compares_los_and_ilos_in_a_current():
     """Issue 11: a guidance axis in a sweep; in a cross current LOS keeps a steady offset
     (about Delta V_c / sqrt(U^2 - V_c^2) = 0.095 m at U = 0.033 m/s) and ILOS removes it."""
