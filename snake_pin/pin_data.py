@@ -50,7 +50,7 @@ def make_data(model: pin.Model, n_links: int | None = None) -> pin.Data:
 
     Built with ``pin.Data(model)``, not ``model.createData()``: the latter returns the
     Data by value and the Python binding copies it, which doubles its memory and costs
-    ten times the time for long snakes (measured at N = 400: 8.8 s and 4.2 GB against
+    13 times the time for long snakes (measured at N = 400: 8.8 s and 4.2 GB against
     0.67 s and 2.1 GB). See :func:`data_bytes` for why a Data costs O(nv^3).
 
     Args:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
+import logging
 import multiprocessing
 import os
 import pickle
@@ -228,12 +229,13 @@ def _dask_client(client, scheduler: str | None, n_workers: int | None):
     from distributed import LocalCluster
 
     check_main_guard()
-    cluster = LocalCluster(
-        n_workers=n_workers or os.cpu_count() or 1,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-    )
+    with _sigint_blocked():  # a Ctrl-C is this process's to handle, not the workers'
+        cluster = LocalCluster(
+            n_workers=n_workers or os.cpu_count() or 1,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+        )
     own = Client(cluster, set_as_default=False)
     return own, [own, cluster]
 
@@ -265,6 +267,7 @@ def run_dask(
     from distributed import as_completed
 
     futures = []
+    ok = False
     try:
         spec_of = {}
         for s in todo:
@@ -286,9 +289,25 @@ def run_dask(
                 continue
             finished.add(spec.run_id)
             finish(row)
+        ok = True
     finally:
         for fut in futures:
             if not fut.done():
                 fut.cancel()
-        for obj in closers:
-            obj.close()
+        # after an interrupt or a failure, closing a LocalCluster kills workers busy in a
+        # run; distributed's warnings about it would bury the one line that matters
+        with contextlib.nullcontext() if ok else _quiet_logger("distributed"):
+            for obj in closers:
+                obj.close()
+
+
+@contextlib.contextmanager
+def _quiet_logger(name: str):
+    """Within the block, the logger ``name`` reports errors only."""
+    logger = logging.getLogger(name)
+    level = logger.level
+    logger.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
