@@ -83,11 +83,11 @@ DEFAULT_RHS_PER_SECOND = 20_000
 DEFAULT_MIN_RHS = 1_000_000
 _STALL_STEP = 1e-12  # relative step below which a step counts as stalled
 _STALL_STEPS = 1000  # stalled steps in a row before simulate gives up
-# The pace check: once a run has spent this fraction of its evaluation budget, it stops
-# if, at its pace so far, finishing would take more than this many times the budget
-# (e.g. a constant 1e5 N m torque spins the joints at ~1e6 rad/s: 1.2e7 evaluations per
-# simulated second, 600 times the default budget's pace, the paper run's ~145 per second).
-# (never before _PACE_MIN_CALLS evaluations: a solver's first steps are tiny by design).
+# The pace check: once a run has spent this fraction of its evaluation budget (and at
+# least _PACE_MIN_CALLS evaluations: a solver's first steps are tiny by design), it stops
+# if, at its pace so far, finishing would take more than _PACE_FACTOR times the budget.
+# E.g. a constant 1e5 N m torque on the paper snake needs 8e6 evaluations per simulated
+# second, 400 times the default budget's pace of 2e4 (the paper's run needs about 146).
 _PACE_CHECK_FRACTION = 0.1
 _PACE_MIN_CALLS = 10_000
 _PACE_FACTOR = 10.0
@@ -155,9 +155,8 @@ def integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac, *, ju
     the active way-point): the solver then restarts from there. The work is bounded: more
     than ``max_rhs`` evaluations (or, once a tenth of them is spent, a pace that would need
     more than ten times as many by ``t_final``) or ``max_wall_time`` seconds raise
-    RunBudgetError, and
-    a solver whose steps stay below ``_STALL_STEP`` x max(1, t) for ``_STALL_STEPS`` steps
-    in a row raises SimulationError (stalled).
+    RunBudgetError, and a solver whose steps stay below ``_STALL_STEP`` x max(1, t) for
+    ``_STALL_STEPS`` steps in a row raises SimulationError (stalled).
     """
     solver_class = _METHODS.get(method) if isinstance(method, str) else method
     if not (isinstance(solver_class, type) and issubclass(solver_class, OdeSolver)):
