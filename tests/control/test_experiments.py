@@ -698,6 +698,24 @@ def _descendants_alive(pids) -> list[int]:
     return alive
 
 
+def _two_workers(parent: subprocess.Popen, busy_s: float, poll_s: float) -> list:
+    """The pool workers of the sweep ``parent`` once it has two, each with more than
+    ``busy_s`` [s] of CPU time or more (0: as soon as they exist); polled every ``poll_s`` [s]."""
+    import time
+
+    psutil = pytest.importorskip("psutil")
+    deadline = time.monotonic() + 90
+    workers: list = []
+    while time.monotonic() < deadline and parent.poll() is None:
+        kids = psutil.Process(parent.pid).children(recursive=True)
+        workers = [k for k in kids if "spawn_main" in " ".join(k.cmdline())]
+        if len(workers) >= 2 and all(k.cpu_times().user >= busy_s for k in workers):
+            break
+        time.sleep(poll_s)
+    assert len(workers) >= 2, "the sweep did not start its two workers"
+    return workers
+
+
 def test_workers_exit_when_the_sweep_process_is_killed(tmp_path):
     import os
     import signal
@@ -714,15 +732,7 @@ def test_workers_exit_when_the_sweep_process_is_killed(tmp_path):
         stderr=subprocess.DEVNULL,
     )
     try:
-        deadline = time.monotonic() + 90
-        workers = []
-        while time.monotonic() < deadline and parent.poll() is None:
-            kids = psutil.Process(parent.pid).children(recursive=True)
-            workers = [k for k in kids if "spawn_main" in " ".join(k.cmdline())]
-            if len(workers) >= 2 and all(k.cpu_times().user > 1.0 for k in workers):
-                break  # both are simulating
-            time.sleep(0.2)
-        assert len(workers) >= 2, "the sweep did not start its two workers"
+        _two_workers(parent, busy_s=1.0, poll_s=0.2)  # both are simulating
         family = [k.pid for k in psutil.Process(parent.pid).children(recursive=True)]
         os.kill(parent.pid, signal.SIGKILL)
         parent.wait()
@@ -760,15 +770,7 @@ def test_ctrl_c_stops_a_sweep_and_its_workers_with_one_line(tmp_path):
     )
     family: list[int] = []
     try:
-        deadline = time.monotonic() + 90
-        workers = []
-        while time.monotonic() < deadline and parent.poll() is None:
-            kids = psutil.Process(parent.pid).children(recursive=True)
-            workers = [k for k in kids if "spawn_main" in " ".join(k.cmdline())]
-            if len(workers) >= 2:
-                break  # both are starting (importing, then compiling)
-            time.sleep(0.05)
-        assert len(workers) >= 2, "the sweep did not start its two workers"
+        _two_workers(parent, busy_s=0.0, poll_s=0.05)  # starting: importing, compiling
         family = [k.pid for k in psutil.Process(parent.pid).children(recursive=True)]
         os.killpg(parent.pid, signal.SIGINT)
         out, err = parent.communicate(timeout=60)
