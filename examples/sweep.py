@@ -58,16 +58,11 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.workers is not None and args.workers < 1:
         parser.error("--workers must be >= 1")
-    if args.scheduler is not None:
-        if args.executor not in (None, "dask"):
-            parser.error(f"--scheduler runs on Dask; it cannot be --executor {args.executor}")
-        if args.workers is not None:
-            parser.error("--workers sizes a local pool; with --scheduler the cluster's run")
     try:
         return run_sweep_file(
             args.sweep,
             args.out,
-            workers=args.workers or 1,
+            workers=args.workers,
             executor=args.executor,
             scheduler=args.scheduler,
             resume=not args.no_resume,

@@ -55,7 +55,7 @@ def run_sweep_file(
     path: str | os.PathLike,
     out_dir: str | os.PathLike,
     *,
-    workers: int = 1,
+    workers: int | None = None,
     executor: str | None = None,
     scheduler: str | None = None,
     resume: bool = True,
@@ -69,11 +69,12 @@ def run_sweep_file(
     Args:
         path: The sweep TOML file (see :func:`read_sweep`).
         out_dir: Output directory (created); every output stays in it.
-        workers: Number of worker processes (>= 1).
+        workers: Number of local worker processes (>= 1; default 1).
         executor: "sequential", "processes" or "dask"; default sequential for
             one worker, processes otherwise; "dask" with ``scheduler``.
         scheduler: Address of a running Dask scheduler (``tcp://HOST:PORT``): run on
-            that cluster's workers (``workers`` is then not used).
+            that cluster's workers (then ``workers`` must not be given, and ``executor``
+            can only be "dask").
         resume: Skip the runs already in the CSV.
         quiet: No progress bar and no table.
 
@@ -90,13 +91,15 @@ def run_sweep_file(
     if out.resolve().parent != out_dir.resolve():  # defence in depth: sweep_name checked
         raise ExperimentError(f"sweep table {out} would leave {out_dir}", "name")
     if scheduler is not None:
-        executor = executor or "dask"
+        executor = executor or "dask"  # run_experiments refuses workers or another executor
+    else:
+        workers = 1 if workers is None else workers
     executor = executor or ("sequential" if workers == 1 else "processes")
     start = time.perf_counter()
     table = run_experiments(
         specs,
         executor=executor,
-        n_workers=None if scheduler is not None else workers,
+        n_workers=workers,
         scheduler=scheduler,
         out=out,
         resume=resume,

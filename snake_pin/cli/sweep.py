@@ -56,7 +56,7 @@ def run(args) -> int:
     return run_sweep_file(
         args.sweep,
         args.out,
-        workers=args.workers or 1,
+        workers=args.workers,
         executor=args.executor,
         scheduler=args.scheduler,
         resume=not args.no_resume,

@@ -683,6 +683,21 @@ def test_sweep_name_is_used_for_the_table(tmp_path):
     assert len(read_csv(tmp_path / "out" / "gain-study_1.csv")) == 1
 
 
+def test_a_sweep_file_on_a_scheduler_refuses_local_workers_and_other_executors(tmp_path):
+    """What both front-ends (snake-pin sweep, examples/sweep.py) rely on: refused before
+    any connection is tried (port 1 would not answer)."""
+    toml = tmp_path / "s.toml"
+    toml.write_text("[base]\nt_final = 0.5\n")
+    where = "tcp://127.0.0.1:1"
+    with pytest.raises(ExperimentError, match="n_workers sizes a temporary LocalCluster"):
+        ex_report.run_sweep_file(toml, tmp_path / "out", workers=2, scheduler=where, quiet=True)
+    with pytest.raises(ExperimentError, match="scheduler is only used with executor='dask'"):
+        ex_report.run_sweep_file(
+            toml, tmp_path / "out", executor="processes", scheduler=where, quiet=True
+        )
+    assert not (tmp_path / "out" / "s.csv").exists()
+
+
 # --------------------------------------------------------------------------- parent death
 
 
