@@ -195,6 +195,7 @@ def _same_runs(a: pd.DataFrame, b: pd.DataFrame) -> None:
     )
 
 
+@pytest.mark.slow
 def test_sweep_on_an_external_cluster_survives_a_killed_worker(cluster, tmp_path):
     t_start = time.monotonic()
     toml = tmp_path / "cluster.toml"

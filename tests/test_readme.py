@@ -78,6 +78,7 @@ def test_python_snippet_runs_as_written(index, workdir):
     assert run.returncode == 0, f"snippet {index} failed:\n{code}\n--- stderr\n{run.stderr}"
 
 
+@pytest.mark.slow
 def test_command_lines_run_as_written_in_order(workdir):
     """In order: later lines use what earlier ones wrote (e.g. runs/tapered6)."""
     for command in _commands():

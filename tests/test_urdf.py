@@ -221,6 +221,7 @@ def test_shipped_urdf_loads_as_its_design(name):
     np.testing.assert_array_equal(snake.c_n, design.c_n)
 
 
+@pytest.mark.slow
 def test_regenerate_script_writes_the_shipped_files(tmp_path):
     script = REPO / "tools" / "regenerate_urdf.py"
     run = subprocess.run(

@@ -731,6 +731,7 @@ def _two_workers(parent: subprocess.Popen, busy_s: float, poll_s: float) -> list
     return workers
 
 
+@pytest.mark.slow
 def test_workers_exit_when_the_sweep_process_is_killed(tmp_path):
     import os
     import signal
