@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from snake_pin import ControlOutput, Snake
+from snake_pin import Controller, ControlOutput, Snake
 from snake_pin.errors import GymEnvError
 
 from .heading import wrap_angles
@@ -21,7 +21,7 @@ from .heading import wrap_angles
 __all__ = ["GaitController", "HeldTorque", "LOSGaitPolicy", "PaperTorquePolicy"]
 
 
-class HeldTorque:
+class HeldTorque(Controller):
     """Joint torques held constant (zero-order hold): a :class:`snake_pin.Controller`.
 
     Args:
@@ -42,7 +42,7 @@ class HeldTorque:
         return ControlOutput(self.tau, self._z_dot)
 
 
-class GaitController:
+class GaitController(Controller):
     """Lateral undulation with fixed parameters tracked through the partial linearisation.
 
     q_ref_i = alpha sin(phase0 + omega t + (i - 1) delta) + offset; vartheta of (24) with

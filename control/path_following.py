@@ -20,7 +20,7 @@ from dataclasses import asdict
 
 import numpy as np
 
-from snake_pin import ControlOutput, Snake
+from snake_pin import Controller, ControlOutput, Snake
 from snake_pin.errors import ControllerError
 
 from . import kernels as kern
@@ -35,10 +35,10 @@ from .paths import Waypoints
 __all__ = ["PathFollowingController"]
 
 
-class PathFollowingController:
+class PathFollowingController(Controller):
     """Gait + joint tracking + dynamic heading compensator + (integral) LOS guidance on a path.
 
-    Follows the :class:`snake_pin.Controller` protocol; its state is
+    A :class:`snake_pin.Controller`; its state is
     z = [phi_o [rad], phi_o_dot [rad/s]], then ``y_int`` [s] with integral LOS, then the
     active ``segment`` with a way-point path (switched by :meth:`jump`). It computes its
     torques from its own model of the robot, which :func:`snake_pin.simulate` never
@@ -176,7 +176,7 @@ class PathFollowingController:
         x = np.asarray(x, dtype=float).reshape(T, -1)
         xdot = np.asarray(xdot, dtype=float).reshape(T, -1)
         z = np.asarray(z, dtype=float).reshape(T, -1)
-        nj = self.n_links - 1
+        nj = self.model.n_joints
         beta = np.empty((T, nj))
         f = np.empty((T, 3))
         tau = np.empty((T, nj))

@@ -12,6 +12,7 @@ Example:
     (6,)
 """
 
+from .controller import Controller, ControlOutput
 from .design import PAPER_DESIGN, SnakeDesign
 from .designs import SHIPPED_DESIGNS, get_design, load
 from .dynamics import Snake
@@ -43,7 +44,7 @@ from .errors import (
     ViewerError,
 )
 from .linearization import PartialLinearization
-from .simulation import Controller, ControlOutput, Trajectory, TrajectoryMeta, simulate
+from .simulation import Trajectory, TrajectoryMeta, simulate
 from .state import StateLayout
 from .urdf import read_friction, urdf_string, write_urdf
 

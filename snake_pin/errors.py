@@ -105,10 +105,13 @@ class SimulationError(SnakePinError, RuntimeError):
 
     Attributes:
         t: Simulated time at which the run stopped [s], or None.
+        n_rhs: Right-hand-side evaluations spent before it stopped (set by ``simulate``),
+            or None.
     """
 
     def __init__(self, message: str, t: float | None = None) -> None:
         self.t = t
+        self.n_rhs: int | None = None
         super().__init__(message)
 
 

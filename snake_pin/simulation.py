@@ -1,4 +1,4 @@
-"""Closed-loop simulation: the Controller protocol and simulate().
+"""Closed-loop simulation: simulate() a :class:`~snake_pin.controller.Controller` on a plant.
 
 The integrated state is ``y = [x, xdot, z]``: the paper's state x (N + 2),
 its derivative xdot (N + 2) and the controller's own states z (for the
@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import math
 import time
-from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
+from .controller import Controller
 from .dynamics import Snake
 from .errors import ControllerError, SimulationError, StateError
 from .integration import (
@@ -34,8 +34,6 @@ from .state import check_vector
 from .trajectory import MAX_SAMPLES, Trajectory, TrajectoryMeta, plant_record
 
 __all__ = [
-    "Controller",
-    "ControlOutput",
     "Trajectory",
     "TrajectoryMeta",
     "SOLVERS",
@@ -49,47 +47,6 @@ __all__ = [
     "MIN_RTOL",
     "plant_record",
 ]
-
-
-class ControlOutput(NamedTuple):
-    """What a controller returns at one instant.
-
-    Attributes:
-        tau: Joint torques (N-1,) [N m], ordered as q (tau_i on q_i).
-        z_dot: Time derivative of the controller state (n_states,).
-    """
-
-    tau: np.ndarray
-    z_dot: np.ndarray
-
-
-@runtime_checkable
-class Controller(Protocol):
-    """What :func:`simulate` needs from a controller.
-
-    A controller sees only time, the measured state and its own states: it never
-    receives the plant. A model-based controller holds its own model of the robot (e.g.
-    ``PathFollowingController(model=...)``), which may differ from the plant.
-
-    Attributes:
-        n_links: The number of links the controller is built for, or None if any.
-        state_names: Names of the controller states z (may be empty).
-
-    Optionally, ``signals_batch(t, x, xdot, z)`` (t (T,), x and xdot (T, N+2), z (T, n_z))
-    returns named signals (references, errors, torques), arrays (T, ...), that
-    :func:`simulate` records at the sample times.
-    """
-
-    n_links: int | None
-    state_names: tuple[str, ...]
-
-    def initial_state(self) -> np.ndarray:
-        """z at t = 0 (len(state_names),)."""
-        ...
-
-    def control(self, t: float, x: np.ndarray, xdot: np.ndarray, z: np.ndarray) -> ControlOutput:
-        """Torques and controller-state derivative at time t [s] from the measured state."""
-        ...
 
 
 class _Progress:
@@ -221,7 +178,7 @@ def simulate(
         plant: The simulated robot: a :class:`snake_pin.Snake` with its environment, or any
             object with ``n_links`` and ``forward_dynamics(x, xdot, tau)`` (e.g. an
             independent reference model; then the meta records only ``n_links``).
-        controller: Any object following the :class:`Controller` protocol.
+        controller: A :class:`Controller` (an instance of a subclass).
         x0: Initial state (N+2,) [rad, rad, m].
         xdot0: Initial velocity (N+2,) [rad/s, rad/s, m/s].
         t_final: Duration [s] (> 0).
@@ -243,7 +200,7 @@ def simulate(
         max_wall_time: Wall-time budget of the integration [s] (RunBudgetError beyond it);
             default none.
 
-    A controller with a method ``jump(t, x, xdot, z)`` may switch its state after each
+    A controller that overrides :meth:`Controller.jump` may switch its state after each
     accepted step (return the new z, or None); the solver restarts from there.
 
     Returns:
@@ -252,12 +209,18 @@ def simulate(
 
     Raises:
         StateError: x0, xdot0 or z0 of the wrong shape or not finite.
-        ControllerError: The controller is built for another number of links.
+        ControllerError: ``controller`` is not a :class:`Controller`, or is built for
+            another number of links.
         SimulationError: Bad tolerances or durations, the state diverged, the solver
             failed or stalled (says when and why); RunBudgetError (a SimulationError) when
-            a budget is exceeded.
+            a budget is exceeded. Its ``n_rhs`` is the number of evaluations spent.
     """
-    n_links = getattr(controller, "n_links", None)
+    if not isinstance(controller, Controller):
+        raise ControllerError(
+            f"simulate needs a snake_pin.Controller (subclass it and define control()), got "
+            f"a {type(controller).__name__}"
+        )
+    n_links = controller.n_links
     if n_links is not None and n_links != plant.n_links:
         raise ControllerError(
             f"controller is built for {n_links} links, the plant has {plant.n_links}"
@@ -265,7 +228,7 @@ def simulate(
     size = plant.n_links + 2
     x0 = check_vector(x0, size, "x0")
     xdot0 = check_vector(xdot0, size, "xdot0")
-    names = tuple(getattr(controller, "state_names", ()))
+    names = tuple(controller.state_names)
     z0 = controller.initial_state() if z0 is None else z0
     z0 = check_vector(z0, len(names), "z0")
     t_final = _positive_number("t_final", t_final, "s")
@@ -305,8 +268,11 @@ def simulate(
     start = time.perf_counter()
     try:
         t_out, Y = integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac,
-                              jump=getattr(controller, "jump", None), size=size,
-                              max_rhs=max_rhs, max_wall_time=max_wall_time)  # fmt: skip
+                              jump=controller.jump if controller.has_jump else None,
+                              size=size, max_rhs=max_rhs, max_wall_time=max_wall_time)  # fmt: skip
+    except SimulationError as exc:
+        exc.n_rhs = rhs.n_calls  # the evaluations spent, for a sweep's row
+        raise
     except SystemError as exc:  # Ctrl-C while a compiled kernel ran: numba wraps it
         if isinstance(exc.__cause__, KeyboardInterrupt):
             raise KeyboardInterrupt from None
@@ -324,7 +290,7 @@ def simulate(
         meta=TrajectoryMeta(
             plant=plant_record(plant) if isinstance(plant, Snake) else {"n_links": plant.n_links},
             environment=plant.environment.describe() if isinstance(plant, Snake) else {},
-            controller=describe(controller),
+            controller=controller.describe(),
             solver={
                 "method": method_name,
                 "rtol": rtol,
@@ -338,13 +304,6 @@ def simulate(
             wall_time=wall,
         ),
     )
-    if record_signals and hasattr(controller, "signals_batch"):
+    if record_signals:
         traj.signals = controller.signals_batch(traj.t, traj.x, traj.xdot, traj.z)
     return traj
-
-
-def describe(obj) -> dict:
-    """A JSON-friendly description of a controller (its ``describe()`` if it has one)."""
-    if hasattr(obj, "describe"):
-        return obj.describe()
-    return {"type": type(obj).__name__}

@@ -67,7 +67,7 @@ def close(actual, expected, tol=TOL, what=""):
     np.testing.assert_allclose(actual, expected, rtol=0, atol=tol * scale, err_msg=what)
 
 
-class ZeroTorque:
+class ZeroTorque(snake_pin.Controller):
     n_links = None
     state_names = ()
 

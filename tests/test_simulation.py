@@ -7,7 +7,7 @@ import snake_pin
 from snake_pin import ControlOutput, SimulationError, StateError, Trajectory
 
 
-class ZeroTorque:
+class ZeroTorque(snake_pin.Controller):
     n_links = None
     state_names = ()
 
@@ -18,7 +18,7 @@ class ZeroTorque:
         return ControlOutput(tau=np.zeros(len(x) - 3), z_dot=np.zeros(0))
 
 
-class Runaway:
+class Runaway(snake_pin.Controller):
     """A controller state with finite-time blow-up (s' = s^2, s(0) = 1: s = 1/(1 - t))."""
 
     n_links = None

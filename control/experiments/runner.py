@@ -68,38 +68,6 @@ def model_for(spec: RunSpec) -> Snake:
     return _snake(spec.model_snake_design(), spec.model_environment_object())
 
 
-class _Counted:
-    """Wraps a controller, counting its control() calls (the run's evaluations, also when
-    it fails); ``simulate``'s own ``max_rhs`` enforces the budget."""
-
-    def __init__(self, controller=None):
-        self.count = 0
-        self.wrapped = False
-        if controller is not None:
-            self.wrap(controller)
-
-    def wrap(self, controller) -> _Counted:
-        """Count the calls to ``controller``; returns self."""
-        self._c = controller
-        self.n_links = controller.n_links
-        self.state_names = controller.state_names
-        self.wrapped = True
-        return self
-
-    def initial_state(self):
-        return self._c.initial_state()
-
-    def control(self, t, x, xdot, z):
-        self.count += 1
-        return self._c.control(t, x, xdot, z)
-
-    def signals_batch(self, t, x, xdot, z):
-        return self._c.signals_batch(t, x, xdot, z)
-
-    def describe(self):
-        return self._c.describe()
-
-
 def _clean(value):
     """Row values: Python scalars only, NaN as None."""
     if value is None or isinstance(value, (str, bool)):
@@ -132,12 +100,12 @@ def _extras(traj, settle: float) -> dict:
     }
 
 
-def simulate_spec(spec: RunSpec, snake: Snake, counted: _Counted, model: Snake | None = None):
+def simulate_spec(spec: RunSpec, snake: Snake, model: Snake | None = None):
     """Build the controller of ``spec`` and simulate it on the plant ``snake``: the trajectory.
 
     The one place where a spec becomes a controller and a ``snake_pin.simulate``
-    call; ``counted`` wraps the controller to count its evaluations, and ``simulate``
-    enforces the spec's ``max_rhs`` (its default budget when None).
+    call; ``simulate`` enforces the spec's ``max_rhs`` (its default budget when None) and
+    records the evaluations spent (``traj.meta.n_rhs``, or the error's ``n_rhs``).
     The controller is built on ``model`` (default :func:`model_for`), the plant is
     ``snake`` (normally :func:`snake_for`).
 
@@ -157,7 +125,7 @@ def simulate_spec(spec: RunSpec, snake: Snake, counted: _Counted, model: Snake |
     x0, xdot0 = spec.initial_state(snake)
     return simulate(
         snake,
-        counted.wrap(controller),
+        controller,
         x0,
         xdot0,
         spec.t_final,
@@ -177,7 +145,7 @@ def trajectory_for(spec: RunSpec | Mapping):
         ExperimentError: ``spec`` is not a valid spec.
     """
     spec = as_spec(spec)
-    return simulate_spec(spec, snake_for(spec), _Counted())
+    return simulate_spec(spec, snake_for(spec))
 
 
 def run_one(spec: RunSpec | Mapping) -> dict:
@@ -206,10 +174,11 @@ def run_one(spec: RunSpec | Mapping) -> dict:
     start = time.perf_counter()
     status, error, t_stop = "ok", None, None
     outcomes = dict.fromkeys(OUTCOME_COLUMNS)
-    counted = _Counted()
+    n_rhs = None
     try:
         snake = snake_for(spec)
-        traj = simulate_spec(spec, snake, counted)
+        traj = simulate_spec(spec, snake)
+        n_rhs = traj.meta.n_rhs
         settle = spec.settle
         summary = path_following_summary(
             traj, joint_settle=settle, head_settle=settle, path_tolerance=spec.path_tolerance
@@ -218,9 +187,9 @@ def run_one(spec: RunSpec | Mapping) -> dict:
         outcomes = {k: summary.get(k) for k in OUTCOME_COLUMNS}
         t_stop = float(traj.t[-1])
     except RunBudgetError as exc:
-        status, error, t_stop = "error", f"{type(exc).__name__}: {exc}", exc.t
+        status, error, t_stop, n_rhs = "error", f"{type(exc).__name__}: {exc}", exc.t, exc.n_rhs
     except SimulationError as exc:
-        status, error, t_stop = "diverged", f"{type(exc).__name__}: {exc}", exc.t
+        status, error, t_stop, n_rhs = "diverged", f"{type(exc).__name__}: {exc}", exc.t, exc.n_rhs
     except SnakePinError as exc:
         status, error = "error", f"{type(exc).__name__}: {exc}"
         t_stop = getattr(exc, "t", None)
@@ -231,7 +200,7 @@ def run_one(spec: RunSpec | Mapping) -> dict:
         diverged=status == "diverged",
         error=None if error is None else " ".join(error.split()),  # one line of CSV
         t_stop_s=t_stop,
-        n_rhs=counted.count if counted.wrapped else None,
+        n_rhs=n_rhs,
     )
     row.update(outcomes)
     row["wall_time_s"] = time.perf_counter() - start

@@ -60,7 +60,7 @@ def test_same_seed_same_episode_bit_for_bit(mode):
     assert a.shape != c.shape or not np.array_equal(a, c)
 
 
-class _SampleAndHold:
+class _SampleAndHold(snake_pin.Controller):
     """The zero-order-hold closed loop of one period, written independently of the env:
     the paper controller's torque and compensator rate sampled at the period start
     (t_k, x_k, xdot_k, z_k) and held (so z advances by T z_dot_k, the policy's Euler)."""
@@ -129,7 +129,7 @@ def test_steps_chain_into_one_continuous_simulate_run():
     assert trunc and info["reason"] == "time_limit"
     taus = np.array(taus)
 
-    class Replay:
+    class Replay(snake_pin.Controller):
         n_links, state_names = 4, ()
 
         def initial_state(self):

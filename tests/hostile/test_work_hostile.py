@@ -28,7 +28,7 @@ TORQUE = 1e5  # [N m] on every joint
 X0 = np.array([0.1, -0.1, 0.05, 0.0, 0.0, 0.0])  # [q1..q3 [rad], theta_N [rad], p [m]]
 
 
-class ConstantTorque:
+class ConstantTorque(snake_pin.Controller):
     """The same torque on every joint, counting its calls (one per evaluation)."""
 
     state_names: tuple[str, ...] = ()
