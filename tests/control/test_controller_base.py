@@ -12,7 +12,7 @@ from snake_control import LOSGuidance, PathFollowingController
 from snake_control.experiments import RunSpec, run_one
 from snake_control.metrics import path_following_summary
 from snake_control.paths import Waypoints
-from snake_pin import ControlOutput, Controller, ControllerError
+from snake_pin import Controller, ControllerError, ControlOutput
 
 COURSE = "waypoints:0,0;1,0;1,2"  # [m]: east 1 m, then north 2 m
 ACCEPT_RADIUS = 0.3  # [m]
