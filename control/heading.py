@@ -60,7 +60,8 @@ def wrap_angles(a) -> np.ndarray:
 
 @dataclass(frozen=True)
 class HeadingController:
-    """Head-angle tracking law sigma (32).
+    """The gains of the head-angle law sigma (32); the law itself is compiled once, in
+    :func:`snake_control.kernels.path_following_law`.
 
     Attributes:
         k_theta_p: Proportional gain on the head-angle error [1/s^2] (> 0).
@@ -81,21 +82,6 @@ class HeadingController:
         """theta_tilde = theta_ref - theta_N (21) [rad], wrapped if ``wrap``."""
         e = theta_ref - theta_n
         return wrap_angle(e) if self.wrap else e
-
-    def sigma(
-        self,
-        theta_ref: float,
-        dtheta_ref: float,
-        ddtheta_ref: float,
-        theta_n: float,
-        dtheta_n: float,
-    ) -> float:
-        """sigma of (32) [rad/s^2]."""
-        return (
-            ddtheta_ref
-            + self.k_theta_d * (dtheta_ref - dtheta_n)
-            + self.k_theta_p * self.error(theta_ref, theta_n)
-        )
 
 
 def compensator_acceleration(

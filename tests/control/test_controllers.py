@@ -138,3 +138,18 @@ def test_controller_for_another_number_of_links_is_rejected():
         snake_pin.simulate(snake, ctrl, x0, np.zeros(6), 1.0)
     with pytest.raises(snake_pin.StateError):
         ctrl.control(0.0, x0, np.zeros(6), np.zeros(2))
+
+
+def test_recorded_sigma_is_law_32_of_the_recorded_signals():
+    """sigma = theta_ref'' + k_theta_d (theta_ref' - theta_N') + k_theta_p wrap(theta_ref -
+    theta_N), written out here from the recorded signals (the law itself lives once, in the
+    compiled controller)."""
+    snake = snake_pin.load("paper")
+    heading = HeadingController(k_theta_p=40.0, k_theta_d=7.0)
+    ctrl = PathFollowingController(snake, heading=heading)
+    x0 = snake.straight_state(theta_n=0.3, p=(0.0, 0.5))
+    traj = snake_pin.simulate(snake, ctrl, x0, np.zeros(6), 2.0, dt_sample=0.1)
+    s = traj.signals
+    err = np.angle(np.exp(1j * (s["theta_ref"] - traj.theta_n)))
+    expected = s["theta_ref_ddot"] + 7.0 * (s["theta_ref_dot"] - traj.xdot[:, 3]) + 40.0 * err
+    np.testing.assert_allclose(s["sigma"], expected, rtol=1e-12, atol=1e-12)
