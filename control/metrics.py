@@ -17,7 +17,7 @@ import numpy as np
 
 from snake_pin import SnakePinError, Trajectory
 
-from .paths import Circle, Line, Path, Spline, path_from_dict
+from .paths import Line, Path, path_from_dict
 
 __all__ = [
     "G",
@@ -111,31 +111,17 @@ def path_cross_track_error(traj: Trajectory, path: Path | None = None) -> np.nda
     return np.array([path.cross_track_error(p) for p in traj.p])
 
 
-def _period(path: Path) -> float | None:
-    """Arc length of one lap of a closed path [m] (None for an open one)."""
-    if isinstance(path, Circle):
-        return 2.0 * math.pi * path.radius
-    if isinstance(path, Spline) and path.closed:
-        pieces = path.kernel()[1]
-        nodes, weights = np.polynomial.legendre.leggauss(8)
-        u = 0.5 * (nodes + 1.0)
-        powers = np.vander(u, 3, increasing=True) * np.array([1.0, 2.0, 3.0])
-        dx, dy = powers @ pieces[:, 1:4].T, powers @ pieces[:, 5:8].T  # (8, K)
-        return float(0.5 * np.sum(weights[:, None] * np.hypot(dx, dy)))
-    return None
-
-
 def along_track_progress(traj: Trajectory, path: Path | None = None) -> np.ndarray:
     """Arc length of the CM's closest point along the path at each sample (T,) [m].
 
-    ``path.along_track`` of each sample, unwrapped over laps on a closed path (a circle, a
-    closed spline): one lap adds 2 pi R (the spline's length), a lap backwards subtracts
-    it, so s(t) - s(0) is the distance travelled along the path. The unwrapping assumes
-    less than half a lap between samples.
+    ``path.along_track`` of each sample, unwrapped over laps on a closed course (a circle,
+    a closed spline, looped way-points): one lap adds ``path.lap_length()``, a lap backwards
+    subtracts it, so s(t) - s(0) is the distance travelled along the path. The unwrapping
+    assumes less than half a lap between samples.
     """
     path = path_of(traj) if path is None else path
     s = np.array([path.along_track(p) for p in traj.p])
-    period = _period(path)
+    period = path.lap_length()
     if period is not None and len(s) > 1:
         s = np.unwrap(s, period=period)
     return s
@@ -333,7 +319,7 @@ def path_following_summary(
     path = path_of(traj)
     e = path_cross_track_error(traj, path)
     progress = along_track_progress(traj, path)
-    period = _period(path)
+    period = path.lap_length()
     distance = float(progress[-1] - progress[0])
     after_j = t >= joint_settle
     after_h = t >= head_settle

@@ -78,6 +78,10 @@ class Path:
         """Signed distance of p from the path [m], positive to the left of travel."""
         return float(self.frame(p)[0])
 
+    def lap_length(self) -> float | None:
+        """Arc length of one lap of a closed course [m]; None for an open path."""
+        return None
+
     def tangent_angle(self, p: ArrayLike) -> float:
         """Angle of the direction of travel at the closest point [rad]."""
         return float(self.frame(p)[1])
@@ -173,6 +177,10 @@ class Circle(Path):
             phi = -phi
         return self.radius * (phi % (2.0 * math.pi))
 
+    def lap_length(self) -> float | None:
+        """2 pi R [m]."""
+        return 2.0 * math.pi * self.radius
+
     def draw_points(self, n: int = 200) -> np.ndarray:
         a = np.linspace(0.0, 2.0 * math.pi, n)
         return np.asarray(self.center) + self.radius * np.column_stack([np.cos(a), np.sin(a)])
@@ -214,10 +222,19 @@ class Waypoints(Path):
         params = np.array([POLYLINE, self.accept_radius, 1.0 if self.loop else 0.0])
         return params, np.asarray(self.points, dtype=float)
 
+    def course(self) -> np.ndarray:
+        """The course's polygon (M', 2) [m], WORLD: the points, and with ``loop`` the leg from
+        the last point back to the first unless they coincide (the course the metrics and
+        the drawings measure; the controller follows the segments' lines)."""
+        pts = np.asarray(self.points, dtype=float)
+        if self.loop and np.hypot(*(pts[-1] - pts[0])) > 1e-9:
+            pts = np.vstack([pts, pts[:1]])
+        return pts
+
     def closest_segment(self, p: ArrayLike) -> tuple[int, float]:
-        """(segment k, arc length) of the closest point over all segments."""
+        """(segment k of :meth:`course`, arc length) of the closest point over all segments."""
         p = np.asarray(_point(p, "p"))
-        pts = np.asarray(self.points)
+        pts = self.course()
         a, b = pts[:-1], pts[1:]
         d = b - a
         length = np.hypot(d[:, 0], d[:, 1])
@@ -229,7 +246,7 @@ class Waypoints(Path):
     def cross_track_error(self, p: ArrayLike) -> float:
         """Signed distance to the closest point of the polyline (any segment) [m]."""
         k, _ = self.closest_segment(p)
-        pts = np.asarray(self.points)
+        pts = self.course()
         a, b = pts[k], pts[k + 1]
         d = (b - a) / np.hypot(*(b - a))
         q = np.asarray(_point(p, "p")) - a
@@ -240,14 +257,22 @@ class Waypoints(Path):
 
     def tangent_angle(self, p: ArrayLike) -> float:
         k, _ = self.closest_segment(p)
-        a, b = np.asarray(self.points[k]), np.asarray(self.points[k + 1])
+        pts = self.course()
+        a, b = pts[k], pts[k + 1]
         return float(math.atan2(b[1] - a[1], b[0] - a[0]))
 
     def along_track(self, p: ArrayLike) -> float:
         return self.closest_segment(p)[1]
 
+    def lap_length(self) -> float | None:
+        """With ``loop``: the polyline's length plus the leg from its last point back to its
+        first (zero when it closes itself) [m]; None without."""
+        if not self.loop:
+            return None
+        return float(np.sum(np.hypot(*np.diff(self.course(), axis=0).T)))
+
     def draw_points(self, n: int = 200) -> np.ndarray:
-        return np.asarray(self.points, dtype=float)
+        return self.course()
 
     def describe(self) -> dict:
         return {"type": "Waypoints", "points": [list(q) for q in self.points],
@@ -315,16 +340,22 @@ class Spline(Path):
 
         p = _point(p, "p")
         k, u = _spline_closest(self._pieces, self.samples, p[0], p[1])
+        return sum(self._length(j, 1.0) for j in range(k)) + self._length(k, u)
+
+    def _length(self, piece: int, upper: float) -> float:
+        """Arc length of ``piece`` from u = 0 to ``upper`` [m] (8-point Gauss-Legendre)."""
         nodes, weights = np.polynomial.legendre.leggauss(8)
+        X, Y = self._pieces[piece, :4], self._pieces[piece, 4:]
+        s = 0.5 * upper * (nodes + 1.0)
+        dx = X[1] + 2 * X[2] * s + 3 * X[3] * s**2
+        dy = Y[1] + 2 * Y[2] * s + 3 * Y[3] * s**2
+        return float(0.5 * upper * np.sum(weights * np.hypot(dx, dy)))
 
-        def length(piece: int, upper: float) -> float:
-            X, Y = self._pieces[piece, :4], self._pieces[piece, 4:]
-            s = 0.5 * upper * (nodes + 1.0)
-            dx = X[1] + 2 * X[2] * s + 3 * X[3] * s**2
-            dy = Y[1] + 2 * Y[2] * s + 3 * Y[3] * s**2
-            return float(0.5 * upper * np.sum(weights * np.hypot(dx, dy)))
-
-        return sum(length(j, 1.0) for j in range(k)) + length(k, u)
+    def lap_length(self) -> float | None:
+        """The closed spline's length [m]; None for an open one."""
+        if not self.closed:
+            return None
+        return sum(self._length(j, 1.0) for j in range(len(self._pieces)))
 
     def draw_points(self, n: int = 200) -> np.ndarray:
         per = max(2, n // len(self._pieces))

@@ -251,3 +251,31 @@ def test_metrics_on_a_recorded_circle_run(paper):
     assert summary["along_track_distance_m"] > 0.3
     assert 0 < summary["joint_work_net_J"] <= summary["joint_work_positive_J"]
     assert summary["cost_of_transport_dimensionless"] > 0
+
+
+@pytest.mark.parametrize("closing", [True, False])
+def test_looped_waypoints_laps_and_speed(closing):
+    """The CM goes round the README's 4 m square course at V for 1.6 laps: the distance is
+    V t (unwrapped at every lap), path_laps 1.6, whether the points close the square or
+    the loop closes it (before: the distance fell back at each lap, path_laps None)."""
+    side = 4.0  # [m]
+    corners = [(0.0, 0.0), (side, 0.0), (side, side), (0.0, side)]
+    points = (*corners, corners[0]) if closing else tuple(corners)
+    path = Waypoints(points=points, accept_radius=0.3, loop=True)
+    assert path.lap_length() == pytest.approx(4 * side, rel=1e-15)
+    assert Waypoints(points=points).lap_length() is None  # not looped: an open path
+    t = np.linspace(0.0, 1.6 * 4 * side / V, 2001)
+    s = (V * t) % (4 * side)  # arc length along the square, closed form of the CM
+    leg, u = np.minimum(s // side, 3).astype(int), s % side
+    start = np.array(corners)[leg]
+    heading = np.array([(1, 0), (0, 1), (-1, 0), (0, -1)], dtype=float)[leg]
+    traj = make(t, start + u[:, None] * heading, guidance={"path": path.describe()})
+    progress = along_track_progress(traj)
+    np.testing.assert_allclose(progress - progress[0], V * t, rtol=0, atol=1e-9)
+    assert along_track_speed(traj) == pytest.approx(V, rel=1e-9)
+    signals = {k: np.zeros(t.size) for k in ("theta_error", "cross_track_error", "sum_beta")}
+    signals["q_error"] = np.zeros((t.size, N_LINKS - 1))
+    traj.signals = signals
+    summary = path_following_summary(traj)
+    assert summary["path_laps"] == pytest.approx(1.6, rel=1e-9)
+    assert summary["along_track_distance_m"] == pytest.approx(1.6 * 4 * side, rel=1e-9)
