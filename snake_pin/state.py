@@ -55,6 +55,12 @@ class StateLayout:
         return self.n_links + 2
 
     @property
+    def names(self) -> tuple[str, ...]:
+        """Names of the entries of x, in order: ``q_1``..``q_{N-1}``, ``theta_N``, ``p_x``,
+        ``p_y`` (the entries of xdot are their rates, in the same order)."""
+        return (*(f"q_{i}" for i in range(1, self.n_links)), "theta_N", "p_x", "p_y")
+
+    @property
     def q(self) -> slice:
         """Joint angles q_1..q_{N-1} (the actuated shape variables q_a)."""
         return slice(0, self.n_joints)

@@ -14,18 +14,41 @@ import os
 import zipfile
 from dataclasses import dataclass, field, fields
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .design import MAX_LINKS
 from .dynamics import Snake
 from .errors import SnakePinError
 from .io import atomic_write
+from .npz import ArrayHeader, read_npz
 from .state import StateLayout
 
-__all__ = ["MAX_SAMPLES", "Trajectory", "TrajectoryMeta", "plant_record"]
+if TYPE_CHECKING:
+    import pandas as pd
 
-#: Most samples a trajectory may hold (t_final / dt_sample + 1): about 1.3 GB for N = 64.
+__all__ = [
+    "MAX_SAMPLES",
+    "MAX_STATE_WIDTH",
+    "MAX_TRAJECTORY_BYTES",
+    "MAX_TRAJECTORY_VALUES",
+    "Trajectory",
+    "TrajectoryMeta",
+    "plant_record",
+]
+
+#: Most samples a trajectory may hold (t_final / dt_sample + 1); its file must also keep
+#: within MAX_TRAJECTORY_BYTES.
 MAX_SAMPLES = 10_000_000
+#: Widest state x (and xdot) of a trajectory file: N + 2 for N = MAX_LINKS links.
+MAX_STATE_WIDTH = MAX_LINKS + 2
+#: Most bytes the arrays of a trajectory file may declare uncompressed (1 GB), checked
+#: before any of them is decompressed.
+MAX_TRAJECTORY_BYTES = 1_000_000_000
+#: Most numbers (elements of t, x, xdot, z and the signals together) of a trajectory
+#: file: MAX_TRAJECTORY_BYTES as float64.
+MAX_TRAJECTORY_VALUES = MAX_TRAJECTORY_BYTES // 8
 _MAX_META_CHARS = 10_000_000
 _MAX_ARRAYS = 10_000  # arrays in a trajectory file
 _RESERVED = ("t", "x", "xdot", "z", "state_names", "meta")  # names of the file's own arrays
@@ -81,20 +104,26 @@ class TrajectoryMeta:
         for key in ("t_final", "n_rhs", "n_jac", "wall_time"):
             if key in data and not isinstance(data[key], (int, float)):
                 raise SnakePinError(f"trajectory meta {key!r} must be a number")
+        _check_plant(data.get("plant", {}))
         return cls(**data)
 
     def rebuild_plant(self) -> Snake:
         """The plant's Snake (robot and environment) from this record.
 
         Raises:
-            SnakePinError: The record holds neither a design nor a URDF.
+            SnakePinError: The record holds neither a design nor a URDF, or an entry of
+                the wrong type (the message names it).
         """
         from .design import SnakeDesign
         from .environments import environment_from_dict
 
+        _check_plant(self.plant)
         env = environment_from_dict(self.environment) if self.environment else None
         if "design" in self.plant:
-            design = SnakeDesign(**self.plant["design"])
+            try:
+                design = SnakeDesign(**self.plant["design"])
+            except TypeError as exc:  # a required field missing
+                raise SnakePinError(f"trajectory meta plant 'design': {exc}") from None
             return Snake.from_design(design, environment=env)
         head = str(self.plant.get("head", "tip"))
         if "urdf_text" in self.plant:
@@ -108,6 +137,40 @@ class TrajectoryMeta:
             kwargs = {} if env is not None else {"c_t": 0.0, "c_n": 0.0}
             return Snake.from_urdf(self.plant["urdf_path"], head=head, environment=env, **kwargs)
         raise SnakePinError("the trajectory records neither a design nor a URDF of its plant")
+
+
+_PLANT_ENTRIES = {  # entry of a plant record: (its type, how the message names it)
+    "n_links": (int, "an integer"),
+    "link_names": (list, "a list of names"),
+    "source": (str, "a string"),
+    "design": (dict, "a JSON object of SnakeDesign fields"),
+    "urdf_text": (str, "a string"),
+    "urdf_path": (str, "a string"),
+    "head": (str, "'tip' or 'root'"),
+}
+
+
+def _check_plant(plant: dict) -> None:
+    """SnakePinError, naming the entry, for a plant record entry of the wrong type."""
+    from .design import SnakeDesign
+
+    if not isinstance(plant, dict):
+        raise SnakePinError("trajectory meta 'plant' must be a JSON object")
+    for key, (kind, said) in _PLANT_ENTRIES.items():
+        value = plant.get(key)
+        if key in plant and (not isinstance(value, kind) or isinstance(value, bool)):
+            raise SnakePinError(
+                f"trajectory meta plant {key!r} must be {said}, got {type(value).__name__}"
+            )
+    if plant.get("head", "tip") not in ("tip", "root"):
+        raise SnakePinError("trajectory meta plant 'head' must be 'tip' or 'root'")
+    if not all(isinstance(name, str) for name in plant.get("link_names", ())):
+        raise SnakePinError("trajectory meta plant 'link_names' must be a list of names")
+    known = {f.name for f in fields(SnakeDesign) if f.init}
+    unknown = sorted(set(plant.get("design", {})) - known)
+    if unknown:
+        shown = ", ".join(repr(k) for k in unknown[:5]) + (", ..." if len(unknown) > 5 else "")
+        raise SnakePinError(f"trajectory meta plant 'design' has unknown fields {shown}")
 
 
 def plant_record(snake: Snake) -> dict:
@@ -211,12 +274,57 @@ class Trajectory:
         """Number of links N."""
         return self.x.shape[1] - 2
 
+    @property
+    def x_names(self) -> tuple[str, ...]:
+        """Names of the columns of x (:attr:`StateLayout.names`): q_1..q_{N-1}, theta_N,
+        p_x, p_y."""
+        return self.layout.names
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """The run as a ``pandas.DataFrame``: one row per sample, indexed by t (``"t [s]"``).
+
+        Columns, in this order: x by :attr:`x_names` (``q_1`` .. ``theta_N``, ``p_x``,
+        ``p_y``), xdot as ``xdot:`` + that name (``xdot:q_1``, ...), z by
+        :attr:`state_names`, and each signal by its name, a (T, k) one as ``name[0]`` ..
+        ``name[k-1]`` (``name[i,j]`` for more axes), i the index into ``traj.name[:, i]``.
+
+        Raises:
+            SnakePinError: Two columns would share a name (a controller state or signal
+                named like an entry of x, or like a column of another signal).
+        """
+        import pandas as pd
+
+        columns: dict[str, np.ndarray] = {}
+
+        def add(name: str, values: np.ndarray) -> None:
+            if name in columns:
+                raise SnakePinError(f"two columns of the trajectory would be named {name!r}")
+            columns[name] = values
+
+        for j, name in enumerate(self.x_names):
+            add(name, self.x[:, j])
+        for j, name in enumerate(self.x_names):
+            add(f"xdot:{name}", self.xdot[:, j])
+        for j, name in enumerate(self.state_names):
+            add(name, self.z[:, j])
+        for name, value in self.signals.items():
+            v = np.asarray(value)
+            if v.ndim == 1:
+                add(name, v)
+                continue
+            flat = v.reshape(len(v), -1)
+            for k, index in enumerate(np.ndindex(*v.shape[1:])):
+                add(f"{name}[{','.join(map(str, index))}]", flat[:, k])
+        return pd.DataFrame(columns, index=pd.Index(np.asarray(self.t), name="t [s]"))
+
     def save(self, path: str | os.PathLike) -> Path:
         """Write to ``.npz`` atomically (a temporary file in the same folder, then a
         rename): arrays t, x, xdot, z, the signals, ``state_names``
         and ``meta`` (JSON text of :meth:`TrajectoryMeta.to_dict`); each signal once, by its
         name (a signal may not take one of those six names, nor ``file`` or
-        ``allow_pickle``, the keywords of numpy.savez_compressed)."""
+        ``allow_pickle``, the keywords of numpy.savez_compressed). A trajectory that
+        :meth:`load` would refuse as too large (over :data:`MAX_TRAJECTORY_BYTES` or
+        :data:`MAX_TRAJECTORY_VALUES`) is refused with a SnakePinError, nothing written."""
         path = Path(path)
         arrays = {"t": self.t, "x": self.x, "xdot": self.xdot, "z": self.z}
         for name, value in self.signals.items():
@@ -229,6 +337,14 @@ class Trajectory:
             arrays[name] = value
         arrays["state_names"] = np.array(self.state_names, dtype=str)
         arrays["meta"] = np.array(json.dumps(self.meta.to_dict(), allow_nan=True))
+        n_bytes = sum(np.asarray(a).nbytes for a in arrays.values())
+        n_values = sum(np.asarray(a).size for k, a in arrays.items() if k not in _RESERVED[4:])
+        if n_bytes > MAX_TRAJECTORY_BYTES or n_values > MAX_TRAJECTORY_VALUES:  # load() refuses
+            raise SnakePinError(
+                f"a trajectory of {n_values:,} numbers ({n_bytes:,} bytes) cannot be saved: "
+                f"more than MAX_TRAJECTORY_VALUES = {MAX_TRAJECTORY_VALUES:,} or "
+                f"MAX_TRAJECTORY_BYTES = {MAX_TRAJECTORY_BYTES:,} (sample it more coarsely)"
+            )
         atomic_write(
             path, lambda f: np.savez_compressed(f, allow_pickle=True, **arrays), binary=True
         )
@@ -236,41 +352,73 @@ class Trajectory:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Trajectory:
-        """Read a trajectory written by :meth:`save`.
+        """Read a trajectory written by :meth:`save`, with bounded memory and time.
+
+        Every array's header (shape, dtype) and the archive's declared sizes are checked
+        before any data is decompressed (:func:`snake_pin.npz.read_npz`): real numbers
+        for t, x, xdot, z and the signals (bool too for a signal), at most
+        :data:`MAX_SAMPLES` samples, N <= MAX_LINKS, at most :data:`MAX_TRAJECTORY_BYTES`
+        uncompressed and :data:`MAX_TRAJECTORY_VALUES` numbers; no pickles, encrypted
+        members or compressions other than stored and deflate. t must be finite and
+        increasing; the meta's records must have the types :class:`TrajectoryMeta` gives.
 
         Raises:
-            SnakePinError: The file is missing, truncated, not an ``.npz`` or not
-                a trajectory (the message says which file and why).
+            SnakePinError: The file is missing, truncated, not an ``.npz``, over a limit
+                or not a trajectory (the message says which file and why).
         """
         try:
-            with np.load(path, allow_pickle=False) as data:
-                if not hasattr(data, "files"):
-                    raise ValueError("not an .npz archive")
-                if len(data.files) > _MAX_ARRAYS:
-                    raise ValueError(f"more than {_MAX_ARRAYS} arrays")
-                signals = {k: data[k] for k in data.files if k not in _RESERVED}
-                t, x, xdot, z = (np.asarray(data[k], dtype=float) for k in ("t", "x", "xdot", "z"))
-                names = tuple(str(s) for s in np.atleast_1d(data["state_names"]))
-                meta_text = str(data["meta"])
-        except (OSError, KeyError, ValueError, TypeError, zipfile.BadZipFile, EOFError) as exc:
-            reason: object = exc
-            if "allow_pickle" in str(exc):  # numpy's message for a file that is not .npz
-                reason = "not an .npz archive"
-            raise SnakePinError(f"cannot read trajectory {path}: {reason}") from None
-        if t.ndim != 1 or x.ndim != 2 or x.shape[0] != len(t) or x.shape[1] < 4:
-            raise SnakePinError(f"cannot read trajectory {path}: t must be (T,), x (T, N+2)")
-        if xdot.shape != x.shape or z.ndim != 2 or z.shape != (len(t), len(names)):
-            raise SnakePinError(f"cannot read trajectory {path}: xdot, z do not fit t and x")
-        for name, value in signals.items():
-            if value.ndim == 0 or value.shape[0] != len(t):
-                raise SnakePinError(f"cannot read trajectory {path}: signal {name!r} has shape "
-                                    f"{value.shape}, not ({len(t)}, ...)")  # fmt: skip
-        if len(meta_text) > _MAX_META_CHARS:
-            raise SnakePinError(
-                f"cannot read trajectory {path}: meta is over {_MAX_META_CHARS} chars"
-            )
+            data = read_npz(path, _check_headers, MAX_TRAJECTORY_BYTES, _MAX_ARRAYS)
+        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+            raise SnakePinError(f"cannot read trajectory {path}: {exc}") from None
+        t, x, xdot, z = (np.asarray(data.pop(k), dtype=float) for k in ("t", "x", "xdot", "z"))
+        names = tuple(str(s) for s in data.pop("state_names").reshape(-1))
+        meta_text = str(data.pop("meta"))
+        bad = np.flatnonzero(~np.isfinite(t))
+        if bad.size:
+            raise SnakePinError(f"cannot read trajectory {path}: t is not finite at sample "
+                                f"{bad[0]} ({t[bad[0]]})")  # fmt: skip
+        if np.any(np.diff(t) <= 0):
+            k = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
+            raise SnakePinError(f"cannot read trajectory {path}: t is not increasing at sample {k}")
         try:
             meta = TrajectoryMeta.from_dict(json.loads(meta_text))
         except (ValueError, RecursionError, TypeError, SnakePinError) as exc:
             raise SnakePinError(f"cannot read trajectory {path}: bad meta ({exc})") from None
-        return cls(t=t, x=x, xdot=xdot, z=z, state_names=names, signals=signals, meta=meta)
+        return cls(t=t, x=x, xdot=xdot, z=z, state_names=names, signals=data, meta=meta)
+
+
+def _check_headers(headers: dict[str, ArrayHeader]) -> None:
+    """Refuse (ValueError) a trajectory file by its arrays' headers, before their data."""
+    missing = [k for k in _RESERVED if k not in headers]
+    if missing:
+        raise ValueError(f"not a snake-pin trajectory (it lacks {', '.join(missing)})")
+    values = 0
+    for name, h in headers.items():
+        if name in ("state_names", "meta"):
+            if h.dtype.kind != "U" or len(h.shape) > (1 if name == "state_names" else 0):
+                raise ValueError(f"{name} must be text, got dtype {h.dtype}, shape {h.shape}")
+            continue
+        kinds = "fiu" if name in ("t", "x", "xdot", "z") else "fiub"
+        if h.dtype.kind not in kinds or h.dtype.names is not None:
+            what = "real numbers" if "b" not in kinds else "real numbers or booleans"
+            raise ValueError(f"{name} must hold {what}, got dtype {h.dtype}")
+        values += h.size
+    if values > MAX_TRAJECTORY_VALUES:
+        raise ValueError(f"its arrays hold {values:,} numbers, more than {MAX_TRAJECTORY_VALUES:,}")
+    t, x = headers["t"].shape, headers["x"].shape
+    if len(t) != 1 or not 1 <= t[0] <= MAX_SAMPLES:
+        raise ValueError(f"t must have shape (T,), 1 <= T <= {MAX_SAMPLES:,}, got shape {t}")
+    if len(x) != 2 or x[0] != t[0] or not 4 <= x[1] <= MAX_STATE_WIDTH:
+        raise ValueError(f"x must have shape (T, N+2) = ({t[0]}, N+2) with 2 <= N <= "
+                         f"{MAX_LINKS}, got shape {x}")  # fmt: skip
+    if headers["xdot"].shape != x:
+        raise ValueError(f"xdot must have the shape of x {x}, got {headers['xdot'].shape}")
+    n_z = headers["state_names"].size
+    if headers["z"].shape != (t[0], n_z):
+        raise ValueError(f"z must have shape (T, len(state_names)) = ({t[0]}, {n_z}), got "
+                         f"{headers['z'].shape}")  # fmt: skip
+    for name, h in headers.items():
+        if name not in _RESERVED and (not h.shape or h.shape[0] != t[0]):
+            raise ValueError(f"signal {name!r} has shape {h.shape}, not ({t[0]}, ...)")
+    if headers["meta"].dtype.itemsize // 4 > _MAX_META_CHARS:
+        raise ValueError(f"meta is over {_MAX_META_CHARS:,} chars")
