@@ -54,17 +54,10 @@ def desired_path_xy(traj: Trajectory, n: int = 400, margin: float = PATH_MARGIN)
     record without ``"path"`` (older runs) is the straight line of its ``"point"`` and
     ``"direction"`` (default the x-axis).
     """
-    from .paths import Line, path_from_dict
-    from .paths import Path as GuidancePath
+    from .metrics import path_of
+    from .paths import Line
 
-    guidance = traj.meta.controller.get("guidance", {})
-    record = guidance.get("path")
-    path: GuidancePath
-    if record is None:
-        path = Line(point=guidance.get("point", (0.0, 0.0)),
-                    direction=guidance.get("direction", (1.0, 0.0)))  # fmt: skip
-    else:
-        path = path_from_dict(record)
+    path = path_of(traj)
     if not isinstance(path, Line):
         return np.asarray(path.draw_points(n), dtype=float)
     along = (traj.p - np.asarray(path.point)) @ np.asarray(path.direction)

@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from snake_pin import SnakePinError, Trajectory
+from snake_pin.errors import GuidanceError
 
 from .paths import Circle, Line, Path, Spline, path_from_dict
 
@@ -68,6 +69,17 @@ def _require(traj: Trajectory):
         )
 
 
+def _guidance_record(traj: Trajectory) -> dict:
+    """``traj.meta.controller["guidance"]`` ({} when absent), or GuidanceError."""
+    guidance = traj.meta.controller.get("guidance", {})
+    if not isinstance(guidance, dict):
+        raise GuidanceError(
+            "trajectory meta controller 'guidance' must be a JSON object, got "
+            f"{type(guidance).__name__}"
+        )
+    return guidance
+
+
 def path_direction(traj: Trajectory) -> np.ndarray:
     """Unit direction of travel along the path, WORLD frame, shape (2,).
 
@@ -75,11 +87,15 @@ def path_direction(traj: Trajectory) -> np.ndarray:
     :class:`snake_control.PathFollowingController` records); the world x-axis
     when the trajectory does not say.
     """
-    guidance = traj.meta.controller.get("guidance", {})
-    d = np.asarray(guidance.get("direction", (1.0, 0.0)), dtype=float)
+    guidance = _guidance_record(traj)
+    try:
+        d = np.asarray(guidance.get("direction", (1.0, 0.0)), dtype=float)
+    except (TypeError, ValueError):
+        d = np.full(1, math.nan)  # not two numbers: refused below
     norm = float(np.linalg.norm(d)) if d.shape == (2,) else math.nan
     if not math.isfinite(norm) or norm == 0.0:
-        raise SnakePinError(f"trajectory meta has a bad path direction {d.tolist()!r}")
+        said = guidance.get("direction")
+        raise SnakePinError(f"trajectory meta has a bad path direction {said!r:.200}")
     return d / norm
 
 
@@ -90,7 +106,7 @@ def path_of(traj: Trajectory) -> Path:
     else, for records made before paths existed, the straight line through
     ``guidance["point"]`` (default the origin) along :func:`path_direction`.
     """
-    guidance = traj.meta.controller.get("guidance", {})
+    guidance = _guidance_record(traj)
     if "path" in guidance:
         return path_from_dict(guidance["path"])
     path_direction(traj)  # the same check of the recorded direction

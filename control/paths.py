@@ -56,6 +56,14 @@ def _points(value: ArrayLike, name: str, minimum: int = 2) -> tuple[tuple[float,
     return tuple((float(a), float(b)) for a, b in arr)
 
 
+def _count(value: object, name: str, low: int, high: int) -> int:
+    """``value`` as a whole number in [low, high] (PathError for anything else: NaN, inf...)."""
+    number = value if isinstance(value, (int, float, np.integer, np.floating)) else math.nan
+    if isinstance(value, bool) or not (low <= number <= high) or number != int(number):
+        raise PathError(f"{name} must be a whole number in [{low}, {high}], got {value!r:.100}")
+    return int(number)
+
+
 class Path:
     """Base class: the geometry every path shares through :func:`path_frame`."""
 
@@ -283,10 +291,7 @@ class Spline(Path):
                                 "closes itself")  # fmt: skip
         object.__setattr__(self, "points", tuple(map(tuple, checked.tolist())))
         object.__setattr__(self, "closed", closed)
-        samples = int(self.samples)
-        if not 2 <= samples <= 1000:
-            raise PathError(f"samples must be in [2, 1000], got {self.samples!r}")
-        object.__setattr__(self, "samples", samples)
+        object.__setattr__(self, "samples", _count(self.samples, "samples", 2, 1000))
         from scipy.interpolate import CubicSpline
 
         chord = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(checked, axis=0).T))])

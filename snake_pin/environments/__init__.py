@@ -41,8 +41,8 @@ def environment_from_dict(data: dict) -> Environment:
     Raises:
         ForceModelError: Unknown type or invalid parameters.
     """
-    if not isinstance(data, dict) or "type" not in data:
-        raise ForceModelError(f"an environment record needs a 'type', got {data!r}")
+    if not isinstance(data, dict) or not isinstance(data.get("type"), str):
+        raise ForceModelError(f"an environment record needs a 'type' (a name), got {data!r:.200}")
     kind = data["type"]
     params = {k: v for k, v in data.items() if k != "type"}
     if kind == "SumEnvironment":
