@@ -31,6 +31,7 @@ __all__ = [
     "MAX_FRAMES",
     "MAX_URDF_BYTES",
     "MAX_WAIT",
+    "printable",
     "Parser",
     "Formatter",
     "add_command",
@@ -103,9 +104,26 @@ def add_command(sub, name: str, help: str, description: str, epilog: str, run) -
     return p
 
 
+def printable(text, limit: int | None = None) -> str:
+    """``text`` safe to print on a terminal: every non-printable character (control
+    characters such as ESC, bidirectional overrides...) escaped as in ``repr``
+    (``\\x1b``, ``\\u202e``); at most ``limit`` characters, then ``...``.
+
+    The one place where strings from files (a trajectory's meta, a URDF's names) are
+    made safe before they reach the terminal.
+    """
+    text = str(text)
+    if limit is not None and len(text) > limit:
+        text = text[:limit] + "..."
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def one_line(message) -> str:
-    """``message`` on one line (whitespace runs, newlines included, become one space)."""
-    return " ".join(str(message).split()) or "unknown error"
+    """``message`` on one line (whitespace runs, newlines included, become one space),
+    :func:`printable`."""
+    return printable(" ".join(str(message).split())) or "unknown error"
 
 
 def usage_error(args, message: str) -> NoReturn:

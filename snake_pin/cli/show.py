@@ -29,6 +29,7 @@ from .common import (
     load_snake,
     nonnegative,
     positive,
+    printable,
     shipped_list,
     usage_error,
 )
@@ -65,14 +66,7 @@ def _load_trajectory(path: str):
             f"cannot read trajectory {path}: not an .npz archive (write one with "
             f"'{PROG} simulate ... --out DIR')"
         )
-    try:
-        with np.load(p, allow_pickle=False) as data:
-            missing = [k for k in ("t", "x", "xdot", "z", "meta") if k not in data.files]
-        if missing:
-            raise CLIError(f"{path} is not a snake-pin trajectory (it lacks {', '.join(missing)})")
-        return Trajectory.load(p)
-    except (zipfile.BadZipFile, EOFError) as exc:
-        raise CLIError(f"cannot read trajectory {path}: {exc}") from None
+    return Trajectory.load(p)  # bounded; a SnakePinError names what is wrong
 
 
 def _infer_snake(traj, path: str) -> tuple[Snake, str]:
@@ -81,7 +75,7 @@ def _infer_snake(traj, path: str) -> tuple[Snake, str]:
     plant = traj.meta.plant
     if not {"design", "urdf_text", "urdf_path"} & set(plant):
         source = plant.get("source")
-        said = f" (it names {source!r} only)" if source else ""
+        said = f" (it names {printable(repr(source), limit=200)} only)" if source else ""
         raise CLIError(f"{path} does not record the snake it was simulated with{said}; {ask}")
     try:
         snake = traj.meta.rebuild_plant()
@@ -89,7 +83,7 @@ def _infer_snake(traj, path: str) -> tuple[Snake, str]:
         raise CLIError(f"{path}: cannot rebuild its snake ({exc}); {ask}") from None
     if "design" in plant:
         return snake, f"design {snake.design.name if snake.design else '?'}"
-    return snake, str(plant.get("source", "the recorded snake"))
+    return snake, printable(plant.get("source", "the recorded snake"), limit=200)
 
 
 def _path_xy(traj) -> np.ndarray:

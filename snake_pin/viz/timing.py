@@ -95,6 +95,16 @@ def _check_states(xs, width: int) -> np.ndarray:
     return x
 
 
+def _require_finite(values: np.ndarray, name: str) -> None:
+    """StateError naming ``name`` and its first non-finite sample (NaN, inf)."""
+    bad = np.argwhere(~np.isfinite(values))
+    if bad.size:
+        k = int(bad[0][0])
+        raise StateError(
+            f"{name} is not finite at sample {k} ({values[tuple(bad[0])]}); it must be finite"
+        )
+
+
 def _check_times_states(times, xs, width: int | None = None):
     """(times, xs) as finite float arrays of matching length, times increasing."""
     try:
@@ -113,8 +123,8 @@ def _check_times_states(times, xs, width: int | None = None):
             f"xs must have {width} columns (x = [q_1..q_N-1, theta_N, p_x, p_y]), "
             f"got shape {x.shape}"
         )
-    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(x))):
-        raise StateError("times and xs must be finite")
+    _require_finite(t, "times")
+    _require_finite(x, "xs")
     if t.size > 1 and np.any(np.diff(t) <= 0):
         raise StateError("times must be strictly increasing")
     return t, x
@@ -165,9 +175,10 @@ def _theta_ref_series(theta_ref, times, sim_times) -> np.ndarray | None:
         if not np.isfinite(ref):
             raise StateError(f"theta_ref must be finite, got {theta_ref}")
         return np.full(len(sim_times), float(ref))
-    if ref.shape != (len(times),) or not np.all(np.isfinite(ref)):
+    if ref.shape != (len(times),):
         raise StateError(
             f"theta_ref must be one angle [rad] or one per sample, shape ({len(times)},); "
             f"got shape {ref.shape}"
         )
+    _require_finite(ref, "theta_ref")
     return np.interp(sim_times, times, np.unwrap(ref))
