@@ -143,6 +143,8 @@ def _read_header(zf: zipfile.ZipFile, info: zipfile.ZipInfo) -> ArrayHeader:
         else:
             raise ValueError(f"array {name!r} has .npy format version {version}, not 1.0 or 2.0")
         offset = f.tell()
+    if any(n < 0 for n in shape):
+        raise ValueError(f"array {name!r} has a negative dimension in its shape {shape}")
     header = ArrayHeader(name, tuple(shape), dtype, bool(fortran), info, offset)
     if dtype.hasobject:
         raise ValueError(f"array {name!r} holds Python objects (dtype {dtype})")

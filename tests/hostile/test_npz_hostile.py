@@ -192,6 +192,13 @@ def test_a_header_that_does_not_match_its_member_size_is_refused(tmp_path):
         Trajectory.load(_zip(tmp_path / "liar.npz", members))
 
 
+def test_a_negative_dimension_is_refused(tmp_path):
+    members = {k: (v, 0) for k, v in _small_members().items()}
+    members["theta_ref.npy"] = (_npy_header((-11, -1)), 88)  # a size of 11, as declared
+    with pytest.raises(SnakePinError, match="'theta_ref' has a negative dimension"):
+        Trajectory.load(_zip(tmp_path / "negative.npz", members))
+
+
 def _patched(path: Path, flag_bits: int | None = None, method: int | None = None) -> Path:
     """Set the flag bits or compression method of every member (local and central)."""
     data = bytearray(path.read_bytes())
