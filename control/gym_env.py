@@ -335,6 +335,7 @@ class PathFollowingEnv(gymnasium.Env):
         self._k = 0
         self._phase = 0.0
         self._obs: np.ndarray | None = None  # the last observation; set by reset()
+        self._segment = 0  # the active segment of a way-point path
         self._done = True
 
     # -- state and observation ------------------------------------------------------
@@ -362,10 +363,23 @@ class PathFollowingEnv(gymnasium.Env):
             (path.along_track(a) - path.along_track(b)) / (2 * h),
         )
 
+    @property
+    def segment(self) -> int:
+        """The active segment of a way-point path (0 on any other path), switched at the end
+        of each step as the path-following controller switches it."""
+        return self._segment
+
+    def head_angle_reference(self, x, xdot) -> float:
+        """theta_ref [rad] of the guidance at (x, xdot), on the active :attr:`segment`."""
+        p, p_dot = x[self._lay.p], xdot[self._lay.p]
+        if isinstance(self.path, LOSGuidance):
+            return float(self.path.terms(p, p_dot, segment=self._segment)[0])
+        return float(self.path.terms(p, p_dot)[0])
+
     def _raw_observation(self, x, xdot) -> np.ndarray:
         lay, nj = self._lay, self._nj
         p, p_dot = x[lay.p], xdot[lay.p]
-        theta_ref = float(self.path.terms(p, p_dot)[0])
+        theta_ref = self.head_angle_reference(x, xdot)
         e = float(self.path.cross_track_error(p))
         e_dot, v_along = self._rates(p, p_dot)
         return np.concatenate((
@@ -411,6 +425,7 @@ class PathFollowingEnv(gymnasium.Env):
             x[lay.p] += rng.uniform(-1, 1, 2) * self.init_position_noise
             self._x, self._xdot = x, self._xdot_init.copy()
         self._t, self._k, self._phase = 0.0, 0, 0.0
+        self._segment = 0
         self._obs, _ = self._observe(self._x, self._xdot)
         self._done = False
         return self._obs.copy(), self._info()
@@ -470,6 +485,8 @@ class PathFollowingEnv(gymnasium.Env):
         self._x, self._xdot = x1, xdot1
         self._k += 1
         self._t = self._k * T
+        if isinstance(path, LOSGuidance):
+            self._segment = path.path.next_segment(x1[lay.p], self._segment)
         obs, reason = self._observe(x1, xdot1)
         self._obs = obs
         progress = path.along_track(x1[lay.p]) - along0

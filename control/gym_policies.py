@@ -151,7 +151,7 @@ class LOSGaitPolicy:
         env = self.env
         x, xdot = info["x"], info["xdot"]
         lay = env.plant.layout
-        theta_ref = float(env.path.terms(x[lay.p], xdot[lay.p])[0])
+        theta_ref = env.head_angle_reference(x, xdot)
         theta_bar = float(np.mean(lay.link_angles(x)))
         offset = -self.k_phi * float(wrap_angles(theta_ref - theta_bar))
         offset = min(max(offset, -env.offset_max), env.offset_max)

@@ -29,7 +29,6 @@ from .guidance import LOSGuidance
 from .heading import HeadingController, head_error_perturbation
 from .joint_tracking import JointTracking
 from .kernels import control_law
-from .path_kernels import waypoint_switch
 from .paths import Waypoints
 
 __all__ = ["PathFollowingController"]
@@ -150,9 +149,8 @@ class PathFollowingController(Controller):
         if not self._waypoints:
             return None
         i = self.state_names.index("segment")
-        params, points = self._path
         p = np.asarray(x, dtype=float)[self.model.layout.p]
-        new = waypoint_switch(points, p, z[i], params[1], params[2] != 0.0)
+        new = self.guidance.path.next_segment(p, int(z[i]))
         if new == int(z[i]):
             return None
         z = np.array(z, dtype=float)

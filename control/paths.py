@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike
 
 from snake_pin.errors import PathError
 
-from .path_kernels import CIRCLE, LINE, POLYLINE, SPLINE, path_frame
+from .path_kernels import CIRCLE, LINE, POLYLINE, SPLINE, path_frame, waypoint_switch
 
 __all__ = ["Circle", "Line", "Path", "Spline", "Waypoints", "parse_path", "path_from_dict"]
 
@@ -89,6 +89,11 @@ class Path:
     def lap_length(self) -> float | None:
         """Arc length of one lap of a closed course [m]; None for an open path."""
         return None
+
+    def next_segment(self, p: ArrayLike, segment: int) -> int:
+        """The active segment once the CM is at p [m], WORLD (way-point switching; a path
+        without segments keeps 0)."""
+        return int(segment)
 
     def tangent_angle(self, p: ArrayLike) -> float:
         """Angle of the direction of travel at the closest point [rad]."""
@@ -271,6 +276,13 @@ class Waypoints(Path):
 
     def along_track(self, p: ArrayLike) -> float:
         return self.closest_segment(p)[1]
+
+    def next_segment(self, p: ArrayLike, segment: int) -> int:
+        """The next segment once p [m] is within ``accept_radius`` of the active segment's
+        end (after the last: the first if ``loop``, else the last is kept)."""
+        p = _point(p, "p")
+        points = self._kernel[1]
+        return int(waypoint_switch(points, np.asarray(p), segment, self.accept_radius, self.loop))
 
     def lap_length(self) -> float | None:
         """With ``loop``: the polyline's length plus the leg from its last point back to its
