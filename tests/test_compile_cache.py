@@ -21,10 +21,11 @@ sys.path.insert(0, {root!r})
 # an editable install's finder would import the repository's snake_pin instead of the copy
 sys.meta_path = [f for f in sys.meta_path if "editable" not in repr(f).lower()]
 import snake_pin
-from snake_pin import compile as c
+from snake_pin import kernels
 s = snake_pin.load("paper")
 xddot = s.forward_dynamics(s.straight_state(0.3), np.full(6, 0.1), np.ones(3))
-print(json.dumps([snake_pin.__file__, xddot.tolist(), c.config.CACHE_DIR]))
+used = {{f.stats.cache_path for f in vars(kernels).values() if getattr(f, "overloads", None)}}
+print(json.dumps([snake_pin.__file__, xddot.tolist(), sorted(map(str, used))]))
 """
 
 
@@ -52,6 +53,9 @@ def _check_read_only_copy(root: Path) -> None:
         p.chmod(0o555 if p.is_dir() else 0o444)
     env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
     env["HOME"] = "/nonexistent"
+    env["TMPDIR"] = str(root.parent / "tmp")  # this test's own /tmp: sticky, world-writable
+    (root.parent / "tmp").mkdir()
+    (root.parent / "tmp").chmod(0o1777)
     probe = subprocess.run(
         ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", sys.executable, "-c",
          "import numpy, numba, pinocchio"],
@@ -72,7 +76,9 @@ def _check_read_only_copy(root: Path) -> None:
     s = snake_pin.load("paper")
     expected = s.forward_dynamics(s.straight_state(0.3), np.full(6, 0.1), np.ones(3))
     np.testing.assert_allclose(values, expected, rtol=1e-14, atol=0)
-    assert "snake_pin-numba-65534" in cache or cache == ""  # the temporary fallback
+    private = root.parent / "tmp" / "snake_pin-numba-65534"  # the temporary fallback
+    assert cache and all(c.startswith(str(private) + os.sep) for c in cache), cache
+    assert private.lstat().st_mode & 0o7777 == 0o700
     assert not any(root.rglob("*.nbi"))  # nothing was written into the install
 
 
@@ -86,7 +92,7 @@ def test_no_cache_location_at_all_compiles_in_memory(tmp_path):
                          capture_output=True, text=True, timeout=300)  # fmt: skip
     assert run.returncode == 0, run.stderr
     _, values, cache = json.loads(run.stdout.strip().splitlines()[-1])
-    assert cache == ""  # no cache folder: compiled in memory
+    assert cache == ["None"]  # no cache folder: compiled in memory
     import snake_pin
 
     s = snake_pin.load("paper")
