@@ -35,6 +35,7 @@ __all__ = [
     "GymEnvError",
     "ActionError",
     "ModelSizeError",
+    "OutputError",
 ]
 
 
@@ -216,3 +217,21 @@ class ModelSizeError(SnakePinError, MemoryError):
         self.needed_bytes = needed_bytes
         self.available_bytes = available_bytes
         super().__init__(message)
+
+
+class OutputError(SnakePinError, OSError):
+    """An output file cannot be written: its path is a device, FIFO, socket, folder or
+    symbolic link (refused before anything is written), or the writing failed (full
+    disk, unwritable folder). The message names the user's path, never a temporary file.
+
+    Attributes:
+        path: The output path asked for.
+        reason: Why it was refused or failed (the OS reason for an OS error).
+        errno: The OS error number, or None for a refusal.
+    """
+
+    def __init__(self, path: object, reason: str, errno: int | None = None) -> None:
+        self.path = str(path)
+        self.reason = reason
+        super().__init__(f"{self.path}: {reason}")
+        self.errno = errno
