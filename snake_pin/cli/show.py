@@ -19,6 +19,7 @@ import numpy as np
 
 from ..dynamics import Snake
 from ..errors import CLIError, MeshError, SnakePinError
+from ..io import check_output
 from .common import (
     MAX_FRAMES,
     MAX_WAIT,
@@ -126,6 +127,9 @@ def run(args) -> int:
     """Replay or export the trajectory; 0 on success."""
     if args.video is not None and Path(args.video).suffix.lower() not in (".mp4", ".gif"):
         usage_error(args, f"--video takes a .mp4 or .gif file, got {args.video!r}")
+    for target in (args.html, args.video):  # refused before the rendering, not after it
+        if target is not None:
+            check_output(target)
     traj = _load_trajectory(args.trajectory)
     _check_frame_count(args, traj)
     if args.design is not None or args.urdf is not None:

@@ -17,8 +17,14 @@ import numpy as np
 
 from ..designs import get_design
 from ..dynamics import Snake
-from ..errors import CLIError, ExperimentError, ForceModelError, OptionalDependencyError
-from ..io import atomic_write_text
+from ..errors import (
+    CLIError,
+    ExperimentError,
+    ForceModelError,
+    OptionalDependencyError,
+    OutputError,
+)
+from ..io import atomic_write_text, check_output
 from .common import MAX_SAMPLES, PROG, add_command, add_snake_source, load_snake, usage_error
 from .options import (
     CONTROLLER_OPTIONS,
@@ -271,6 +277,22 @@ def closed_loop(control, snake, args, x0, xdot0, model=None):
     return controller, traj
 
 
+def _output_folder(folder: str) -> Path:
+    """Create ``--out`` and check the files it gets (regular files or new), before the run."""
+    from snake_control.figures import FIGURE_FILES
+
+    out = Path(folder)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(
+            out, f"cannot create the folder: {exc.strerror or exc}", exc.errno
+        ) from None
+    for name in ("trajectory.npz", "summary.json", *FIGURE_FILES.values()):
+        check_output(out / name)
+    return out
+
+
 def _check_sample_count(args) -> None:
     n = args.t_final / args.dt_sample  # inf when it overflows
     if not (n <= MAX_SAMPLES):
@@ -292,8 +314,7 @@ def run(args) -> int:
     snake, model, model_error = plant_and_model(args)
     x0 = snake.straight_state(theta_n=args.theta0, p=args.p0)
     xdot0 = np.zeros(snake.layout.size)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)  # fail before a long run, not after it
+    out = _output_folder(args.out)  # fail before a long run, not after it
     print(
         f"simulating {snake.source} ({snake.n_links} links) for {args.t_final:g} s ...",
         file=sys.stderr,

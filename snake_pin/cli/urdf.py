@@ -6,12 +6,15 @@ design refuses) is a usage error: exit status 2.
 
 from __future__ import annotations
 
+import errno
+import os
 import sys
 from pathlib import Path
 
 from ..design import SnakeDesign
 from ..designs import SHIPPED_DESIGNS, get_design
-from ..errors import DesignError
+from ..errors import DesignError, OutputError
+from ..io import atomic_write_text
 from ..urdf import urdf_string
 from .common import (
     MAX_LINKS,
@@ -140,7 +143,10 @@ def run(args) -> int:
     if args.output is None:
         sys.stdout.write(text)
         return 0
-    Path(args.output).write_text(text, encoding="utf-8")
+    folder = Path(args.output).parent
+    if not folder.is_dir():  # -o names a file in an existing folder (none is created)
+        raise OutputError(args.output, f"cannot write: {os.strerror(errno.ENOENT)} ({folder})")
+    atomic_write_text(args.output, text)  # a full disk leaves the old file as it was
     print(
         f"wrote {args.output} ({design.name}: {design.n_links} links, "
         f"{design.total_mass:.4g} kg, {design.total_length:.4g} m)"
