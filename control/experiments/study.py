@@ -19,6 +19,7 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 from snake_pin.errors import ExperimentError
+from snake_pin.io import check_output
 
 from . import executors
 from .columns import COLUMNS
@@ -121,7 +122,8 @@ def run_experiments(
             fsynced per finished run (written afresh if it does not exist or
             ``resume`` is False); ``x.parquet`` keeps that CSV as ``x.csv`` and
             writes the finished table to ``x.parquet`` (needs pyarrow). While
-            running, ``<csv>.lock`` holds an OS lock: one writer per table.
+            running, ``<csv>.lock`` holds an OS lock: one writer per table (the
+            lock file is removed at the end).
         resume: Skip the runs whose run_id is already in the CSV and return
             those rows as they were saved. Torn, corrupt and duplicate rows are
             dropped from the file and rerun.
@@ -142,12 +144,17 @@ def run_experiments(
             its main guard): the message says what to do; the rows finished so
             far are in the CSV.
         TableLockedError: Another process is writing the same table.
+        OutputError: ``out`` (or its CSV or lock file) is a symbolic link, a device, a
+            FIFO, a socket or a folder (refused before any run), or cannot be written.
         OptionalDependencyError: executor="dask" without dask.distributed, or a
             Parquet ``out`` without pyarrow.
     """
     checked: list[RunSpec] = [as_spec(s) for s in specs]
     _validate(executor, n_workers, client, scheduler)
     csv_path, parquet_path = table_paths(out)
+    for target in (csv_path, parquet_path):  # a FIFO would block the resume's read
+        if target is not None:
+            check_output(target)
     if parquet_path is not None:
         require_pyarrow()
     unique: dict[str, RunSpec] = {}

@@ -37,7 +37,7 @@ from .columns import (
     STR_COLUMNS,
     dtype_of,
 )
-from .files import atomic_write
+from .files import atomic_write, open_regular
 from .spec import RunSpec
 
 __all__ = [
@@ -279,7 +279,8 @@ class CsvJournal:
         self.header = list(COLUMNS)
         if rewrite is not None:
             atomic_write(self.path, lambda fh: _write_rows(fh, self.header, rewrite))
-        self.fh = open(self.path, "a", newline="", encoding="utf-8")  # noqa: SIM115
+        fd = open_regular(self.path, os.O_WRONLY | os.O_APPEND | os.O_CLOEXEC)
+        self.fh = open(fd, "a", newline="", encoding="utf-8")  # noqa: SIM115
         self.writer = csv.writer(self.fh)
 
     def write(self, row: dict) -> None:

@@ -634,7 +634,7 @@ def test_parquet_output(tmp_path, monkeypatch):
     table = run_experiments(specs, out=out, progress=False)
     pd.testing.assert_frame_equal(read_parquet(out), table, check_exact=True)
     pd.testing.assert_frame_equal(read_csv(tmp_path / "t.csv"), table, check_exact=True)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv", "t.csv.lock", "t.parquet"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv", "t.parquet"]  # no lock file left
     calls = _count_runs(monkeypatch)
     again = run_experiments(specs, out=out, progress=False)  # resumes from t.csv
     assert calls == [] and again.attrs["n_resumed"] == 2
