@@ -7,12 +7,15 @@ bundled ffmpeg binary matplotlib's ``FFMpegWriter`` runs; Pillow for ``.gif``).
 from __future__ import annotations
 
 import contextlib
+import logging
 import math
+import re
+import subprocess
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import OptionalDependencyError, ViewerError
+from ..errors import OptionalDependencyError, OutputError, ViewerError
 from ..io import atomic_output
 from .scene import (
     _HEADING_COLOR,
@@ -112,6 +115,8 @@ def write_video(
         StateError: xs is not (len(t), N+2), t not increasing, bad theta_ref.
         ViewerError: Unknown suffix, bad fps, speed, dpi or path_xy, or more
             than :data:`~snake_pin.viz.timing.MAX_FRAMES` frames.
+        OutputError: ``path`` is not a regular file or a new path (nothing is
+            written), or writing failed (full disk; ffmpeg's reason): names ``path``.
     """
     out = Path(path)
     suffix = out.suffix.lower()
@@ -152,6 +157,7 @@ def write_video(
     with contextlib.ExitStack() as stack:
         stack.enter_context(matplotlib.rc_context(rc))
         tmp = stack.enter_context(atomic_output(out))
+        stack.enter_context(_ffmpeg_failure_names(out, tmp))
         with writer.saving(fig, str(tmp), dpi):
             for k in range(len(frames)):
                 links.set_segments(np.stack([ends[k, :n], ends[k, n:]], axis=1))
@@ -164,6 +170,28 @@ def write_video(
                 clock.set_text(f"t = {sim[k]:.{digits}f} s")
                 writer.grab_frame()
     return out
+
+
+@contextlib.contextmanager
+def _ffmpeg_failure_names(out: Path, tmp: Path):
+    """Turn ffmpeg's failure (full disk...) into an OutputError naming ``out``, not ``tmp``.
+
+    matplotlib logs ffmpeg's stderr as a warning and raises CalledProcessError; within the
+    block the warning is kept off the terminal and its last line becomes the reason.
+    """
+    log = logging.getLogger("matplotlib.animation")
+    level = log.level
+    log.setLevel(logging.ERROR)
+    try:
+        yield
+    except subprocess.CalledProcessError as exc:
+        err = exc.stderr if isinstance(exc.stderr, str) else ""
+        lines = [ln.strip() for ln in err.replace(str(tmp), str(out)).splitlines() if ln.strip()]
+        last = re.sub(r"^\[[^]]*\]\s*", "", lines[-1]) if lines else ""
+        reason = f"ffmpeg failed (exit status {exc.returncode})" + (f": {last}" if last else "")
+        raise OutputError(out, f"cannot write: {reason}") from None
+    finally:
+        log.setLevel(level)
 
 
 def _figure(matplotlib, n: int, xlim, ylim, line, with_heading: bool, dpi: float):

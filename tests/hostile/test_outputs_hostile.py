@@ -367,3 +367,24 @@ def test_a_writer_that_locked_a_removed_file_retries_on_the_new_one(tmp_path, mo
     finally:
         b.__exit__(None, None, None)
     assert not files.lock_path(table).exists()
+
+
+@needs_root
+@pytest.mark.slow  # matplotlib, ffmpeg and a model load: about 6 s
+def test_video_on_a_full_disk_names_the_target_not_ffmpeg_s_temporary_file(tmp_path):
+    pytest.importorskip("matplotlib")
+    pytest.importorskip("imageio_ffmpeg")
+    from snake_pin.viz import write_video
+
+    snake = snake_pin.load("paper")
+    times = np.linspace(0.0, 0.5, 6)
+    xs = np.zeros((len(times), snake.layout.size))
+    with _tmpfs(tmp_path / "small") as small:
+        target = small / "run.mp4"
+        target.write_bytes(b"old video")
+        _fill(small)
+        with pytest.raises(OutputError) as info:
+            write_video(snake, times, xs, target, fps=10, dpi=20)
+        assert str(info.value).startswith(f"{target}: cannot write: ffmpeg failed")
+        assert ".tmp" not in str(info.value)
+        assert target.read_bytes() == b"old video" and _leftovers(small) == []
