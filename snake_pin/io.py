@@ -82,13 +82,14 @@ def check_output(path: str | os.PathLike[str]) -> os.stat_result | None:
     return st
 
 
-def _prepare(path: Path) -> int:
-    """Check ``path``, create its folder; the permissions the new file gets."""
+def _prepare(path: Path, make_folder: bool) -> int:
+    """Check ``path`` (and create its folder); the permissions the new file gets."""
     st = check_output(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise _os_error(path, exc, f"cannot create its folder {path.parent}") from None
+    if make_folder:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise _os_error(path, exc, f"cannot create its folder {path.parent}") from None
     return _NEW_FILE_MODE if st is None else st.st_mode & 0o7777
 
 
@@ -132,7 +133,7 @@ def atomic_write(
         ``path`` is untouched.
     """
     path = Path(path)
-    mode = _prepare(path)
+    mode = _prepare(path, make_folder=True)
     fd, tmp = _mkstemp(path, ".tmp")
     try:
         os.chmod(tmp, mode)  # the permissions of the file replaced, or those of a new file
@@ -176,13 +177,13 @@ def atomic_output(path: str | os.PathLike[str]) -> Iterator[Path]:
 
     For writers that take a file name (matplotlib, ffmpeg). The temporary file keeps the
     suffix of ``path`` (writers pick the format from it) and gets the permissions
-    :func:`atomic_write` gives. ``path`` is checked as :func:`atomic_write` does, before
-    anything is written, and an ``OSError`` about the temporary file becomes an
-    :class:`~snake_pin.errors.OutputError` naming ``path``. If the block raises, the
-    temporary file is removed and ``path`` is left as it was.
+    :func:`atomic_write` gives; the folder of ``path`` must exist. ``path`` is checked as
+    :func:`atomic_write` does, before anything is written, and an ``OSError`` about the
+    temporary file becomes an :class:`~snake_pin.errors.OutputError` naming ``path``. If
+    the block raises, the temporary file is removed and ``path`` is left as it was.
     """
     out = Path(path)
-    mode = _prepare(out)
+    mode = _prepare(out, make_folder=False)  # its folder must exist, as for open()
     fd, tmp_name = _mkstemp(out, f".tmp{out.suffix}")
     os.close(fd)
     tmp = Path(tmp_name)

@@ -388,3 +388,11 @@ def test_video_on_a_full_disk_names_the_target_not_ffmpeg_s_temporary_file(tmp_p
         assert str(info.value).startswith(f"{target}: cannot write: ffmpeg failed")
         assert ".tmp" not in str(info.value)
         assert target.read_bytes() == b"old video" and _leftovers(small) == []
+
+
+def test_atomic_output_names_the_target_of_a_missing_folder(tmp_path):
+    target = tmp_path / "missing" / "replay.html"
+    with pytest.raises(OutputError) as info, atomic_output(target) as tmp:
+        tmp.write_text("never")
+    assert str(info.value) == f"{target}: cannot write: {os.strerror(errno.ENOENT)}"
+    assert not target.parent.exists()  # its folder is not created (as open() would not)
