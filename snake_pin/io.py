@@ -108,7 +108,7 @@ def _replace(tmp: str | os.PathLike[str], path: Path) -> None:
 
 def _is_ours(exc: OSError, tmp: str | os.PathLike[str]) -> bool:
     """Whether ``exc`` is about writing the temporary file (not about another file)."""
-    return exc.filename is None or os.fspath(exc.filename) == os.fspath(tmp)
+    return exc.filename is None or str(exc.filename) == str(tmp)
 
 
 def atomic_write(
