@@ -7,6 +7,7 @@ Import name ``snake_control`` (the folder ``control/`` of the repository, mapped
 (except its command line, the one composition root).
 """
 
+from .config import PAPER, RunConfig, build_run, run
 from .gaits import LateralUndulation
 from .guidance import IntegralLOS, LOSGuidance
 from .heading import HeadingController, compensator_acceleration, head_error_perturbation
@@ -15,6 +16,7 @@ from .path_following import PathFollowingController
 from .paths import Circle, Line, Spline, Waypoints, parse_path
 
 __all__ = [
+    "PAPER",
     "Circle",
     "HeadingController",
     "IntegralLOS",
@@ -23,9 +25,12 @@ __all__ = [
     "LOSGuidance",
     "LateralUndulation",
     "PathFollowingController",
+    "RunConfig",
     "Spline",
     "Waypoints",
+    "build_run",
     "compensator_acceleration",
     "head_error_perturbation",
     "parse_path",
+    "run",
 ]

@@ -4,13 +4,13 @@ The controller and the simulation of a spec are built in one place,
 :func:`simulate_spec`: the plant is :func:`snake_for` (the design in the spec's
 environment), the controller's model :func:`model_for` (the model's design in the
 model's environment, :mod:`.plant`). Each process builds each Snake once (keyed by
-the JSON of its design and environment) and each design's Pinocchio model once, so
+the JSON of its design and environment) and each design's Pinocchio model once
+(:func:`snake_control.config.robot.snake_of`, the configuration tree's cache), so
 worker processes pay for a model only on their first run.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Mapping
@@ -21,39 +21,21 @@ import numpy as np
 from snake_pin import SimulationError, Snake, SnakePinError, simulate
 from snake_pin.errors import RunBudgetError
 
+from ..config.robot import snake_of
 from ..gaits import LateralUndulation
 from ..heading import HeadingController
 from ..joint_tracking import JointTracking
 from ..metrics import mean_forward_speed, path_following_summary
 from ..path_following import PathFollowingController
 from .columns import COLUMNS, OUTCOME_COLUMNS
-from .spec import RunSpec, as_spec, design_json
+from .spec import RunSpec, as_spec
 
 __all__ = ["model_for", "run_one", "simulate_spec", "snake_for", "trajectory_for"]
-
-#: Snakes built in this process, keyed by the canonical JSON of their design and
-#: environment; _MODELS: one per design (the Pinocchio model the Snakes share).
-_SNAKES: dict[str, Snake] = {}
-_MODELS: dict[str, Snake] = {}
-
-
-def _snake(design, environment) -> Snake:
-    dkey = json.dumps(design_json(design), sort_keys=True)
-    key = json.dumps([dkey, environment.describe()], sort_keys=True)
-    snake = _SNAKES.get(key)
-    if snake is None:
-        first = _MODELS.get(dkey)
-        if first is None:
-            snake = _MODELS[dkey] = Snake.from_design(design, environment=environment)
-        else:  # the same robot in another environment: reuse its Pinocchio model
-            snake = first.with_environment(environment)
-        _SNAKES[key] = snake
-    return snake
 
 
 def snake_for(spec: RunSpec) -> Snake:
     """The plant of ``spec``: its design in its environment, built once per process."""
-    return _snake(spec.snake_design(), spec.plant_environment())
+    return snake_of(spec.snake_design(), spec.plant_environment())
 
 
 def model_for(spec: RunSpec) -> Snake:
@@ -65,7 +47,7 @@ def model_for(spec: RunSpec) -> Snake:
     """
     if spec.exact_model:
         return snake_for(spec)
-    return _snake(spec.model_snake_design(), spec.model_environment_object())
+    return snake_of(spec.model_snake_design(), spec.model_environment_object())
 
 
 def _clean(value):

@@ -1,0 +1,98 @@
+"""Leaf checks of the configuration tree: each names the dotted key it checks.
+
+Every function returns the value in its canonical form (float, tuple, bool, str) or raises
+:class:`snake_pin.errors.ExperimentError` whose message and ``parameter`` name the dotted
+key (``controller.guidance.look_ahead``) and whose message gives the unit.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from numbers import Integral, Real
+
+from snake_pin.errors import ExperimentError, SnakePinError
+
+__all__ = ["choice", "flag", "integer", "number", "renamed", "vector"]
+
+
+def _unit(unit: str) -> str:
+    return f" [{unit}]" if unit else ""
+
+
+def number(key: str, value, unit: str = "", *, positive=False, nonneg=False) -> float:
+    """``value`` as a finite float (> 0 if ``positive``, >= 0 if ``nonneg``).
+
+    Raises:
+        ExperimentError: Not a real number (bools are refused), not finite or out of range.
+    """
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise ExperimentError(f"{key} must be a real number{_unit(unit)}, got {value!r}", key)
+    v = float(value)
+    if not math.isfinite(v):
+        raise ExperimentError(f"{key} must be finite{_unit(unit)}, got {v!r}", key)
+    if positive and not (v > 0.0):
+        raise ExperimentError(f"{key} must be > 0{_unit(unit)}, got {v!r}", key)
+    if nonneg and not (v >= 0.0):
+        raise ExperimentError(f"{key} must be >= 0{_unit(unit)}, got {v!r}", key)
+    return v
+
+
+def vector(key: str, value, size: int | None, unit: str = "", **bounds) -> tuple[float, ...]:
+    """``value`` as a tuple of finite floats (``size`` of them unless None)."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
+        raise ExperimentError(
+            f"{key} must be a sequence of numbers{_unit(unit)}, got {value!r}", key
+        )
+    out = tuple(number(key, v, unit, **bounds) for v in value)
+    if size is not None and len(out) != size:
+        raise ExperimentError(f"{key} must have {size} numbers{_unit(unit)}, got {value!r}", key)
+    return out
+
+
+def integer(key: str, value, low: int) -> int:
+    """``value`` as an int >= ``low`` (an integral float such as 5.0 is accepted)."""
+    v = value
+    if isinstance(v, float) and v.is_integer():
+        v = int(v)
+    if isinstance(v, bool) or not isinstance(v, Integral) or v < low:
+        raise ExperimentError(f"{key} must be an integer >= {low}, got {value!r}", key)
+    return int(v)
+
+
+def flag(key: str, value) -> bool:
+    """``value`` as a bool (0.0 and 1.0, a table's 0/1 column, are accepted)."""
+    if isinstance(value, float) and value in (0.0, 1.0):
+        return bool(value)
+    if not isinstance(value, bool):
+        raise ExperimentError(f"{key} must be true or false, got {value!r}", key)
+    return value
+
+
+def choice(key: str, value, options: Iterable[str]) -> str:
+    """``value`` if it is one of ``options``."""
+    options = tuple(options)
+    if not isinstance(value, str) or value not in options:
+        raise ExperimentError(
+            f"{key} must be one of {', '.join(map(repr, options))}, got {value!r}", key
+        )
+    return value
+
+
+def renamed(exc: SnakePinError, key: str, value) -> SnakePinError:
+    """An error of the same class as ``exc`` whose message names the dotted ``key``.
+
+    Used for a node the tree reuses from the controllers (a gait, tracking or heading
+    dataclass), whose own messages name the bare field; ``parameter`` is set to ``key``.
+    """
+    message = f"invalid {key}={value!r}: {exc}"
+    new: SnakePinError
+    if isinstance(exc, ExperimentError):
+        new = ExperimentError(message, key)
+    else:
+        try:
+            new = type(exc)(message)
+        except TypeError:  # a class with other constructor arguments
+            new = ExperimentError(message, key)
+    new.parameter = key  # type: ignore[attr-defined]
+    return new

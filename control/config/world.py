@@ -1,0 +1,166 @@
+"""The plant's environment and the controller's model: :class:`EnvironmentConfig`,
+:class:`ModelConfig`.
+
+The parameters, their units and their defaults are those of the one table
+:data:`~snake_control.config.environment.ENVIRONMENT_FIELDS` (a test checks that the
+fields of :class:`EnvironmentConfig` are its names); a parameter left None takes its
+default there (c_t, c_n: the robot's own friction) when the environment is built.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from snake_pin import Snake
+from snake_pin.environments import Environment
+from snake_pin.errors import ExperimentError
+
+from ._check import number, vector
+from .environment import (
+    ENVIRONMENT_FIELDS,
+    check_field,
+    check_kind,
+    make_environment,
+    model_design,
+)
+from .robot import RobotConfig, snake_of
+
+__all__ = ["EnvironmentConfig", "ModelConfig"]
+
+Scalar = float | tuple[float, ...] | None
+
+
+@dataclass(frozen=True)
+class EnvironmentConfig:
+    """The plant's environment: its kind and the parameters of :data:`ENVIRONMENT_FIELDS`.
+
+    Attributes:
+        kind: "viscous" (the paper's (10)-(11)), "coulomb" or "water".
+        c_t, c_n: Viscous friction or the water's linear drag [N s/m] (None: the robot's).
+        mu_t, mu_n: Coulomb coefficients [-]; eps: smoothing velocity [m/s].
+        c_t2, c_n2: Quadratic drag [N s^2/m^2]; mu_n_added: added mass [kg];
+            lambda_1 [kg m^2], lambda_2 [N m s], lambda_3 [N m s^2]: fluid torques;
+            current_x, current_y: the water's current [m/s] (see the table).
+
+    A parameter the kind does not use is kept as given and ignored (a sweep may change
+    the kind later); each given value is validated by its environment class.
+    """
+
+    kind: str = "viscous"
+    c_t: Scalar = None  # [N s/m]
+    c_n: Scalar = None  # [N s/m]
+    mu_t: float | None = None  # [-]
+    mu_n: float | None = None  # [-]
+    eps: float | None = None  # [m/s]
+    c_t2: float | None = None  # [N s^2/m^2]
+    c_n2: float | None = None  # [N s^2/m^2]
+    mu_n_added: float | None = None  # [kg]
+    lambda_1: float | None = None  # [kg m^2]
+    lambda_2: float | None = None  # [N m s]
+    lambda_3: float | None = None  # [N m s^2]
+    current_x: float | None = None  # [m/s]
+    current_y: float | None = None  # [m/s]
+
+    def __post_init__(self) -> None:
+        check_kind("environment.kind", self.kind)
+        for f in ENVIRONMENT_FIELDS:
+            value, key = getattr(self, f.name), f"environment.{f.name}"
+            if value is None:
+                continue
+            if isinstance(value, (list, tuple)) and f.name in ("c_t", "c_n"):
+                value = vector(key, value, None, f.unit, nonneg=True)
+            else:
+                value = check_field(f, number(key, value, f.unit), key)
+            object.__setattr__(self, f.name, value)
+
+    def params(self) -> dict:
+        """The parameters by name (None: the table's default)."""
+        return {f.name: getattr(self, f.name) for f in ENVIRONMENT_FIELDS}
+
+    def uses_robot_friction(self, kind: str | None = None) -> bool:
+        """True when the environment ``kind`` (default its own) takes c_t or c_n from the
+        robot (a kind that uses them, left None)."""
+        kind = self.kind if kind is None else kind
+        return kind in ("viscous", "water") and (self.c_t is None or self.c_n is None)
+
+    def build(
+        self,
+        friction,
+        kind: str | None = None,
+        c_t_scale: float = 1.0,
+        c_n_scale: float = 1.0,
+    ) -> Environment:
+        """The :class:`snake_pin.environments.Environment` (``make_environment``).
+
+        Args:
+            friction: The default (c_t, c_n) [N s/m]: the robot's (a Snake's c_t, c_n).
+            kind: Another kind built from the same parameters (the model's); default own.
+            c_t_scale, c_n_scale: The model's friction over the plant's.
+        """
+        kind = self.kind if kind is None else kind
+        return make_environment(kind, self.params(), friction, c_t_scale, c_n_scale)
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """The controller's model of the robot: the plant unless it differs.
+
+    Attributes:
+        environment: The kind of environment the model assumes, built from the plant's
+            parameters (None: the plant's kind).
+        mass_scale: The model's link masses and link inertias over the plant's (> 0).
+        c_t_scale, c_n_scale: The model's tangential / normal friction over the plant's
+            (> 0): c_t, c_n on viscous ground; mu_t, mu_n on Coulomb ground; c_t, c_n,
+            c_t2, c_n2 in water.
+    """
+
+    environment: str | None = None
+    mass_scale: float = 1.0
+    c_t_scale: float = 1.0
+    c_n_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        check_kind("model.environment", self.environment, optional=True)
+        for name in ("mass_scale", "c_t_scale", "c_n_scale"):
+            object.__setattr__(
+                self, name, number(f"model.{name}", getattr(self, name), positive=True)
+            )
+
+    def exact(self, plant_kind: str) -> bool:
+        """True when the model is the plant (no error) for a plant of ``plant_kind``."""
+        return (
+            self.environment in (None, plant_kind)
+            and self.mass_scale == 1.0
+            and self.c_t_scale == 1.0
+            and self.c_n_scale == 1.0
+        )
+
+    def build(
+        self,
+        robot: RobotConfig,
+        environment: EnvironmentConfig,
+        plant: Snake,
+        need_friction: bool = True,
+    ) -> Snake:
+        """The controller's model: ``plant`` itself when exact, else the robot (masses and
+        inertias scaled) in the model's environment (friction scaled), built once per
+        process.
+
+        Raises:
+            ExperimentError: ``mass_scale`` != 1 for a URDF robot, or a scaled design
+                that is not valid.
+        """
+        if self.exact(environment.kind):
+            return plant
+        kind = self.environment or environment.kind
+        friction = robot.friction(need_friction)
+        env = environment.build(friction, kind, self.c_t_scale, self.c_n_scale)
+        if self.mass_scale == 1.0:
+            return robot.build(env, need_friction)
+        design = robot.snake_design()
+        if design is None:
+            raise ExperimentError(
+                "model.mass_scale applies to a design robot only (a URDF's masses are kept)",
+                "model.mass_scale",
+            )
+        return snake_of(model_design(design, self.mass_scale, "model.mass_scale"), env)
