@@ -15,42 +15,35 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 import snake_pin
+from snake_control import config as cfg
 from snake_control.figures import plot_paper_figures
 from snake_control.metrics import run_summary, summary_lines
-from snake_control.scenario import (
-    DT_SAMPLE,
-    HEAD_SETTLE,
-    JOINT_SETTLE,
-    P0,
-    T_FINAL,
-    THETA_N0,
-    paper_controller,
-)
+from snake_control.scenario import HEAD_SETTLE, JOINT_SETTLE, T_FINAL
 from snake_pin.io import atomic_write_text
 
-# The paper's parameters (gait, gains, Delta) and the project's reference initial
-# state live in snake_control.scenario, shared with the snake-pin command line.
+# The paper's parameters (gait, gains, Delta), the project's reference initial state and
+# the run's duration are the preset snake_control.config.PAPER, shared with the
+# snake-pin command line and the sweeps.
+
+
+def configuration(t_final: float = T_FINAL, design: str = "paper") -> cfg.RunConfig:
+    """The paper's run (:data:`snake_control.config.PAPER`) on ``design`` for ``t_final`` [s]."""
+    return cfg.PAPER.replace({"robot.design": design, "solver.t_final": t_final})
 
 
 def build(design: str = "paper"):
     """The snake and the paper's controller."""
-    snake = snake_pin.load(design)
-    controller = paper_controller(snake)
-    return snake, controller
+    built = cfg.build_run(configuration(design=design))
+    return built.plant, built.controller
 
 
 def run(t_final: float = T_FINAL, design: str = "paper", progress: bool = True, **solver):
     """Simulate the reference scenario; return (snake, controller, trajectory)."""
-    snake, controller = build(design)
-    x0 = snake.straight_state(theta_n=THETA_N0, p=P0)
-    xdot0 = np.zeros(snake.layout.size)
-    traj = snake_pin.simulate(
-        snake, controller, x0, xdot0, t_final, dt_sample=DT_SAMPLE, progress=progress, **solver
-    )
-    return snake, controller, traj
+    config = configuration(t_final, design)
+    built = cfg.build_run(config)
+    traj = cfg.run(config, progress=progress, **solver)
+    return built.plant, built.controller, traj
 
 
 def summarize(snake, controller, traj) -> dict:
