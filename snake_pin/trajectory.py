@@ -86,6 +86,10 @@ class TrajectoryMeta:
     def rebuild_plant(self) -> Snake:
         """The plant's Snake (robot and environment) from this record.
 
+        A URDF plant's ``source`` is the label ``"<recorded PATH>"`` (PATH: the record's
+        ``urdf_path``): a trajectory file can name any path, so the viewers do not look
+        for meshes in that folder (see :mod:`snake_pin.viz.meshes`).
+
         Raises:
             SnakePinError: The record holds neither a design nor a URDF.
         """
@@ -97,16 +101,19 @@ class TrajectoryMeta:
             design = SnakeDesign(**self.plant["design"])
             return Snake.from_design(design, environment=env)
         head = str(self.plant.get("head", "tip"))
+        # The path is the record's word only: the Snake's source is the label
+        # "<recorded PATH>", not a file, so no folder of it is trusted (e.g. for meshes).
+        label = f"<recorded {self.plant.get('urdf_path', 'URDF')}>"
         if "urdf_text" in self.plant:
             return Snake.from_urdf_text(
-                self.plant["urdf_text"],
-                source=str(self.plant.get("urdf_path", "<string>")),
-                head=head,
-                environment=env,
+                self.plant["urdf_text"], source=label, head=head, environment=env
             )
         if "urdf_path" in self.plant:  # a record without the text: the file, if still there
+            from .urdf import read_urdf_text
+
             kwargs = {} if env is not None else {"c_t": 0.0, "c_n": 0.0}
-            return Snake.from_urdf(self.plant["urdf_path"], head=head, environment=env, **kwargs)
+            text = read_urdf_text(self.plant["urdf_path"])
+            return Snake.from_urdf_text(text, source=label, head=head, environment=env, **kwargs)
         raise SnakePinError("the trajectory records neither a design nor a URDF of its plant")
 
 

@@ -609,19 +609,22 @@ def test_show_finds_meshes_with_package_dir(capsys, tmp_path):
     pendulum = _erd(PENDULUM)
     names = snake_pin.Snake.from_urdf(pendulum, c_t=1.0, c_n=1.0).link_names
     html = tmp_path / "r.html"
-    # In place, package://example-robot-data/... resolves from the URDF's ancestors.
+    # package://example-robot-data/... resolves in example-robot-data's own install.
     npz = _replay_of(tmp_path, str(pendulum), names, 3)
     run = in_process(capsys, "show", npz, "--html", html)
     assert run.returncode == 0, str(run)
     assert html.stat().st_size > 0
-    # A copy outside the share tree needs --package-dir.
+    # Another package name needs --package-dir (the recorded URDF's folder is not searched).
     copy = tmp_path / "pendulum.urdf"
-    copy.write_text(pendulum.read_text())
+    copy.write_text(
+        pendulum.read_text().replace("package://example-robot-data/", "package://mine/")
+    )
     npz = _replay_of(tmp_path, str(copy), names, 3)
     run = in_process(capsys, "show", npz, "--html", html)
     assert_one_line_error(run, 1, "base_link.stl", "--package-dir")
-    share = pendulum.resolve().parents[4]  # .../share: holds the package example-robot-data
-    run = in_process(capsys, "show", npz, "--html", html, "--package-dir", share)
+    (tmp_path / "pkgs").mkdir()
+    (tmp_path / "pkgs" / "mine").symlink_to(pendulum.resolve().parents[3])  # share/e-r-d
+    run = in_process(capsys, "show", npz, "--html", html, "--package-dir", tmp_path / "pkgs")
     assert run.returncode == 0, str(run)
     assert html.stat().st_size > 0
 

@@ -1,0 +1,164 @@
+"""Hostile inputs to the viewers and ``snake-pin show`` (issues 21 and 22).
+
+* A trajectory's record cannot choose the folders meshes are read from, so the HTML
+  export never inlines a file elsewhere on the machine; ``package://`` searches the
+  URDF's folder and its two parents, as ``--package-dir``'s help says; a refused mesh
+  does not tell whether the file exists.
+* The live viewer's meshcat server listens on 127.0.0.1 and dies with its parent,
+  even when the parent is killed by SIGKILL.
+* ``--fps`` / ``--speed`` out of range are usage errors; write failures name the
+  user's file; the frame limit is the documented one.
+* The HTML replay frames the whole course and draws the CM trace only up to the
+  frame on screen.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import snake_pin
+from snake_pin.cli import main
+from snake_pin.errors import MeshError
+
+pytest.importorskip("meshcat")
+
+from snake_pin.viz import SnakeViewer, offline_visualizer  # noqa: E402
+
+pytestmark = pytest.mark.filterwarnings("ignore:zmq.eventloop.ioloop is deprecated")
+
+_SECRET = "SECRET-MESH-BYTES-4711"
+_STL = """solid box
+facet normal 0 0 1
+ outer loop
+  vertex 0 -0.02 0
+  vertex 0.14 -0.02 0
+  vertex 0.14 0.02 0
+ endloop
+endfacet
+endsolid box
+"""
+
+
+def _run(capsys, *args) -> tuple[int, str, str]:
+    capsys.readouterr()
+    status = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def _one_line_error(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("snake-pin: error: "), err
+    return lines[0]
+
+
+def _save(path: Path, plant: dict, n_links: int = 4, t_final: float = 1.0) -> Path:
+    t = np.linspace(0.0, t_final, 11)
+    x = np.zeros((t.size, n_links + 2))
+    x[:, n_links] = 0.1 * t
+    meta = snake_pin.TrajectoryMeta(plant=plant)
+    return snake_pin.Trajectory(t, x, np.zeros_like(x), np.zeros((t.size, 0)), meta=meta).save(path)
+
+
+@pytest.fixture(scope="module")
+def paper_npz(tmp_path_factory) -> Path:
+    d = tmp_path_factory.mktemp("paper_run")
+    return _save(d / "paper.npz", snake_pin.simulation.plant_record(snake_pin.load("paper")))
+
+
+def _mesh_urdf(filename: str) -> str:
+    text = snake_pin.load("paper").snake_model.urdf_text
+    return text.replace('<box size="0.14 0.042 0.042" />', f'<mesh filename="{filename}" />', 1)
+
+
+def _secret(tmp_path: Path) -> Path:
+    secret = tmp_path / "secret" / "secret.stl"
+    secret.parent.mkdir(parents=True)
+    secret.write_text(_STL.replace("solid box", f"solid {_SECRET}"))
+    (secret.parent / "notes.txt").write_text("any file with a suffix")
+    return secret
+
+
+# ----------------------------------------------------------------------------
+# issue 22, item 2: mesh roots come from the user, never from a file
+# ----------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("filename", "urdf_path"),
+    [
+        ("secret.stl", "{secret_dir}/notes.txt"),  # "the URDF's folder" is the secret's
+        ("{secret}", "{secret_dir}/notes.txt"),
+        ("package://secret/secret.stl", "{tmp}/notes.txt"),  # a package root, too
+    ],
+)
+def test_a_forged_trajectory_cannot_embed_a_file_elsewhere(capsys, tmp_path, filename, urdf_path):
+    secret = _secret(tmp_path)
+    (tmp_path / "notes.txt").write_text("x")
+    fill = {"secret": secret, "secret_dir": secret.parent, "tmp": tmp_path}
+    filename, urdf_path = filename.format(**fill), urdf_path.format(**fill)
+    names = snake_pin.load("paper").link_names
+    plant = {"urdf_text": _mesh_urdf(filename), "urdf_path": urdf_path, "head": "tip"}
+    npz = _save(tmp_path / "forged.npz", {**plant, "link_names": list(names)})
+    out = tmp_path / "out" / "replay.html"
+    out.parent.mkdir()
+    status, stdout, err = _run(capsys, "show", npz, "--html", out)
+    assert status == 1, (stdout, err)
+    line = _one_line_error(err)
+    assert filename in line and "--package-dir" in line
+    assert not out.exists()
+    leaked = [p for p in tmp_path.rglob("*") if p.is_file() and _SECRET in p.read_text("latin1")]
+    assert leaked == [secret]
+
+
+def test_a_snake_rebuilt_from_a_record_names_no_folder(tmp_path):
+    secret = _secret(tmp_path)
+    plant = {"urdf_text": _mesh_urdf("secret.stl"), "urdf_path": str(secret.parent / "x.txt")}
+    snake = snake_pin.TrajectoryMeta(plant=plant).rebuild_plant()
+    assert snake.source == f"<recorded {secret.parent / 'x.txt'}>"
+    with pytest.raises(MeshError, match="never searched"):
+        SnakeViewer(snake, viewer=offline_visualizer())
+    # the user's own package_dirs still work for it
+    viewer = SnakeViewer(snake, viewer=offline_visualizer(), package_dirs=[secret.parent])
+    assert viewer.visual_model.geometryObjects[0].meshPath == str(secret.resolve())
+
+
+def test_package_uris_search_the_urdf_folder_and_its_two_parents(tmp_path, capsys):
+    urdf_dir = tmp_path / "a3" / "a2" / "a1" / "urdf"
+    urdf_dir.mkdir(parents=True)
+    for level, folder in enumerate([urdf_dir, *urdf_dir.parents][:4]):
+        (folder / f"pkg{level}").mkdir()
+        (folder / f"pkg{level}" / "box.stl").write_text(_STL)
+    for level in range(4):
+        (urdf_dir / "snake.urdf").write_text(_mesh_urdf(f"package://pkg{level}/box.stl"))
+        snake = snake_pin.Snake.from_urdf(urdf_dir / "snake.urdf", c_t=1.0, c_n=10.0)
+        if level <= 2:
+            SnakeViewer(snake, viewer=offline_visualizer())
+        else:  # the third parent (and beyond) is not searched
+            with pytest.raises(MeshError, match="cannot find"):
+                SnakeViewer(snake, viewer=offline_visualizer())
+    status, help_text, _ = _run(capsys, "show", "--help")
+    assert status == 0
+    assert "its two parents" in " ".join(help_text.split())
+
+
+@pytest.mark.parametrize(
+    "pattern",
+    ["../../secret/{name}", "{secret_dir}/{name}", "package://robot/../../secret/{name}"],
+)
+def test_a_refusal_does_not_tell_whether_the_file_exists(tmp_path, pattern):
+    secret = _secret(tmp_path)
+    urdf_dir = tmp_path / "pkgs" / "robot"
+    urdf_dir.mkdir(parents=True)
+    messages = []
+    for name in ("secret.stl", "missing.stl"):
+        assert (secret.parent / name).exists() == (name == "secret.stl")
+        filename = pattern.format(secret_dir=secret.parent, name=name)
+        (urdf_dir / "snake.urdf").write_text(_mesh_urdf(filename))
+        snake = snake_pin.Snake.from_urdf(urdf_dir / "snake.urdf", c_t=1.0, c_n=10.0)
+        with pytest.raises(MeshError) as info:
+            SnakeViewer(snake, viewer=offline_visualizer())
+        messages.append(str(info.value).replace(filename, "FILE"))
+    assert messages[0] == messages[1]
+    assert str(secret) not in messages[0]
