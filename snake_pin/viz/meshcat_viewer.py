@@ -1,9 +1,11 @@
 """The live meshcat viewer of a snake (:class:`SnakeViewer`) and :func:`wait_for_browser`.
 
-By default a :class:`SnakeViewer` starts a meshcat server (a ``python -m
-meshcat.servers.zmqserver`` subprocess, owned by the viewer and killed by
-:meth:`SnakeViewer.close`, at the end of a ``with`` block or at interpreter
-exit) and prints the URL to open in a browser. Pass ``zmq_url=...`` to use a
+By default a :class:`SnakeViewer` starts a meshcat server (meshcat's bridge in a
+subprocess, see :mod:`snake_pin.viz.server`: listening on 127.0.0.1 unless
+``host`` says otherwise, owned by the viewer and killed by
+:meth:`SnakeViewer.close`, at the end of a ``with`` block, at interpreter exit or
+when the viewer's process dies, even by SIGKILL) and prints the URL to open in a
+browser. Pass ``zmq_url=...`` to use a
 server started separately (``meshcat-server``), or
 ``viewer=offline_visualizer()`` to record the scene in memory with no server
 at all (what the tests and :func:`snake_pin.viz.export_html` do).
@@ -49,6 +51,7 @@ from .scene import (
     _translation,
     _vec2,
 )
+from .server import DEFAULT_HOST, _kill, check_host, start_server
 from .timing import _check_states, _check_times_states, _theta_ref_series, resample_trajectory
 
 __all__ = ["SnakeViewer", "wait_for_browser"]
@@ -70,14 +73,20 @@ class SnakeViewer:
             until that server answers.
         package_dirs: Package root folder(s) for the URDF's ``package://``
             meshes (also allowed for relative and absolute paths). None: the
-            URDF file's folder and its ancestors up to 5 levels. Every mesh
-            must resolve inside the URDF's folder or these roots (see
-            :mod:`snake_pin.viz.meshes`).
+            folder of the URDF file the snake was loaded from and its two
+            parents (none for a snake rebuilt from a trajectory's record). Every
+            mesh must resolve inside the URDF's folder, these roots or the
+            package's own folders (see :mod:`snake_pin.viz.meshes`).
+        host: Interface the web server of the meshcat server started here listens
+            on (an IP address or ``"localhost"``): ``"127.0.0.1"`` (default) is this
+            machine only, ``"0.0.0.0"`` every interface (anyone who can reach the
+            machine sees the scene). Used only when a server is started.
 
     Raises:
         OptionalDependencyError: meshcat is not installed (``pip install 'snake-pin[viz]'``).
         MeshError: A visual mesh cannot be found or loaded, or resolves
             outside the URDF's folder and package roots.
+        ViewerError: ``host`` is not an address, or the server does not start.
 
     Attributes:
         snake: The snake shown.
@@ -89,16 +98,24 @@ class SnakeViewer:
     """
 
     def __init__(
-        self, snake, viewer=None, open: bool = False, zmq_url: str | None = None, package_dirs=None
+        self,
+        snake,
+        viewer=None,
+        open: bool = False,
+        zmq_url: str | None = None,
+        package_dirs=None,
+        host: str = DEFAULT_HOST,
     ):
         meshcat, _ = _import_meshcat()
         from pinocchio.visualize import MeshcatVisualizer
 
         self.snake = snake
-        self.visual_model = _visual_model(snake, package_dirs)
         self._owns_server = viewer is None and zmq_url is None
+        if self._owns_server:
+            check_host(host)
+        self.visual_model = _visual_model(snake, package_dirs)
         if viewer is None:
-            viewer = meshcat.Visualizer(zmq_url=zmq_url)
+            viewer = start_server(host) if zmq_url is None else meshcat.Visualizer(zmq_url=zmq_url)
         self.viewer = viewer
         try:
             self.viz = MeshcatVisualizer(snake.model, None, self.visual_model)
@@ -139,13 +156,8 @@ class SnakeViewer:
         if not getattr(self, "_owns_server", False) or window is None:
             return
         proc = getattr(window, "server_proc", None)
-        if proc is not None and proc.poll() is None:
-            proc.kill()
         if proc is not None:
-            proc.wait()
-            for stream in (proc.stdout, proc.stderr):
-                if stream is not None:
-                    stream.close()
+            _kill(proc)
         sock = getattr(window, "zmq_socket", None)
         if sock is not None and not sock.closed:
             sock.close(linger=0)

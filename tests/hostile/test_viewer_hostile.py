@@ -14,6 +14,12 @@
 
 from __future__ import annotations
 
+import select
+import signal
+import subprocess
+import sys
+import textwrap
+import time
 from pathlib import Path
 
 import numpy as np
@@ -162,3 +168,69 @@ def test_a_refusal_does_not_tell_whether_the_file_exists(tmp_path, pattern):
         messages.append(str(info.value).replace(filename, "FILE"))
     assert messages[0] == messages[1]
     assert str(secret) not in messages[0]
+
+
+# ----------------------------------------------------------------------------
+# issue 22, item 10: the meshcat server listens on 127.0.0.1 and dies with its parent
+# ----------------------------------------------------------------------------
+_CHILD = textwrap.dedent(
+    """
+    import time
+    import snake_pin
+    from snake_pin.viz import SnakeViewer
+
+    viewer = SnakeViewer(snake_pin.load("paper"))
+    print("SERVER", viewer.viewer.window.server_proc.pid, flush=True)
+    time.sleep(600)
+    """
+)
+
+
+def _gone(proc) -> bool:
+    import psutil
+
+    try:
+        return proc.status() == psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return True
+
+
+@pytest.mark.slow
+def test_the_server_listens_on_loopback_and_dies_with_a_killed_parent():
+    psutil = pytest.importorskip("psutil")
+    child = subprocess.Popen(
+        [sys.executable, "-c", _CHILD],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        stdin=subprocess.DEVNULL,
+        text=True,
+    )
+    server = None
+    try:
+        deadline = time.monotonic() + 180.0
+        line = ""
+        while not line.startswith("SERVER"):  # meshcat's own lines (the URL) come first
+            ready, _, _ = select.select([child.stdout], [], [], deadline - time.monotonic())
+            assert ready, "the child did not start a viewer within 180 s"
+            line = child.stdout.readline()
+            assert line, "the child exited before starting a viewer"
+        server = psutil.Process(int(line.split()[1]))
+        deadline = time.monotonic() + 30.0
+        ports: list = []
+        while len(ports) < 2 and time.monotonic() < deadline:  # web (7000...) and zmq (6000...)
+            ports = [c.laddr for c in server.net_connections("inet") if c.status == "LISTEN"]
+            time.sleep(0.1)
+        assert len(ports) >= 2, ports
+        assert {a.ip for a in ports} == {"127.0.0.1"}, ports
+        child.send_signal(signal.SIGKILL)
+        child.wait(timeout=30)
+        deadline = time.monotonic() + 30.0
+        while not _gone(server) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert _gone(server), "the meshcat server outlived its SIGKILLed parent"
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+        if server is not None and not _gone(server):
+            server.kill()
