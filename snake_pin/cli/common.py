@@ -23,6 +23,7 @@ from ..designs import ERD_PREFIX, SHIPPED_DESIGNS, erd_urdf_path, get_design
 from ..dynamics import Snake
 from ..errors import CLIError, FrictionError, SnakePinError
 from ..integration import MIN_RTOL
+from ..viz.timing import MAX_FRAMES as _VIZ_MAX_FRAMES
 
 __all__ = [
     "PROG",
@@ -63,8 +64,9 @@ PROG = "snake-pin"
 MAX_LINKS = 1_000
 #: Largest number of saved samples of a simulation, t_final / dt_sample.
 MAX_SAMPLES = 10_000_000
-#: Largest number of frames of a replay, (duration / speed) * fps.
-MAX_FRAMES = 1_000_000
+#: Largest number of frames of a replay, ceil(duration / speed * fps) + 1 (the viewers' own
+#: limit, :data:`snake_pin.viz.MAX_FRAMES`).
+MAX_FRAMES = _VIZ_MAX_FRAMES
 #: Largest URDF file read [bytes] (10 MB).
 MAX_URDF_BYTES = 10_000_000
 #: Longest ``show --wait`` [s] (one day).

@@ -18,7 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from ..dynamics import Snake
-from ..errors import CLIError, MeshError, SnakePinError
+from ..errors import CLIError, MeshError, SnakePinError, ViewerError
+from ..viz.server import DEFAULT_HOST, check_host
+from ..viz.timing import MAX_FPS, MAX_SPEED, MIN_FPS, replay_frame_count
 from .common import (
     MAX_FRAMES,
     MAX_WAIT,
@@ -28,7 +30,7 @@ from .common import (
     exit_on_signals,
     load_snake,
     nonnegative,
-    positive,
+    number,
     shipped_list,
     usage_error,
 )
@@ -43,7 +45,7 @@ way-points, a spline). Without --html or --video a meshcat server is started and
 URL printed; the replay starts once Enter is pressed (interactive terminal) or after
 --wait seconds; with no interactive input and no --wait it starts at once. After the
 replay, Enter (or Ctrl-C) closes the viewer. A replay lasts (simulated time) / --speed
-and has at most {MAX_FRAMES:,} frames: (simulated time) / --speed * --fps <= {MAX_FRAMES:,}.
+and has ceil((simulated time) / --speed * --fps) + 1 frames, at most {MAX_FRAMES:,}.
 
 examples:
   {PROG} show runs/tapered6/trajectory.npz --speed 5
@@ -111,12 +113,15 @@ def _path_xy(traj) -> np.ndarray:
 
 
 def _check_frame_count(args, traj) -> None:
-    duration = float(traj.t[-1] - traj.t[0]) / args.speed  # wall-clock [s], inf on overflow
-    frames = duration * args.fps + 1
-    if not (frames <= MAX_FRAMES):
+    """The replay's frame count, as every viewer counts it (usage error above MAX_FRAMES)."""
+    duration = float(traj.t[-1] - traj.t[0])
+    try:
+        replay_frame_count(duration, fps=args.fps, speed=args.speed)
+    except ViewerError:
+        frames = duration / args.speed * args.fps + 1  # inf on overflow
         usage_error(
             args,
-            f"{traj.t[-1] - traj.t[0]:g} s at --speed {args.speed:g} and --fps {args.fps:g} is "
+            f"{duration:g} s at --speed {args.speed:g} and --fps {args.fps:g} is "
             f"{frames:.3g} frames, more than the {MAX_FRAMES:,} of a replay (a higher --speed "
             "or a lower --fps)",
         )
@@ -223,7 +228,7 @@ def _live(args, snake, traj, label) -> int:
     from ..viz import SnakeViewer
 
     path_xy = _path_xy(traj)
-    with SnakeViewer(snake, package_dirs=args.package_dir) as viewer:
+    with SnakeViewer(snake, package_dirs=args.package_dir, host=args.host) as viewer:
         viewer.draw_path_xy(path_xy)
         viewer.draw_cm_trace(traj.x)
         viewer.display(traj.x[0])
@@ -239,6 +244,32 @@ def _live(args, snake, traj, label) -> int:
         else:
             print("replay finished; closing the viewer")
     return 0
+
+
+def _fps(text: str) -> float:
+    """A frame rate in [MIN_FPS, MAX_FPS] [1/s] (what the viewers and the encoders take)."""
+    value = number(text)
+    if not (MIN_FPS <= value <= MAX_FPS):
+        raise argparse.ArgumentTypeError(
+            f"must be in [{MIN_FPS:g}, {MAX_FPS:g}] [1/s], got {text!r}"
+        )
+    return value
+
+
+def _speed(text: str) -> float:
+    """A playback speed in (0, MAX_SPEED]."""
+    value = number(text)
+    if not (0 < value <= MAX_SPEED):
+        raise argparse.ArgumentTypeError(f"must be in (0, {MAX_SPEED:,.0f}], got {text!r}")
+    return value
+
+
+def _host(text: str) -> str:
+    """An IP address literal or "localhost" (the live viewer's interface)."""
+    try:
+        return check_host(text)
+    except ViewerError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("host ")) from None
 
 
 def _wait_seconds(text: str) -> float:
@@ -275,17 +306,31 @@ def add_parser(sub) -> None:
         action="append",
         metavar="DIR",
         help="folder where the URDF's meshes (package://, relative paths) are looked up; "
-        "repeatable (default: the URDF's folder and its two parents)",
+        "repeatable (default: the folder of the --urdf FILE given and its two parents; a URDF "
+        "taken from the trajectory gets none, only this package's own folders)",
     )
     p.add_argument(
         "--speed",
-        type=positive,
+        type=_speed,
         default=1.0,
         metavar="X",
-        help="playback speed, 2 = twice real time (default 1)",
+        help=f"playback speed, 2 = twice real time, in (0, {MAX_SPEED:,.0f}] (default 1)",
     )
     p.add_argument(
-        "--fps", type=positive, default=30.0, metavar="F", help="frame rate [1/s] (default 30)"
+        "--fps",
+        type=_fps,
+        default=30.0,
+        metavar="F",
+        help=f"frame rate [1/s], in [{MIN_FPS:g}, {MAX_FPS:g}] (default 30)",
+    )
+    p.add_argument(
+        "--host",
+        type=_host,
+        default=DEFAULT_HOST,
+        metavar="ADDR",
+        help="live viewer: interface its web server listens on, an IP address of this machine "
+        f"(default {DEFAULT_HOST}, this machine only; 0.0.0.0: every interface, anyone who can "
+        "reach the machine sees the replay)",
     )
     p.add_argument(
         "--wait",

@@ -27,7 +27,14 @@ if TYPE_CHECKING:  # for type checkers and linters; at run time see __getattr__
     from .meshcat_viewer import SnakeViewer, wait_for_browser
     from .recorder import OfflineWindow, offline_visualizer
     from .scene import BODY_RGBA, HEAD_RGBA
-    from .timing import MAX_FPS, MAX_FRAMES, MAX_SPEED, replay_frame_count, resample_trajectory
+    from .timing import (
+        MAX_FPS,
+        MAX_FRAMES,
+        MAX_SPEED,
+        MIN_FPS,
+        replay_frame_count,
+        resample_trajectory,
+    )
     from .video import write_video
 
 __all__ = [
@@ -36,6 +43,7 @@ __all__ = [
     "MAX_FPS",
     "MAX_FRAMES",
     "MAX_SPEED",
+    "MIN_FPS",
     "OfflineWindow",
     "SnakeViewer",
     "export_html",
@@ -52,6 +60,7 @@ _HOME = {
     "MAX_FPS": "timing",
     "MAX_FRAMES": "timing",
     "MAX_SPEED": "timing",
+    "MIN_FPS": "timing",
     "replay_frame_count": "timing",
     "OfflineWindow": "recorder",
     "SnakeViewer": "meshcat_viewer",

@@ -30,6 +30,7 @@ from .scene import (
     _eye_offset,
     _import_meshcat,
     _link_ends,
+    _output_errors,
     _translation,
 )
 from .timing import _check_times_states, _theta_ref_series, resample_trajectory
@@ -288,6 +289,6 @@ def export_html(
     overlay = _overlay_html(float(t[0]), float(t[-1]), float(speed), float(fps), legend)
     html = _scene_html(vis.window.commands(), title=title or "snake_pin replay", overlay=overlay)
     out = Path(path)
-    with atomic_output(out) as tmp:
+    with _output_errors(out), atomic_output(out) as tmp:
         tmp.write_text(html, encoding="utf-8")
     return out

@@ -6,12 +6,16 @@ top-down view); lengths are in metres, angles in radians.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import subprocess
+from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from ..errors import OptionalDependencyError, StateError
+from ..errors import OptionalDependencyError, StateError, ViewerError
 
 __all__ = ["BODY_RGBA", "HEAD_RGBA"]
 
@@ -169,3 +173,27 @@ def _animate_pose(frame_node, T: np.ndarray) -> None:
     quat = pin.Quaternion(np.ascontiguousarray(T[:3, :3])).coeffs()  # x, y, z, w
     frame_node.set_property("position", "vector3", T[:3, 3].tolist())
     frame_node.set_property("quaternion", "quaternion", quat.tolist())
+
+
+@contextlib.contextmanager
+def _output_errors(out: Path) -> Iterator[None]:
+    """Failures writing the output file ``out`` name ``out``, not the hidden temporary file
+    beside it that is really written (and removed) by :func:`snake_pin.io.atomic_output`.
+
+    An OSError (ENOSPC, EACCES, EROFS, ...) is raised again, same errno (and class), with
+    ``filename`` = ``out``; a video encoder that stops (ffmpeg's exit status, or the broken
+    pipe to it) is a ViewerError naming ``out``.
+    """
+    try:
+        yield
+    except BrokenPipeError:
+        raise ViewerError(f"cannot write {out}: the video encoder stopped early") from None
+    except subprocess.CalledProcessError as exc:
+        raise ViewerError(
+            f"cannot write {out}: the video encoder failed (exit status {exc.returncode}; "
+            "a full disk or an unwritable folder?)"
+        ) from None
+    except OSError as exc:
+        if exc.errno is None:
+            raise OSError(f"cannot write {out}: {exc}") from None
+        raise OSError(exc.errno, exc.strerror, str(out)) from None  # its subclass, by errno

@@ -16,24 +16,35 @@ import numpy as np
 
 from ..errors import StateError, ViewerError
 
-__all__ = ["MAX_FPS", "MAX_FRAMES", "MAX_SPEED", "replay_frame_count", "resample_trajectory"]
+__all__ = [
+    "MAX_FPS",
+    "MAX_FRAMES",
+    "MAX_SPEED",
+    "MIN_FPS",
+    "replay_frame_count",
+    "resample_trajectory",
+]
 
 #: Most frames one replay may have (a 55 min replay at 30 fps).
 MAX_FRAMES = 100_000
 #: Highest frame rate accepted [1/s].
 MAX_FPS = 240.0
+#: Lowest frame rate accepted [1/s] (one frame per 100 s; ffmpeg refuses far lower rates).
+MIN_FPS = 0.01
 #: Highest playback speed accepted (times real time).
 MAX_SPEED = 1.0e6
 
 
-def _bounded(value, name: str, limit: float, unit: str = "") -> float:
-    """value as a float in (0, limit]; NaN, inf, <= 0 and non-numbers raise ViewerError."""
+def _bounded(value, name: str, limit: float, unit: str = "", low: float = 0.0) -> float:
+    """value as a float in (0, limit] (in [low, limit] if low > 0); NaN, inf, out of range
+    and non-numbers raise ViewerError."""
     try:
         v = float(value)
     except (TypeError, ValueError):
         raise ViewerError(f"{name} must be a number, got {value!r}") from None
-    if not (v > 0) or not (v <= limit):  # written so that NaN fails
-        raise ViewerError(f"{name} must be > 0 and <= {limit:g}{unit}, got {value!r}")
+    if not (v > 0) or not (low <= v <= limit):  # written so that NaN fails
+        lower = f">= {low:g}" if low > 0 else "> 0"
+        raise ViewerError(f"{name} must be {lower} and <= {limit:g}{unit}, got {value!r}")
     return v
 
 
@@ -46,7 +57,7 @@ def replay_frame_count(duration: float, fps: float = 30.0, speed: float = 1.0) -
 
     Args:
         duration: Simulated time spanned, ``times[-1] - times[0]`` [s], >= 0.
-        fps: Frame rate [1/s], in (0, :data:`MAX_FPS`].
+        fps: Frame rate [1/s], in [:data:`MIN_FPS`, :data:`MAX_FPS`].
         speed: Playback speed, in (0, :data:`MAX_SPEED`] (2.0: twice real time).
 
     Returns:
@@ -56,7 +67,7 @@ def replay_frame_count(duration: float, fps: float = 30.0, speed: float = 1.0) -
         ViewerError: fps or speed out of range, duration negative or not
             finite, or more than :data:`MAX_FRAMES` frames.
     """
-    fps = _bounded(fps, "fps", MAX_FPS, " [1/s]")
+    fps = _bounded(fps, "fps", MAX_FPS, " [1/s]", low=MIN_FPS)
     speed = _bounded(speed, "speed", MAX_SPEED)
     try:
         d = float(duration)
@@ -131,7 +142,7 @@ def resample_trajectory(times, xs, fps: float = 30.0, speed: float = 1.0):
     Args:
         times: Sample times (T,) [s], strictly increasing.
         xs: States (T, n), one row per sample (any width).
-        fps: Frame rate [1/s], in (0, :data:`MAX_FPS`].
+        fps: Frame rate [1/s], in [:data:`MIN_FPS`, :data:`MAX_FPS`].
         speed: Playback speed, in (0, :data:`MAX_SPEED`] (2.0 plays twice as
             fast as real time).
 

@@ -22,6 +22,7 @@ from .scene import (
     HEAD_RGBA,
     _arrow_points,
     _link_ends,
+    _output_errors,
     _path_points,
 )
 from .timing import _check_times_states, _theta_ref_series, resample_trajectory
@@ -96,7 +97,8 @@ def write_video(
         xs: States (T, N+2) ``[q_1..q_N-1, theta_N, p_x, p_y]`` [rad, m].
         path: Output file, ``.mp4`` (H.264 through imageio-ffmpeg's ffmpeg)
             or ``.gif`` (Pillow); its folder must exist.
-        fps: Frame rate [1/s], in (0, :data:`~snake_pin.viz.timing.MAX_FPS`].
+        fps: Frame rate [1/s], in [:data:`~snake_pin.viz.timing.MIN_FPS`,
+            :data:`~snake_pin.viz.timing.MAX_FPS`].
         speed: Playback speed (2.0 is twice real time).
         path_xy: Desired path as points (M, 2) [m], drawn as a polyline; None for none.
         theta_ref: None, one reference heading [rad] or one per sample (T,).
@@ -150,6 +152,7 @@ def write_video(
         rc = {}
         writer = matplotlib.animation.PillowWriter(fps=fps)
     with contextlib.ExitStack() as stack:
+        stack.enter_context(_output_errors(out))
         stack.enter_context(matplotlib.rc_context(rc))
         tmp = stack.enter_context(atomic_output(out))
         with writer.saving(fig, str(tmp), dpi):

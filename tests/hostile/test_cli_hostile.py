@@ -35,11 +35,11 @@ CASES = {
     "rtol_1e-300": (SIM + ["--rtol", "1e-300"], 2, ("--rtol", ">= 1e-13")),
     "show_speed_1e-9": (["show", "{files}/paper.npz", "--speed", "1e-9"], 2, ("--speed", "frames")),
     "show_speed_nan": (["show", "{files}/paper.npz", "--speed", "nan"], 2, ("--speed",)),
-    "show_fps_1e6": (["show", "{files}/paper.npz", "--fps", "1000000"], 2, ("--fps", "frames")),
+    "show_fps_1e6": (["show", "{files}/paper.npz", "--fps", "1000000"], 2, ("--fps", "240")),
     "show_fps_1e6_html": (
         ["show", "{files}/paper.npz", "--fps", "1000000", "--html", "{out}/r.html"],
         2,
-        ("--fps", "frames"),
+        ("--fps", "240"),
     ),
     "show_wait_1e308": (["show", "{files}/paper.npz", "--wait", "1e308"], 2, ("--wait",)),
     "n_links_1e9": (["urdf", "--n-links", "1000000000", *DESIGN], 2, ("--n-links", "1,000")),
@@ -66,7 +66,7 @@ CASES = {
 
 def test_the_limits_are_what_the_help_says():
     assert (MAX_SAMPLES, MAX_LINKS, MAX_URDF_BYTES) == (10_000_000, 1_000, 10_000_000)
-    assert MAX_FRAMES == 1_000_000
+    assert MAX_FRAMES == snake_pin.viz.MAX_FRAMES == 100_000  # show's and the viewers' limit
 
 
 @pytest.fixture(scope="module")

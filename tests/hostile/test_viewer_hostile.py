@@ -14,6 +14,8 @@
 
 from __future__ import annotations
 
+import errno
+import os
 import select
 import signal
 import subprocess
@@ -27,11 +29,11 @@ import pytest
 
 import snake_pin
 from snake_pin.cli import main
-from snake_pin.errors import MeshError
+from snake_pin.errors import MeshError, ViewerError
 
 pytest.importorskip("meshcat")
 
-from snake_pin.viz import SnakeViewer, offline_visualizer  # noqa: E402
+from snake_pin.viz import MAX_FRAMES, SnakeViewer, offline_visualizer  # noqa: E402
 
 pytestmark = pytest.mark.filterwarnings("ignore:zmq.eventloop.ioloop is deprecated")
 
@@ -234,3 +236,101 @@ def test_the_server_listens_on_loopback_and_dies_with_a_killed_parent():
             child.wait()
         if server is not None and not _gone(server):
             server.kill()
+
+
+def test_the_host_is_checked_before_anything_starts(capsys, paper_npz):
+    with pytest.raises(ViewerError, match="host"):
+        SnakeViewer(snake_pin.load("paper"), host="not an address")
+    status, _, err = _run(capsys, "show", paper_npz, "--host", "nowhere.invalid")
+    assert status == 2
+    assert "--host" in _one_line_error(err)
+
+
+# ----------------------------------------------------------------------------
+# issue 22, low items on show: ranges, and errors naming the user's file
+# ----------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("option", "value", "output", "fragments"),
+    [
+        ("--fps", "1e-300", "r.html", ("--fps", "0.01", "240")),
+        ("--fps", "1e-10", "r.mp4", ("--fps", "0.01", "240")),
+        ("--speed", "1e300", "r.html", ("--speed", "1,000,000")),
+    ],
+)
+def test_fps_and_speed_out_of_range_are_usage_errors(
+    capsys, tmp_path, paper_npz, option, value, output, fragments
+):
+    flag = "--html" if output.endswith(".html") else "--video"
+    status, stdout, err = _run(capsys, "show", paper_npz, flag, tmp_path / output, option, value)
+    assert status == 2, (stdout, err)
+    line = _one_line_error(err)
+    for fragment in fragments:
+        assert fragment in line, line
+    assert list(tmp_path.iterdir()) == []
+
+
+def _no_hidden_names(line: str, target: Path) -> None:
+    assert str(target) in line, line
+    assert f".{target.name}." not in line, line  # the temporary file beside it
+
+
+def test_a_missing_output_folder_names_the_users_file(capsys, tmp_path, paper_npz):
+    target = tmp_path / "no" / "such" / "r.html"
+    status, _, err = _run(capsys, "show", paper_npz, "--html", target)
+    assert status == 1
+    _no_hidden_names(_one_line_error(err), target)
+
+
+def test_a_full_disk_names_the_users_file(capsys, tmp_path, paper_npz, monkeypatch):
+    def full(self, *args, **kwargs):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self))
+
+    target = tmp_path / "r.html"
+    monkeypatch.setattr(Path, "write_text", full)
+    status, _, err = _run(capsys, "show", paper_npz, "--html", target)
+    monkeypatch.undo()
+    assert status == 1
+    line = _one_line_error(err)
+    _no_hidden_names(line, target)
+    assert os.strerror(errno.ENOSPC) in line
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("suffix", [".gif", ".mp4"])
+def test_a_failing_video_encoder_names_the_users_file(
+    capsys, tmp_path, paper_npz, monkeypatch, suffix
+):
+    pytest.importorskip("matplotlib")
+    import matplotlib.animation as animation
+
+    writer = animation.PillowWriter if suffix == ".gif" else animation.FFMpegWriter
+    finish = writer.finish
+
+    def failing_finish(self):
+        finish(self)  # the real encoder ends first: no process is left behind
+        if suffix == ".gif":
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self.outfile))
+        raise subprocess.CalledProcessError(1, ["ffmpeg", str(self.outfile)])
+
+    monkeypatch.setattr(writer, "finish", failing_finish)
+    target = tmp_path / f"r{suffix}"
+    status, _, err = _run(capsys, "show", paper_npz, "--video", target, "--fps", "5")
+    assert status == 1
+    _no_hidden_names(_one_line_error(err), target)
+    assert list(tmp_path.iterdir()) == []
+
+
+# ----------------------------------------------------------------------------
+# issue 21, item 7: the frame limit show documents is the one it enforces
+# ----------------------------------------------------------------------------
+def test_show_enforces_the_frame_limit_it_documents(capsys, tmp_path, paper_npz):
+    _, help_text, _ = _run(capsys, "show", "--help")
+    assert f"at most {MAX_FRAMES:,}" in " ".join(help_text.split())
+    assert "at most 1,000,000" not in " ".join(help_text.split())
+    # 1 s at --speed 0.002 and --fps 240: 120,001 frames, over the limit
+    status, _, err = _run(
+        capsys, "show", paper_npz, "--html", tmp_path / "r.html", "--speed", "0.002", "--fps", "240"
+    )
+    assert status == 2
+    assert f"{MAX_FRAMES:,}" in _one_line_error(err)
+    assert not (tmp_path / "r.html").exists()
