@@ -220,7 +220,7 @@ def test_exported_replay_shows_the_snake(design, duration, speed, tmp_path, reco
     snake = snake_pin.load(design)
     times = np.linspace(0.0, duration, int(duration * 20) + 1)
     xs = _wave(snake, times, speed)
-    html = export_html(snake, times, xs, tmp_path / f"{design}.html", theta_ref=0.0)
+    html = export_html(snake, times, xs, tmp_path / f"{design}.html", theta_ref=0.0, camera="auto")
     img, requests, dom = _render(html, tmp_path, design)
     assert requests == [], f"the page requested network resources: {requests}"
     counts = _check_snake_visible(img)

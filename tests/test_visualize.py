@@ -406,7 +406,8 @@ def test_export_html_is_self_contained_with_animation(snake, tmp_path):
             )
     # overlays and camera are in the scene
     paths = {c.get("path") for c in commands}
-    assert {"/meshcat/overlays/path", "/meshcat/overlays/cm_trace"} <= paths
+    assert {"/meshcat/overlays/path", "/meshcat/overlays/cm_trace/tip"} <= paths
+    assert "/meshcat/overlays/cm_trace/0000" in paths  # the trace's first piece
     assert any(
         c["type"] == "set_property" and c["path"] == "/Cameras/default/rotated/<object>"
         for c in commands
@@ -437,7 +438,9 @@ def test_export_html_follow_camera_and_single_frame(tmp_path):
     snake = snake_pin.load("paper")
     times = np.linspace(0.0, 20.0, 201)
     xs = _wave(snake, times, speed=0.2)  # 4 m: too long to frame with a large snake
-    html = export_html(snake, times, xs, tmp_path / "long.html", path_line=None).read_text()
+    html = export_html(
+        snake, times, xs, tmp_path / "long.html", path_line=None, camera="auto"
+    ).read_text()
     commands = _embedded_commands(html)
     (anim,) = [c for c in commands if c["type"] == "set_animation"]
     clips = {a["path"]: a["clip"] for a in anim["animations"]}

@@ -29,13 +29,17 @@ from .scene import (
     _camera_plan,
     _eye_offset,
     _import_meshcat,
+    _line,
     _link_ends,
     _output_errors,
+    _rot_z,
     _translation,
 )
 from .timing import _check_times_states, _theta_ref_series, resample_trajectory
 
 __all__ = ["export_html"]
+
+_TRACE_PIECES = 400  # most pieces of the animated CM trace (each shown from its last frame on)
 
 
 _PAGE = """<!DOCTYPE html>
@@ -145,6 +149,44 @@ def _scene_html(commands: list[dict], title: str = "snake_pin", overlay: str = "
     return _PAGE.format(title=safe_title, mainminjs=mainminjs, commands=encoded, overlay=overlay)
 
 
+def _trace_pieces(n_frames: int) -> list[tuple[int, int]]:
+    """Frame ranges ``(a, b)`` of the CM trace's pieces: piece ``cm[a..b]`` is shown from
+    frame b on; at most ``_TRACE_PIECES`` pieces, covering frames 0..n_frames-1."""
+    step = max(1, math.ceil((n_frames - 1) / _TRACE_PIECES))
+    ends = [*range(0, n_frames - 1, step), n_frames - 1]
+    return list(zip(ends[:-1], ends[1:], strict=True))
+
+
+def _draw_trace(sv, cm_xy: np.ndarray) -> list[tuple[int, int]]:
+    """Draw the CM trace (K, 2) [m] as hidden pieces and a moving tip; their ranges."""
+    pieces = _trace_pieces(len(cm_xy))
+    for i, (a, b) in enumerate(pieces):
+        node = sv.viewer[f"{_OVERLAYS}/cm_trace/{i:04d}"]
+        node.set_object(_line(cm_xy[a : b + 1], _TRACE_COLOR))
+        node.set_property("visible", False)
+    sv.viewer[f"{_OVERLAYS}/cm_trace/tip"].set_object(_line([[0, 0], [1, 0]], _TRACE_COLOR))
+    return pieces
+
+
+def _animate_trace(frame, k: int, cm_xy: np.ndarray, pieces, shown: int) -> int:
+    """Key frame k of the trace: show the pieces that end at k, stretch the tip from the
+    last shown piece's end to the CM of frame k. Returns how many pieces are shown."""
+    while shown < len(pieces) and pieces[shown][1] <= k:
+        frame[f"{_OVERLAYS}/cm_trace/{shown:04d}"].set_property("visible", "boolean", True)
+        shown += 1
+    last = pieces[-1][1]  # each clip loops over its own keys: all must span frames 0..last
+    for i in range(len(pieces)):
+        if (k == 0 and i >= shown) or (k == last and pieces[i][1] < last):
+            frame[f"{_OVERLAYS}/cm_trace/{i:04d}"].set_property("visible", "boolean", k > 0)
+    start = cm_xy[pieces[shown - 1][1]] if shown else cm_xy[0]
+    d = cm_xy[k] - start
+    T = _rot_z(math.atan2(d[1], d[0]), [start[0], start[1], 0.0])
+    tip = frame[f"{_OVERLAYS}/cm_trace/tip"]
+    _animate_pose(tip, T)
+    tip.set_property("scale", "vector3", [max(float(np.hypot(*d)), 1e-9), 1.0, 1.0])
+    return shown
+
+
 def export_html(
     snake,
     times,
@@ -153,7 +195,7 @@ def export_html(
     fps: float = 30.0,
     theta_ref=None,
     path_line=((0.0, 0.0), (1.0, 0.0)),
-    camera="auto",
+    camera="fit",
     *,
     speed: float = 1.0,
     cm_trace: bool = True,
@@ -190,16 +232,18 @@ def export_html(
             an arrow from the head CM in that direction, animated.
         path_line: ``(point, direction)`` of the desired straight path, drawn
             as a line of ``path_length`` [m] centred on ``point``; None for none.
-        camera: ``"fit"``: fixed, framing the whole motion and ``path_xy`` (centred
-            on the bounding box of the links over all frames and the path's points);
-            ``"follow"``: moves with the
-            CM, framing the snake; ``"auto"`` (default): ``"fit"`` unless the
-            motion is so long that the snake would look small, then
-            ``"follow"``; or ``(target, position)``, two 3-vectors [m] in the
-            world frame. The view is from above, tilted 25 degrees towards -y
-            (x to the right), framed for a 4:3 window.
+        camera: ``"fit"`` (default): fixed, framing the whole motion and
+            ``path_xy`` (centred on the bounding box of the links over all frames and
+            the path's points); ``"follow"``: moves with the CM, framing the snake;
+            ``"auto"``: ``"fit"`` unless the motion is so long that the snake would
+            look small, then ``"follow"``; or ``(target, position)``, two 3-vectors
+            [m] in the world frame. The view is from above, tilted 25 degrees
+            towards -y (x to the right), framed for a 4:3 window.
         speed: Playback speed (> 0; 2.0 is twice real time).
-        cm_trace: Draw the CM trajectory as a polyline.
+        cm_trace: Draw the CM trajectory as a polyline that grows with the replay:
+            at each frame, the CM's path up to that frame only (in at most 400
+            pieces, each shown from its last frame on, and a segment from the last
+            piece shown to the current CM).
         loop: Repeat the animation forever; False plays it once.
         heading_length: Length of the heading arrow [m].
         path_length: Length of the path line drawn [m].
@@ -245,13 +289,13 @@ def export_html(
     elif path_line is not None:
         point, direction = path_line
         sv.draw_path(point, direction, length=path_length)
-    if cm_trace:
-        sv.draw_cm_trace(x)
-    if ref is not None:
-        sv.draw_heading(frames[0], ref[0], length=heading_length)
-
     ends = np.array([_link_ends(snake, f) for f in frames])  # (K, 2N, 2)
     cm_xy = frames[:, snake.layout.p]
+    trace = cm_trace and len(frames) > 1  # drawn up to the frame shown, never ahead
+    pieces = _draw_trace(sv, cm_xy) if trace else []
+    shown = 0
+    if ref is not None:
+        sv.draw_heading(frames[0], ref[0], length=heading_length)
     width = float(np.max(snake.link_lengths)) * 0.3
     if isinstance(camera, str):
         mode, target, dist = _camera_plan(ends, cm_xy, width, camera, path_xy)
@@ -270,6 +314,8 @@ def export_html(
                 _animate_pose(frame[name], T)
             if ref is not None:
                 _animate_pose(frame[f"{_OVERLAYS}/heading"], sv.heading_transform(xk, ref[k]))
+            if trace:
+                shown = _animate_trace(frame, k, cm_xy, pieces, shown)
             if mode == "follow":  # keep the CM at the orbit centre (see set_camera)
                 shift = _translation([-cm_xy[k, 0], -cm_xy[k, 1], 0.0])
                 _animate_pose(frame, shift)
@@ -282,7 +328,7 @@ def export_html(
     legend = [("snake (body, head)", f"linear-gradient(90deg, {body} 62%, {head} 62%)")]
     if path_xy is not None or path_line is not None:
         legend.append(("desired path", _hex(_PATH_COLOR)))
-    if cm_trace:
+    if trace:
         legend.append(("CM trace", _hex(_TRACE_COLOR)))
     if ref is not None:
         legend.append(("head reference direction", _hex(_HEADING_COLOR)))

@@ -15,7 +15,9 @@
 from __future__ import annotations
 
 import errno
+import math
 import os
+import re
 import select
 import signal
 import subprocess
@@ -32,8 +34,9 @@ from snake_pin.cli import main
 from snake_pin.errors import MeshError, ViewerError
 
 pytest.importorskip("meshcat")
+import umsgpack  # noqa: E402  (a meshcat dependency)
 
-from snake_pin.viz import MAX_FRAMES, SnakeViewer, offline_visualizer  # noqa: E402
+from snake_pin.viz import MAX_FRAMES, SnakeViewer, export_html, offline_visualizer  # noqa: E402
 
 pytestmark = pytest.mark.filterwarnings("ignore:zmq.eventloop.ioloop is deprecated")
 
@@ -334,3 +337,98 @@ def test_show_enforces_the_frame_limit_it_documents(capsys, tmp_path, paper_npz)
     assert status == 2
     assert f"{MAX_FRAMES:,}" in _one_line_error(err)
     assert not (tmp_path / "r.html").exists()
+
+
+# ----------------------------------------------------------------------------
+# issue 21, item 3: the HTML replay frames the course; the trace lags the snake
+# ----------------------------------------------------------------------------
+_COURSE = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0], [0.0, 0.0]])  # [m]
+
+
+def _course_run(snake, v: float = 0.1, dt: float = 0.5):
+    """A straight snake whose CM goes round the 4 m square at v [m/s]."""
+    seg = np.diff(_COURSE, axis=0)
+    lengths = np.linalg.norm(seg, axis=1)
+    s_end = np.concatenate([[0.0], np.cumsum(lengths)])
+    times = np.arange(0.0, s_end[-1] / v + 1e-9, dt)
+    xs = np.zeros((times.size, snake.layout.size))
+    for k, s in enumerate(v * times):
+        i = min(int(np.searchsorted(s_end, s, side="right")) - 1, len(seg) - 1)
+        xs[k, snake.layout.p] = _COURSE[i] + (s - s_end[i]) * seg[i] / lengths[i]
+        xs[k, snake.n_joints] = math.atan2(seg[i, 1], seg[i, 0])  # theta_N
+    return times, xs
+
+
+def _commands(html: str) -> list[dict]:
+    block = html.split("var commands = [", 1)[1].split("];", 1)[0]
+    return [
+        umsgpack.unpackb(__import__("base64").b64decode(b))
+        for b in re.findall(r'"([A-Za-z0-9+/=]+)"', block)
+    ]
+
+
+def _points(cmd: dict) -> np.ndarray:
+    attr = cmd["object"]["geometries"][0]["data"]["attributes"]["position"]
+    return np.frombuffer(attr["array"].data, dtype=np.float32).reshape(-1, 3)[:, :2]
+
+
+def _value_at(track: dict | None, time_: float, default):
+    """The value of a discrete (or stepwise-read) track at ``time_``."""
+    if track is None:
+        return default
+    before = [k for k in track["keys"] if k["time"] <= time_ + 1e-9]
+    return before[-1]["value"] if before else default
+
+
+def test_the_html_replay_frames_the_course_and_the_trace_lags(tmp_path):
+    from snake_pin.viz.scene import _camera_distance
+    from snake_pin.viz.timing import resample_trajectory
+
+    snake = snake_pin.load("paper")
+    times, xs = _course_run(snake)
+    fps, speed = 10.0, 20.0
+    out = export_html(snake, times, xs, tmp_path / "r.html", path_xy=_COURSE, fps=fps, speed=speed)
+    commands = _commands(out.read_text(encoding="utf-8"))
+    (anim,) = [c for c in commands if c["type"] == "set_animation"]
+    clips = {a["path"]: a["clip"] for a in anim["animations"]}
+
+    # the camera is fixed (no clip moves the scene) and frames the 4 m square
+    assert "/meshcat" not in clips and "/Grid" not in clips
+    (shift,) = [c for c in commands if c["type"] == "set_transform" and c["path"] == "/meshcat"]
+    target = -np.asarray(shift["matrix"], dtype=float).reshape(4, 4, order="F")[:2, 3]
+    np.testing.assert_allclose(target, [2.0, 2.0], atol=0.3)
+    (cam,) = [c for c in commands if c["path"] == "/Cameras/default/rotated/<object>"]
+    assert np.linalg.norm(cam["value"]) >= _camera_distance(4.0, 4.0)
+
+    # every clip loops over its own keys: all end at the last frame, or they drift apart
+    ends = {max(k["time"] for t in c["tracks"] for k in t["keys"]) for c in clips.values()}
+    assert len(ends) == 1, ends
+
+    # at t = 37 s the trace drawn is the CM's path up to t = 37 s, ending at the CM
+    wall, sim, frames = resample_trajectory(times, xs, fps=fps, speed=speed)
+    k = int(np.argmin(abs(sim - 37.0)))
+    anim_time = float(wall[k] * fps)
+    cm = frames[:, snake.layout.p]
+    trace = [c for c in commands if c["type"] == "set_object"]
+    trace = [c for c in trace if c["path"].startswith("/meshcat/overlays/cm_trace")]
+    assert trace
+    drawn = []
+    for cmd in trace:
+        if cmd["path"].endswith("/tip"):
+            continue
+        tracks = {t["name"]: t for t in clips.get(cmd["path"], {"tracks": []})["tracks"]}
+        if _value_at(tracks.get(".visible"), anim_time, True):
+            drawn.append(_points(cmd))
+    pts = np.vstack(drawn)
+    ahead = np.min(np.linalg.norm(pts[:, None, :] - cm[None, k + 1 :], axis=2), axis=1)
+    behind = np.min(np.linalg.norm(pts[:, None, :] - cm[None, : k + 1], axis=2), axis=1)
+    assert np.all(behind <= 1e-5), "the trace shows points the CM has not reached yet"
+    assert ahead.size and np.max(ahead) > 0  # (cm[k+1:] is not empty)
+    tip = {t["name"]: t for t in clips["/meshcat/overlays/cm_trace/tip"]["tracks"]}
+    start = np.asarray(_value_at(tip[".position"], anim_time, None))[:2]
+    qx, qy, qz, qw = _value_at(tip[".quaternion"], anim_time, None)
+    angle = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy**2 + qz**2))
+    length = _value_at(tip[".scale"], anim_time, None)[0]
+    end = start + length * np.array([math.cos(angle), math.sin(angle)])
+    np.testing.assert_allclose(end, cm[k], atol=1e-6)
+    assert np.min(np.linalg.norm(pts - start, axis=1)) <= 1e-5  # the tip continues the trace
