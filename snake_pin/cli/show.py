@@ -2,8 +2,10 @@
 
 Each draws the recorded guidance path (line, circle, way-points, spline) as points.
 
-The live viewer owns a meshcat server subprocess; SIGTERM and SIGHUP (as well as
-Ctrl-C) close it before the command exits, so no server outlives the command.
+The live viewer owns a meshcat server subprocess, listening on 127.0.0.1 unless --host
+says otherwise; SIGTERM and SIGHUP (as well as Ctrl-C) close it before the command exits,
+and it exits by itself when the command dies in any other way (SIGKILL included), so no
+server outlives the command (see :mod:`snake_pin.viz.server`).
 """
 
 from __future__ import annotations
