@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..errors import OptionalDependencyError, StateError, ViewerError
+from ..errors import OptionalDependencyError, OutputError, StateError, ViewerError
 
 __all__ = ["BODY_RGBA", "HEAD_RGBA"]
 
@@ -186,6 +186,8 @@ def _output_errors(out: Path) -> Iterator[None]:
     """
     try:
         yield
+    except OutputError:  # snake_pin.io named the user's file already
+        raise
     except BrokenPipeError:
         raise ViewerError(f"cannot write {out}: the video encoder stopped early") from None
     except subprocess.CalledProcessError as exc:
