@@ -27,7 +27,6 @@ and the loaded model would see different documents.
 from __future__ import annotations
 
 import os
-import stat
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
@@ -39,6 +38,7 @@ from numpy.typing import ArrayLike
 from .design import MAX_FRICTION, SnakeDesign
 from .environments import ViscousGround
 from .errors import ForceModelError, FrictionError, URDFError
+from .inputs import decode_utf8, read_bounded_text
 from .io import atomic_write_text
 
 if TYPE_CHECKING:
@@ -72,28 +72,12 @@ MAX_URDF_TAGS = 200_000
 MAX_URDF_DEPTH = 32
 
 
-def _describe_file_type(mode: int) -> str:
-    if stat.S_ISDIR(mode):
-        return "a directory"
-    if stat.S_ISFIFO(mode):
-        return "a FIFO (named pipe)"
-    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
-        return "a device"
-    if stat.S_ISSOCK(mode):
-        return "a socket"
-    return "not a regular file"
+def _urdf_error(message: str, source: str) -> URDFError:
+    return URDFError(message, name=source)
 
 
 def _decode(data: bytes, source: str) -> str:
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise URDFError(
-            f"{source}: not UTF-8 text: byte 0x{data[exc.start]:02x} at offset {exc.start} "
-            "(a URDF must be UTF-8 or ASCII)",
-            name=source,
-        ) from None
-    return text[1:] if text.startswith("\ufeff") else text  # a byte-order mark
+    return decode_utf8(data, source, "URDF", _urdf_error)
 
 
 def read_urdf_text(path: str | os.PathLike[str]) -> str:
@@ -102,7 +86,8 @@ def read_urdf_text(path: str | os.PathLike[str]) -> str:
     The file is checked before it is read: it must be a regular file (not a
     directory, a FIFO, ``/dev/zero`` or another device) of at most
     ``MAX_URDF_BYTES`` (10 MB). It is read with at most that many bytes and
-    decoded as UTF-8 (a leading byte-order mark is dropped).
+    decoded as UTF-8 (a leading byte-order mark is dropped); the reader is
+    :func:`snake_pin.inputs.read_bounded_text`, shared with the sweep files.
 
     Args:
         path: The URDF file (symbolic links are followed).
@@ -114,52 +99,7 @@ def read_urdf_text(path: str | os.PathLike[str]) -> str:
         URDFError: The file is missing or unreadable, not a regular file, larger
             than ``MAX_URDF_BYTES``, or not UTF-8; ``name`` is the path.
     """
-    source = str(path)
-    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
-    try:
-        st = os.stat(path)
-    except (OSError, ValueError) as exc:  # ValueError: a NUL in the path
-        reason = getattr(exc, "strerror", None) or str(exc)
-        raise URDFError(f"cannot read URDF {source!r}: {reason}", name=source) from None
-    if not stat.S_ISREG(st.st_mode):
-        raise URDFError(
-            f"cannot read URDF {source!r}: it is {_describe_file_type(st.st_mode)}",
-            name=source,
-        )
-    if st.st_size > MAX_URDF_BYTES:
-        raise URDFError(
-            f"URDF {source!r} is {st.st_size} bytes, above the limit of {MAX_URDF_BYTES} bytes",
-            name=source,
-        )
-    try:
-        # O_NONBLOCK: should the path be swapped for a FIFO after the check, open does
-        # not hang; fstat below then sees it.
-        fd = os.open(path, flags)
-    except OSError as exc:
-        raise URDFError(f"cannot read URDF {source!r}: {exc.strerror}", name=source) from None
-    try:
-        st = os.fstat(fd)
-        if not stat.S_ISREG(st.st_mode):
-            raise URDFError(
-                f"cannot read URDF {source!r}: it is {_describe_file_type(st.st_mode)}",
-                name=source,
-            )
-        chunks, size = [], 0
-        while size <= MAX_URDF_BYTES:
-            chunk = os.read(fd, min(1 << 20, MAX_URDF_BYTES + 1 - size))
-            if not chunk:
-                break
-            chunks.append(chunk)
-            size += len(chunk)
-    except OSError as exc:
-        raise URDFError(f"cannot read URDF {source!r}: {exc.strerror}", name=source) from None
-    finally:
-        os.close(fd)
-    if size > MAX_URDF_BYTES:  # it grew after the check
-        raise URDFError(
-            f"URDF {source!r} is larger than the limit of {MAX_URDF_BYTES} bytes", name=source
-        )
-    return _decode(b"".join(chunks), source)
+    return read_bounded_text(path, MAX_URDF_BYTES, "URDF", _urdf_error)
 
 
 class _DoctypeFound(Exception):

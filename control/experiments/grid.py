@@ -8,25 +8,64 @@ and :func:`read_sweep` reads that description from a TOML file.
 from __future__ import annotations
 
 import itertools
+import math
 import os
 import sys
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
-from snake_pin.errors import ExperimentError
+from snake_pin.errors import DesignNotFoundError, ExperimentError, SnakePinError
+from snake_pin.inputs import read_bounded_text
 
 from .spec import ANGLE_ALIASES, RunSpec, as_base
+from .values import shorten, shown
 
-__all__ = ["from_list", "grid", "read_sweep", "sweep_name", "sweep_specs"]
+__all__ = [
+    "MAX_AXIS_VALUES",
+    "MAX_GRID_RUNS",
+    "MAX_SWEEP_BYTES",
+    "MAX_SWEEP_DEPTH",
+    "from_list",
+    "grid",
+    "read_sweep",
+    "sweep_name",
+    "sweep_specs",
+]
+
+#: Most runs of a grid, and of a sweep description (grid and [[runs]] together). Building
+#: a spec takes about 0.4 ms and 1.8 KB, so 100,000 runs are 40 s and 180 MB before the
+#: first run starts (and, at a second per run, a day of a 2-core machine).
+MAX_GRID_RUNS = 100_000
+#: Most values of one grid axis.
+MAX_AXIS_VALUES = 10_000
+#: Largest sweep file read [bytes] (1 MB; the grid describes many runs in a few lines).
+MAX_SWEEP_BYTES = 1_000_000
+#: Deepest nesting of tables and arrays in a sweep description (a design's per-link list
+#: in a [[runs]] entry is 5 deep).
+MAX_SWEEP_DEPTH = 16
 
 
 def _known(name: str) -> str:
     valid = set(RunSpec.parameter_names()) | set(ANGLE_ALIASES) | {"p0_x", "p0_y"}
     if name not in valid:
         raise ExperimentError(
-            f"unknown parameter {name!r} in grid; valid: {', '.join(sorted(valid))}", name
+            f"unknown parameter {shown(name)} in grid; valid: {', '.join(sorted(valid))}", name
         )
     return ANGLE_ALIASES.get(name, name)
+
+
+def _check_grid_size(names_per_axis, values_per_axis) -> None:
+    """Refuse a grid of more than MAX_GRID_RUNS runs, from the axis lengths alone."""
+    n = math.prod(len(v) for v in values_per_axis)
+    if n > MAX_GRID_RUNS:
+        sizes = " x ".join(
+            f"{len(v)} {','.join(k)}" for k, v in zip(names_per_axis, values_per_axis, strict=True)
+        )
+        raise ExperimentError(
+            f"the grid has {n:,} runs ({shorten(sizes)}), more than "
+            f"MAX_GRID_RUNS = {MAX_GRID_RUNS:,}",
+            "grid",
+        )
 
 
 def grid(base: RunSpec | Mapping | None = None, /, **axes) -> list[RunSpec]:
@@ -48,7 +87,9 @@ def grid(base: RunSpec | Mapping | None = None, /, **axes) -> list[RunSpec]:
 
     Raises:
         ExperimentError: An unknown parameter (named), a parameter in two axes,
-            an axis that is not a non-empty list, or an invalid value.
+            an axis that is not a non-empty list or has more than MAX_AXIS_VALUES values,
+            more than MAX_GRID_RUNS combinations (counted from the axis lengths, before
+            any is built), or an invalid value.
 
     Example:
         >>> specs = grid(alpha_deg=[20, 30], omega=[1.0, 2.0, 3.0])
@@ -57,7 +98,7 @@ def grid(base: RunSpec | Mapping | None = None, /, **axes) -> list[RunSpec]:
     """
     base = as_base(base)
     names_per_axis: list[tuple[str, ...]] = []
-    values_per_axis: list[list] = []
+    values_per_axis: list[Sequence] = []
     seen: dict[str, str] = {}
     for key, values in axes.items():
         names = tuple(n.strip() for n in key.split(","))
@@ -65,17 +106,27 @@ def grid(base: RunSpec | Mapping | None = None, /, **axes) -> list[RunSpec]:
             target = _known(n)
             if target in seen:
                 raise ExperimentError(
-                    f"parameter {n!r} appears in two axes ({seen[target]!r} and {key!r})", n
+                    f"parameter {n!r} appears in two axes ({shown(seen[target])} and {shown(key)})",
+                    n,
                 )
             seen[target] = key
         if isinstance(values, (str, bytes)) or not isinstance(values, Sequence) or not values:
             raise ExperimentError(
-                f"grid axis {key!r} must be a non-empty list of values, got {values!r}", names[0]
+                f"grid axis {shown(key)} must be a non-empty list of values, got {shown(values)}",
+                names[0],
+            )
+        if len(values) > MAX_AXIS_VALUES:
+            raise ExperimentError(
+                f"grid axis {shown(key)} has {len(values):,} values, more than "
+                f"MAX_AXIS_VALUES = {MAX_AXIS_VALUES:,}",
+                names[0],
             )
         names_per_axis.append(names)
-        values_per_axis.append(list(values))
+        values_per_axis.append(values)
+    _check_grid_size(names_per_axis, values_per_axis)
+    axis_values = [list(v) for v in values_per_axis]
     specs = []
-    for combo in itertools.product(*values_per_axis):
+    for combo in itertools.product(*axis_values):
         changes = {}
         for names, value in zip(names_per_axis, combo, strict=True):
             if len(names) == 1:
@@ -83,7 +134,8 @@ def grid(base: RunSpec | Mapping | None = None, /, **axes) -> list[RunSpec]:
             elif isinstance(value, Sequence) and not isinstance(value, str):
                 if len(value) != len(names):
                     raise ExperimentError(
-                        f"axis {','.join(names)!r}: value {value!r} needs {len(names)} entries",
+                        f"axis {','.join(names)!r}: value {shown(value)} needs {len(names)} "
+                        "entries",
                         names[0],
                     )
                 changes.update(zip(names, value, strict=True))
@@ -112,6 +164,25 @@ _SWEEP_TABLES = ("sweep", "base", "grid", "runs")
 _SWEEP_KEYS = ("name", "description")
 
 
+def _check_depth(config: Mapping) -> None:
+    """Refuse tables and arrays nested deeper than MAX_SWEEP_DEPTH (walked without
+    recursion, so any depth is safe)."""
+    stack: list[tuple[object, int]] = [(config, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if isinstance(node, Mapping):
+            children = list(node.values())
+        elif isinstance(node, (list, tuple)):
+            children = list(node)
+        else:
+            continue
+        if depth > MAX_SWEEP_DEPTH:
+            raise ExperimentError(
+                f"tables and arrays nested more than MAX_SWEEP_DEPTH = {MAX_SWEEP_DEPTH} deep"
+            )
+        stack.extend((c, depth + 1) for c in children)
+
+
 def sweep_specs(config: Mapping) -> list[RunSpec]:
     """Specs of a sweep description (the parsed TOML of :func:`read_sweep`).
 
@@ -121,33 +192,41 @@ def sweep_specs(config: Mapping) -> list[RunSpec]:
     come first, then those of ``runs``; with neither, the single ``base`` run.
 
     Raises:
-        ExperimentError: Unknown table or key, unknown parameter (named), bad value.
+        ExperimentError: Unknown table or key, unknown parameter (named), bad value,
+            nesting deeper than MAX_SWEEP_DEPTH, more than MAX_GRID_RUNS runs.
     """
     if not isinstance(config, Mapping):
-        raise ExperimentError(f"a sweep description must be a table, got {config!r}")
+        raise ExperimentError(f"a sweep description must be a table, got {shown(config)}")
+    _check_depth(config)
     for key in config:
         if key not in _SWEEP_TABLES:
             raise ExperimentError(
-                f"unknown sweep table {key!r}; valid: {', '.join(_SWEEP_TABLES)}", key
+                f"unknown sweep table {shown(key)}; valid: {', '.join(_SWEEP_TABLES)}", key
             )
     if not isinstance(config.get("sweep", {}), Mapping):
         raise ExperimentError("[sweep] must be a table (name, description)", "sweep")
     for key in config.get("sweep", {}):
         if key not in _SWEEP_KEYS:
             raise ExperimentError(
-                f"unknown key {key!r} in [sweep]; valid: {', '.join(_SWEEP_KEYS)}", key
+                f"unknown key {shown(key)} in [sweep]; valid: {', '.join(_SWEEP_KEYS)}", key
             )
     base = RunSpec.from_dict(config.get("base", {}))
     specs: list[RunSpec] = []
     axes = config.get("grid")
     if axes is not None:
-        if not isinstance(axes, Mapping):
+        if not isinstance(axes, Mapping) or not all(isinstance(k, str) for k in axes):
             raise ExperimentError("[grid] must be a table of axes", "grid")
         specs += grid(base, **dict(axes))
     runs = config.get("runs")
     if runs is not None:
         if not isinstance(runs, Sequence) or isinstance(runs, str):
             raise ExperimentError("runs must be an array of tables ([[runs]])", "runs")
+        if len(specs) + len(runs) > MAX_GRID_RUNS:
+            raise ExperimentError(
+                f"the sweep has {len(specs):,} grid runs and {len(runs):,} [[runs]], more "
+                f"than MAX_GRID_RUNS = {MAX_GRID_RUNS:,} in all",
+                "runs",
+            )
         specs += from_list(runs, base)
     if axes is None and runs is None:
         specs = [base]
@@ -167,34 +246,49 @@ def _toml_loads(text: str) -> dict:
             ) from None
     try:
         return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ExperimentError(f"invalid TOML: {exc}") from None
+    except RecursionError:  # tomllib recurses per level: about 200 levels exhaust the stack
+        raise ExperimentError(
+            f"invalid TOML: tables and arrays nested too deep (at most {MAX_SWEEP_DEPTH})"
+        ) from None
+    except ValueError as exc:  # TOMLDecodeError, or an integer of more than 4300 digits
+        raise ExperimentError(f"invalid TOML: {shorten(str(exc))}") from None
+
+
+def _sweep_file_error(message: str, source: str) -> ExperimentError:
+    return ExperimentError(message)
 
 
 def read_sweep(path: str | os.PathLike) -> tuple[str, list[RunSpec]]:
     """Read a sweep TOML file: ``[sweep]`` (name, description), ``[base]``, ``[grid]``,
     ``[[runs]]``; see :func:`sweep_specs`.
 
+    The file is read by :func:`snake_pin.inputs.read_bounded_text`: a regular file
+    (not a FIFO, a device such as ``/dev/zero``, a directory; symbolic links are
+    followed) of at most MAX_SWEEP_BYTES, UTF-8, checked before it is read.
+
     Returns:
         (name, specs): the ``[sweep]`` name (default: the file's stem) and the runs.
 
     Raises:
-        ExperimentError: Unreadable or invalid file, unknown parameter (named), a
-            ``[sweep] name`` that is not a plain file name (see :func:`sweep_name`),
-            or Python 3.10 without ``tomli``.
+        ExperimentError: Unreadable, oversized or invalid file (not UTF-8, bad TOML,
+            nested too deep), unknown parameter (named), invalid value (named), too many
+            runs, a ``[sweep] name`` that is not a plain file name (see
+            :func:`sweep_name`), or Python 3.10 without ``tomli``. The message starts
+            with the file's path; any other SnakePinError of a value (e.g. an unknown
+            design) becomes an ExperimentError too.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ExperimentError(f"cannot read sweep file {path}: {exc}") from None
+    text = read_bounded_text(path, MAX_SWEEP_BYTES, "sweep file", _sweep_file_error)
     try:
         config = _toml_loads(text)
         specs = sweep_specs(config)
-    except ExperimentError as exc:
-        raise ExperimentError(f"{path}: {exc}", exc.parameter) from None
-    sweep = config.get("sweep", {})
-    name = sweep_name(sweep["name"]) if "name" in sweep else path.stem
+        sweep = config.get("sweep", {})
+        name = sweep_name(sweep["name"]) if "name" in sweep else path.stem
+    except SnakePinError as exc:
+        parameter = getattr(exc, "parameter", None)
+        if isinstance(exc, DesignNotFoundError):
+            parameter = "design"
+        raise ExperimentError(f"{path}: {shorten(str(exc))}", parameter) from None
     return name, specs
 
 
@@ -209,7 +303,7 @@ def sweep_name(name) -> str:
         ExperimentError: ``name`` is not such a name (the value is in the message).
     """
     if not isinstance(name, str):
-        raise ExperimentError(f"[sweep] name must be a string, got {name!r}", "name")
+        raise ExperimentError(f"[sweep] name must be a string, got {shown(name)}", "name")
     bad = (
         not name.strip()
         or name in (".", "..")
@@ -224,7 +318,7 @@ def sweep_name(name) -> str:
     )
     if bad:
         raise ExperimentError(
-            f"invalid [sweep] name {name!r}: must be a plain file name (not empty, no path "
+            f"invalid [sweep] name {shown(name)}: must be a plain file name (not empty, no path "
             "separator, no '..', not absolute); the table is written as <out>/<name>.csv",
             "name",
         )

@@ -36,6 +36,8 @@ from snake_pin import SnakeDesign
 from snake_pin.environments import CoulombGround, Environment, ViscousGround, Water
 from snake_pin.errors import DesignError, ExperimentError, ForceModelError
 
+from .values import shown
+
 __all__ = [
     "ENVIRONMENT_FIELDS",
     "ENVIRONMENT_KINDS",
@@ -116,10 +118,8 @@ def check_kind(name: str, value, *, optional: bool = False) -> str | None:
         return None
     if not isinstance(value, str) or value not in ENVIRONMENT_KINDS:
         none = " or None" if optional else ""
-        raise ExperimentError(
-            f"invalid {name}={value!r}: one of {', '.join(map(repr, ENVIRONMENT_KINDS))}{none}",
-            name,
-        )
+        kinds = ", ".join(map(repr, ENVIRONMENT_KINDS))
+        raise ExperimentError(f"invalid {name}={shown(value)}: one of {kinds}{none}", name)
     return value
 
 
@@ -186,7 +186,7 @@ def make_environment(
             )
     except ForceModelError as exc:  # e.g. a per-link c_t of the wrong length
         raise ExperimentError(f"invalid {kind} environment: {exc}", "environment") from None
-    raise ExperimentError(f"unknown environment {kind!r}", "environment")
+    raise ExperimentError(f"unknown environment {shown(kind)}", "environment")
 
 
 def model_design(design: SnakeDesign, mass_scale: float) -> SnakeDesign:

@@ -15,7 +15,6 @@ import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from numbers import Integral
 
 import numpy as np
 
@@ -26,7 +25,20 @@ from snake_pin.simulation import DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL
 from .. import scenario
 from . import plant
 from .columns import PARAMETER_COLUMNS
-from .values import coerce_design, design_json, json_value, number, vector
+from .values import (
+    MAX_RHS,
+    coerce_design,
+    design_json,
+    integer,
+    json_value,
+    number,
+    path_value,
+    ranged,
+    run_length,
+    shorten,
+    shown,
+    vector,
+)
 
 __all__ = ["ANGLE_ALIASES", "METHODS", "RunSpec", "as_base", "as_spec", "design_json", "number"]
 
@@ -78,16 +90,17 @@ class RunSpec:
         theta_n0: Initial head angle theta_N [rad].
         p0: Initial centre of mass (2,) [m].
         q0: Initial joint angles (N-1,) [rad]; None means all zero.
-        t_final: Duration [s] (> 0).
-        dt_sample: Sampling period of the trajectory [s] (0 < dt_sample <= t_final).
+        t_final: Duration [s] (0 < t_final <= MAX_T_FINAL = 1e6).
+        dt_sample: Sampling period of the trajectory [s] (0 < dt_sample <= t_final; at most
+            MAX_SAMPLES = 1e7 samples).
         method: solve_ivp method ("LSODA", "RK45", "DOP853", "RK23", "Radau", "BDF").
-        rtol: Relative solver tolerance (> 0).
-        atol: Absolute solver tolerance (> 0).
+        rtol: Relative solver tolerance (1e-13 <= rtol <= 1).
+        atol: Absolute solver tolerance (1e-20 <= atol <= 1).
         settle_time: Time after which "ultimate" outcomes are measured [s]
             (0 <= settle_time <= t_final); None means t_final / 2.
         path_tolerance: |cross-track error| that counts as on the path [m] (> 0).
-        max_rhs: Budget of right-hand-side evaluations (None: ``simulate``'s default,
-            max(1e6, 2e4 per simulated second)); a run exceeding it, or on pace to need
+        max_rhs: Budget of right-hand-side evaluations, 1 to 2**53 (None: ``simulate``'s
+            default, max(1e6, 2e4 per simulated second)); a run exceeding it, or on pace to need
             ten times it, stops with :class:`RunBudgetError` (status "error").
         environment: The plant's environment: "viscous" (default: the design's
             c_t, c_n, the paper's (10)-(11)), "coulomb" or "water"
@@ -174,7 +187,7 @@ class RunSpec:
         design = coerce_design(self.design)
         set_(self, "design", design)
         n_links = (design if isinstance(design, SnakeDesign) else get_design(design)).n_links
-        for name in ("k_p", "k_d", "k_theta_p", "k_theta_d", "look_ahead", "t_final"):
+        for name in ("k_p", "k_d", "k_theta_p", "k_theta_d", "look_ahead"):
             set_(self, name, number(name, getattr(self, name), positive=True))
         set_(self, "alpha", number("alpha", self.alpha, nonneg=True))
         for name in ("omega", "delta", "theta_n0"):
@@ -182,56 +195,48 @@ class RunSpec:
         set_(self, "p0", vector("p0", self.p0, 2))
         if self.q0 is not None:
             set_(self, "q0", vector("q0", self.q0, n_links - 1))
-        dt = number("dt_sample", self.dt_sample, positive=True)
-        if dt > self.t_final:
-            raise ExperimentError(
-                f"invalid dt_sample={dt!r}: must be <= t_final={self.t_final!r} [s]", "dt_sample"
-            )
-        set_(self, "dt_sample", dt)
-        if self.method not in METHODS:
-            raise ExperimentError(
-                f"invalid method={self.method!r}: one of {', '.join(METHODS)}", "method"
-            )
-        set_(self, "rtol", number("rtol", self.rtol, positive=True))
-        set_(self, "atol", number("atol", self.atol, positive=True))
-        if self.settle_time is not None:
-            s = number("settle_time", self.settle_time, nonneg=True)
-            if s > self.t_final:
-                raise ExperimentError(
-                    f"invalid settle_time={s!r}: must be <= t_final={self.t_final!r} [s]",
-                    "settle_time",
-                )
-            set_(self, "settle_time", s)
+        self._check_run()
         set_(self, "path_tolerance", number("path_tolerance", self.path_tolerance, positive=True))
-        if self.max_rhs is not None:
-            m = self.max_rhs
-            if isinstance(m, float) and m.is_integer():
-                m = int(m)
-            if isinstance(m, bool) or not isinstance(m, Integral) or m < 1:
-                raise ExperimentError(
-                    f"invalid max_rhs={self.max_rhs!r}: must be an integer >= 1 or None", "max_rhs"
-                )
-            set_(self, "max_rhs", int(m))
         self._check_guidance()
         self._check_environment(design)
         set_(self, "_id", hashlib.sha1(self.canonical_json().encode()).hexdigest()[:16])
+
+    def _check_run(self) -> None:
+        """Duration, sampling, solver and budget in their ranges (:mod:`.values`), so that
+        ``simulate`` never refuses a spec's run (which would be recorded as diverged)."""
+        set_ = object.__setattr__
+        t_final, dt = run_length(self.t_final, self.dt_sample)
+        set_(self, "t_final", t_final)
+        set_(self, "dt_sample", dt)
+        if self.method not in METHODS:
+            raise ExperimentError(
+                f"invalid method={shown(self.method)}: one of {', '.join(METHODS)}", "method"
+            )
+        set_(self, "rtol", ranged("rtol", self.rtol))
+        set_(self, "atol", ranged("atol", self.atol))
+        if self.settle_time is not None:
+            s = number("settle_time", self.settle_time, nonneg=True)
+            if s > t_final:
+                raise ExperimentError(
+                    f"invalid settle_time={s!r}: must be <= t_final={t_final!r} [s]",
+                    "settle_time",
+                )
+            set_(self, "settle_time", s)
+        if self.max_rhs is not None:
+            set_(self, "max_rhs", integer("max_rhs", self.max_rhs, 1, MAX_RHS))
 
     def _check_guidance(self) -> None:
         """Validate path and guidance; store the defaults of what the run uses, None else."""
         from snake_pin.errors import GuidanceError, PathError
 
-        from ..paths import Waypoints, parse_path
+        from ..paths import Waypoints
 
         set_ = object.__setattr__
-        if not isinstance(self.path, str):
-            raise ExperimentError(f"invalid path={self.path!r}: a text like 'circle:0,0,2'", "path")
-        try:
-            path = parse_path(self.path)
-        except PathError as exc:
-            raise ExperimentError(f"invalid path={self.path!r}: {exc}", "path") from None
+        path = path_value(self.path)
         if self.guidance not in GUIDANCE_LAWS:
             raise ExperimentError(
-                f"invalid guidance={self.guidance!r}: one of {', '.join(GUIDANCE_LAWS)}", "guidance"
+                f"invalid guidance={shown(self.guidance)}: one of {', '.join(GUIDANCE_LAWS)}",
+                "guidance",
             )
         # a parameter the run does not use is kept as given (a grid may change the guidance
         # or the path later) but left out of the row and the run_id (see _unused)
@@ -251,12 +256,12 @@ class RunSpec:
         if isinstance(loop, float) and loop in (0.0, 1.0):  # a table's 0/1 column
             loop = bool(loop)
         if loop is not None and not isinstance(loop, bool):
-            raise ExperimentError(f"invalid loop={self.loop!r}: true or false", "loop")
+            raise ExperimentError(f"invalid loop={shown(self.loop)}: true or false", "loop")
         set_(self, "loop", bool(loop) if waypoints or loop is not None else None)
         try:
             self.guidance_object()
         except (GuidanceError, PathError) as exc:
-            raise ExperimentError(f"invalid guidance: {exc}", "guidance") from None
+            raise ExperimentError(f"invalid guidance: {shorten(str(exc))}", "guidance") from None
 
     def guidance_object(self):
         """The :class:`snake_control.guidance.LOSGuidance` (or IntegralLOS) of this run."""
@@ -414,19 +419,19 @@ class RunSpec:
                 a parameter given twice, or an invalid value.
         """
         if not isinstance(values, Mapping):
-            raise ExperimentError(f"expected a mapping of parameters, got {values!r}")
+            raise ExperimentError(f"expected a mapping of parameters, got {shown(values)}")
         names = set(cls.parameter_names())
         changes: dict = {}
 
         def put(name, value, given):
             if name in changes:
-                raise ExperimentError(f"parameter {name!r} given twice (as {given!r})", name)
+                raise ExperimentError(f"parameter {name!r} given twice (as {shown(given)})", name)
             changes[name] = value
 
         p0_parts = {}
         for key, value in values.items():
             if not isinstance(key, str):
-                raise ExperimentError(f"parameter names must be strings, got {key!r}")
+                raise ExperimentError(f"parameter names must be strings, got {shown(key)}")
             if key in names:
                 if key == "q0" and isinstance(value, str):
                     value = json_value("q0", value)
@@ -438,7 +443,7 @@ class RunSpec:
                 p0_parts[key] = value
             else:
                 raise ExperimentError(
-                    f"unknown parameter {key!r}; valid: "
+                    f"unknown parameter {shown(key)}; valid: "
                     f"{', '.join(sorted(names | set(ANGLE_ALIASES) | {'p0_x', 'p0_y'}))}",
                     key,
                 )
@@ -497,7 +502,7 @@ def as_spec(spec) -> RunSpec:
         return spec
     if isinstance(spec, Mapping):
         return RunSpec.from_dict(spec)
-    raise ExperimentError(f"expected a RunSpec or a mapping of parameters, got {spec!r}")
+    raise ExperimentError(f"expected a RunSpec or a mapping of parameters, got {shown(spec)}")
 
 
 def as_base(base) -> RunSpec:
@@ -508,4 +513,4 @@ def as_base(base) -> RunSpec:
         return base
     if isinstance(base, Mapping):
         return RunSpec.from_dict(base)
-    raise ExperimentError(f"base must be a RunSpec, a mapping or None, got {base!r}")
+    raise ExperimentError(f"base must be a RunSpec, a mapping or None, got {shown(base)}")

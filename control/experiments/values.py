@@ -2,7 +2,13 @@
 
 Each function returns the value in its canonical form (floats, tuples, a design name or a
 :class:`snake_pin.SnakeDesign`) or raises :class:`snake_pin.errors.ExperimentError` naming
-the field.
+the field. A value quoted in a message is cut to :data:`MAX_SHOWN_CHARS` (:func:`shown`).
+
+The bounded run fields have one documented range each, :data:`RUN_RANGES`, which
+``snake-pin simulate`` uses for its options too: ``t_final`` in (0, :data:`MAX_T_FINAL`],
+``dt_sample`` in (0, t_final] with at most :data:`MAX_SAMPLES` samples, ``rtol`` in
+[:data:`MIN_RTOL`, :data:`MAX_RTOL`], ``atol`` in [:data:`MIN_ATOL`, :data:`MAX_ATOL`] and
+the integer ``max_rhs`` in [1, :data:`MAX_RHS`].
 """
 
 from __future__ import annotations
@@ -10,39 +16,236 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import reprlib
 from collections.abc import Iterable, Mapping
-from numbers import Real
+from numbers import Integral, Real
 
 from snake_pin import SnakeDesign, get_design
 from snake_pin.errors import ExperimentError
+from snake_pin.simulation import MAX_SAMPLES, MIN_RTOL
 
-__all__ = ["coerce_design", "design_json", "json_value", "number", "vector"]
+__all__ = [
+    "MAX_ATOL",
+    "MAX_PATH_CHARS",
+    "MAX_PATH_POINTS",
+    "MAX_RHS",
+    "MAX_RTOL",
+    "MAX_SAMPLES",
+    "MAX_SHOWN_CHARS",
+    "MAX_T_FINAL",
+    "MIN_ATOL",
+    "MIN_RTOL",
+    "RUN_RANGES",
+    "coerce_design",
+    "design_json",
+    "integer",
+    "json_value",
+    "number",
+    "path_value",
+    "ranged",
+    "run_length",
+    "sample_count",
+    "shorten",
+    "shown",
+    "vector",
+]
+
+#: Longest text of a value quoted in an error message [characters].
+MAX_SHOWN_CHARS = 200
+#: Longest run [s] (about 11.6 days simulated; the paper's run is 400 s). Beyond it the
+#: default evaluation budget, 2e4 per simulated second, is no bound at all.
+MAX_T_FINAL = 1e6
+#: Loosest relative tolerance (``snake_pin.simulate`` refuses more); the tightest is
+#: MIN_RTOL = 1e-13 (double precision cannot meet less).
+MAX_RTOL = 1.0
+#: Tightest absolute tolerance: below it the solver cannot meet the error test near a zero
+#: state (measured on the paper's run at rtol 1e-13: 1e-20 runs, 1e-30 exhausts its
+#: budget, 1e-100 stalls at t = 1.6e-42 s).
+MIN_ATOL = 1e-20
+#: Loosest absolute tolerance: an error of 1 rad or 1 m per step controls nothing.
+MAX_ATOL = 1.0
+#: Largest evaluation budget ``max_rhs`` (2**53: exact as a float, hence in every table,
+#: and far inside int64).
+MAX_RHS = 2**53
+#: Most points of a ``waypoints:``/``spline:`` path, and the longest path text [characters].
+MAX_PATH_POINTS = 10_000
+MAX_PATH_CHARS = 1_000_000
+
+#: The documented range of each bounded float field: name -> (low, high, unit); a low
+#: bound of 0 is exclusive (> 0), any other is inclusive.
+RUN_RANGES: dict[str, tuple[float, float, str]] = {
+    "t_final": (0.0, MAX_T_FINAL, "s"),
+    "dt_sample": (0.0, MAX_T_FINAL, "s"),
+    "rtol": (MIN_RTOL, MAX_RTOL, "-"),
+    "atol": (MIN_ATOL, MAX_ATOL, "-"),
+}
+
+
+class _Shown(reprlib.Repr):
+    """reprlib with room for real values, and huge integers told by their size (their
+    decimal text may not even exist: Python refuses to make more than 4300 digits)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.maxlevel = 4
+        self.maxtuple = self.maxlist = self.maxarray = self.maxdict = 16
+        self.maxset = self.maxfrozenset = self.maxdeque = 16
+        self.maxstring = self.maxother = MAX_SHOWN_CHARS
+        self.maxlong = 60
+
+    def repr_int(self, x, level):
+        if x.bit_length() > 200:
+            return f"<an integer of {int(x.bit_length() * math.log10(2)) + 1} digits>"
+        return super().repr_int(x, level)
+
+
+_SHOWN = _Shown()
+
+
+def shorten(text: str, limit: int = 4 * MAX_SHOWN_CHARS) -> str:
+    """``text`` cut to ``limit`` characters (the cut said, with the full length): for the
+    messages of other errors quoted in ours, which may quote a whole value."""
+    if len(text) <= limit:
+        return text
+    return f"{text[: max(limit - 30, 0)]}... ({len(text):,} characters)"
+
+
+def shown(value) -> str:
+    """The repr of ``value`` for an error message: at most MAX_SHOWN_CHARS characters.
+
+    Long strings, deep or long containers and huge integers are shortened (``...``),
+    so a message about a 10 MB value is still one short line.
+    """
+    try:
+        text = _SHOWN.repr(value)
+    except Exception:  # noqa: BLE001 - a broken __repr__ must not hide the real error
+        text = f"<{type(value).__name__}>"
+    return shorten(text, MAX_SHOWN_CHARS)
 
 
 def number(name: str, value, *, positive=False, nonneg=False) -> float:
     """``value`` as a finite float (> 0 if ``positive``, >= 0 if ``nonneg``).
 
     Raises:
-        ExperimentError: Not a real number (bools are refused), not finite or out of range.
+        ExperimentError: Not a real number (bools are refused), not finite (an integer
+            too large for a float included) or out of range.
     """
     if isinstance(value, bool) or not isinstance(value, Real):
-        raise ExperimentError(f"invalid {name}={value!r}: must be a real number", name)
-    value = float(value)
+        raise ExperimentError(f"invalid {name}={shown(value)}: must be a real number", name)
+    try:
+        value = float(value)
+    except OverflowError:  # an int (or Fraction) beyond 1.8e308
+        raise ExperimentError(f"invalid {name}={shown(value)}: must be finite", name) from None
     if not math.isfinite(value):
         raise ExperimentError(f"invalid {name}={value!r}: must be finite", name)
-    if positive and value <= 0.0:
+    if positive and not (value > 0.0):
         raise ExperimentError(f"invalid {name}={value!r}: must be > 0", name)
-    if nonneg and value < 0.0:
+    if nonneg and not (value >= 0.0):
         raise ExperimentError(f"invalid {name}={value!r}: must be >= 0", name)
     return value
 
 
+def ranged(name: str, value) -> float:
+    """``value`` as a float in the documented range of ``name`` (:data:`RUN_RANGES`).
+
+    Raises:
+        ExperimentError: Not a finite real number or outside the range (named, with it).
+    """
+    low, high, unit = RUN_RANGES[name]
+    v = number(name, value)
+    inside = (v > low if low == 0.0 else v >= low) and v <= high
+    if not inside:
+        opening = "(" if low == 0.0 else "["
+        raise ExperimentError(
+            f"invalid {name}={v!r}: must be in {opening}{low:g}, {high:g}] [{unit}]", name
+        )
+    return v
+
+
+def sample_count(t_final: float, dt_sample: float) -> int:
+    """The number of samples ``snake_pin.simulate`` saves: floor(t_final / dt_sample) + 1."""
+    return math.floor(t_final / dt_sample + 1e-9) + 1
+
+
+def run_length(t_final, dt_sample) -> tuple[float, float]:
+    """(t_final, dt_sample) as floats in their ranges, with at most MAX_SAMPLES samples
+    (the limit ``snake_pin.simulate`` enforces, counted the same way).
+
+    Raises:
+        ExperimentError: t_final or dt_sample out of range, dt_sample > t_final, or too
+            many samples (named: dt_sample).
+    """
+    t_final = ranged("t_final", t_final)
+    dt = ranged("dt_sample", dt_sample)
+    if dt > t_final:
+        raise ExperimentError(
+            f"invalid dt_sample={dt!r}: must be <= t_final={t_final!r} [s]", "dt_sample"
+        )
+    n = sample_count(t_final, dt)
+    if n > MAX_SAMPLES:
+        raise ExperimentError(
+            f"invalid dt_sample={dt!r}: t_final / dt_sample = {t_final:g} / {dt:g} asks for "
+            f"{n:.3g} samples, more than MAX_SAMPLES = {MAX_SAMPLES:,}",
+            "dt_sample",
+        )
+    return t_final, dt
+
+
+def path_value(text):
+    """The :mod:`snake_control.paths` path of a spec's ``path`` text, its size
+    (MAX_PATH_CHARS, MAX_PATH_POINTS) bounded before it is parsed.
+
+    Raises:
+        ExperimentError: Not a text, too long, too many points, or not a path.
+    """
+    from snake_pin.errors import PathError
+
+    from ..paths import parse_path
+
+    if not isinstance(text, str):
+        raise ExperimentError(f"invalid path={shown(text)}: a text like 'circle:0,0,2'", "path")
+    if len(text) > MAX_PATH_CHARS:
+        raise ExperimentError(
+            f"invalid path={shown(text)}: {len(text):,} characters, more than "
+            f"MAX_PATH_CHARS = {MAX_PATH_CHARS:,}",
+            "path",
+        )
+    points = text.count(";") + 1
+    if points > MAX_PATH_POINTS:
+        raise ExperimentError(
+            f"invalid path={shown(text)}: {points:,} points, more than "
+            f"MAX_PATH_POINTS = {MAX_PATH_POINTS:,}",
+            "path",
+        )
+    try:
+        return parse_path(text)
+    except PathError as exc:
+        raise ExperimentError(f"invalid path={shown(text)}: {shorten(str(exc))}", "path") from None
+
+
+def integer(name: str, value, low: int, high: int) -> int:
+    """``value`` as an int in [low, high] (a float with an integer value is accepted: the
+    columns of a table read back as floats).
+
+    Raises:
+        ExperimentError: Not an integer (bools are refused) or outside [low, high].
+    """
+    v = value
+    if isinstance(v, float) and v.is_integer():
+        v = int(v)
+    if isinstance(v, bool) or not isinstance(v, Integral) or not (low <= int(v) <= high):
+        raise ExperimentError(
+            f"invalid {name}={shown(value)}: must be an integer in [{low}, {high}]", name
+        )
+    return int(v)
+
+
 def vector(name: str, value, size: int | None) -> tuple[float, ...]:
     if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
-        raise ExperimentError(f"invalid {name}={value!r}: must be a sequence of numbers", name)
+        raise ExperimentError(f"invalid {name}={shown(value)}: must be a sequence of numbers", name)
     out = tuple(number(name, v) for v in value)
     if size is not None and len(out) != size:
-        raise ExperimentError(f"invalid {name}={value!r}: expected {size} numbers", name)
+        raise ExperimentError(f"invalid {name}={shown(value)}: expected {size} numbers", name)
     return out
 
 
@@ -64,12 +267,14 @@ def coerce_design(value) -> str | SnakeDesign:
         try:
             return SnakeDesign(**data)
         except TypeError as exc:
-            raise ExperimentError(f"invalid design {value!r}: {exc}", "design") from None
+            raise ExperimentError(f"invalid design {shown(value)}: {exc}", "design") from None
     if isinstance(value, str):
+        if len(value) > MAX_SHOWN_CHARS:  # no shipped design has such a name
+            raise ExperimentError(f"invalid design={shown(value)}: not a design name", "design")
         get_design(value)  # DesignNotFoundError lists the shipped names
         return value
     raise ExperimentError(
-        f"invalid design={value!r}: a shipped design name or a SnakeDesign", "design"
+        f"invalid design={shown(value)}: a shipped design name or a SnakeDesign", "design"
     )
 
 
@@ -77,4 +282,4 @@ def json_value(name: str, text: str):
     try:
         return json.loads(text)
     except ValueError:
-        raise ExperimentError(f"invalid {name}={text!r}: not JSON", name) from None
+        raise ExperimentError(f"invalid {name}={shown(text)}: not JSON", name) from None
