@@ -95,7 +95,7 @@ class _Shown(reprlib.Repr):
 
     def repr_int(self, x, level):
         if x.bit_length() > 200:
-            return f"<an integer of {int(x.bit_length() * math.log10(2)) + 1} digits>"
+            return f"<an integer of about {round(x.bit_length() * math.log10(2))} digits>"
         return super().repr_int(x, level)
 
 

@@ -17,12 +17,13 @@ from typing import Any
 
 from snake_control import scenario as sc
 from snake_control.experiments import plant as env_fields
+from snake_control.experiments import values as spec_values
 from snake_control.guidance import IntegralLOS
 from snake_control.paths import Waypoints, parse_path
 
-from ..errors import PathError
+from ..errors import ExperimentError, PathError
 from ..simulation import DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, SOLVERS
-from .common import nonnegative, number, pair, positive, relative_tolerance
+from .common import nonnegative, number, pair, positive
 
 __all__ = [
     "Option",
@@ -151,6 +152,22 @@ GUIDANCE_OPTIONS: tuple[Option, ...] = (
            action="store_true", shown="stop: keep the last segment's line"),
 )  # fmt: skip
 
+
+def spec_range(name: str) -> Callable[[str], float]:
+    """The argparse type of a number in a run spec's range of ``name``: the bounds of
+    ``snake_control.experiments.values.RUN_RANGES``, one set for sweeps and options."""
+
+    def parse(text: str) -> float:
+        try:
+            return spec_values.ranged(name, number(text))
+        except ExperimentError as exc:
+            raise argparse.ArgumentTypeError(
+                f"{str(exc).split(': ', 1)[-1]}, got {text!r}"
+            ) from None
+
+    return parse
+
+
 #: Initial state and duration of a run.
 RUN_OPTIONS: tuple[Option, ...] = (
     Option("--theta0", "theta0", number, sc.THETA_N0, "rad",
@@ -158,8 +175,9 @@ RUN_OPTIONS: tuple[Option, ...] = (
            shown="pi/2" if sc.THETA_N0 == math.pi / 2 else None),
     Option("--p0", "p0", pair, sc.P0, "m", "initial CM position", _RUN, "X,Y",
            shown=",".join(f"{v:g}" for v in sc.P0) + "; negative: --p0=-1,2"),
-    Option("--t-final", "t_final", positive, sc.T_FINAL, "s", "simulated duration", _RUN, "S"),
-    Option("--dt-sample", "dt_sample", positive, sc.DT_SAMPLE, "s",
+    Option("--t-final", "t_final", spec_range("t_final"), sc.T_FINAL, "s", "simulated duration",
+           _RUN, "S"),
+    Option("--dt-sample", "dt_sample", spec_range("dt_sample"), sc.DT_SAMPLE, "s",
            "sampling period of the saved trajectory", _RUN, "S"),
 )  # fmt: skip
 
@@ -167,9 +185,10 @@ RUN_OPTIONS: tuple[Option, ...] = (
 SOLVER_OPTIONS: tuple[Option, ...] = (
     Option("--method", "method", None, DEFAULT_METHOD, "", "solve_ivp method", _SOLVER,
            choices=SOLVERS),
-    Option("--rtol", "rtol", relative_tolerance, DEFAULT_RTOL, "", "relative tolerance",
+    Option("--rtol", "rtol", spec_range("rtol"), DEFAULT_RTOL, "", "relative tolerance",
            _SOLVER, "R"),
-    Option("--atol", "atol", positive, DEFAULT_ATOL, "", "absolute tolerance", _SOLVER, "A"),
+    Option("--atol", "atol", spec_range("atol"), DEFAULT_ATOL, "", "absolute tolerance",
+           _SOLVER, "A"),
 )  # fmt: skip
 
 _ENV = "the plant's environment (--c-t/--c-n: viscous ground friction or water's linear drag)"

@@ -28,11 +28,17 @@ DESIGN = ["--link-length", 0.1, "--link-mass", 0.3, "--link-inertia", 0.001]
 
 CASES = {
     # name: (argv, exit status, fragments of the message)
-    "t_final_1e12": (SIM + ["--t-final", "1e12"], 2, ("--t-final", "samples", "10,000,000")),
-    "t_final_1e308": (SIM + ["--t-final", "1e308"], 2, ("--t-final", "samples")),
+    "t_final_1e12": (SIM + ["--t-final", "1e12"], 2, ("--t-final", "(0, 1e+06] [s]")),
+    "t_final_1e308": (SIM + ["--t-final", "1e308"], 2, ("--t-final", "(0, 1e+06] [s]")),
+    "samples_1e7": (
+        SIM + ["--t-final", "1e6", "--dt-sample", "0.01"],
+        2,
+        ("samples", "10,000,000"),
+    ),
     "t_final_nan": (SIM + ["--t-final", "nan"], 2, ("--t-final",)),
     "dt_sample_tiny": (SIM + ["--dt-sample", "1e-300"], 2, ("--dt-sample", "samples")),
-    "rtol_1e-300": (SIM + ["--rtol", "1e-300"], 2, ("--rtol", ">= 1e-13")),
+    "rtol_1e-300": (SIM + ["--rtol", "1e-300"], 2, ("--rtol", "[1e-13, 1]")),
+    "atol_1e-300": (SIM + ["--atol", "1e-300"], 2, ("--atol", "[1e-20, 1]")),
     "show_speed_1e-9": (["show", "{files}/paper.npz", "--speed", "1e-9"], 2, ("--speed", "frames")),
     "show_speed_nan": (["show", "{files}/paper.npz", "--speed", "nan"], 2, ("--speed",)),
     "show_fps_1e6": (["show", "{files}/paper.npz", "--fps", "1000000"], 2, ("--fps", "frames")),
@@ -132,7 +138,6 @@ def test_hostile_input_fails_at_once_with_one_line(results, name):
 # detected. Each prints its "simulating ..." line, then ONE error line; no file is written.
 STALLS = {
     "alpha_1e300": SIM + ["--alpha", "1e300"],
-    "atol_1e-300": SIM + ["--atol", "1e-300", "--rtol", "1e-13"],
 }
 
 
