@@ -40,6 +40,7 @@ from .design import MAX_FRICTION, SnakeDesign
 from .environments import ViscousGround
 from .errors import ForceModelError, FrictionError, URDFError
 from .io import atomic_write_text
+from .urdf_text import urdf_number
 
 if TYPE_CHECKING:
     import yourdfpy
@@ -393,8 +394,10 @@ def read_friction(source: str | os.PathLike[str] | ET.Element) -> dict[str, tupl
         ``{link_name: (c_t, c_n)}`` in [N s/m]; empty when the URDF has none.
 
     Raises:
-        FrictionError: If an element lacks an attribute, or a value is not a
-            number in [0, MAX_FRICTION] (1e9 N s/m), or a link appears twice.
+        FrictionError: If an element lacks an attribute, or a value is not a decimal
+            number as urdfdom reads one (:func:`snake_pin.urdf_text.urdf_number`: no
+            ``inf``, ``nan``, hex or ``1_0``) in [0, MAX_FRICTION] (1e9 N s/m), or a link
+            appears twice.
         URDFError: If the file cannot be read or parsed (see :func:`read_urdf_text`
             and :func:`parse_urdf_xml`).
     """
@@ -411,14 +414,8 @@ def read_friction(source: str | os.PathLike[str] | ET.Element) -> dict[str, tupl
             raise FrictionError(f"<{FRICTION_TAG}> given twice for link {link!r}")
         values = []
         for key in ("c_t", "c_n"):
-            raw = el.get(key)
-            not_a_number = f"<{FRICTION_TAG} link={link!r}>: {key}={raw!r} is not a number"
-            if raw is None:
-                raise FrictionError(not_a_number)
-            try:
-                value = float(raw)
-            except ValueError:
-                raise FrictionError(not_a_number) from None
+            what = f"<{FRICTION_TAG} link={link!r}> {key}"
+            value = urdf_number(el.get(key), what, link, FrictionError)
             if not (0 <= value <= MAX_FRICTION):
                 raise FrictionError(
                     f"<{FRICTION_TAG} link={link!r}>: {key}={value} must be in "

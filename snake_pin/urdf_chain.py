@@ -11,7 +11,6 @@ See the README, "Bring your own snake", for what is refused and why.
 from __future__ import annotations
 
 import math
-import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
@@ -20,6 +19,7 @@ import numpy as np
 from .design import MAX_LINK_INERTIA, MAX_LINK_LENGTH, MAX_LINK_MASS, MAX_LINKS
 from .errors import ChainError, InertiaError, JointAxisError, JointTypeError, URDFError
 from .urdf import parse_urdf_xml
+from .urdf_text import urdf_number
 
 __all__ = [
     "AXIS_TOL",
@@ -41,9 +41,6 @@ _MOVABLE = ("revolute", "continuous")
 #: Tolerance on |cross(axis, normal)| for "parallel" joint axes.
 AXIS_TOL = 1e-6
 _WRAP_LINK = "snake_pin_plane"
-# A decimal number as urdfdom reads it (istringstream >> double): no inf, nan, hex,
-# underscores or Unicode digits, all of which Python's float() would take.
-_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 
 
@@ -60,19 +57,6 @@ def _short(text: str, limit: int = 60) -> str:
     return repr(text if len(text) <= limit else text[:limit] + "...")
 
 
-def _number(text: str | None, what: str, name: str, error=URDFError) -> float:
-    """A scalar attribute, read as urdfdom does (leading blanks allowed, nothing after)."""
-    if text is None:
-        raise error(f"{what}: missing", name=name)
-    stripped = text.lstrip(" \t\n\r")
-    if not _NUMBER.fullmatch(stripped):
-        raise error(f"{what}: {_short(text)} is not a decimal number", name=name)
-    value = float(stripped)
-    if not math.isfinite(value):
-        raise error(f"{what}: {_short(text)} is out of the range of a float", name=name)
-    return value
-
-
 def _floats(
     text: str | None, n: int, default: float, what: str, name: str, error=URDFError
 ) -> np.ndarray:
@@ -85,7 +69,7 @@ def _floats(
             f"{what}: {_short(text)} is not a list of {n} numbers separated by spaces",
             name=name,
         )
-    return np.array([_number(p, what, name, error) for p in parts])
+    return np.array([urdf_number(p, what, name, error) for p in parts])
 
 
 def _origin_of(
@@ -119,7 +103,7 @@ def _link_mass(link: ET.Element, name: str) -> float:
             "ixy=... ixz=... iyy=... iyz=... izz=...>",
             name=name,
         )
-    mass = _number(mass_el.get("value"), f"{what} mass value", name, InertiaError)
+    mass = urdf_number(mass_el.get("value"), f"{what} mass value", name, InertiaError)
     if mass < 0:
         raise InertiaError(f"link {name!r} has negative mass {mass} kg", name=name)
     if not (mass <= MAX_LINK_MASS):
@@ -128,7 +112,7 @@ def _link_mass(link: ET.Element, name: str) -> float:
             name=name,
         )
     for key in _INERTIA_KEYS:
-        value = _number(inertia_el.get(key), f"{what} inertia {key}", name, InertiaError)
+        value = urdf_number(inertia_el.get(key), f"{what} inertia {key}", name, InertiaError)
         if key in ("ixx", "iyy", "izz") and value < 0:
             raise InertiaError(
                 f"link {name!r} has negative inertia {key}={value} kg m^2", name=name
@@ -158,9 +142,9 @@ def _joint_limits(el: ET.Element, name: str, jtype: str) -> tuple[float, float]:
     for key in ("effort", "velocity"):
         if limit.get(key) is None:
             raise URDFError(f"{what}: no {key} attribute (URDF requires it)", name=name)
-        _number(limit.get(key), f"{what} {key}", name)
-    lower = _number(limit.get("lower", "0"), f"{what} lower", name)
-    upper = _number(limit.get("upper", "0"), f"{what} upper", name)
+        urdf_number(limit.get(key), f"{what} {key}", name)
+    lower = urdf_number(limit.get("lower", "0"), f"{what} lower", name)
+    upper = urdf_number(limit.get("upper", "0"), f"{what} upper", name)
     if jtype != "revolute":
         return -math.inf, math.inf  # continuous joints have no position limits
     if lower > upper:
