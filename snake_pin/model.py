@@ -20,12 +20,15 @@ What is refused, and why (each with a named error, before Pinocchio when it can 
 
 * anything :func:`snake_pin.urdf.parse_urdf_xml` refuses: a DOCTYPE or entity
   declaration (ElementTree would expand entities that urdfdom does not), more than
-  ``MAX_URDF_BYTES`` (10 MB), ``MAX_URDF_TAGS`` tags or ``MAX_URDF_DEPTH`` levels;
+  ``MAX_URDF_BYTES`` (10 MB), ``MAX_URDF_TAGS`` tags or ``MAX_URDF_DEPTH`` levels, and
+  the markup that makes urdfdom super-linear (:mod:`snake_pin.urdf_text`: attributes per
+  element and in all, long names, values and text nodes, many distinct names);
 * a number urdfdom would not read the same way: ``inf``, ``nan``, hex, ``1_0``,
   out of float range, trailing blanks after a scalar, tabs inside a vector (urdfdom
   logs such an element as an error and drops it, e.g. a link's whole ``<inertial>``);
-* more than ``MAX_URDF_LINKS`` (10,000) ``<link>`` or ``<joint>`` elements, or more than
-  ``MAX_LINKS`` (1,000) moving links;
+* more than ``MAX_URDF_LINKS`` (10,000) ``<link>`` or ``<joint>`` elements, more than
+  ``MAX_LINKS`` (1,000) moving links, or a link more than ``MAX_URDF_TREE_DEPTH`` (2,000)
+  links from the root (Pinocchio's parser recurses once per link);
 * a link mass above ``MAX_LINK_MASS`` (1e6 kg), an inertia entry beyond
   ``MAX_LINK_INERTIA`` (1e12 kg m^2), an origin component beyond ``MAX_OFFSET`` (1e3 m),
   a link longer than ``MAX_LINK_LENGTH`` (1e3 m), an axis of norm outside

@@ -40,7 +40,14 @@ from .design import MAX_FRICTION, SnakeDesign
 from .environments import ViscousGround
 from .errors import ForceModelError, FrictionError, URDFError
 from .io import atomic_write_text
-from .urdf_text import urdf_number
+from .urdf_text import (
+    MAX_URDF_ATTRIBUTES,
+    MAX_URDF_ATTRIBUTES_PER_TAG,
+    MAX_URDF_NAMES,
+    MAX_URDF_STRING_CHARS,
+    BoundedTreeBuilder,
+    urdf_number,
+)
 
 if TYPE_CHECKING:
     import yourdfpy
@@ -49,6 +56,10 @@ __all__ = [
     "MAX_URDF_BYTES",
     "MAX_URDF_TAGS",
     "MAX_URDF_DEPTH",
+    "MAX_URDF_ATTRIBUTES_PER_TAG",
+    "MAX_URDF_ATTRIBUTES",
+    "MAX_URDF_STRING_CHARS",
+    "MAX_URDF_NAMES",
     "read_urdf_text",
     "parse_urdf_xml",
     "FRICTION_TAG",
@@ -167,8 +178,8 @@ class _DoctypeFound(Exception):
     pass
 
 
-class _NoDoctypeBuilder(ET.TreeBuilder):
-    """An ElementTree builder that stops the parse at a DOCTYPE, before its entities."""
+class _NoDoctypeBuilder(BoundedTreeBuilder):
+    """The bounded builder, which also stops the parse at a DOCTYPE, before its entities."""
 
     def doctype(self, name: str, pubid: str | None, system: str | None) -> NoReturn:
         raise _DoctypeFound(name)
@@ -179,8 +190,11 @@ def parse_urdf_xml(text: str | bytes, source: str = "<string>") -> ET.Element:
 
     Refused (``URDFError``, ``name`` = ``source``): bytes that are not UTF-8, more
     than ``MAX_URDF_BYTES`` characters, more than ``MAX_URDF_TAGS`` tags, nesting
-    deeper than ``MAX_URDF_DEPTH``, a DOCTYPE or entity declaration, and anything
-    that is not well-formed XML.
+    deeper than ``MAX_URDF_DEPTH``, more than ``MAX_URDF_ATTRIBUTES_PER_TAG``
+    attributes on an element or ``MAX_URDF_ATTRIBUTES`` in all, a name, attribute
+    value or text node longer than ``MAX_URDF_STRING_CHARS``, more than
+    ``MAX_URDF_NAMES`` distinct names (see :mod:`snake_pin.urdf_text`), a DOCTYPE or
+    entity declaration, and anything that is not well-formed XML.
 
     Args:
         text: The document (bytes are decoded as UTF-8).
@@ -212,7 +226,7 @@ def parse_urdf_xml(text: str | bytes, source: str = "<string>") -> ET.Element:
             f"{source}: the URDF has {n_tags} tags ('<'), above the limit of {MAX_URDF_TAGS}",
             name=source,
         )
-    parser = ET.XMLParser(target=_NoDoctypeBuilder())
+    parser = ET.XMLParser(target=_NoDoctypeBuilder(source))
     try:
         parser.feed(text)
         root = parser.close()

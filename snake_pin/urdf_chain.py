@@ -25,6 +25,7 @@ __all__ = [
     "AXIS_TOL",
     "MAX_OFFSET",
     "MAX_URDF_LINKS",
+    "MAX_URDF_TREE_DEPTH",
     "UrdfChain",
     "parse_urdf_text",
     "wrap_in_plane",
@@ -33,6 +34,10 @@ __all__ = [
 #: Most ``<link>`` elements in a URDF (fixed ones included); at most ``MAX_LINKS``
 #: (1000) of them may be moving bodies of the snake.
 MAX_URDF_LINKS = 10 * MAX_LINKS
+#: Most links on the path from the URDF root to any link, fixed ones included: Pinocchio's
+#: parser recurses once per link, about 2.2 KB of C stack each (a chain 3,800 deep crashed
+#: it, SIGSEGV, on an 8 MB stack); twice MAX_LINKS leaves room for a fixed link per body.
+MAX_URDF_TREE_DEPTH = 2 * MAX_LINKS
 #: Largest |component| of an ``<origin xyz>`` (joint or inertial) [m].
 MAX_OFFSET = MAX_LINK_LENGTH
 _AXIS_MIN, _AXIS_MAX = 1e-6, 1e3  # accepted norm of an <axis xyz> before normalising
@@ -201,7 +206,8 @@ def parse_urdf_text(text: str | bytes, source: str = "<string>") -> tuple[ET.Ele
         URDFError: Unparsable or oversized XML, a DOCTYPE, a malformed or
             out-of-bounds element.
         JointTypeError: A prismatic, floating, planar, untyped or mimic joint.
-        ChainError: Not a single serial chain of 1 to MAX_LINKS - 1 revolute joints.
+        ChainError: Not a single serial chain of 1 to MAX_LINKS - 1 revolute joints, or
+            a link more than MAX_URDF_TREE_DEPTH links from the root.
         JointAxisError: A zero or huge joint axis, or axes not parallel to each other.
         InertiaError: Negative, huge or malformed mass or inertia, or a moving body
             without mass.
@@ -308,6 +314,7 @@ def parse_urdf_text(text: str | bytes, source: str = "<string>") -> tuple[ET.Ele
     body_of: dict[str, str] = {root: root}
     body_mass: dict[str, float] = {root: 0.0}
     movable_children: dict[str, list[_Joint]] = {root: []}
+    depth = {root: 1}
     stack = [root]
     order = []
     while stack:
@@ -316,6 +323,14 @@ def parse_urdf_text(text: str | bytes, source: str = "<string>") -> tuple[ET.Ele
         body = body_of[link]
         body_mass[body] += masses[link]
         for joint in children[link]:
+            depth[joint.child] = depth[link] + 1
+            if depth[joint.child] > MAX_URDF_TREE_DEPTH:
+                raise ChainError(
+                    f"{source}: link {joint.child!r} is {depth[joint.child]} links from the root "
+                    f"{root!r}, above the limit of {MAX_URDF_TREE_DEPTH} (Pinocchio's parser "
+                    "recurses once per link)",
+                    name=joint.child,
+                )
             rot_in_root[joint.child] = rot_in_root[link] @ joint.rot
             if joint.type == "fixed":
                 body_of[joint.child] = body

@@ -14,12 +14,33 @@ what could hang or crash.
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
 import numpy as np
+import pinocchio as pin
 import pytest
 
-from snake_pin import FrictionError
+from snake_pin import ChainError, FrictionError, URDFError
 from snake_pin.model import build_snake_model
-from snake_pin.urdf import parse_urdf_xml, read_friction
+from snake_pin.urdf import (
+    MAX_URDF_ATTRIBUTES,
+    MAX_URDF_ATTRIBUTES_PER_TAG,
+    MAX_URDF_BYTES,
+    MAX_URDF_NAMES,
+    MAX_URDF_STRING_CHARS,
+    MAX_URDF_TAGS,
+    parse_urdf_xml,
+    read_friction,
+)
+from snake_pin.urdf_chain import MAX_URDF_LINKS, MAX_URDF_TREE_DEPTH
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent.parent
 
 LIMIT = '<limit lower="-{lim}" upper="{lim}" effort="10" velocity="10"/>'
 
@@ -81,3 +102,217 @@ def test_friction_numbers_urdfdom_reads_are_still_accepted():
     friction = read_friction(parse_urdf_xml(text))
     np.testing.assert_allclose(friction["a"], (0.1, 10.0), rtol=0, atol=0)
     np.testing.assert_allclose(friction["b"], (1.0, 10.0), rtol=0, atol=0)
+
+
+# -- the high item: markup that makes Pinocchio's parser super-linear ---------------------
+
+
+@pytest.fixture
+def no_pinocchio(monkeypatch):
+    """Any call into Pinocchio's URDF parser fails: the refusal must come before it."""
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("the URDF reached Pinocchio before being refused")
+
+    monkeypatch.setattr(pin, "buildModelFromXML", forbidden)
+
+
+def _attrs(n, prefix="a"):
+    return "".join(f' {prefix}{i}="1"' for i in range(n))
+
+
+@pytest.mark.parametrize("where", ["robot", "link", "unknown"])
+def test_thousands_of_attributes_on_one_tag_are_refused_before_pinocchio(no_pinocchio, where):
+    """20,000 attributes on one tag cost Pinocchio 2.7 s (tinyxml2's duplicate check is
+    quadratic); the 900,000 of a 9.8 MB tag, hours."""
+    n = 20_000
+    if where == "robot":
+        text = _chain(robot_attrs=_attrs(n))
+    elif where == "link":
+        text = _chain().replace('<link name="b">', f'<link name="b"{_attrs(n)}>')
+    else:
+        text = _chain(extra=f"<gazebo{_attrs(n)}/>")
+    count = f"has {n + (where != 'unknown')} attributes"  # name= too
+    _refused(text, URDFError, count, str(MAX_URDF_ATTRIBUTES_PER_TAG))
+
+
+def test_the_attribute_limit_per_tag_is_not_off_by_one(no_pinocchio):
+    at_limit = _attrs(MAX_URDF_ATTRIBUTES_PER_TAG - 1)  # and name=
+    assert len(parse_urdf_xml(_chain(robot_attrs=at_limit)).attrib) == 64
+    _refused(_chain(robot_attrs=at_limit + ' z="1"'), URDFError, "65 attributes")
+
+
+def test_a_legal_urdf_at_the_attribute_limit_loads():
+    """63 extra attributes on <robot> (64 with its name): Pinocchio loads it (in ~1 ms)."""
+    sm = build_snake_model(_chain(robot_attrs=_attrs(MAX_URDF_ATTRIBUTES_PER_TAG - 1)))
+    assert sm.link_names == ("a", "b", "c")
+
+
+def test_too_many_attributes_in_all_are_refused_before_pinocchio(no_pinocchio):
+    per_tag = MAX_URDF_ATTRIBUTES_PER_TAG
+    n_tags = MAX_URDF_ATTRIBUTES // per_tag + 1
+    element = f"<x{_attrs(per_tag)}/>"
+    _refused(_chain(extra=element * n_tags), URDFError, str(MAX_URDF_ATTRIBUTES), "in all")
+
+
+@pytest.mark.parametrize(
+    "shape",
+    ["value", "name_value", "text", "cdata", "tag_name", "attribute_name"],
+)
+def test_a_huge_string_is_refused_before_pinocchio(no_pinocchio, shape):
+    n = MAX_URDF_STRING_CHARS + 1
+    big = "x" * n
+    text = {
+        "value": _chain(robot_attrs=f' note="{big}"'),
+        "name_value": _chain().replace('"a"', f'"{big}"'),
+        "text": _chain(extra=f"<gazebo>{big}</gazebo>"),
+        "cdata": _chain(extra=f"<gazebo><![CDATA[{big[:100]}]]>{big[100:]}</gazebo>"),
+        "tag_name": _chain(extra=f"<{big}/>"),
+        "attribute_name": _chain(robot_attrs=f' {big}="1"'),
+    }[shape]
+    err = _refused(text, URDFError, str(MAX_URDF_STRING_CHARS))
+    assert len(str(err)) < 400, str(err)  # the offending string is not echoed
+
+
+def test_a_9_megabyte_attribute_value_is_refused_before_pinocchio(no_pinocchio):
+    _refused(_chain(robot_attrs=f' note="{"x" * 9_000_000}"'), URDFError, "9000000")
+
+
+def test_strings_at_the_limit_are_accepted():
+    at_limit = "x" * MAX_URDF_STRING_CHARS
+    root = parse_urdf_xml(_chain(robot_attrs=f' note="{at_limit}"', extra=f"<g>{at_limit}</g>"))
+    assert len(root.get("note")) == len(root.find("g").text) == MAX_URDF_STRING_CHARS
+
+
+def test_text_around_a_comment_counts_as_one_node(no_pinocchio):
+    """ElementTree joins the text around a dropped comment: so does the count."""
+    half = "y" * (MAX_URDF_STRING_CHARS // 2 + 1)
+    _refused(_chain(extra=f"<g>{half}<!-- c -->{half}</g>"), URDFError, "text node")
+
+
+def test_many_distinct_names_are_refused_before_pinocchio(no_pinocchio):
+    text = _chain(extra="".join(f"<t{i}/>" for i in range(MAX_URDF_NAMES)))
+    _refused(text, URDFError, "distinct", str(MAX_URDF_NAMES))
+
+
+def test_namespaces_count_as_attributes_of_the_serialised_root(no_pinocchio):
+    """ElementTree declares every namespace on the root it serialises for Pinocchio: 20,000
+    namespaces would be 20,000 attributes on one tag there."""
+    extra = "".join(f'<p:x xmlns:p="urn:{i}"/>' for i in range(MAX_URDF_ATTRIBUTES_PER_TAG))
+    _refused(_chain(extra=extra), URDFError, "namespaces", str(MAX_URDF_ATTRIBUTES_PER_TAG))
+
+
+def test_a_few_namespaces_still_load():
+    extra = '<p:x xmlns:p="urn:a" p:k="1"/><q:y xmlns:q="urn:b"/>'
+    assert build_snake_model(_chain(extra=extra)).link_names == ("a", "b", "c")
+
+
+def _fixed_chain(n):
+    """The chain a - b - c with n more links fixed in series below c (depth n + 3)."""
+    parts, parent = [], "c"
+    for i in range(n):
+        parts.append(_link(f"f{i}") + _joint(f"fj{i}", parent, f"f{i}", jtype="fixed"))
+        parent = f"f{i}"
+    return _chain(extra="".join(parts))
+
+
+def test_a_kinematic_tree_deeper_than_the_limit_is_refused_before_pinocchio(no_pinocchio):
+    depth = MAX_URDF_TREE_DEPTH + 1
+    err = _refused(_fixed_chain(depth - 3), ChainError, str(depth), str(MAX_URDF_TREE_DEPTH))
+    assert err.name == f"f{depth - 4}"
+
+
+def test_a_kinematic_tree_at_the_depth_limit_loads():
+    sm = build_snake_model(_fixed_chain(MAX_URDF_TREE_DEPTH - 3))
+    assert sm.link_names == ("a", "b", "c")
+    np.testing.assert_allclose(sm.masses[-1], 0.5 * (MAX_URDF_TREE_DEPTH - 2), rtol=1e-12)
+
+
+def _run(code, timeout):
+    return subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=str(ROOT),
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
+
+
+@pytest.mark.slow  # a fresh interpreter imports snake_pin: 1 s of CPU, more on a busy machine
+def test_a_4000_links_deep_fixed_chain_no_longer_crashes_the_process():
+    """Before the bound, Pinocchio's recursive parser overflowed the C stack: SIGSEGV."""
+    run = _run(
+        f"""
+        import sys
+        sys.path.insert(0, {str(HERE)!r})
+        from test_urdf_bombs_hostile import _fixed_chain
+        from snake_pin import ChainError
+        from snake_pin.model import build_snake_model
+        try:
+            build_snake_model(_fixed_chain(4000))
+        except ChainError as exc:
+            print("refused:", exc)
+        """,
+        timeout=120,
+    )
+    assert run.returncode == 0, (run.returncode, run.stderr[-2000:])
+    assert "refused:" in run.stdout and str(MAX_URDF_TREE_DEPTH) in run.stdout
+
+
+@pytest.mark.slow
+def test_the_9_8_megabyte_tag_of_900_000_attributes_is_refused_in_bounded_time():
+    """The issue's bomb, as a file read by the CLI's path: refused, not hours in Pinocchio."""
+    run = _run(
+        """
+        import json, time
+        from snake_pin.errors import URDFError
+        from snake_pin.model import build_snake_model
+        text = '<robot name="r"' + "".join(f' a{i}=""' for i in range(900_000)) + "/>"
+        t0 = time.perf_counter()
+        try:
+            build_snake_model(text)
+        except URDFError as exc:
+            print(json.dumps([len(text), str(exc), time.perf_counter() - t0]))
+        """,
+        timeout=120,
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    size, message, _seconds = json.loads(run.stdout)
+    assert 9_000_000 < size <= MAX_URDF_BYTES
+    assert "900001 attributes" in message and str(MAX_URDF_ATTRIBUTES_PER_TAG) in message
+
+
+def worst_legal_urdf() -> str:
+    """A URDF at the bounds of every super-linear shape measured: 10,000 fixed links on
+    one body (Pinocchio's frame lookup is quadratic in them) and attributes up to the
+    total limit, 64 per tag."""
+    fixed = "".join(
+        _link(f"f{i}") + _joint(f"fj{i}", "a", f"f{i}", jtype="fixed")
+        for i in range(MAX_URDF_LINKS - 3)
+    )
+    counted = parse_urdf_xml(_chain(extra=fixed))
+    used = sum(len(el.attrib) for el in counted.iter())
+    n_tags = (MAX_URDF_ATTRIBUTES - used) // MAX_URDF_ATTRIBUTES_PER_TAG
+    element = f"<x{_attrs(MAX_URDF_ATTRIBUTES_PER_TAG)}/>"
+    return _chain(extra=fixed + element * n_tags)
+
+
+@pytest.mark.slow
+def test_the_worst_legal_urdf_loads_in_bounded_time():
+    run = _run(
+        f"""
+        import sys, time
+        sys.path.insert(0, {str(HERE)!r})
+        from test_urdf_bombs_hostile import worst_legal_urdf
+        from snake_pin.model import build_snake_model
+        text = worst_legal_urdf()
+        t0 = time.perf_counter()
+        sm = build_snake_model(text)
+        print(len(text), text.count("<"), sm.n_links, time.perf_counter() - t0)
+        """,
+        timeout=300,
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    size, tags, n_links, _seconds = run.stdout.split()
+    assert int(size) <= MAX_URDF_BYTES and int(tags) <= MAX_URDF_TAGS and n_links == "3"
