@@ -27,6 +27,7 @@ __all__ = [
     "cost_of_transport",
     "joint_work",
     "joint_error_decay_rate",
+    "joint_limit_violations",
     "mean_forward_speed",
     "path_cross_track_error",
     "path_direction",
@@ -196,6 +197,44 @@ def joint_work(traj: Trajectory) -> tuple[float, float]:
     net = float(np.trapezoid(power.sum(axis=1), t))
     positive = float(np.trapezoid(np.maximum(power, 0.0).sum(axis=1), t))
     return net, positive
+
+
+def joint_limit_violations(traj: Trajectory, limits) -> tuple[np.ndarray, np.ndarray]:
+    """How far and how long each joint went beyond its limits (the simulation does not
+    enforce them): ``(max_excess, time_outside)``, each of shape (N - 1,).
+
+    ``limits`` is (N - 1, 2) [rad], [lower, upper] of each q_i in the paper's sign
+    convention (``snake.snake_model.joint_limits``; -inf, inf: no limit). max_excess: the
+    largest distance of q_i beyond them over the samples [rad], 0 when within; time_outside
+    [s]: the trapezoidal rule on the samples (an interval with one end outside counts
+    half). Raises SnakePinError for limits that are not (N - 1, 2) numbers, lower <= upper.
+    """
+    q = np.asarray(traj.q, dtype=float)
+    try:
+        lim = np.asarray(limits, dtype=float)
+    except (TypeError, ValueError):
+        lim = np.full((0, 0), math.nan)
+    if lim.shape != (q.shape[1], 2) or not np.all(lim[:, 0] <= lim[:, 1]):  # NaN too
+        raise SnakePinError(
+            f"joint limits must be {q.shape[1]} rows [lower, upper] [rad], lower <= upper; "
+            f"got {np.asarray(limits, dtype=object).tolist()!r:.200}"
+        )
+    with np.errstate(invalid="ignore"):  # a NaN state gives NaN, without a warning
+        excess = np.maximum(np.maximum(q - lim[:, 1], lim[:, 0] - q), 0.0)
+    t = np.asarray(traj.t, dtype=float)
+    outside = np.trapezoid((excess > 0.0).astype(float), t, axis=0) if len(t) > 1 else 0.0
+    return excess.max(axis=0, initial=0.0), np.broadcast_to(outside, q.shape[1]).copy()
+
+
+def _limit_report(traj: Trajectory, limits, joint_names) -> list[dict]:
+    """summary.json's ``joint_limit_violations``: one entry per joint (None: no limit)."""
+    excess, outside = joint_limit_violations(traj, limits)
+    lim = [[float(v) if math.isfinite(v) else None for v in row] for row in np.asarray(limits)]
+    return [
+        {"joint": name, "lower_rad": lim[i][0], "upper_rad": lim[i][1],
+         "max_excess_rad": float(excess[i]), "time_outside_s": float(outside[i])}
+        for i, name in enumerate(joint_names)
+    ]  # fmt: skip
 
 
 def total_mass_of(traj: Trajectory) -> float | None:
@@ -384,7 +423,12 @@ def path_following_summary(
 
 
 def run_summary(
-    traj: Trajectory, controller, *, joint_settle: float = 10.0, head_settle: float = 20.0
+    traj: Trajectory,
+    controller,
+    *,
+    joint_settle: float = 10.0,
+    head_settle: float = 20.0,
+    joint_limits=None,
 ) -> dict:
     """summary.json of a path-following run (the example's and ``snake-pin simulate``'s).
 
@@ -392,13 +436,17 @@ def run_summary(
     k_p, k_d predict [1/s]; the residual of the exact reduced head-error
     dynamics and of the paper's form (34) after ``joint_settle`` [rad/s^2];
     the eigenvalues of the paper's A_hat (42) and of the exact reduced loop
-    at the run's mean sum(beta) [1/s]; solver figures from ``traj.meta``.
+    at the run's mean sum(beta) [1/s]; solver figures from ``traj.meta``; and, per
+    joint, how far and how long it went beyond its limits (``joint_limit_violations``,
+    :func:`joint_limit_violations`; ``max_joint_limit_excess_rad`` the largest).
 
     Args:
         traj: The run, from :class:`control.PathFollowingController`.
         controller: That controller (its gains are read).
         joint_settle: Joint errors are judged after this time [s].
         head_settle: Head-angle errors are judged after this time [s].
+        joint_limits: The plant's (N - 1, 2) joint limits [rad]
+            (``snake.snake_model.joint_limits``); default the controller's model's.
     """
     from .analysis import analyze
 
@@ -427,6 +475,11 @@ def run_summary(
     ]
     summary["paper_a_hat_is_hurwitz"] = bool(report.paper_is_hurwitz)
     summary["exact_reduced_is_hurwitz"] = bool(report.exact_is_hurwitz)
+    snake_model = controller.model.snake_model
+    limits = snake_model.joint_limits if joint_limits is None else joint_limits
+    violations = _limit_report(traj, limits, snake_model.joint_names)
+    summary["joint_limit_violations"] = violations
+    summary["max_joint_limit_excess_rad"] = max(v["max_excess_rad"] for v in violations)
     meta = traj.meta
     summary["plant"] = {k: v for k, v in meta.plant.items() if k != "urdf_text"}
     summary["environment"] = meta.environment

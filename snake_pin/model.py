@@ -39,7 +39,8 @@ What is refused, and why (each with a named error, before Pinocchio when it can 
   joined into one line, become the URDFError message).
 
 Revolute ``<limit lower upper>`` are recorded in :attr:`SnakeModel.joint_limits`
-(paper sign convention) but are NOT enforced by the simulation. ``<dynamics>``
+(paper sign convention) but are NOT enforced by the simulation (they are reported:
+``snake-pin info``, and ``joint_limit_violations`` in a run's summary). ``<dynamics>``
 (damping, friction), ``<safety_controller>`` and ``<calibration>`` are ignored.
 
 The head is the chain's tip (the link farthest from the URDF root) by
@@ -113,7 +114,8 @@ class SnakeModel:
             the URDF's ``<limit>`` of a revolute joint, in the paper's sign convention
             (q_i = c_i + d_i * URDF angle, so lower <= upper after the sign);
             [-inf, inf] for a continuous joint. Recorded only: the simulation does
-            NOT enforce them.
+            NOT enforce them (``snake_control.metrics.joint_limit_violations`` measures
+            a run against them).
     """
 
     model: pin.Model

@@ -64,12 +64,18 @@ def snake_info(snake: Snake) -> dict:
         }
         for i, name in enumerate(snake.link_names)
     ]
+    limits = [
+        [float(v) if np.isfinite(v) else None for v in row]
+        for row in snake.snake_model.joint_limits
+    ]
     joints = [
         {
             "index": i + 1,
             "name": name,
             "tail_side_link": snake.link_names[i],
             "head_side_link": snake.link_names[i + 1],
+            "lower_limit_rad": limits[i][0],  # None: no limit (a continuous joint)
+            "upper_limit_rad": limits[i][1],
         }
         for i, name in enumerate(snake.joint_names)
     ]
@@ -128,12 +134,20 @@ def _print_text(info: dict) -> None:
         )
     print(_indent(table(rows)))
     print(f"joints:     {info['n_joints']} (joint i between links i and i+1)")
-    rows = [("#", "joint", "tail-side link", "head-side link")]
+    rows = [("#", "joint", "tail-side link", "head-side link", "limits [rad]")]
     for joint in info["joints"]:
         rows.append(
-            (str(joint["index"]), joint["name"], joint["tail_side_link"], joint["head_side_link"])
+            (
+                str(joint["index"]),
+                joint["name"],
+                joint["tail_side_link"],
+                joint["head_side_link"],
+                _limits_text(joint["lower_limit_rad"], joint["upper_limit_rad"]),
+            )
         )
     print(_indent(table(rows)))
+    if any(j["lower_limit_rad"] is not None for j in info["joints"]):
+        print("  (q_i limits in the paper's sign convention; the simulation does not enforce them)")
     root = " (URDF root)" if info["head_is_urdf_root"] else ""
     print(f"head link:  {info['head_link']}{root}")
     print(f"total mass: {info['total_mass_kg']:.6g} kg")
@@ -142,6 +156,13 @@ def _print_text(info: dict) -> None:
         f"sum(beta):  {info['sum_beta_straight']:.6g} at the straight shape "
         f"(beta = {', '.join(f'{b:.4g}' for b in info['beta_straight'])})"
     )
+
+
+def _limits_text(lower: float | None, upper: float | None) -> str:
+    if lower is None and upper is None:
+        return "none"
+    ends = ("-inf" if lower is None else f"{lower:.6g}", "inf" if upper is None else f"{upper:.6g}")
+    return f"[{ends[0]}, {ends[1]}]"
 
 
 def _indent(text: str, prefix: str = "  ") -> str:
@@ -165,8 +186,8 @@ def add_parser(sub) -> None:
         "info",
         "show what a URDF (or a shipped design) loads as",
         "Load a URDF (or a shipped design) as a planar snake and print its links (length, "
-        "mass, inertia, friction), joints, head link, total mass and sum(beta) at the "
-        "straight shape; or say in one line why it is not a planar snake.",
+        "mass, inertia, friction), joints (with their limits), head link, total mass and "
+        "sum(beta) at the straight shape; or say in one line why it is not a planar snake.",
         _EPILOG,
         run,
     )

@@ -49,7 +49,8 @@ tangent angle there; a waypoints: path switches segment inside the circle of acc
       --sigma 1 --p0=0,0 --theta0 0 --out runs/spline
 
 Writes into DIR: trajectory.npz (replay it with '{PROG} show'), summary.json (measured
-errors, convergence, speed, sum(beta) range, solver statistics) and the paper's
+errors, convergence, speed, sum(beta) range, joint limit violations, solver statistics;
+joint limits are not enforced, a run beyond them warns on stderr) and the paper's
 Figures 3-7 as PNG: fig3_compensator.png, fig4_joints.png, fig5_link_angles.png,
 fig6_head_angle.png, fig7_path.png.
 
@@ -172,13 +173,34 @@ def plant_and_model(args) -> tuple[Snake, Snake, dict]:
     return plant, model, record
 
 
-def run_summary(traj, controller) -> dict:
-    """summary.json of a path-following run (snake_control.metrics.run_summary)."""
+def run_summary(traj, controller, joint_limits=None) -> dict:
+    """summary.json of a path-following run (snake_control.metrics.run_summary); the joint
+    limits [rad] are the plant's (default: those of the controller's model)."""
     from snake_control import scenario
     from snake_control.metrics import run_summary as summary_of
 
     return summary_of(
-        traj, controller, joint_settle=scenario.JOINT_SETTLE, head_settle=scenario.HEAD_SETTLE
+        traj,
+        controller,
+        joint_settle=scenario.JOINT_SETTLE,
+        head_settle=scenario.HEAD_SETTLE,
+        joint_limits=joint_limits,
+    )
+
+
+def _limit_warning(summary: dict) -> str | None:
+    """One line naming the joints that went beyond their URDF limits (None if none did)."""
+    over = [v for v in summary["joint_limit_violations"] if v["max_excess_rad"] > 0]
+    if not over:
+        return None
+    worst = ", ".join(
+        f"{v['joint']} by {v['max_excess_rad']:.3g} rad for {v['time_outside_s']:.3g} s"
+        for v in sorted(over, key=lambda v: -v["max_excess_rad"])[:5]
+    )
+    more = f" and {len(over) - 5} more" if len(over) > 5 else ""
+    return (
+        f"warning: {len(over)} joint(s) went beyond their URDF limits, which the simulation "
+        f"does not enforce: {worst}{more} (summary.json: joint_limit_violations)"
     )
 
 
@@ -313,7 +335,7 @@ def run(args) -> int:
     extra = {**traj.meta.extra, "initial_state": initial, "model_error": model_error}
     traj.meta = dataclasses.replace(traj.meta, extra=extra)
     traj_path = traj.save(out / "trajectory.npz")
-    summary = run_summary(traj, controller)
+    summary = run_summary(traj, controller, snake.snake_model.joint_limits)
     summary["model_error"] = model_error
     summary_path = out / "summary.json"
     atomic_write_text(
@@ -327,6 +349,9 @@ def run(args) -> int:
     from snake_control.metrics import summary_lines
 
     print("\n".join(summary_lines(summary)))
+    warning = _limit_warning(summary)
+    if warning:
+        print(warning, file=sys.stderr)
     print(f"wrote {traj_path}, {summary_path} and {', '.join(p.name for p in figures)}")
     return 0
 

@@ -316,3 +316,115 @@ def test_the_worst_legal_urdf_loads_in_bounded_time():
     assert run.returncode == 0, run.stderr[-2000:]
     size, tags, n_links, _seconds = run.stdout.split()
     assert int(size) <= MAX_URDF_BYTES and int(tags) <= MAX_URDF_TAGS and n_links == "3"
+
+
+# -- the medium item: joint limits are reported, not enforced ------------------------------
+
+
+def _limited_snake(lim):
+    from snake_pin import Snake
+
+    return Snake.from_urdf_text(_chain(lim=lim), c_t=1.0, c_n=10.0)
+
+
+def _short_run(snake, t_final=1.5):
+    from snake_control import scenario
+    from snake_pin import simulate
+
+    controller = scenario.paper_controller(snake)
+    x0 = snake.straight_state(theta_n=0.0, p=(0.0, 0.0))
+    traj = simulate(snake, controller, x0, np.zeros(snake.layout.size), t_final, dt_sample=0.05)
+    return controller, traj
+
+
+@pytest.fixture(scope="module")
+def limited_runs():
+    """The paper's controller on a 3-link snake whose joints are limited to +-0.1 rad, and
+    on the same snake with +-50 rad limits (the gait's 30 degrees exceed the first)."""
+    tight, wide = _limited_snake("0.1"), _limited_snake("50")
+    return (tight, *_short_run(tight)), (wide, *_short_run(wide))
+
+
+def test_the_summary_reports_the_excess_over_the_limits_computed_from_the_states(limited_runs):
+    from snake_control.metrics import run_summary
+
+    snake, controller, traj = limited_runs[0]
+    np.testing.assert_allclose(snake.snake_model.joint_limits, [[-0.1, 0.1]] * 2, atol=1e-12)
+    summary = run_summary(traj, controller, joint_limits=snake.snake_model.joint_limits)
+    q1, q2 = traj.x[:, 0], traj.x[:, 1]  # x = [q_1, q_2, theta_N, p_x, p_y]
+    assert np.max(np.abs(q1)) > 0.2  # the run does go beyond the limits
+    entries = summary["joint_limit_violations"]
+    assert [e["joint"] for e in entries] == ["j1", "j2"]
+    for entry, q in zip(entries, (q1, q2), strict=True):
+        assert (entry["lower_rad"], entry["upper_rad"]) == (-0.1, 0.1)
+        np.testing.assert_allclose(entry["max_excess_rad"], np.max(np.abs(q)) - 0.1, atol=1e-12)
+        outside = np.trapezoid((np.abs(q) > 0.1).astype(float), traj.t)
+        np.testing.assert_allclose(entry["time_outside_s"], outside, atol=1e-12)
+        assert 0 < entry["time_outside_s"] < traj.t[-1]
+    worst = max(np.max(np.abs(q1)), np.max(np.abs(q2))) - 0.1
+    np.testing.assert_allclose(summary["max_joint_limit_excess_rad"], worst, atol=1e-12)
+    json.dumps(entries, allow_nan=False)  # plain JSON: null, not inf, for no limit
+
+
+def test_a_run_within_its_limits_reports_zero_and_the_limits_change_nothing(limited_runs):
+    from snake_control.metrics import joint_limit_violations, run_summary
+
+    (_, _, tight_traj), (snake, controller, traj) = limited_runs
+    np.testing.assert_array_equal(traj.x, tight_traj.x)  # limits are not enforced
+    summary = run_summary(traj, controller)  # default: the controller's model's limits
+    for entry in summary["joint_limit_violations"]:
+        assert (entry["lower_rad"], entry["upper_rad"]) == (-50.0, 50.0)
+        assert entry["max_excess_rad"] == 0.0 and entry["time_outside_s"] == 0.0
+    assert summary["max_joint_limit_excess_rad"] == 0.0
+    excess, outside = joint_limit_violations(traj, [[-np.inf, np.inf]] * 2)  # continuous
+    np.testing.assert_array_equal(excess, [0.0, 0.0])
+    np.testing.assert_array_equal(outside, [0.0, 0.0])
+
+
+@pytest.mark.parametrize(
+    "limits", [[[-1, 1]], [[1, -1], [0, 1]], [[np.nan, 1], [0, 1]], "x", [[0, 1, 2]] * 2]
+)
+def test_bad_joint_limits_are_a_named_error(limited_runs, limits):
+    from snake_control.metrics import joint_limit_violations
+    from snake_pin import SnakePinError
+
+    with pytest.raises(SnakePinError, match="joint limits"):
+        joint_limit_violations(limited_runs[0][2], limits)
+
+
+def test_info_lists_the_joint_limits(capsys, tmp_path):
+    from snake_pin.cli import main
+
+    path = tmp_path / "limited.urdf"
+    path.write_text(_chain(lim="0.1").replace('type="revolute"', 'type="continuous"', 1))
+    assert main(["info", str(path), "--c-t", "1", "--c-n", "10", "--json"]) == 0
+    joints = json.loads(capsys.readouterr().out)["joints"]
+    assert [(j["lower_limit_rad"], j["upper_limit_rad"]) for j in joints] == [
+        (None, None),
+        (-0.1, 0.1),
+    ]
+    assert main(["info", str(path), "--c-t", "1", "--c-n", "10"]) == 0
+    text = capsys.readouterr().out
+    assert "limits [rad]" in text and "[-0.1, 0.1]" in text and "none" in text
+    assert "does not enforce" in text
+
+
+@pytest.mark.slow  # a 1.5 s run, then the five figures
+def test_simulate_writes_the_violations_and_warns_once(capsys, tmp_path):
+    from snake_pin.cli import main
+
+    path = tmp_path / "limited.urdf"
+    path.write_text(_chain(lim="0.1"))
+    out = tmp_path / "run"
+    args = ["simulate", "--urdf", str(path), "--c-t", "1", "--c-n", "10", "--t-final", "1.5"]
+    assert main([*args, "--p0=0,0", "--theta0", "0", "--no-progress", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    warnings = [line for line in err.splitlines() if "limits" in line]
+    assert len(warnings) == 1 and warnings[0].startswith("warning: 2 joint(s)"), err
+    summary = json.loads((out / "summary.json").read_text())
+    from snake_pin import Trajectory
+
+    q = Trajectory.load(out / "trajectory.npz").x[:, :2]
+    excess = [e["max_excess_rad"] for e in summary["joint_limit_violations"]]
+    np.testing.assert_allclose(excess, np.max(np.abs(q), axis=0) - 0.1, atol=1e-12)
+    assert "j1 by" in warnings[0] and "rad for" in warnings[0]
