@@ -40,6 +40,14 @@ from .environments import ViscousGround
 from .errors import ForceModelError, FrictionError, URDFError
 from .inputs import decode_utf8, read_bounded_text
 from .io import atomic_write_text
+from .urdf_text import (
+    MAX_URDF_ATTRIBUTES,
+    MAX_URDF_ATTRIBUTES_PER_TAG,
+    MAX_URDF_NAMES,
+    MAX_URDF_STRING_CHARS,
+    BoundedTreeBuilder,
+    urdf_number,
+)
 
 if TYPE_CHECKING:
     import yourdfpy
@@ -48,6 +56,10 @@ __all__ = [
     "MAX_URDF_BYTES",
     "MAX_URDF_TAGS",
     "MAX_URDF_DEPTH",
+    "MAX_URDF_ATTRIBUTES_PER_TAG",
+    "MAX_URDF_ATTRIBUTES",
+    "MAX_URDF_STRING_CHARS",
+    "MAX_URDF_NAMES",
     "read_urdf_text",
     "parse_urdf_xml",
     "FRICTION_TAG",
@@ -106,8 +118,8 @@ class _DoctypeFound(Exception):
     pass
 
 
-class _NoDoctypeBuilder(ET.TreeBuilder):
-    """An ElementTree builder that stops the parse at a DOCTYPE, before its entities."""
+class _NoDoctypeBuilder(BoundedTreeBuilder):
+    """The bounded builder, which also stops the parse at a DOCTYPE, before its entities."""
 
     def doctype(self, name: str, pubid: str | None, system: str | None) -> NoReturn:
         raise _DoctypeFound(name)
@@ -118,8 +130,11 @@ def parse_urdf_xml(text: str | bytes, source: str = "<string>") -> ET.Element:
 
     Refused (``URDFError``, ``name`` = ``source``): bytes that are not UTF-8, more
     than ``MAX_URDF_BYTES`` characters, more than ``MAX_URDF_TAGS`` tags, nesting
-    deeper than ``MAX_URDF_DEPTH``, a DOCTYPE or entity declaration, and anything
-    that is not well-formed XML.
+    deeper than ``MAX_URDF_DEPTH``, more than ``MAX_URDF_ATTRIBUTES_PER_TAG``
+    attributes on an element or ``MAX_URDF_ATTRIBUTES`` in all, a name, attribute
+    value or text node longer than ``MAX_URDF_STRING_CHARS``, more than
+    ``MAX_URDF_NAMES`` distinct names (see :mod:`snake_pin.urdf_text`), a DOCTYPE or
+    entity declaration, and anything that is not well-formed XML.
 
     Args:
         text: The document (bytes are decoded as UTF-8).
@@ -151,7 +166,7 @@ def parse_urdf_xml(text: str | bytes, source: str = "<string>") -> ET.Element:
             f"{source}: the URDF has {n_tags} tags ('<'), above the limit of {MAX_URDF_TAGS}",
             name=source,
         )
-    parser = ET.XMLParser(target=_NoDoctypeBuilder())
+    parser = ET.XMLParser(target=_NoDoctypeBuilder(source))
     try:
         parser.feed(text)
         root = parser.close()
@@ -333,8 +348,10 @@ def read_friction(source: str | os.PathLike[str] | ET.Element) -> dict[str, tupl
         ``{link_name: (c_t, c_n)}`` in [N s/m]; empty when the URDF has none.
 
     Raises:
-        FrictionError: If an element lacks an attribute, or a value is not a
-            number in [0, MAX_FRICTION] (1e9 N s/m), or a link appears twice.
+        FrictionError: If an element lacks an attribute, or a value is not a decimal
+            number as urdfdom reads one (:func:`snake_pin.urdf_text.urdf_number`: no
+            ``inf``, ``nan``, hex or ``1_0``) in [0, MAX_FRICTION] (1e9 N s/m), or a link
+            appears twice.
         URDFError: If the file cannot be read or parsed (see :func:`read_urdf_text`
             and :func:`parse_urdf_xml`).
     """
@@ -351,14 +368,8 @@ def read_friction(source: str | os.PathLike[str] | ET.Element) -> dict[str, tupl
             raise FrictionError(f"<{FRICTION_TAG}> given twice for link {link!r}")
         values = []
         for key in ("c_t", "c_n"):
-            raw = el.get(key)
-            not_a_number = f"<{FRICTION_TAG} link={link!r}>: {key}={raw!r} is not a number"
-            if raw is None:
-                raise FrictionError(not_a_number)
-            try:
-                value = float(raw)
-            except ValueError:
-                raise FrictionError(not_a_number) from None
+            what = f"<{FRICTION_TAG} link={link!r}> {key}"
+            value = urdf_number(el.get(key), what, link, FrictionError)
             if not (0 <= value <= MAX_FRICTION):
                 raise FrictionError(
                     f"<{FRICTION_TAG} link={link!r}>: {key}={value} must be in "

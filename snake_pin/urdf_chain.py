@@ -11,7 +11,6 @@ See the README, "Bring your own snake", for what is refused and why.
 from __future__ import annotations
 
 import math
-import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
@@ -20,11 +19,13 @@ import numpy as np
 from .design import MAX_LINK_INERTIA, MAX_LINK_LENGTH, MAX_LINK_MASS, MAX_LINKS
 from .errors import ChainError, InertiaError, JointAxisError, JointTypeError, URDFError
 from .urdf import parse_urdf_xml
+from .urdf_text import urdf_number
 
 __all__ = [
     "AXIS_TOL",
     "MAX_OFFSET",
     "MAX_URDF_LINKS",
+    "MAX_URDF_TREE_DEPTH",
     "UrdfChain",
     "parse_urdf_text",
     "wrap_in_plane",
@@ -33,6 +34,10 @@ __all__ = [
 #: Most ``<link>`` elements in a URDF (fixed ones included); at most ``MAX_LINKS``
 #: (1000) of them may be moving bodies of the snake.
 MAX_URDF_LINKS = 10 * MAX_LINKS
+#: Most links on the path from the URDF root to any link, fixed ones included: Pinocchio's
+#: parser recurses once per link, about 2.2 KB of C stack each (a chain 3,800 deep crashed
+#: it, SIGSEGV, on an 8 MB stack); twice MAX_LINKS leaves room for a fixed link per body.
+MAX_URDF_TREE_DEPTH = 2 * MAX_LINKS
 #: Largest |component| of an ``<origin xyz>`` (joint or inertial) [m].
 MAX_OFFSET = MAX_LINK_LENGTH
 _AXIS_MIN, _AXIS_MAX = 1e-6, 1e3  # accepted norm of an <axis xyz> before normalising
@@ -41,9 +46,6 @@ _MOVABLE = ("revolute", "continuous")
 #: Tolerance on |cross(axis, normal)| for "parallel" joint axes.
 AXIS_TOL = 1e-6
 _WRAP_LINK = "snake_pin_plane"
-# A decimal number as urdfdom reads it (istringstream >> double): no inf, nan, hex,
-# underscores or Unicode digits, all of which Python's float() would take.
-_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 
 
@@ -60,19 +62,6 @@ def _short(text: str, limit: int = 60) -> str:
     return repr(text if len(text) <= limit else text[:limit] + "...")
 
 
-def _number(text: str | None, what: str, name: str, error=URDFError) -> float:
-    """A scalar attribute, read as urdfdom does (leading blanks allowed, nothing after)."""
-    if text is None:
-        raise error(f"{what}: missing", name=name)
-    stripped = text.lstrip(" \t\n\r")
-    if not _NUMBER.fullmatch(stripped):
-        raise error(f"{what}: {_short(text)} is not a decimal number", name=name)
-    value = float(stripped)
-    if not math.isfinite(value):
-        raise error(f"{what}: {_short(text)} is out of the range of a float", name=name)
-    return value
-
-
 def _floats(
     text: str | None, n: int, default: float, what: str, name: str, error=URDFError
 ) -> np.ndarray:
@@ -85,7 +74,7 @@ def _floats(
             f"{what}: {_short(text)} is not a list of {n} numbers separated by spaces",
             name=name,
         )
-    return np.array([_number(p, what, name, error) for p in parts])
+    return np.array([urdf_number(p, what, name, error) for p in parts])
 
 
 def _origin_of(
@@ -119,7 +108,7 @@ def _link_mass(link: ET.Element, name: str) -> float:
             "ixy=... ixz=... iyy=... iyz=... izz=...>",
             name=name,
         )
-    mass = _number(mass_el.get("value"), f"{what} mass value", name, InertiaError)
+    mass = urdf_number(mass_el.get("value"), f"{what} mass value", name, InertiaError)
     if mass < 0:
         raise InertiaError(f"link {name!r} has negative mass {mass} kg", name=name)
     if not (mass <= MAX_LINK_MASS):
@@ -128,7 +117,7 @@ def _link_mass(link: ET.Element, name: str) -> float:
             name=name,
         )
     for key in _INERTIA_KEYS:
-        value = _number(inertia_el.get(key), f"{what} inertia {key}", name, InertiaError)
+        value = urdf_number(inertia_el.get(key), f"{what} inertia {key}", name, InertiaError)
         if key in ("ixx", "iyy", "izz") and value < 0:
             raise InertiaError(
                 f"link {name!r} has negative inertia {key}={value} kg m^2", name=name
@@ -158,9 +147,9 @@ def _joint_limits(el: ET.Element, name: str, jtype: str) -> tuple[float, float]:
     for key in ("effort", "velocity"):
         if limit.get(key) is None:
             raise URDFError(f"{what}: no {key} attribute (URDF requires it)", name=name)
-        _number(limit.get(key), f"{what} {key}", name)
-    lower = _number(limit.get("lower", "0"), f"{what} lower", name)
-    upper = _number(limit.get("upper", "0"), f"{what} upper", name)
+        urdf_number(limit.get(key), f"{what} {key}", name)
+    lower = urdf_number(limit.get("lower", "0"), f"{what} lower", name)
+    upper = urdf_number(limit.get("upper", "0"), f"{what} upper", name)
     if jtype != "revolute":
         return -math.inf, math.inf  # continuous joints have no position limits
     if lower > upper:
@@ -217,7 +206,8 @@ def parse_urdf_text(text: str | bytes, source: str = "<string>") -> tuple[ET.Ele
         URDFError: Unparsable or oversized XML, a DOCTYPE, a malformed or
             out-of-bounds element.
         JointTypeError: A prismatic, floating, planar, untyped or mimic joint.
-        ChainError: Not a single serial chain of 1 to MAX_LINKS - 1 revolute joints.
+        ChainError: Not a single serial chain of 1 to MAX_LINKS - 1 revolute joints, or
+            a link more than MAX_URDF_TREE_DEPTH links from the root.
         JointAxisError: A zero or huge joint axis, or axes not parallel to each other.
         InertiaError: Negative, huge or malformed mass or inertia, or a moving body
             without mass.
@@ -324,6 +314,7 @@ def parse_urdf_text(text: str | bytes, source: str = "<string>") -> tuple[ET.Ele
     body_of: dict[str, str] = {root: root}
     body_mass: dict[str, float] = {root: 0.0}
     movable_children: dict[str, list[_Joint]] = {root: []}
+    depth = {root: 1}
     stack = [root]
     order = []
     while stack:
@@ -332,6 +323,14 @@ def parse_urdf_text(text: str | bytes, source: str = "<string>") -> tuple[ET.Ele
         body = body_of[link]
         body_mass[body] += masses[link]
         for joint in children[link]:
+            depth[joint.child] = depth[link] + 1
+            if depth[joint.child] > MAX_URDF_TREE_DEPTH:
+                raise ChainError(
+                    f"{source}: link {joint.child!r} is {depth[joint.child]} links from the root "
+                    f"{root!r}, above the limit of {MAX_URDF_TREE_DEPTH} (Pinocchio's parser "
+                    "recurses once per link)",
+                    name=joint.child,
+                )
             rot_in_root[joint.child] = rot_in_root[link] @ joint.rot
             if joint.type == "fixed":
                 body_of[joint.child] = body
