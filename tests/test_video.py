@@ -145,3 +145,23 @@ def test_missing_video_dependency_names_the_extra(
     assert info.value.package == package
     assert "pip install 'snake-pin[video]'" in str(info.value)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_30_fps_gif_plays_at_30_fps(snake, tmp_path):
+    """GIF delays count hundredths of a second: 30 fps needs 30, 40, 30 ms ... (before,
+    every frame got int(1000 / 30) = 33 ms, stored as 30 ms: 33 fps)."""
+    from PIL import Image
+
+    fps = 30.0  # [1/s]
+    times = np.linspace(0.0, 1.0, 21)
+    out = write_video(snake, times, _wave(snake, times), tmp_path / "run.gif", fps=fps, dpi=20)
+    with Image.open(out) as gif:
+        n = gif.n_frames
+        delays = []
+        for k in range(n):
+            gif.seek(k)
+            delays.append(gif.info["duration"])
+    assert n == replay_frame_count(1.0, fps=fps) == 31
+    assert all(d % 10 == 0 for d in delays)
+    starts = np.cumsum([0, *delays[:-1]])  # [ms] when each frame is shown
+    np.testing.assert_allclose(starts, 1000.0 * np.arange(n) / fps, rtol=0, atol=5.0 + 1e-9)

@@ -43,7 +43,8 @@ __all__ = ["add_parser", "run"]
 
 _EPILOG = f"""\
 Without --design/--urdf the snake is taken from the trajectory: a shipped design or
-the URDF file it was simulated with (if that file still exists). The desired path
+the URDF text it was simulated with, which the trajectory records (the file itself need
+not exist any more; meshes it names need --urdf or --package-dir). The desired path
 drawn is the one the run followed (a line over the CM's motion, a circle, the
 way-points, a spline). Without --html or --video a meshcat server is started and its
 URL printed; the replay starts once Enter is pressed (interactive terminal) or after

@@ -37,6 +37,28 @@ _SIZE_IN = (6.4, 4.8)  # figure size [in]: 640 x 480 px at dpi 100
 _MIN_DPI, _MAX_DPI = 10.0, 600.0
 
 
+def gif_frame_durations(n_frames: int, fps: float) -> list[int]:
+    """Per-frame delays [ms] of a GIF played at ``fps``: multiples of 10 ms (a GIF counts
+    in hundredths of a second) whose running sum is frame k's start k / fps, rounded to
+    10 ms (30 fps: 30, 40, 30, 30, 40, ... ms; one constant int(1000 / fps) = 33 ms, stored
+    as 30 ms, would play at 33 fps)."""
+    starts = [10 * round(100.0 * k / fps) for k in range(n_frames + 1)]
+    return [max(10, b - a) for a, b in zip(starts[:-1], starts[1:], strict=True)]
+
+
+def _exact_gif_writer(base):
+    """matplotlib's PillowWriter with :func:`gif_frame_durations` instead of one rounded
+    delay for every frame."""
+
+    class ExactPillowWriter(base):
+        def finish(self):
+            durations = gif_frame_durations(len(self._frames), self.fps)
+            self._frames[0].save(self.outfile, save_all=True, append_images=self._frames[1:],
+                                 duration=durations, loop=0)  # fmt: skip
+
+    return ExactPillowWriter
+
+
 def _import_matplotlib(suffix: str):
     """Import matplotlib and the writer for ``suffix``, or raise OptionalDependencyError."""
     try:
@@ -155,7 +177,7 @@ def write_video(
         )
     else:
         rc = {}
-        writer = matplotlib.animation.PillowWriter(fps=fps)
+        writer = _exact_gif_writer(matplotlib.animation.PillowWriter)(fps=fps)
     with contextlib.ExitStack() as stack:
         stack.enter_context(_output_errors(out))
         stack.enter_context(matplotlib.rc_context(rc))
