@@ -15,7 +15,13 @@ from snake_pin.errors import ControllerError
 
 from .kernels import lateral_undulation
 
-__all__ = ["LateralUndulation"]
+__all__ = ["LateralUndulation", "MAX_ALPHA", "MAX_OMEGA"]
+
+#: Largest gait amplitude |alpha| [rad] and angular frequency |omega| [rad/s]: beyond them
+#: S'' = -alpha omega^2 sin(...) and the torques it asks for leave any physical range (and,
+#: far beyond, overflow to inf).
+MAX_ALPHA = 1e3
+MAX_OMEGA = 1e6
 
 
 def _finite(name: str, value) -> float:
@@ -33,8 +39,8 @@ class LateralUndulation:
     """Lateral undulation gait (23).
 
     Attributes:
-        alpha: Amplitude of the joint oscillation [rad] (>= 0).
-        omega: Angular frequency [rad/s].
+        alpha: Amplitude of the joint oscillation [rad] (0 <= alpha <= MAX_ALPHA = 1e3).
+        omega: Angular frequency [rad/s] (|omega| <= MAX_OMEGA = 1e6).
         delta: Phase shift between consecutive joints [rad].
 
     Example:
@@ -49,8 +55,12 @@ class LateralUndulation:
     def __post_init__(self) -> None:
         for name in ("alpha", "omega", "delta"):
             object.__setattr__(self, name, _finite(name, getattr(self, name)))
-        if self.alpha < 0:
-            raise ControllerError(f"alpha must be >= 0 [rad], got {self.alpha}")
+        if not (0 <= self.alpha <= MAX_ALPHA):
+            raise ControllerError(
+                f"alpha must be >= 0 and <= {MAX_ALPHA:g} [rad], got {self.alpha}"
+            )
+        if not (abs(self.omega) <= MAX_OMEGA):
+            raise ControllerError(f"omega must be within +-{MAX_OMEGA:g} [rad/s], got {self.omega}")
 
     def evaluate(self, t: float, n_joints: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """S_i, dS_i/dt, d2S_i/dt2 for i = 1..n_joints at time t [s].

@@ -31,7 +31,13 @@ from .joint_tracking import positive_gain
 from .path_kernels import los_reference
 from .paths import Line, Path
 
-__all__ = ["IntegralLOS", "LOSGuidance"]
+__all__ = ["IntegralLOS", "LOSGuidance", "MAX_LOOK_AHEAD", "MIN_LOOK_AHEAD"]
+
+#: Smallest look-ahead distance Delta [m] (1 micrometre). The law divides by Delta and by
+#: (e^2 + Delta^2)^2, which underflows to 0 for Delta below ~1e-77 m on the path.
+MIN_LOOK_AHEAD = 1e-6
+#: Largest look-ahead distance Delta [m] (1000 km, like the paths' coordinates).
+MAX_LOOK_AHEAD = 1e6
 
 #: The default of LOSGuidance.path: __post_init__ replaces it by Line(point, direction)
 #: (typed Any so that the field is a Path once constructed).
@@ -43,7 +49,8 @@ class LOSGuidance:
     """LOS guidance (26) on a path (default: the x-axis, travelled in +x).
 
     Attributes:
-        look_ahead: Look-ahead distance Delta [m] (> 0).
+        look_ahead: Look-ahead distance Delta [m], MIN_LOOK_AHEAD (1e-6) <= Delta <=
+            MAX_LOOK_AHEAD (1e6).
         path: The path (:mod:`snake_control.paths`); default ``Line(point, direction)``.
         point, direction: Shorthand for a straight path: a point on it [m] and the
             direction of travel (WORLD). Ignored when ``path`` is given.
@@ -60,6 +67,11 @@ class LOSGuidance:
             delta = positive_gain("look_ahead Delta [m]", self.look_ahead)
         except ControllerError as exc:  # re-raised as the guidance error it is
             raise GuidanceError(str(exc)) from None
+        if not (MIN_LOOK_AHEAD <= delta <= MAX_LOOK_AHEAD):
+            raise GuidanceError(
+                f"look_ahead Delta must be in [{MIN_LOOK_AHEAD:g}, {MAX_LOOK_AHEAD:g}] m, "
+                f"got {delta:g}"
+            )
         object.__setattr__(self, "look_ahead", delta)
         path = self.path
         if path is None:
@@ -135,7 +147,7 @@ class IntegralLOS(LOSGuidance):
     """Integral LOS on a path: LOS plus the integral state y_int, which cancels a steady drift.
 
     Attributes:
-        look_ahead: Delta [m] (> 0).
+        look_ahead: Delta [m], in [MIN_LOOK_AHEAD, MAX_LOOK_AHEAD].
         integral_gain: sigma [m/s] (>= 0; 0 is plain LOS): sigma y_int is a
             cross-track offset [m], y_int' = Delta e / (...) is dimensionless, so y_int is
             in [s].

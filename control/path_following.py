@@ -134,14 +134,30 @@ class PathFollowingController:
         tau, z_dot = control_law(t, x, xdot, z, self._params, *self._path, terms.flat,
                                  self._diag)  # fmt: skip
         if z_dot[1] != z_dot[1]:  # nan
-            raise ControllerError(self._undefined(x))
+            raise ControllerError(self._undefined(t, x, terms.flat))
         return ControlOutput(tau, z_dot)
 
-    def _undefined(self, x) -> str:
-        if self._diag[kern.D_THETA_REF] != self._diag[kern.D_THETA_REF]:
+    def _undefined(self, t: float, x, terms: np.ndarray) -> str:
+        """Why phi_o'' is nan at (t, x): the first non-finite stage of the law, else sum(beta)."""
+        diag = self._diag
+        if diag[kern.D_THETA_REF] != diag[kern.D_THETA_REF]:
             p = np.asarray(x)[self.model.layout.p].tolist()
             return (f"the guidance is undefined at the CM {p} m: it is at a centre of curvature "
                     "of the path (no unique closest point)")  # fmt: skip
+        overflow = "not finite (a float overflow: a parameter far too large?)"
+        if not np.all(np.isfinite(terms)):
+            return (f"at t = {t:g} s the controller's model dynamics (mass matrix, forces of "
+                    f"its environment) are {overflow}")  # fmt: skip
+        if not all(np.all(np.isfinite(a)) for a in self.gait.evaluate(t, self.n_links - 1)):
+            return f"at t = {t:g} s the gait (23) S, S', S'' is {overflow}"
+        names = {kern.D_THETA_REF_DOT: "theta_ref'", kern.D_THETA_REF_DDOT: "theta_ref''",
+                 kern.D_SIGMA: "the head-angle input sigma (32)"}  # fmt: skip
+        for index, name in names.items():
+            if not np.isfinite(diag[index]):
+                return f"at t = {t:g} s {name} is {overflow}"
+        coupling = kern.unpack_terms(terms, self.n_links)[4]
+        if abs(float(np.sum(coupling[0]))) >= 1e-12:  # the compensator's own test
+            return f"at t = {t:g} s the compensator's phi_o'' (29) is {overflow}"
         return "sum(beta) = 0: the dynamic compensator (29) is undefined here"
 
     def jump(self, t: float, x: np.ndarray, xdot: np.ndarray, z: np.ndarray) -> np.ndarray | None:

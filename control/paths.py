@@ -23,16 +23,45 @@ from snake_pin.errors import PathError
 
 from .path_kernels import CIRCLE, LINE, POLYLINE, SPLINE, path_frame
 
-__all__ = ["Circle", "Line", "Path", "Spline", "Waypoints", "parse_path", "path_from_dict"]
+__all__ = [
+    "Circle",
+    "Line",
+    "MAX_COORDINATE",
+    "PATH_KINDS",
+    "Path",
+    "Spline",
+    "Waypoints",
+    "parse_path",
+    "path_from_dict",
+]
+
+#: Largest |coordinate| of a path's points and largest circle radius [m] (1000 km): far
+#: beyond any snake's course, and far from overflow in the closest-point geometry.
+MAX_COORDINATE = 1e6
+
+#: The command-line path kinds of :func:`parse_path` and their forms (the one list).
+PATH_KINDS = {
+    "line": "line:X,Y,DX,DY",
+    "circle": "circle:X,Y,R[,cw]",
+    "waypoints": "waypoints:X,Y;X,Y;...",
+    "spline": "spline:X,Y;...",
+    "spline-closed": "spline-closed:X,Y;...",
+}
 
 
-def _point(value: ArrayLike, name: str) -> tuple[float, float]:
+def _kinds() -> str:
+    return ", ".join(PATH_KINDS)
+
+
+def _point(value: ArrayLike, name: str, bound: float = math.inf) -> tuple[float, float]:
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise PathError(f"{name} must be two numbers [m], got {value!r}") from None
     if arr.shape != (2,) or not np.all(np.isfinite(arr)):
         raise PathError(f"{name} must be two finite numbers [m], got {value!r}")
+    if not np.all(np.abs(arr) <= bound):
+        raise PathError(f"{name} must be within +-{bound:g} m, got {value!r}")
     return float(arr[0]), float(arr[1])
 
 
@@ -49,6 +78,8 @@ def _points(value: ArrayLike, name: str, minimum: int = 2) -> tuple[tuple[float,
         raise PathError(f"{name} has {len(arr)} points, more than 10,000")
     if not np.all(np.isfinite(arr)):
         raise PathError(f"{name} has non-finite coordinates")
+    if not np.all(np.abs(arr) <= MAX_COORDINATE):
+        raise PathError(f"{name} has coordinates beyond +-{MAX_COORDINATE:g} m")
     gaps = np.hypot(*np.diff(arr, axis=0).T)
     if np.any(~(gaps > 1e-9)):
         k = int(np.flatnonzero(~(gaps > 1e-9))[0])
@@ -104,7 +135,7 @@ class Line(Path):
     """The straight line through ``point`` along ``direction`` (the paper's path: the x-axis).
 
     Attributes:
-        point: A point on the line [m], WORLD.
+        point: A point on the line [m], WORLD (|x|, |y| <= MAX_COORDINATE).
         direction: Direction of travel (normalised on construction).
     """
 
@@ -112,7 +143,7 @@ class Line(Path):
     direction: tuple[float, float] = (1.0, 0.0)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "point", _point(self.point, "point"))
+        object.__setattr__(self, "point", _point(self.point, "point", MAX_COORDINATE))
         d = np.asarray(_point(self.direction, "direction"))
         norm = float(np.hypot(*d))
         if not (norm > 1e-12):
@@ -141,8 +172,8 @@ class Circle(Path):
     """A circle travelled counter-clockwise (or clockwise), starting at angle 0 from the centre.
 
     Attributes:
-        center: Its centre [m], WORLD.
-        radius: Its radius [m] (> 0).
+        center: Its centre [m], WORLD (|x|, |y| <= MAX_COORDINATE).
+        radius: Its radius [m] (0 < R <= MAX_COORDINATE).
         clockwise: Travel clockwise instead.
     """
 
@@ -151,13 +182,16 @@ class Circle(Path):
     clockwise: bool = False
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "center", _point(self.center, "center"))
+        object.__setattr__(self, "center", _point(self.center, "center", MAX_COORDINATE))
         try:
             radius = float(self.radius)
         except (TypeError, ValueError):
             raise PathError(f"radius must be a number [m], got {self.radius!r}") from None
-        if not (radius > 0) or not math.isfinite(radius):
-            raise PathError(f"radius must be finite and > 0 [m], got {self.radius!r}")
+        if not (0 < radius <= MAX_COORDINATE):
+            raise PathError(
+                f"radius must be finite and > 0 [m], at most {MAX_COORDINATE:g}, got "
+                f"{self.radius!r}"
+            )
         object.__setattr__(self, "radius", radius)
         object.__setattr__(self, "clockwise", bool(self.clockwise))
 
@@ -357,7 +391,7 @@ def parse_path(text: str) -> Path:
     for clockwise), ``waypoints:X,Y;X,Y;...`` or ``spline:X,Y;X,Y;...`` (``spline-closed:...``)."""
     kind, sep, rest = str(text).partition(":")
     if not sep:
-        raise PathError(f"a path is KIND:VALUES (line, circle, waypoints, spline), got {text!r}")
+        raise PathError(f"a path is KIND:VALUES ({_kinds()}), got {text!r}")
 
     def numbers(part: str) -> list[float]:
         try:
@@ -386,4 +420,4 @@ def parse_path(text: str) -> Path:
         if kind == "waypoints":
             return Waypoints(points=pts)
         return Spline(points=pts, closed=kind == "spline-closed")
-    raise PathError(f"unknown path kind {kind!r} (line, circle, waypoints, spline)")
+    raise PathError(f"unknown path kind {kind!r} ({_kinds()})")
