@@ -180,7 +180,10 @@ def closed_loop_rhs(plant: Snake, controller: Controller, *, progress=None) -> _
 
 
 def _positive_number(name: str, value, unit: str, upper: float = math.inf) -> float:
-    """A finite float in (0, upper], or SimulationError naming the value (NaN fails)."""
+    """A finite float in (0, upper], or SimulationError naming the value (NaN fails; bools
+    and strings are not numbers)."""
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        raise SimulationError(f"{name} must be a number [{unit}], got {value!r}")
     try:
         value = float(value)
     except (TypeError, ValueError):

@@ -10,7 +10,6 @@ N links. Environments add: ``ground + water`` is a :class:`SumEnvironment`, whos
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -24,11 +23,37 @@ from .forces import N_GLOBAL_PARAMS, N_LINK_PARAMS
 __all__ = [
     "Environment",
     "EnvironmentTables",
+    "MAX_PARAMETER",
+    "MAX_SPEED",
     "SumEnvironment",
+    "check_pair",
     "check_scalar",
     "link_values",
     "per_link",
 ]
+
+#: Largest value of any environment coefficient (friction, drag, added mass, eps, g), in
+#: its unit: like snake_pin.design.MAX_FRICTION, far beyond any physical value and far from
+#: float overflow in the forces (coefficient x velocity x mass).
+MAX_PARAMETER = 1e9
+#: Largest |component| of a current [m/s].
+MAX_SPEED = 1e6
+
+
+def _floats(value: Any, name: str, unit: str, what: str = "numbers") -> np.ndarray:
+    """``value`` as a float array, or ForceModelError: the one conversion of every
+    environment parameter. Refuses what numpy would silently turn into numbers: strings and
+    bytes (``"12"`` is not (1, 2)), bools, and complex values."""
+    items = value if isinstance(value, (list, tuple)) else [value]
+    for v in items:
+        if isinstance(v, (str, bytes, bytearray, bool, np.bool_, complex, np.complexfloating)):
+            raise ForceModelError(f"{name} must be {what} [{unit}], got {value!r}")
+    if isinstance(value, np.ndarray) and value.dtype.kind not in "iuf":
+        raise ForceModelError(f"{name} must be {what} [{unit}], got {value!r}")
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ForceModelError(f"{name} must be {what} [{unit}], got {value!r}") from None
 
 
 class EnvironmentTables(NamedTuple):
@@ -84,10 +109,7 @@ def per_link(
         unit: Its unit, for the message.
         positive: Require > 0 instead of >= 0.
     """
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ForceModelError(f"{name} must be numbers [{unit}], got {value!r}") from None
+    arr = _floats(value, name, unit)
     if arr.ndim == 0:
         arr = np.full(n_links, float(arr))
     elif arr.shape == (1,) and n_links != 1:
@@ -98,9 +120,11 @@ def per_link(
             f"got {arr.size} for a snake of {n_links} links"
         )
     bad = ~(arr > 0) if positive else ~(arr >= 0)
-    if np.any(bad) or not np.all(np.isfinite(arr)):
+    if np.any(bad) or not np.all(arr <= MAX_PARAMETER):
         need = "> 0" if positive else ">= 0"
-        raise ForceModelError(f"{name} must be finite and {need} [{unit}], got {arr.tolist()}")
+        raise ForceModelError(
+            f"{name} must be {need} and <= {MAX_PARAMETER:g} [{unit}], got {arr.tolist()}"
+        )
     return arr
 
 
@@ -112,10 +136,7 @@ def link_values(
     Returns a float, or a tuple of floats (length checked later against the snake, by
     :func:`per_link`).
     """
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ForceModelError(f"{name} must be numbers [{unit}], got {value!r}") from None
+    arr = _floats(value, name, unit)
     if arr.ndim > 1 or arr.size == 0:
         raise ForceModelError(f"{name} must be one number or one per link [{unit}], got {value!r}")
     checked = per_link(arr, max(arr.size, 1), name, unit, positive=positive)
@@ -123,16 +144,29 @@ def link_values(
 
 
 def check_scalar(value: float, name: str, unit: str, *, positive: bool = False) -> float:
-    """``value`` as a finite float >= 0 (> 0 if ``positive``), or ForceModelError."""
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ForceModelError(f"{name} must be a number [{unit}], got {value!r}") from None
+    """``value`` as a float >= 0 (> 0 if ``positive``) and <= MAX_PARAMETER, or
+    ForceModelError."""
+    arr = _floats(value, name, unit, "a number")
+    if arr.ndim != 0:
+        raise ForceModelError(f"{name} must be a number [{unit}], got {value!r}")
+    value = float(arr)
     ok = value > 0 if positive else value >= 0
-    if not ok or not math.isfinite(value):
+    if not ok or not (value <= MAX_PARAMETER):
         need = "> 0" if positive else ">= 0"
-        raise ForceModelError(f"{name} must be finite and {need} [{unit}], got {value}")
+        raise ForceModelError(
+            f"{name} must be {need} and <= {MAX_PARAMETER:g} [{unit}], got {value}"
+        )
     return value
+
+
+def check_pair(value: Any, name: str, unit: str, bound: float = MAX_SPEED) -> tuple[float, float]:
+    """``value`` as two floats within +-``bound`` (e.g. a current), or ForceModelError."""
+    arr = _floats(value, name, unit, "two numbers")
+    if arr.shape != (2,) or not np.all(np.abs(arr) <= bound):
+        raise ForceModelError(
+            f"{name} must be two numbers within +-{bound:g} [{unit}], got {value!r}"
+        )
+    return float(arr[0]), float(arr[1])
 
 
 class Environment:

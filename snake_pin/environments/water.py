@@ -28,8 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ForceModelError
-from .base import Environment, EnvironmentTables, link_values, per_link
+from .base import Environment, EnvironmentTables, check_pair, check_scalar, link_values, per_link
 from .forces import ADDED_MASS, QUADRATIC_DRAG, VISCOUS
 
 __all__ = ["Water"]
@@ -58,7 +57,9 @@ class Water(Environment):
             the linear and quadratic torque damping.
         current: V_c, the current's velocity (x, y) [m/s], WORLD frame.
 
-    Each coefficient is one number or one per link (tail first), finite and >= 0.
+    Each coefficient is one number or one per link (tail first), >= 0 and <= MAX_PARAMETER
+    (1e9); the current's components are within +-MAX_SPEED (1e6 m/s). Strings, bytes,
+    bools and complex numbers are refused (ForceModelError).
     """
 
     c_t: float | tuple[float, ...] = 0.0
@@ -74,15 +75,7 @@ class Water(Environment):
     def __post_init__(self) -> None:
         for name, unit in _FIELDS.items():
             object.__setattr__(self, name, link_values(getattr(self, name), name, unit))
-        try:
-            vc = tuple(float(v) for v in self.current)
-        except (TypeError, ValueError):
-            raise ForceModelError(
-                f"current must be two numbers [m/s], got {self.current!r}"
-            ) from None
-        if len(vc) != 2 or not all(math.isfinite(v) for v in vc):
-            raise ForceModelError(f"current must be two finite numbers [m/s], got {self.current!r}")
-        object.__setattr__(self, "current", vc)
+        object.__setattr__(self, "current", check_pair(self.current, "current", "m/s"))
 
     def tables(self, n_links: int, masses: np.ndarray) -> EnvironmentTables:
         def col(name: str) -> np.ndarray:
@@ -125,12 +118,11 @@ class Water(Environment):
         (lambda_1 comes out in kg m^4, lambda_2 in kg m): treat them as rough orders of
         magnitude, or pass measured coefficients to :class:`Water` directly.
         """
-        values = [rho, C_f, C_d, C_m, a, b, half_length]
-        names = ["rho", "C_f", "C_d", "C_m", "a", "b", "half_length"]
-        for name, value in zip(names, values, strict=True):
-            if not (float(value) >= 0) or not math.isfinite(float(value)):
-                raise ForceModelError(f"{name} must be finite and >= 0, got {value!r}")
-        l = float(half_length)  # noqa: E741 - the paper's symbol
+        units = {"rho": "kg/m^3", "C_f": "-", "C_d": "-", "C_m": "-", "a": "m", "b": "m",
+                 "half_length": "m"}  # fmt: skip
+        given = zip([rho, C_f, C_d, C_m, a, b, half_length], units.items(), strict=True)
+        checked = [check_scalar(v, name, unit) for v, (name, unit) in given]
+        rho, C_f, C_d, C_m, a, b, l = checked  # noqa: E741 - l: the paper's symbol
         return cls(
             c_t2=0.5 * rho * math.pi * C_f * (a + b) / 2.0 * 2.0 * l,
             c_n2=0.5 * rho * C_d * 2.0 * a * 2.0 * l,
