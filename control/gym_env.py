@@ -74,8 +74,10 @@ from snake_pin.errors import (
     GymEnvError,
     PathError,
     SimulationError,
+    StateError,
 )
 
+from .gaits import MAX_ALPHA, MAX_OMEGA
 from .guidance import LOSGuidance
 from .gym_policies import GaitController, HeldTorque, LOSGaitPolicy, PaperTorquePolicy
 from .heading import wrap_angles
@@ -104,24 +106,55 @@ REWARD_WEIGHTS = {"progress": 1.0, "cross_track": 0.05, "energy": 0.5}
 _TWO_PI = 2.0 * math.pi
 
 
-def _positive(name: str, value, unit: str) -> float:
+#: Largest bound of a Box (torque_limit, rate_bound, speed_bound, max_cross_track,
+#: offset_max): Box.sample() draws uniformly in [-b, b], which overflows for b near 1e308.
+MAX_BOUND = 1e12
+#: Most control periods in an episode (episode_length / control_period): step counts stay
+#: exact integers in float arithmetic (< 2^53).
+MAX_EPISODE_STEPS = 10**15
+
+
+def _number(name: str, value, unit: str) -> float:
+    """``value`` as a real float, or GymEnvError naming ``name`` (bools and strings refused)."""
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        raise GymEnvError(f"{name} must be a number [{unit}], got {value!r}", name)
     try:
-        value = float(value)
+        return float(value)
     except (TypeError, ValueError):
         raise GymEnvError(f"{name} must be a number [{unit}], got {value!r}", name) from None
-    if not (math.isfinite(value) and value > 0):
-        raise GymEnvError(f"{name} must be finite and > 0 [{unit}], got {value}", name)
+
+
+def _positive(name: str, value, unit: str, upper: float = math.inf) -> float:
+    value = _number(name, value, unit)
+    if not (value > 0 and value <= upper and math.isfinite(value)):
+        bound = "" if upper == math.inf else f" and <= {upper:g}"
+        raise GymEnvError(f"{name} must be finite, > 0{bound} [{unit}], got {value}", name)
     return value
 
 
 def _nonnegative(name: str, value, unit: str) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise GymEnvError(f"{name} must be a number [{unit}], got {value!r}", name) from None
+    value = _number(name, value, unit)
     if not (math.isfinite(value) and value >= 0):
         raise GymEnvError(f"{name} must be finite and >= 0 [{unit}], got {value}", name)
     return value
+
+
+def _initial_state(value, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(x0, xdot0)`` as two checked vectors of ``size``, or GymEnvError("initial_state")."""
+    try:
+        x0, xdot0 = value
+    except (TypeError, ValueError):
+        raise GymEnvError(
+            f"initial_state must be (x0, xdot0), two vectors of {size} numbers, got {value!r}",
+            "initial_state",
+        ) from None
+    try:
+        return (
+            snake_pin.state.check_vector(x0, size, "initial_state x0").copy(),
+            snake_pin.state.check_vector(xdot0, size, "initial_state xdot0").copy(),
+        )
+    except StateError as exc:
+        raise GymEnvError(str(exc), "initial_state") from None
 
 
 # -- construction helpers --------------------------------------------------------------
@@ -198,8 +231,9 @@ class PathFollowingEnv(gymnasium.Env):
         init_angle_noise: Half-width of the uniform perturbation of q and theta_N [rad].
         init_position_noise: Half-width of the uniform perturbation of the CM [m].
         action_mode: ``"torque"`` or ``"gait"``.
-        torque_limit: Actuator limit [N m] (both modes).
-        alpha_max, omega_max, offset_max: Gait action bounds [rad, rad/s, rad].
+        torque_limit: Actuator limit [N m] (both modes), <= MAX_BOUND (1e12).
+        alpha_max, omega_max, offset_max: Gait action bounds [rad, rad/s, rad], <=
+            snake_control.gaits.MAX_ALPHA (1e3), MAX_OMEGA (1e6) and MAX_BOUND.
         delta: Gait phase shift between joints [rad] (gait mode).
         tracking: Joint tracking gains (gait mode); default the paper's k_p = k_d = 5.
         reward_weights: Overrides of :data:`REWARD_WEIGHTS` (keys progress, cross_track,
@@ -207,8 +241,13 @@ class PathFollowingEnv(gymnasium.Env):
         termination_penalty: Subtracted from the reward of a terminating step.
         max_cross_track: |e| bound [m]; beyond it the episode terminates.
         rate_bound: Bound of the joint and head rates [rad/s]; speed_bound of the CM
-            speeds [m/s]; beyond either the episode terminates.
+            speeds [m/s]; beyond either the episode terminates (these two and
+            max_cross_track <= MAX_BOUND).
+        episode_length / control_period: at most MAX_EPISODE_STEPS (1e15) steps.
         method, rtol, atol: The solver of :func:`snake_pin.simulate`.
+
+    Every bad argument raises GymEnvError naming it (``.parameter``); numbers are real
+    floats (bools and strings refused).
     """
 
     metadata = {"render_modes": []}
@@ -253,7 +292,14 @@ class PathFollowingEnv(gymnasium.Env):
         self.path = _make_path(path)
         self.control_period = _positive("control_period", control_period, "s")
         self.episode_length = _positive("episode_length", episode_length, "s")
-        self.n_steps = round(self.episode_length / self.control_period)
+        ratio = self.episode_length / self.control_period
+        if not (ratio <= MAX_EPISODE_STEPS):
+            raise GymEnvError(
+                f"episode_length {self.episode_length:g} s is {ratio:.3g} control periods of "
+                f"{self.control_period:g} s, more than {MAX_EPISODE_STEPS:,}",
+                "episode_length",
+            )
+        self.n_steps = round(ratio)
         if self.n_steps < 1:
             raise GymEnvError(
                 f"episode_length {self.episode_length} s is shorter than one control period "
@@ -265,11 +311,11 @@ class PathFollowingEnv(gymnasium.Env):
                 f"action_mode must be 'torque' or 'gait', got {action_mode!r}", "action_mode"
             )
         self.action_mode = action_mode
-        self.torque_limit = _positive("torque_limit", torque_limit, "N m")
-        self.alpha_max = _positive("alpha_max", alpha_max, "rad")
-        self.omega_max = _positive("omega_max", omega_max, "rad/s")
-        self.offset_max = _positive("offset_max", offset_max, "rad")
-        self.delta = float(delta)
+        self.torque_limit = _positive("torque_limit", torque_limit, "N m", MAX_BOUND)
+        self.alpha_max = _positive("alpha_max", alpha_max, "rad", MAX_ALPHA)
+        self.omega_max = _positive("omega_max", omega_max, "rad/s", MAX_OMEGA)
+        self.offset_max = _positive("offset_max", offset_max, "rad", MAX_BOUND)
+        self.delta = _number("delta", delta, "rad")
         if not math.isfinite(self.delta):
             raise GymEnvError(f"delta must be finite [rad], got {delta}", "delta")
         self.tracking = tracking if tracking is not None else JointTracking()
@@ -285,9 +331,9 @@ class PathFollowingEnv(gymnasium.Env):
             weights[key] = _nonnegative(f"reward_weights[{key!r}]", value, "-")
         self.reward_weights = weights
         self.termination_penalty = _nonnegative("termination_penalty", termination_penalty, "-")
-        self.max_cross_track = _positive("max_cross_track", max_cross_track, "m")
-        self.rate_bound = _positive("rate_bound", rate_bound, "rad/s")
-        self.speed_bound = _positive("speed_bound", speed_bound, "m/s")
+        self.max_cross_track = _positive("max_cross_track", max_cross_track, "m", MAX_BOUND)
+        self.rate_bound = _positive("rate_bound", rate_bound, "rad/s", MAX_BOUND)
+        self.speed_bound = _positive("speed_bound", speed_bound, "m/s", MAX_BOUND)
         self.init_angle_noise = _nonnegative("init_angle_noise", init_angle_noise, "rad")
         self.init_position_noise = _nonnegative("init_position_noise", init_position_noise, "m")
         if method not in snake_pin.simulation.SOLVERS:
@@ -307,12 +353,7 @@ class PathFollowingEnv(gymnasium.Env):
             self._x_init = self.plant.straight_state(THETA_N0, P0)
             self._xdot_init = np.zeros(size)
         else:
-            try:
-                x0, xdot0 = initial_state
-            except (TypeError, ValueError):
-                raise GymEnvError("initial_state must be (x0, xdot0)", "initial_state") from None
-            self._x_init = snake_pin.state.check_vector(x0, size, "initial_state x0")
-            self._xdot_init = snake_pin.state.check_vector(xdot0, size, "initial_state xdot0")
+            self._x_init, self._xdot_init = _initial_state(initial_state, size)
 
         high = np.concatenate((
             np.full(nj, math.pi), np.full(nj, self.rate_bound),
@@ -400,10 +441,10 @@ class PathFollowingEnv(gymnasium.Env):
         """Start an episode. ``options`` may give ``initial_state=(x0, xdot0)`` (no noise)."""
         super().reset(seed=seed)
         lay = self._lay
+        if options is not None and not isinstance(options, Mapping):
+            raise GymEnvError(f"options must be a dict or None, got {options!r}", "options")
         if options and "initial_state" in options:
-            x0, xdot0 = options["initial_state"]
-            self._x = snake_pin.state.check_vector(x0, lay.size, "initial_state x0").copy()
-            self._xdot = snake_pin.state.check_vector(xdot0, lay.size, "initial_state xdot0").copy()
+            self._x, self._xdot = _initial_state(options["initial_state"], lay.size)
         else:
             rng = self.np_random
             x = self._x_init.copy()
@@ -417,9 +458,12 @@ class PathFollowingEnv(gymnasium.Env):
 
     def _check_action(self, action) -> np.ndarray:
         try:
-            a = np.asarray(action, dtype=float)
+            raw = np.asarray(action)
         except (TypeError, ValueError):
             raise ActionError(f"action must be numbers, got {action!r}") from None
+        if raw.dtype.kind not in "iuf":  # complex, bool, str, object: not real numbers
+            raise ActionError(f"action must be real numbers, got {action!r} ({raw.dtype})")
+        a = raw.astype(float, copy=False)
         shape = self.action_space.shape
         if a.shape != shape:
             if a.size == shape[0] and a.ndim <= 1:
