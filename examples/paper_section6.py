@@ -2,8 +2,9 @@
 
 Runs the reference scenario (the paper's robot and gains; the initial state
 of the project's notes: straight snake heading away from the path, CM at
-(0, 1) m) and writes into --out: the paper's Figures 3-7 as PNG,
-trajectory.npz and summary.json with the measured figures.
+(0, 1) m) and writes into --out (new or empty; --overwrite replaces a previous run's
+files, as for 'snake-pin simulate'): the paper's Figures 3-7 as PNG, trajectory.npz and
+summary.json with the measured figures.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 import snake_pin
-from snake_control.figures import plot_paper_figures
+from snake_control.figures import FIGURE_FILES, plot_paper_figures
 from snake_control.metrics import run_summary, summary_lines
 from snake_control.scenario import (
     DT_SAMPLE,
@@ -30,6 +31,7 @@ from snake_control.scenario import (
     paper_controller,
 )
 from snake_pin.io import atomic_write_text
+from snake_pin.run_folder import prepare_run_folder, record_outputs
 
 # The paper's parameters (gait, gains, Delta) and the project's reference initial
 # state live in snake_control.scenario, shared with the snake-pin command line.
@@ -75,22 +77,29 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--design", default="paper", help="shipped design to run (default: paper)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="--out holds a previous run: delete its files (those its manifest lists) first",
+    )
     args = parser.parse_args(argv)
     if not math.isfinite(args.t_final) or args.t_final <= 0:
         parser.error(f"--t-final must be > 0, got {args.t_final}")
 
     start = time.perf_counter()
     try:
+        # the rule of 'snake-pin simulate --out': a new or empty folder, or --overwrite
+        out = prepare_run_folder(args.out, args.overwrite)
         snake, controller, traj = run(args.t_final, args.design, progress=not args.no_progress)
-    except snake_pin.SnakePinError as exc:
+    except (snake_pin.SnakePinError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
-    out = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    traj.save(out / "trajectory.npz")
+    outputs = [out / "trajectory.npz", out / "summary.json"]
+    record_outputs(out, [*outputs, *(out / name for name in FIGURE_FILES.values())])
+    traj.save(outputs[0])
     figures = plot_paper_figures(traj, out)
     summary = summarize(snake, controller, traj)
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    atomic_write_text(outputs[1], json.dumps(summary, indent=2) + "\n")
     print(
         f"simulated {args.t_final:g} s: integration {traj.meta.wall_time:.2f} s "
         f"({traj.meta.n_rhs} RHS evaluations), {time.perf_counter() - start:.1f} s in all "

@@ -35,6 +35,7 @@ __all__ = [
     "GymEnvError",
     "ActionError",
     "ModelSizeError",
+    "RunFolderError",
 ]
 
 
@@ -215,4 +216,17 @@ class ModelSizeError(SnakePinError, MemoryError):
         self.n_links = n_links
         self.needed_bytes = needed_bytes
         self.available_bytes = available_bytes
+        super().__init__(message)
+
+
+class RunFolderError(CLIError):
+    """A run's output folder already holds files and may not be overwritten, or holds files
+    that no run of this project wrote (see :mod:`snake_pin.run_folder`).
+
+    Attributes:
+        folder: The folder.
+    """
+
+    def __init__(self, message: str, folder: str) -> None:
+        self.folder = folder
         super().__init__(message)
