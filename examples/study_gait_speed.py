@@ -173,7 +173,8 @@ def main(argv=None) -> int:
     records = records_of(rows_of(table))
     csv_path = write_csv(records, args.out / "gait_speed.csv")
     png = plot(records, DESIGNS, alphas, omegas, deltas, args.out / "gait_speed.png", t_final)
-    print(f"{len(table)} runs ({table.attrs['n_run']} run now) in {wall:.1f} s")
+    runs = "1 run" if len(table) == 1 else f"{len(table)} runs"
+    print(f"{runs} ({table.attrs['n_run']} run now) in {wall:.1f} s")
     print(f"{'design':>10} {'alpha':>6} {'omega':>7} {'delta':>6} {'speed [m/s]':>12}  status")
     for r in records:
         speed = "-" if r["speed_m_per_s"] is None else f"{r['speed_m_per_s']:12.4f}"

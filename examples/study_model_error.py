@@ -337,7 +337,8 @@ def main(argv=None) -> int:
                     print(f"{env}, {label}: no path ({exc})", file=sys.stderr)
             if trajs:
                 figures.append(plot_path(env, trajs, args.out / f"path_{env}.png"))
-    print(f"{len(table)} runs ({table.attrs['n_run']} run now) of {t_final:g} s in {wall:.1f} s")
+    runs = "1 run" if len(table) == 1 else f"{len(table)} runs"
+    print(f"{runs} ({table.attrs['n_run']} run now) of {t_final:g} s in {wall:.1f} s")
     head = f"{'environment':>11} {'parameter':>16} {'scale':>5} {'y(T) [m]':>9} {'ult |y|':>8} "
     print(head + f"{'head [rad]':>10} {'joint [rad]':>11} {'speed':>7}  status")
     widths = {

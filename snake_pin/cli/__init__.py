@@ -17,10 +17,12 @@ imports it). Errors are one line ``snake-pin: error: <message>`` on stderr; exit
 from __future__ import annotations
 
 import argparse
+import re
+import sys
 
 from .common import PROG, Formatter, Parser, run_command
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "join_negative_values"]
 
 _EPILOG = f"""\
 examples:
@@ -30,6 +32,7 @@ examples:
   {PROG} info erd:double_pendulum --c-t 1 --c-n 1
   {PROG} simulate --design tapered6 --t-final 60 --out runs/tapered6
   {PROG} show runs/tapered6/trajectory.npz --html runs/tapered6/replay.html
+  {PROG} show runs/tapered6/trajectory.npz --video runs/tapered6/run.mp4 --speed 4
   {PROG} sweep examples/sweeps/small.toml --out sweeps/
 
 '{PROG} COMMAND --help' describes each command. Errors are one line on stderr; exit
@@ -57,11 +60,69 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: A negative number list such as "-1,2" or "-0.5,-1e-3": argparse takes it for an option.
+_NEGATIVE_LIST = re.compile(r"^-(\d|\.\d)[^\s]*,")
+
+
+def join_negative_values(argv: list[str]) -> list[str]:
+    """``--opt -1,2`` as ``--opt=-1,2``: argparse reads a value that starts with '-' as an
+    option unless it is one number, so a negative pair (--p0, --current) or per-link list
+    would be "expected one argument". Only a long option's next token is joined, and only
+    when it looks like a list of numbers that starts with a minus sign."""
+    out: list[str] = []
+    for token in argv:
+        previous = out[-1] if out else ""
+        if (_NEGATIVE_LIST.match(token) and previous.startswith("--") and "=" not in previous
+                and previous != "--"):  # fmt: skip
+            out[-1] = f"{previous}={token}"
+        else:
+            out.append(token)
+    return out
+
+
 def main(argv=None) -> int:
-    """Run ``snake-pin`` with ``argv`` (default ``sys.argv[1:]``); return the exit status."""
+    """Run ``snake-pin`` with ``argv`` (default ``sys.argv[1:]``); return the exit status.
+
+    An unknown option is reported with the help of its subcommand (``see 'snake-pin
+    simulate --help'``)."""
     parser = build_parser()
+    argv = join_negative_values(list(sys.argv[1:] if argv is None else argv))
     try:
-        args = parser.parse_args(argv)
+        args, unknown = parser.parse_known_args(argv)
+        if unknown:
+            owner = getattr(args, "parser", None)
+            (owner if isinstance(owner, argparse.ArgumentParser) else parser).error(
+                f"unrecognized arguments: {' '.join(unknown)}"
+            )
     except SystemExit as exc:  # --help, --version or a usage error (already printed)
         return exc.code if isinstance(exc.code, int) else 2
-    return run_command(args.func, args)
+    status = run_command(args.func, args)
+    if status == 0:
+        _record_replays(args)
+    return status
+
+
+#: The options of 'snake-pin show' that name a file it writes (a replay, a video).
+_SHOW_OUTPUTS = ("html", "video")
+
+
+def _record_replays(args) -> None:
+    """A replay or video that 'show' wrote into a run's folder joins the run's manifest, so
+    that 'simulate --overwrite' deletes it with the run (see snake_pin.run_folder)."""
+    from pathlib import Path
+
+    from ..run_folder import MANIFEST, record_outputs
+
+    if args.command != "show":
+        return
+    for dest in _SHOW_OUTPUTS:
+        value = getattr(args, dest, None)
+        if not isinstance(value, str):
+            continue
+        path = Path(value)
+        if path.is_file() and (path.parent / MANIFEST).is_file():
+            try:
+                record_outputs(path.parent, [path])
+            except OSError as exc:  # the replay is written; only its listing failed
+                print(f"{PROG}: warning: {path.parent / MANIFEST} not updated: {exc}",
+                      file=sys.stderr)  # fmt: skip

@@ -18,11 +18,22 @@ from typing import Any
 from snake_control import scenario as sc
 from snake_control.experiments import plant as env_fields
 from snake_control.guidance import IntegralLOS
-from snake_control.paths import Waypoints, parse_path
+from snake_control.paths import PATH_KINDS, Waypoints, parse_path
 
-from ..errors import PathError
+from ..design import SnakeDesign
+from ..errors import DesignError, PathError
 from ..simulation import DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, SOLVERS
-from .common import nonnegative, number, pair, positive, relative_tolerance
+from .common import (
+    MAX_LINKS,
+    n_links,
+    nonnegative,
+    number,
+    pair,
+    per_link,
+    positive,
+    relative_tolerance,
+    usage_error,
+)
 
 __all__ = [
     "Option",
@@ -35,6 +46,12 @@ __all__ = [
     "ENVIRONMENT_OPTIONS",
     "MODEL_OPTIONS",
     "ENV_FIELD_OF",
+    "DESIGN_FIELDS",
+    "MIN_SCALE",
+    "MAX_SCALE",
+    "add_design_options",
+    "command_line_design",
+    "design_flag",
 ]
 
 
@@ -122,8 +139,7 @@ _PATH = "path and guidance: LOS theta_ref = gamma_p - atan(e / Delta) at the clo
 
 
 def path_spec(text: str):
-    """A path of ``snake_control.paths.parse_path`` (``line:X,Y,DX,DY``, ``circle:X,Y,R[,cw]``,
-    ``waypoints:X,Y;X,Y;...``, ``spline:...``, ``spline-closed:...``)."""
+    """A path of ``snake_control.paths.parse_path`` (the kinds of its ``PATH_KINDS``)."""
     try:
         return parse_path(text)
     except PathError as exc:
@@ -135,9 +151,8 @@ def path_spec(text: str):
 #: value used) so that one given where it does not apply can be refused.
 GUIDANCE_OPTIONS: tuple[Option, ...] = (
     Option("--path", "path", path_spec, "line:0,0,1,0", "m",
-           "the path: line:X,Y,DX,DY | circle:X,Y,R[,cw] | waypoints:X,Y;X,Y;... | "
-           "spline:X,Y;... | spline-closed:X,Y;... (quote the ';')", _PATH, "KIND:VALUES",
-           shown="line:0,0,1,0, the x-axis"),
+           f"the path: {' | '.join(PATH_KINDS.values())} (quote the ';')", _PATH,
+           "KIND:VALUES", shown="line:0,0,1,0, the x-axis"),
     Option("--guidance", "guidance", None, "los", "",
            "LOS, or integral LOS (theta_ref = gamma_p - atan((e + sigma y_int) / Delta))",
            _PATH, choices=("los", "ilos")),
@@ -157,7 +172,7 @@ RUN_OPTIONS: tuple[Option, ...] = (
            "initial head angle theta_N from the x-axis", _RUN, "RAD",
            shown="pi/2" if sc.THETA_N0 == math.pi / 2 else None),
     Option("--p0", "p0", pair, sc.P0, "m", "initial CM position", _RUN, "X,Y",
-           shown=",".join(f"{v:g}" for v in sc.P0) + "; negative: --p0=-1,2"),
+           shown=",".join(f"{v:g}" for v in sc.P0)),
     Option("--t-final", "t_final", positive, sc.T_FINAL, "s", "simulated duration", _RUN, "S"),
     Option("--dt-sample", "dt_sample", positive, sc.DT_SAMPLE, "s",
            "sampling period of the saved trajectory", _RUN, "S"),
@@ -194,8 +209,24 @@ ENVIRONMENT_OPTIONS: tuple[Option, ...] = (
     *(_env_option(f) for f in env_fields.ENVIRONMENT_FIELDS
       if f.name not in ("c_t", "c_n", "current_x", "current_y")),
     Option("--current", "current", pair, None, "m/s", "water: the current's velocity, world frame",
-           _ENV, "X,Y", shown="0,0; negative: --current=-0.1,0"),
+           _ENV, "X,Y", shown="0,0"),
 )  # fmt: skip
+
+#: Smallest and largest model-error scale: a factor of a million either way is far beyond any
+#: model error worth simulating, and keeps the model's masses and friction in their bounds.
+MIN_SCALE = 1e-6
+MAX_SCALE = 1e6
+
+
+def scale(text: str) -> float:
+    """A model-error factor, MIN_SCALE <= s <= MAX_SCALE."""
+    value = number(text)
+    if not (MIN_SCALE <= value <= MAX_SCALE):
+        raise argparse.ArgumentTypeError(
+            f"must be >= {MIN_SCALE:g} and <= {MAX_SCALE:g}, got {text!r}"
+        )
+    return value
+
 
 #: The controller's model error: the model's environment kind and the scales of
 #: snake_control.experiments.plant.MODEL_SCALES.
@@ -203,9 +234,82 @@ MODEL_OPTIONS: tuple[Option, ...] = (
     Option("--model-environment", "model_environment", None, None, "",
            "the environment the controller's model assumes, from the same parameters",
            _MODEL, choices=_KINDS, shown="the plant's"),
-    *(Option(f"--{name.replace('_', '-')}", name, positive, 1.0, "", what, _MODEL, "S")
+    *(Option(f"--{name.replace('_', '-')}", name, scale, 1.0, "",
+             f"{what}, {MIN_SCALE:g} to {MAX_SCALE:g}", _MODEL, "S")
       for name, what in env_fields.MODEL_SCALES.items()),
 )  # fmt: skip
 
 #: The spec field each environment option sets (--current sets current_x and current_y).
 ENV_FIELD_OF = {o.flag: o.dest for o in ENVIRONMENT_OPTIONS}
+
+
+# ----------------------------------------------------------------------------
+# a design on the command line: 'snake-pin urdf' and 'snake-pin simulate'
+# ----------------------------------------------------------------------------
+#: The per-design options both commands take (simulate's --c-t/--c-n are its snake source's).
+DESIGN_FIELDS = ("n_links", "link_length", "link_mass", "link_inertia", "c_t", "c_n")
+_REQUIRED = ("link_length", "link_mass", "link_inertia")
+
+
+def design_flag(field: str) -> str:
+    """The option of a SnakeDesign field: ``link_mass`` -> ``--link-mass``."""
+    return "--" + field.replace("_", "-")
+
+
+def add_design_options(group, friction: bool = True) -> None:
+    """--n-links, --link-length, --link-mass, --link-inertia and (``friction``) --c-t, --c-n:
+    the one definition of a design's options (per-link: one number or one per link)."""
+    group.add_argument("--n-links", type=n_links, metavar="N",
+                       help=f"number of links, 2 <= N <= {MAX_LINKS:,} (default: from the "
+                       "lists, or the --design's)")  # fmt: skip
+    group.add_argument("--link-length", type=per_link, metavar="L",
+                       help="link length(s) 2l [m] > 0")  # fmt: skip
+    group.add_argument("--link-mass", type=per_link, metavar="M", help="link mass(es) [kg] > 0")
+    group.add_argument("--link-inertia", type=per_link, metavar="J",
+                       help="link moment(s) of inertia about the CM, normal to the plane "
+                       "[kg m^2] > 0")  # fmt: skip
+    if friction:
+        group.add_argument("--c-t", type=per_link, metavar="C",
+                           help="tangential friction [N s/m] >= 0 (default 1)")  # fmt: skip
+        group.add_argument("--c-n", type=per_link, metavar="C",
+                           help="normal friction [N s/m] >= 0 (default 10)")  # fmt: skip
+
+
+def _list_length(args, fields) -> int | None:
+    """The one length of the per-link lists given, None if none is a list (usage error if
+    they differ)."""
+    lengths = {len(v) for v in (getattr(args, f, None) for f in fields) if isinstance(v, tuple)}
+    if len(lengths) > 1:
+        usage_error(args, "give --n-links N (the per-link lists have different lengths: "
+                    f"{', '.join(str(k) for k in sorted(lengths))})")  # fmt: skip
+    return lengths.pop() if lengths else None
+
+
+def command_line_design(args, fields, base: SnakeDesign | None = None) -> SnakeDesign:
+    """The design of the options ``fields`` (SnakeDesign field names), on ``base`` if given.
+
+    Without a base, --link-length, --link-mass and --link-inertia are required and N is
+    --n-links or the per-link lists' length. With a base (``--design NAME``), the options
+    given replace its values (:meth:`SnakeDesign.replace`: a new --n-links needs the
+    design's non-uniform values anew). Every refusal is a usage error (exit 2).
+    """
+    given = {f: getattr(args, f) for f in fields if getattr(args, f, None) is not None}
+    if base is None:
+        missing = [design_flag(f) for f in _REQUIRED if f not in given]
+        if missing:
+            usage_error(args, f"a design on the command line needs {', '.join(missing)} "
+                        "(or --design NAME)")  # fmt: skip
+    n = given.get("n_links") or _list_length(args, [f for f in fields if f != "n_links"])
+    if n is None and base is None:
+        usage_error(args, "give --n-links N (every per-link option is one number)")
+    if n is not None:
+        given["n_links"] = n
+    try:
+        return base.replace(**given) if base is not None else SnakeDesign(**given)
+    except DesignError as exc:
+        value = exc.value
+        if isinstance(value, tuple):
+            value = ",".join(f"{v:g}" for v in value)
+        text, head = str(exc), f"invalid {exc.field}={exc.value!r}: "
+        reason = text[len(head) :] if text.startswith(head) else text
+        usage_error(args, f"{design_flag(exc.field)}: {reason}, got {value}")

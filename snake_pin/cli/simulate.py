@@ -15,19 +15,33 @@ from pathlib import Path
 
 import numpy as np
 
+from ..design import SnakeDesign
 from ..designs import get_design
 from ..dynamics import Snake
-from ..errors import CLIError, ExperimentError, ForceModelError, OptionalDependencyError
+from ..errors import (
+    CLIError,
+    ControllerError,
+    ExperimentError,
+    ForceModelError,
+    GuidanceError,
+    OptionalDependencyError,
+    SnakePinError,
+)
 from ..io import atomic_write_text
+from ..run_folder import prepare_run_folder, record_outputs
 from .common import MAX_SAMPLES, PROG, add_command, add_snake_source, load_snake, usage_error
 from .options import (
     CONTROLLER_OPTIONS,
+    DESIGN_FIELDS,
     ENVIRONMENT_OPTIONS,
     GUIDANCE_OPTIONS,
     MODEL_OPTIONS,
     RUN_OPTIONS,
     SOLVER_OPTIONS,
+    add_design_options,
     add_options,
+    command_line_design,
+    design_flag,
     values,
 )
 
@@ -48,10 +62,10 @@ tangent angle there; a waypoints: path switches segment inside the circle of acc
   {PROG} simulate --design paper --path "spline:0,0;4,1;8,-1;12,0" --guidance ilos \\
       --sigma 1 --p0=0,0 --theta0 0 --out runs/spline
 
-Writes into DIR: trajectory.npz (replay it with '{PROG} show'), summary.json (measured
-errors, convergence, speed, sum(beta) range, solver statistics) and the paper's
-Figures 3-7 as PNG: fig3_compensator.png, fig4_joints.png, fig5_link_angles.png,
-fig6_head_angle.png, fig7_path.png.
+Writes into DIR (new or empty; see --overwrite): trajectory.npz (replay it with
+'{PROG} show'), summary.json (measured errors, convergence, speed, sum(beta) range,
+solver statistics) and the paper's Figures 3-7 as PNG: fig3_compensator.png,
+fig4_joints.png, fig5_link_angles.png, fig6_head_angle.png, fig7_path.png.
 
 examples:
   {PROG} simulate --design paper --out results/paper             # Section VI, 400 s
@@ -61,14 +75,24 @@ examples:
   {PROG} simulate --urdf erd:double_pendulum --c-t 1 --c-n 10 --t-final 20 --out runs/pendulum
 
 environments (the plant's; --c-t/--c-n default to the design's or URDF's friction):
-  {PROG} simulate --design paper --environment coulomb --mu-t 0.08 --mu-n 0.5 --eps 1e-3 \
+  {PROG} simulate --design paper --environment coulomb --mu-t 0.08 --mu-n 0.5 --eps 1e-3 \\
       --t-final 60 --out runs/coulomb
-  {PROG} simulate --design paper --environment water --c-t 0.26 --c-n 8.4 --c-t2 0.26 \
+  {PROG} simulate --design paper --environment water --c-t 0.26 --c-n 8.4 --c-t2 0.26 \\
       --c-n2 8.4 --mu-n-added 0.4 --lambda-2 4.3e-4 --current 0,0.05 --t-final 60 --out runs/water
+
 model error (the controller's model differs from the plant; 1 = exact):
   {PROG} simulate --design paper --model-mass-scale 1.5 --model-c-n-scale 0.5 --out runs/err
-  {PROG} simulate --design paper --environment water --c-t 0.26 --c-n 8.4 --current 0,0.05 \
+  {PROG} simulate --design paper --environment water --c-t 0.26 --c-n 8.4 --current 0,0.05 \\
       --model-environment viscous --out runs/water_viscous_model
+
+a design on the command line (the options of '{PROG} urdf'; with --design NAME, the
+shipped design is the base: a uniform one takes another --n-links, any one per-link values):
+  {PROG} simulate --design paper --n-links 8 --t-final 60 --out runs/paper8
+  {PROG} simulate --n-links 6 --link-length 0.14 --link-mass 0.3 --link-inertia 0.0016 \\
+      --t-final 60 --out runs/six
+
+DIR must be empty or new: '--overwrite' first deletes the files of the run that DIR holds
+(those its manifest .snake_pin_run lists) and refuses a DIR holding any other file.
 """
 
 
@@ -125,10 +149,10 @@ def plant_and_model(args) -> tuple[Snake, Snake, dict]:
                 ef.check_field(f, value)
         except ExperimentError as exc:
             usage_error(args, f"{flag} {value}: {str(exc).split(': ', 1)[-1]}")
-    if args.design is not None:
+    if args.urdf is None:
         if args.head is not None:
             usage_error(args, f"--head applies to a URDF file only, not to {args.design!r}")
-        snake = Snake.from_design(get_design(args.design))
+        snake = Snake.from_design(design_of(args))
     else:  # a URDF without <viscous_friction> is fine unless viscous ground needs it
         snake = load_snake(args, need_friction="viscous" in used)
     params = {name: value for name, (_, value) in given.items()}
@@ -154,7 +178,7 @@ def plant_and_model(args) -> tuple[Snake, Snake, dict]:
                 )
             else:
                 design = ef.model_design(snake.design, scales["model_mass_scale"])
-                model = Snake.from_design(design, environment=model_env)
+                model = _model_snake(args, design, model_env)
     except ForceModelError as exc:  # e.g. 2 values of --c-t for 4 links
         name = str(exc).split(" ", 1)[0]
         flag = "--mu-n-added" if name == "mu_n" and "water" in used else name.replace("_", "-")
@@ -170,6 +194,44 @@ def plant_and_model(args) -> tuple[Snake, Snake, dict]:
         "model_environment_record": model.environment.describe(),
     }
     return plant, model, record
+
+
+def _model_snake(args, design, environment) -> Snake:
+    """The controller's model of ``design``; a design that does not load is a usage error."""
+    try:
+        return Snake.from_design(design, environment=environment)
+    except SnakePinError as exc:
+        scale = values(args, MODEL_OPTIONS)["model_mass_scale"]
+        usage_error(args, f"--model-mass-scale {scale:g}: the model's design does not load: {exc}")
+
+
+#: The design fields of 'snake-pin urdf' that simulate takes (its --c-t/--c-n are the
+#: plant environment's friction, defined with its snake source).
+_LINK_FIELDS = tuple(f for f in DESIGN_FIELDS if f not in ("c_t", "c_n"))
+
+
+def design_of(args) -> SnakeDesign:
+    """The design of --design NAME and/or the design options (--n-links, --link-*).
+
+    With --design, the shipped design is the base and the options given replace its values
+    (a uniform design takes a new --n-links; a non-uniform one needs its per-link values
+    anew); without it, --link-length, --link-mass and --link-inertia are required.
+    """
+    base = get_design(args.design) if args.design is not None else None
+    given = [f for f in _LINK_FIELDS if getattr(args, f) is not None]
+    if base is not None and not given:
+        return base
+    return command_line_design(args, _LINK_FIELDS, base)
+
+
+def _check_source(args) -> None:
+    """Usage error unless exactly one snake source: --design and/or a design, or --urdf."""
+    given = [design_flag(f) for f in _LINK_FIELDS if getattr(args, f) is not None]
+    if args.urdf is not None and given:
+        usage_error(args, f"--urdf cannot be combined with {', '.join(given)} (design options)")
+    if args.urdf is None and args.design is None and not given:
+        usage_error(args, "give --design NAME, --urdf PATH|erd:NAME or a design on the command "
+                    "line (--n-links, --link-length, --link-mass, --link-inertia)")  # fmt: skip
 
 
 def run_summary(traj, controller) -> dict:
@@ -191,6 +253,12 @@ def _json_safe(value):
     if isinstance(value, float) and not math.isfinite(value):
         return None if math.isnan(value) else ("inf" if value > 0 else "-inf")
     return value
+
+
+def _figure_files() -> dict:
+    from snake_control.figures import FIGURE_FILES
+
+    return FIGURE_FILES
 
 
 def _import_control():
@@ -236,10 +304,36 @@ def guidance_of(args, x0=None):
             usage_error(args, "--p0 is the centre of the circle, where no closest point "
                         "(hence no cross-track error) is defined")  # fmt: skip
     look_ahead = values(args, CONTROLLER_OPTIONS)["look_ahead"]
-    if g["guidance"] == "ilos":
-        sigma = ILOS_SIGMA if g["sigma"] is None else g["sigma"]
-        return IntegralLOS(look_ahead=look_ahead, integral_gain=sigma, path=path)
-    return LOSGuidance(look_ahead=look_ahead, path=path)
+    try:
+        if g["guidance"] == "ilos":
+            sigma = ILOS_SIGMA if g["sigma"] is None else g["sigma"]
+            return IntegralLOS(look_ahead=look_ahead, integral_gain=sigma, path=path)
+        return LOSGuidance(look_ahead=look_ahead, path=path)
+    except GuidanceError as exc:
+        flag = "--look-ahead" if "look_ahead" in str(exc) else "--sigma"
+        usage_error(args, f"{flag}: {exc}")
+
+
+def controller_parts(control, args) -> tuple:
+    """(gait, joint tracking, heading law) of the options; a value a law refuses (e.g.
+    --omega beyond snake_control.gaits.MAX_OMEGA) is a usage error naming its option."""
+    c = values(args, CONTROLLER_OPTIONS)
+    parts = (
+        ("--alpha/--omega/--delta", control.LateralUndulation,
+         {"alpha": c["alpha"], "omega": c["omega"], "delta": c["delta"]}),
+        ("--k-p/--k-d", control.JointTracking, {"k_p": c["k_p"], "k_d": c["k_d"]}),
+        ("--k-theta-p/--k-theta-d", control.HeadingController,
+         {"k_theta_p": c["k_theta_p"], "k_theta_d": c["k_theta_d"]}),
+    )  # fmt: skip
+    built = []
+    for flags, cls, kwargs in parts:
+        try:
+            built.append(cls(**kwargs))
+        except ControllerError as exc:
+            name = str(exc).split(" ", 1)[0]
+            flag = design_flag(name) if name in kwargs else flags
+            usage_error(args, f"{flag}: {exc}")
+    return tuple(built)
 
 
 def closed_loop(control, snake, args, x0, xdot0, model=None):
@@ -250,12 +344,12 @@ def closed_loop(control, snake, args, x0, xdot0, model=None):
     """
     from ..simulation import simulate
 
-    c = values(args, CONTROLLER_OPTIONS)
+    gait, tracking, heading = controller_parts(control, args)
     controller = control.PathFollowingController(
         snake if model is None else model,  # the controller's model; the plant is snake
-        gait=control.LateralUndulation(alpha=c["alpha"], omega=c["omega"], delta=c["delta"]),
-        tracking=control.JointTracking(k_p=c["k_p"], k_d=c["k_d"]),
-        heading=control.HeadingController(k_theta_p=c["k_theta_p"], k_theta_d=c["k_theta_d"]),
+        gait=gait,
+        tracking=tracking,
+        heading=heading,
         guidance=guidance_of(args, x0),
     )
     traj = simulate(
@@ -285,15 +379,16 @@ def _check_sample_count(args) -> None:
 def run(args) -> int:
     """Simulate, then write trajectory.npz, summary.json and the figures; 0 on success."""
     _check_sample_count(args)
+    _check_source(args)
     guidance_of(args, (*args.p0,))  # a bad --path/--guidance combination exits 2 at once
     control, plot_paper_figures = _import_control()
+    controller_parts(control, args)  # likewise a gain or gait value the laws refuse
     if importlib.util.find_spec("matplotlib") is None:  # fail before the run, not after it
         raise OptionalDependencyError("matplotlib", "plot")
     snake, model, model_error = plant_and_model(args)
     x0 = snake.straight_state(theta_n=args.theta0, p=args.p0)
     xdot0 = np.zeros(snake.layout.size)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)  # fail before a long run, not after it
+    out = prepare_run_folder(Path(args.out), args.overwrite)  # before a long run, not after
     print(
         f"simulating {snake.source} ({snake.n_links} links) for {args.t_final:g} s ...",
         file=sys.stderr,
@@ -312,10 +407,12 @@ def run(args) -> int:
     }
     extra = {**traj.meta.extra, "initial_state": initial, "model_error": model_error}
     traj.meta = dataclasses.replace(traj.meta, extra=extra)
-    traj_path = traj.save(out / "trajectory.npz")
+    traj_path, summary_path = out / "trajectory.npz", out / "summary.json"
+    # listed before they are written: an interrupted run's files are its own, too
+    record_outputs(out, [traj_path, summary_path, *(out / f for f in _figure_files().values())])
+    traj.save(traj_path)
     summary = run_summary(traj, controller)
     summary["model_error"] = model_error
-    summary_path = out / "summary.json"
     atomic_write_text(
         summary_path, json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n"
     )
@@ -341,7 +438,11 @@ def add_parser(sub) -> None:
         _EPILOG,
         run,
     )
-    add_snake_source(p, required=True, environment=True)
+    add_snake_source(p, required=False, environment=True)
+    add_design_options(
+        p.add_argument_group("a design on the command line (on --design NAME if given)"),
+        friction=False,
+    )
     add_options(
         p,
         CONTROLLER_OPTIONS
@@ -351,5 +452,12 @@ def add_parser(sub) -> None:
         + ENVIRONMENT_OPTIONS
         + MODEL_OPTIONS,
     )
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
+    p.add_argument(
+        "--out", required=True, metavar="DIR", help="output directory (created; new or empty)"
+    )
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="DIR holds a previous run: delete its files (those its manifest lists) first",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")

@@ -11,20 +11,18 @@ from pathlib import Path
 
 from ..design import SnakeDesign
 from ..designs import SHIPPED_DESIGNS, get_design
-from ..errors import DesignError
 from ..urdf import urdf_string
 from .common import (
     MAX_LINKS,
     PROG,
     add_command,
     design_name,
-    n_links,
-    per_link,
     positive,
     shipped_list,
     table,
     usage_error,
 )
+from .options import add_design_options, command_line_design, design_flag
 
 __all__ = ["add_parser", "run"]
 
@@ -55,50 +53,8 @@ examples:
 """
 
 
-def _option(field: str) -> str:
-    return "--" + field.replace("_", "-")
-
-
-def _reason(exc: DesignError) -> str:
-    text = str(exc)
-    head = f"invalid {exc.field}={exc.value!r}: "
-    return text[len(head) :] if text.startswith(head) else text
-
-
 def _command_line_design(args) -> SnakeDesign:
-    required = ("link_length", "link_mass", "link_inertia")
-    missing = [_option(f) for f in required if getattr(args, f) is None]
-    if missing:
-        usage_error(
-            args,
-            f"a design on the command line needs {', '.join(missing)} (or use --design NAME; "
-            f"shipped: {shipped_list()})",
-        )
-    n = args.n_links
-    if n is None:
-        lengths = {
-            len(v)
-            for v in (getattr(args, f) for f in required + ("c_t", "c_n"))
-            if isinstance(v, tuple)
-        }
-        if not lengths:
-            usage_error(args, "give --n-links N (every per-link option is one number)")
-        if len(lengths) != 1:
-            usage_error(
-                args,
-                "give --n-links N (the per-link lists have different lengths: "
-                f"{', '.join(str(k) for k in sorted(lengths))})",
-            )
-        n = lengths.pop()
-    params = {f: getattr(args, f) for f in _DESIGN_OPTIONS if getattr(args, f) is not None}
-    params["n_links"] = n
-    try:
-        return SnakeDesign(**params)
-    except DesignError as exc:
-        value = exc.value
-        if isinstance(value, tuple):
-            value = ",".join(f"{v:g}" for v in value)
-        usage_error(args, f"{_option(exc.field)}: {_reason(exc)}, got {value}")
+    return command_line_design(args, _DESIGN_OPTIONS)
 
 
 def _list_designs() -> str:
@@ -123,7 +79,7 @@ def run(args) -> int:
     if args.list:
         print(_list_designs())
         return 0
-    custom = [_option(f) for f in _DESIGN_OPTIONS if getattr(args, f) is not None]
+    custom = [design_flag(f) for f in _DESIGN_OPTIONS if getattr(args, f) is not None]
     if args.design is not None:
         if custom:
             usage_error(args, f"--design cannot be combined with {', '.join(custom)}")
@@ -165,26 +121,7 @@ def add_parser(sub) -> None:
     )
     p.add_argument("-o", "--output", metavar="FILE", help="output file (default: standard output)")
     g = p.add_argument_group("a design on the command line (instead of --design)")
-    g.add_argument(
-        "--n-links",
-        type=n_links,
-        metavar="N",
-        help=f"number of links, 2 <= N <= {MAX_LINKS:,} (default: from the lists)",
-    )
-    g.add_argument("--link-length", type=per_link, metavar="L", help="link length(s) 2l [m] > 0")
-    g.add_argument("--link-mass", type=per_link, metavar="M", help="link mass(es) [kg] > 0")
-    g.add_argument(
-        "--link-inertia",
-        type=per_link,
-        metavar="J",
-        help="link moment(s) of inertia about the CM, normal to the plane [kg m^2] > 0",
-    )
-    g.add_argument(
-        "--c-t", type=per_link, metavar="C", help="tangential friction [N s/m] >= 0 (default 1)"
-    )
-    g.add_argument(
-        "--c-n", type=per_link, metavar="C", help="normal friction [N s/m] >= 0 (default 10)"
-    )
+    add_design_options(g)
     g.add_argument("--name", help="robot name in the URDF (default: snake)")
     g.add_argument(
         "--visual", choices=("box", "capsule"), help="visual shape of the links (default: box)"
