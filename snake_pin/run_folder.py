@@ -58,7 +58,8 @@ def record_outputs(folder: str | os.PathLike, paths: Iterable[str | os.PathLike]
 
 
 def prepare_run_folder(folder: str | os.PathLike, overwrite: bool = False) -> Path:
-    """Create ``folder`` for a new run (an empty manifest); see the module docstring.
+    """Create ``folder`` for a new run, empty (the run's first :func:`record_outputs` writes
+    its manifest); see the module docstring.
 
     Args:
         folder: The run's output folder (created with its parents).
@@ -91,9 +92,9 @@ def prepare_run_folder(folder: str | os.PathLike, overwrite: bool = False) -> Pa
             "run's own files: move them, or choose another output folder",
             str(folder),
         )
-    for name in present:
+    for name in present:  # the manifest last: an interrupted deletion can be done again
         path = folder / name
-        if path.is_file() or path.is_symlink():
+        if name != MANIFEST and (path.is_file() or path.is_symlink()):
             path.unlink()
-    atomic_write_text(folder / MANIFEST, json.dumps({"outputs": []}, indent=1) + "\n")
+    (folder / MANIFEST).unlink(missing_ok=True)
     return folder

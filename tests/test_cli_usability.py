@@ -145,7 +145,7 @@ def test_run_folder_rules(tmp_path):
     assert (run / "replay.html").read_text() == "a replay" and (run / "summary.json").exists()
     record_outputs(run, [run / "replay.html"])  # e.g. 'snake-pin show --html' into the run
     prepare_run_folder(run, overwrite=True)
-    assert sorted(p.name for p in run.iterdir()) == [MANIFEST]
+    assert list(run.iterdir()) == []
     with pytest.raises(RunFolderError):
         record_outputs(run, [tmp_path / "elsewhere.txt"])
     # a manifest never makes it delete outside its folder

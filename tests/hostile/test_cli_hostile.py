@@ -31,6 +31,8 @@ CASES = {
     "t_final_1e12": (SIM + ["--t-final", "1e12"], 2, ("--t-final", "samples", "10,000,000")),
     "t_final_1e308": (SIM + ["--t-final", "1e308"], 2, ("--t-final", "samples")),
     "t_final_nan": (SIM + ["--t-final", "nan"], 2, ("--t-final",)),
+    # it used to start and stall at t = 0; beyond snake_control.gaits.MAX_ALPHA now
+    "alpha_1e300": (SIM + ["--alpha", "1e300"], 2, ("--alpha", "1000")),
     "dt_sample_tiny": (SIM + ["--dt-sample", "1e-300"], 2, ("--dt-sample", "samples")),
     "rtol_1e-300": (SIM + ["--rtol", "1e-300"], 2, ("--rtol", ">= 1e-13")),
     "show_speed_1e-9": (["show", "{files}/paper.npz", "--speed", "1e-9"], 2, ("--speed", "frames")),
@@ -131,7 +133,6 @@ def test_hostile_input_fails_at_once_with_one_line(results, name):
 # Runs that start and cannot finish (they used to hang at t = 0): the solver's stall is
 # detected. Each prints its "simulating ..." line, then ONE error line; no file is written.
 STALLS = {
-    "alpha_1e300": SIM + ["--alpha", "1e300"],
     "atol_1e-300": SIM + ["--atol", "1e-300", "--rtol", "1e-13"],
 }
 
