@@ -196,3 +196,17 @@ def test_paper_section6_follows_the_same_rule(tmp_path):
                            cwd=REPO)  # fmt: skip
     assert third.returncode == 0, third.stderr
     assert (out / MANIFEST).is_file()
+
+
+@pytest.mark.slow
+def test_a_replay_written_into_a_run_folder_goes_with_the_run(capsys, tmp_path):
+    pytest.importorskip("meshcat")
+    out = tmp_path / "run"
+    assert _main(capsys, "simulate", "--design", "paper", *QUICK, "--out", out)[0] == 0
+    status, _, err = _main(capsys, "show", out / "trajectory.npz", "--html", out / "replay.html")
+    assert status == 0, err
+    assert "replay.html" in json.loads((out / MANIFEST).read_text())["outputs"]
+    status, _, err = _main(capsys, "simulate", "--design", "paper", *QUICK, "--out", out,
+                           "--overwrite")  # fmt: skip
+    assert status == 0, err
+    assert not (out / "replay.html").exists()
