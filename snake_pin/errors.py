@@ -36,6 +36,7 @@ __all__ = [
     "ActionError",
     "ModelSizeError",
     "OutputError",
+    "RunFolderError",
 ]
 
 
@@ -238,3 +239,16 @@ class OutputError(SnakePinError, OSError):
         self.reason = reason
         super().__init__(f"{self.path}: {reason}")
         self.errno = errno
+
+
+class RunFolderError(CLIError):
+    """A run's output folder already holds files and may not be overwritten, or holds files
+    that no run of this project wrote (see :mod:`snake_pin.run_folder`).
+
+    Attributes:
+        folder: The folder.
+    """
+
+    def __init__(self, message: str, folder: str) -> None:
+        self.folder = folder
+        super().__init__(message)

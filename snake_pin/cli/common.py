@@ -22,7 +22,6 @@ from typing import NoReturn
 from ..designs import ERD_PREFIX, SHIPPED_DESIGNS, erd_urdf_path, get_design
 from ..dynamics import Snake
 from ..errors import CLIError, FrictionError, SnakePinError
-from ..integration import MIN_RTOL
 from ..viz.timing import MAX_FRAMES as _VIZ_MAX_FRAMES
 
 __all__ = [
@@ -42,7 +41,6 @@ __all__ = [
     "number",
     "positive",
     "nonnegative",
-    "relative_tolerance",
     "count",
     "n_links",
     "design_name",
@@ -155,16 +153,6 @@ def positive(text: str) -> float:
     value = number(text)
     if not (value > 0):
         raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
-    return value
-
-
-def relative_tolerance(text: str) -> float:
-    """A finite number >= MIN_RTOL (1e-13: double precision cannot meet less)."""
-    value = positive(text)
-    if not (value >= MIN_RTOL):
-        raise argparse.ArgumentTypeError(
-            f"must be >= {MIN_RTOL:g} (double precision), got {text!r}"
-        )
     return value
 
 

@@ -36,6 +36,8 @@ CASES = {
         ("samples", "10,000,000"),
     ),
     "t_final_nan": (SIM + ["--t-final", "nan"], 2, ("--t-final",)),
+    # it used to start and stall at t = 0; beyond snake_control.gaits.MAX_ALPHA now
+    "alpha_1e300": (SIM + ["--alpha", "1e300"], 2, ("--alpha", "1000")),
     "dt_sample_tiny": (SIM + ["--dt-sample", "1e-300"], 2, ("--dt-sample", "samples")),
     "rtol_1e-300": (SIM + ["--rtol", "1e-300"], 2, ("--rtol", "[1e-13, 1]")),
     "atol_1e-300": (SIM + ["--atol", "1e-300"], 2, ("--atol", "[1e-20, 1]")),
@@ -137,7 +139,7 @@ def test_hostile_input_fails_at_once_with_one_line(results, name):
 # Runs that start and cannot finish (they used to hang at t = 0): the solver's stall is
 # detected. Each prints its "simulating ..." line, then ONE error line; no file is written.
 STALLS = {
-    "alpha_1e300": SIM + ["--alpha", "1e300"],
+    "k_p_1e300": SIM + ["--k-p", "1e300"],
 }
 
 
