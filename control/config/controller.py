@@ -24,7 +24,7 @@ from ..heading import HeadingController
 from ..joint_tracking import JointTracking
 from ..path_following import PathFollowingController
 from ..paths import Path, Waypoints, parse_path, path_from_dict
-from ._check import choice, flag, number, renamed
+from ._check import bounded_path, choice, flag, number, renamed, shorten, shown
 
 __all__ = ["GUIDANCE_KINDS", "ControllerConfig", "GuidanceConfig"]
 
@@ -40,13 +40,16 @@ def _path(value) -> Path:
         return value
     key = "controller.guidance.path"
     if not isinstance(value, str):
-        raise ExperimentError(f"{key} must be a path text like 'circle:0,0,2', got {value!r}", key)
+        raise ExperimentError(
+            f"{key} must be a path text like 'circle:0,0,2', got {shown(value)}", key
+        )
+    bounded_path(key, value)
     try:
         if value.lstrip().startswith("{"):
             return path_from_dict(json.loads(value))
         return parse_path(value)
     except (SnakePinError, ValueError, TypeError, KeyError) as exc:
-        raise ExperimentError(f"invalid {key}={value!r}: {exc}", key) from None
+        raise ExperimentError(f"invalid {key}={shown(value)}: {shorten(str(exc))}", key) from None
 
 
 @dataclass(frozen=True)
@@ -138,7 +141,7 @@ class ControllerConfig:
             value = getattr(self, name)
             if not isinstance(value, cls):
                 raise ExperimentError(
-                    f"controller.{name} must be a {cls.__name__}, got {value!r}",
+                    f"controller.{name} must be a {cls.__name__}, got {shown(value)}",
                     f"controller.{name}",
                 )
 

@@ -21,7 +21,7 @@ from ..gaits import LateralUndulation
 from ..heading import HeadingController
 from ..joint_tracking import JointTracking
 from ..paths import Path
-from ._check import renamed
+from ._check import renamed, shown
 from .controller import ControllerConfig, GuidanceConfig
 from .environment import ENVIRONMENT_FIELDS
 from .robot import RobotConfig, design_json
@@ -134,17 +134,17 @@ def nearest_keys(key: str, valid) -> list[str]:
 
 def _check_key(key, valid) -> None:
     if not isinstance(key, str):
-        raise ExperimentError(f"configuration keys must be strings, got {key!r}")
+        raise ExperimentError(f"configuration keys must be strings, got {shown(key)}")
     if key in valid:
         return
     if key in OLD_KEYS:
         raise ExperimentError(
-            f"{key!r} is an old flat RunSpec key: its dotted key is {OLD_KEYS[key]!r}", key
+            f"{shown(key)} is an old flat RunSpec key: its dotted key is {OLD_KEYS[key]!r}", key
         )
     near = nearest_keys(key, valid)
     hint = f"; nearest: {', '.join(near)}" if near else ""
     raise ExperimentError(
-        f"unknown configuration key {key!r}{hint} (RunConfig.keys() lists them all)", key
+        f"unknown configuration key {shown(key)}{hint} (RunConfig.keys() lists them all)", key
     )
 
 
@@ -185,7 +185,7 @@ def from_flat(values: Mapping, base):
         ExperimentError: Not a mapping, an unknown or old key, or a bad value.
     """
     if not isinstance(values, Mapping):
-        raise ExperimentError(f"expected a mapping of dotted keys, got {values!r}")
+        raise ExperimentError(f"expected a mapping of dotted keys, got {shown(values)}")
     valid = to_flat(base)
     for key in values:
         _check_key(key, valid)
@@ -199,6 +199,6 @@ def from_old(values: Mapping, base):
     for name, value in values.items():
         key = OLD_KEYS.get(name)
         if key is None or name.endswith("_deg") or name in ("p0_x", "p0_y"):
-            raise ExperimentError(f"{name!r} is not a RunSpec field of the run", name)
+            raise ExperimentError(f"{shown(name)} is not a RunSpec field of the run", name)
         changes[key] = value
     return from_flat(changes, base)

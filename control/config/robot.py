@@ -19,7 +19,7 @@ from snake_pin.designs import ERD_PREFIX
 from snake_pin.environments import Environment
 from snake_pin.errors import ExperimentError, FrictionError, SnakePinError
 
-from ._check import choice, number, vector
+from ._check import choice, number, shown, vector
 
 __all__ = ["RobotConfig", "design_json", "snake_of"]
 
@@ -77,7 +77,8 @@ def _coerce_design(value):
                 raise ExperimentError(f"invalid robot.design: {exc}", "robot.design") from None
         return value
     raise ExperimentError(
-        f"robot.design must be a shipped design name, erd:NAME or a SnakeDesign, got {value!r}",
+        "robot.design must be a shipped design name, erd:NAME or a SnakeDesign, got "
+        + shown(value),
         "robot.design",
     )
 
@@ -116,13 +117,13 @@ class RobotConfig:
         if self.urdf is not None:
             if not isinstance(self.urdf, (str, os.PathLike)):
                 raise ExperimentError(
-                    f"robot.urdf must be a file path, got {self.urdf!r}", "robot.urdf"
+                    f"robot.urdf must be a file path, got {shown(self.urdf)}", "robot.urdf"
                 )
             set_(self, "urdf", os.fspath(self.urdf))
             if self.design is not None:
                 raise ExperimentError(
-                    f"robot.urdf={self.urdf!r} and robot.design={self.design!r}: give one "
-                    "(set robot.design to None for a URDF file)",
+                    f"robot.urdf={shown(self.urdf)} and robot.design={shown(self.design)}: "
+                    "give one (set robot.design to None for a URDF file)",
                     "robot.urdf",
                 )
         elif self.design is None:

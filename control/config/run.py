@@ -18,7 +18,7 @@ from snake_pin.simulation import DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, MAX
 
 from ..path_following import PathFollowingController
 from . import flat
-from ._check import integer, number, vector
+from ._check import integer, number, ranged, sample_count, shown, vector
 from .controller import ControllerConfig
 from .robot import RobotConfig
 from .world import EnvironmentConfig, ModelConfig
@@ -67,11 +67,16 @@ class SolverConfig:
     """Duration, sampling and solver of the run (``snake_pin.simulate``'s arguments).
 
     Attributes:
-        t_final: Duration [s] (> 0; the paper's run: 400 s).
-        dt_sample: Sampling period of the trajectory [s] (0 < dt_sample <= t_final).
+        t_final: Duration [s] (0 < t_final <= 1e6; the paper's run: 400 s).
+        dt_sample: Sampling period of the trajectory [s] (0 < dt_sample <= t_final; at most
+            MAX_SAMPLES = 1e7 samples).
         method: A solve_ivp method of :data:`snake_pin.simulation.SOLVERS`.
-        rtol, atol: Solver tolerances (> 0).
-        max_rhs: Budget of right-hand-side evaluations (None: ``simulate``'s default).
+        rtol, atol: Solver tolerances (1e-13 <= rtol <= 1, 1e-20 <= atol <= 1).
+        max_rhs: Budget of right-hand-side evaluations, 1 to 2**53 (None: ``simulate``'s
+            default).
+
+    The ranges are those of :data:`snake_control.config.bounds.RUN_RANGES` (one table for
+    the tree, RunSpec and the command line).
     """
 
     t_final: float = 400.0  # [s]
@@ -83,28 +88,29 @@ class SolverConfig:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        t = number("solver.t_final", self.t_final, "s", positive=True)
-        dt = number("solver.dt_sample", self.dt_sample, "s", positive=True)
+        t = ranged("solver.t_final", self.t_final, "t_final")
+        dt = ranged("solver.dt_sample", self.dt_sample, "dt_sample")
         if dt > t:
             raise ExperimentError(
                 f"solver.dt_sample must be <= solver.t_final = {t!r} [s], got {dt!r}",
                 "solver.dt_sample",
             )
-        if not (t / dt <= MAX_SAMPLES):
+        n = sample_count(t, dt)  # as snake_pin.simulate counts them
+        if n > MAX_SAMPLES:
             raise ExperimentError(
-                f"solver.t_final / solver.dt_sample = {t / dt:.3g} samples, more than "
-                f"{MAX_SAMPLES:,}: raise solver.dt_sample",
+                f"solver.t_final / solver.dt_sample = {t:g} / {dt:g} asks for {n:.3g} samples, "
+                f"more than MAX_SAMPLES = {MAX_SAMPLES:,}: raise solver.dt_sample",
                 "solver.dt_sample",
             )
         set_(self, "t_final", t)
         set_(self, "dt_sample", dt)
         if self.method not in SOLVERS:
             raise ExperimentError(
-                f"solver.method must be one of {', '.join(SOLVERS)}, got {self.method!r}",
+                f"solver.method must be one of {', '.join(SOLVERS)}, got {shown(self.method)}",
                 "solver.method",
             )
-        set_(self, "rtol", number("solver.rtol", self.rtol, positive=True))
-        set_(self, "atol", number("solver.atol", self.atol, positive=True))
+        set_(self, "rtol", ranged("solver.rtol", self.rtol, "rtol"))
+        set_(self, "atol", ranged("solver.atol", self.atol, "atol"))
         if self.max_rhs is not None:
             set_(self, "max_rhs", integer("solver.max_rhs", self.max_rhs, 1))
 
@@ -142,7 +148,9 @@ class RunConfig:
         for f in dataclasses.fields(self):
             value, cls = getattr(self, f.name), _NODE_CLASSES[f.name]
             if not isinstance(value, cls):
-                raise ExperimentError(f"{f.name} must be a {cls.__name__}, got {value!r}", f.name)
+                raise ExperimentError(
+                    f"{f.name} must be a {cls.__name__}, got {shown(value)}", f.name
+                )
         n_links = self.robot.n_links
         if n_links is not None:
             self.start.check(n_links)
