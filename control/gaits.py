@@ -27,6 +27,8 @@ MAX_OMEGA = 1e6
 def _finite(name: str, value) -> float:
     try:
         value = float(value)
+    except OverflowError:  # an int beyond 1.8e308
+        raise ControllerError(f"{name} must be finite, got an integer too large") from None
     except (TypeError, ValueError):
         raise ControllerError(f"{name} must be a number, got {value!r}") from None
     if not math.isfinite(value):

@@ -160,6 +160,8 @@ class IntegralLOS(LOSGuidance):
         super().__post_init__()
         try:
             sigma = float(self.integral_gain)
+        except OverflowError:  # an int beyond 1.8e308
+            raise GuidanceError("integral_gain sigma must be finite, got a huge integer") from None
         except (TypeError, ValueError):
             raise GuidanceError(
                 f"integral_gain must be a number, got {self.integral_gain!r}"

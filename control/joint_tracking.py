@@ -20,6 +20,8 @@ def positive_gain(name: str, value: float) -> float:
     """Return ``value`` as a float, or raise ControllerError unless finite and > 0."""
     try:
         value = float(value)
+    except OverflowError:  # an int beyond 1.8e308
+        raise ControllerError(f"gain {name} must be finite and > 0, got a huge integer") from None
     except (TypeError, ValueError):
         raise ControllerError(f"gain {name} must be a number, got {value!r}") from None
     if not math.isfinite(value) or value <= 0:

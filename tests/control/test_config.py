@@ -68,6 +68,8 @@ BAD_VALUES = [
         ExperimentError,
         "more than 10,000",
     ),  # fmt: skip
+    ("controller.gait.omega", 10**400, ControllerError, "too large"),
+    ("controller.tracking.k_p", 10**400, ControllerError, "huge integer"),
     ("controller.guidance.sigma", 10**400, ExperimentError, "finite"),
     ("solver.max_rhs", 2.5, ExperimentError, "integer"),
     ("robot.design", "no_such_robot", ExperimentError, "paper"),
