@@ -25,7 +25,7 @@ Example:
 from .controller import GUIDANCE_KINDS, ControllerConfig, GuidanceConfig
 from .flat import OLD_KEYS
 from .robot import RobotConfig, snake_of
-from .run import PAPER, Run, RunConfig, SolverConfig, StartConfig, build_run, run
+from .tree import PAPER, Run, RunConfig, SolverConfig, StartConfig, build_run, run
 from .world import EnvironmentConfig, ModelConfig
 
 __all__ = [

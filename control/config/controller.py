@@ -63,8 +63,8 @@ class GuidanceConfig:
             by "los".
         path: A :class:`snake_control.paths.Path` or its text (``line:X,Y,DX,DY``,
             ``circle:X,Y,R[,cw]``, ``waypoints:X,Y;...``, ``spline:...``).
-        accept_radius: Way-point circle of acceptance [m] (> 0; None: the path's own);
-            ignored by another path, likewise ``loop``.
+        accept_radius: Way-point circle of acceptance [m] (> 0; None: the path's own, set
+            to it on a way-point path); ignored by another path, likewise ``loop``.
         loop: Start the way-points again after the last one (None: the path's own).
     """
 
@@ -89,7 +89,10 @@ class GuidanceConfig:
             set_(self, "accept_radius", radius)
         if self.loop is not None:
             set_(self, "loop", flag("controller.guidance.loop", self.loop))
-        self.build()  # the path and the law are valid
+        path = self.build().path  # the path and the law are valid
+        if isinstance(path, Waypoints):  # the values the run uses: equal runs compare equal
+            set_(self, "accept_radius", path.accept_radius)
+            set_(self, "loop", path.loop)
 
     def path_object(self) -> Path:
         """The path, with ``accept_radius`` and ``loop`` applied to way-points."""

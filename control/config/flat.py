@@ -84,7 +84,7 @@ _FOREIGN = (LateralUndulation, JointTracking, HeadingController)
 
 
 def _is_node(value) -> bool:
-    from .run import RunConfig, SolverConfig, StartConfig
+    from .tree import RunConfig, SolverConfig, StartConfig
 
     return isinstance(value, (*_NODES, StartConfig, SolverConfig, RunConfig))
 

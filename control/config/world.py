@@ -78,10 +78,11 @@ class EnvironmentConfig:
         return {f.name: getattr(self, f.name) for f in ENVIRONMENT_FIELDS}
 
     def uses_robot_friction(self, kind: str | None = None) -> bool:
-        """True when the environment ``kind`` (default its own) takes c_t or c_n from the
-        robot (a kind that uses them, left None)."""
+        """True when the environment ``kind`` (default its own) needs the robot's friction:
+        viscous ground (the paper's) with c_t or c_n left None. (Water takes the robot's,
+        zero for a URDF without ``<viscous_friction>``, as the command line always has.)"""
         kind = self.kind if kind is None else kind
-        return kind in ("viscous", "water") and (self.c_t is None or self.c_n is None)
+        return kind == "viscous" and (self.c_t is None or self.c_n is None)
 
     def build(
         self,

@@ -1,5 +1,6 @@
-"""A whole run: :class:`StartConfig`, :class:`SolverConfig`, the tree :class:`RunConfig`,
-the preset :data:`PAPER`, and the one builder :func:`build_run` (and :func:`run`).
+"""The tree of a whole run: :class:`StartConfig`, :class:`SolverConfig`, the root
+:class:`RunConfig`, the preset :data:`PAPER`, and the one builder :func:`build_run` (and
+:func:`run`).
 """
 
 from __future__ import annotations
@@ -223,6 +224,35 @@ class Run(NamedTuple):
     xdot0: np.ndarray
     config: RunConfig
 
+    def simulate(self, **simulate_overrides):
+        """Simulate this run: ``snake_pin.simulate`` with the solver's arguments, the
+        configuration recorded in ``traj.meta.extra["config"]`` (:meth:`RunConfig.to_json`).
+
+        Args:
+            simulate_overrides: More keyword arguments of ``snake_pin.simulate``
+                (``progress``, ``max_step``, ...); one naming a solver leaf (``t_final``,
+                ``rtol``, ...) changes that leaf of the configuration, so that the record is
+                the run. Other numbers, text and flags are recorded in
+                ``traj.meta.extra["simulate_options"]``.
+
+        Raises:
+            SimulationError: The run diverged, the solver failed or exceeded its budget.
+            ExperimentError: A solver override out of its range.
+        """
+        solver = {f.name for f in dataclasses.fields(SolverConfig)}
+        leaves = {f"solver.{k}": v for k, v in simulate_overrides.items() if k in solver}
+        config = self.config.replace(leaves)
+        others = {k: v for k, v in simulate_overrides.items() if k not in solver}
+        traj = simulate(
+            self.plant, self.controller, self.x0, self.xdot0, **config.solver.kwargs(), **others
+        )
+        extra = {**traj.meta.extra, "config": config.to_json()}
+        options = {k: v for k, v in others.items() if isinstance(v, (bool, int, float, str))}
+        if options:
+            extra["simulate_options"] = options
+        traj.meta = dataclasses.replace(traj.meta, extra=extra)
+        return traj
+
 
 def build_run(config: RunConfig) -> Run:
     """The one function that turns a configuration into (plant, model, controller, x0).
@@ -245,32 +275,10 @@ def build_run(config: RunConfig) -> Run:
 
 
 def run(config: RunConfig, **simulate_overrides):
-    """Simulate ``config``: ``snake_pin.simulate`` of :func:`build_run` with the solver's
-    arguments, the configuration recorded in ``traj.meta.extra["config"]``
-    (:meth:`RunConfig.to_json`).
-
-    Args:
-        config: The run.
-        simulate_overrides: More keyword arguments of ``snake_pin.simulate`` (``progress``,
-            ``max_step``, ...); one naming a solver leaf (``t_final``, ``rtol``, ...) changes
-            that leaf of the configuration, so that the record is the run. Other numbers,
-            text and flags are recorded in ``traj.meta.extra["simulate_options"]``.
+    """Simulate ``config``: ``build_run(config).simulate(**simulate_overrides)``
+    (:meth:`Run.simulate`: the configuration is recorded in ``traj.meta.extra["config"]``).
 
     Raises:
         SimulationError: The run diverged, the solver failed or exceeded its budget.
     """
-    solver = {f.name for f in dataclasses.fields(SolverConfig)}
-    config = config.replace(
-        {f"solver.{k}": v for k, v in simulate_overrides.items() if k in solver}
-    )
-    others = {k: v for k, v in simulate_overrides.items() if k not in solver}
-    built = build_run(config)
-    traj = simulate(
-        built.plant, built.controller, built.x0, built.xdot0, **config.solver.kwargs(), **others
-    )
-    extra = {**traj.meta.extra, "config": config.to_json()}
-    options = {k: v for k, v in others.items() if isinstance(v, (bool, int, float, str))}
-    if options:
-        extra["simulate_options"] = options
-    traj.meta = dataclasses.replace(traj.meta, extra=extra)
-    return traj
+    return build_run(config).simulate(**simulate_overrides)
