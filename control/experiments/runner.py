@@ -18,15 +18,11 @@ from numbers import Integral, Real
 
 import numpy as np
 
-from snake_pin import SimulationError, Snake, SnakePinError, simulate
+from snake_pin import SimulationError, Snake, SnakePinError
 from snake_pin.errors import RunBudgetError
 
-from ..config.robot import snake_of
-from ..gaits import LateralUndulation
-from ..heading import HeadingController
-from ..joint_tracking import JointTracking
+from ..config import build_run
 from ..metrics import mean_forward_speed, path_following_summary
-from ..path_following import PathFollowingController
 from .columns import COLUMNS, OUTCOME_COLUMNS
 from .spec import RunSpec, as_spec
 
@@ -34,8 +30,9 @@ __all__ = ["model_for", "run_one", "simulate_spec", "snake_for", "trajectory_for
 
 
 def snake_for(spec: RunSpec) -> Snake:
-    """The plant of ``spec``: its design in its environment, built once per process."""
-    return snake_of(spec.snake_design(), spec.plant_environment())
+    """The plant of ``spec``: its design in its environment, built once per process
+    (:func:`snake_control.config.build_run` of :meth:`RunSpec.to_config`)."""
+    return build_run(spec.to_config()).plant
 
 
 def model_for(spec: RunSpec) -> Snake:
@@ -43,11 +40,9 @@ def model_for(spec: RunSpec) -> Snake:
 
     The plant itself when the model is exact; else the design with its link masses and
     inertias times ``model_mass_scale``, in ``model_environment`` (or the plant's kind of
-    environment) with its friction scaled (see :mod:`snake_control.experiments.plant`).
+    environment) with its friction scaled (see :mod:`snake_control.config.world`).
     """
-    if spec.exact_model:
-        return snake_for(spec)
-    return snake_of(spec.model_snake_design(), spec.model_environment_object())
+    return build_run(spec.to_config()).model
 
 
 def _clean(value):
@@ -82,41 +77,21 @@ def _extras(traj, settle: float) -> dict:
     }
 
 
-def simulate_spec(spec: RunSpec, snake: Snake, model: Snake | None = None):
-    """Build the controller of ``spec`` and simulate it on the plant ``snake``: the trajectory.
+def simulate_spec(spec: RunSpec):
+    """Simulate ``spec``: the trajectory.
 
-    The one place where a spec becomes a controller and a ``snake_pin.simulate``
-    call; ``simulate`` enforces the spec's ``max_rhs`` (its default budget when None) and
-    records the evaluations spent (``traj.meta.n_rhs``, or the error's ``n_rhs``).
-    The controller is built on ``model`` (default :func:`model_for`), the plant is
-    ``snake`` (normally :func:`snake_for`).
+    The one place where a spec becomes a run: ``build_run(spec.to_config())`` (the
+    configuration tree's one builder, as the command line and the examples use), simulated
+    by :meth:`snake_control.config.Run.simulate`; ``simulate`` enforces the spec's
+    ``max_rhs`` (its default budget when None) and records the evaluations spent
+    (``traj.meta.n_rhs``, or the error's ``n_rhs``) and the configuration
+    (``traj.meta.extra["config"]``).
 
     Raises:
         SimulationError: The run diverged or the solver failed (RunBudgetError
             when the ``max_rhs`` budget is exceeded).
     """
-    if model is None:
-        model = model_for(spec)
-    controller = PathFollowingController(
-        model,  # the controller's model: the plant unless the spec has a model error
-        gait=LateralUndulation(alpha=spec.alpha, omega=spec.omega, delta=spec.delta),
-        tracking=JointTracking(k_p=spec.k_p, k_d=spec.k_d),
-        heading=HeadingController(k_theta_p=spec.k_theta_p, k_theta_d=spec.k_theta_d),
-        guidance=spec.guidance_object(),
-    )
-    x0, xdot0 = spec.initial_state(snake)
-    return simulate(
-        snake,
-        controller,
-        x0,
-        xdot0,
-        spec.t_final,
-        dt_sample=spec.dt_sample,
-        method=spec.method,
-        rtol=spec.rtol,
-        atol=spec.atol,
-        max_rhs=spec.max_rhs,
-    )
+    return build_run(spec.to_config()).simulate()
 
 
 def trajectory_for(spec: RunSpec | Mapping):
@@ -127,7 +102,7 @@ def trajectory_for(spec: RunSpec | Mapping):
         ExperimentError: ``spec`` is not a valid spec.
     """
     spec = as_spec(spec)
-    return simulate_spec(spec, snake_for(spec))
+    return simulate_spec(spec)
 
 
 def run_one(spec: RunSpec | Mapping) -> dict:
@@ -158,8 +133,7 @@ def run_one(spec: RunSpec | Mapping) -> dict:
     outcomes = dict.fromkeys(OUTCOME_COLUMNS)
     n_rhs = None
     try:
-        snake = snake_for(spec)
-        traj = simulate_spec(spec, snake)
+        traj = simulate_spec(spec)
         n_rhs = traj.meta.n_rhs
         settle = spec.settle
         summary = path_following_summary(

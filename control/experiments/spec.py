@@ -462,6 +462,17 @@ class RunSpec:
         """A copy with some parameters changed (same names as :meth:`from_dict`)."""
         return type(self).from_dict(changes, base=self)
 
+    def to_config(self):
+        """The :class:`snake_control.config.RunConfig` of this run: each parameter at its
+        dotted key (:data:`snake_control.config.OLD_KEYS`), the others the paper's. The
+        measurement parameters of a row (``settle_time``, ``path_tolerance``) are not part
+        of the run; parameters the run does not use are left out (None)."""
+        from ..config import PAPER
+        from ..config.flat import from_old
+
+        measured = ("settle_time", "path_tolerance")
+        return from_old({k: v for k, v in self.to_dict().items() if k not in measured}, PAPER)
+
     # ---- rows
 
     def initial_state(self, snake: Snake) -> tuple[np.ndarray, np.ndarray]:

@@ -321,7 +321,9 @@ def test_unexpected_exception_is_recorded(monkeypatch):
     def boom(*args, **kwargs):
         raise ZeroDivisionError("boom")
 
-    monkeypatch.setattr(runner_module, "simulate", boom)
+    from snake_control.config import tree  # the one caller of snake_pin.simulate
+
+    monkeypatch.setattr(tree, "simulate", boom)
     row = run_one(RunSpec(t_final=1.0))
     assert row["status"] == "error" and row["error"] == "ZeroDivisionError: boom"
 
