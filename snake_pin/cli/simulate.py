@@ -1,7 +1,8 @@
 """``snake-pin simulate``: the paper's path-following closed loop; trajectory, summary, figures.
 
-The only module of ``snake_pin`` that builds a ``snake_control`` controller
-(``snake_control`` imports ``snake_pin``, the library never imports it).
+With :mod:`.run_config`, the only modules of ``snake_pin`` that build a ``snake_control``
+run (``snake_control`` imports ``snake_pin``, the library never imports it): the options
+become a ``snake_control.config.RunConfig``, built by ``snake_control.config.build_run``.
 """
 
 from __future__ import annotations
@@ -17,20 +18,16 @@ import numpy as np
 
 from ..design import SnakeDesign
 from ..designs import get_design
-from ..dynamics import Snake
 from ..errors import (
     CLIError,
     ControllerError,
-    ExperimentError,
-    ForceModelError,
     GuidanceError,
     OptionalDependencyError,
     OutputError,
-    SnakePinError,
 )
 from ..io import atomic_write_text, check_output
 from ..run_folder import prepare_run_folder, record_outputs
-from .common import MAX_SAMPLES, PROG, add_command, add_snake_source, load_snake, usage_error
+from .common import MAX_SAMPLES, PROG, add_command, add_snake_source, usage_error
 from .options import (
     CONTROLLER_OPTIONS,
     DESIGN_FIELDS,
@@ -45,8 +42,9 @@ from .options import (
     design_flag,
     values,
 )
+from .run_config import build
 
-__all__ = ["add_parser", "closed_loop", "guidance_of", "plant_and_model", "run", "run_summary"]
+__all__ = ["add_parser", "controller_parts", "design_of", "guidance_of", "run", "run_summary"]
 
 _EPILOG = f"""\
 Runs the path-following controller of Rezapour et al. (2014): lateral undulation
@@ -96,115 +94,6 @@ shipped design is the base: a uniform one takes another --n-links, any one per-l
 DIR must be empty or new: '--overwrite' first deletes the files of the run that DIR holds
 (those its manifest .snake_pin_run lists) and refuses a DIR holding any other file.
 """
-
-
-def _given_environment(args) -> dict[str, tuple[str, object]]:
-    """{spec field: (flag, value)} of the environment options given on the command line."""
-    out = {}
-    for o in ENVIRONMENT_OPTIONS:
-        value = getattr(args, o.dest)
-        if o.dest == "environment" or value is None:
-            continue
-        if o.dest == "current":
-            out["current_x"], out["current_y"] = (o.flag, value[0]), (o.flag, value[1])
-        else:
-            out[o.dest] = (o.flag, value)
-    for name in ("c_t", "c_n"):
-        if getattr(args, name) is not None:
-            out[name] = ("--" + name.replace("_", "-"), getattr(args, name))
-    return out
-
-
-def plant_and_model(args) -> tuple[Snake, Snake, dict]:
-    """The plant, the controller's model and the record of the model error, from the options.
-
-    The plant is the snake of --design/--urdf in --environment (its parameters from the
-    options; --c-t/--c-n default to the design's or URDF's friction). The model is the
-    plant unless a --model-* option differs: then the design with its link masses and
-    inertias times --model-mass-scale (designs only), in --model-environment (default the
-    plant's kind) with its friction times --model-c-t-scale/--model-c-n-scale, built by
-    ``snake_control.experiments.plant`` (the rules of a RunSpec).
-
-    Raises:
-        SystemExit(2): An option the chosen environments do not use, or a bad value.
-    """
-    from snake_control.experiments import plant as ef
-
-    kind = args.environment
-    m = values(args, MODEL_OPTIONS)
-    model_kind = m["model_environment"] if m["model_environment"] != kind else None
-    used = {kind, model_kind or kind}
-    given = _given_environment(args)
-    fields = {f.name: f for f in ef.ENVIRONMENT_FIELDS}
-    for name, (flag, value) in given.items():
-        f = fields[name]
-        if not used.intersection(f.kinds):
-            usage_error(
-                args,
-                f"{flag} applies to --environment {' or '.join(f.kinds)}, not to "
-                f"{' and '.join(sorted(used))}",
-            )
-        try:
-            if name in ("c_t", "c_n"):
-                ef.make_environment("viscous", {name: value}, (0.0, 0.0))
-            else:
-                ef.check_field(f, value)
-        except ExperimentError as exc:
-            usage_error(args, f"{flag} {value}: {str(exc).split(': ', 1)[-1]}")
-    if args.urdf is None:
-        if args.head is not None:
-            usage_error(args, f"--head applies to a URDF file only, not to {args.design!r}")
-        snake = Snake.from_design(design_of(args))
-    else:  # a URDF without <viscous_friction> is fine unless viscous ground needs it
-        snake = load_snake(args, need_friction="viscous" in used)
-    params = {name: value for name, (_, value) in given.items()}
-    defaults = (snake.c_t, snake.c_n)
-    scales = {k: m[k] for k in ef.MODEL_SCALES}
-    try:
-        plant = snake.with_environment(ef.make_environment(kind, params, defaults))
-        if model_kind is None and all(v == 1.0 for v in scales.values()):
-            model = plant
-        else:
-            model_env = ef.make_environment(
-                model_kind or kind,
-                params,
-                defaults,
-                scales["model_c_t_scale"],
-                scales["model_c_n_scale"],
-            )
-            if scales["model_mass_scale"] == 1.0:
-                model = snake.with_environment(model_env)
-            elif snake.design is None:
-                usage_error(
-                    args, "--model-mass-scale applies to --design only (a URDF's masses are kept)"
-                )
-            else:
-                design = ef.model_design(snake.design, scales["model_mass_scale"])
-                model = _model_snake(args, design, model_env)
-    except ForceModelError as exc:  # e.g. 2 values of --c-t for 4 links
-        name = str(exc).split(" ", 1)[0]
-        flag = "--mu-n-added" if name == "mu_n" and "water" in used else name.replace("_", "-")
-        usage_error(args, f"--{flag.lstrip('-')}: {exc}")
-    except ExperimentError as exc:
-        usage_error(args, str(exc).replace("model_mass_scale=", "--model-mass-scale "))
-    record = {
-        "exact": model is plant,
-        "model_environment": model_kind or kind,
-        **scales,
-        "model_total_mass_kg": model.total_mass,
-        "plant_total_mass_kg": plant.total_mass,
-        "model_environment_record": model.environment.describe(),
-    }
-    return plant, model, record
-
-
-def _model_snake(args, design, environment) -> Snake:
-    """The controller's model of ``design``; a design that does not load is a usage error."""
-    try:
-        return Snake.from_design(design, environment=environment)
-    except SnakePinError as exc:
-        scale = values(args, MODEL_OPTIONS)["model_mass_scale"]
-        usage_error(args, f"--model-mass-scale {scale:g}: the model's design does not load: {exc}")
 
 
 #: The design fields of 'snake-pin urdf' that simulate takes (its --c-t/--c-n are the
@@ -359,35 +248,6 @@ def controller_parts(control, args) -> tuple:
     return tuple(built)
 
 
-def closed_loop(control, snake, args, x0, xdot0, model=None):
-    """Build the controller of the options and simulate it: ``(controller, trajectory)``.
-
-    The one place that calls the controller constructors and ``snake_pin.simulate``;
-    the controller is built on ``model`` (default: the plant ``snake`` itself).
-    """
-    from ..simulation import simulate
-
-    gait, tracking, heading = controller_parts(control, args)
-    controller = control.PathFollowingController(
-        snake if model is None else model,  # the controller's model; the plant is snake
-        gait=gait,
-        tracking=tracking,
-        heading=heading,
-        guidance=guidance_of(args, x0),
-    )
-    traj = simulate(
-        snake,
-        controller,
-        x0,
-        xdot0,
-        args.t_final,
-        dt_sample=args.dt_sample,
-        progress=not args.no_progress,
-        **values(args, SOLVER_OPTIONS),
-    )
-    return controller, traj
-
-
 def _output_folder(folder: str) -> Path:
     """Create ``--out`` and check the files it gets (regular files or new), before the run."""
     from snake_control.figures import FIGURE_FILES
@@ -424,9 +284,8 @@ def run(args) -> int:
     controller_parts(control, args)  # likewise a gain or gait value the laws refuse
     if importlib.util.find_spec("matplotlib") is None:  # fail before the run, not after it
         raise OptionalDependencyError("matplotlib", "plot")
-    snake, model, model_error = plant_and_model(args)
-    x0 = snake.straight_state(theta_n=args.theta0, p=args.p0)
-    xdot0 = np.zeros(snake.layout.size)
+    built, model_error = build(args)  # snake_control.config.build_run of the options
+    snake, controller, x0, xdot0 = built.plant, built.controller, built.x0, built.xdot0
     out = _output_folder(args.out)  # fail before a long run, not after it
     prepare_run_folder(out, args.overwrite)
     print(
@@ -434,7 +293,7 @@ def run(args) -> int:
         file=sys.stderr,
     )
     try:
-        controller, traj = closed_loop(control, snake, args, x0, xdot0, model=model)
+        traj = built.simulate(progress=not args.no_progress)
     except KeyboardInterrupt:
         if not args.no_progress:
             sys.stderr.write("\n")
