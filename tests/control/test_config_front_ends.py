@@ -1,0 +1,114 @@
+"""One run, built one way: the same configuration through run(config), a sweep row
+(run_one / trajectory_for of a RunSpec) and `snake-pin simulate` gives the same run."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from snake_control.config import PAPER, build_run, run
+from snake_control.experiments import RunSpec, run_one
+from snake_control.experiments.runner import trajectory_for
+from snake_pin import Trajectory
+
+REPO = Path(__file__).resolve().parents[2]
+T_FINAL = 5.0  # [s]
+#: A course whose first way-point is inside the circle of acceptance at the start: the
+#: controller's segment jumps in the first step, so every front end must pass on jump().
+COURSE = "waypoints:0,0;0.1,0;0.1,2"
+
+#: name -> (configuration, the same run as a RunSpec, the same run as options)
+CASES = {
+    "paper": (
+        PAPER.replace({"solver.t_final": T_FINAL}),
+        RunSpec(t_final=T_FINAL),
+        ["--design", "paper", "--t-final", T_FINAL],
+    ),
+    "waypoints": (
+        PAPER.replace(
+            {
+                "controller.guidance.path": COURSE,
+                "controller.guidance.accept_radius": 0.3,
+                "start.theta_n0": 0.0,
+                "start.p0": (0.0, 0.0),
+                "solver.t_final": T_FINAL,
+            }
+        ),  # fmt: skip
+        RunSpec(path=COURSE, accept_radius=0.3, theta_n0=0.0, p0=(0.0, 0.0), t_final=T_FINAL),
+        [
+            "--design",
+            "paper",
+            "--path",
+            COURSE,
+            "--accept-radius",
+            0.3,
+            "--theta0",
+            0,
+            "--p0=0,0",
+            "--t-final",
+            T_FINAL,
+        ],  # fmt: skip
+    ),
+}
+
+
+@pytest.fixture(scope="module")
+def cli_runs(tmp_path_factory):
+    """`snake-pin simulate` of every case, in parallel subprocesses: {name: Trajectory}."""
+    env = dict(os.environ, PYTHONPATH=str(REPO), MPLBACKEND="Agg")
+    procs = {}
+    for name, (_, _, options) in CASES.items():
+        out = tmp_path_factory.mktemp(name)
+        cmd = [sys.executable, "-m", "snake_pin.cli", "simulate", *map(str, options),
+               "--out", str(out / "run"), "--no-progress"]  # fmt: skip
+        procs[name] = (out / "run", subprocess.Popen(
+            cmd, cwd=REPO, env=env, stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        ))  # fmt: skip
+    trajs = {}
+    for name, (out, proc) in procs.items():
+        try:
+            stdout, stderr = proc.communicate(timeout=600)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.communicate()
+            raise
+        assert proc.returncode == 0, f"{name}: {stdout[-2000:]}\n{stderr[-2000:]}"
+        trajs[name] = Trajectory.load(out / "trajectory.npz")
+    return trajs
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_the_runspec_is_the_configuration(name):
+    config, spec, _ = CASES[name]
+    assert spec.to_config() == config
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", CASES)
+def test_every_front_end_runs_the_same_run(name, cli_runs):
+    config, spec, _ = CASES[name]
+    direct = run(config)
+    cm = direct.x[-1, -2:]
+    by_sweep = trajectory_for(spec)
+    row = run_one(spec)
+    by_cli = cli_runs[name]
+    for other in (by_sweep, by_cli):
+        np.testing.assert_allclose(other.x[-1, -2:], cm, rtol=0, atol=1e-9)
+        assert other.meta.n_rhs == direct.meta.n_rhs
+    assert row["status"] == "ok" and row["n_rhs"] == direct.meta.n_rhs
+    assert by_cli.meta.extra["config"]["solver.t_final"] == T_FINAL
+    assert by_sweep.meta.extra["config"] == direct.meta.extra["config"]
+    if name == "paper":  # the row measures the same final state
+        path = build_run(config).controller.guidance.path
+        e = path.cross_track_error(cm)
+        np.testing.assert_allclose(row["final_cross_track_error_m"], e, rtol=0, atol=1e-9)
+    if name == "waypoints":  # the segment jumped, in every front end alike
+        segment = int(direct.z[-1, -1])
+        assert segment >= 1
+        assert int(by_sweep.z[-1, -1]) == segment and int(by_cli.z[-1, -1]) == segment
