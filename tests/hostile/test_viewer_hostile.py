@@ -306,16 +306,24 @@ def test_a_failing_video_encoder_names_the_users_file(
     pytest.importorskip("matplotlib")
     import matplotlib.animation as animation
 
-    writer = animation.PillowWriter if suffix == ".gif" else animation.FFMpegWriter
-    finish = writer.finish
+    if suffix == ".gif":  # Pillow writes the GIF: it fails once it has written the file
+        from PIL import Image
 
-    def failing_finish(self):
-        finish(self)  # the real encoder ends first: no process is left behind
-        if suffix == ".gif":
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self.outfile))
-        raise subprocess.CalledProcessError(1, ["ffmpeg", str(self.outfile)])
+        save = Image.Image.save
 
-    monkeypatch.setattr(writer, "finish", failing_finish)
+        def failing_save(self, fp, *args, **kwargs):
+            save(self, fp, *args, **kwargs)
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(fp))
+
+        monkeypatch.setattr(Image.Image, "save", failing_save)
+    else:
+        finish = animation.FFMpegWriter.finish
+
+        def failing_finish(self):
+            finish(self)  # the real encoder ends first: no process is left behind
+            raise subprocess.CalledProcessError(1, ["ffmpeg", str(self.outfile)])
+
+        monkeypatch.setattr(animation.FFMpegWriter, "finish", failing_finish)
     target = tmp_path / f"r{suffix}"
     status, _, err = _run(capsys, "show", paper_npz, "--video", target, "--fps", "5")
     assert status == 1

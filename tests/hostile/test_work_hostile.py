@@ -19,8 +19,14 @@ import numpy as np
 import pytest
 
 import snake_pin
-from snake_control import LateralUndulation, PathFollowingController
-from snake_pin import ControlOutput, ModelSizeError, RunBudgetError, SimulationError
+from snake_control import JointTracking, LateralUndulation, PathFollowingController
+from snake_pin import (
+    ControllerError,
+    ControlOutput,
+    ModelSizeError,
+    RunBudgetError,
+    SimulationError,
+)
 from snake_pin.cli.common import run_command
 from snake_pin.integration import _PACE_CHECK_FRACTION, _PACE_MIN_CALLS, DEFAULT_MIN_RHS
 
@@ -96,9 +102,12 @@ def test_the_paper_run_is_far_from_its_pace_limit(paper):
     np.testing.assert_allclose(traj.t[-1], 20.0, rtol=0, atol=1e-12)
 
 
-def test_a_gait_of_1e300_rad_stalls_the_solver_and_is_stopped(paper):
-    """``snake-pin simulate --alpha 1e300`` used to hang at t = 0."""
-    controller = PathFollowingController(paper, gait=LateralUndulation(alpha=1e300))
+def test_a_gait_of_1e300_rad_is_refused_and_a_gain_of_1e300_stalls_and_is_stopped(paper):
+    """``snake-pin simulate --alpha 1e300`` used to hang at t = 0: the gait now refuses the
+    amplitude by name; a joint gain of 1e300 1/s^2 still reaches the solver, which stalls."""
+    with pytest.raises(ControllerError, match="alpha"):
+        LateralUndulation(alpha=1e300)
+    controller = PathFollowingController(paper, tracking=JointTracking(k_p=1e300))
     with pytest.raises(SimulationError, match="stalled at t = 0 s") as info:
         snake_pin.simulate(paper, controller, X0, np.zeros(6), 400.0)
     assert info.value.t == 0.0
