@@ -155,6 +155,14 @@ class RunConfig:
         n_links = self.robot.n_links
         if n_links is not None:
             self.start.check(n_links)
+            for name in ("c_t", "c_n"):
+                value = getattr(self.environment, name)
+                if isinstance(value, tuple) and len(value) != n_links:
+                    raise ExperimentError(
+                        f"environment.{name} must be one number or N = {n_links} (one per "
+                        f"link, tail first) [N s/m], got {len(value)}",
+                        f"environment.{name}",
+                    )
         if self.model.mass_scale != 1.0 and self.robot.snake_design() is None:
             raise ExperimentError(
                 "model.mass_scale applies to a design robot only (a URDF's masses are kept)",

@@ -45,6 +45,7 @@ BAD_VALUES = [
     ("environment.mu_t", -1.0, ExperimentError, ">= 0"),
     ("environment.eps", 0.0, ExperimentError, "eps"),
     ("environment.c_t", NAN, ExperimentError, "finite"),
+    ("environment.c_n", (1.0, 2.0), ExperimentError, "N = 4 (one per link"),
     ("model.environment", "lava", ExperimentError, "coulomb"),
     ("model.mass_scale", NAN, ExperimentError, "finite"),
     ("model.c_n_scale", 0.0, ExperimentError, "> 0"),
