@@ -562,7 +562,7 @@ def cli_command() -> list[str]:
     if exe.exists():
         return [str(exe)]
     found = shutil.which("snake-pin")
-    return [found] if found else [sys.executable, "-m", "snake_pin.cli"]
+    return [found] if found else [sys.executable, "-m", "snake_control.cli"]
 
 
 def warm_cli(repeats: int) -> dict:

@@ -3,25 +3,43 @@ guidance of Rezapour et al. (2014), and their stability analysis.
 
 Import name ``snake_control`` (the folder ``control/`` of the repository, mapped by
 ``pyproject.toml``), so that python-control's ``control`` can share the environment.
-``snake_control`` imports ``snake_pin``; ``snake_pin`` never imports ``snake_control``
-(except its command line, the one composition root).
+``snake_control`` imports ``snake_pin``; ``snake_pin`` never imports ``snake_control``.
+The command line (:mod:`snake_control.cli`) is the room above both.
+
+The names below are imported on first use (PEP 562), so that importing a submodule
+(``snake_control.cli`` for ``snake-pin urdf``) does not load every controller.
 """
 
-from .gaits import LateralUndulation
-from .guidance import IntegralLOS, LOSGuidance
-from .heading import HeadingController, compensator_acceleration, head_error_perturbation
-from .joint_tracking import JointTracking
-from .path_following import PathFollowingController
-from .paths import Circle, Line, Spline, Waypoints, parse_path
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+#: Each public name and the submodule that defines it.
+_EXPORTS = {
+    "Circle": "paths",
+    "HeadingController": "heading",
+    "IntegralLOS": "guidance",
+    "JointTracking": "joint_tracking",
+    "LOSGuidance": "guidance",
+    "LateralUndulation": "gaits",
+    "Line": "paths",
+    "PathFollowingController": "path_following",
+    "Spline": "paths",
+    "Waypoints": "paths",
+    "compensator_acceleration": "heading",
+    "head_error_perturbation": "heading",
+    "parse_path": "paths",
+}
 
 __all__ = [
     "Circle",
     "HeadingController",
     "IntegralLOS",
-    "Line",
     "JointTracking",
     "LOSGuidance",
     "LateralUndulation",
+    "Line",
     "PathFollowingController",
     "Spline",
     "Waypoints",
@@ -29,3 +47,24 @@ __all__ = [
     "head_error_perturbation",
     "parse_path",
 ]
+
+if TYPE_CHECKING:
+    from .gaits import LateralUndulation
+    from .guidance import IntegralLOS, LOSGuidance
+    from .heading import HeadingController, compensator_acceleration, head_error_perturbation
+    from .joint_tracking import JointTracking
+    from .path_following import PathFollowingController
+    from .paths import Circle, Line, Spline, Waypoints, parse_path
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value  # the next look-up is a plain attribute
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -50,11 +50,13 @@ class DesignError(SnakePinError, ValueError):
     Attributes:
         field: Name of the offending parameter.
         value: The offending value.
+        reason: Why it is refused.
     """
 
     def __init__(self, field: str, value: object, reason: str) -> None:
         self.field = field
         self.value = value
+        self.reason = reason
         super().__init__(f"invalid {field}={value!r}: {reason}")
 
 

@@ -1,6 +1,6 @@
 """Tests of the ``snake-pin`` command line, driven as a user drives it.
 
-The main paths run in a subprocess, ``python -m snake_pin.cli ...`` (plus one run
+The main paths run in a subprocess, ``python -m snake_control.cli ...`` (plus one run
 of the installed ``snake-pin`` console script when it is on PATH): the URDF
 written, info, a short simulation (5 s simulated) and its HTML replay, Ctrl-C,
 and errors of each kind (URDF rejected, friction missing, corrupt file, bad
@@ -28,13 +28,13 @@ import numpy as np
 import pytest
 
 import snake_pin
-from snake_pin.cli import main
+from snake_control.cli import main
 
 # meshcat's server module imports a deprecated pyzmq module (not our code)
 pytestmark = pytest.mark.filterwarnings("ignore:zmq.eventloop.ioloop is deprecated")
 
 REPO = Path(__file__).resolve().parents[1]
-CLI = [sys.executable, "-m", "snake_pin.cli"]
+CLI = [sys.executable, "-m", "snake_control.cli"]
 FIGURES = (
     "fig3_compensator.png",
     "fig4_joints.png",
@@ -779,7 +779,7 @@ def test_show_on_a_terminal_says_what_enter_does(tmp_path):
 # the option tables
 # ----------------------------------------------------------------------------
 def test_every_table_option_is_in_simulate_help_with_unit_and_default(capsys):
-    from snake_pin.cli.options import CONTROLLER_OPTIONS, RUN_OPTIONS, SOLVER_OPTIONS
+    from snake_control.cli.options import CONTROLLER_OPTIONS, RUN_OPTIONS, SOLVER_OPTIONS
 
     text = " ".join(in_process(capsys, "simulate", "--help").stdout.split())
     for o in CONTROLLER_OPTIONS + RUN_OPTIONS + SOLVER_OPTIONS:
@@ -789,8 +789,8 @@ def test_every_table_option_is_in_simulate_help_with_unit_and_default(capsys):
 
 def test_table_defaults_units_and_solver_list_come_from_their_sources():
     from snake_control import scenario
-    from snake_pin.cli import build_parser
-    from snake_pin.cli.options import CONTROLLER_OPTIONS, SOLVER_OPTIONS, values
+    from snake_control.cli import build_parser
+    from snake_control.cli.options import CONTROLLER_OPTIONS, SOLVER_OPTIONS, values
     from snake_pin.simulation import DEFAULT_RTOL, SOLVERS
 
     args = build_parser().parse_args(["simulate", "--design", "paper", "--out", "x"])

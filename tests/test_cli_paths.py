@@ -24,10 +24,10 @@ from numpy.testing import assert_allclose
 
 import snake_pin
 from snake_control import PathFollowingController
+from snake_control.cli import build_parser, main
+from snake_control.cli.simulate import guidance_of
 from snake_control.guidance import IntegralLOS, LOSGuidance
 from snake_control.paths import Circle, Line, Spline, Waypoints, parse_path, path_from_dict
-from snake_pin.cli import build_parser, main
-from snake_pin.cli.simulate import guidance_of
 
 pytestmark = pytest.mark.filterwarnings("ignore:zmq.eventloop.ioloop is deprecated")
 
@@ -320,7 +320,7 @@ def test_readme_way_point_course_command_runs(tmp_path):
     out = tmp_path / "course"
     argv = [a.replace("runs/course", str(out)) for a in argv]
     exe = Path(sys.executable).with_name("snake-pin")
-    prog = [str(exe)] if exe.exists() else [sys.executable, "-m", "snake_pin.cli"]
+    prog = [str(exe)] if exe.exists() else [sys.executable, "-m", "snake_control.cli"]
     cut = argv.index("&&")
     for part in (argv[1:cut], argv[cut + 2 :]):
         proc = subprocess.run(prog + part + (["--no-progress"] if part[0] == "simulate" else []),

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from snake_control.cli import build_parser, main
 from snake_control.paths import parse_path
-from snake_pin.cli import build_parser, main
 from snake_pin.errors import PathError
 
 MANIFEST = ".snake_pin_run"  # snake_pin.run_folder.MANIFEST (imported in the tests: new)
@@ -31,7 +31,7 @@ def _main(capsys, *argv):
 # 5: simulate takes the design options of 'snake-pin urdf'
 # ----------------------------------------------------------------------------
 def _design(*argv):
-    from snake_pin.cli.simulate import design_of
+    from snake_control.cli.simulate import design_of
 
     return design_of(build_parser().parse_args(["simulate", *argv, "--out", "x"]))
 
@@ -82,7 +82,7 @@ def test_unknown_option_points_to_the_subcommand_help(capsys, tmp_path):
 # 6: negative pairs
 # ----------------------------------------------------------------------------
 def test_negative_pairs_are_values_not_options(capsys, tmp_path):
-    from snake_pin.cli import join_negative_values
+    from snake_control.cli import join_negative_values
 
     argv = join_negative_values(["simulate", "--design", "paper", "--p0", "-1,2", "--current",
                                  "-0.1,-1e-3", "--theta0", "-1", "--out", "x"])  # fmt: skip

@@ -25,6 +25,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from snake_control.cli import main
 from snake_control.experiments import (
     COLUMNS,
     ExperimentError,
@@ -35,7 +36,6 @@ from snake_control.experiments import (
     run_experiments,
 )
 from snake_control.experiments import executors as executors_module
-from snake_pin.cli import main
 
 distributed = pytest.importorskip("distributed")
 
@@ -214,7 +214,7 @@ def test_sweep_on_an_external_cluster_survives_a_killed_worker(cluster, tmp_path
         sweep_log = tmp_path / "sweep.log"
         with open(sweep_log, "wb") as fh:
             sweep = subprocess.Popen(
-                [sys.executable, "-m", "snake_pin.cli", "sweep", str(toml), "--out", str(out)]
+                [sys.executable, "-m", "snake_control.cli", "sweep", str(toml), "--out", str(out)]
                 + ["--scheduler", cluster.address, "--quiet"],
                 cwd=tmp_path,
                 stdin=subprocess.DEVNULL,

@@ -774,7 +774,7 @@ def test_ctrl_c_stops_a_sweep_and_its_workers_with_one_line(tmp_path):
     toml = tmp_path / "long.toml"
     toml.write_text("[base]\nt_final = 3000.0\ndt_sample = 1.0\n[grid]\nk_p = [1.0, 2.0, 3.0]\n")
     parent = subprocess.Popen(
-        [sys.executable, "-m", "snake_pin.cli", "sweep", str(toml), "--out", str(tmp_path)]
+        [sys.executable, "-m", "snake_control.cli", "sweep", str(toml), "--out", str(tmp_path)]
         + ["--workers", "2", "--quiet"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,

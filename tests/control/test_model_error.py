@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import snake_pin
+from snake_control.cli import main
 from snake_control.experiments import (
     PARAMETER_COLUMNS,
     ExperimentError,
@@ -23,7 +24,6 @@ from snake_control.experiments import (
     run_one,
 )
 from snake_control.experiments.runner import model_for, snake_for
-from snake_pin.cli import main
 from snake_pin.environments import CoulombGround, ViscousGround, Water
 
 ROOT = Path(__file__).resolve().parents[2]

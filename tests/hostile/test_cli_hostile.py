@@ -18,10 +18,10 @@ import numpy as np
 import pytest
 
 import snake_pin
-from snake_pin.cli.common import MAX_FRAMES, MAX_LINKS, MAX_SAMPLES, MAX_URDF_BYTES
+from snake_control.cli.common import MAX_FRAMES, MAX_LINKS, MAX_SAMPLES, MAX_URDF_BYTES
 
 REPO = Path(__file__).resolve().parents[2]
-CLI = [sys.executable, "-m", "snake_pin.cli"]
+CLI = [sys.executable, "-m", "snake_control.cli"]
 
 SIM = ["simulate", "--design", "paper", "--no-progress", "--out", "{out}/never"]
 DESIGN = ["--link-length", 0.1, "--link-mass", 0.3, "--link-inertia", 0.001]

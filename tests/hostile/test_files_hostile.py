@@ -61,7 +61,7 @@ def test_not_an_archive_and_a_truncated_one(tmp_path):
 
 
 def test_the_cli_reports_a_crafted_file_in_one_line(tmp_path, capsys):
-    from snake_pin.cli import main
+    from snake_control.cli import main
 
     path = _npz(tmp_path / "bad.npz", **CRAFTED["meta_nested_200k_deep"])
     code = main(["show", str(path), "--html", str(tmp_path / "r.html")])

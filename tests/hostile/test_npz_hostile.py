@@ -24,9 +24,9 @@ import numpy as np
 import pytest
 
 import snake_pin
+from snake_control.cli import main
+from snake_control.cli.common import one_line, printable
 from snake_pin import SnakePinError, Trajectory
-from snake_pin.cli import main
-from snake_pin.cli.common import one_line, printable
 from snake_pin.simulation import TrajectoryMeta, plant_record
 from snake_pin.trajectory import MAX_SAMPLES, MAX_TRAJECTORY_BYTES, MAX_TRAJECTORY_VALUES
 
@@ -443,7 +443,7 @@ def test_the_real_command_escapes_and_fails_in_one_line(tmp_path):
     bad = _save(tmp_path / "dl.npz", _with_meta(lambda m: m["plant"].update(design="x")))
     for path, status in ((good, 0), (bad, 1)):
         proc = subprocess.run(
-            [sys.executable, "-m", "snake_pin.cli", "show", str(path), "--html",
+            [sys.executable, "-m", "snake_control.cli", "show", str(path), "--html",
              str(tmp_path / f"{path.stem}.html")],
             capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL, cwd=REPO,
         )  # fmt: skip

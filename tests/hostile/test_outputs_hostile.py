@@ -26,7 +26,7 @@ from snake_pin.errors import OutputError, SnakePinError, TableLockedError
 from snake_pin.io import atomic_output, atomic_write, atomic_write_text, open_regular
 
 REPO = Path(__file__).resolve().parents[2]
-CLI = [sys.executable, "-m", "snake_pin.cli"]
+CLI = [sys.executable, "-m", "snake_control.cli"]
 SMALL_TOML = REPO / "examples" / "sweeps" / "small.toml"
 ROOT = hasattr(os, "geteuid") and os.geteuid() == 0
 needs_root = pytest.mark.skipif(not ROOT, reason="needs root (mknod, mount)")

@@ -325,7 +325,7 @@ def _sweep_cli(tmp_path, sweep) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     try:
         proc = subprocess.run(
-            [sys.executable, "-m", "snake_pin.cli", "sweep", str(sweep), "--out", str(out)],
+            [sys.executable, "-m", "snake_control.cli", "sweep", str(sweep), "--out", str(out)],
             capture_output=True,
             text=True,
             timeout=60,

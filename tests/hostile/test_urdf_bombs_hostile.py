@@ -393,7 +393,7 @@ def test_bad_joint_limits_are_a_named_error(limited_runs, limits):
 
 
 def test_info_lists_the_joint_limits(capsys, tmp_path):
-    from snake_pin.cli import main
+    from snake_control.cli import main
 
     path = tmp_path / "limited.urdf"
     path.write_text(_chain(lim="0.1").replace('type="revolute"', 'type="continuous"', 1))
@@ -411,7 +411,7 @@ def test_info_lists_the_joint_limits(capsys, tmp_path):
 
 @pytest.mark.slow  # a 1.5 s run, then the five figures
 def test_simulate_writes_the_violations_and_warns_once(capsys, tmp_path):
-    from snake_pin.cli import main
+    from snake_control.cli import main
 
     path = tmp_path / "limited.urdf"
     path.write_text(_chain(lim="0.1"))

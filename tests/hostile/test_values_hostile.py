@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 import snake_pin
+from snake_control.cli import main
 from snake_control.guidance import IntegralLOS, LOSGuidance
 from snake_control.paths import Circle, Line, Waypoints
-from snake_pin.cli import main
 from snake_pin.environments import CoulombGround, ViscousGround, Water
 from snake_pin.errors import (
     ActionError,

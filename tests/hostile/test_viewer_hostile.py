@@ -30,7 +30,7 @@ import numpy as np
 import pytest
 
 import snake_pin
-from snake_pin.cli import main
+from snake_control.cli import main
 from snake_pin.errors import MeshError, ViewerError
 
 pytest.importorskip("meshcat")

@@ -20,6 +20,7 @@ import pytest
 
 import snake_pin
 from snake_control import JointTracking, LateralUndulation, PathFollowingController
+from snake_control.cli.common import run_command
 from snake_pin import (
     ControllerError,
     ControlOutput,
@@ -27,7 +28,6 @@ from snake_pin import (
     RunBudgetError,
     SimulationError,
 )
-from snake_pin.cli.common import run_command
 from snake_pin.integration import _PACE_CHECK_FRACTION, _PACE_MIN_CALLS, DEFAULT_MIN_RHS
 
 TORQUE = 1e5  # [N m] on every joint

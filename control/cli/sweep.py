@@ -69,7 +69,6 @@ def add_parser(sub) -> None:
     p = add_command(
         sub,
         "sweep",
-        "run a parameter sweep described by a TOML file; write one CSV table",
         "Run many closed loops (a grid or a list over gains, gait, design, initial state, "
         "duration) sequentially, on local worker processes or on a Dask cluster, and "
         "write one row per run to a CSV table.",

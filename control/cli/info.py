@@ -9,9 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..designs import ERD_PREFIX, SHIPPED_DESIGNS, get_design
-from ..dynamics import Snake
-from ..errors import CLIError
+from snake_pin.designs import ERD_PREFIX, SHIPPED_DESIGNS, get_design
+from snake_pin.dynamics import Snake
+from snake_pin.errors import CLIError
+
 from .common import (
     MAX_URDF_BYTES,
     PROG,
@@ -184,7 +185,6 @@ def add_parser(sub) -> None:
     p = add_command(
         sub,
         "info",
-        "show what a URDF (or a shipped design) loads as",
         "Load a URDF (or a shipped design) as a planar snake and print its links (length, "
         "mass, inertia, friction), joints (with their limits), head link, total mass and "
         "sum(beta) at the straight shape; or say in one line why it is not a planar snake.",

@@ -11,11 +11,12 @@ import os
 import sys
 from pathlib import Path
 
-from ..design import SnakeDesign
-from ..designs import SHIPPED_DESIGNS, get_design
-from ..errors import OutputError
-from ..io import atomic_write_text
-from ..urdf import urdf_string
+from snake_pin.design import SnakeDesign
+from snake_pin.designs import SHIPPED_DESIGNS, get_design
+from snake_pin.errors import OutputError
+from snake_pin.io import atomic_write_text
+from snake_pin.urdf import urdf_string
+
 from .common import (
     MAX_LINKS,
     PROG,
@@ -26,7 +27,7 @@ from .common import (
     table,
     usage_error,
 )
-from .options import add_design_options, command_line_design, design_flag
+from .design_options import add_design_options, command_line_design, design_flag
 
 __all__ = ["add_parser", "run"]
 
@@ -116,7 +117,6 @@ def add_parser(sub) -> None:
     p = add_command(
         sub,
         "urdf",
-        "write the URDF of a shipped design or of a design given on the command line",
         "Write the URDF (with its <viscous_friction> elements) of a shipped design or of a "
         "design given on the command line, to FILE or to standard output.",
         _EPILOG,

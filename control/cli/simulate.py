@@ -12,13 +12,14 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
-from ..design import SnakeDesign
-from ..designs import get_design
-from ..dynamics import Snake
-from ..errors import (
+from snake_pin.design import SnakeDesign
+from snake_pin.designs import get_design
+from snake_pin.dynamics import Snake
+from snake_pin.errors import (
     CLIError,
     ControllerError,
     ExperimentError,
@@ -28,21 +29,19 @@ from ..errors import (
     OutputError,
     SnakePinError,
 )
-from ..io import atomic_write_text, check_output
-from ..run_folder import prepare_run_folder, record_outputs
+from snake_pin.io import atomic_write_text, check_output
+from snake_pin.run_folder import prepare_run_folder, record_outputs
+
 from .common import MAX_SAMPLES, PROG, add_command, add_snake_source, load_snake, usage_error
+from .design_options import DESIGN_FIELDS, add_design_options, command_line_design, design_flag
 from .options import (
     CONTROLLER_OPTIONS,
-    DESIGN_FIELDS,
     ENVIRONMENT_OPTIONS,
     GUIDANCE_OPTIONS,
     MODEL_OPTIONS,
     RUN_OPTIONS,
     SOLVER_OPTIONS,
-    add_design_options,
     add_options,
-    command_line_design,
-    design_flag,
     values,
 )
 
@@ -148,7 +147,7 @@ def plant_and_model(args) -> tuple[Snake, Snake, dict]:
             if name in ("c_t", "c_n"):
                 ef.make_environment("viscous", {name: value}, (0.0, 0.0))
             else:
-                ef.check_field(f, value)
+                ef.check_field(f, cast(float, value))  # a number: the option's type
         except ExperimentError as exc:
             usage_error(args, f"{flag} {value}: {str(exc).split(': ', 1)[-1]}")
     if args.urdf is None:
@@ -365,7 +364,7 @@ def closed_loop(control, snake, args, x0, xdot0, model=None):
     The one place that calls the controller constructors and ``snake_pin.simulate``;
     the controller is built on ``model`` (default: the plant ``snake`` itself).
     """
-    from ..simulation import simulate
+    from snake_pin.simulation import simulate
 
     gait, tracking, heading = controller_parts(control, args)
     controller = control.PathFollowingController(
@@ -476,7 +475,6 @@ def add_parser(sub) -> None:
     p = add_command(
         sub,
         "simulate",
-        "run the path-following controller; write trajectory, figures and summary",
         "Simulate the closed loop of a snake under the paper's path-following controller.",
         _EPILOG,
         run,

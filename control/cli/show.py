@@ -19,11 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dynamics import Snake
-from ..errors import CLIError, MeshError, SnakePinError, ViewerError
-from ..io import check_output
-from ..viz.server import DEFAULT_HOST, check_host
-from ..viz.timing import MAX_FPS, MAX_SPEED, MIN_FPS, replay_frame_count
+from snake_pin.dynamics import Snake
+from snake_pin.errors import CLIError, MeshError, SnakePinError, ViewerError
+from snake_pin.io import check_output
+from snake_pin.viz.server import DEFAULT_HOST, check_host
+from snake_pin.viz.timing import MAX_FPS, MAX_SPEED, MIN_FPS, replay_frame_count
+
 from .common import (
     MAX_FRAMES,
     MAX_WAIT,
@@ -62,7 +63,7 @@ examples:
 
 
 def _load_trajectory(path: str):
-    from ..simulation import Trajectory
+    from snake_pin.simulation import Trajectory
 
     p = Path(path)
     if not p.is_file():
@@ -150,6 +151,7 @@ def run(args) -> int:
                 _export(args, snake, traj, label)
             if args.video is not None:
                 _video(args, snake, traj, label)
+            _record_replays(args)
             return 0
         with exit_on_signals():
             return _live(args, snake, traj, label)
@@ -159,7 +161,7 @@ def run(args) -> int:
 
 
 def _export(args, snake, traj, label) -> int:
-    from ..viz import export_html
+    from snake_pin.viz import export_html
 
     path = export_html(
         snake,
@@ -181,7 +183,7 @@ def _export(args, snake, traj, label) -> int:
 
 
 def _video(args, snake, traj, label) -> int:
-    from ..viz import write_video
+    from snake_pin.viz import write_video
 
     path = write_video(
         snake,
@@ -226,7 +228,7 @@ def _wait(prompt: str, timeout: float | None) -> None:
 
 
 def _live(args, snake, traj, label) -> int:
-    from ..viz import SnakeViewer
+    from snake_pin.viz import SnakeViewer
 
     path_xy = _path_xy(traj)
     with SnakeViewer(snake, package_dirs=args.package_dir, host=args.host) as viewer:
@@ -285,7 +287,6 @@ def add_parser(sub) -> None:
     p = add_command(
         sub,
         "show",
-        "replay a trajectory in meshcat, or export it as a self-contained HTML file",
         "Replay a trajectory.npz written by 'snake-pin simulate' in a meshcat viewer "
         "(browser), or export it as one HTML file that plays offline.",
         _EPILOG,
@@ -340,3 +341,25 @@ def add_parser(sub) -> None:
         help="live viewer: wait at most this long for Enter before playing, <= "
         f"{MAX_WAIT:g} (default: wait for Enter on a terminal, not at all otherwise)",
     )
+
+
+#: The options of 'snake-pin show' that name a file it writes (a replay, a video).
+_SHOW_OUTPUTS = ("html", "video")
+
+
+def _record_replays(args) -> None:
+    """A replay or video that 'show' wrote into a run's folder joins the run's manifest, so
+    that 'simulate --overwrite' deletes it with the run (see snake_pin.run_folder)."""
+    from snake_pin.run_folder import MANIFEST, record_outputs
+
+    for dest in _SHOW_OUTPUTS:
+        value = getattr(args, dest, None)
+        if not isinstance(value, str):
+            continue
+        path = Path(value)
+        if path.is_file() and (path.parent / MANIFEST).is_file():
+            try:
+                record_outputs(path.parent, [path])
+            except OSError as exc:  # the replay is written; only its listing failed
+                print(f"{PROG}: warning: {path.parent / MANIFEST} not updated: {exc}",
+                      file=sys.stderr)  # fmt: skip

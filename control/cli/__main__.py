@@ -1,4 +1,4 @@
-"""``python -m snake_pin.cli``: the ``snake-pin`` command."""
+"""``python -m snake_control.cli``: the ``snake-pin`` command."""
 
 import sys
 

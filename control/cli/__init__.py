@@ -8,19 +8,22 @@ Subcommands, one module each::
     snake-pin show      replay a trajectory in meshcat, or export it as one HTML file
     snake-pin sweep     run a parameter sweep described by a TOML file
 
-This package is the composition root of the project: the only place in ``snake_pin``
-allowed to import ``snake_control`` (which imports ``snake_pin``; the library never
-imports it). Errors are one line ``snake-pin: error: <message>`` on stderr; exit status
-2 for a bad command line, 1 for anything else, 130 on Ctrl-C (see :mod:`.common`).
+This package is the composition root of the project, a room above both packages: it
+imports ``snake_pin`` and the controllers, and neither library imports it (``snake_pin``
+never imports ``snake_control``). A subcommand's module is imported only when that
+subcommand runs, so ``snake-pin urdf --list`` loads no controller and no pandas.
+Errors are one line ``snake-pin: error: <message>`` on stderr; exit status 2 for a bad
+command line, 1 for anything else, 130 on Ctrl-C (see :mod:`.common`).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import re
 import sys
 
-from .common import PROG, Formatter, Parser, run_command
+from .common import COMMANDS, PROG, Formatter, Parser, run_command
 
 __all__ = ["main", "build_parser", "join_negative_values"]
 
@@ -40,10 +43,15 @@ status 2 for usage errors, 1 for any other error, 130 when interrupted (Ctrl-C).
 """
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argparse parser of ``snake-pin``; each subcommand sets ``func`` and ``parser``."""
-    from .. import __version__
-    from . import info, show, simulate, sweep, urdf
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The argparse parser of ``snake-pin``; each subcommand sets ``func`` and ``parser``.
+
+    Args:
+        command: Build only this subcommand's parser in full (the others are listed by
+            name and help only), so that ``snake-pin urdf`` imports no controller, sweep
+            or plotting module; None: every subcommand.
+    """
+    from snake_pin import __version__
 
     parser = Parser(
         prog=PROG,
@@ -55,9 +63,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for module in (urdf, info, simulate, sweep, show):
-        module.add_parser(sub)
+    for name, summary in COMMANDS.items():
+        if command is None or name == command:
+            importlib.import_module(f"{__name__}.{name}").add_parser(sub)
+        else:
+            sub.add_parser(name, help=summary)
     return parser
+
+
+def _command_of(argv: list[str]) -> str | None:
+    """The subcommand named in ``argv`` (its first word that is not an option), or None."""
+    for token in argv:
+        if not token.startswith("-"):
+            return token if token in COMMANDS else None
+    return None
 
 
 #: A negative number list such as "-1,2" or "-0.5,-1e-3": argparse takes it for an option.
@@ -85,8 +104,8 @@ def main(argv=None) -> int:
 
     An unknown option is reported with the help of its subcommand (``see 'snake-pin
     simulate --help'``)."""
-    parser = build_parser()
     argv = join_negative_values(list(sys.argv[1:] if argv is None else argv))
+    parser = build_parser(_command_of(argv))
     try:
         args, unknown = parser.parse_known_args(argv)
         if unknown:
@@ -96,33 +115,4 @@ def main(argv=None) -> int:
             )
     except SystemExit as exc:  # --help, --version or a usage error (already printed)
         return exc.code if isinstance(exc.code, int) else 2
-    status = run_command(args.func, args)
-    if status == 0:
-        _record_replays(args)
-    return status
-
-
-#: The options of 'snake-pin show' that name a file it writes (a replay, a video).
-_SHOW_OUTPUTS = ("html", "video")
-
-
-def _record_replays(args) -> None:
-    """A replay or video that 'show' wrote into a run's folder joins the run's manifest, so
-    that 'simulate --overwrite' deletes it with the run (see snake_pin.run_folder)."""
-    from pathlib import Path
-
-    from ..run_folder import MANIFEST, record_outputs
-
-    if args.command != "show":
-        return
-    for dest in _SHOW_OUTPUTS:
-        value = getattr(args, dest, None)
-        if not isinstance(value, str):
-            continue
-        path = Path(value)
-        if path.is_file() and (path.parent / MANIFEST).is_file():
-            try:
-                record_outputs(path.parent, [path])
-            except OSError as exc:  # the replay is written; only its listing failed
-                print(f"{PROG}: warning: {path.parent / MANIFEST} not updated: {exc}",
-                      file=sys.stderr)  # fmt: skip
+    return run_command(args.func, args)

@@ -19,10 +19,10 @@ import textwrap
 from pathlib import Path
 from typing import NoReturn
 
-from ..designs import ERD_PREFIX, SHIPPED_DESIGNS, erd_urdf_path, get_design
-from ..dynamics import Snake
-from ..errors import CLIError, FrictionError, SnakePinError
-from ..viz.timing import MAX_FRAMES as _VIZ_MAX_FRAMES
+from snake_pin.designs import ERD_PREFIX, SHIPPED_DESIGNS, erd_urdf_path, get_design
+from snake_pin.dynamics import Snake
+from snake_pin.errors import CLIError, FrictionError, SnakePinError
+from snake_pin.viz.timing import MAX_FRAMES as _VIZ_MAX_FRAMES
 
 __all__ = [
     "PROG",
@@ -90,11 +90,22 @@ class Formatter(argparse.RawDescriptionHelpFormatter):
         super().__init__(prog, max_help_position=30, width=100)
 
 
-def add_command(sub, name: str, help: str, description: str, epilog: str, run) -> Parser:
+#: The subcommands, in the order of the help, with their one line of help; each is the
+#: module of the same name in this package, imported only when it runs (or for --help).
+COMMANDS = {
+    "urdf": "write the URDF of a shipped design or of a design given on the command line",
+    "info": "show what a URDF (or a shipped design) loads as",
+    "simulate": "run the path-following controller; write trajectory, figures and summary",
+    "sweep": "run a parameter sweep described by a TOML file; write one CSV table",
+    "show": "replay a trajectory in meshcat, or export it as a self-contained HTML file",
+}
+
+
+def add_command(sub, name: str, description: str, epilog: str, run) -> Parser:
     """A subcommand parser of ``sub`` that runs ``run(args)``; ``args.parser`` is itself."""
     p = sub.add_parser(
         name,
-        help=help,
+        help=COMMANDS[name],
         description=textwrap.fill(description, width=88),
         epilog=epilog,
         formatter_class=Formatter,
@@ -255,7 +266,7 @@ def add_snake_source(parser, required: bool, environment: bool = False) -> None:
     """--design NAME | --urdf PATH|erd:NAME, with the URDF friction and head options.
 
     With ``environment`` (simulate), --c-t/--c-n are the plant environment's viscous
-    friction or linear drag, for a design too (see ``snake_pin.cli.simulate``)."""
+    friction or linear drag, for a design too (see ``snake_control.cli.simulate``)."""
     group = parser.add_argument_group("snake")
     src = group.add_mutually_exclusive_group(required=required)
     src.add_argument(
