@@ -25,7 +25,7 @@ from collections.abc import Callable, Sequence
 
 from snake_pin.errors import ExperimentError, OptionalDependencyError
 
-from . import runner
+from . import dask_connect, runner
 from .spec import RunSpec
 
 __all__ = [
@@ -37,6 +37,7 @@ __all__ = [
     "run_dask",
     "run_pool",
     "run_sequential",
+    "summarised_logs",
     "worker_init",
 ]
 
@@ -198,7 +199,8 @@ def _stop_workers(pool: cf.Executor, timeout: float = 10.0) -> None:
             process.join(timeout)
 
 
-#: How long to wait for a Dask scheduler given by its address to answer [s].
+#: How long to wait for a Dask scheduler given by its address to answer [s]: connecting,
+#: Dask's handshake and its identity together, then (again) the start of the Client.
 DASK_CONNECT_TIMEOUT_S = 30.0
 
 
@@ -207,24 +209,12 @@ def _dask_client(client, scheduler: str | None, n_workers: int | None):
 
     ``closers`` are what this call created (closed after the sweep); a given client is not.
     """
-    try:
-        import distributed  # noqa: F401
-    except ImportError:
-        raise OptionalDependencyError("dask", "dask") from None
     from distributed import Client
 
     if client is not None:
         return client, []
     if scheduler is not None:
-        try:
-            own = Client(scheduler, timeout=DASK_CONNECT_TIMEOUT_S, set_as_default=False)
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise ExperimentError(
-                f"cannot connect to the Dask scheduler at {scheduler} ({type(exc).__name__}: "
-                f"{exc}); start it first (`dask scheduler`) and give the address it prints "
-                "(tcp://HOST:PORT)",
-                "scheduler",
-            ) from exc
+        own = dask_connect.connect_client(scheduler, DASK_CONNECT_TIMEOUT_S)
         return own, [own]
     from distributed import LocalCluster
 
@@ -257,17 +247,33 @@ def run_dask(
     rerun gives the same row; each run_id is passed to ``finish`` at most once, so the
     table never gets a duplicate row. A client or scheduler given by its address is
     used as is (not closed); one connected here, or a LocalCluster, is closed at the end.
+    With a client made here, what distributed logs in this process meanwhile (e.g. the
+    tracebacks of a lost scheduler) is not shown but summarised in one warning of the
+    logger ``snake_control.experiments`` at the end (see :func:`summarised_logs`).
 
     Raises:
         ExperimentError: A task failed for good (e.g. KilledWorker), the scheduler was
-            lost, or ``scheduler`` does not answer.
+            lost, or ``scheduler`` does not answer or is not a Dask scheduler.
         OptionalDependencyError: dask.distributed is not installed.
     """
-    client, closers = _dask_client(client, scheduler, n_workers)
+    try:
+        import distributed  # noqa: F401  (first: its import sets up the loggers quietened)
+    except ImportError:
+        raise OptionalDependencyError("dask", "dask") from None
+    with contextlib.nullcontext() if client is not None else summarised_logs():
+        client, closers = _dask_client(client, scheduler, n_workers)
+        try:
+            _run_on(client, todo, finish)
+        finally:
+            for obj in closers:
+                obj.close()
+
+
+def _run_on(client, todo: Sequence[RunSpec], finish: Finish) -> None:
+    """Submit one task per spec to ``client`` and ``finish`` each row once, as they end."""
     from distributed import as_completed
 
     futures = []
-    ok = False
     try:
         spec_of = {}
         for s in todo:
@@ -289,25 +295,62 @@ def run_dask(
                 continue
             finished.add(spec.run_id)
             finish(row)
-        ok = True
     finally:
         for fut in futures:
             if not fut.done():
                 fut.cancel()
-        # after an interrupt or a failure, closing a LocalCluster kills workers busy in a
-        # run; distributed's warnings about it would bury the one line that matters
-        with contextlib.nullcontext() if ok else _quiet_logger("distributed"):
-            for obj in closers:
-                obj.close()
+
+
+class _Collector(logging.Handler):
+    """Keeps the records of level WARNING and above; shows none."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.records: list[logging.LogRecord] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.records.append(record)
+
+
+def _first_line(record: logging.LogRecord) -> str:
+    try:
+        text = record.getMessage().strip().splitlines()
+    except Exception:  # a bad format in someone's log call
+        text = []
+    if text:
+        return text[0][:160]
+    return record.exc_info[0].__name__ if record.exc_info and record.exc_info[0] else "(empty)"
 
 
 @contextlib.contextmanager
-def _quiet_logger(name: str):
-    """Within the block, the logger ``name`` reports errors only."""
-    logger = logging.getLogger(name)
-    level = logger.level
-    logger.setLevel(logging.ERROR)
+def summarised_logs(prefixes: tuple[str, ...] = ("distributed", "tornado")):
+    """Within the block, the records of the loggers under ``prefixes`` (distributed's own
+    stderr handlers, and those of the application: pytest, a notebook) go to a collector
+    only; at the end, if it kept any warning or error, one warning of the logger
+    ``snake_control.experiments`` counts them and quotes the first (no traceback)."""
+    collector = _Collector()
+    manager = logging.Logger.manager
+    names = set(prefixes) | {n for n in list(manager.loggerDict) if n.split(".")[0] in prefixes}
+    saved = []
+    for name in sorted(names):
+        logger = logging.getLogger(name)
+        saved.append((logger, logger.handlers[:], logger.propagate))
+        top = name in prefixes
+        logger.handlers[:] = [collector] if top else []
+        logger.propagate = not top  # the others' records go up to the top one
     try:
-        yield
+        yield collector
     finally:
-        logger.setLevel(level)
+        for logger, handlers, propagate in saved:
+            logger.handlers[:] = handlers
+            logger.propagate = propagate
+        if collector.records:
+            first = collector.records[0]
+            logging.getLogger("snake_control.experiments").warning(
+                "distributed logged %d warning(s) or error(s) in this process, not shown "
+                "(the first, %s %s: %s)",
+                len(collector.records),
+                first.name,
+                first.levelname,
+                _first_line(first),
+            )

@@ -24,6 +24,9 @@ examples:
 --scheduler runs on a Dask cluster that is already up (`dask scheduler`, then
 `dask worker tcp://HOST:PORT` on each machine, with snake-pin installed there
 too); a worker that dies mid-sweep is survived (its runs are rerun elsewhere).
+The address is checked first: within 30 s it must connect, exchange Dask's
+handshake and answer as a scheduler (anything else exits 1 with one line), and
+distributed's own log lines in this process are summarised in one line.
 """
 
 
