@@ -5,7 +5,10 @@ finite-difference Jacobian, divergence, stall and budget checks, discrete jumps.
 from __future__ import annotations
 
 import math
+import threading
 import time
+import weakref
+from typing import Any
 
 import numpy as np
 from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, OdeSolver, Radau
@@ -136,8 +139,73 @@ _EPS = np.finfo(float).eps
 _FD_STEP = math.sqrt(_EPS)
 
 
-_METHODS = {"LSODA": LSODA, "RK45": RK45, "RK23": RK23, "DOP853": DOP853, "Radau": Radau,
-            "BDF": BDF}  # fmt: skip
+class _Work:
+    """A pair of LSODA work arrays and the solver that uses it (weakly), if any."""
+
+    __slots__ = ("iwork", "owner", "rwork")
+
+    def __init__(self, rwork: np.ndarray, iwork: np.ndarray) -> None:
+        self.rwork, self.iwork = rwork, iwork
+        self.owner: weakref.ref | None = None
+
+    def free(self) -> bool:
+        return self.owner is None or self.owner() is None
+
+
+_WORK = threading.local()  # per thread: {(len(rwork), len(iwork)): [_Work, ...]}
+
+
+class _ReusedWorkLSODA(LSODA):
+    """scipy's LSODA on work arrays reused from solvers that are done.
+
+    scipy 1.17's C LSODA wrapper (``scipy.integrate._odepack.lsoda``) keeps one reference
+    to the ``rwork`` and ``iwork`` arrays it is given at every step, so they are never
+    freed: each solver leaks them (about 1.6 kB for 8 states; 2.5 kB per step of the gym
+    environment, which starts a solver per step). This subclass gives each new solver a
+    pair of the same sizes that no solver uses any more (released by :func:`integrate`,
+    or its solver freed), with the fresh pair's contents copied in, so the leaked pairs
+    are bounded by the number of solvers in use at once. The numbers are the same, bit
+    for bit. If scipy's internals differ (another version), nothing is swapped.
+    """
+
+    def __init__(self, fun, t0, y0, t_bound, **options) -> None:
+        super().__init__(fun, t0, y0, t_bound, **options)
+        self._work: _Work | None = None
+        integrator: Any = getattr(getattr(self, "_lsoda_solver", None), "_integrator", None)
+        args = getattr(integrator, "call_args", None)
+        rwork, iwork = getattr(integrator, "rwork", None), getattr(integrator, "iwork", None)
+        if not (isinstance(rwork, np.ndarray) and isinstance(iwork, np.ndarray)
+                and isinstance(args, list) and len(args) > 5
+                and args[4] is rwork and args[5] is iwork):  # fmt: skip
+            return
+        pairs = _WORK.__dict__.setdefault("pairs", {}).setdefault((rwork.size, iwork.size), [])
+        work = next((w for w in pairs if w.free()), None)
+        if work is None:
+            work = _Work(rwork, iwork)
+            pairs.append(work)
+        else:
+            work.rwork[:], work.iwork[:] = rwork, iwork
+        work.owner = weakref.ref(self)
+        integrator.rwork = args[4] = work.rwork
+        integrator.iwork = args[5] = work.iwork
+        self._work = work
+
+    def release(self) -> None:
+        """Give the work arrays back (the solver must not step after this)."""
+        if self._work is not None and self._work.owner is not None:
+            if self._work.owner() is self:
+                self._work.owner = None
+        self._work = None
+
+
+def _release(solver: OdeSolver) -> None:
+    release = getattr(solver, "release", None)
+    if release is not None:
+        release()
+
+
+_METHODS = {"LSODA": _ReusedWorkLSODA, "RK45": RK45, "RK23": RK23, "DOP853": DOP853,
+            "Radau": Radau, "BDF": BDF}  # fmt: skip
 #: The solver names :func:`simulate` accepts (scipy's OdeSolver classes).
 SOLVERS = tuple(_METHODS)
 
@@ -223,7 +291,9 @@ def integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac, *, ju
                 y_new = np.concatenate([y[: 2 * size], np.asarray(z_new, dtype=float)])
                 if jac is not None:
                     jac.J = None  # the loop changed: a fresh Jacobian
+                _release(solver)  # LSODA's work arrays, for the next solver
                 solver = start(t, y_new)
+    _release(solver)
     return np.concatenate(ts), np.hstack(ys).T
 
 
