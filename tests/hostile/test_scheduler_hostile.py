@@ -176,3 +176,83 @@ def test_distributed_logs_are_summarised_in_one_warning(capfd, caplog):
     message = notes[0].getMessage()
     assert "2 warning(s) or error(s)" in message and "ConnectionRefusedError" in message
     assert "\n" not in message
+
+
+LOST_TOML = """\
+[sweep]
+name = "lost"
+[base]
+t_final = 10.0
+settle_time = 5.0
+[grid]
+"k_theta_p,k_theta_d" = [20.0, 30.0, 50.0, 70.0, 100.0, 150.0, 200.0, 300.0, 500.0, 700.0]
+"""
+
+
+def _start(cmd: list[str], log: Path) -> subprocess.Popen:
+    with open(log, "wb") as fh:
+        return subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def _wait_for(check, timeout: float, what: str) -> None:
+    import time
+
+    deadline = time.monotonic() + timeout
+    while not check():
+        if time.monotonic() > deadline:
+            pytest.fail(f"timed out waiting for {what}")
+        time.sleep(0.2)
+
+
+@pytest.mark.slow
+def test_lost_scheduler_keeps_the_rows_and_prints_one_summary_and_the_error(tmp_path):
+    """The scheduler is SIGKILLed after the first row: the sweep exits 1, its last stderr
+    line is the error, the only other one the summary of distributed's logs (before: about
+    36 lines of tracebacks), and the rows finished are in the CSV."""
+    py = [sys.executable, "-m", "dask"]
+    sched_file = tmp_path / "scheduler.json"
+    sched = _start(
+        [*py, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard"]
+        + ["--scheduler-file", str(sched_file), "--idle-timeout", "300"],
+        tmp_path / "scheduler.log",
+    )
+    procs = [sched]
+    try:
+        _wait_for(sched_file.exists, 60, "the scheduler file")
+        _wait_for(lambda: "address" in sched_file.read_text(), 10, "the address")
+        address = json.loads(sched_file.read_text())["address"]
+        procs.append(
+            _start(
+                [*py, "worker", address, "--host", "127.0.0.1", "--nthreads", "1", "--no-nanny"]
+                + ["--no-dashboard", "--death-timeout", "30", "--lifetime", "300s"],
+                tmp_path / "worker.log",
+            )
+        )
+        (tmp_path / "lost.toml").write_text(LOST_TOML)
+        csv = tmp_path / "out" / "lost.csv"
+        sweep = subprocess.Popen(
+            [sys.executable, "-m", "snake_pin.cli", "sweep", str(tmp_path / "lost.toml")]
+            + ["--out", str(tmp_path / "out"), "--scheduler", address, "--quiet"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env={
+                **os.environ,
+                "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]),
+            },
+        )
+        procs.append(sweep)
+        _wait_for(lambda: csv.exists() and len(csv.read_text().splitlines()) >= 2, 240, "a row")
+        sched.kill()
+        _, err = sweep.communicate(timeout=120)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+            p.wait(timeout=30)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert sweep.returncode == 1, err
+    assert lines[-1].startswith("snake-pin: error: "), err
+    assert "saved in the table" in lines[-1], err
+    assert "Traceback" not in err and len(lines) <= 2, err
+    assert len(csv.read_text().splitlines()) >= 2
