@@ -32,7 +32,7 @@ SMALL = REPO / "examples" / "sweeps" / "small.toml"
 DRIVER = """\
 import json, os, sys
 import snake_control.experiments.executors as executors
-from snake_pin.cli import main
+from snake_control.cli import main
 executors.DASK_CONNECT_TIMEOUT_S = 2.0
 out, toml, cases = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
 status = {}
@@ -231,7 +231,7 @@ def test_lost_scheduler_keeps_the_rows_and_prints_one_summary_and_the_error(tmp_
         (tmp_path / "lost.toml").write_text(LOST_TOML)
         csv = tmp_path / "out" / "lost.csv"
         sweep = subprocess.Popen(
-            [sys.executable, "-m", "snake_pin.cli", "sweep", str(tmp_path / "lost.toml")]
+            [sys.executable, "-m", "snake_control.cli", "sweep", str(tmp_path / "lost.toml")]
             + ["--out", str(tmp_path / "out"), "--scheduler", address, "--quiet"],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
