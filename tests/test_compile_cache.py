@@ -33,6 +33,7 @@ print(json.dumps([snake_pin.__file__, xddot.tolist(), sorted(map(str, used))]))
     not hasattr(os, "geteuid") or os.geteuid() != 0 or shutil.which("setpriv") is None,
     reason="needs root and setpriv to run as an unprivileged user",
 )
+@pytest.mark.slow
 def test_read_only_install_and_home_fall_back_cleanly(tmp_path):
     # pytest's tmp_path sits in a folder only root can enter: the copy goes to /tmp
     base = Path(tempfile.mkdtemp(prefix="snake_pin_readonly_"))
@@ -82,6 +83,7 @@ def _check_read_only_copy(root: Path) -> None:
     assert not any(root.rglob("*.nbi"))  # nothing was written into the install
 
 
+@pytest.mark.slow
 def test_no_cache_location_at_all_compiles_in_memory(tmp_path):
     """With no usable cache locator (numba's own setting), the kernels still load and give
     the same numbers: compiled in memory at the first call."""
