@@ -174,7 +174,7 @@ def main(argv=None) -> int:
     csv_path = write_csv(records, args.out / "gait_speed.csv")
     png = plot(records, DESIGNS, alphas, omegas, deltas, args.out / "gait_speed.png", t_final)
     runs = "1 run" if len(table) == 1 else f"{len(table)} runs"
-    print(f"{runs} ({table.attrs['n_run']} run now) in {wall:.1f} s")
+    print(f"{runs} ({table.attrs['n_run']} new) in {wall:.1f} s")
     print(f"{'design':>10} {'alpha':>6} {'omega':>7} {'delta':>6} {'speed [m/s]':>12}  status")
     for r in records:
         speed = "-" if r["speed_m_per_s"] is None else f"{r['speed_m_per_s']:12.4f}"

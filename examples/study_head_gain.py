@@ -205,7 +205,7 @@ def main(argv=None) -> int:
         f"paper scenario, {t_final:g} s runs, measured for t >= {settle:g} s",
     )
     runs = "1 run" if len(table) == 1 else f"{len(table)} runs"
-    print(f"{runs} ({table.attrs['n_run']} run now) in {wall:.1f} s")
+    print(f"{runs} ({table.attrs['n_run']} new) in {wall:.1f} s")
     print(
         f"{'k_theta':>8} {'max|th~|':>10} {'max|Th|':>10} {'sup|f|':>9} "
         + " ".join(f"{m:>10}" for m in METHODS)

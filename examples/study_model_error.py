@@ -338,7 +338,7 @@ def main(argv=None) -> int:
             if trajs:
                 figures.append(plot_path(env, trajs, args.out / f"path_{env}.png"))
     runs = "1 run" if len(table) == 1 else f"{len(table)} runs"
-    print(f"{runs} ({table.attrs['n_run']} run now) of {t_final:g} s in {wall:.1f} s")
+    print(f"{runs} ({table.attrs['n_run']} new) of {t_final:g} s in {wall:.1f} s")
     head = f"{'environment':>11} {'parameter':>16} {'scale':>5} {'y(T) [m]':>9} {'ult |y|':>8} "
     print(head + f"{'head [rad]':>10} {'joint [rad]':>11} {'speed':>7}  status")
     widths = {

@@ -661,9 +661,9 @@ def test_sweep_writes_the_table_and_resumes(capsys, tmp_path):
     assert len(table) == 2
     assert sorted(table["k_theta_p"]) == [100.0, 500.0]
     assert list(table["status"]) == ["ok", "ok"]
-    assert "2 run now, 0 resumed" in run.stdout
+    assert "2 runs (2 new, 0 resumed)" in run.stdout
     run = in_process(capsys, "sweep", toml, "--out", tmp_path, "--quiet")
-    assert "0 run now, 2 resumed" in run.stdout
+    assert "2 runs (0 new, 2 resumed)" in run.stdout
 
 
 def test_sweep_errors_are_one_line(capsys, tmp_path):

@@ -110,10 +110,10 @@ def run_sweep_file(
     n_ok = int((table["status"] == "ok").sum())
     if not quiet:
         print(format_table(table))
+    runs = f"{len(table)} run" + ("" if len(table) == 1 else "s")
     print(
-        f"{name}: {len(table)} runs ({table.attrs['n_run']} run now, "
-        f"{table.attrs['n_resumed']} resumed), {n_ok} ok; {where}; "
-        f"wall time {wall:.2f} s; table: {out}"
+        f"{name}: {runs} ({table.attrs['n_run']} new, {table.attrs['n_resumed']} resumed), "
+        f"{n_ok} ok; {where}; wall time {wall:.2f} s; table: {out}"
     )
     for row in rows_of(table[table["status"] != "ok"]):
         print(f"  {row['run_id']} {row['status']}: {row['error']}", file=sys.stderr)

@@ -412,9 +412,13 @@ def test_toml_driver_writes_the_table(tmp_path, capsys):
     assert sweep.main([str(SMALL_TOML), "--out", str(tmp_path), "--workers", "1"]) == 0
     table = read_csv(tmp_path / "small.csv")
     assert len(table) == 2 and list(table["status"]) == ["ok", "ok"]
-    assert "2 runs (2 run now, 0 resumed)" in capsys.readouterr().out
+    assert "2 runs (2 new, 0 resumed)" in capsys.readouterr().out
     assert sweep.main([str(SMALL_TOML), "--out", str(tmp_path), "--quiet"]) == 0
-    assert "(0 run now, 2 resumed)" in capsys.readouterr().out
+    assert "(0 new, 2 resumed)" in capsys.readouterr().out
+    one = tmp_path / "one.toml"
+    one.write_text("[base]\nt_final = 0.5\n")  # [s]: a sweep of one run
+    assert sweep.main([str(one), "--out", str(tmp_path), "--quiet"]) == 0
+    assert "one: 1 run (1 new, 0 resumed), 1 ok" in capsys.readouterr().out
     bad = tmp_path / "bad.toml"
     bad.write_text("[grid]\nfoo = [1]\n")
     assert sweep.main([str(bad), "--out", str(tmp_path)]) == 2
