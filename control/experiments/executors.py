@@ -224,6 +224,7 @@ def _dask_client(client, scheduler: str | None, n_workers: int | None):
             n_workers=n_workers or os.cpu_count() or 1,
             threads_per_worker=1,
             processes=True,
+            host="127.0.0.1",  # the scheduler and its workers: this machine only
             dashboard_address=None,
         )
     own = Client(cluster, set_as_default=False)
