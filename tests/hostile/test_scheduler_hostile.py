@@ -256,3 +256,20 @@ def test_lost_scheduler_keeps_the_rows_and_prints_one_summary_and_the_error(tmp_
     assert "saved in the table" in lines[-1], err
     assert "Traceback" not in err and len(lines) <= 2, err
     assert len(csv.read_text().splitlines()) >= 2
+
+
+def test_a_temporary_local_cluster_listens_on_loopback_only():
+    """executor="dask" without an address: the LocalCluster's scheduler and workers bind to
+    127.0.0.1, not to every interface (README, Security)."""
+    pytest.importorskip("distributed")
+    from snake_control.experiments.executors import _dask_client
+
+    client, closers = _dask_client(None, None, 1)
+    try:
+        info = client.scheduler_info()
+        addresses = [client.scheduler.address, *info["workers"]]
+        assert len(addresses) == 2
+        assert all(a.startswith("tcp://127.0.0.1:") for a in addresses), addresses
+    finally:
+        for c in reversed(closers):
+            c.close()
