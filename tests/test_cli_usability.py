@@ -210,3 +210,26 @@ def test_a_replay_written_into_a_run_folder_goes_with_the_run(capsys, tmp_path):
                            "--overwrite")  # fmt: skip
     assert status == 0, err
     assert not (out / "replay.html").exists()
+
+
+def test_the_live_viewer_prints_its_url_once(tmp_path):
+    """Issue 21 item 8: meshcat's own 'You can open the visualizer...' line and show's
+    'meshcat viewer: open URL' gave the URL twice."""
+    pytest.importorskip("meshcat")
+    import numpy as np
+
+    import snake_pin
+
+    snake = snake_pin.load("paper")
+    t = np.linspace(0.0, 1.0, 11)
+    x = np.tile(snake.straight_state(0.0), (t.size, 1))
+    traj = snake_pin.Trajectory(t=t, x=x, xdot=np.zeros_like(x), z=np.zeros((t.size, 0)))
+    path = traj.save(tmp_path / "still.npz")
+    run = subprocess.run(
+        [sys.executable, "-m", "snake_control.cli", "show", str(path), "--design", "paper",
+         "--speed", "100", "--wait", "0"],
+        capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.count("http://") == 1, run.stdout
+    assert "meshcat viewer: open http://127.0.0.1:" in run.stdout

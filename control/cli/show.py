@@ -11,6 +11,8 @@ server outlives the command (see :mod:`snake_pin.viz.server`).
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import select
 import sys
 import time
@@ -231,7 +233,9 @@ def _live(args, snake, traj, label) -> int:
     from snake_pin.viz import SnakeViewer
 
     path_xy = _path_xy(traj)
-    with SnakeViewer(snake, package_dirs=args.package_dir, host=args.host) as viewer:
+    with contextlib.redirect_stdout(io.StringIO()):  # the server's own URL line: ours below
+        viewer = SnakeViewer(snake, package_dirs=args.package_dir, host=args.host)
+    with viewer:
         viewer.draw_path_xy(path_xy)
         viewer.draw_cm_trace(traj.x)
         viewer.display(traj.x[0])
