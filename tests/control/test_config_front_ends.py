@@ -64,7 +64,7 @@ def cli_runs(tmp_path_factory):
     procs = {}
     for name, (_, _, options) in CASES.items():
         out = tmp_path_factory.mktemp(name)
-        cmd = [sys.executable, "-m", "snake_pin.cli", "simulate", *map(str, options),
+        cmd = [sys.executable, "-m", "snake_control.cli", "simulate", *map(str, options),
                "--out", str(out / "run"), "--no-progress"]  # fmt: skip
         procs[name] = (out / "run", subprocess.Popen(
             cmd, cwd=REPO, env=env, stdin=subprocess.DEVNULL,

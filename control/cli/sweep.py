@@ -24,6 +24,9 @@ examples:
 --scheduler runs on a Dask cluster that is already up (`dask scheduler`, then
 `dask worker tcp://HOST:PORT` on each machine, with snake-pin installed there
 too); a worker that dies mid-sweep is survived (its runs are rerun elsewhere).
+The address is checked first: within 30 s it must connect, exchange Dask's
+handshake and answer as a scheduler (anything else exits 1 with one line), and
+distributed's own log lines in this process are summarised in one line.
 """
 
 
@@ -69,7 +72,6 @@ def add_parser(sub) -> None:
     p = add_command(
         sub,
         "sweep",
-        "run a parameter sweep described by a TOML file; write one CSV table",
         "Run many closed loops (a grid or a list over gains, gait, design, initial state, "
         "duration) sequentially, on local worker processes or on a Dask cluster, and "
         "write one row per run to a CSV table.",

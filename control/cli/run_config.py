@@ -1,14 +1,15 @@
 """The run of ``snake-pin simulate``: its options as a ``snake_control.config.RunConfig``.
 
-The command line is the composition root: it imports ``snake_control`` (lazily, in the
-functions) and builds its run through ``snake_control.config.build_run``, the one builder
-that sweeps, the paper's example and the library use. Options that do not apply, or
+The command line is the composition root: it builds its run through
+``snake_control.config.build_run`` (imported when a run is built), the one builder that
+sweeps, the paper's example and the library use. Options that do not apply, or
 values a law refuses, are usage errors naming the option (exit 2), found before the run.
 """
 
 from __future__ import annotations
 
-from ..errors import ExperimentError, ForceModelError, FrictionError, SnakePinError
+from snake_pin.errors import ExperimentError, ForceModelError, FrictionError, SnakePinError
+
 from .common import check_urdf_file, usage_error
 from .options import (
     CONTROLLER_OPTIONS,

@@ -1,8 +1,7 @@
 """``snake-pin simulate``: the paper's path-following closed loop; trajectory, summary, figures.
 
-With :mod:`.run_config`, the only modules of ``snake_pin`` that build a ``snake_control``
-run (``snake_control`` imports ``snake_pin``, the library never imports it): the options
-become a ``snake_control.config.RunConfig``, built by ``snake_control.config.build_run``.
+The options become a ``snake_control.config.RunConfig`` (:mod:`.run_config`), built by
+``snake_control.config.build_run``, the one builder of a run.
 """
 
 from __future__ import annotations
@@ -16,30 +15,28 @@ from pathlib import Path
 
 import numpy as np
 
-from ..design import SnakeDesign
-from ..designs import get_design
-from ..errors import (
+from snake_pin.design import SnakeDesign
+from snake_pin.designs import get_design
+from snake_pin.errors import (
     CLIError,
     ControllerError,
     GuidanceError,
     OptionalDependencyError,
     OutputError,
 )
-from ..io import atomic_write_text, check_output
-from ..run_folder import prepare_run_folder, record_outputs
+from snake_pin.io import atomic_write_text, check_output
+from snake_pin.run_folder import prepare_run_folder, record_outputs
+
 from .common import MAX_SAMPLES, PROG, add_command, add_snake_source, usage_error
+from .design_options import DESIGN_FIELDS, add_design_options, command_line_design, design_flag
 from .options import (
     CONTROLLER_OPTIONS,
-    DESIGN_FIELDS,
     ENVIRONMENT_OPTIONS,
     GUIDANCE_OPTIONS,
     MODEL_OPTIONS,
     RUN_OPTIONS,
     SOLVER_OPTIONS,
-    add_design_options,
     add_options,
-    command_line_design,
-    design_flag,
     values,
 )
 from .run_config import build
@@ -335,7 +332,6 @@ def add_parser(sub) -> None:
     p = add_command(
         sub,
         "simulate",
-        "run the path-following controller; write trajectory, figures and summary",
         "Simulate the closed loop of a snake under the paper's path-following controller.",
         _EPILOG,
         run,
