@@ -22,7 +22,7 @@ from . import flat
 from ._check import integer, number, ranged, sample_count, shown, vector
 from .controller import ControllerConfig
 from .robot import RobotConfig
-from .world import EnvironmentConfig, ModelConfig
+from .world import EnvironmentConfig, EnvironmentNode, ModelConfig
 
 __all__ = ["PAPER", "Run", "RunConfig", "SolverConfig", "StartConfig", "build_run", "run"]
 
@@ -139,7 +139,7 @@ class RunConfig:
     """
 
     robot: RobotConfig = field(default_factory=RobotConfig)
-    environment: EnvironmentConfig = field(default_factory=EnvironmentConfig)
+    environment: EnvironmentNode = field(default_factory=EnvironmentConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     start: StartConfig = field(default_factory=StartConfig)

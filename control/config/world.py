@@ -9,6 +9,7 @@ default there (c_t, c_n: the robot's own friction) when the environment is built
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from snake_pin import Snake
@@ -25,41 +26,19 @@ from .environment import (
 )
 from .robot import RobotConfig, snake_of
 
-__all__ = ["EnvironmentConfig", "ModelConfig"]
+__all__ = ["EnvironmentConfig", "EnvironmentNode", "ModelConfig"]
 
 Scalar = float | tuple[float, ...] | None
 
 
-@dataclass(frozen=True)
-class EnvironmentConfig:
-    """The plant's environment: its kind and the parameters of :data:`ENVIRONMENT_FIELDS`.
+class EnvironmentNode:
+    """The behaviour of :class:`EnvironmentConfig` (its fields come from the table).
 
     Attributes:
         kind: "viscous" (the paper's (10)-(11)), "coulomb" or "water".
-        c_t, c_n: Viscous friction or the water's linear drag [N s/m] (None: the robot's).
-        mu_t, mu_n: Coulomb coefficients [-]; eps: smoothing velocity [m/s].
-        c_t2, c_n2: Quadratic drag [N s^2/m^2]; mu_n_added: added mass [kg];
-            lambda_1 [kg m^2], lambda_2 [N m s], lambda_3 [N m s^2]: fluid torques;
-            current_x, current_y: the water's current [m/s] (see the table).
-
-    A parameter the kind does not use is kept as given and ignored (a sweep may change
-    the kind later); each given value is validated by its environment class.
     """
 
-    kind: str = "viscous"
-    c_t: Scalar = None  # [N s/m]
-    c_n: Scalar = None  # [N s/m]
-    mu_t: float | None = None  # [-]
-    mu_n: float | None = None  # [-]
-    eps: float | None = None  # [m/s]
-    c_t2: float | None = None  # [N s^2/m^2]
-    c_n2: float | None = None  # [N s^2/m^2]
-    mu_n_added: float | None = None  # [kg]
-    lambda_1: float | None = None  # [kg m^2]
-    lambda_2: float | None = None  # [N m s]
-    lambda_3: float | None = None  # [N m s^2]
-    current_x: float | None = None  # [m/s]
-    current_y: float | None = None  # [m/s]
+    kind: str
 
     def __post_init__(self) -> None:
         check_kind("environment.kind", self.kind)
@@ -82,7 +61,8 @@ class EnvironmentConfig:
         viscous ground (the paper's) with c_t or c_n left None. (Water takes the robot's,
         zero for a URDF without ``<viscous_friction>``, as the command line always has.)"""
         kind = self.kind if kind is None else kind
-        return kind == "viscous" and (self.c_t is None or self.c_n is None)
+        params = self.params()
+        return kind == "viscous" and (params["c_t"] is None or params["c_n"] is None)
 
     def build(
         self,
@@ -100,6 +80,40 @@ class EnvironmentConfig:
         """
         kind = self.kind if kind is None else kind
         return make_environment(kind, self.params(), friction, c_t_scale, c_n_scale)
+
+
+_ENVIRONMENT_DOC = """The plant's environment: its kind and the rows of :data:`ENVIRONMENT_FIELDS`.
+
+Its fields are made from that table (one field per row, default None: the table's
+default, c_t and c_n the robot's), so a new parameter is one row there.
+
+Attributes:
+    kind: "viscous" (the paper's (10)-(11)), "coulomb" or "water".
+    c_t, c_n: Viscous friction or the water's linear drag [N s/m] (one number or one per
+        link; None: the robot's).
+    mu_t, mu_n: Coulomb coefficients [-]; eps: smoothing velocity [m/s].
+    c_t2, c_n2: Quadratic drag [N s^2/m^2]; mu_n_added: added mass [kg];
+        lambda_1 [kg m^2], lambda_2 [N m s], lambda_3 [N m s^2]: fluid torques;
+        current_x, current_y: the water's current [m/s] (and any other row of the table).
+
+A parameter the kind does not use is kept as given and ignored (a sweep may change the
+kind later); each given value is validated by its environment class.
+
+Example:
+    >>> EnvironmentConfig(kind="coulomb", mu_t=0.08).mu_t
+    0.08
+"""
+
+#: The environment node: a frozen dataclass whose fields are ``kind`` and the rows of
+#: :data:`ENVIRONMENT_FIELDS` (see :class:`EnvironmentNode` for its methods).
+EnvironmentConfig = dataclasses.make_dataclass(
+    "EnvironmentConfig",
+    [("kind", str, dataclasses.field(default="viscous"))]
+    + [(f.name, Scalar, dataclasses.field(default=None)) for f in ENVIRONMENT_FIELDS],
+    bases=(EnvironmentNode,),
+    frozen=True,
+    namespace={"__doc__": _ENVIRONMENT_DOC, "__module__": __name__},
+)
 
 
 @dataclass(frozen=True)
@@ -139,7 +153,7 @@ class ModelConfig:
     def build(
         self,
         robot: RobotConfig,
-        environment: EnvironmentConfig,
+        environment: EnvironmentNode,
         plant: Snake,
         need_friction: bool = True,
     ) -> Snake:
