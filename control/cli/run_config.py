@@ -20,7 +20,39 @@ from .options import (
     values,
 )
 
-__all__ = ["build", "run_config"]
+__all__ = ["build", "flag_of", "run_config"]
+
+
+#: Dotted keys whose option is not "--" + the leaf with dashes.
+_FLAG_OF = {
+    "robot.design": "--design",
+    "environment.kind": "--environment",
+    "environment.current_x": "--current",
+    "environment.current_y": "--current",
+    "controller.guidance.kind": "--guidance",
+    "start.theta_n0": "--theta0",
+}
+
+
+#: Leaves that no option of simulate sets.
+_NO_OPTION = ("controller.heading.wrap", "start.q0", "solver.max_rhs")
+
+
+def flag_of(key: str | None) -> str | None:
+    """The option of the dotted configuration key ``key`` (``model.mass_scale`` ->
+    ``--model-mass-scale``, ``controller.gait.alpha`` -> ``--alpha``), None if none."""
+    if not key or "." not in key or key in _NO_OPTION:
+        return None
+    if key in _FLAG_OF:
+        return _FLAG_OF[key]
+    node, leaf = key.split(".", 1)[0], key.rsplit(".", 1)[-1]
+    return "--" + (f"model-{leaf}" if node == "model" else leaf).replace("_", "-")
+
+
+def _usage(args, exc: ExperimentError):
+    """A usage error naming the option of the key the configuration refused."""
+    flag = flag_of(exc.parameter)
+    usage_error(args, str(exc) if flag is None else f"{flag}: {exc}")
 
 
 def _given_environment(args) -> dict[str, tuple[str, object]]:
@@ -130,7 +162,7 @@ def run_config(args):
             solver=cfg.SolverConfig(args.t_final, args.dt_sample, **values(args, SOLVER_OPTIONS)),
         )
     except ExperimentError as exc:
-        usage_error(args, str(exc))
+        _usage(args, exc)
 
 
 def _model_error(built) -> dict:
@@ -192,5 +224,5 @@ def build(args):
         flag = "--mu-n-added" if name == "mu_n" and water else name.replace("_", "-")
         usage_error(args, f"--{flag.lstrip('-')}: {exc}")
     except ExperimentError as exc:
-        usage_error(args, str(exc))
+        _usage(args, exc)
     return built, _model_error(built)

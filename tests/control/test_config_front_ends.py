@@ -83,6 +83,21 @@ def cli_runs(tmp_path_factory):
     return trajs
 
 
+def test_each_dotted_key_names_an_option_of_simulate():
+    """A value the configuration refuses is reported by the option that set it."""
+    from snake_control.cli import build_parser
+    from snake_control.cli.run_config import flag_of
+    from snake_control.config import RunConfig
+
+    parser = build_parser("simulate")
+    sub = next(a for a in parser._actions if a.dest == "command").choices["simulate"]
+    flags = {s for a in sub._actions for s in a.option_strings}
+    named = {k: flag_of(k) for k in RunConfig.keys()}
+    assert {f for f in named.values() if f is not None} <= flags
+    assert named["model.mass_scale"] == "--model-mass-scale"
+    assert named["environment.current_y"] == "--current" and named["start.q0"] is None
+
+
 @pytest.mark.parametrize("name", CASES)
 def test_the_runspec_is_the_configuration(name):
     config, spec, _ = CASES[name]
