@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from snake_pin import Snake
@@ -35,10 +36,17 @@ _DEFAULT_PATH = "line:0,0,1,0"  # the paper's: the world x-axis, travelled in +x
 
 
 def _path(value) -> Path:
-    """A Path from a Path, its command-line text or the JSON text of its ``describe()``."""
+    """A Path from a Path, its command-line text, or its ``describe()`` (a mapping, as a
+    trajectory records it, or its JSON text)."""
     if isinstance(value, Path):
         return value
     key = "controller.guidance.path"
+    if isinstance(value, Mapping):
+        try:
+            return path_from_dict(dict(value))
+        except (SnakePinError, ValueError, TypeError) as exc:
+            message = f"invalid {key}={shown(value)}: {shorten(str(exc))}"
+            raise ExperimentError(message, key) from None
     if not isinstance(value, str):
         raise ExperimentError(
             f"{key} must be a path text like 'circle:0,0,2', got {shown(value)}", key
@@ -61,8 +69,9 @@ class GuidanceConfig:
         look_ahead: Delta [m] (> 0).
         sigma: The ILOS integral gain [m/s] (>= 0; None: IntegralLOS's default); ignored
             by "los".
-        path: A :class:`snake_control.paths.Path` or its text (``line:X,Y,DX,DY``,
-            ``circle:X,Y,R[,cw]``, ``waypoints:X,Y;...``, ``spline:...``).
+        path: A :class:`snake_control.paths.Path`, its text (``line:X,Y,DX,DY``,
+            ``circle:X,Y,R[,cw]``, ``waypoints:X,Y;...``, ``spline:...``) or its
+            ``describe()`` record (a mapping or its JSON text).
         accept_radius: Way-point circle of acceptance [m] (> 0; None: the path's own, set
             to it on a way-point path); ignored by another path, likewise ``loop``.
         loop: Start the way-points again after the last one (None: the path's own).
@@ -89,6 +98,8 @@ class GuidanceConfig:
             set_(self, "accept_radius", radius)
         if self.loop is not None:
             set_(self, "loop", flag("controller.guidance.loop", self.loop))
+        if not isinstance(self.path, str) or self.path.lstrip().startswith("{"):
+            set_(self, "path", _path(self.path))  # a record is kept as the Path it describes
         path = self.build().path  # the path and the law are valid
         if isinstance(path, Waypoints):  # the values the run uses: equal runs compare equal
             set_(self, "accept_radius", path.accept_radius)

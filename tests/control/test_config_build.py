@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -89,6 +90,10 @@ def test_guidance_nodes_build_their_laws_and_paths():
     flat = path_object.to_json()["controller.guidance.path"]
     assert flat["type"] == "Waypoints"
     assert RunConfig.from_flat(path_object.to_flat()) == path_object
+    recorded = json.loads(json.dumps(path_object.to_json()))  # as a trajectory keeps it
+    assert RunConfig.from_flat(recorded) == path_object
+    with pytest.raises(ExperimentError, match=r"controller\.guidance\.path"):
+        PAPER.replace({"controller.guidance.path": {"type": "Ellipse"}})
 
 
 def test_a_start_state_and_a_urdf_robot():
