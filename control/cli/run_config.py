@@ -8,6 +8,7 @@ values a law refuses, are usage errors naming the option (exit 2), found before 
 
 from __future__ import annotations
 
+from snake_pin.designs import get_design
 from snake_pin.errors import ExperimentError, ForceModelError, FrictionError, SnakePinError
 
 from .common import check_urdf_file, usage_error
@@ -104,7 +105,9 @@ def _robot(args):
     if args.urdf is None:
         if args.head is not None:
             usage_error(args, f"--head applies to a URDF file only, not to {args.design!r}")
-        return RobotConfig(design=design_of(args))
+        design = design_of(args)
+        shipped = args.design is not None and design == get_design(args.design)
+        return RobotConfig(design=args.design if shipped else design)  # a name when it is one
     path = str(check_urdf_file(args.urdf))  # absolute, so 'show' finds it later
     return RobotConfig(design=None, urdf=path, head=args.head or "tip", c_t=args.c_t,
                        c_n=args.c_n)  # fmt: skip

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from snake_control.config import PAPER, build_run, run
+from snake_control.config import PAPER, RunConfig, build_run, run
 from snake_control.experiments import RunSpec, run_one
 from snake_control.experiments.runner import trajectory_for
 from snake_pin import Trajectory
@@ -117,7 +117,10 @@ def test_every_front_end_runs_the_same_run(name, cli_runs):
         np.testing.assert_allclose(other.x[-1, -2:], cm, rtol=0, atol=1e-9)
         assert other.meta.n_rhs == direct.meta.n_rhs
     assert row["status"] == "ok" and row["n_rhs"] == direct.meta.n_rhs
-    assert by_cli.meta.extra["config"]["solver.t_final"] == T_FINAL
+    recorded = RunConfig.from_flat(by_cli.meta.extra["config"])  # the CLI's own record
+    key = "controller.guidance.path"  # the CLI parses --path: its record is the Path's
+    assert recorded.controller.guidance.build() == config.controller.guidance.build()
+    assert recorded.replace({key: config.controller.guidance.path}) == config
     assert by_sweep.meta.extra["config"] == direct.meta.extra["config"]
     if name == "paper":  # the row measures the same final state
         path = build_run(config).controller.guidance.path
