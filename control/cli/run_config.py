@@ -168,21 +168,6 @@ def run_config(args):
         _usage(args, exc)
 
 
-def _model_error(built) -> dict:
-    """summary.json's record of the controller's model against the plant."""
-    model = built.config.model
-    return {
-        "exact": built.model is built.plant,
-        "model_environment": model.environment or built.config.environment.kind,
-        "model_c_t_scale": model.c_t_scale,
-        "model_c_n_scale": model.c_n_scale,
-        "model_mass_scale": model.mass_scale,
-        "model_total_mass_kg": built.model.total_mass,
-        "plant_total_mass_kg": built.plant.total_mass,
-        "model_environment_record": built.model.environment.describe(),
-    }
-
-
 def _exact(config):
     """``config`` with the exact model (its build is the plant's alone)."""
     return config.replace(
@@ -228,4 +213,4 @@ def build(args):
         usage_error(args, f"--{flag.lstrip('-')}: {exc}")
     except ExperimentError as exc:
         _usage(args, exc)
-    return built, _model_error(built)
+    return built, built.model_error()

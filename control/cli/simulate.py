@@ -301,7 +301,7 @@ def run(args) -> int:
         "x0": x0.tolist(),
         "xdot0": xdot0.tolist(),
     }
-    extra = {**traj.meta.extra, "initial_state": initial, "model_error": model_error}
+    extra = {**traj.meta.extra, "initial_state": initial}  # the Run recorded model_error
     traj.meta = dataclasses.replace(traj.meta, extra=extra)
     traj_path, summary_path = out / "trajectory.npz", out / "summary.json"
     # listed before they are written: an interrupted run's files are its own, too

@@ -232,9 +232,25 @@ class Run(NamedTuple):
     xdot0: np.ndarray
     config: RunConfig
 
+    def model_error(self) -> dict:
+        """The record of the controller's model against the plant (exact or not, its
+        environment and scales, both total masses [kg]), kept in the trajectory's meta."""
+        model = self.config.model
+        return {
+            "exact": self.model is self.plant,
+            "model_environment": model.environment or self.config.environment.kind,
+            "model_c_t_scale": model.c_t_scale,
+            "model_c_n_scale": model.c_n_scale,
+            "model_mass_scale": model.mass_scale,
+            "model_total_mass_kg": self.model.total_mass,
+            "plant_total_mass_kg": self.plant.total_mass,
+            "model_environment_record": self.model.environment.describe(),
+        }
+
     def simulate(self, **simulate_overrides):
         """Simulate this run: ``snake_pin.simulate`` with the solver's arguments, the
-        configuration recorded in ``traj.meta.extra["config"]`` (:meth:`RunConfig.to_json`).
+        configuration recorded in ``traj.meta.extra["config"]`` (:meth:`RunConfig.to_json`)
+        and the model's record in ``traj.meta.extra["model_error"]`` (:meth:`model_error`).
 
         Args:
             simulate_overrides: More keyword arguments of ``snake_pin.simulate``
@@ -254,7 +270,7 @@ class Run(NamedTuple):
         traj = simulate(
             self.plant, self.controller, self.x0, self.xdot0, **config.solver.kwargs(), **others
         )
-        extra = {**traj.meta.extra, "config": config.to_json()}
+        extra = {**traj.meta.extra, "config": config.to_json(), "model_error": self.model_error()}
         options = {k: v for k, v in others.items() if isinstance(v, (bool, int, float, str))}
         if options:
             extra["simulate_options"] = options

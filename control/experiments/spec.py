@@ -154,7 +154,7 @@ class RunSpec:
     theta_n0: float = scenario.THETA_N0  # [rad]
     p0: tuple[float, float] = scenario.P0  # [m]
     q0: tuple[float, ...] | None = None  # [rad]
-    t_final: float = 20.0  # [s]
+    t_final: float = 20.0  # [s]: a sweep's run; the paper's (config.PAPER) is 400 s
     dt_sample: float = 0.05  # [s]
     method: str = DEFAULT_METHOD
     rtol: float = DEFAULT_RTOL

@@ -130,3 +130,24 @@ def test_every_front_end_runs_the_same_run(name, cli_runs):
         segment = int(direct.z[-1, -1])
         assert segment >= 1
         assert int(by_sweep.z[-1, -1]) == segment and int(by_cli.z[-1, -1]) == segment
+
+
+def test_a_default_runspec_is_the_paper_preset_but_for_its_duration():
+    """RunSpec's defaults are the paper's (PAPER), except the 20 s duration the README
+    states (issue 21 item 10)."""
+    from snake_control.config import PAPER
+    from snake_control.experiments import RunSpec
+
+    assert RunSpec().to_config().to_flat() == PAPER.replace({"solver.t_final": 20.0}).to_flat()
+
+
+def test_a_sweep_trajectory_records_the_model_error_as_the_cli_does():
+    """trajectory_for(spec).meta.extra has the model_error record (issue 21 item 10): a
+    model 25 % heavier than the plant in every link."""
+    from snake_control.experiments import RunSpec, trajectory_for
+
+    traj = trajectory_for(RunSpec(t_final=0.5, model_mass_scale=1.25))
+    record = traj.meta.extra["model_error"]
+    assert record["exact"] is False and record["model_mass_scale"] == 1.25
+    np.testing.assert_allclose(record["model_total_mass_kg"], 1.25 * 4 * 0.3, rtol=1e-12)
+    np.testing.assert_allclose(record["plant_total_mass_kg"], 4 * 0.3, rtol=1e-12)
