@@ -309,6 +309,7 @@ def _readme_course_command() -> str:
     return command.split("  #", 1)[0].strip()
 
 
+@pytest.mark.slow
 def test_readme_way_point_course_command_runs(tmp_path):
     pytest.importorskip("meshcat")
     command = _readme_course_command()

@@ -277,6 +277,7 @@ def test_sweep_on_an_external_cluster_survives_a_killed_worker(cluster, tmp_path
     )
 
 
+@pytest.mark.slow
 def test_run_experiments_on_a_scheduler_address_and_a_client(cluster, tmp_path):
     """The Python API (an address, a Client) and examples/sweep.py --scheduler."""
     specs = [RunSpec(t_final=2.0, settle_time=1.0, k_theta_p=k, k_theta_d=k) for k in (50.0, 500.0)]

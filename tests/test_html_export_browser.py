@@ -230,6 +230,7 @@ def test_exported_replay_shows_the_snake(design, duration, speed, tmp_path, reco
     print(f"{design}: {counts} {overlays}")
 
 
+@pytest.mark.slow
 def test_blank_or_snakeless_page_fails_the_check(tmp_path):
     # the replay page with everything but the snake: path, CM trace, heading, camera
     snake = snake_pin.load("paper")

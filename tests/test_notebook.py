@@ -52,6 +52,7 @@ def test_the_notebook_is_stored_without_outputs():
         assert cell.outputs == [] and cell.execution_count is None, cell.source[:60]
 
 
+@pytest.mark.slow
 def test_the_notebook_runs(kernel_name, tmp_path):
     work = tmp_path / "run"
     work.mkdir()

@@ -61,6 +61,7 @@ def test_the_readme_has_what_this_test_runs():
     assert any(c.startswith("snake-pin simulate") for c in _commands())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("index", range(len(_blocks("python"))))
 def test_python_snippet_runs_as_written(index, workdir):
     code = _blocks("python")[index]
