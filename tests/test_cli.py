@@ -735,6 +735,7 @@ def _start_viewer(tmp_path, *extra, stdin=subprocess.DEVNULL):
     return proc, server, url
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", ["SIGTERM", "SIGHUP"])
 def test_show_closes_its_meshcat_server_on_sigterm_and_sighup(tmp_path, sig):
     proc, server, url = _start_viewer(tmp_path, "--wait", 60)
@@ -750,6 +751,7 @@ def test_show_closes_its_meshcat_server_on_sigterm_and_sighup(tmp_path, sig):
     assert not _port_open(url), "the viewer's port is still open"
 
 
+@pytest.mark.slow
 def test_show_on_a_terminal_says_what_enter_does(tmp_path):
     import pty
 

@@ -212,6 +212,7 @@ def _wave(snake, times, speed):
     return xs
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("design", "duration", "speed"),
     [("paper", 4.0, 0.05), ("tapered6", 20.0, 0.15)],  # fixed camera; camera following the CM
