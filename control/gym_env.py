@@ -65,25 +65,17 @@ import numpy as np
 from gymnasium import spaces
 
 import snake_pin
-from snake_pin import Snake, SnakeDesign
-from snake_pin.environments import CoulombGround, Environment, ViscousGround, Water
-from snake_pin.errors import (
-    ActionError,
-    DesignError,
-    ForceModelError,
-    GymEnvError,
-    PathError,
-    SimulationError,
-    StateError,
-)
+from snake_pin import SnakeDesign
+from snake_pin.environments import Environment
+from snake_pin.errors import ActionError, GymEnvError, SimulationError
 
+from .config import RunConfig
 from .gaits import MAX_ALPHA, MAX_OMEGA
 from .guidance import LOSGuidance
 from .gym_policies import GaitController, HeldTorque, LOSGaitPolicy, PaperTorquePolicy
+from .gym_setup import check_initial_state, gym_run, nonnegative, positive
 from .heading import wrap_angles
 from .joint_tracking import JointTracking
-from .paths import Path
-from .scenario import DELTA, P0, THETA_N0
 
 __all__ = [
     "ENV_ID",
@@ -114,99 +106,6 @@ MAX_BOUND = 1e12
 MAX_EPISODE_STEPS = 10**15
 
 
-def _number(name: str, value, unit: str) -> float:
-    """``value`` as a real float, or GymEnvError naming ``name`` (bools and strings refused)."""
-    if isinstance(value, (bool, np.bool_, str, bytes)):
-        raise GymEnvError(f"{name} must be a number [{unit}], got {value!r}", name)
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        raise GymEnvError(f"{name} must be a number [{unit}], got {value!r}", name) from None
-
-
-def _positive(name: str, value, unit: str, upper: float = math.inf) -> float:
-    value = _number(name, value, unit)
-    if not (value > 0 and value <= upper and math.isfinite(value)):
-        bound = "" if upper == math.inf else f" and <= {upper:g}"
-        raise GymEnvError(f"{name} must be finite, > 0{bound} [{unit}], got {value}", name)
-    return value
-
-
-def _nonnegative(name: str, value, unit: str) -> float:
-    value = _number(name, value, unit)
-    if not (math.isfinite(value) and value >= 0):
-        raise GymEnvError(f"{name} must be finite and >= 0 [{unit}], got {value}", name)
-    return value
-
-
-def _initial_state(value, size: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(x0, xdot0)`` as two checked vectors of ``size``, or GymEnvError("initial_state")."""
-    try:
-        x0, xdot0 = value
-    except (TypeError, ValueError):
-        raise GymEnvError(
-            f"initial_state must be (x0, xdot0), two vectors of {size} numbers, got {value!r}",
-            "initial_state",
-        ) from None
-    try:
-        return (
-            snake_pin.state.check_vector(x0, size, "initial_state x0").copy(),
-            snake_pin.state.check_vector(xdot0, size, "initial_state xdot0").copy(),
-        )
-    except StateError as exc:
-        raise GymEnvError(str(exc), "initial_state") from None
-
-
-# -- construction helpers --------------------------------------------------------------
-def _make_design(design) -> SnakeDesign:
-    if isinstance(design, SnakeDesign):
-        return design
-    if isinstance(design, str):
-        return snake_pin.get_design(design)  # DesignNotFoundError lists the names
-    raise DesignError("design", design, "must be a shipped design's name or a SnakeDesign")
-
-
-def _make_environment(environment, design: SnakeDesign) -> Environment:
-    if isinstance(environment, Environment):
-        return environment
-    if environment is None or environment == "viscous":
-        return ViscousGround(c_t=tuple(design.c_t), c_n=tuple(design.c_n))
-    if environment == "coulomb":
-        return CoulombGround()
-    if environment == "water":
-        return Water(c_t=0.5, c_n=5.0, mu_n=0.1, lambda_1=1e-4, lambda_2=1e-4)
-    raise ForceModelError(
-        f"unknown environment {environment!r}: give 'viscous', 'coulomb', 'water' or a "
-        "snake_pin.environments.Environment"
-    )
-
-
-def _make_path(path):
-    """A guidance object: LOSGuidance for None / (point, direction) / a dict, or any object
-    with cross_track_error(p), along_track(p) and terms(p, p_dot)."""
-    if path is None:
-        return LOSGuidance()
-    if isinstance(path, Path):  # a snake_control.paths path: LOS on it
-        return LOSGuidance(path=path)
-    if isinstance(path, Mapping):
-        try:
-            return LOSGuidance(**path)
-        except (TypeError, ValueError) as exc:
-            raise PathError(f"bad straight path {dict(path)!r}: {exc}") from None
-    if isinstance(path, (tuple, list)) and len(path) == 2:
-        try:
-            return LOSGuidance(point=tuple(path[0]), direction=tuple(path[1]))
-        except (TypeError, ValueError) as exc:
-            raise PathError(f"bad straight path (point, direction) = {path!r}: {exc}") from None
-    needed = ("cross_track_error", "along_track", "terms")
-    if all(callable(getattr(path, name, None)) for name in needed):
-        return path
-    raise PathError(
-        f"path must be None (the x-axis), (point, direction), a dict of LOSGuidance "
-        f"arguments or an object with {', '.join(needed)}; got {path!r}"
-    )
-
-
 # -- the environment -------------------------------------------------------------------
 class PathFollowingEnv(gymnasium.Env):
     """Path following by a planar snake on the exact snake_pin plant.
@@ -215,27 +114,34 @@ class PathFollowingEnv(gymnasium.Env):
 
     Args:
         design: A shipped design's name (``"paper"``, ``"uniform10"``, ``"tapered6"``) or
-            a :class:`snake_pin.SnakeDesign`.
-        environment: ``"viscous"`` (the design's ground friction, default), ``"coulomb"``
-            (``CoulombGround()``), ``"water"`` (``Water(c_t=0.5, c_n=5, mu_n=0.1,
-            lambda_1=lambda_2=1e-4)``) or any :class:`snake_pin.environments.Environment`
-            (e.g. ``Water(..., current=(vx, vy))``).
-        path: None (the x-axis, travelled in +x), ``(point, direction)`` of a straight
-            line [m], a dict of :class:`snake_control.LOSGuidance` arguments, or any object
-            with ``cross_track_error(p)``, ``along_track(p)`` and the LOS ``terms(p,
-            p_dot)`` (its theta_ref is the reference of the head-angle error).
+            a :class:`snake_pin.SnakeDesign`: ``robot.design`` of ``config``.
+        environment: ``"viscous"``, ``"coulomb"`` or ``"water"`` (``environment.kind`` of
+            ``config``, with the configuration's parameters: the same plant as
+            ``snake-pin simulate --environment KIND``), or any
+            :class:`snake_pin.environments.Environment`, which replaces the plant's
+            environment (e.g. ``Water(..., current=(vx, vy))``).
+        path: None (the configuration's path: the x-axis, travelled in +x, by default), a
+            :class:`snake_control.paths.Path` or its text (``controller.guidance.path``),
+            ``(point, direction)`` of a straight line [m], a dict of
+            :class:`snake_control.LOSGuidance` arguments (``look_ahead``, ``path`` or
+            ``point``/``direction``), or any object with ``cross_track_error(p)``,
+            ``along_track(p)`` and the LOS ``terms(p, p_dot)`` (its theta_ref is the
+            reference of the head-angle error).
         episode_length: Duration of an episode [s] (truncation).
         control_period: Time the action is held [s] (> 0).
-        initial_state: ``(x0, xdot0)``; default the paper's straight snake at rest, head
-            angle pi/2, CM at (0, 1) m, perturbed at each reset (below).
+        initial_state: ``(x0, xdot0)``; default the configuration's start (the paper's:
+            the straight snake at rest, head angle pi/2, CM at (0, 1) m), perturbed at each
+            reset (below).
         init_angle_noise: Half-width of the uniform perturbation of q and theta_N [rad].
         init_position_noise: Half-width of the uniform perturbation of the CM [m].
         action_mode: ``"torque"`` or ``"gait"``.
         torque_limit: Actuator limit [N m] (both modes), <= MAX_BOUND (1e12).
         alpha_max, omega_max, offset_max: Gait action bounds [rad, rad/s, rad], <=
             snake_control.gaits.MAX_ALPHA (1e3), MAX_OMEGA (1e6) and MAX_BOUND.
-        delta: Gait phase shift between joints [rad] (gait mode).
-        tracking: Joint tracking gains (gait mode); default the paper's k_p = k_d = 5.
+        delta: Gait phase shift between joints [rad] (gait mode); default
+            ``controller.gait.delta`` of ``config``.
+        tracking: Joint tracking gains (gait mode); default ``controller.tracking`` of
+            ``config`` (the paper's k_p = k_d = 5).
         reward_weights: Overrides of :data:`REWARD_WEIGHTS` (keys progress, cross_track,
             energy).
         termination_penalty: Subtracted from the reward of a terminating step.
@@ -244,7 +150,13 @@ class PathFollowingEnv(gymnasium.Env):
             speeds [m/s]; beyond either the episode terminates (these two and
             max_cross_track <= MAX_BOUND).
         episode_length / control_period: at most MAX_EPISODE_STEPS (1e15) steps.
-        method, rtol, atol: The solver of :func:`snake_pin.simulate`.
+        method, rtol, atol: The solver of :func:`snake_pin.simulate`; default the
+            configuration's ``solver.method``, ``solver.rtol``, ``solver.atol``.
+        config: The run's :class:`snake_control.config.RunConfig` (default
+            :data:`snake_control.config.PAPER`): robot, environment, the controller's model
+            (gait mode and :class:`PaperTorquePolicy` use it), gait delta, tracking,
+            guidance and path, start and solver. The shortcuts above are dotted-key
+            changes of it (:mod:`snake_control.gym_setup`); ``env.config`` is the result.
 
     Every bad argument raises GymEnvError naming it (``.parameter``); numbers are real
     floats (bools and strings refused).
@@ -257,8 +169,8 @@ class PathFollowingEnv(gymnasium.Env):
 
     def __init__(
         self,
-        design: str | SnakeDesign = "paper",
-        environment: str | Environment | None = "viscous",
+        design: str | SnakeDesign | None = None,
+        environment: str | Environment | None = None,
         path=None,
         episode_length: float = 60.0,
         control_period: float = 0.05,
@@ -270,28 +182,42 @@ class PathFollowingEnv(gymnasium.Env):
         alpha_max: float = math.pi / 3,
         omega_max: float = 2 * math.pi,
         offset_max: float = math.pi / 4,
-        delta: float = DELTA,
+        delta: float | None = None,
         tracking: JointTracking | None = None,
         reward_weights: Mapping[str, float] | None = None,
         termination_penalty: float = 1.0,
         max_cross_track: float = 10.0,
         rate_bound: float = 100.0,
         speed_bound: float = 10.0,
-        method: str = snake_pin.simulation.DEFAULT_METHOD,
-        rtol: float = snake_pin.simulation.DEFAULT_RTOL,
-        atol: float = snake_pin.simulation.DEFAULT_ATOL,
+        method: str | None = None,
+        rtol: float | None = None,
+        atol: float | None = None,
         render_mode: str | None = None,
+        config: RunConfig | None = None,
     ):
         if render_mode is not None:
             raise GymEnvError(f"render_mode must be None, got {render_mode!r}", "render_mode")
         self.render_mode = None
-        self.design = _make_design(design)
-        self.plant = Snake.from_design(
-            self.design, environment=_make_environment(environment, self.design)
-        )
-        self.path = _make_path(path)
-        self.control_period = _positive("control_period", control_period, "s")
-        self.episode_length = _positive("episode_length", episode_length, "s")
+        if method is not None and method not in snake_pin.simulation.SOLVERS:
+            raise GymEnvError(
+                f"method must be one of {', '.join(snake_pin.simulation.SOLVERS)}, got {method!r}",
+                "method",
+            )
+        rtol = None if rtol is None else positive("rtol", rtol, "-")
+        atol = None if atol is None else positive("atol", atol, "-")
+        built = gym_run(config, design=design, environment=environment, path=path, delta=delta,
+                        tracking=tracking, method=method, rtol=rtol, atol=atol)  # fmt: skip
+        self.run = built.run
+        self.config = built.run.config
+        self.design = self.config.robot.snake_design()
+        self.plant = built.plant
+        self.path = built.guidance
+        self.delta = self.config.controller.gait.delta
+        self.tracking = self.config.controller.tracking
+        solver = self.config.solver
+        self.method, self.rtol, self.atol = solver.method, solver.rtol, solver.atol
+        self.control_period = positive("control_period", control_period, "s")
+        self.episode_length = positive("episode_length", episode_length, "s")
         ratio = self.episode_length / self.control_period
         if not (ratio <= MAX_EPISODE_STEPS):
             raise GymEnvError(
@@ -311,16 +237,10 @@ class PathFollowingEnv(gymnasium.Env):
                 f"action_mode must be 'torque' or 'gait', got {action_mode!r}", "action_mode"
             )
         self.action_mode = action_mode
-        self.torque_limit = _positive("torque_limit", torque_limit, "N m", MAX_BOUND)
-        self.alpha_max = _positive("alpha_max", alpha_max, "rad", MAX_ALPHA)
-        self.omega_max = _positive("omega_max", omega_max, "rad/s", MAX_OMEGA)
-        self.offset_max = _positive("offset_max", offset_max, "rad", MAX_BOUND)
-        self.delta = _number("delta", delta, "rad")
-        if not math.isfinite(self.delta):
-            raise GymEnvError(f"delta must be finite [rad], got {delta}", "delta")
-        self.tracking = tracking if tracking is not None else JointTracking()
-        if not isinstance(self.tracking, JointTracking):
-            raise GymEnvError("tracking must be a snake_control.JointTracking", "tracking")
+        self.torque_limit = positive("torque_limit", torque_limit, "N m", MAX_BOUND)
+        self.alpha_max = positive("alpha_max", alpha_max, "rad", MAX_ALPHA)
+        self.omega_max = positive("omega_max", omega_max, "rad/s", MAX_OMEGA)
+        self.offset_max = positive("offset_max", offset_max, "rad", MAX_BOUND)
         weights = dict(REWARD_WEIGHTS)
         for key, value in dict(reward_weights or {}).items():
             if key not in REWARD_WEIGHTS:
@@ -328,32 +248,23 @@ class PathFollowingEnv(gymnasium.Env):
                     f"unknown reward weight {key!r}; known: {', '.join(REWARD_WEIGHTS)}",
                     "reward_weights",
                 )
-            weights[key] = _nonnegative(f"reward_weights[{key!r}]", value, "-")
+            weights[key] = nonnegative(f"reward_weights[{key!r}]", value, "-")
         self.reward_weights = weights
-        self.termination_penalty = _nonnegative("termination_penalty", termination_penalty, "-")
-        self.max_cross_track = _positive("max_cross_track", max_cross_track, "m", MAX_BOUND)
-        self.rate_bound = _positive("rate_bound", rate_bound, "rad/s", MAX_BOUND)
-        self.speed_bound = _positive("speed_bound", speed_bound, "m/s", MAX_BOUND)
-        self.init_angle_noise = _nonnegative("init_angle_noise", init_angle_noise, "rad")
-        self.init_position_noise = _nonnegative("init_position_noise", init_position_noise, "m")
-        if method not in snake_pin.simulation.SOLVERS:
-            raise GymEnvError(
-                f"method must be one of {', '.join(snake_pin.simulation.SOLVERS)}, got {method!r}",
-                "method",
-            )
-        self.method = method
-        self.rtol = _positive("rtol", rtol, "-")
-        self.atol = _positive("atol", atol, "-")
+        self.termination_penalty = nonnegative("termination_penalty", termination_penalty, "-")
+        self.max_cross_track = positive("max_cross_track", max_cross_track, "m", MAX_BOUND)
+        self.rate_bound = positive("rate_bound", rate_bound, "rad/s", MAX_BOUND)
+        self.speed_bound = positive("speed_bound", speed_bound, "m/s", MAX_BOUND)
+        self.init_angle_noise = nonnegative("init_angle_noise", init_angle_noise, "rad")
+        self.init_position_noise = nonnegative("init_position_noise", init_position_noise, "m")
 
         lay = self.plant.layout
         self._lay = lay
         self._nj = nj = self.plant.n_joints
         size = lay.size
         if initial_state is None:
-            self._x_init = self.plant.straight_state(THETA_N0, P0)
-            self._xdot_init = np.zeros(size)
+            self._x_init, self._xdot_init = self.run.x0.copy(), self.run.xdot0.copy()
         else:
-            self._x_init, self._xdot_init = _initial_state(initial_state, size)
+            self._x_init, self._xdot_init = check_initial_state(initial_state, size)
 
         high = np.concatenate((
             np.full(nj, math.pi), np.full(nj, self.rate_bound),
@@ -458,7 +369,7 @@ class PathFollowingEnv(gymnasium.Env):
         if options is not None and not isinstance(options, Mapping):
             raise GymEnvError(f"options must be a dict or None, got {options!r}", "options")
         if options and "initial_state" in options:
-            self._x, self._xdot = _initial_state(options["initial_state"], lay.size)
+            self._x, self._xdot = check_initial_state(options["initial_state"], lay.size)
         else:
             rng = self.np_random
             x = self._x_init.copy()
@@ -494,7 +405,7 @@ class PathFollowingEnv(gymnasium.Env):
         a = self._check_action(action)
         if self.action_mode == "torque":
             return HeldTorque(a)
-        return GaitController(self.plant, a[0], a[1], a[2], self._phase, self.delta,
+        return GaitController(self.run.model, a[0], a[1], a[2], self._phase, self.delta,
                               self.tracking, self.torque_limit)  # fmt: skip
 
     def step(self, action):

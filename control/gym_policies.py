@@ -89,11 +89,13 @@ class GaitController(Controller):
 class PaperTorquePolicy:
     """The paper's path-following controller as a torque-mode policy.
 
-    At each period start it evaluates :func:`snake_control.scenario.paper_controller`
-    (built on the environment's plant, i.e. no model error) at the measured state
-    ``info["t"], info["x"], info["xdot"]`` and its compensator state z = [phi_o,
-    phi_o_dot], returns the torques (held by the environment for the period) and advances
-    z by one explicit Euler step of its own dynamics, z += T z_dot.
+    At each period start it evaluates the environment's configured path-following
+    controller (``env.run.controller``: the configuration's gait, gains and guidance, on
+    the configuration's model of the robot, as ``snake-pin simulate`` builds it) at the
+    measured state ``info["t"], info["x"], info["xdot"]`` and its state z = [phi_o,
+    phi_o_dot, ...], after its ``jump`` (the way-point switch ``simulate`` makes after a
+    step), returns the torques (held by the environment for the period) and advances z by
+    one explicit Euler step of its own dynamics, z += T z_dot.
 
     Args:
         env: A torque-mode :class:`PathFollowingEnv` (or a wrapper of one).
@@ -105,12 +107,10 @@ class PaperTorquePolicy:
     """
 
     def __init__(self, env):
-        from .scenario import paper_controller
-
         self.env = env.unwrapped
         if self.env.action_mode != "torque":
             raise GymEnvError("PaperTorquePolicy needs action_mode='torque'", "action_mode")
-        self.controller = paper_controller(self.env.plant)
+        self.controller = self.env.run.controller
         self.reset()
 
     def reset(self) -> None:
@@ -118,7 +118,11 @@ class PaperTorquePolicy:
         self.z = self.controller.initial_state()
 
     def __call__(self, obs, info) -> np.ndarray:
-        out = self.controller.control(float(info["t"]), info["x"], info["xdot"], self.z)
+        t, x, xdot = float(info["t"]), info["x"], info["xdot"]
+        switched = self.controller.jump(t, x, xdot, self.z)
+        if switched is not None:
+            self.z = np.asarray(switched, dtype=float)
+        out = self.controller.control(t, x, xdot, self.z)
         self.z = self.z + self.env.control_period * np.asarray(out.z_dot)
         return np.array(out.tau, dtype=float)
 

@@ -151,3 +151,64 @@ def test_a_sweep_trajectory_records_the_model_error_as_the_cli_does():
     assert record["exact"] is False and record["model_mass_scale"] == 1.25
     np.testing.assert_allclose(record["model_total_mass_kg"], 1.25 * 4 * 0.3, rtol=1e-12)
     np.testing.assert_allclose(record["plant_total_mass_kg"], 4 * 0.3, rtol=1e-12)
+
+
+#: Configurations the Gymnasium front end must build as build_run does: the cases above,
+#: water with a heavier model, Coulomb ground.
+GYM_CASES = {
+    **{name: case[0] for name, case in CASES.items()},
+    "water_heavy_model": PAPER.replace(
+        {"environment.kind": "water", "model.mass_scale": 1.5, "solver.t_final": T_FINAL}
+    ),
+    "coulomb": PAPER.replace({"environment.kind": "coulomb", "solver.t_final": T_FINAL}),
+}
+
+
+@pytest.mark.parametrize("name", GYM_CASES)
+def test_the_gym_env_runs_the_configured_plant_model_and_path(name):
+    """PathFollowingEnv(config=...) steps the plant build_run makes, gives the model to its
+    controllers, starts at the configured x0 and switches way-points as the controller."""
+    from snake_control.gym_env import HeldTorque, PathFollowingEnv
+    from snake_pin import simulate
+
+    config = GYM_CASES[name]
+    direct = build_run(config)
+    env = PathFollowingEnv(config=config, init_angle_noise=0.0, init_position_noise=0.0)
+    assert env.config == config
+    assert env.plant.environment.describe() == direct.plant.environment.describe()
+    assert env.run.model.environment.describe() == direct.model.environment.describe()
+    x0, xdot0 = direct.x0, direct.xdot0
+    for mine, theirs in ((env.plant, direct.plant), (env.run.model, direct.model)):
+        np.testing.assert_allclose(mine.mass_matrix(x0), theirs.mass_matrix(x0), rtol=0, atol=0)
+    _, info = env.reset(seed=0)
+    np.testing.assert_array_equal(info["x"], x0)
+    tau = np.linspace(-0.2, 0.3, env.plant.n_joints)  # [N m]
+    T = env.control_period
+    _, _, _, _, info = env.step(tau)
+    solver = config.solver
+    alone = simulate(direct.plant, HeldTorque(tau), x0, xdot0, T, dt_sample=T,
+                     method=solver.method, rtol=solver.rtol, atol=solver.atol)  # fmt: skip
+    np.testing.assert_allclose(info["x"], alone.x[-1], rtol=0, atol=1e-15)
+    z0 = direct.controller.initial_state()
+    switched = direct.controller.jump(T, info["x"], info["xdot"], z0)
+    expected = 0 if switched is None else int(switched[-1])
+    assert env.segment == expected
+    if name == "waypoints":
+        assert expected == 1  # the first way-point is inside the circle of acceptance
+    lay = env.plant.layout
+    theta_ref = direct.controller.guidance.terms(
+        info["x"][lay.p], info["xdot"][lay.p], segment=expected
+    )[0]
+    np.testing.assert_allclose(env.head_angle_reference(info["x"], info["xdot"]), theta_ref,
+                               rtol=0, atol=1e-15)  # fmt: skip
+
+
+def test_the_gym_water_is_the_configuration_water():
+    """The defect of issue 18: the Gymnasium "water" was its own Water(c_t=0.5, ...);
+    now it is the configuration's, as a RunSpec's."""
+    from snake_control.experiments.runner import snake_for
+    from snake_control.gym_env import PathFollowingEnv
+
+    env = PathFollowingEnv(environment="water")
+    spec_plant = snake_for(RunSpec(environment="water"))
+    assert env.plant.environment.describe() == spec_plant.environment.describe()

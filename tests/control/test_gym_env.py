@@ -253,10 +253,13 @@ def test_vector_envs_run(vector):
 @pytest.mark.parametrize(
     "kwargs, error",
     [
-        ({"design": "nope"}, snake_pin.DesignNotFoundError),
-        ({"design": 3}, snake_pin.DesignError),
-        ({"environment": "lava"}, snake_pin.ForceModelError),
-        ({"path": "circle"}, snake_pin.PathError),
+        ({"design": "nope"}, GymEnvError),
+        ({"design": 3}, GymEnvError),
+        ({"environment": "lava"}, GymEnvError),
+        ({"environment": 3}, GymEnvError),
+        ({"path": "circle"}, GymEnvError),
+        ({"delta": float("inf")}, GymEnvError),
+        ({"config": {"robot.design": "paper"}}, GymEnvError),
         ({"path": ((0.0, 0.0), (0.0, 0.0))}, snake_pin.PathError),
         ({"control_period": 0.0}, GymEnvError),
         ({"control_period": -0.05}, GymEnvError),
@@ -270,9 +273,11 @@ def test_vector_envs_run(vector):
     ],
 )
 def test_bad_parameters_raise_named_errors(kwargs, error):
-    with pytest.raises(error):
+    with pytest.raises(error) as info:
         gymnasium.make(ENV_ID, **kwargs)
     assert issubclass(error, snake_pin.SnakePinError)
+    if error is GymEnvError:  # named by the argument that set it
+        assert info.value.parameter.split("[")[0] == next(iter(kwargs))
 
 
 @pytest.mark.parametrize("mode", ["torque", "gait"])
