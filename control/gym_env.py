@@ -432,7 +432,7 @@ class PathFollowingEnv(gymnasium.Env):
                               reward_terms={"termination": -self.termination_penalty})  # fmt: skip
             return self._obs.copy(), -self.termination_penalty, True, False, info
         x1, xdot1 = traj.x[-1].copy(), traj.xdot[-1].copy()
-        if self.action_mode == "torque":
+        if isinstance(controller, HeldTorque):
             work = float(controller.tau @ (x1[: self._nj] - x0[: self._nj]))  # tau constant
         else:
             work = float(traj.z[-1, 0])

@@ -30,6 +30,7 @@ Every parameter is validated by the environment class itself (a bad value raises
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -158,8 +159,8 @@ def make_environment(
         friction = (friction.c_t, friction.c_n)
     defaults = {"c_t": friction[0], "c_n": friction[1]}
 
-    def value(name):
-        v = params.get(name)
+    def value(name) -> Any:
+        v: Any = params.get(name)
         if v is None:
             v = defaults[name] if name in defaults else _DEFAULTS[name]
         return tuple(float(x) for x in v) if np.ndim(v) == 1 else v

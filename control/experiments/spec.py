@@ -264,16 +264,13 @@ class RunSpec:
             raise ExperimentError(f"invalid guidance: {shorten(str(exc))}", "guidance") from None
 
     def guidance_object(self):
-        """The :class:`snake_control.guidance.LOSGuidance` (or IntegralLOS) of this run."""
-        from ..guidance import IntegralLOS, LOSGuidance
-        from ..paths import Waypoints, parse_path
+        """The :class:`snake_control.guidance.LOSGuidance` (or IntegralLOS) of this run,
+        built by the configuration's node (:class:`snake_control.config.GuidanceConfig`)."""
+        from ..config import GuidanceConfig
 
-        path = parse_path(self.path)
-        if isinstance(path, Waypoints):
-            path = dataclasses.replace(path, accept_radius=self.accept_radius, loop=self.loop)
-        if self.guidance == "ilos":
-            return IntegralLOS(look_ahead=self.look_ahead, integral_gain=self.sigma, path=path)
-        return LOSGuidance(look_ahead=self.look_ahead, path=path)
+        return GuidanceConfig(kind=self.guidance, look_ahead=self.look_ahead, sigma=self.sigma,
+                              path=self.path, accept_radius=self.accept_radius,
+                              loop=self.loop).build()  # fmt: skip
 
     def _check_environment(self, design) -> None:
         set_ = object.__setattr__

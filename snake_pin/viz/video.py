@@ -46,11 +46,11 @@ def gif_frame_durations(n_frames: int, fps: float) -> list[int]:
     return [max(10, b - a) for a, b in zip(starts[:-1], starts[1:], strict=True)]
 
 
-def _exact_gif_writer(base):
+def _exact_gif_writer(base: type) -> type:
     """matplotlib's PillowWriter with :func:`gif_frame_durations` instead of one rounded
     delay for every frame."""
 
-    class ExactPillowWriter(base):
+    class ExactPillowWriter(base):  # a subclass of the writer matplotlib gives at run time
         def finish(self):
             durations = gif_frame_durations(len(self._frames), self.fps)
             self._frames[0].save(self.outfile, save_all=True, append_images=self._frames[1:],
