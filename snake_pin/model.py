@@ -63,6 +63,7 @@ import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -303,103 +304,156 @@ def build_snake_model(text: str | bytes, source: str = "<string>", head: str = "
     """
     if head not in ("tip", "root"):
         raise URDFError(f"head must be 'tip' or 'root', got {head!r}", name="head")
+    model, chain, chain_ids, text = _load_chain(text, source)
+    n = len(chain_ids)
+    # One kinematics pass along the chain, without a pin.Data: a Data costs O(N^3)
+    # memory (see snake_pin.pin_data), and checking a URDF should not.
+    placements, axes_world = _neutral_kinematics(model, chain_ids)
+    bodies = [_body(model, chain, chain_ids, placements, k) for k in range(n)]
+    head_is_root = head == "root"
+    forward_sign = -1.0 if head_is_root else 1.0
+    order = list(range(n - 1, -1, -1)) if head_is_root else list(range(n))  # link i -> chain k
+    # Angles of the forward tangents in the world at the neutral configuration, and the
+    # sign of chain joint k (k >= 1) axis along the world normal.
+    gammas = np.array([_tangent_angle(placements[k].rotation @ (forward_sign * b.tangent))
+                       for k, b in enumerate(bodies)])  # fmt: skip
+    axis_signs = np.array([0.0] + [np.sign(axes_world[k] @ _NORMAL_WORLD) for k in range(1, n)])
+    joints = _paper_joints(chain, chain_ids, order, axis_signs, gammas)
+    cm_frame_ids = tuple(
+        _add_cm_frame(model, chain.body_links[k], chain_ids[k], bodies[k], forward_sign)
+        for k in order
+    )
+    masses_out = np.array([bodies[k].mass for k in order])
+    lengths_out = np.array([bodies[k].length for k in order])
+    for what, total, unit in (
+        ("total mass", float(np.sum(masses_out)), "kg"),
+        ("total length", float(np.sum(lengths_out)), "m"),
+    ):
+        if not (0.0 < total < math.inf):  # cannot fail within the per-link bounds
+            raise URDFError(f"{source}: {what} {total!r} {unit} is not finite", name=source)
+    return SnakeModel(
+        model=model,
+        urdf_text=text,
+        link_names=tuple(chain.body_links[k] for k in order),
+        joint_names=joints.names,
+        link_joint_ids=tuple(chain_ids[k] for k in order),
+        joint_ids=joints.ids,
+        cm_frame_ids=cm_frame_ids,
+        joint_sign=joints.signs,
+        joint_offset=joints.offsets,
+        head_path=joints.head_path,
+        head_offset=float(gammas[order[-1]]),
+        lengths=lengths_out,
+        masses=masses_out,
+        inertias=np.array([bodies[k].inertia for k in order]),
+        head_is_root=head_is_root,
+        joint_limits=joints.limits,
+    )
+
+
+_NORMAL_WORLD = np.array([0.0, 0.0, 1.0])
+
+
+def _load_chain(text: str | bytes, source: str):
+    """(pin.Model, UrdfChain, the Pinocchio joint id of each chain body, the text loaded):
+    the checked URDF (wrapped if its plane is rotated) loaded with a planar root."""
     robot, chain = parse_urdf_text(text, source)
     axis0 = chain.axis_in_root[0]
     if abs(abs(axis0[2]) - 1.0) > AXIS_TOL:
-        text = wrap_in_plane(robot, chain)
+        loaded = wrap_in_plane(robot, chain)
     else:
-        text = ET.tostring(robot, encoding="unicode")
-    model = _load_with_pinocchio(text, source)
+        loaded = ET.tostring(robot, encoding="unicode")
+    model = _load_with_pinocchio(loaded, source)
     model.gravity = pin.Motion.Zero()
-
     chain_ids = [1] + [model.getJointId(name) for name in chain.joints]
     for k, jid in enumerate(chain_ids[1:], start=1):
         if jid >= model.njoints or model.parents[jid] != chain_ids[k - 1]:
             raise ChainError(
                 f"{source}: unexpected joint tree in Pinocchio", name=chain.joints[k - 1]
             )
+    return model, chain, chain_ids, loaded
+
+
+class _Body(NamedTuple):
+    """One chain body in its joint frame: unit tangent toward the tip, CM [m], plane
+    normal, length [m], moment of inertia about the normal [kg m^2], mass [kg]."""
+
+    tangent: np.ndarray
+    cm: np.ndarray
+    normal: np.ndarray
+    length: float
+    inertia: float
+    mass: float
+
+
+def _body(model, chain, chain_ids, placements, k: int) -> _Body:
+    """Chain body k (root first), checked: defined direction, bounded length, inertia > 0."""
+    n, link, jid = len(chain_ids), chain.body_links[k], chain_ids[k]
+    normal = placements[k].rotation.T @ _NORMAL_WORLD
+    inertia = model.inertias[jid]
+    cm = np.array(inertia.lever)
+    _check_body(link, float(inertia.mass), cm, np.asarray(inertia.inertia))
+    if k < n - 1:  # toward the next joint, from the previous one (the root: its CM)
+        toward_tip = np.array(model.jointPlacements[chain_ids[k + 1]].translation)
+        u = toward_tip - (np.zeros(3) if k > 0 else cm)
+    else:
+        u = cm.copy()
+    u = u - (u @ normal) * normal
+    norm = float(np.linalg.norm(u))
+    if not (norm >= _TANGENT_TOL):
+        if 0 < k < n - 1:
+            raise URDFError(
+                f"link {link!r}: its two joints ({chain.joints[k - 1]!r} and "
+                f"{chain.joints[k]!r}) are at the same place in the plane ({norm:g} m "
+                "apart), so its length and direction along the body are undefined",
+                name=link,
+            )
+        raise URDFError(
+            f"link {link!r}: its CM lies on its joint axis ({norm:g} m from it in the "
+            "plane), so its direction along the body is undefined (an end link needs its "
+            "CM away from its joint)",
+            name=link,
+        )
+    length = norm if 0 < k < n - 1 else 2.0 * norm
+    if not (length <= MAX_LINK_LENGTH):
+        raise URDFError(
+            f"link {link!r} is {length!r} m long, above the bound of {MAX_LINK_LENGTH:g} m",
+            name=link,
+        )
+    i_axis = float(normal @ np.asarray(inertia.inertia) @ normal)
+    if not (i_axis > 0.0):
+        raise InertiaError(
+            f"link {link!r} has moment of inertia {i_axis} kg m^2 about the joint axis; "
+            "it must be > 0",
+            name=link,
+        )
+    return _Body(u / norm, cm, normal, length, i_axis, float(inertia.mass))
+
+
+def _tangent_angle(t_world: np.ndarray) -> float:
+    return math.atan2(t_world[1], t_world[0])
+
+
+class _PaperJoints(NamedTuple):
+    """The paper's joints i = 1..N-1 (between links i and i+1) on the Pinocchio chain."""
+
+    names: tuple[str, ...]
+    ids: tuple[int, ...]
+    signs: np.ndarray
+    offsets: np.ndarray
+    head_path: np.ndarray
+    limits: np.ndarray
+
+
+def _paper_joints(chain, chain_ids, order, axis_signs, gammas) -> _PaperJoints:
+    """Names, ids, d_i, c_i, the head path a_j and the limits of q_i (paper's signs)."""
     n = len(chain_ids)
-
-    # One kinematics pass along the chain, without a pin.Data: a Data costs O(N^3)
-    # memory (see snake_pin.pin_data), and checking a URDF should not.
-    placements, axes_world = _neutral_kinematics(model, chain_ids)
-    normal_world = np.array([0.0, 0.0, 1.0])
-
-    # Per body, in chain order (root first): geometry in the body's joint frame.
-    chain_tangent, cms, normals, lengths, inertias, masses = [], [], [], [], [], []
-    for k, jid in enumerate(chain_ids):
-        link = chain.body_links[k]
-        rot = placements[k].rotation
-        normal = rot.T @ normal_world
-        inertia = model.inertias[jid]
-        cm = np.array(inertia.lever)
-        _check_body(link, float(inertia.mass), cm, np.asarray(inertia.inertia))
-        toward_root = np.zeros(3)
-        if k < n - 1:  # toward the next joint, from the previous one (the root: its CM)
-            toward_tip = np.array(model.jointPlacements[chain_ids[k + 1]].translation)
-            u = toward_tip - (toward_root if k > 0 else cm)
-        else:
-            u = cm - toward_root
-        u = u - (u @ normal) * normal
-        norm = float(np.linalg.norm(u))
-        if not (norm >= _TANGENT_TOL):
-            if 0 < k < n - 1:
-                raise URDFError(
-                    f"link {link!r}: its two joints ({chain.joints[k - 1]!r} and "
-                    f"{chain.joints[k]!r}) are at the same place in the plane ({norm:g} m "
-                    "apart), so its length and direction along the body are undefined",
-                    name=link,
-                )
-            raise URDFError(
-                f"link {link!r}: its CM lies on its joint axis ({norm:g} m from it in the "
-                "plane), so its direction along the body is undefined (an end link needs its "
-                "CM away from its joint)",
-                name=link,
-            )
-        length = norm if 0 < k < n - 1 else 2.0 * norm
-        if not (length <= MAX_LINK_LENGTH):
-            raise URDFError(
-                f"link {link!r} is {length!r} m long, above the bound of {MAX_LINK_LENGTH:g} m",
-                name=link,
-            )
-        i_axis = float(normal @ np.asarray(inertia.inertia) @ normal)
-        if not (i_axis > 0.0):
-            raise InertiaError(
-                f"link {link!r} has moment of inertia {i_axis} kg m^2 about the joint axis; "
-                "it must be > 0",
-                name=link,
-            )
-        chain_tangent.append(u / norm)
-        cms.append(cm)
-        normals.append(normal)
-        lengths.append(length)
-        inertias.append(i_axis)
-        masses.append(float(inertia.mass))
-
-    head_is_root = head == "root"
-    forward_sign = -1.0 if head_is_root else 1.0
-    # paper link i (1..N) -> chain index
-    order = list(range(n - 1, -1, -1)) if head_is_root else list(range(n))
-
-    # Angles of the forward tangents in the world at the neutral configuration.
-    gammas = np.empty(n)
-    axis_signs = np.empty(n)  # sign of chain joint k (k>=1) axis along the world normal
-    for k in range(n):
-        rot = placements[k].rotation
-        t_world = rot @ (forward_sign * chain_tangent[k])
-        gammas[k] = math.atan2(t_world[1], t_world[0])
-        if k > 0:
-            axis_signs[k] = np.sign(axes_world[k] @ normal_world)
-
-    link_names = tuple(chain.body_links[k] for k in order)
-    link_joint_ids = tuple(chain_ids[k] for k in order)
-    # Paper joint i between paper links i and i+1 = chain joint between chain bodies.
-    joint_names, joint_ids, joint_chain, signs, offsets = [], [], [], [], []
+    names, ids, joint_chain, signs, offsets = [], [], [], [], []
     for i in range(n - 1):
         a, b = order[i], order[i + 1]  # chain indices of links i, i+1
         child = max(a, b)  # the chain joint carries the child body
-        joint_names.append(chain.joints[child - 1])
-        joint_ids.append(chain_ids[child])
+        names.append(chain.joints[child - 1])
+        ids.append(chain_ids[child])
         joint_chain.append(child)
         # Pinocchio angle rotates the child relative to the parent about +-normal:
         # theta_child - theta_parent = s_k * q_pin. q_i = theta_a - theta_b.
@@ -407,58 +461,27 @@ def build_snake_model(text: str | bytes, source: str = "<string>", head: str = "
         signs.append(s if a == child else -s)
         offsets.append(_wrap_angle(gammas[a] - gammas[b]))
     head_chain = order[-1]
-    head_path = np.zeros(n - 1)
     # theta_head = phi + gamma_head + sum over chain joints 1..head_chain of s_k q_pin_k
-    for i in range(n - 1):
-        if joint_chain[i] <= head_chain:
-            head_path[i] = axis_signs[joint_chain[i]]
-
+    head_path = np.array(
+        [axis_signs[joint_chain[i]] if joint_chain[i] <= head_chain else 0.0 for i in range(n - 1)]
+    )
     # URDF limits of the Pinocchio angle -> limits of q_i = c_i + d_i * angle.
-    joint_limits = np.empty((n - 1, 2))
+    limits = np.empty((n - 1, 2))
     for i in range(n - 1):
         lower, upper = chain.limits[joint_chain[i] - 1]
         if math.isinf(lower) and math.isinf(upper):
-            joint_limits[i] = (-math.inf, math.inf)
+            limits[i] = (-math.inf, math.inf)
         else:
             ends = (offsets[i] + signs[i] * lower, offsets[i] + signs[i] * upper)
-            joint_limits[i] = (min(ends), max(ends))
+            limits[i] = (min(ends), max(ends))
+    return _PaperJoints(tuple(names), tuple(ids), np.array(signs, dtype=float),
+                        np.array(offsets), head_path, limits)  # fmt: skip
 
-    # CM frames: x along the forward tangent, z along the plane normal.
-    cm_frame_ids = []
-    for k in order:
-        jid = chain_ids[k]
-        t = forward_sign * chain_tangent[k]
-        nrm = normals[k]
-        rot = np.column_stack([t, np.cross(nrm, t), nrm])
-        frame = pin.Frame(
-            f"{chain.body_links[k]}_cm", jid, pin.SE3(rot, cms[k]), pin.FrameType.OP_FRAME
-        )
-        cm_frame_ids.append(model.addFrame(frame))
 
-    masses_out = np.array([masses[k] for k in order])
-    lengths_out = np.array([lengths[k] for k in order])
-    for what, total, unit in (
-        ("total mass", float(np.sum(masses_out)), "kg"),
-        ("total length", float(np.sum(lengths_out)), "m"),
-    ):
-        if not (0.0 < total < math.inf):  # cannot fail within the per-link bounds
-            raise URDFError(f"{source}: {what} {total!r} {unit} is not finite", name=source)
-
-    return SnakeModel(
-        model=model,
-        urdf_text=text,
-        link_names=link_names,
-        joint_names=tuple(joint_names),
-        link_joint_ids=link_joint_ids,
-        joint_ids=tuple(joint_ids),
-        cm_frame_ids=tuple(cm_frame_ids),
-        joint_sign=np.array(signs, dtype=float),
-        joint_offset=np.array(offsets),
-        head_path=head_path,
-        head_offset=float(gammas[head_chain]),
-        lengths=lengths_out,
-        masses=masses_out,
-        inertias=np.array([inertias[k] for k in order]),
-        head_is_root=head_is_root,
-        joint_limits=joint_limits,
-    )
+def _add_cm_frame(model, link: str, jid: int, body: _Body, forward_sign: float) -> int:
+    """Add the OP_FRAME at a link's CM (x along the forward tangent, z along the plane
+    normal) and return its id."""
+    t = forward_sign * body.tangent
+    rot = np.column_stack([t, np.cross(body.normal, t), body.normal])
+    frame = pin.Frame(f"{link}_cm", jid, pin.SE3(rot, body.cm), pin.FrameType.OP_FRAME)
+    return model.addFrame(frame)

@@ -215,15 +215,44 @@ def parse_urdf_text(text: str | bytes, source: str = "<string>") -> tuple[ET.Ele
     robot = parse_urdf_xml(text, source)
     if robot.tag != "robot":
         raise URDFError(f"{source}: root element is <{robot.tag}>, expected <robot>", name=source)
-
-    link_elements = robot.findall("link")
-    joint_elements = robot.findall("joint")
+    link_elements, joint_elements = robot.findall("link"), robot.findall("joint")
     for what, elements in (("<link>", link_elements), ("<joint>", joint_elements)):
         if len(elements) > MAX_URDF_LINKS:
             raise URDFError(
                 f"{source}: {len(elements)} {what} elements, above the limit of {MAX_URDF_LINKS}",
                 name=source,
             )
+    masses = _link_masses(link_elements, source)
+    joints, mimic = _read_joints(joint_elements, masses, source)
+    root, tree = _walk_tree(joints, masses, source)
+    chain_joints, body_links = _serial_chain(root, tree.movable_children, source)
+    if mimic:
+        raise JointTypeError(
+            f"joint {mimic[0]!r} has a <mimic>: mimic joints are not supported (each joint of "
+            "a snake is actuated on its own)",
+            name=mimic[0],
+        )
+    if len(body_links) > MAX_LINKS:
+        raise ChainError(
+            f"{source}: the chain has {len(body_links)} moving links, above the limit of "
+            f"{MAX_LINKS}",
+            name=source,
+        )
+    axes = _parallel_axes(chain_joints, tree.rot_in_root)
+    for link in body_links:
+        _check_body_mass(link, tree.body_mass[link])
+    chain = UrdfChain(
+        root_link=root,
+        body_links=tuple(body_links),
+        joints=tuple(j.name for j in chain_joints),
+        axis_in_root=axes,
+        limits=np.array([j.limits for j in chain_joints], dtype=float).reshape(-1, 2),
+    )
+    return robot, chain
+
+
+def _link_masses(link_elements: list[ET.Element], source: str) -> dict[str, float]:
+    """The mass [kg] of each named link, in document order (names unique)."""
     masses: dict[str, float] = {}
     for link_el in link_elements:
         name = link_el.get("name")
@@ -234,9 +263,16 @@ def parse_urdf_text(text: str | bytes, source: str = "<string>") -> tuple[ET.Ele
         masses[name] = _link_mass(link_el, name)
     if not masses:
         raise ChainError(f"{source}: the URDF has no links", name=source)
+    return masses
 
+
+def _read_joints(
+    joint_elements: list[ET.Element], masses: dict[str, float], source: str
+) -> tuple[list[_Joint], list[str]]:
+    """The joints in document order (each child link with one parent joint), and the names
+    of those with a <mimic> (refused once the chain is known: a tree says more)."""
     joints: list[_Joint] = []
-    parent_of: dict[str, _Joint] = {}
+    children: set[str] = set()
     seen: set[str] = set()
     mimic: list[str] = []
     for el in joint_elements:
@@ -247,104 +283,141 @@ def parse_urdf_text(text: str | bytes, source: str = "<string>") -> tuple[ET.Ele
             raise URDFError(f"{source}: joint {name!r} is defined twice", name=name)
         seen.add(name)
         jtype = el.get("type")
-        parent_el, child_el = el.find("parent"), el.find("child")
-        if parent_el is None or child_el is None:
-            raise URDFError(f"joint {name!r} lacks a <parent> or <child>", name=name)
-        ends: list[str] = []
-        for role, end_el in (("parent", parent_el), ("child", child_el)):
-            link = end_el.get("link")
-            if link is None or link not in masses:
-                raise URDFError(f"joint {name!r}: {role} link {link!r} is not defined", name=name)
-            ends.append(link)
-        parent, child = ends
-        if jtype is None:
-            raise JointTypeError(
-                f"joint {name!r} has no type attribute; a planar snake takes revolute or "
-                "continuous joints (and fixed ones)",
-                name=name,
-            )
-        if jtype not in _MOVABLE + ("fixed",):
-            raise JointTypeError(
-                f"joint {name!r} is {jtype!r}; a planar snake takes only revolute or continuous "
-                "joints (and fixed ones)",
-                name=name,
-            )
+        parent, child = _joint_ends(el, name, masses)
+        _check_joint_type(jtype, name)
         if el.find("mimic") is not None:
-            mimic.append(name)  # refused once the chain is known (a tree says more)
-        if child in parent_of:
+            mimic.append(name)
+        if child in children:
             raise ChainError(f"link {child!r} has two parent joints", name=child)
         xyz, rot = _origin_of(el, f"joint {name!r}", name)
-        axis_el = el.find("axis")
-        if axis_el is None:
-            axis = np.array([1.0, 0.0, 0.0])  # the URDF default
-        else:
-            axis = _floats(axis_el.get("xyz"), 3, 0.0, f"joint {name!r} axis", name)
-            if axis_el.get("xyz") is None:
-                axis = np.array([1.0, 0.0, 0.0])
+        axis = _joint_axis(el, name)
         limits = (-math.inf, math.inf)
         if jtype in _MOVABLE:
-            biggest = float(np.max(np.abs(axis)))
-            norm = biggest * float(np.linalg.norm(axis / biggest)) if biggest > 0 else 0.0
-            if norm < _AXIS_MIN:
-                raise JointAxisError(
-                    f"joint {name!r} has a zero axis {axis.tolist()} (norm {norm:g})", name=name
-                )
-            if norm > _AXIS_MAX:
-                raise JointAxisError(
-                    f"joint {name!r} has axis {axis.tolist()} of norm {norm:g}, above "
-                    f"{_AXIS_MAX:g}",
-                    name=name,
-                )
-            axis = axis / norm
+            axis = _unit_axis(axis, name)
             limits = _joint_limits(el, name, jtype)
-        joint = _Joint(name, jtype, parent, child, xyz, rot, axis, limits)
-        joints.append(joint)
-        parent_of[child] = joint
+        joints.append(_Joint(name, str(jtype), parent, child, xyz, rot, axis, limits))
+        children.add(child)
+    return joints, mimic
 
-    roots = [link for link in masses if link not in parent_of]
+
+def _joint_ends(el: ET.Element, name: str, masses: dict[str, float]) -> tuple[str, str]:
+    """(parent, child) link names of a joint, both defined links."""
+    parent_el, child_el = el.find("parent"), el.find("child")
+    if parent_el is None or child_el is None:
+        raise URDFError(f"joint {name!r} lacks a <parent> or <child>", name=name)
+    ends: list[str] = []
+    for role, end_el in (("parent", parent_el), ("child", child_el)):
+        link = end_el.get("link")
+        if link is None or link not in masses:
+            raise URDFError(f"joint {name!r}: {role} link {link!r} is not defined", name=name)
+        ends.append(link)
+    return ends[0], ends[1]
+
+
+def _check_joint_type(jtype: str | None, name: str) -> None:
+    if jtype is None:
+        raise JointTypeError(
+            f"joint {name!r} has no type attribute; a planar snake takes revolute or "
+            "continuous joints (and fixed ones)",
+            name=name,
+        )
+    if jtype not in _MOVABLE + ("fixed",):
+        raise JointTypeError(
+            f"joint {name!r} is {jtype!r}; a planar snake takes only revolute or continuous "
+            "joints (and fixed ones)",
+            name=name,
+        )
+
+
+def _joint_axis(el: ET.Element, name: str) -> np.ndarray:
+    """The joint's <axis xyz> as written (the URDF default (1, 0, 0) if absent)."""
+    axis_el = el.find("axis")
+    if axis_el is None or axis_el.get("xyz") is None:
+        if axis_el is not None:
+            _floats(axis_el.get("xyz"), 3, 0.0, f"joint {name!r} axis", name)
+        return np.array([1.0, 0.0, 0.0])
+    return _floats(axis_el.get("xyz"), 3, 0.0, f"joint {name!r} axis", name)
+
+
+def _unit_axis(axis: np.ndarray, name: str) -> np.ndarray:
+    """A movable joint's axis normalised (JointAxisError if zero or huge)."""
+    biggest = float(np.max(np.abs(axis)))
+    norm = biggest * float(np.linalg.norm(axis / biggest)) if biggest > 0 else 0.0
+    if norm < _AXIS_MIN:
+        raise JointAxisError(
+            f"joint {name!r} has a zero axis {axis.tolist()} (norm {norm:g})", name=name
+        )
+    if norm > _AXIS_MAX:
+        raise JointAxisError(
+            f"joint {name!r} has axis {axis.tolist()} of norm {norm:g}, above {_AXIS_MAX:g}",
+            name=name,
+        )
+    return axis / norm
+
+
+@dataclass
+class _Tree:
+    """The kinematic tree walked from the root, fixed joints merged into their body."""
+
+    rot_in_root: dict[str, np.ndarray]
+    body_mass: dict[str, float]
+    movable_children: dict[str, list[_Joint]]
+
+
+def _walk_tree(joints: list[_Joint], masses: dict[str, float], source: str) -> tuple[str, _Tree]:
+    """The root link and the tree from it (ChainError: not one root, too deep, or links
+    not connected to the root)."""
+    child_links = {j.child for j in joints}
+    roots = [link for link in masses if link not in child_links]
     if len(roots) != 1:
         raise ChainError(f"{source}: expected one root link, found {roots}", name=source)
     root = roots[0]
     children: dict[str, list[_Joint]] = {link: [] for link in masses}
     for joint in joints:
         children[joint.parent].append(joint)
-
-    # Walk the tree from the root; merge fixed children into their body.
-    rot_in_root: dict[str, np.ndarray] = {root: np.eye(3)}
+    tree = _Tree({root: np.eye(3)}, {root: 0.0}, {root: []})
     body_of: dict[str, str] = {root: root}
-    body_mass: dict[str, float] = {root: 0.0}
-    movable_children: dict[str, list[_Joint]] = {root: []}
     depth = {root: 1}
     stack = [root]
-    order = []
+    n_visited = 0
     while stack:
         link = stack.pop()
-        order.append(link)
+        n_visited += 1
         body = body_of[link]
-        body_mass[body] += masses[link]
+        tree.body_mass[body] += masses[link]
         for joint in children[link]:
             depth[joint.child] = depth[link] + 1
-            if depth[joint.child] > MAX_URDF_TREE_DEPTH:
-                raise ChainError(
-                    f"{source}: link {joint.child!r} is {depth[joint.child]} links from the root "
-                    f"{root!r}, above the limit of {MAX_URDF_TREE_DEPTH} (Pinocchio's parser "
-                    "recurses once per link)",
-                    name=joint.child,
-                )
-            rot_in_root[joint.child] = rot_in_root[link] @ joint.rot
+            _check_depth(depth[joint.child], joint.child, root, source)
+            tree.rot_in_root[joint.child] = tree.rot_in_root[link] @ joint.rot
             if joint.type == "fixed":
                 body_of[joint.child] = body
             else:
                 body_of[joint.child] = joint.child
-                body_mass[joint.child] = 0.0
-                movable_children[joint.child] = []
-                movable_children[body].append(joint)
+                tree.body_mass[joint.child] = 0.0
+                tree.movable_children[joint.child] = []
+                tree.movable_children[body].append(joint)
             stack.append(joint.child)
-    if len(order) != len(masses):
+    if n_visited != len(masses):
         raise ChainError(
             f"{source}: some links are not connected to the root {root!r}", name=source
         )
+    return root, tree
 
+
+def _check_depth(depth: int, link: str, root: str, source: str) -> None:
+    if depth > MAX_URDF_TREE_DEPTH:
+        raise ChainError(
+            f"{source}: link {link!r} is {depth} links from the root {root!r}, above the limit "
+            f"of {MAX_URDF_TREE_DEPTH} (Pinocchio's parser recurses once per link)",
+            name=link,
+        )
+
+
+def _serial_chain(
+    root: str, movable_children: dict[str, list[_Joint]], source: str
+) -> tuple[list[_Joint], list[str]]:
+    """The movable joints and the bodies from the root to the tip (ChainError: a branch, or
+    no movable joint)."""
     chain_joints: list[_Joint] = []
     body_links = [root]
     body = root
@@ -362,19 +435,11 @@ def parse_urdf_text(text: str | bytes, source: str = "<string>") -> tuple[ET.Ele
         body_links.append(body)
     if not chain_joints:
         raise ChainError(f"{source}: no revolute or continuous joint: not a snake", name=source)
-    if mimic:
-        raise JointTypeError(
-            f"joint {mimic[0]!r} has a <mimic>: mimic joints are not supported (each joint of "
-            "a snake is actuated on its own)",
-            name=mimic[0],
-        )
-    if len(body_links) > MAX_LINKS:
-        raise ChainError(
-            f"{source}: the chain has {len(body_links)} moving links, above the limit of "
-            f"{MAX_LINKS}",
-            name=source,
-        )
+    return chain_joints, body_links
 
+
+def _parallel_axes(chain_joints: list[_Joint], rot_in_root: dict[str, np.ndarray]) -> np.ndarray:
+    """Each joint axis in the root link frame (JointAxisError unless all are parallel)."""
     axes = np.array([rot_in_root[j.parent] @ j.rot @ j.axis for j in chain_joints])
     reference = axes[0]
     for joint, axis in zip(chain_joints[1:], axes[1:], strict=True):
@@ -385,27 +450,22 @@ def parse_urdf_text(text: str | bytes, source: str = "<string>") -> tuple[ET.Ele
                 f"{chain_joints[0].name!r}; a planar snake needs all joint axes parallel",
                 name=joint.name,
             )
-    for link in body_links:
-        if not (body_mass[link] > 0.0):
-            raise InertiaError(
-                f"link {link!r} (with what is fixed to it) has no mass; every moving body of a "
-                "snake needs mass > 0",
-                name=link,
-            )
-        if not (body_mass[link] <= MAX_LINK_MASS):
-            raise InertiaError(
-                f"link {link!r} with what is fixed to it has mass {body_mass[link]!r} kg, above "
-                f"the bound of {MAX_LINK_MASS:g} kg",
-                name=link,
-            )
-    chain = UrdfChain(
-        root_link=root,
-        body_links=tuple(body_links),
-        joints=tuple(j.name for j in chain_joints),
-        axis_in_root=axes,
-        limits=np.array([j.limits for j in chain_joints], dtype=float).reshape(-1, 2),
-    )
-    return robot, chain
+    return axes
+
+
+def _check_body_mass(link: str, mass: float) -> None:
+    if not (mass > 0.0):
+        raise InertiaError(
+            f"link {link!r} (with what is fixed to it) has no mass; every moving body of a "
+            "snake needs mass > 0",
+            name=link,
+        )
+    if not (mass <= MAX_LINK_MASS):
+        raise InertiaError(
+            f"link {link!r} with what is fixed to it has mass {mass!r} kg, above the bound of "
+            f"{MAX_LINK_MASS:g} kg",
+            name=link,
+        )
 
 
 def wrap_in_plane(robot: ET.Element, chain: UrdfChain) -> str:

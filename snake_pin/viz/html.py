@@ -265,11 +265,41 @@ def export_html(
             folder and package roots.
     """
     _import_meshcat()
-    from meshcat.animation import Animation
-
     t, x = _check_times_states(times, xs, snake.layout.size)
     wall, sim, frames = resample_trajectory(t, x, fps=fps, speed=speed)
     ref = _theta_ref_series(theta_ref, t, sim)
+    _check_camera(camera, heading_length)
+    sv = SnakeViewer(snake, viewer=offline_visualizer(), package_dirs=package_dirs)
+    vis = sv.viewer
+    vis["/Axes"].set_property("visible", False)
+    sv.display(frames[0])
+    if path_xy is not None:
+        sv.draw_path_xy(path_xy)
+    elif path_line is not None:
+        point, direction = path_line
+        sv.draw_path(point, direction, length=path_length)
+    cm_xy = frames[:, snake.layout.p]
+    trace = cm_trace and len(frames) > 1  # drawn up to the frame shown, never ahead
+    pieces = _draw_trace(sv, cm_xy) if trace else []
+    if ref is not None:
+        sv.draw_heading(frames[0], ref[0], length=heading_length)
+    mode = _place_camera(sv, snake, frames, cm_xy, camera, path_xy)
+    anim = _animation(sv, frames, wall * fps, fps, ref, pieces if trace else None, mode)
+    if len(frames) > 1:  # a one-frame clip has zero duration: show the static scene
+        vis.set_animation(anim, play=True, repetitions=math.inf if loop else 1)
+    shown_path = path_xy is not None or path_line is not None
+    legend = _legend(sv, shown_path, trace, ref is not None)
+    overlay = _overlay_html(float(t[0]), float(t[-1]), float(speed), float(fps), legend)
+    html = _scene_html(vis.window.commands(), title=title or "snake_pin replay", overlay=overlay)
+    out = Path(path)
+    with _output_errors(out), atomic_output(out) as tmp:
+        tmp.write_text(html, encoding="utf-8")
+    return out
+
+
+def _check_camera(camera, heading_length) -> None:
+    """ViewerError unless camera is a mode name or (target, position), and heading_length
+    is > 0 and finite [m]."""
     if isinstance(camera, str):
         if camera not in _CAMERAS:
             raise ViewerError(
@@ -280,61 +310,55 @@ def export_html(
     if not isinstance(heading_length, (int, float)) or not (0 < heading_length < math.inf):
         raise ViewerError(f"heading_length must be > 0 and finite [m], got {heading_length!r}")
 
-    sv = SnakeViewer(snake, viewer=offline_visualizer(), package_dirs=package_dirs)
-    vis = sv.viewer
-    vis["/Axes"].set_property("visible", False)
-    sv.display(frames[0])
-    if path_xy is not None:
-        sv.draw_path_xy(path_xy)
-    elif path_line is not None:
-        point, direction = path_line
-        sv.draw_path(point, direction, length=path_length)
-    ends = np.array([_link_ends(snake, f) for f in frames])  # (K, 2N, 2)
-    cm_xy = frames[:, snake.layout.p]
-    trace = cm_trace and len(frames) > 1  # drawn up to the frame shown, never ahead
-    pieces = _draw_trace(sv, cm_xy) if trace else []
-    shown = 0
-    if ref is not None:
-        sv.draw_heading(frames[0], ref[0], length=heading_length)
-    width = float(np.max(snake.link_lengths)) * 0.3
-    if isinstance(camera, str):
-        mode, target, dist = _camera_plan(ends, cm_xy, width, camera, path_xy)
-        sv.set_camera(target, target + _eye_offset(dist))
-    else:
-        mode = "fixed"
+
+def _place_camera(sv, snake, frames, cm_xy, camera, path_xy) -> str:
+    """Set the camera; return its mode ("fit", "follow" or "fixed")."""
+    if not isinstance(camera, str):
         target, position = camera
         sv.set_camera(target, position)
+        return "fixed"
+    ends = np.array([_link_ends(snake, f) for f in frames])  # (K, 2N, 2)
+    width = float(np.max(snake.link_lengths)) * 0.3
+    mode, target, dist = _camera_plan(ends, cm_xy, width, camera, path_xy)
+    sv.set_camera(target, target + _eye_offset(dist))
+    return mode
 
+
+def _animation(sv, frames, frame_numbers, fps, ref, pieces, mode):
+    """The keyframe animation: every geometry's pose, the heading arrow, the CM trace
+    (``pieces`` None: none) and, in "follow" mode, the scene shifted under the CM."""
+    from meshcat.animation import Animation
+
+    vis = sv.viewer
+    cm_xy = frames[:, sv.snake.layout.p]
     anim = Animation(default_framerate=fps)
     nodes = sv.node_names
+    shown = 0
     for k, xk in enumerate(frames):
         placements = sv.geometry_placements(xk)
-        with anim.at_frame(vis, float(wall[k] * fps)) as frame:
+        with anim.at_frame(vis, float(frame_numbers[k])) as frame:
             for name, T in zip(nodes, placements, strict=True):
                 _animate_pose(frame[name], T)
             if ref is not None:
                 _animate_pose(frame[f"{_OVERLAYS}/heading"], sv.heading_transform(xk, ref[k]))
-            if trace:
+            if pieces is not None:
                 shown = _animate_trace(frame, k, cm_xy, pieces, shown)
             if mode == "follow":  # keep the CM at the orbit centre (see set_camera)
                 shift = _translation([-cm_xy[k, 0], -cm_xy[k, 1], 0.0])
                 _animate_pose(frame, shift)
                 _animate_pose(frame["/Grid"], shift)
-    if len(frames) > 1:  # a one-frame clip has zero duration: show the static scene
-        vis.set_animation(anim, play=True, repetitions=math.inf if loop else 1)
+    return anim
 
+
+def _legend(sv, path: bool, trace: bool, heading: bool) -> list[tuple[str, str]]:
+    """The legend's (label, CSS colour) rows for what is drawn."""
     geoms = sv.visual_model.geometryObjects
     body, head = _hex(geoms[0].meshColor), _hex(geoms[-1].meshColor)
     legend = [("snake (body, head)", f"linear-gradient(90deg, {body} 62%, {head} 62%)")]
-    if path_xy is not None or path_line is not None:
+    if path:
         legend.append(("desired path", _hex(_PATH_COLOR)))
     if trace:
         legend.append(("CM trace", _hex(_TRACE_COLOR)))
-    if ref is not None:
+    if heading:
         legend.append(("head reference direction", _hex(_HEADING_COLOR)))
-    overlay = _overlay_html(float(t[0]), float(t[-1]), float(speed), float(fps), legend)
-    html = _scene_html(vis.window.commands(), title=title or "snake_pin replay", overlay=overlay)
-    out = Path(path)
-    with _output_errors(out), atomic_output(out) as tmp:
-        tmp.write_text(html, encoding="utf-8")
-    return out
+    return legend
