@@ -89,11 +89,38 @@ class InertiaError(URDFError):
 
 
 class MeshError(URDFError):
-    """A visual mesh of the URDF cannot be found or loaded for display."""
+    """A visual mesh of the URDF cannot be found or loaded for display.
+
+    Attributes:
+        name: The mesh (or the loader's message).
+        problem: What is wrong, without the remedy (the message is ``problem`` and, when
+            ``needs`` is set, the remedy in Python's words).
+        needs: The argument that supplies what is missing ("package_dirs") or None; a
+            front end words its own remedy from it (the command line: --package-dir).
+    """
+
+    def __init__(
+        self, message: str, name: str | None = None, *, problem: str | None = None,
+        needs: str | None = None,
+    ) -> None:  # fmt: skip
+        self.problem = problem if problem is not None else message
+        self.needs = needs
+        super().__init__(message, name=name)
 
 
 class FrictionError(SnakePinError, ValueError):
-    """Friction coefficients are missing, negative or of the wrong length."""
+    """Friction coefficients are missing, negative or of the wrong length.
+
+    Attributes:
+        problem: What is wrong, without the remedy.
+        needs: The arguments that supply what is missing (("c_t", "c_n")) or ().
+    """
+
+    def __init__(self, message: str, *, problem: str | None = None,
+                 needs: tuple[str, ...] = ()) -> None:  # fmt: skip
+        self.problem = problem if problem is not None else message
+        self.needs = tuple(needs)
+        super().__init__(message)
 
 
 class StateError(SnakePinError, ValueError):
@@ -159,10 +186,16 @@ class ExperimentError(SnakePinError, ValueError):
 
     Attributes:
         parameter: Name of the offending parameter (or None).
+        reason: What is wrong with its value, without the name (``"must be > 0"``);
+            the whole message when not given. A front end that names the parameter its
+            own way (an option) words its message from ``reason``.
     """
 
-    def __init__(self, message: str, parameter: str | None = None) -> None:
+    def __init__(
+        self, message: str, parameter: str | None = None, reason: str | None = None
+    ) -> None:
         self.parameter = parameter
+        self.reason = reason if reason is not None else message
         super().__init__(message)
 
 
@@ -180,7 +213,15 @@ class ViewerError(SnakePinError, ValueError):
 
 class ForceModelError(SnakePinError, ValueError):
     """An environment (ground or water force model) has invalid parameters or does not fit
-    the snake (wrong number of links, negative or NaN coefficients, eps <= 0)."""
+    the snake (wrong number of links, negative or NaN coefficients, eps <= 0).
+
+    Attributes:
+        parameter: The offending parameter's name (``"c_t"``, ``"mu_n"``) or None.
+    """
+
+    def __init__(self, message: str, parameter: str | None = None) -> None:
+        self.parameter = parameter
+        super().__init__(message)
 
 
 class PathError(SnakePinError, ValueError):

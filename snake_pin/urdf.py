@@ -406,10 +406,11 @@ def viscous_ground_of_urdf(
         stored = read_friction(parse_urdf_xml(text, source=source))
         missing = [name for name in link_names if name not in stored]
         if missing:
+            problem = f"{source}: no <viscous_friction> for link(s) {', '.join(missing)}"
             raise FrictionError(
-                f"{source}: no <viscous_friction> for link(s) {', '.join(missing)}; pass "
-                "c_t=... and c_n=... [N s/m] (0 for frictionless)"
-            )
+                f"{problem}; pass c_t=... and c_n=... [N s/m] (0 for frictionless)",
+                problem=problem, needs=("c_t", "c_n"),
+            )  # fmt: skip
         if c_t is None:
             c_t = [stored[name][0] for name in link_names]
         if c_n is None:

@@ -26,6 +26,7 @@ from snake_pin.viz.timing import MAX_FRAMES as _VIZ_MAX_FRAMES
 
 __all__ = [
     "PROG",
+    "friction_error_for_cli",
     "MAX_LINKS",
     "MAX_SAMPLES",
     "MAX_FRAMES",
@@ -320,8 +321,16 @@ def from_urdf(path, c_t=None, c_n=None, head: str = "tip") -> Snake:
     try:
         return Snake.from_urdf(path, c_t=c_t, c_n=c_n, head=head)
     except FrictionError as exc:
-        text = str(exc).replace("pass c_t=... and c_n=...", "pass --c-t and --c-n")
-        raise FrictionError(text) from None
+        raise friction_error_for_cli(exc) from None
+
+
+def friction_error_for_cli(exc: FrictionError) -> FrictionError:
+    """The FrictionError with its remedy in the command line's words (from its fields)."""
+    if not exc.needs:
+        return exc
+    flags = " and ".join(f"--{name.replace('_', '-')}" for name in exc.needs)
+    message = f"{exc.problem}; pass {flags} [N s/m] (0 for frictionless)"
+    return FrictionError(message, problem=exc.problem, needs=exc.needs)
 
 
 def check_urdf_only(args, what: str) -> None:

@@ -166,9 +166,7 @@ def spec_range(name: str) -> Callable[[str], float]:
         try:
             return spec_values.ranged(name, number(text))
         except ExperimentError as exc:
-            raise argparse.ArgumentTypeError(
-                f"{str(exc).split(': ', 1)[-1]}, got {text!r}"
-            ) from None
+            raise argparse.ArgumentTypeError(f"{exc.reason}, got {text!r}") from None
 
     return parse
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 from snake_pin.designs import get_design
 from snake_pin.errors import ExperimentError, ForceModelError, FrictionError, SnakePinError
 
-from .common import check_urdf_file, usage_error
+from .common import check_urdf_file, friction_error_for_cli, usage_error
 from .options import (
     CONTROLLER_OPTIONS,
     ENVIRONMENT_OPTIONS,
@@ -93,7 +93,7 @@ def _check_environment(args, given: dict, used: set[str]) -> None:
             else:
                 ef.check_field(f, value)
         except ExperimentError as exc:
-            usage_error(args, f"{flag} {value}: {str(exc).split(': ', 1)[-1]}")
+            usage_error(args, f"{flag} {value}: {exc.reason}")
 
 
 def _robot(args):
@@ -204,10 +204,9 @@ def build(args):
                 args, f"--model-mass-scale {scale:g}: the model's design does not load: {exc}"
             )
     except FrictionError as exc:
-        text = str(exc).replace("pass c_t=... and c_n=...", "pass --c-t and --c-n")
-        raise FrictionError(text) from None
+        raise friction_error_for_cli(exc) from None
     except ForceModelError as exc:  # e.g. 2 values of --c-t for 4 links
-        name = str(exc).split(" ", 1)[0]
+        name = exc.parameter or "environment"
         water = "water" in (config.environment.kind, config.model.environment)
         flag = "--mu-n-added" if name == "mu_n" and water else name.replace("_", "-")
         usage_error(args, f"--{flag.lstrip('-')}: {exc}")

@@ -158,8 +158,11 @@ def run(args) -> int:
         with exit_on_signals():
             return _live(args, snake, traj, label)
     except MeshError as exc:
-        text = str(exc).replace("pass package_dirs=[...]", "pass --package-dir DIR")
-        raise MeshError(text, name=exc.name) from None
+        if exc.needs != "package_dirs":
+            raise
+        remedy = "pass --package-dir DIR with the folder(s) holding the meshes or the ROS packages"
+        raise MeshError(f"{exc.problem}; {remedy}", name=exc.name, problem=exc.problem,
+                        needs=exc.needs) from None  # fmt: skip
 
 
 def _export(args, snake, traj, label) -> int:

@@ -134,7 +134,8 @@ def check_field(f: EnvField, value: float, name: str | None = None) -> float:
     try:
         ENVIRONMENT_KINDS[kind](**{f.cls_arg: arg})
     except ForceModelError as exc:
-        raise ExperimentError(f"invalid {name}={value!r} [{f.unit}]: {exc}", name) from None
+        message = f"invalid {name}={value!r} [{f.unit}]: {exc}"
+        raise ExperimentError(message, name, str(exc)) from None
     return value
 
 
@@ -189,7 +190,8 @@ def make_environment(
                 current=(value("current_x"), value("current_y")),
             )
     except ForceModelError as exc:  # e.g. a per-link c_t of the wrong length
-        raise ExperimentError(f"invalid {kind} environment: {exc}", "environment") from None
+        message = f"invalid {kind} environment: {exc}"
+        raise ExperimentError(message, "environment", str(exc)) from None
     raise ExperimentError(f"unknown environment {shown(kind)}", "environment")
 
 

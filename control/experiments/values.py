@@ -67,6 +67,11 @@ __all__ = [
 ]
 
 
+def _invalid(name: str, value_text: str, reason: str) -> ExperimentError:
+    """ExperimentError ``invalid NAME=VALUE: REASON``, with its ``parameter`` and ``reason``."""
+    return ExperimentError(f"invalid {name}={value_text}: {reason}", name, reason)
+
+
 def number(name: str, value, *, positive=False, nonneg=False) -> float:
     """``value`` as a finite float (> 0 if ``positive``, >= 0 if ``nonneg``).
 
@@ -75,17 +80,17 @@ def number(name: str, value, *, positive=False, nonneg=False) -> float:
             too large for a float included) or out of range.
     """
     if isinstance(value, bool) or not isinstance(value, Real):
-        raise ExperimentError(f"invalid {name}={shown(value)}: must be a real number", name)
+        raise _invalid(name, shown(value), "must be a real number")
     try:
         value = float(value)
     except OverflowError:  # an int (or Fraction) beyond 1.8e308
-        raise ExperimentError(f"invalid {name}={shown(value)}: must be finite", name) from None
+        raise _invalid(name, shown(value), "must be finite") from None
     if not math.isfinite(value):
-        raise ExperimentError(f"invalid {name}={value!r}: must be finite", name)
+        raise _invalid(name, repr(value), "must be finite")
     if positive and not (value > 0.0):
-        raise ExperimentError(f"invalid {name}={value!r}: must be > 0", name)
+        raise _invalid(name, repr(value), "must be > 0")
     if nonneg and not (value >= 0.0):
-        raise ExperimentError(f"invalid {name}={value!r}: must be >= 0", name)
+        raise _invalid(name, repr(value), "must be >= 0")
     return value
 
 
@@ -100,9 +105,7 @@ def ranged(name: str, value) -> float:
     inside = (v > low if low == 0.0 else v >= low) and v <= high
     if not inside:
         opening = "(" if low == 0.0 else "["
-        raise ExperimentError(
-            f"invalid {name}={v!r}: must be in {opening}{low:g}, {high:g}] [{unit}]", name
-        )
+        raise _invalid(name, repr(v), f"must be in {opening}{low:g}, {high:g}] [{unit}]")
     return v
 
 
@@ -181,10 +184,10 @@ def integer(name: str, value, low: int, high: int) -> int:
 
 def vector(name: str, value, size: int | None) -> tuple[float, ...]:
     if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
-        raise ExperimentError(f"invalid {name}={shown(value)}: must be a sequence of numbers", name)
+        raise _invalid(name, shown(value), "must be a sequence of numbers")
     out = tuple(number(name, v) for v in value)
     if size is not None and len(out) != size:
-        raise ExperimentError(f"invalid {name}={shown(value)}: expected {size} numbers", name)
+        raise _invalid(name, shown(value), f"expected {size} numbers")
     return out
 
 
@@ -221,4 +224,4 @@ def json_value(name: str, text: str):
     try:
         return json.loads(text)
     except ValueError:
-        raise ExperimentError(f"invalid {name}={shown(text)}: not JSON", name) from None
+        raise _invalid(name, shown(text), "not JSON") from None

@@ -47,13 +47,13 @@ def _floats(value: Any, name: str, unit: str, what: str = "numbers") -> np.ndarr
     items = value if isinstance(value, (list, tuple)) else [value]
     for v in items:
         if isinstance(v, (str, bytes, bytearray, bool, np.bool_, complex, np.complexfloating)):
-            raise ForceModelError(f"{name} must be {what} [{unit}], got {value!r}")
+            raise ForceModelError(f"{name} must be {what} [{unit}], got {value!r}", name)
     if isinstance(value, np.ndarray) and value.dtype.kind not in "iuf":
-        raise ForceModelError(f"{name} must be {what} [{unit}], got {value!r}")
+        raise ForceModelError(f"{name} must be {what} [{unit}], got {value!r}", name)
     try:
         return np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ForceModelError(f"{name} must be {what} [{unit}], got {value!r}") from None
+        raise ForceModelError(f"{name} must be {what} [{unit}], got {value!r}", name) from None
 
 
 class EnvironmentTables(NamedTuple):
@@ -113,17 +113,21 @@ def per_link(
     if arr.ndim == 0:
         arr = np.full(n_links, float(arr))
     elif arr.shape == (1,) and n_links != 1:
-        raise ForceModelError(f"{name}: one value for a snake of {n_links} links; give a number")
+        raise ForceModelError(
+            f"{name}: one value for a snake of {n_links} links; give a number", name
+        )
     if arr.shape != (n_links,):
         raise ForceModelError(
             f"{name} must be one number or {n_links} numbers (one per link, tail first), "
-            f"got {arr.size} for a snake of {n_links} links"
+            f"got {arr.size} for a snake of {n_links} links",
+            name,
         )
     bad = ~(arr > 0) if positive else ~(arr >= 0)
     if np.any(bad) or not np.all(arr <= MAX_PARAMETER):
         need = "> 0" if positive else ">= 0"
         raise ForceModelError(
-            f"{name} must be {need} and <= {MAX_PARAMETER:g} [{unit}], got {arr.tolist()}"
+            f"{name} must be {need} and <= {MAX_PARAMETER:g} [{unit}], got {arr.tolist()}",
+            name,
         )
     return arr
 
@@ -138,7 +142,9 @@ def link_values(
     """
     arr = _floats(value, name, unit)
     if arr.ndim > 1 or arr.size == 0:
-        raise ForceModelError(f"{name} must be one number or one per link [{unit}], got {value!r}")
+        raise ForceModelError(
+            f"{name} must be one number or one per link [{unit}], got {value!r}", name
+        )
     checked = per_link(arr, max(arr.size, 1), name, unit, positive=positive)
     return float(checked[0]) if arr.ndim == 0 else tuple(checked.tolist())
 
@@ -148,13 +154,14 @@ def check_scalar(value: float, name: str, unit: str, *, positive: bool = False) 
     ForceModelError."""
     arr = _floats(value, name, unit, "a number")
     if arr.ndim != 0:
-        raise ForceModelError(f"{name} must be a number [{unit}], got {value!r}")
+        raise ForceModelError(f"{name} must be a number [{unit}], got {value!r}", name)
     value = float(arr)
     ok = value > 0 if positive else value >= 0
     if not ok or not (value <= MAX_PARAMETER):
         need = "> 0" if positive else ">= 0"
         raise ForceModelError(
-            f"{name} must be {need} and <= {MAX_PARAMETER:g} [{unit}], got {value}"
+            f"{name} must be {need} and <= {MAX_PARAMETER:g} [{unit}], got {value}",
+            name,
         )
     return value
 
@@ -164,7 +171,8 @@ def check_pair(value: Any, name: str, unit: str, bound: float = MAX_SPEED) -> tu
     arr = _floats(value, name, unit, "two numbers")
     if arr.shape != (2,) or not np.all(np.abs(arr) <= bound):
         raise ForceModelError(
-            f"{name} must be two numbers within +-{bound:g} [{unit}], got {value!r}"
+            f"{name} must be two numbers within +-{bound:g} [{unit}], got {value!r}",
+            name,
         )
     return float(arr[0]), float(arr[1])
 

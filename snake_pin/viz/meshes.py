@@ -163,11 +163,12 @@ def resolve_mesh_path(
         )
     if hit is not None:
         return hit
-    raise MeshError(
+    problem = (
         f"cannot find mesh {filename!r} as a file inside the allowed folders "
-        f"{[str(r) for r in where] or 'none'} ({_HINT} it refers to)",
-        name=filename,
+        f"{[str(r) for r in where] or 'none'}"
     )
+    raise MeshError(f"{problem} ({_HINT} it refers to)", name=filename, problem=problem,
+                    needs="package_dirs")  # fmt: skip
 
 
 def _check_dae_textures(dae: Path, roots) -> None:
@@ -230,10 +231,11 @@ def _confined_urdf(snake, package_dirs) -> tuple[str, list[Path]]:
                 try:
                     path, allowed = resolve_mesh_path(filename, urdf_dir, pkg, dirs, own)
                 except MeshError as exc:
-                    raise MeshError(
-                        f"link {link.get('name')!r} of {snake.source}: {exc}{_unsearched(snake)}",
-                        name=exc.name,
-                    ) from None
+                    where = f"link {link.get('name')!r} of {snake.source}: "
+                    note = _unsearched(snake)
+                    raise MeshError(f"{where}{exc}{note}", name=exc.name,
+                                    problem=f"{where}{exc.problem}{note}",
+                                    needs=exc.needs) from None  # fmt: skip
                 _check_dae_textures(path, [allowed, *base])
                 if allowed not in roots:
                     roots.append(allowed)
@@ -255,11 +257,12 @@ def _visual_model(snake, package_dirs) -> pin.GeometryModel:
             snake.model, text, pin.GeometryType.VISUAL, package_dirs=[]
         )
     except (ValueError, RuntimeError, OSError) as exc:
-        raise MeshError(
+        problem = (
             f"cannot load the visual geometry of {snake.source}: {exc} "
-            f"(searched package_dirs={[str(r) for r in roots] or 'none'}; {_HINT} they refer to)",
-            name=str(exc),
-        ) from None
+            f"(searched package_dirs={[str(r) for r in roots] or 'none'})"
+        )
+        raise MeshError(f"{problem[:-1]}; {_HINT} they refer to)", name=str(exc),
+                        problem=problem, needs="package_dirs") from None  # fmt: skip
     for g in model.geometryObjects:  # what Pinocchio resolved is what was checked
         if g.meshPath and Path(g.meshPath).is_absolute():
             if not any(Path(g.meshPath).resolve().is_relative_to(r) for r in roots):
