@@ -28,11 +28,11 @@ def _finite(name: str, value) -> float:
     try:
         value = float(value)
     except OverflowError:  # an int beyond 1.8e308
-        raise ControllerError(f"{name} must be finite, got an integer too large") from None
+        raise ControllerError(f"{name} must be finite, got an integer too large", name) from None
     except (TypeError, ValueError):
-        raise ControllerError(f"{name} must be a number, got {value!r}") from None
+        raise ControllerError(f"{name} must be a number, got {value!r}", name) from None
     if not math.isfinite(value):
-        raise ControllerError(f"{name} must be finite, got {value}")
+        raise ControllerError(f"{name} must be finite, got {value}", name)
     return value
 
 
@@ -59,10 +59,12 @@ class LateralUndulation:
             object.__setattr__(self, name, _finite(name, getattr(self, name)))
         if not (0 <= self.alpha <= MAX_ALPHA):
             raise ControllerError(
-                f"alpha must be >= 0 and <= {MAX_ALPHA:g} [rad], got {self.alpha}"
+                f"alpha must be >= 0 and <= {MAX_ALPHA:g} [rad], got {self.alpha}", "alpha"
             )
         if not (abs(self.omega) <= MAX_OMEGA):
-            raise ControllerError(f"omega must be within +-{MAX_OMEGA:g} [rad/s], got {self.omega}")
+            raise ControllerError(
+                f"omega must be within +-{MAX_OMEGA:g} [rad/s], got {self.omega}", "omega"
+            )
 
     def evaluate(self, t: float, n_joints: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """S_i, dS_i/dt, d2S_i/dt2 for i = 1..n_joints at time t [s].

@@ -21,11 +21,13 @@ def positive_gain(name: str, value: float) -> float:
     try:
         value = float(value)
     except OverflowError:  # an int beyond 1.8e308
-        raise ControllerError(f"gain {name} must be finite and > 0, got a huge integer") from None
+        raise ControllerError(
+            f"gain {name} must be finite and > 0, got a huge integer", name
+        ) from None
     except (TypeError, ValueError):
-        raise ControllerError(f"gain {name} must be a number, got {value!r}") from None
+        raise ControllerError(f"gain {name} must be a number, got {value!r}", name) from None
     if not math.isfinite(value) or value <= 0:
-        raise ControllerError(f"gain {name} must be finite and > 0, got {value}")
+        raise ControllerError(f"gain {name} must be finite and > 0, got {value}", name)
     return value
 
 

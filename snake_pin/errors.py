@@ -128,7 +128,15 @@ class StateError(SnakePinError, ValueError):
 
 
 class ControllerError(SnakePinError, ValueError):
-    """A controller parameter is invalid or the controller does not fit the snake."""
+    """A controller parameter is invalid or the controller does not fit the snake.
+
+    Attributes:
+        parameter: The offending parameter's name (``"k_p"``, ``"alpha"``) or None.
+    """
+
+    def __init__(self, message: str, parameter: str | None = None) -> None:
+        self.parameter = parameter
+        super().__init__(message)
 
 
 class SimulationError(SnakePinError, RuntimeError):

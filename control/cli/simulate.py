@@ -239,7 +239,7 @@ def controller_parts(control, args) -> tuple:
         try:
             built.append(cls(**kwargs))
         except ControllerError as exc:
-            name = str(exc).split(" ", 1)[0]
+            name = exc.parameter
             flag = design_flag(name) if name in kwargs else flags
             usage_error(args, f"{flag}: {exc}")
     return tuple(built)
