@@ -90,8 +90,8 @@ def test_ratio_tends_to_one_with_error_of_order_alpha_squared(design):
     assert abs(errors[0]) < 0.01  # at 2 deg
     assert np.all(np.abs(errors) / np.radians(alphas) ** 2 < 6.0)  # |error| < 6 alpha^2
     np.testing.assert_allclose(slope, 2.0, atol=0.1)  # O(alpha^2)
-    # no sideways mean velocity at second order (tapered6 has no left-right symmetry to
-    # forbid one): sideways / forward -> 0 as alpha -> 0
+    # no sideways mean velocity: the mirror image y -> -y of the motion is the same gait
+    # half a period later, so none at any order (this guards the heading measurement)
     assert sideways[0] < 0.01 and sideways[0] <= max(sideways[-1], 1e-8)
 
 
@@ -205,5 +205,5 @@ def test_bad_input_is_refused():
 def test_other_environments_ratio_tends_to_one(environment):
     """Water (linear drag, added mass, torques) and Coulomb in its viscous range |v| << eps."""
     errors, slope, _ = error_slope("tapered6", environment, [1.0, 2.0, 4.0], 1.0)
-    assert np.all(np.abs(errors) < 0.05)
+    assert abs(errors[0]) < 0.01  # at 1 deg (Coulomb: tanh's cubic term is O(alpha^2) too)
     np.testing.assert_allclose(slope, 2.0, atol=0.2)
