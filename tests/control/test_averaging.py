@@ -207,3 +207,29 @@ def test_other_environments_ratio_tends_to_one(environment):
     errors, slope, _ = error_slope("tapered6", environment, [1.0, 2.0, 4.0], 1.0)
     assert abs(errors[0]) < 0.01  # at 1 deg (Coulomb: tanh's cubic term is O(alpha^2) too)
     np.testing.assert_allclose(slope, 2.0, atol=0.2)
+
+
+def test_simulate_with_exact_joint_tracking_is_the_prescribed_run():
+    """snake_pin.simulate with the gait tracked through the exact partial linearisation,
+    started on the reference, keeps the joints on the gait: same speed as the oracle."""
+    from snake_control.gym_policies import GaitController
+    from snake_control.joint_tracking import JointTracking
+    from snake_pin import simulate
+
+    snake = Snake.from_design(get_design("uniform10"))
+    gait = LateralUndulation(alpha=math.radians(4.0), omega=OMEGA, delta=DELTAS["uniform10"])
+    lay, period = snake.layout, 2.0 * math.pi / OMEGA
+    ctl = GaitController(snake, gait.alpha, gait.omega, 0.0, 0.0, gait.delta, JointTracking(),
+                         math.inf)  # fmt: skip
+    phase = gait.delta * np.arange(snake.n_joints)
+    x0 = lay.join(gait.alpha * np.sin(phase), 0.0, (0.0, 0.0))
+    xdot0 = lay.join(gait.alpha * gait.omega * np.cos(phase), 0.0, (0.0, 0.0))
+    t1 = (SETTLE_PERIODS + MEAN_PERIODS) * period
+    traj = simulate(snake, ctl, x0, xdot0, t1, dt_sample=period / 20, rtol=1e-10, atol=1e-12,
+                    record_signals=False)  # fmt: skip
+    i0 = 20 * SETTLE_PERIODS
+    heading = traj.theta_n[i0:-1].mean()
+    speed = (traj.p[-1] - traj.p[i0]) @ (math.cos(heading), math.sin(heading)) / (t1 - traj.t[i0])
+    np.testing.assert_allclose(speed, simulated_velocity(snake, gait)[0], rtol=1e-5)
+    ref = gait.alpha * np.sin(gait.omega * traj.t[:, None] + phase)
+    np.testing.assert_allclose(lay.joint_angles(traj.x), ref, atol=1e-8)
