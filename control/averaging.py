@@ -109,6 +109,13 @@ class AveragedMotion(NamedTuple):
     y: np.ndarray
     dropped: tuple[str, ...]
 
+    @property
+    def link_angle_amplitude(self) -> float:
+        """Largest link angle amplitude max_i |theta_i| [rad]: the expansion's real small
+        parameter (about alpha / (2 sin(delta / 2)) along a long body, so it exceeds alpha
+        when delta is small); the prediction needs it well below 1."""
+        return float(np.max(np.abs(self.theta))) if self.theta.size else 0.0
+
 
 def _design(design: SnakeDesign | str) -> SnakeDesign:
     if isinstance(design, str):

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from snake_control.averaging import optimal_delta, predicted_speed
+from snake_control.averaging import averaged_motion, optimal_delta, predicted_speed
 from snake_control.gaits import LateralUndulation
 from snake_control.gym_policies import GaitController
 from snake_control.joint_tracking import JointTracking
@@ -50,7 +50,29 @@ TABLE_DESIGNS = ("paper", "uniform10", "tapered6")
 OMEGAS = (0.25 * math.pi, 0.5 * math.pi, math.pi, 2.0 * math.pi, 4.0 * math.pi)  # [rad/s]
 OMEGA_ALPHA_DEG = 10.0  # [deg] amplitude of the omega study
 SWEEP_LINKS = (4, 10, 20)  # N of the delta sweep (the paper's links)
-SWEEP_DELTAS_DEG = tuple(range(10, 180, 10))  # [deg]
+#: [deg] finer at small delta, where the maximum of N = 10, 20 lies (about 240 deg / N)
+SWEEP_DELTAS_DEG = (
+    3,
+    6,
+    9,
+    12,
+    15,
+    18,
+    21,
+    25,
+    30,
+    40,
+    50,
+    60,
+    70,
+    80,
+    90,
+    105,
+    120,
+    135,
+    150,
+    165,
+)
 SWEEP_ALPHAS_DEG = (10.0, 30.0)  # [deg]
 LIMIT_RATIOS = (10.0, 3.0, 1.5)  # c_n / c_t of the limits table (c_t = 1 N s/m)
 LIMIT_LINKS = (3, 4, 10, 20)  # N of the limits table
@@ -63,7 +85,7 @@ MEAN_PERIODS = 2  # whole periods averaged
 SAMPLES_PER_PERIOD = 40
 RTOL, ATOL = 1e-9, 1e-11  # solver tolerances
 QUICK_ALPHAS_DEG = (5.0, 20.0)
-QUICK_DELTAS_DEG = (30, 90, 150)
+QUICK_DELTAS_DEG = (12, 30, 60, 120)
 
 
 class PDServo(Controller):
@@ -124,8 +146,10 @@ def error_table(alphas) -> list[dict]:
         design = design_of(name)
         for a in alphas:
             g = gait(a, OMEGA, DELTA_DEG)
-            pred, sim = predicted_speed(design, None, g), simulated_speed(design, g)
+            motion, sim = averaged_motion(design, None, g), simulated_speed(design, g)
+            pred = motion.forward_speed
             rows.append({"design": name, "n_links": design.n_links, "alpha_deg": a,
+                         "link_angle_amplitude_deg": math.degrees(motion.link_angle_amplitude),
                          "predicted_m_per_s": pred, "simulated_m_per_s": sim,
                          "relative_error": sim / pred - 1.0})  # fmt: skip
     return rows
@@ -151,8 +175,11 @@ def delta_sweep(deltas) -> tuple[list[dict], list[dict]]:
         for a in SWEEP_ALPHAS_DEG:
             for d in deltas:
                 g = gait(a, OMEGA, d)
+                motion = averaged_motion(design, None, g)
                 rows.append({"n_links": n, "alpha_deg": a, "delta_deg": d,
-                             "predicted_m_per_s": predicted_speed(design, None, g),
+                             "link_angle_amplitude_deg": math.degrees(
+                                 motion.link_angle_amplitude),
+                             "predicted_m_per_s": motion.forward_speed,
                              "simulated_m_per_s": simulated_speed(design, g)})  # fmt: skip
         entry = {"n_links": n, "predicted_best_delta_deg": math.degrees(
             optimal_delta(design, None, OMEGA))}  # fmt: skip
@@ -182,9 +209,12 @@ def limits_table() -> list[dict]:
     for label, design in cases:
         for a in LIMIT_ALPHAS_DEG:
             g = gait(a, OMEGA, DELTA_DEG)
-            pred, sim = predicted_speed(design, None, g), simulated_speed(design, g)
-            rows.append({"case": label, "alpha_deg": a, "predicted_m_per_s": pred,
-                         "simulated_m_per_s": sim, "relative_error": sim / pred - 1.0})  # fmt: skip
+            motion, sim = averaged_motion(design, None, g), simulated_speed(design, g)
+            pred = motion.forward_speed
+            rows.append({"case": label, "alpha_deg": a,
+                         "link_angle_amplitude_deg": math.degrees(motion.link_angle_amplitude),
+                         "predicted_m_per_s": pred, "simulated_m_per_s": sim,
+                         "relative_error": sim / pred - 1.0})  # fmt: skip
     return rows
 
 
@@ -224,7 +254,7 @@ def plot_sweep(rows: list[dict], best: list[dict], path: Path) -> None:
 
     fig, axes = plt.subplots(1, len(SWEEP_LINKS), figsize=(4.6 * len(SWEEP_LINKS), 3.8),
                              constrained_layout=True)  # fmt: skip
-    dense = np.linspace(1.0, 179.0, 179)
+    dense = np.linspace(1.0, 170.0, 170)
     for ax, n, b in zip(axes, SWEEP_LINKS, best, strict=True):
         design = design_of(n)
         for c, a in enumerate(SWEEP_ALPHAS_DEG):

@@ -233,3 +233,14 @@ def test_simulate_with_exact_joint_tracking_is_the_prescribed_run():
     np.testing.assert_allclose(speed, simulated_velocity(snake, gait)[0], rtol=1e-5)
     ref = gait.alpha * np.sin(gait.omega * traj.t[:, None] + phase)
     np.testing.assert_allclose(lay.joint_angles(traj.x), ref, atol=1e-8)
+
+
+def test_link_angle_amplitude_is_that_of_the_body_wave():
+    """Along a long uniform body the link angles are the sums of joint waves: amplitude
+    alpha / (2 sin(delta / 2)) (the sum of e^{i j delta}), the true small parameter."""
+    design = get_design("paper").replace(n_links=20)
+    for delta_deg in (30.0, 60.0, 120.0):
+        delta = math.radians(delta_deg)
+        motion = averaged_motion(design, None, LateralUndulation(0.1, OMEGA, delta))
+        np.testing.assert_allclose(motion.link_angle_amplitude,
+                                   0.1 / (2 * math.sin(delta / 2)), rtol=0.08)  # fmt: skip
