@@ -247,6 +247,8 @@ def markdown(rows: list[dict], title: str) -> str:
 
 
 def plot_sweep(rows: list[dict], best: list[dict], path: Path) -> None:
+    """V / alpha^2 over delta, one panel per N: the prediction is one curve for every alpha
+    (V = alpha^2 f(delta) at second order); the full model's points fall away from it."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -257,21 +259,29 @@ def plot_sweep(rows: list[dict], best: list[dict], path: Path) -> None:
     dense = np.linspace(1.0, 170.0, 170)
     for ax, n, b in zip(axes, SWEEP_LINKS, best, strict=True):
         design = design_of(n)
+        pred = [predicted_speed(design, None, gait(1.0, OMEGA, d)) / math.radians(1.0) ** 2
+                for d in dense]  # fmt: skip
+        ax.plot(dense, pred, "k-", label="predicted (any alpha)")
         for c, a in enumerate(SWEEP_ALPHAS_DEG):
-            pred = [predicted_speed(design, None, gait(a, OMEGA, d)) for d in dense]
-            ax.plot(dense, pred, "-", color=f"C{c}", label=f"predicted, alpha = {a:g} deg")
-            pts = [r for r in rows if r["n_links"] == n and r["alpha_deg"] == a]
-            ax.plot([r["delta_deg"] for r in pts], [r["simulated_m_per_s"] for r in pts], "o",
+            pts = [r for r in rows if int(r["n_links"]) == n and float(r["alpha_deg"]) == a]
+            ax.plot([float(r["delta_deg"]) for r in pts],
+                    [float(r["simulated_m_per_s"]) / math.radians(a) ** 2 for r in pts], "o",
                     color=f"C{c}", label=f"full model, alpha = {a:g} deg")  # fmt: skip
-        ax.axvline(b["predicted_best_delta_deg"], color="0.5", ls="--", lw=0.8)
-        ax.set_title(f"N = {n}: predicted best delta {b['predicted_best_delta_deg']:.1f} deg")
+        ax.axvline(float(b["predicted_best_delta_deg"]), color="0.5", ls="--", lw=0.8)
+        ax.set_title(f"N = {n}: predicted best delta "
+                     f"{float(b['predicted_best_delta_deg']):.1f} deg")  # fmt: skip
         ax.set_xlabel("delta [deg]")
-        ax.set_ylabel("mean forward speed [m/s]")
+        ax.set_ylabel("mean forward speed / alpha^2 [m/s/rad^2]")
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=7)
     fig.suptitle(f"Averaged model against the full model (omega = {OMEGA:.3g} rad/s)")
     fig.savefig(path, dpi=130)
     plt.close(fig)
+
+
+def read_csv(path: Path) -> list[dict]:
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
 
 
 def main(argv=None) -> int:
@@ -282,8 +292,14 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=Path("results/averaged_speed"),
                         help="output directory (default: results/averaged_speed)")  # fmt: skip
     parser.add_argument("--quick", action="store_true", help="fewer alphas, deltas, omegas")
+    parser.add_argument("--replot", action="store_true",
+                        help="only redraw delta_sweep.png from the CSV files in --out")  # fmt: skip
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.replot:
+        plot_sweep(read_csv(args.out / "delta_sweep.csv"), read_csv(args.out / "best_delta.csv"),
+                   args.out / "delta_sweep.png")  # fmt: skip
+        return 0
     start = time.perf_counter()
     alphas = QUICK_ALPHAS_DEG if args.quick else ALPHAS_DEG
     deltas = QUICK_DELTAS_DEG if args.quick else SWEEP_DELTAS_DEG
