@@ -280,8 +280,9 @@ def predicted_speed(
 
     Example:
         >>> gait = LateralUndulation(alpha=math.radians(10), omega=math.pi,
-        ...                          delta=math.radians(120))
-        >>> round(predicted_speed("paper", None, gait), 5)  # doctest: +SKIP
+        ...                          delta=math.radians(60))
+        >>> round(predicted_speed("paper", None, gait), 5)
+        0.01046
     """
     return averaged_motion(design, environment, gait).forward_speed
 
