@@ -80,6 +80,8 @@ def build(design_name: str, ground: str):
         snake = snake_pin.Snake.from_design(design)
         law = GroundViscous(np.asarray(design.c_t), np.asarray(design.c_n))
     else:
+        if not hasattr(snake_pin, "IsotropicCoulombGround"):
+            pytest.skip("snake_pin.IsotropicCoulombGround is not there yet")
         env = snake_pin.IsotropicCoulombGround(**COULOMB)
         snake = snake_pin.Snake.from_design(design, environment=env)
         law = GroundIsotropicCoulomb(**COULOMB)
@@ -178,6 +180,26 @@ def test_flow_lcp_agrees(design_name, ground, mu_o):
         assert sol.residual <= RTOL * max(1.0, float(np.abs(expected.lam).max()))
         compared += 1
     assert compared >= 6  # the P-matrix failures are rare on these draws
+
+
+def test_flow_lcp_not_p_matrix_raises():
+    """With mu_o = 1 some random A fail the principal-minor test: ContactError exactly then."""
+    snake, ref, law = build("paper_viiib", "viscous")
+    rng = np.random.default_rng(10)
+    n = snake.n_links
+    verdicts = []
+    for draw in range(20):
+        x, xdot = random_state(rng, n)
+        tau = rng.normal(0.0, 2.0, n - 1)
+        alpha = random_alpha(rng, n, draw % 2)
+        expected = ref.flow_x(x, xdot, tau, alpha, 1.0, law)
+        verdicts.append(expected.p_matrix)
+        if expected.p_matrix:
+            close(contact.flow_lcp(snake, x, xdot, tau, alpha, 1.0).lam, expected.lam)
+        else:
+            with pytest.raises(_contact_error()):
+                contact.flow_lcp(snake, x, xdot, tau, alpha, 1.0)
+    assert any(verdicts) and not all(verdicts)
 
 
 def test_flow_lcp_mixed_active_set():

@@ -403,7 +403,11 @@ class ContactReference:
         return self.force_map(theta) @ CS @ np.diag(np.sign(vt)) @ Sc.T
 
     def flow(self, theta, p, thetadot, pdot, u, alpha, mu_o=0.0, ground=None, f_ext=None):
-        """Solve the flow LCP (53) and return :class:`RefFlow` (q̈ from (52))."""
+        """Solve the flow LCP (53) and return :class:`RefFlow` (qddot from (52)).
+
+        If ``A`` is not a P-matrix, ``p_matrix`` is False and the accelerations and forces
+        are NaN (the LCP may have no or several solutions; snake_pin raises ContactError).
+        """
         Sc = self.selector(alpha)
         M = self.mass_matrix(theta)
         qdot = np.concatenate((thetadot, pdot))
@@ -413,10 +417,14 @@ class ContactReference:
         G = Cb.T - mu_o * self.friction_matrix(theta, thetadot, pdot, alpha)
         A = Cb @ np.linalg.solve(M, G)
         a = Cb @ np.linalg.solve(M, fu) + Cbd @ qdot
+        links = np.flatnonzero(np.asarray(alpha) != 0)
+        if not is_p_matrix(A):  # Proposition 18 fails: no unique solution; NaN results
+            nan = np.full(links.size, np.nan)
+            qnan = np.full(self.n_links + 2, np.nan)
+            return RefFlow(qnan, qnan, nan, nan, links, A, a, False)
         sol = solve_lcp_enumeration(A, a)
         qddot = np.linalg.solve(M, fu + G @ sol.x)
-        links = np.flatnonzero(np.asarray(alpha) != 0)
-        return RefFlow(qddot, to_x(qddot), sol.x, sol.y, links, A, a, is_p_matrix(A))
+        return RefFlow(qddot, to_x(qddot), sol.x, sol.y, links, A, a, True)
 
     def impact(self, theta, thetadot, pdot, alpha_plus) -> RefImpact:
         """Solve the impulse LCP (58) with the post-impact ``alpha_plus``; jump map (59)."""
