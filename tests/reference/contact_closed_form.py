@@ -108,37 +108,61 @@ class RefLCP(NamedTuple):
     n_solutions: int
 
 
+def _bases(m: int, k: int) -> np.ndarray:
+    """All k-subsets of range(m), shape (C(m, k), k)."""
+    if k == 0:
+        return np.zeros((1, 0), dtype=int)
+    return np.array(list(itertools.combinations(range(m), k)), dtype=int)
+
+
+def _solve_bases(A: np.ndarray, a: np.ndarray, S: np.ndarray) -> np.ndarray:
+    """x (count, m) with x_S = -A_SS^-1 a_S for each row S, zero elsewhere (NaN if singular)."""
+    count, k = S.shape
+    x = np.zeros((count, a.shape[0]))
+    if k == 0:
+        return x
+    blocks = A[S[:, :, None], S[:, None, :]]  # (count, k, k)
+    rhs = -a[S][:, :, None]
+    try:
+        sol = np.linalg.solve(blocks, rhs)[:, :, 0]
+    except np.linalg.LinAlgError:  # some basis singular: one at a time
+        sol = np.full((count, k), np.nan)
+        for j in range(count):
+            try:
+                sol[j] = np.linalg.solve(blocks[j], rhs[j, :, 0])
+            except np.linalg.LinAlgError:
+                pass
+    np.put_along_axis(x, S, sol, axis=1)
+    return x
+
+
 def solve_lcp_enumeration(A: np.ndarray, a: np.ndarray, tol: float = 1e-12) -> RefLCP:
     """Solve the LCP by enumerating all ``2^m`` complementary bases.
 
     For each subset S (x free on S, zero elsewhere) solve ``A_SS x_S = -a_S``; keep the
     bases with ``x >= -tol s`` and ``y >= -tol s`` (``s`` the scale of the data) and return the
-    one with the smallest violation. Raises ``ValueError`` if no basis is feasible.
+    one with the smallest violation; ``n_solutions`` counts the feasible bases (all of them
+    are visited). Raises ``ValueError`` if no basis is feasible.
     """
     A = np.asarray(A, dtype=float)
     a = np.asarray(a, dtype=float)
     m = a.shape[0]
     if m == 0:
         return RefLCP(np.zeros(0), np.zeros(0), 1)
-    scale = max(1.0, float(np.abs(a).max()))
+    limit = tol * max(1.0, float(np.abs(a).max()))
     best, best_violation, found = None, np.inf, 0
     for k in range(m + 1):
-        for subset in itertools.combinations(range(m), k):
-            S = list(subset)
-            x = np.zeros(m)
-            if S:
-                try:
-                    x[S] = np.linalg.solve(A[np.ix_(S, S)], -a[S])
-                except np.linalg.LinAlgError:
-                    continue
-            y = a + A @ x
-            y[S] = 0.0  # zero by construction (to round-off)
-            violation = max(0.0, -x.min(), -y.min())
-            if violation <= tol * scale:
-                found += 1
-            if violation < best_violation:
-                best, best_violation = (x, y), violation
-    if best is None or best_violation > tol * scale:
+        S = _bases(m, k)
+        x = _solve_bases(A, a, S)
+        y = a[None, :] + x @ A.T
+        np.put_along_axis(y, S, 0.0, axis=1)  # zero by construction (to round-off)
+        violation = np.maximum(0.0, np.maximum(-x.min(axis=1), -y.min(axis=1)))
+        violation[np.isnan(violation)] = np.inf
+        found += int(np.count_nonzero(violation <= limit))
+        j = int(np.argmin(violation))
+        if violation[j] < best_violation:
+            best, best_violation = (x[j], y[j]), float(violation[j])
+    if best is None or best_violation > limit:
         raise ValueError(f"no complementary basis is feasible (best violation {best_violation})")
     return RefLCP(best[0], best[1], found)
 
@@ -148,9 +172,9 @@ def is_p_matrix(A: np.ndarray) -> bool:
     A = np.asarray(A, dtype=float)
     m = A.shape[0]
     for k in range(1, m + 1):
-        for subset in itertools.combinations(range(m), k):
-            if not (np.linalg.det(A[np.ix_(subset, subset)]) > 0):
-                return False
+        S = _bases(m, k)
+        if not np.all(np.linalg.det(A[S[:, :, None], S[:, None, :]]) > 0):
+            return False
     return True
 
 
