@@ -56,9 +56,11 @@ __all__ = [
     "GroundViscous",
     "RefFlow",
     "RefImpact",
+    "RefFlowRun",
     "RefLCP",
     "alpha_tilde",
     "book_matrices",
+    "integrate_flow",
     "is_p_matrix",
     "segment_circle_distance",
     "solve_lcp_enumeration",
@@ -533,3 +535,100 @@ def book_matrices(n: int, l: float, m: float, J: float, theta, thetadot) -> Book
         (l * (S @ Nt @ Cc - Cc @ Nt @ S), -(Cc @ thetadot)[:, None], -(S @ thetadot)[:, None])
     )  # (39)
     return BookMatrices(M_theta, W, C, C_dot, N)
+
+
+# =========================================================================== the oracle's own flow
+class RefFlowRun(NamedTuple):
+    """A run of :func:`integrate_flow`: samples at ``t`` (K,) of ``theta``, ``p``, ``thetadot``,
+    ``pdot`` ((K, N) or (K, 2)), the kinetic energy ``T`` (K,) [J], the contact work
+    ``work`` (K,) [J] = int lam . v_n dt, its parts on links moving away (``work_away``,
+    v_n > 0) and towards their pegs (``work_towards``), and ``detach`` [(t, link)]."""
+
+    t: np.ndarray
+    theta: np.ndarray
+    p: np.ndarray
+    thetadot: np.ndarray
+    pdot: np.ndarray
+    T: np.ndarray
+    work: np.ndarray
+    work_away: np.ndarray
+    work_towards: np.ndarray
+    detach: list
+
+
+def integrate_flow(
+    ref,
+    theta0,
+    p0,
+    thetadot0,
+    pdot0,
+    alpha0,
+    pegs,
+    t_final,
+    *,
+    mu_o=0.0,
+    ground=None,
+    detach_tolerance=1e-4,
+    rtol=1e-10,
+    atol=1e-12,
+):
+    """Integrate the flow (68)-(69) with the LCP (53), zero torque, and geometric detachment.
+
+    ``pegs[i] = (x, y, R)`` is the peg of contact link i (for the links with alpha != 0); link
+    i detaches (alpha_i = 0, velocities continuous) when the distance from its peg's centre
+    to the segment exceeds ``R + detach_tolerance`` (62) with ambiguity 8's hysteresis.
+    No impact events: links that are not in contact move freely. scipy's DOP853; the samples
+    are its steps.
+    """
+    from scipy.integrate import solve_ivp
+
+    n = ref.n_links
+    alpha = np.array(alpha0, dtype=int)
+    tau = np.zeros(n - 1)
+    y = np.concatenate((theta0, p0, thetadot0, pdot0, np.zeros(3)))
+    pieces, detach, t0 = [], [], 0.0
+
+    def rhs(_t, z):
+        th, pp, thd, pd = z[:n], z[n : n + 2], z[n + 2 : 2 * n + 2], z[2 * n + 2 : 2 * n + 4]
+        sol = ref.flow(th, pp, thd, pd, tau, alpha, mu_o, ground)
+        v_n = (ref.selector(alpha) @ ref.normal_matrix(th)) @ np.concatenate((thd, pd))
+        power = sol.lam * v_n
+        return np.concatenate((thd, pd, sol.qddot, [power.sum(), power[v_n > 0].sum(),
+                                                    power[v_n <= 0].sum()]))  # fmt: skip
+
+    def gap_event(i):
+        def g(_t, z):
+            r = ref.cm_positions(z[:n], z[n : n + 2])[i]
+            d = segment_circle_distance(r, ref.half_lengths[i], z[i], pegs[i][:2])
+            return d - pegs[i][2] - detach_tolerance
+
+        g.terminal, g.direction = True, 1.0
+        return g
+
+    while t0 < t_final:
+        active = np.flatnonzero(alpha)
+        events = [gap_event(int(i)) for i in active]
+        sol = solve_ivp(rhs, (t0, t_final), y, method="DOP853", rtol=rtol, atol=atol,
+                        events=events or None)  # fmt: skip
+        if not sol.success:
+            raise RuntimeError(sol.message)
+        pieces.append((sol.t, sol.y))
+        y, t0 = sol.y[:, -1].copy(), float(sol.t[-1])  # the event state when terminal
+        hit = [k for k, ev in enumerate(sol.t_events or []) if len(ev)]
+        if sol.status != 1 or not hit:
+            break
+        link = int(active[hit[0]])
+        alpha[link] = 0
+        detach.append((t0, link))
+    t = np.concatenate([tt for tt, _ in pieces])
+    Y = np.concatenate([yy for _, yy in pieces], axis=1).T
+    keep = np.concatenate(([True], np.diff(t) > 0))
+    t, Y = t[keep], Y[keep]
+    th, pp, thd, pd = (
+        Y[:, :n],
+        Y[:, n : n + 2],
+        Y[:, n + 2 : 2 * n + 2],
+        Y[:, 2 * n + 2 : 2 * n + 4],
+    )
+    T = np.array([ref.kinetic_energy(a, b, c) for a, b, c in zip(th, thd, pd)])
+    return RefFlowRun(t, th, pp, thd, pd, T, Y[:, -3], Y[:, -2], Y[:, -1], detach)

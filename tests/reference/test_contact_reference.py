@@ -19,6 +19,7 @@ from .contact_closed_form import (
     GroundViscous,
     alpha_tilde,
     book_matrices,
+    integrate_flow,
     is_p_matrix,
     segment_circle_distance,
     solve_lcp_enumeration,
@@ -376,3 +377,41 @@ def test_alpha_tilde_uses_the_intersecting_peg():
     assert segment_circle_distance(c, l, 0.0, pegs[0][:2]) > pegs[0][2]
     assert segment_circle_distance(c, l, 0.0, pegs[1][:2]) <= pegs[1][2]
     assert alpha_tilde(c, l, 0.0, pegs) == 1
+
+
+# --------------------------------------------------------------------------- energy (item 8)
+def _peg_start(seed: int):
+    """The VIII-B robot in a wave, pegs of R = 5 cm tangent at the CMs of links 3, 6, 9
+    (1-based) on random sides, velocities after the impulse LCP (so v_n >= 0)."""
+    rng = np.random.default_rng(seed)
+    n = PAPER.n_links
+    theta = 0.6 * np.sin(0.9 * np.arange(n)) + rng.normal(0.0, 0.05, n)
+    p = np.zeros(2)
+    links = [2, 5, 8]
+    alpha = np.zeros(n, dtype=int)
+    alpha[links] = rng.choice(np.array([-1, 1]), len(links))
+    r, nrm = PAPER.cm_positions(theta, p), normals(theta)
+    pegs = {i: (*(r[i] - alpha[i] * 0.05 * nrm[i]), 0.05) for i in links}
+    imp = PAPER.impact(theta, rng.normal(0.0, 1.0, n), rng.normal(0.0, 0.2, 2), alpha)
+    return theta, p, imp.qdot_plus[:n], imp.qdot_plus[n:], alpha, pegs
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_frictionless_energy_changes_only_by_contact_work(seed):
+    """mu_o = 0, no ground, no torque: T(t) - T(0) = int lam . v_n dt (to 1e-9 T(0)).
+
+    (53) constrains the normal ACCELERATION, so a contact that is moving away (v_n > 0) stays
+    in the LCP until the geometric detach (62) and can be pushed (lam > 0, a_n = 0): that
+    work is not zero in the paper's model. From a post-impact state (v_n >= 0) a_n >= 0 keeps
+    v_n >= 0, so the work is >= 0: the model can only ADD energy this way. Measured on this
+    setup over 0.3 s with the detach tolerance 1e-4 m (ambiguity 8), 12 starts: W / T(0) is
+    at most 7.1e-4, median 8.2e-5 (1e-5 m: max 7.1e-4, median 1.5e-5; 1e-3 m: max 3.6e-3,
+    median 1.5e-4); the identity itself holds to 6e-12 T(0).
+    """
+    run = integrate_flow(PAPER, *_peg_start(seed), 0.3, detach_tolerance=1e-4)
+    T0 = run.T[0]
+    np.testing.assert_allclose(run.T - T0, run.work, rtol=0, atol=1e-9 * T0)
+    assert run.work_towards.min() >= -1e-12 * T0  # no contact moves towards its peg
+    assert run.work.min() >= -1e-12 * T0
+    assert run.work[-1] <= 1e-3 * T0
+    assert run.detach  # the contacts do leave (the hysteresis is crossed)
