@@ -19,9 +19,9 @@ from .contact_closed_form import (
     GroundViscous,
     alpha_tilde,
     book_matrices,
-    integrate_flow,
     is_p_matrix,
     segment_circle_distance,
+    simulate_hybrid,
     solve_lcp_enumeration,
     t_matrix,
     to_theta_p,
@@ -391,7 +391,7 @@ def _peg_start(seed: int):
     alpha = np.zeros(n, dtype=int)
     alpha[links] = rng.choice(np.array([-1, 1]), len(links))
     r, nrm = PAPER.cm_positions(theta, p), normals(theta)
-    pegs = {i: (*(r[i] - alpha[i] * 0.05 * nrm[i]), 0.05) for i in links}
+    pegs = [(*(r[i] - alpha[i] * 0.05 * nrm[i]), 0.05) for i in links]
     imp = PAPER.impact(theta, rng.normal(0.0, 1.0, n), rng.normal(0.0, 0.2, 2), alpha)
     return theta, p, imp.qdot_plus[:n], imp.qdot_plus[n:], alpha, pegs
 
@@ -408,10 +408,55 @@ def test_frictionless_energy_changes_only_by_contact_work(seed):
     at most 7.1e-4, median 8.2e-5 (1e-5 m: max 7.1e-4, median 1.5e-5; 1e-3 m: max 3.6e-3,
     median 1.5e-4); the identity itself holds to 6e-12 T(0).
     """
-    run = integrate_flow(PAPER, *_peg_start(seed), 0.3, detach_tolerance=1e-4)
+    theta, p, thd, pd, alpha, pegs = _peg_start(seed)
+    run = simulate_hybrid(PAPER, theta, p, thd, pd, pegs, 0.3, alpha0=alpha, impacts=False)
     T0 = run.T[0]
     np.testing.assert_allclose(run.T - T0, run.work, rtol=0, atol=1e-9 * T0)
     assert run.work_towards.min() >= -1e-12 * T0  # no contact moves towards its peg
     assert run.work.min() >= -1e-12 * T0
     assert run.work[-1] <= 1e-3 * T0
     assert run.detach  # the contacts do leave (the hysteresis is crossed)
+
+
+# --------------------------------------------------------------------------- hybrid runs (60)-(70)
+PEG_R = 0.05  # [m]
+#: Three pegs below the CMs of links 2, 6, 9 (1-based) of the straight VIII-B snake at y = 0,
+#: their edges 4 cm below it; gaps between them 0.32-0.46 m > 2l (A4).
+SIDEWAYS_PEGS = [(-0.49, -0.04 - PEG_R, PEG_R), (0.07, -0.04 - PEG_R, PEG_R),
+                 (0.49, -0.04 - PEG_R, PEG_R)]  # fmt: skip
+
+
+def sideways_start(n: int = 10):
+    """The near-straight snake moving towards the pegs (-y) at 0.3 m/s: x0, xdot0."""
+    rng = np.random.default_rng(0)
+    x0 = np.zeros(n + 2)
+    x0[: n - 1] = rng.normal(0.0, 0.02, n - 1)
+    x0[n - 1] = 0.03
+    xdot0 = np.zeros(n + 2)
+    xdot0[n], xdot0[n + 1] = 0.05, -0.3
+    xdot0[:n] = rng.normal(0.0, 0.1, n)
+    return x0, xdot0
+
+
+def test_hybrid_run_energy_impacts_and_contacts():
+    """Frictionless pegs, no ground, no torque, 0.2 s with impacts and a detach:
+
+    * T(t) - T(0) = contact work + the sum of the impact losses (to 1e-9 T(0));
+    * each impact loses energy, and leaves every link with an impulse at v_n = 0;
+    * during the flow no contact link moves into its peg (alpha_i v_n,i >= 0).
+    """
+    n = PAPER.n_links
+    x0, xdot0 = sideways_start(n)
+    qp, qd = to_theta_p(x0), to_theta_p(xdot0)
+    run = simulate_hybrid(PAPER, qp[:n], qp[n:], qd[:n], qd[n:], SIDEWAYS_PEGS, 0.2)
+    assert [int(e.new_links[0]) for e in run.impacts[:3]] == [1, 5, 8]
+    assert run.detach and run.detach[0][1] == 1
+    losses = np.array([e.dT for e in run.impacts])
+    assert np.all(losses < 0)
+    T0 = run.T[0]
+    np.testing.assert_allclose(run.T[-1] - T0, run.work[-1] + losses.sum(), atol=1e-9 * T0)
+    assert abs(run.work[-1]) < 1e-3 * T0
+    v_n = np.einsum("ki,kij,kj->ki", run.alpha,
+                    np.array([PAPER.normal_matrix(th) for th in run.theta]),
+                    np.hstack((run.thetadot, run.pdot)))  # fmt: skip
+    assert v_n.min() >= -1e-9
