@@ -13,12 +13,17 @@ the viscous and the isotropic Coulomb ground, with frictionless and rough pegs:
   oracle's principal minors say so;
 * ``impact_lcp``'s impulse, xdot_plus and v_n_plus agree with the oracle's (58)-(59);
 * ``solve_lcp`` and ``is_p_matrix`` agree with enumeration and principal minors;
-* ``contact_side`` is alpha-tilde (32).
+* ``contact_side`` is alpha-tilde (32);
+* a hybrid run (``simulate(..., obstacles=...)``: impacts, detaches, the flow LCP) follows
+  the oracle's own hybrid plant (``simulate_hybrid``): same impact times, links and
+  impulses, same states to 1e-8.
 
 The module skips until ``snake_pin.contact`` exists.
 """
 
 from __future__ import annotations
+
+import inspect
 
 import numpy as np
 import pytest
@@ -28,8 +33,10 @@ from reference.contact_closed_form import (
     GroundViscous,
     alpha_tilde,
     is_p_matrix,
+    simulate_hybrid,
     solve_lcp_enumeration,
     to_theta_p,
+    to_x,
 )
 
 import snake_pin
@@ -289,3 +296,70 @@ def test_contact_side(design_name):
         expected = alpha_tilde(r[i], ref.half_lengths[i], theta[i], [(*centre, radius)])
         assert expected == -int(side)
         assert contact.contact_side(snake, x, field, i) == expected
+
+
+# --------------------------------------------------------------------------- hybrid run
+class _ZeroTorque(snake_pin.Controller):
+    """No torque, no states."""
+
+    def __init__(self, n_links: int):
+        self.n_links = n_links
+
+    def control(self, t, x, xdot, z):
+        return snake_pin.ControlOutput(np.zeros(self.n_links - 1), np.zeros(0))
+
+
+PEG_R = 0.05  # [m]
+#: Three pegs below the CMs of links 2, 6, 9 (1-based) of the straight VIII-B snake at y = 0.
+SIDEWAYS_PEGS = ((-0.49, -0.04 - PEG_R, PEG_R), (0.07, -0.04 - PEG_R, PEG_R),
+                 (0.49, -0.04 - PEG_R, PEG_R))  # fmt: skip
+
+
+def _sideways_start(n: int):
+    rng = np.random.default_rng(0)
+    x0 = np.zeros(n + 2)
+    x0[: n - 1] = rng.normal(0.0, 0.02, n - 1)
+    x0[n - 1] = 0.03
+    xdot0 = np.zeros(n + 2)
+    xdot0[n], xdot0[n + 1] = 0.05, -0.3
+    xdot0[:n] = rng.normal(0.0, 0.1, n)
+    return x0, xdot0
+
+
+@pytest.mark.parametrize(
+    ("mu_o", "t_final"),
+    [(0.2, 0.17), pytest.param(0.0, 0.3, marks=pytest.mark.slow),
+     pytest.param(0.2, 0.3, marks=pytest.mark.slow)],
+)  # fmt: skip
+def test_hybrid_run_follows_the_oracle(mu_o, t_final):
+    """The VIII-B snake (no ground, no torque) slid sideways into three pegs: in 0.17 s three
+    impacts and a detach, in 0.3 s also repeated and simultaneous ones (slow set). States
+    agree to 1e-8, alpha exactly, impact times to 1e-7 s (event location on different
+    integrators: a state error of 1e-10 m over v_n ~ 0.02 m/s), impulses to 1e-6."""
+    if "obstacles" not in inspect.signature(snake_pin.simulate).parameters:
+        pytest.skip("snake_pin.simulate has no obstacles yet")
+    design = snake_pin.SnakeDesign(n_links=10, link_length=0.14, link_mass=1.0,
+                                   link_inertia=0.0016, c_t=0.0, c_n=0.0)  # fmt: skip
+    snake = snake_pin.Snake.from_design(design)
+    ref = ContactReference.identical(10, 0.07, 1.0, 0.0016)
+    n = snake.n_links
+    x0, xdot0 = _sideways_start(n)
+    field = contact.PegField(pegs=tuple(contact.Peg(*pg) for pg in SIDEWAYS_PEGS), mu=mu_o)
+    traj = snake_pin.simulate(snake, _ZeroTorque(n), x0, xdot0, t_final, obstacles=field,
+                              dt_sample=0.01, rtol=1e-10, atol=1e-12, method="DOP853")  # fmt: skip
+    qp, qd = to_theta_p(x0), to_theta_p(xdot0)
+    run = simulate_hybrid(ref, qp[:n], qp[n:], qd[:n], qd[n:], SIDEWAYS_PEGS, t_final, mu_o=mu_o,
+                          t_eval=traj.t)  # fmt: skip
+    x_ref = np.array([to_x(np.concatenate((th, p))) for th, p in zip(run.theta, run.p)])
+    np.testing.assert_allclose(traj.x, x_ref, rtol=0, atol=1e-8)
+    np.testing.assert_array_equal(traj.contact.alpha, run.alpha)
+    impacts = np.asarray(traj.contact.impacts)
+    ref_times = np.array([e.t for e in run.impacts])
+    np.testing.assert_allclose(np.unique(impacts[:, 0]), ref_times, rtol=0, atol=1e-7)
+    for e in run.impacts:  # each recorded (t, link, impulse) is the oracle's
+        rows = impacts[np.abs(impacts[:, 0] - e.t) < 1e-7]
+        for _, link, impulse in rows:
+            k = int(np.flatnonzero(e.links == int(link))[0])
+            np.testing.assert_allclose(impulse, e.impulse[k], rtol=1e-6, atol=1e-9)
+        assert set(e.new_links.tolist()) <= set(rows[:, 1].astype(int).tolist())
+    assert len(run.impacts) >= 3 and run.detach
