@@ -460,3 +460,30 @@ def test_hybrid_run_energy_impacts_and_contacts():
                     np.array([PAPER.normal_matrix(th) for th in run.theta]),
                     np.hstack((run.thetadot, run.pdot)))  # fmt: skip
     assert v_n.min() >= -1e-9
+
+
+def test_mirrored_run_is_the_mirror_image():
+    """Pegs and start mirrored about the x axis give the mirrored run (theta -> -theta,
+    p_y -> -p_y, alpha -> -alpha, same impulses and impact times), with obstacle friction
+    and a viscous ground."""
+    n = PAPER.n_links
+    x0, xdot0 = sideways_start(n)
+    qp, qd = to_theta_p(x0), to_theta_p(xdot0)
+    flip = np.ones(n + 2)
+    flip[:n] = -1.0
+    flip[n + 1] = -1.0
+    pegs_m = [(x, -y, r) for x, y, r in SIDEWAYS_PEGS]
+    kw = {"mu_o": 0.2, "ground": GroundViscous(0.2, 1.0)}
+    t_eval = np.linspace(0.0, 0.17, 18)
+    a = simulate_hybrid(PAPER, qp[:n], qp[n:], qd[:n], qd[n:], SIDEWAYS_PEGS, 0.17,
+                        t_eval=t_eval, **kw)  # fmt: skip
+    qm, qdm = flip * qp, flip * qd
+    b = simulate_hybrid(PAPER, qm[:n], qm[n:], qdm[:n], qdm[n:], pegs_m, 0.17, t_eval=t_eval,
+                        **kw)  # fmt: skip
+    np.testing.assert_allclose(b.theta, -a.theta, atol=1e-9)
+    np.testing.assert_allclose(b.p, a.p * (1.0, -1.0), atol=1e-9)
+    np.testing.assert_array_equal(b.alpha, -a.alpha)
+    assert len(a.impacts) == len(b.impacts) >= 2
+    for ea, eb in zip(a.impacts, b.impacts):
+        np.testing.assert_allclose(eb.t, ea.t, atol=1e-9)
+        np.testing.assert_allclose(eb.impulse, ea.impulse, rtol=1e-7, atol=1e-10)
