@@ -33,11 +33,11 @@ from reference.contact_closed_form import (
     GroundViscous,
     alpha_tilde,
     is_p_matrix,
-    simulate_hybrid,
     solve_lcp_enumeration,
     to_theta_p,
     to_x,
 )
+from reference.contact_hybrid import simulate_hybrid
 
 import snake_pin
 

@@ -21,12 +21,12 @@ from .contact_closed_form import (
     book_matrices,
     is_p_matrix,
     segment_circle_distance,
-    simulate_hybrid,
     solve_lcp_enumeration,
     t_matrix,
     to_theta_p,
     to_x,
 )
+from .contact_hybrid import simulate_hybrid
 
 H = 1e-6  # finite-difference step
 
