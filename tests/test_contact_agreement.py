@@ -160,6 +160,19 @@ def test_isotropic_coulomb_slow_states():
         close(snake.friction_force(x, xdot), ref.ground_force_x(x, xdot, law), rtol=1e-10)
 
 
+def test_isotropic_coulomb_converges_to_the_raw_law():
+    """As eps shrinks, snake_pin's smoothed ground tends to the raw (10)-(15) as eps^2."""
+    snake, ref, _ = build("paper_viiib", "isotropic_coulomb")
+    rng = np.random.default_rng(11)
+    x, xdot = random_state(rng, snake.n_links)
+    raw = ref.ground_force_x(x, xdot, GroundIsotropicCoulomb(mu=0.3, eps=0.0, g=9.81))
+    errors = []
+    for eps in (1e-1, 1e-2, 1e-3):
+        env = snake_pin.IsotropicCoulombGround(mu=0.3, eps=eps, g=9.81)
+        errors.append(np.abs(snake.with_environment(env).friction_force(x, xdot) - raw).max())
+    assert errors[0] > 30 * errors[1] > 900 * errors[2]
+
+
 # --------------------------------------------------------------------------- flow LCP (53)
 @pytest.mark.parametrize("design_name", sorted(DESIGNS))
 @pytest.mark.parametrize("ground", GROUNDS)
