@@ -347,8 +347,9 @@ def _sideways_start(n: int):
 def test_hybrid_run_follows_the_oracle(mu_o, t_final):
     """The VIII-B snake (no ground, no torque) slid sideways into three pegs: in 0.17 s three
     impacts and a detach, in 0.3 s also repeated and simultaneous ones (slow set). States
-    agree to 1e-8, alpha exactly, impact times to 1e-7 s (event location on different
-    integrators: a state error of 1e-10 m over v_n ~ 0.02 m/s), impulses to 1e-6."""
+    agree to 1e-8, alpha exactly, the recorded signed contact forces to 1e-6 of their size,
+    impact times to 1e-7 s (event location on different integrators: a state error of
+    1e-10 m over v_n ~ 0.02 m/s), impulses to 1e-6."""
     if "obstacles" not in inspect.signature(snake_pin.simulate).parameters:
         pytest.skip("snake_pin.simulate has no obstacles yet")
     design = snake_pin.SnakeDesign(n_links=10, link_length=0.14, link_mass=1.0,
@@ -366,6 +367,13 @@ def test_hybrid_run_follows_the_oracle(mu_o, t_final):
     x_ref = np.array([to_x(np.concatenate((th, p))) for th, p in zip(run.theta, run.p)])
     np.testing.assert_allclose(traj.x, x_ref, rtol=0, atol=1e-8)
     np.testing.assert_array_equal(traj.contact.alpha, run.alpha)
+    f_c = np.zeros_like(run.theta)  # signed contact force alpha_i lambda_j(i) (ambiguity 6)
+    for k in range(run.t.size):
+        flow = ref.flow(run.theta[k], run.p[k], run.thetadot[k], run.pdot[k], np.zeros(n - 1),
+                        run.alpha[k], mu_o)  # fmt: skip
+        f_c[k, flow.links] = run.alpha[k, flow.links] * flow.lam
+    scale = max(1.0, float(np.abs(f_c).max()))
+    np.testing.assert_allclose(traj.contact.contact_force, f_c, rtol=0, atol=1e-6 * scale)
     impacts = np.asarray(traj.contact.impacts)
     ref_times = np.array([e.t for e in run.impacts])
     np.testing.assert_allclose(np.unique(impacts[:, 0]), ref_times, rtol=0, atol=1e-7)
