@@ -12,7 +12,7 @@ Example:
     (6,)
 """
 
-from .controller import Controller, ControlOutput
+from .controller import Controller, ControlOutput, Measurements
 from .design import PAPER_DESIGN, SnakeDesign
 from .designs import SHIPPED_DESIGNS, get_design, load
 from .dynamics import Snake
@@ -20,6 +20,7 @@ from .errors import (
     ActionError,
     ChainError,
     CLIError,
+    ContactError,
     ControllerError,
     DesignError,
     DesignNotFoundError,
@@ -33,6 +34,9 @@ from .errors import (
     JointTypeError,
     MeshError,
     ModelSizeError,
+    NarrowGapError,
+    ObstacleError,
+    ObstacleOverlapError,
     OptionalDependencyError,
     OutputError,
     PathError,
@@ -42,6 +46,7 @@ from .errors import (
     SnakePinError,
     StateError,
     TableLockedError,
+    TwoSidedContactError,
     URDFError,
     ViewerError,
 )
@@ -66,6 +71,7 @@ __all__ = [
     "PAPER_DESIGN",
     "SHIPPED_DESIGNS",
     "ChainError",
+    "ContactError",
     "ControlOutput",
     "Controller",
     "ControllerError",
@@ -76,7 +82,11 @@ __all__ = [
     "JointAxisError",
     "JointTypeError",
     "MeshError",
+    "Measurements",
     "ModelSizeError",
+    "NarrowGapError",
+    "ObstacleError",
+    "ObstacleOverlapError",
     "OptionalDependencyError",
     "OutputError",
     "RunFolderError",
@@ -89,6 +99,7 @@ __all__ = [
     "StateLayout",
     "Trajectory",
     "TrajectoryMeta",
+    "TwoSidedContactError",
     "URDFError",
     "get_design",
     "load",

@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["ControlOutput", "Controller"]
+__all__ = ["ControlOutput", "Controller", "Measurements"]
 
 
 class ControlOutput(NamedTuple):
@@ -29,6 +29,23 @@ class ControlOutput(NamedTuple):
     z_dot: np.ndarray
 
 
+class Measurements(NamedTuple):
+    """What the plant measures for a controller that reads it (``reads_measurements``).
+
+    Sample-and-hold: :func:`snake_pin.simulate` computes it from the PLANT (never the
+    controller's model) at the last accepted step (and after each plant jump) and holds it
+    until the next, so the torques never depend on the force they cause within one step
+    (no algebraic loop: lambda depends on tau).
+
+    Attributes:
+        contact_force: Signed contact force f_c (N,) [N] on each link along its local +y
+            axis (alpha_i lambda_j(i) of the flow LCP, ambiguity 6 of OBSTACLES.md); zeros
+            without obstacles or contact.
+    """
+
+    contact_force: np.ndarray
+
+
 class Controller(ABC):
     """Base class of every controller :func:`snake_pin.simulate` runs.
 
@@ -40,10 +57,15 @@ class Controller(ABC):
     Attributes:
         n_links: The number of links the controller is built for, or None if any.
         state_names: Names of the controller states z (may be empty).
+        reads_measurements: Whether ``simulate`` passes the plant's :class:`Measurements`
+            to :meth:`control` and :meth:`jump` (keyword ``measurements``).
     """
 
     n_links: int | None = None
     state_names: tuple[str, ...] = ()
+    #: Set True in a subclass to be called as ``control(t, x, xdot, z, measurements=m)``
+    #: and ``jump(t, x, xdot, z, measurements=m)`` with the plant's :class:`Measurements`.
+    reads_measurements: bool = False
 
     def initial_state(self) -> np.ndarray:
         """z at t = 0 (len(state_names),): zeros unless overridden."""

@@ -37,6 +37,11 @@ __all__ = [
     "ModelSizeError",
     "OutputError",
     "RunFolderError",
+    "ContactError",
+    "ObstacleError",
+    "ObstacleOverlapError",
+    "NarrowGapError",
+    "TwoSidedContactError",
 ]
 
 
@@ -254,3 +259,64 @@ class RunFolderError(CLIError):
     def __init__(self, message: str, folder: str) -> None:
         self.folder = folder
         super().__init__(message)
+
+
+class ContactError(SnakePinError, RuntimeError):
+    """The contact model of the hybrid plant cannot go on (e.g. the flow LCP's A is not a
+    P-matrix, so its solution may not be unique).
+
+    Attributes:
+        t: Simulated time [s] where known, else None.
+        links: The links (0-based, tail first) involved, where known.
+    """
+
+    def __init__(self, message: str, t: float | None = None, links=()) -> None:
+        self.t = t
+        self.links = tuple(int(i) for i in links)
+        super().__init__(message if t is None else f"{message} (at t = {t:.6g} s)")
+
+
+class ObstacleError(SnakePinError, ValueError):
+    """A peg or a peg field is invalid.
+
+    Attributes:
+        field: Name of the offending parameter.
+        value: The offending value.
+    """
+
+    def __init__(self, message: str, field: str | None = None, value: object = None) -> None:
+        self.field = field
+        self.value = value
+        super().__init__(message)
+
+
+class ObstacleOverlapError(ObstacleError):
+    """A peg overlaps the initial snake.
+
+    Attributes:
+        peg: Index of the peg in the field.
+        link: Index of the link it overlaps (0-based, tail first).
+    """
+
+    def __init__(self, message: str, peg: int, link: int) -> None:
+        self.peg = peg
+        self.link = link
+        super().__init__(message, field="pegs", value=peg)
+
+
+class NarrowGapError(ObstacleError):
+    """Two pegs are closer than a link length (assumption A4) and narrow gaps are not allowed.
+
+    Attributes:
+        pegs: The two peg indices.
+        gap: The edge-to-edge gap [m].
+    """
+
+    def __init__(self, message: str, pegs: tuple[int, int], gap: float) -> None:
+        self.pegs = pegs
+        self.gap = gap
+        super().__init__(message, field="pegs", value=pegs)
+
+
+class TwoSidedContactError(ContactError):
+    """A link touches pegs on both of its sides (possible only with narrow gaps allowed)."""

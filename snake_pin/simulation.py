@@ -8,12 +8,13 @@ of its inputs: controllers hold only parameters.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 
 import numpy as np
 
-from .controller import Controller
+from .controller import Controller, Measurements
 from .dynamics import Snake
 from .errors import ControllerError, SimulationError, StateError
 from .integration import (
@@ -96,7 +97,7 @@ class _ClosedLoopRHS:
 
     def __init__(self, plant: Snake, controller: Controller, progress=None):
         self.forward = plant.forward_dynamics
-        self.control = controller.control
+        self.control = _with_measurements(controller.control, controller, plant.n_links)
         self.progress = progress
         self.size = plant.n_links + 2
         self.n_calls = 0
@@ -119,6 +120,14 @@ class _ClosedLoopRHS:
         if not finite:
             raise _not_finite(t, y, tau)
         return dy
+
+
+def _with_measurements(method, controller: Controller, n_links: int):
+    """``method`` (control or jump) as simulate calls it: with the plant's Measurements
+    (zero contact forces: no obstacles) for a controller that reads them."""
+    if not controller.reads_measurements:
+        return method
+    return functools.partial(method, measurements=Measurements(np.zeros(n_links)))
 
 
 def closed_loop_rhs(plant: Snake, controller: Controller, *, progress=None) -> _ClosedLoopRHS:
@@ -169,6 +178,7 @@ def simulate(
     record_signals: bool = True,
     max_rhs: int | None = None,
     max_wall_time: float | None = None,
+    obstacles=None,
 ) -> Trajectory:
     """Integrate the closed loop: the controller's torques drive the PLANT's dynamics.
 
@@ -202,6 +212,10 @@ def simulate(
             max(DEFAULT_MIN_RHS, DEFAULT_RHS_PER_SECOND x t_final).
         max_wall_time: Wall-time budget of the integration [s] (RunBudgetError beyond it);
             default none.
+        obstacles: A :class:`snake_pin.contact.PegField`: run the hybrid plant of
+            Liljebaeck et al. (2010) in it (:func:`snake_pin.contact.hybrid.simulate_hybrid`:
+            unilateral contact with friction, impacts, detachment) and record
+            ``traj.contact``; None (default): no obstacles, the plain run.
 
     A controller that overrides :meth:`Controller.jump` may switch its state after each
     accepted step (return the new z, or None); the solver restarts from there.
@@ -255,13 +269,34 @@ def simulate(
             f"samples, more than MAX_SAMPLES = {MAX_SAMPLES:,}: raise dt_sample"
         )
 
-    nz = len(names)
     bar = _Progress(t_final) if progress else None
-    rhs = closed_loop_rhs(plant, controller, progress=bar)
-
     t_eval = np.arange(n_samples) * dt_sample
     if t_eval[-1] < t_final - 1e-12:
         t_eval = np.append(t_eval, t_final)
+    if obstacles is not None:
+        options = {
+            "method": method,
+            "rtol": rtol,
+            "atol": atol,
+            "max_step": max_step,
+            "jac_reuse": jac_reuse,
+            "max_rhs": max_rhs,
+            "max_wall_time": max_wall_time,
+        }
+        return _simulate_hybrid(
+            plant,
+            controller,
+            x0,
+            xdot0,
+            z0,
+            t_final,
+            t_eval,
+            bar,
+            obstacles=obstacles,
+            record_signals=record_signals,
+            **options,
+        )
+    rhs = closed_loop_rhs(plant, controller, progress=bar)
     y0 = np.concatenate([x0, xdot0, z0])
 
     jac = None
@@ -271,7 +306,8 @@ def simulate(
     start = time.perf_counter()
     try:
         t_out, Y = integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac,
-                              jump=controller.jump if controller.has_jump else None,
+                              jump=_with_measurements(controller.jump, controller, size - 2)
+                              if controller.has_jump else None,
                               size=size, max_rhs=max_rhs, max_wall_time=max_wall_time)  # fmt: skip
     except SimulationError as exc:
         exc.n_rhs = rhs.n_calls  # the evaluations spent, for a sweep's row
@@ -284,29 +320,57 @@ def simulate(
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - start
+    solver = {"method": method_name, "rtol": rtol, "atol": atol, "max_step": max_step,
+              "jac_reuse": jac_reuse if jac is not None else None}  # fmt: skip
+    return _trajectory(plant, controller, t_out, Y, names, solver, t_final, rhs.n_calls,
+                       0 if jac is None else jac.n_fresh, wall, record_signals)  # fmt: skip
+
+
+def _trajectory(plant, controller, t_out, Y, names, solver, t_final, n_rhs, n_jac, wall,
+                record_signals, contact=None) -> Trajectory:  # fmt: skip
+    """The Trajectory of a run: states, meta, signals (and the contact record)."""
+    size = plant.n_links + 2
     traj = Trajectory(
         t=t_out,
         x=Y[:, :size],
         xdot=Y[:, size : 2 * size],
-        z=Y[:, 2 * size :].reshape(len(t_out), nz),
+        z=Y[:, 2 * size :].reshape(len(t_out), len(names)),
         state_names=names,
         meta=TrajectoryMeta(
             plant=plant_record(plant) if isinstance(plant, Snake) else {"n_links": plant.n_links},
             environment=plant.environment.describe() if isinstance(plant, Snake) else {},
             controller=controller.describe(),
-            solver={
-                "method": method_name,
-                "rtol": rtol,
-                "atol": atol,
-                "max_step": max_step,
-                "jac_reuse": jac_reuse if jac is not None else None,
-            },
+            solver=solver,
             t_final=t_final,
-            n_rhs=rhs.n_calls,
-            n_jac=0 if jac is None else jac.n_fresh,
+            n_rhs=n_rhs,
+            n_jac=n_jac,
             wall_time=wall,
         ),
+        contact=contact,
     )
     if record_signals:
         traj.signals = controller.signals_batch(traj.t, traj.x, traj.xdot, traj.z)
     return traj
+
+
+def _simulate_hybrid(plant, controller, x0, xdot0, z0, t_final, t_eval, bar, *, obstacles,
+                     record_signals, **options) -> Trajectory:  # fmt: skip
+    """simulate() with obstacles: the hybrid loop of snake_pin.contact.hybrid."""
+    from .contact.hybrid import simulate_hybrid
+
+    if not isinstance(plant, Snake):
+        raise SimulationError("a run with obstacles needs a snake_pin.Snake plant")
+    start = time.perf_counter()
+    try:
+        t_out, Y, record, n_rhs, n_jac, name, jac_used = simulate_hybrid(
+            plant, controller, x0, xdot0, z0, t_final, t_eval, obstacles=obstacles,
+            progress=bar, **options)  # fmt: skip
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - start
+    solver = {"method": name, "rtol": options["rtol"], "atol": options["atol"],
+              "max_step": options["max_step"],
+              "jac_reuse": options["jac_reuse"] if jac_used else None}  # fmt: skip
+    return _trajectory(plant, controller, t_out, Y, tuple(controller.state_names), solver,
+                       t_final, n_rhs, n_jac, wall, record_signals, contact=record)  # fmt: skip

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .contact.record import ContactRecord
 from .design import MAX_LINKS
 from .dynamics import Snake
 from .errors import SnakePinError
@@ -52,6 +53,9 @@ MAX_TRAJECTORY_VALUES = MAX_TRAJECTORY_BYTES // 8
 _MAX_META_CHARS = 10_000_000
 _MAX_ARRAYS = 10_000  # arrays in a trajectory file
 _RESERVED = ("t", "x", "xdot", "z", "state_names", "meta")  # names of the file's own arrays
+# the arrays of a hybrid run's contact record (ContactRecord.arrays)
+_CONTACT = ("contact_alpha", "contact_force", "contact_impacts", "contact_summary")
+_MAX_IMPACT_ROWS = 10_000_000
 # numpy.savez_compressed(file, *args, allow_pickle=True, **kwds) would take a signal of
 # one of these names as its own argument (dropping it, or raising TypeError).
 _SAVEZ_KEYWORDS = ("file", "allow_pickle")
@@ -211,6 +215,9 @@ class Trajectory:
         state_names: Names of the columns of z.
         signals: Named recorded signals, each (T,) or (T, k).
         meta: The :class:`TrajectoryMeta` (plant, environment, controller, solver).
+        contact: The :class:`snake_pin.contact.ContactRecord` of a run with obstacles
+            (alpha and signed contact forces per sample, the impacts, the peg field), else
+            None.
 
     The state's parts over the whole run, by name: :attr:`q`, :attr:`theta_n`, :attr:`p`
     and their rates :attr:`q_dot`, :attr:`theta_n_dot`, :attr:`p_dot`.
@@ -223,6 +230,7 @@ class Trajectory:
     state_names: tuple[str, ...] = ()
     signals: dict[str, np.ndarray] = field(default_factory=dict)
     meta: TrajectoryMeta = field(default_factory=TrajectoryMeta)
+    contact: ContactRecord | None = None
 
     @property
     def layout(self) -> StateLayout:
@@ -334,8 +342,10 @@ class Trajectory:
         :data:`MAX_TRAJECTORY_VALUES`) is refused with a SnakePinError, nothing written."""
         path = Path(path)
         arrays = {"t": self.t, "x": self.x, "xdot": self.xdot, "z": self.z}
+        if self.contact is not None:
+            arrays.update(self.contact.arrays())
         for name, value in self.signals.items():
-            if name in _RESERVED or name in arrays:
+            if name in _RESERVED or name in _CONTACT or name in arrays:
                 raise SnakePinError(f"a signal cannot be named {name!r} (reserved in the file)")
             if name in _SAVEZ_KEYWORDS:
                 raise SnakePinError(
@@ -345,7 +355,8 @@ class Trajectory:
         arrays["state_names"] = np.array(self.state_names, dtype=str)
         arrays["meta"] = np.array(json.dumps(self.meta.to_dict(), allow_nan=True))
         n_bytes = sum(np.asarray(a).nbytes for a in arrays.values())
-        n_values = sum(np.asarray(a).size for k, a in arrays.items() if k not in _RESERVED[4:])
+        n_values = sum(np.asarray(a).size for k, a in arrays.items()
+                       if k not in _RESERVED[4:] and k != "contact_summary")  # fmt: skip
         if n_bytes > MAX_TRAJECTORY_BYTES or n_values > MAX_TRAJECTORY_VALUES:  # load() refuses
             raise SnakePinError(
                 f"a trajectory of {n_values:,} numbers ({n_bytes:,} bytes) cannot be saved: "
@@ -380,6 +391,14 @@ class Trajectory:
         t, x, xdot, z = (np.asarray(data.pop(k), dtype=float) for k in ("t", "x", "xdot", "z"))
         names = tuple(str(s) for s in data.pop("state_names").reshape(-1))
         meta_text = str(data.pop("meta"))
+        contact = None
+        if "contact_summary" in data:
+            parts = {k: data.pop(k) for k in _CONTACT}
+            try:
+                contact = ContactRecord.from_arrays(parts)
+            except (ValueError, RecursionError, TypeError) as exc:
+                raise SnakePinError(f"cannot read trajectory {path}: bad contact record "
+                                    f"({exc})") from None  # fmt: skip
         bad = np.flatnonzero(~np.isfinite(t))
         if bad.size:
             raise SnakePinError(f"cannot read trajectory {path}: t is not finite at sample "
@@ -391,7 +410,8 @@ class Trajectory:
             meta = TrajectoryMeta.from_dict(json.loads(meta_text))
         except (ValueError, RecursionError, TypeError, SnakePinError) as exc:
             raise SnakePinError(f"cannot read trajectory {path}: bad meta ({exc})") from None
-        return cls(t=t, x=x, xdot=xdot, z=z, state_names=names, signals=data, meta=meta)
+        return cls(t=t, x=x, xdot=xdot, z=z, state_names=names, signals=data, meta=meta,
+                   contact=contact)  # fmt: skip
 
 
 def _check_headers(headers: dict[str, ArrayHeader]) -> None:
@@ -400,7 +420,11 @@ def _check_headers(headers: dict[str, ArrayHeader]) -> None:
     if missing:
         raise ValueError(f"not a snake-pin trajectory (it lacks {', '.join(missing)})")
     values = 0
+    _check_contact_headers(headers)
     for name, h in headers.items():
+        if name in _CONTACT:
+            values += h.size
+            continue
         if name in ("state_names", "meta"):
             if h.dtype.kind != "U" or len(h.shape) > (1 if name == "state_names" else 0):
                 raise ValueError(f"{name} must be text, got dtype {h.dtype}, shape {h.shape}")
@@ -424,8 +448,36 @@ def _check_headers(headers: dict[str, ArrayHeader]) -> None:
     if headers["z"].shape != (t[0], n_z):
         raise ValueError(f"z must have shape (T, len(state_names)) = ({t[0]}, {n_z}), got "
                          f"{headers['z'].shape}")  # fmt: skip
+    if "contact_alpha" in headers:
+        for name in ("contact_alpha", "contact_force"):
+            if headers[name].shape != (t[0], x[1] - 2):
+                raise ValueError(f"{name} must have shape (T, N) = ({t[0]}, {x[1] - 2}), got "
+                                 f"{headers[name].shape}")  # fmt: skip
     for name, h in headers.items():
-        if name not in _RESERVED and (not h.shape or h.shape[0] != t[0]):
+        if name not in _RESERVED and name not in _CONTACT and (not h.shape or h.shape[0] != t[0]):
             raise ValueError(f"signal {name!r} has shape {h.shape}, not ({t[0]}, ...)")
     if headers["meta"].dtype.itemsize // 4 > _MAX_META_CHARS:
         raise ValueError(f"meta is over {_MAX_META_CHARS:,} chars")
+
+
+def _check_contact_headers(headers: dict[str, ArrayHeader]) -> None:
+    """Refuse (ValueError) a malformed contact record by its headers: all four arrays or
+    none, numbers of the right ranks, a bounded impact table and summary."""
+    present = [k for k in _CONTACT if k in headers]
+    if not present:
+        return
+    if len(present) != len(_CONTACT):
+        raise ValueError(f"a contact record needs all of {', '.join(_CONTACT)}")
+    for name in ("contact_alpha", "contact_force", "contact_impacts"):
+        h = headers[name]
+        if h.dtype.kind not in "fiu" or h.dtype.names is not None or len(h.shape) != 2:
+            raise ValueError(f"{name} must be a 2-d array of real numbers, got dtype {h.dtype}, "
+                             f"shape {h.shape}")  # fmt: skip
+    imp = headers["contact_impacts"].shape
+    if imp[1] != 3 or imp[0] > _MAX_IMPACT_ROWS:
+        raise ValueError(f"contact_impacts must have shape (K, 3), K <= {_MAX_IMPACT_ROWS:,}, "
+                         f"got {imp}")  # fmt: skip
+    h = headers["contact_summary"]
+    if h.dtype.kind != "U" or h.shape != () or h.dtype.itemsize // 4 > _MAX_META_CHARS:
+        raise ValueError("contact_summary must be text of at most "
+                         f"{_MAX_META_CHARS:,} chars")  # fmt: skip

@@ -1,0 +1,91 @@
+"""Contact geometry: link segments, their distances to the pegs, the side variable (32).
+
+Link i occupies the segment L_i = {c_i + s t_i, s in [-l_i, l_i]} (31), c_i its CM, t_i its
+unit tangent (local +x) and l_i half its length, all WORLD. The gap of link i to peg j is
+dist(centre_j, L_i) - R_j [m]: <= 0 when they intersect (30)-(31).
+
+The side of contact (32), read by ambiguity 7: alpha-tilde(i) = -sgn(n_i . r_ij), r_ij the
+vector from the CM of link i to the centre of the peg j that intersects it (the nearest
+such, by gap), n_i the link's local +y axis: a peg on the +y side gives alpha = -1 (the
+force pushes the link along -y, away from the peg).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .. import kernels
+
+__all__ = ["Segments", "contact_side", "link_segments", "peg_gaps"]
+
+
+class Segments(NamedTuple):
+    """The links as segments, WORLD.
+
+    Attributes:
+        centre: CM positions (N, 2) [m].
+        tangent: Unit tangents, local +x (N, 2) [-].
+        half: Half lengths l_i (N,) [m].
+        v_t: CM velocities along the tangent (N,) [m/s] (zeros without xdot).
+        v_n: CM velocities along the normal, local +y (N,) [m/s] (zeros without xdot).
+    """
+
+    centre: np.ndarray
+    tangent: np.ndarray
+    half: np.ndarray
+    v_t: np.ndarray
+    v_n: np.ndarray
+
+
+def link_segments(snake, x: np.ndarray, xdot: np.ndarray | None = None) -> Segments:
+    """The segments of the links at x [rad, rad, m] (and their CM velocities at xdot).
+
+    The CMs come from the Snake's compiled kinematics (the same geometry as Pinocchio's
+    CM frames); each link is taken as the segment of its length centred on its CM.
+    """
+    x = np.ascontiguousarray(x, dtype=float)
+    xd = np.zeros_like(x) if xdot is None else np.ascontiguousarray(xdot, dtype=float)
+    _, _, E, c, cdot, _ = kernels.link_kinematics(x, xd, snake._geometry)
+    local = cdot * E.conjugate()  # v_t + i v_n
+    return Segments(
+        centre=np.column_stack([c.real, c.imag]),
+        tangent=np.column_stack([E.real, E.imag]),
+        half=0.5 * np.asarray(snake.snake_model.lengths, dtype=float),
+        v_t=local.real.copy(),
+        v_n=local.imag.copy(),
+    )
+
+
+def peg_gaps(seg: Segments, centres: np.ndarray, radii: np.ndarray):
+    """Gaps (N, K) [m] between the links and the pegs, and the sides (N, K) in {-1, 0, 1}.
+
+    gap_ij = dist(centre_j, L_i) - R_j; side_ij = -sgn(n_i . (centre_j - c_i)) (32).
+    """
+    r = centres[None, :, :] - seg.centre[:, None, :]  # (N, K, 2) CM -> peg centre
+    t = seg.tangent[:, None, :]
+    along = np.einsum("nkd,nkd->nk", r, np.broadcast_to(t, r.shape))
+    normal = r[..., 1] * t[..., 0] - r[..., 0] * t[..., 1]  # n = (-t_y, t_x)
+    s = np.clip(along, -seg.half[:, None], seg.half[:, None])
+    dist = np.hypot(along - s, normal)
+    return dist - radii[None, :], -np.sign(normal).astype(int)
+
+
+def contact_side(snake, x, field, link: int) -> int:
+    """alpha-tilde(link) of (32) (ambiguity 7): the side of the peg that intersects the link
+    (the deepest one), or of the nearest peg (by gap) if none does.
+
+    Args:
+        snake: The Snake.
+        x: State (N+2,) [rad, rad, m].
+        field: The :class:`PegField`.
+        link: The link, 0-based (tail first).
+
+    Returns:
+        -1 or +1 (0 only if the peg centre lies on the link's axis).
+    """
+    seg = link_segments(snake, np.asarray(x, dtype=float))
+    gaps, sides = peg_gaps(seg, field.centres, field.radii)
+    j = int(np.argmin(gaps[link]))
+    return int(sides[link, j])

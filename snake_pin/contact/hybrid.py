@@ -1,0 +1,407 @@
+"""The hybrid plant of Liljebaeck et al. (2010), Sec. VI, simulated with a controller.
+
+State (60): (x, xdot, alpha); the integrator carries y = [x, xdot, z] (z the controller's
+states) and the loop holds alpha. Between events the flow (68)-(69) is integrated with the
+flow LCP (53) in the right-hand side; after every accepted step the event functions are
+checked on the step's end points and their first crossing is located on the solver's
+dense output by root finding (as ``solve_ivp`` locates events):
+
+* impact of link i on peg j (61): e_ij = max(gap_ij, side_ij v_n,i x 1 s) falls below 0
+  while alpha_i = 0 (the link touches or overlaps the peg AND its CM moves towards it);
+* detach of link i (62): min_j gap_ij - detach_tolerance rises above 0 while alpha_i != 0
+  (ambiguity 8's hysteresis: a link leaves contact only once clear of every peg by it).
+
+At the first event the step is cut there and the jump map (65)-(66) applied: alpha_i =
+alpha-tilde(i) for every impacting link at once and one impulse LCP (58) for all of them
+(ambiguity 9; repeated while the impulse makes another overlapping link move towards its
+peg), alpha_i = 0 for a detaching one (xdot unchanged); then the solver restarts.
+
+Measurements (``Controller.reads_measurements``) are sample-and-hold: the flow LCP's signed
+contact force at the last accepted step (and after each jump), computed from the plant
+with the torques of the held measurement. The P-matrix test of (53) runs at every accepted
+step (ContactError with t if it fails). The controller's own ``jump`` is called after
+every accepted step and every plant jump, as in :func:`snake_pin.simulate`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from scipy.optimize import brentq
+
+from ..controller import Measurements
+from ..errors import ContactError, SimulationError, StateError, TwoSidedContactError
+from ..integration import (
+    _DIVERGENCE_LIMIT,
+    _IMPLICIT,
+    _METHODS,
+    _STALL_STEP,
+    _STALL_STEPS,
+    ReusedJacobian,
+    _check_budget,
+    _diverged,
+    _release,
+)
+from ..kernels import stack_derivative
+from .geometry import link_segments, peg_gaps
+from .model import flow_lcp, impact_lcp, signed_contact_force
+from .record import ContactRecord
+
+__all__ = ["simulate_hybrid"]
+
+_ROOT_XTOL = 1e-13  # [s] event location
+_EVENT_SLACK = 1e-12  # [m or m/s x 1 s] an event function this close to its level is at it
+
+
+class _HybridRHS:
+    """y = [x, xdot, z] -> dy/dt with the flow LCP (53) for the current alpha."""
+
+    def __init__(self, plant, controller, field, progress=None):
+        self.plant, self.controller, self.mu = plant, controller, field.mu
+        self.n = plant.n_links + 2
+        self.alpha = np.zeros(plant.n_links, dtype=int)
+        self.held = Measurements(np.zeros(plant.n_links))
+        self.reads = bool(controller.reads_measurements)
+        self.progress = progress
+        self.n_calls = 0
+
+    def torques(self, t, x, xdot, z):
+        if self.reads:
+            return self.controller.control(t, x, xdot, z, measurements=self.held)
+        return self.controller.control(t, x, xdot, z)
+
+    def flow(self, t, y, check_p=False):
+        n = self.n
+        x, xdot, z = y[:n], y[n : 2 * n], y[2 * n :]
+        tau, z_dot = self.torques(t, x, xdot, z)
+        return flow_lcp(self.plant, x, xdot, tau, self.alpha, self.mu, t=t, check_p=check_p), z_dot
+
+    def __call__(self, t, y):
+        self.n_calls += 1
+        try:
+            sol, z_dot = self.flow(t, y)
+        except StateError:
+            raise SimulationError(
+                f"simulation diverged at t = {t:.6g} s (non-finite state or torque)", t=float(t)
+            ) from None
+        if self.progress is not None:
+            self.progress.update(t)
+        dy, finite = stack_derivative(y[self.n : 2 * self.n], sol.xddot, z_dot)
+        if not finite:
+            raise SimulationError(f"simulation diverged at t = {t:.6g} s", t=float(t))
+        return dy
+
+
+class _Events:
+    """The event functions (61)-(62) of the current mode, on states y."""
+
+    def __init__(self, plant, field, n):
+        self.plant, self.field, self.n = plant, field, n
+        self.centres, self.radii = field.centres, field.radii
+        self.tol = field.detach_tolerance
+
+    def geometry(self, y):
+        seg = link_segments(self.plant, y[: self.n], y[self.n : 2 * self.n])
+        gaps, sides = peg_gaps(seg, self.centres, self.radii)
+        return seg, gaps, sides
+
+    def values(self, y, alpha):
+        """(impact (N, K), detach (N,)) function values; inactive entries are +-inf."""
+        seg, gaps, sides = self.geometry(y)
+        free = alpha == 0
+        impact = np.maximum(gaps, sides * seg.v_n[:, None])
+        impact[~free] = math.inf
+        detach = gaps.min(axis=1) - self.tol
+        detach[free] = -math.inf
+        return impact, detach, gaps, sides
+
+    def check_sides(self, t, gaps, sides, alpha):
+        bad = (alpha[:, None] != 0) & (gaps <= 0) & (sides == -alpha[:, None])
+        if np.any(bad):
+            link = int(np.flatnonzero(bad.any(axis=1))[0])
+            raise TwoSidedContactError(
+                f"link {link + 1} (1-based) touches pegs on both of its sides (narrow gaps)",
+                t=float(t),
+                links=(link,),
+            )
+
+    def locate(self, dense, t0, t1, alpha, start):
+        """The first event in (t0, t1]: (t_e, "impact" | "detach", link) or None."""
+        end = self.values(dense(t1), alpha)
+        self.end = end[:2]
+        imp0, det0 = start
+        cand = []
+        for i, j in zip(*np.nonzero((end[0] < 0) & (imp0 >= 0)), strict=True):
+            cand.append((self._root(dense, t0, t1, alpha, "impact", i, j), "impact", int(i)))
+        for i in np.flatnonzero((end[1] > 0) & (det0 <= 0)):
+            cand.append((self._root(dense, t0, t1, alpha, "detach", i, 0), "detach", int(i)))
+        return min(cand) if cand else None
+
+    def _root(self, dense, t0, t1, alpha, kind, i, j):
+        def f(s):
+            imp, det, _, _ = self.values(dense(s), alpha)
+            return imp[i, j] if kind == "impact" else -det[i]
+
+        f0 = f(t0)
+        if not (f0 > 0):
+            return t0
+        # the crossing, then the first point past it (the event set is closed)
+        r = brentq(f, t0, t1, xtol=_ROOT_XTOL, rtol=4 * np.finfo(float).eps)
+        return r if f(r) <= 0 else min(r + _ROOT_XTOL, t1)
+
+
+class _Run:
+    """One hybrid run: the solver, the mode alpha, the samples and the contact record."""
+
+    def __init__(self, plant, controller, field, t_eval, opts):
+        self.plant, self.controller, self.field = plant, controller, field
+        self.n = plant.n_links + 2
+        self.rhs = _HybridRHS(plant, controller, field, opts.get("progress"))
+        self.events = _Events(plant, field, self.n)
+        self.t_eval, self.opts = t_eval, opts
+        self.jac = opts.get("jac")
+        self.samples_t, self.samples_y, self.samples_alpha, self.samples_force = [], [], [], []
+        self.impacts: list[tuple[float, int, float]] = []
+        self.max_residual = self.max_penetration = self.penetration_time = 0.0
+        self.n_detaches = 0
+        self.i_sample = 0
+
+    # -- the solver -----------------------------------------------------
+    def start(self, t0, y):
+        o = self.opts
+        options = {"rtol": o["rtol"], "atol": o["atol"], "max_step": o["max_step"]}
+        if self.jac is not None:
+            self.jac.J = None  # the mode or the controller changed: a fresh Jacobian
+            options["jac"] = self.jac
+        try:
+            return o["solver_class"](self.rhs, t0, y, o["t_final"], **options)
+        except ValueError as exc:
+            raise SimulationError(f"solver setup failed: {exc}") from None
+
+    # -- measurements, jumps, samples -------------------------------------
+    def measure(self, t, y):
+        """Hold the plant's flow-LCP force at (t, y); P-matrix test; residual; depth."""
+        sol, _ = self.rhs.flow(t, y, check_p=True)
+        self.max_residual = max(self.max_residual, sol.residual)
+        force = signed_contact_force(self.rhs.alpha, sol.links, sol.lam, self.plant.n_links)
+        self.rhs.held = Measurements(force)
+
+    def controller_jump(self, t, y):
+        if not self.controller.has_jump:
+            return None
+        n = self.n
+        args = (t, y[:n], y[n : 2 * n], y[2 * n :])
+        if self.rhs.reads:
+            z_new = self.controller.jump(*args, measurements=self.rhs.held)
+        else:
+            z_new = self.controller.jump(*args)
+        if z_new is None:
+            return None
+        return np.concatenate([y[: 2 * n], np.asarray(z_new, dtype=float)])
+
+    def sample(self, dense, t_end, inclusive=True):
+        te = self.t_eval
+        j = int(np.searchsorted(te, t_end, side="right" if inclusive else "left"))
+        for k in range(self.i_sample, j):
+            y = dense(te[k]) if dense is not None else self.y_now
+            sol, _ = self.rhs.flow(te[k], y)
+            self.samples_t.append(te[k])
+            self.samples_y.append(np.array(y))
+            self.samples_alpha.append(self.rhs.alpha.astype(np.int8))
+            self.samples_force.append(
+                signed_contact_force(self.rhs.alpha, sol.links, sol.lam, self.plant.n_links)
+            )
+        self.i_sample = max(self.i_sample, j)
+
+    def depth(self, t, t_old, y):
+        _, _, gaps, sides = self.events.values(y, self.rhs.alpha)
+        self.events.check_sides(t, gaps, sides, self.rhs.alpha)
+        d = float(-gaps.min())
+        self.max_penetration = max(self.max_penetration, d)
+        if d > self.field.detach_tolerance:
+            self.penetration_time += t - t_old
+
+    def jump(self, t, y, kind, link):
+        """Apply the plant's jump map (65)-(66) at an event time t (``link`` the one whose
+        event was located; the others at their event within _EVENT_SLACK join it)."""
+        n, alpha = self.n, self.rhs.alpha
+        imp, det, _, sides = self.events.values(y, alpha)
+        if kind == "detach":
+            det[link] = max(det[link], 0.0)
+            leaving = np.flatnonzero(det >= -_EVENT_SLACK)
+            alpha[leaving] = 0
+            self.n_detaches += len(leaving)
+            return y
+        y = np.array(y)
+        imp[link] = np.minimum(imp[link], np.where(imp[link] == imp[link].min(), 0.0, np.inf))
+        for _ in range(self.plant.n_links):  # new impacting links after an impulse
+            hit = np.flatnonzero(np.min(imp, axis=1) <= _EVENT_SLACK)
+            if hit.size == 0:
+                break
+            for i in hit:
+                alpha[i] = sides[i, int(np.argmin(imp[i]))]
+            res = impact_lcp(self.plant, y[:n], y[n : 2 * n], alpha)
+            y[n : 2 * n] = res.xdot_plus
+            for link, lam in zip(res.links.tolist(), res.impulse.tolist(), strict=True):
+                if link in hit or lam > 0:
+                    self.impacts.append((float(t), int(link), float(lam)))
+            imp, det, _, sides = self.events.values(y, alpha)
+        return y
+
+    # -- the loop ------------------------------------------------------------
+    def step_checks(self, solver, tiny):
+        """Divergence, stall and budget checks of an accepted step; the new stall count."""
+        t, values = solver.t, solver.y
+        if np.max(np.abs(values)) >= _DIVERGENCE_LIMIT:
+            raise _diverged(solver)
+        step = t - solver.t_old if solver.t_old is not None else math.inf
+        tiny = tiny + 1 if step < _STALL_STEP * max(1.0, abs(t)) else 0
+        if tiny >= _STALL_STEPS:
+            raise SimulationError(
+                f"hybrid solver stalled at t = {t:.6g} s: {tiny} steps in a row "
+                f"below {_STALL_STEP:g} x max(1, t) (contact chatter?)",
+                t=float(t),
+            )
+        o = self.opts
+        _check_budget(self.rhs.n_calls, o["max_rhs"], t, o["t_final"])
+        if o["max_wall_time"] is not None and time.perf_counter() - self.clock > o["max_wall_time"]:
+            raise SimulationError(
+                f"wall-time budget of {o['max_wall_time']:g} s exceeded at t = {t:.6g} s",
+                t=float(t),
+            )
+        return tiny
+
+    def run(self, y0):
+        self.clock = time.perf_counter()
+        self.measure(0.0, y0)
+        self.y_now = y0
+        self.sample(None, 0.0)
+        start = self.events.values(y0, self.rhs.alpha)[:2]
+        solver, tiny = self.start(0.0, y0), 0
+        while solver.status == "running":
+            try:
+                message = solver.step()
+            except ValueError as exc:
+                raise SimulationError(
+                    f"solver failed at t = {solver.t:.6g} s: {exc}", t=float(solver.t)
+                ) from None
+            if solver.status == "failed":
+                raise SimulationError(
+                    f"solver failed at t = {solver.t:.6g} s: {message}", t=float(solver.t)
+                )
+            tiny = self.step_checks(solver, tiny)
+            t_old, t, dense = solver.t_old, solver.t, solver.dense_output()
+            event = self.events.locate(dense, t_old, t, self.rhs.alpha, start)
+            if event is None:
+                y = solver.y
+                self.sample(dense, t)
+                self.depth(t, t_old, y)
+                self.measure(t, y)
+                y_new = self.controller_jump(t, y)
+            else:
+                t, kind, link = event
+                self.sample(dense, t, inclusive=False)  # a sample at t gets the post-jump y
+                y_pre = dense(t)
+                self.depth(t, t_old, y_pre)
+                y_jump = self.jump(t, y_pre, kind, link)
+                self.measure(t, y_jump)
+                y_new = self.controller_jump(t, y_jump)
+                y_new = y_jump if y_new is None else y_new
+            if y_new is None:
+                start = self.events.end
+                continue
+            start = self.events.values(y_new, self.rhs.alpha)[:2]
+            _release(solver)
+            if t >= self.opts["t_final"]:
+                self.y_now = y_new
+                self.sample(None, t)
+                return
+            solver = self.start(t, y_new)
+        _release(solver)
+        self.y_now = solver.y
+        self.sample(None, self.opts["t_final"])
+
+
+def simulate_hybrid(
+    plant,
+    controller,
+    x0,
+    xdot0,
+    z0,
+    t_final,
+    t_eval,
+    *,
+    obstacles,
+    method,
+    rtol,
+    atol,
+    max_step,
+    jac_reuse,
+    max_rhs,
+    max_wall_time,
+    progress=None,
+):
+    """The hybrid run behind ``snake_pin.simulate(..., obstacles=field)`` (inputs checked
+    there): returns (t, Y, ContactRecord, n_rhs, n_jac, method_name, jac_used).
+
+    Raises:
+        ObstacleOverlapError, NarrowGapError: The field refused for this snake and x0.
+        ContactError: The flow LCP's A is not a P-matrix at an accepted step (with t), or a
+            link touches pegs on both sides (TwoSidedContactError).
+        SimulationError: As :func:`snake_pin.simulate` (divergence, stall, budgets).
+    """
+    from .obstacles import PegField
+
+    if not isinstance(obstacles, PegField):
+        raise SimulationError(
+            f"obstacles must be a snake_pin.contact.PegField, got {type(obstacles).__name__}"
+        )
+    obstacles.check(plant, x0)
+    solver_class = _METHODS.get(method) if isinstance(method, str) else method
+    name = method if isinstance(method, str) else getattr(method, "__name__", str(method))
+    if not (isinstance(solver_class, type) and hasattr(solver_class, "step")):
+        raise SimulationError(
+            f"solver setup failed: method must be one of {', '.join(_METHODS)} "
+            f"or an OdeSolver class, got {method!r}"
+        )
+    opts = {
+        "solver_class": solver_class,
+        "rtol": rtol,
+        "atol": atol,
+        "max_step": max_step,
+        "t_final": t_final,
+        "max_rhs": max_rhs,
+        "max_wall_time": max_wall_time,
+        "progress": progress,
+    }
+    run = _Run(plant, controller, obstacles, t_eval, opts)
+    if jac_reuse is not None and name in _IMPLICIT:
+        run.jac = ReusedJacobian(run.rhs, float(jac_reuse))
+    y0 = np.concatenate([x0, xdot0, z0])
+    try:
+        run.run(y0)
+    except (SimulationError, ContactError) as exc:
+        exc.n_rhs = run.rhs.n_calls
+        raise
+    record = ContactRecord(
+        alpha=np.array(run.samples_alpha, dtype=np.int8),
+        contact_force=np.array(run.samples_force),
+        impacts=np.array(run.impacts, dtype=float).reshape(-1, 3),
+        field=obstacles.describe(),
+        max_residual=run.max_residual,
+        max_penetration=max(run.max_penetration, 0.0),
+        penetration_time=run.penetration_time,
+        n_detaches=run.n_detaches,
+    )
+    n_jac = 0 if run.jac is None else run.jac.n_fresh
+    return (
+        np.array(run.samples_t),
+        np.array(run.samples_y),
+        record,
+        run.rhs.n_calls,
+        n_jac,
+        name,
+        run.jac is not None,
+    )

@@ -1,0 +1,194 @@
+"""The contact model of Liljebaeck et al. (2010), Sec. V, in the project's coordinates.
+
+With x = [q_1..q_{N-1}, theta_N, p_x, p_y] and M(x) xddot + h(x, xdot) = B tau (the Snake's
+dynamics, its environment's forces in h):
+
+* C(x) (37): row i maps xdot to the velocity of link i's CM along the link's local +y axis
+  [m/s]; it is the normal row of the LOCAL Jacobian of the link's CM frame (Pinocchio,
+  ``Snake.cm_jacobians``) times the map v = T^-1(x) xdot to Pinocchio's velocity.
+  C_t, from the tangential rows, gives the CM velocities along the links.
+* (dC/dt) xdot: the normal CM accelerations at xddot = 0, from the exact formula
+  d/dt (n_i . c_i') = n_i . c_i'' - theta_i' (t_i . c_i') with c_i'' at xddot = 0 from the
+  Snake's compiled kinematics (tested against finite differences of C xdot).
+* Cbar = S_c(alpha) C (38): the rows of the links with alpha_i != 0, times alpha_i.
+* Lambda (51) with ambiguity 4's |S_c|: column j = C_t,i^T sgn(v_t,i) for the j-th contact
+  link i, so -mu_o Lambda lambda is the generalised force of the obstacle friction
+  -mu_o |f_c,i| sgn(v_t,i) t_i at the CMs (sgn(0) = 0, ambiguity 10).
+* Flow LCP (53): a_n = Cbar xddot_free + (dCbar/dt) xdot + Cbar M^-1 (Cbar^T - mu_o Lambda)
+  lambda, with xddot_free = M^-1 (B tau - h), the ground forces and torques included.
+* Impulse LCP (58): v_n+ = Cbar xdot- + Cbar M^-1 Cbar^T lambda; xdot+ = xdot- +
+  M^-1 Cbar^T lambda (59).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from scipy.linalg import cho_factor, cho_solve
+
+from .. import kernels
+from ..errors import ContactError, StateError
+from .lcp import is_p_matrix, solve_lcp
+
+__all__ = [
+    "FlowSolution",
+    "ImpactSolution",
+    "contact_jacobians",
+    "flow_lcp",
+    "impact_lcp",
+    "normal_drift",
+    "normal_jacobian",
+    "signed_contact_force",
+]
+
+
+class FlowSolution(NamedTuple):
+    """The flow LCP (53) at one instant.
+
+    Attributes:
+        xddot: Accelerations (N+2,) [rad/s^2, m/s^2].
+        lam: Contact force magnitudes lambda (m,) [N].
+        a_n: Normal accelerations alpha_i C_i xddot + drift (m,) [m/s^2], >= 0.
+        links: The contact links (m,) (alpha != 0, increasing, 0-based).
+        residual: max(|lam * a_n|, -min(lam, 0), -min(a_n, 0)).
+    """
+
+    xddot: np.ndarray
+    lam: np.ndarray
+    a_n: np.ndarray
+    links: np.ndarray
+    residual: float
+
+
+class ImpactSolution(NamedTuple):
+    """The impulse LCP (58)-(59) at an impact.
+
+    Attributes:
+        xdot_plus: Post-impact velocities (N+2,).
+        impulse: Impulses lambda (m,) [N s], >= 0.
+        v_n_plus: Post-impact normal velocities alpha_i C_i xdot+ (m,) [m/s], >= 0.
+        links: The contact links after the impact (m,) (alpha+ != 0, increasing).
+    """
+
+    xdot_plus: np.ndarray
+    impulse: np.ndarray
+    v_n_plus: np.ndarray
+    links: np.ndarray
+
+
+def contact_jacobians(snake, x) -> tuple[np.ndarray, np.ndarray]:
+    """(C, C_t), each (N, N+2): the normal (37) and tangential CM-velocity rows on xdot."""
+    x, _ = snake.check_state(x)
+    q = snake.map.configuration(x)
+    J = snake.cm_jacobians(q)  # (2N, nv) LOCAL rows (v_t, v_n) per link
+    Ti = snake.map.velocity_matrix_inverse(q)  # v = Ti xdot
+    return J[1::2] @ Ti, J[0::2] @ Ti
+
+
+def normal_jacobian(snake, x) -> np.ndarray:
+    """C(x) of (37) in the project's coordinates (N, N+2): row i maps xdot to the velocity
+    of link i's CM along its local +y axis [m/s]."""
+    return contact_jacobians(snake, x)[0]
+
+
+def normal_drift(snake, x, xdot) -> np.ndarray:
+    """(dC/dt) xdot (N,) [m/s^2]: the normal CM accelerations at xddot = 0."""
+    x, xdot = snake.check_state(x, xdot)
+    _, rate, E, _, cdot, cdd = kernels.link_kinematics(x, xdot, snake._geometry)
+    conj = E.conjugate()
+    return (cdd * conj).imag - rate * (cdot * conj).real
+
+
+def signed_contact_force(alpha, links, lam, n_links: int) -> np.ndarray:
+    """f_c (N,) [N]: alpha_i lambda_j(i) along link i's local +y, 0 without contact (amb. 6)."""
+    out = np.zeros(n_links)
+    links = np.asarray(links, dtype=int)
+    out[links] = np.asarray(alpha)[links] * np.asarray(lam)
+    return out
+
+
+def _contact_links(alpha, n: int) -> tuple[np.ndarray, np.ndarray]:
+    alpha = np.asarray(alpha)
+    if alpha.shape != (n,) or not np.all((alpha == -1) | (alpha == 0) | (alpha == 1)):
+        raise StateError(f"alpha must be N = {n} values in {{-1, 0, 1}}, got {alpha!r:.200}")
+    links = np.flatnonzero(alpha)
+    return links, alpha[links].astype(float)
+
+
+def _cholesky(M: np.ndarray):
+    try:
+        return cho_factor(M)
+    except np.linalg.LinAlgError:
+        raise StateError("the mass matrix is not positive definite") from None
+
+
+def flow_lcp(
+    snake, x, xdot, tau, alpha, mu: float, *, t: float | None = None, check_p: bool = True
+) -> FlowSolution:
+    """Solve the flow LCP (53) at (x, xdot) under joint torques tau [N m].
+
+    Args:
+        snake: The plant (its environment's forces enter f_u).
+        x, xdot: State and velocity (N+2,).
+        tau: Joint torques (N-1,) [N m].
+        alpha: Side variables (N,) in {-1, 0, 1}.
+        mu: Obstacle friction coefficient mu_o [-].
+        t: Time [s], for the error message.
+        check_p: Check that A is a P-matrix (raise ContactError if not).
+
+    Raises:
+        ContactError: A is not a P-matrix (check_p), with t.
+    """
+    n = snake.n_links
+    links, sides = _contact_links(alpha, n)
+    x, xdot = snake.check_state(x, xdot)
+    xddot_free = np.array(snake.forward_dynamics(x, xdot, tau))
+    if links.size == 0:
+        empty = np.zeros(0)
+        return FlowSolution(xddot_free, empty, empty, links, 0.0)
+    M = snake.dynamics_terms(x, xdot).mass_matrix.copy()
+    C, Ct = contact_jacobians(snake, x)
+    Cbar = sides[:, None] * C[links]
+    v_t = Ct[links] @ xdot
+    G = Cbar.T - mu * (Ct[links].T * np.sign(v_t))
+    MinvG = cho_solve(_cholesky(M), G)
+    A = Cbar @ MinvG
+    drift = sides * normal_drift(snake, x, xdot)[links]
+    a = Cbar @ xddot_free + drift
+    if check_p and not is_p_matrix(A):
+        raise ContactError(
+            f"the flow LCP matrix of links {(links + 1).tolist()} (1-based) is not a P-matrix "
+            f"(mu_o = {mu:g} is above the bound of Proposition 18)",
+            t=t,
+            links=links,
+        )
+    sol = solve_lcp(A, a)
+    xddot = xddot_free + MinvG @ sol.x
+    a_n = Cbar @ xddot + drift
+    residual = max(
+        float(np.max(np.abs(sol.x * a_n))),
+        float(-min(sol.x.min(), 0.0)),
+        float(-min(a_n.min(), 0.0)),
+    )
+    return FlowSolution(xddot, sol.x, a_n, links, residual)
+
+
+def impact_lcp(snake, x, xdot_minus, alpha_plus) -> ImpactSolution:
+    """Solve the impulse LCP (58) and the jump (59) at x with the post-impact alpha+.
+
+    Inelastic and frictionless (A7, A10): every contact with impulse > 0 ends with zero
+    normal velocity; q (hence x) is unchanged (A9).
+    """
+    n = snake.n_links
+    links, sides = _contact_links(alpha_plus, n)
+    x, xdot_minus = snake.check_state(x, xdot_minus)
+    if links.size == 0:
+        empty = np.zeros(0)
+        return ImpactSolution(xdot_minus.copy(), empty, empty, links)
+    M = snake.mass_matrix(x)
+    Cbar = sides[:, None] * normal_jacobian(snake, x)[links]
+    MinvCt = cho_solve(_cholesky(M), Cbar.T)
+    sol = solve_lcp(Cbar @ MinvCt, Cbar @ xdot_minus)
+    xdot_plus = xdot_minus + MinvCt @ sol.x
+    return ImpactSolution(xdot_plus, sol.x, Cbar @ xdot_plus, links)
