@@ -50,6 +50,7 @@ from .errors import (
     URDFError,
     ViewerError,
 )
+from .environments import IsotropicCoulombGround
 from .linearization import PartialLinearization
 from .simulation import Trajectory, TrajectoryMeta, simulate
 from .state import StateLayout
@@ -79,6 +80,7 @@ __all__ = [
     "DesignNotFoundError",
     "FrictionError",
     "InertiaError",
+    "IsotropicCoulombGround",
     "JointAxisError",
     "JointTypeError",
     "MeshError",

@@ -114,7 +114,8 @@ class Snake:
 
     def _set_environment(self, environment: Environment) -> None:
         self._environment = environment
-        self._tables = environment.tables(self.n_links, self.snake_model.masses)
+        sm = self.snake_model
+        self._tables = environment.link_tables(self.n_links, sm.masses, sm.lengths)
 
     @property
     def environment(self) -> Environment:

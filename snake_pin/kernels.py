@@ -15,6 +15,13 @@ rest of the work of one dynamics evaluation:
    ``M_x xddot + h_x = [tau; 0]``, and their partial linearisation (14)-(18);
 6. :func:`forward_from_terms`: xddot under joint torques.
 
+numba's on-disk cache of a kernel is keyed on the time stamp of the file that defines it
+only, not on the files of the kernels it calls: the kernels here inline
+:func:`environment_forces`, so a change of a force law in
+:mod:`snake_pin.environments.forces` must come with a change of this file (e.g. this
+list of the kinds: VISCOUS, COULOMB, QUADRATIC_DRAG, ADDED_MASS, ISOTROPIC_COULOMB), or
+the cached kernels keep the old law.
+
 Conventions (see :mod:`snake_pin.state`): x = [q_1..q_{N-1}, theta_N, p_x, p_y] with p
 the mass-weighted CM; link i = 0..N-1 tail to head; joint k = 0..N-2 joins links k and
 k + 1. Planar vectors are complex numbers a + ib (WORLD frame unless said otherwise).

@@ -2,6 +2,8 @@
 
 * :class:`ViscousGround`: anisotropic viscous friction, the paper's (10)-(11) (default);
 * :class:`CoulombGround`: anisotropic Coulomb friction with a smooth sign (dry ground);
+* :class:`IsotropicCoulombGround`: Liljebaeck 2010's isotropic Coulomb friction and its
+  rotational torque (10)-(15), smoothed;
 * :class:`Water`: linear and quadratic drag, added mass and fluid torques, with a current.
 
 Environments add (``a + b``). Each is a frozen, validated dataclass; the arithmetic is in
@@ -11,6 +13,7 @@ the compiled kernels of :mod:`snake_pin.kernels`.
 from ..errors import ForceModelError
 from .base import Environment, EnvironmentTables, SumEnvironment, per_link
 from .coulomb import STANDARD_GRAVITY, CoulombGround
+from .isotropic_coulomb import IsotropicCoulombGround
 from .viscous import ViscousGround
 from .water import Water
 
@@ -20,6 +23,7 @@ __all__ = [
     "CoulombGround",
     "Environment",
     "EnvironmentTables",
+    "IsotropicCoulombGround",
     "SumEnvironment",
     "ViscousGround",
     "Water",
@@ -31,6 +35,7 @@ __all__ = [
 ENVIRONMENTS: dict[str, type[Environment]] = {
     "ViscousGround": ViscousGround,
     "CoulombGround": CoulombGround,
+    "IsotropicCoulombGround": IsotropicCoulombGround,
     "Water": Water,
 }
 

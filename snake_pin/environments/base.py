@@ -180,6 +180,13 @@ class Environment:
         """
         raise NotImplementedError
 
+    def link_tables(
+        self, n_links: int, masses: np.ndarray, lengths: np.ndarray
+    ) -> EnvironmentTables:
+        """The kernel arrays for a snake with these link masses [kg] and lengths [m] (what
+        the Snake calls): :meth:`tables` unless the law needs the lengths too."""
+        return self.tables(n_links, masses)
+
     def describe(self) -> dict[str, Any]:
         """A JSON-friendly description (type and parameters), enough to rebuild it."""
         from dataclasses import asdict
@@ -215,6 +222,12 @@ class SumEnvironment(Environment):
 
     def tables(self, n_links: int, masses: np.ndarray) -> EnvironmentTables:
         return EnvironmentTables.concatenate([p.tables(n_links, masses) for p in self.parts])
+
+    def link_tables(
+        self, n_links: int, masses: np.ndarray, lengths: np.ndarray
+    ) -> EnvironmentTables:
+        parts = [p.link_tables(n_links, masses, lengths) for p in self.parts]
+        return EnvironmentTables.concatenate(parts)
 
     def describe(self) -> dict[str, Any]:
         return {"type": "SumEnvironment", "parts": [p.describe() for p in self.parts]}

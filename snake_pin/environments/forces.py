@@ -17,6 +17,7 @@ from ..compile import compiled
 __all__ = [
     "ADDED_MASS",
     "COULOMB",
+    "ISOTROPIC_COULOMB",
     "N_GLOBAL_PARAMS",
     "N_LINK_PARAMS",
     "QUADRATIC_DRAG",
@@ -33,6 +34,9 @@ COULOMB = 1
 QUADRATIC_DRAG = 2
 #: Added mass mu_n along the link normal and the fluid torques lambda_1..3.
 ADDED_MASS = 3
+#: Isotropic Coulomb friction -F v / sqrt(|v|^2 + eps^2) and its rotational torque
+#: -T w / sqrt(w^2 + w_eps^2) (Liljebaeck 2010, (10)-(15)); per-link columns [F, T, w_eps].
+ISOTROPIC_COULOMB = 4
 
 #: Per-link parameters of one component: [c_t | F_t, c_n | F_n, mu_n, lambda_1,
 #: lambda_2, lambda_3] (the first two columns by kind; see snake_pin.environments).
@@ -53,6 +57,9 @@ def environment_forces(rate, E, cdot, cdd, link_params, global_params):
     * VISCOUS: f = -[c_t v_t, c_n v_n] (link frame);
     * COULOMB: f = -[F_t tanh(v_t / eps), F_n tanh(v_n / eps)], F = m_i g mu;
     * QUADRATIC_DRAG: f = -[c_t2 |v_t| v_t, c_n2 |v_n| v_n];
+    * ISOTROPIC_COULOMB: f = -F v_r / sqrt(|v_r|^2 + eps^2) with F = mu m_i g (columns
+      [F, T, w_eps]), and the torque -T theta_i' / sqrt(theta_i'^2 + w_eps^2), T = mu m_i g
+      l_i / 2, w_eps = eps / l_i [rad/s];
     * ADDED_MASS: F_A = -mu_n n_i (d/dt v_n), d/dt v_n = n_i . a_i - theta_i' t_i . v_r:
       its acceleration part -mu_n n_i (n_i . J_i xddot) is returned as ``added_mass`` (it
       goes into the mass matrix), the rest as a force; and the fluid torque
@@ -82,6 +89,12 @@ def environment_forces(rate, E, cdot, cdd, link_params, global_params):
             elif kind == COULOMB:
                 ft = -lp[i, 0] * math.tanh(vt / eps)
                 fn = -lp[i, 1] * math.tanh(vn / eps)
+            elif kind == ISOTROPIC_COULOMB:
+                speed = math.sqrt(vt * vt + vn * vn + eps * eps)
+                ft = -lp[i, 0] * vt / speed
+                fn = -lp[i, 0] * vn / speed
+                w = rate[i]
+                torque[i] -= lp[i, 1] * w / math.sqrt(w * w + lp[i, 2] * lp[i, 2])
             elif kind == QUADRATIC_DRAG:
                 ft = -lp[i, 0] * abs(vt) * vt
                 fn = -lp[i, 1] * abs(vn) * vn
