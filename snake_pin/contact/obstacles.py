@@ -13,7 +13,9 @@ Named fields (:func:`named_field`), from the reading notes of Liljebaeck et al. 
   x = -0.586 + 0.25 k, the middle row at x = -0.460 + 0.25 k, extended to x >= 4 m
   (ambiguity 2).
 * ``"unstructured"`` (VIII-B, Appendix B): the 25 circles digitised from Fig. 12 (as
-  digitised; not extended beyond x = 2.23 m).
+  digitised; not extended beyond x = 2.23 m). As digitised (+-1 cm) two pairs are closer
+  than 2l = 0.14 m of the paper robot (0.127 m and 0.140 m edge to edge), so this field
+  comes with ``allow_narrow_gaps=True`` (a two-sided contact still stops a run).
 * ``"transeth2008"`` (VIII-A, Appendix A): seven pegs of R = 0.125 m in a zig-zag.
 """
 
@@ -307,5 +309,5 @@ def named_field(name: str, **overrides: Any) -> PegField:
     bad = set(overrides) - {"mu", "allow_narrow_gaps", "detach_tolerance"}
     if bad:
         raise ObstacleError(f"named_field cannot override {sorted(bad)}", "overrides", sorted(bad))
-    kw = {"mu": 0.2, **overrides}
+    kw = {"mu": 0.2, "allow_narrow_gaps": name == "unstructured", **overrides}
     return PegField(tuple(_BUILDERS[name]()), name=name, **kw)
