@@ -12,7 +12,7 @@ Example:
     (6,)
 """
 
-from .controller import Controller, ControlOutput
+from .controller import Controller, ControlOutput, Measurements
 from .design import PAPER_DESIGN, SnakeDesign
 from .designs import SHIPPED_DESIGNS, get_design, load
 from .dynamics import Snake
@@ -20,6 +20,7 @@ from .errors import (
     ActionError,
     ChainError,
     CLIError,
+    ContactError,
     ControllerError,
     DesignError,
     DesignNotFoundError,
@@ -33,6 +34,9 @@ from .errors import (
     JointTypeError,
     MeshError,
     ModelSizeError,
+    NarrowGapError,
+    ObstacleError,
+    ObstacleOverlapError,
     OptionalDependencyError,
     OutputError,
     PathError,
@@ -42,9 +46,11 @@ from .errors import (
     SnakePinError,
     StateError,
     TableLockedError,
+    TwoSidedContactError,
     URDFError,
     ViewerError,
 )
+from .environments import IsotropicCoulombGround
 from .linearization import PartialLinearization
 from .simulation import Trajectory, TrajectoryMeta, simulate
 from .state import StateLayout
@@ -66,6 +72,7 @@ __all__ = [
     "PAPER_DESIGN",
     "SHIPPED_DESIGNS",
     "ChainError",
+    "ContactError",
     "ControlOutput",
     "Controller",
     "ControllerError",
@@ -73,10 +80,15 @@ __all__ = [
     "DesignNotFoundError",
     "FrictionError",
     "InertiaError",
+    "IsotropicCoulombGround",
     "JointAxisError",
     "JointTypeError",
     "MeshError",
+    "Measurements",
     "ModelSizeError",
+    "NarrowGapError",
+    "ObstacleError",
+    "ObstacleOverlapError",
     "OptionalDependencyError",
     "OutputError",
     "RunFolderError",
@@ -89,6 +101,7 @@ __all__ = [
     "StateLayout",
     "Trajectory",
     "TrajectoryMeta",
+    "TwoSidedContactError",
     "URDFError",
     "get_design",
     "load",
