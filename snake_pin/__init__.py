@@ -12,7 +12,7 @@ Example:
     (6,)
 """
 
-from .controller import Controller, ControlOutput
+from .controller import Controller, ControlOutput, Measurements
 from .design import PAPER_DESIGN, SnakeDesign
 from .designs import SHIPPED_DESIGNS, get_design, load
 from .dynamics import Snake
@@ -75,6 +75,7 @@ __all__ = [
     "InertiaError",
     "JointAxisError",
     "JointTypeError",
+    "Measurements",
     "MeshError",
     "ModelSizeError",
     "OptionalDependencyError",

@@ -10,11 +10,11 @@ inherits them instead of dropping them.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
-__all__ = ["ControlOutput", "Controller"]
+__all__ = ["ControlOutput", "Controller", "Measurements"]
 
 
 class ControlOutput(NamedTuple):
@@ -29,6 +29,20 @@ class ControlOutput(NamedTuple):
     z_dot: np.ndarray
 
 
+class Measurements(NamedTuple):
+    """What the plant's sensors give a controller that declares
+    :attr:`Controller.reads_measurements` (sample-and-hold: the plant's value at the last
+    accepted step, never the controller model's).
+
+    Attributes:
+        contact_force: Signed obstacle contact force on each link (N,) [N], tail first:
+            alpha_i lambda_j(i) along link i's local +y axis (the flow-LCP force of the
+            hybrid plant), 0 for a link without contact (all zeros without obstacles).
+    """
+
+    contact_force: np.ndarray
+
+
 class Controller(ABC):
     """Base class of every controller :func:`snake_pin.simulate` runs.
 
@@ -40,10 +54,15 @@ class Controller(ABC):
     Attributes:
         n_links: The number of links the controller is built for, or None if any.
         state_names: Names of the controller states z (may be empty).
+        reads_measurements: Whether the controller reads the plant's
+            :class:`Measurements`: if True, ``simulate`` calls ``control(t, x, xdot, z,
+            measurements=m)`` and ``jump(t, x, xdot, z, measurements=m)``; if False (the
+            default) exactly ``control(t, x, xdot, z)`` and ``jump(t, x, xdot, z)``.
     """
 
     n_links: int | None = None
     state_names: tuple[str, ...] = ()
+    reads_measurements: ClassVar[bool] = False
 
     def initial_state(self) -> np.ndarray:
         """z at t = 0 (len(state_names),): zeros unless overridden."""

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import math
 import time
+from functools import partial
 
 import numpy as np
 
-from .controller import Controller
+from .controller import Controller, Measurements
 from .dynamics import Snake
 from .errors import ControllerError, SimulationError, StateError
 from .integration import (
@@ -96,7 +97,7 @@ class _ClosedLoopRHS:
 
     def __init__(self, plant: Snake, controller: Controller, progress=None):
         self.forward = plant.forward_dynamics
-        self.control = controller.control
+        self.control = _with_measurements(controller.control, controller, plant.n_links)
         self.progress = progress
         self.size = plant.n_links + 2
         self.n_calls = 0
@@ -119,6 +120,27 @@ class _ClosedLoopRHS:
         if not finite:
             raise _not_finite(t, y, tau)
         return dy
+
+
+def _no_contact(n_links: int) -> Measurements:
+    """The measurements of a plant without obstacles: zero contact force on every link."""
+    force = np.zeros(n_links)
+    force.flags.writeable = False
+    return Measurements(contact_force=force)
+
+
+def _with_measurements(method, controller: Controller, n_links: int):
+    """``method`` (control or jump) of a controller, called with the plant's measurements
+    if it reads them.
+
+    MINIMAL CALL-SITE SUPPORT (issue 19, the obstacle-aided controller's branch): without
+    obstacles the plant's flow-LCP contact force is zero on every link, so the
+    measurements are constant zeros. The hybrid plant (snake_pin.contact) passes its own
+    sample-and-hold force; its version of this call site supersedes this one.
+    """
+    if not controller.reads_measurements:
+        return method
+    return partial(method, measurements=_no_contact(n_links))
 
 
 def closed_loop_rhs(plant: Snake, controller: Controller, *, progress=None) -> _ClosedLoopRHS:
@@ -204,7 +226,9 @@ def simulate(
             default none.
 
     A controller that overrides :meth:`Controller.jump` may switch its state after each
-    accepted step (return the new z, or None); the solver restarts from there.
+    accepted step (return the new z, or None); the solver restarts from there. A controller
+    with ``reads_measurements = True`` gets ``measurements=Measurements(contact_force)``
+    in both calls; without obstacles the contact force is zero on every link.
 
     Returns:
         The :class:`Trajectory`; its :class:`TrajectoryMeta` records the plant, the
@@ -271,7 +295,8 @@ def simulate(
     start = time.perf_counter()
     try:
         t_out, Y = integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac,
-                              jump=controller.jump if controller.has_jump else None,
+                              jump=_with_measurements(controller.jump, controller, plant.n_links)
+                              if controller.has_jump else None,
                               size=size, max_rhs=max_rhs, max_wall_time=max_wall_time)  # fmt: skip
     except SimulationError as exc:
         exc.n_rhs = rhs.n_calls  # the evaluations spent, for a sweep's row
