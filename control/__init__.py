@@ -28,7 +28,9 @@ _EXPORTS = {
     "LOSGuidance": "guidance",
     "LateralUndulation": "gaits",
     "Line": "paths",
+    "ObstacleAidedController": "obstacle_aided",
     "PathFollowingController": "path_following",
+    "SerpenoidPD": "obstacle_aided",
     "Spline": "paths",
     "Waypoints": "paths",
     "compensator_acceleration": "heading",
@@ -45,8 +47,10 @@ __all__ = [
     "LOSGuidance",
     "LateralUndulation",
     "Line",
+    "ObstacleAidedController",
     "PathFollowingController",
     "RunConfig",
+    "SerpenoidPD",
     "Spline",
     "Waypoints",
     "build_run",
@@ -62,6 +66,7 @@ if TYPE_CHECKING:
     from .guidance import IntegralLOS, LOSGuidance
     from .heading import HeadingController, compensator_acceleration, head_error_perturbation
     from .joint_tracking import JointTracking
+    from .obstacle_aided import ObstacleAidedController, SerpenoidPD
     from .path_following import PathFollowingController
     from .paths import Circle, Line, Spline, Waypoints, parse_path
 
