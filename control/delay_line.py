@@ -19,13 +19,21 @@ changes only through ``jump``, which ``simulate`` calls after every accepted ste
   (phi(0), phidot(0)).
 
 Error. Both interpolations are cubic Hermite with exact end rates, so on a smooth signal
-each is within H^4 / 384 max|phi''''| of it (H = h when reading, H <= h + step when
-recording), i.e. below 1e-5 rad for phi = 0.9 sin(1.6 t) and h = 0.175 s (the tests
-measure it). Where phi has a kink (the head joint just after a head-reference switch,
-whose fast PD pole is ~1 ms) the error is O(h |jump of phidot|) over the one or two grid
-intervals around it. A query newer than the newest sample (only if a solver step exceeds
-Delta t - h: keep ``max_step`` below that) is extrapolated linearly from it, and one older
-than the ring holds (only if t goes backwards) reads its oldest sample.
+each is within H^4 / 384 max|d4 phi / dt4| of it (H = h when reading, H <= h + step when
+recording). Measured for phi = 0.5 sin(1.6 t + 0.3) + 0.1 with solver steps of 1-50 ms:
+max error 8e-6 to 1.1e-5 rad at h = 0.175 s (the controller's default Delta t / 4),
+1.3e-4 to 1.8e-4 rad at h = 0.35 s, 6e-7 to 1.7e-6 rad at h = 0.0875 s. Where phi has a
+kink (the head joint just after a head-reference switch: its rate jumps within ~1 ms, the
+fast pole k_D / inertia of the PD) the error is O(h |jump of phidot|) over the one grid
+interval around it: measured 0.10 rad at h = 0.175 s (0.067 rad at h = 0.0875 s) for a
+jump of 7 rad/s (a 100 deg reference step through k_P / k_D = 4 1/s); linear
+interpolation would give up to 0.3 rad. A query newer than the newest sample (only if a
+solver step exceeds Delta t - h: keep ``max_step`` below that) is extrapolated linearly
+from it, and one older than the ring (only if t goes backwards) reads its oldest interval.
+
+Cost: the line adds 1 + P + 2K entries to z (78 for the paper's robot at h = 0.175 s), and
+the solver restarts at every grid time (with LSODA, a fresh finite-difference Jacobian
+over the whole state each time it asks for one after a restart).
 """
 
 from __future__ import annotations

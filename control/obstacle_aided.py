@@ -46,7 +46,14 @@ from snake_pin.errors import ControllerError
 
 from .delay_line import DelayLine
 from .joint_pd import JointPD, SerpenoidPD, finite_number, positive_number
-from .obstacle_kernels import head_offset, obstacle_aided_law, pack_params, supervisor_sets
+from .obstacle_kernels import (
+    P_PHI_MAX,
+    head_offset,
+    jammed_count,
+    obstacle_aided_law,
+    pack_params,
+    supervisor_sets,
+)
 
 __all__ = [
     "JamDetection",
@@ -284,10 +291,11 @@ class ObstacleAidedController(Controller):
                            np.asarray(z, dtype=float), self._params, ref, tau)  # fmt: skip
         return ref, tau
 
-    def jammed_joints(self, q: np.ndarray, phi_ref: np.ndarray) -> np.ndarray:
-        """Which joints are off their saturated reference by more than Delta phi_max (84)
-        (bool, (..., N-1)); the robot is jammed iff two or more are."""
-        return np.abs(q - self.pd.saturate(phi_ref)) > self.detection.delta_phi_max
+    def jammed_joints(self, q: np.ndarray, phi_ref: np.ndarray) -> int:
+        """How many joints q (N-1,) [rad] are off their saturated reference (from the raw
+        phi_ref (N-1,) [rad]) by more than Delta phi_max (84); jammed iff two or more."""
+        return int(jammed_count(np.asarray(q, dtype=float), np.asarray(phi_ref, dtype=float),
+                                self._params[P_PHI_MAX], self.detection.delta_phi_max))  # fmt: skip
 
     def control(self, t: float, x: np.ndarray, xdot: np.ndarray, z: np.ndarray,
                 measurements: Measurements | None = None) -> ControlOutput:  # fmt: skip
@@ -382,13 +390,14 @@ class ObstacleAidedController(Controller):
         )
         phi_ref = phi_ref.reshape(len(t), lay.n_joints)
         q = lay.joint_angles(x)
+        jammed = [float(self.jammed_joints(qi, ri)) for qi, ri in zip(q, phi_ref, strict=True)]
         return {
             "theta_n_ref": z[:, zl.theta_n_ref].copy(),
             "mode": z[:, zl.mode].copy(),
             "jam": z[:, zl.jam].copy(),
             "tau": z[:, zl.timer].copy(),
             "delta_y": self.delta_y(x),
-            "jammed_joints": np.sum(self.jammed_joints(q, phi_ref), axis=-1).astype(float),
+            "jammed_joints": np.array(jammed),
             "phi_ref": phi_ref,
             "phi_ref_saturated": self.pd.saturate(phi_ref),
             "u": self.pd.torques(phi_ref, q, lay.joint_angles(xdot)),

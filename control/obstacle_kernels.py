@@ -12,7 +12,14 @@ from snake_pin.compile import compiled
 
 from .delay_line import read_history
 
-__all__ = ["N_PARAMS", "head_offset", "obstacle_aided_law", "pack_params", "supervisor_sets"]
+__all__ = [
+    "N_PARAMS",
+    "head_offset",
+    "jammed_count",
+    "obstacle_aided_law",
+    "pack_params",
+    "supervisor_sets",
+]
 
 # indices into the parameter vector of obstacle_aided_law
 P_N_LINKS, P_THETA_REF, P_F_JAM, P_MODE, P_HISTORY = 0, 1, 2, 3, 4
@@ -75,6 +82,17 @@ def obstacle_aided_law(t, x, xdot, z, params, ref, tau):
 
 
 @compiled
+def jammed_count(phi, ref, phi_max, delta_phi_max):
+    """How many joints are off their SATURATED reference (80) by more than Delta phi_max
+    (84): |phi_i - clip(ref_i, +-phi_max)| > Delta phi_max [rad]; jammed iff >= 2."""
+    count = 0
+    for i in range(phi.shape[0]):
+        if abs(phi[i] - min(max(ref[i], -phi_max), phi_max)) > delta_phi_max:
+            count += 1
+    return count
+
+
+@compiled
 def head_offset(theta, half_length):
     """Delta y = y_n - p_y (71) [m] = sum_{j=1}^{n-1} (l / n) j (sin theta_j + sin
     theta_{j+1}) of the link angles theta (n,) [rad] (tail first), links of half-length l."""
@@ -107,9 +125,5 @@ def supervisor_sets(t, x, z, params, theta_left, delta_y_max, delta_phi_max, t_j
         return in_dir, False, timer > t_resolution_max, dy
     ref, tau = np.empty(nj), np.empty(nj)
     obstacle_aided_law(t, x, x, z, params, ref, tau)
-    phi_max = params[P_PHI_MAX]
-    count = 0
-    for i in range(nj):
-        if abs(x[i] - min(max(ref[i], -phi_max), phi_max)) > delta_phi_max:
-            count += 1
+    count = jammed_count(x[:nj], ref, params[P_PHI_MAX], delta_phi_max)
     return in_dir, (count >= 2) != jam, jam and timer > t_jam_max, dy
