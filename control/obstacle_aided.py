@@ -339,18 +339,17 @@ class ObstacleAidedController(Controller):
         force = self._contact_force(measurements)
         lay, zl = self.layout, self.z_layout
         new = self.supervisor_jump(x, z, t, force)
-        part = z[zl.history]
-        primed = None
-        if self.line.newest(part) < 0:
-            q = lay.joint_angles(x)
-            part = primed = self.line.primed(q[::-1], q[-1], float(lay.joint_angles(xdot)[-1]))
-        recorded = self.line.record(part, t, float(lay.joint_angles(x)[-1]),
-                                    float(lay.joint_angles(xdot)[-1]))  # fmt: skip
-        part = recorded if recorded is not None else primed
-        if part is None:
+        head, rate = float(lay.joint_angles(x)[-1]), float(lay.joint_angles(xdot)[-1])
+        part: np.ndarray = z[zl.history]
+        primed: np.ndarray | None = None
+        if self.line.newest(part) < 0:  # ambiguity 11's pre-fill from the current shape
+            part = primed = self.line.primed(lay.joint_angles(x)[::-1], head, rate)
+        recorded = self.line.record(part, t, head, rate)
+        changed = recorded if recorded is not None else primed
+        if changed is None:
             return new
         new = np.array(z, dtype=float) if new is None else new
-        new[zl.history] = part
+        new[zl.history] = changed
         return new
 
     def _contact_force(self, measurements) -> np.ndarray:
