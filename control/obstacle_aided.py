@@ -21,10 +21,10 @@ q_i, and the notes' u_i is the project's tau_i (see :mod:`snake_control.joint_pd
   that started it.
 * **PD (80)-(81)** on the reference of the mode, saturated at phi_max.
 * **Hybrid state (82)** in z: theta_n_ref [rad], f_jam (N) [N], jam, the timer tau [s]
-  (the only flowing entry, zdot = 1 (91)), the mode z in {0, 1} (here ``mode``), then the
-  delay line. :meth:`ObstacleAidedController.jump` applies the jump map (88)-(89) on
-  D_c (87), checked after every accepted step (ambiguity 16: a switch is late by at most
-  one solver step; ``max_step`` bounds it), and records the delay line.
+  (here ``timer``: the only flowing entry, zdot = 1 (91)), the mode z in {0, 1} (here
+  ``mode``), then the delay line. :meth:`ObstacleAidedController.jump` applies the jump
+  map (88)-(89) on D_c (87), checked after every accepted step (ambiguity 16: a switch is
+  late by at most one solver step; ``max_step`` bounds it), and records the delay line.
 
 Defaults: Section VIII-B (n = 10, 2l = 0.14 m; theta_left/right = +-50 deg, Delta y_max =
 0.14 m, v_ref = 0.2 m/s, Delta phi_max = 20 deg, t_jam,max = t_resolution,max = 0.5 s,
@@ -230,7 +230,7 @@ class ObstacleAidedController(Controller):
         self.z_layout = ObstacleAidedLayout.of(self.n_links, self.line.size)
         self.state_names = (
             "theta_n_ref", *(f"f_jam_{i}" for i in range(1, self.n_links + 1)),
-            "jam", "tau", "mode", *self.line.state_names("phi_head"),
+            "jam", "timer", "mode", *self.line.state_names("phi_head"),
         )  # fmt: skip
         self._z_dot = np.zeros(len(self.state_names))
         self._z_dot[self.z_layout.timer] = 1.0  # (91): only the timer flows
@@ -376,9 +376,11 @@ class ObstacleAidedController(Controller):
         the value held in z.
 
         Returns:
-            theta_n_ref [rad], mode, jam, tau (the timer) [s], delta_y [m] (T,);
-            jammed_joints (T,) (how many joints are off by more than Delta phi_max);
-            phi_ref and phi_ref_saturated [rad], u [N m] (T, N-1); f_jam [N] (T, N).
+            theta_n_ref [rad], mode, jam, timer (tau of (82)) [s], delta_y [m] (T,);
+            jammed_joints (T,) (how many joints are off their saturated reference by more
+            than Delta phi_max; meaningful in mode 0); phi_ref and phi_ref_saturated [rad]
+            of the active mode, tau (the torques u (81), as every controller's) [N m]
+            (T, N-1); f_jam [N] (T, N).
         """
         t = np.asarray(t, dtype=float)
         x, xdot = np.atleast_2d(x), np.atleast_2d(xdot)
@@ -394,12 +396,12 @@ class ObstacleAidedController(Controller):
             "theta_n_ref": z[:, zl.theta_n_ref].copy(),
             "mode": z[:, zl.mode].copy(),
             "jam": z[:, zl.jam].copy(),
-            "tau": z[:, zl.timer].copy(),
+            "timer": z[:, zl.timer].copy(),
             "delta_y": self.delta_y(x),
             "jammed_joints": np.array(jammed),
             "phi_ref": phi_ref,
             "phi_ref_saturated": self.pd.saturate(phi_ref),
-            "u": self.pd.torques(phi_ref, q, lay.joint_angles(xdot)),
+            "tau": self.pd.torques(phi_ref, q, lay.joint_angles(xdot)),
             "f_jam": z[:, zl.f_jam].copy(),
         }
 

@@ -353,4 +353,6 @@ def test_closed_loop_switches_heads_and_moves_forward(snake):
     k = int(np.searchsorted(traj.t, switches[0]))
     assert sig["delta_y"][k - 1] >= -0.14 - 1e-3 and sig["delta_y"][k] < -0.14 + 5e-3
     assert np.all(sig["mode"] == 0)  # nothing jams without obstacles
+    # no jam-state change: the timer (91) ran from 0 through the direction changes
+    np.testing.assert_allclose(sig["timer"], traj.t, rtol=0, atol=1e-9)
     assert traj.x[-1, N] > 0.1  # p_x: forward along +x
