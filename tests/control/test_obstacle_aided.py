@@ -85,6 +85,16 @@ def test_serpenoid_pd_against_the_formulas():
     np.testing.assert_allclose(free.references(t, N - 1), expected, rtol=1e-14)
 
 
+def test_serpenoid_pd_settles_on_the_saturated_references(snake):
+    """With omega = 0 the references are constant; at rest the ground exerts nothing, so
+    the PD's equilibrium u = 0 (81) is phi = clip(alpha sin((i-1) delta), +-phi_max)."""
+    gait = SerpenoidPD(alpha=0.7, omega=0.0, delta=0.9, phi_max=0.5)
+    traj = snake_pin.simulate(snake, gait, snake.straight_state(), np.zeros(N + 2), 4.0)
+    expected = np.clip(0.7 * np.sin(np.arange(N - 1) * 0.9), -0.5, 0.5)
+    # slow pole k_P / k_D = 4 1/s: exp(-16) of the initial error after 4 s
+    np.testing.assert_allclose(traj.x[-1, : N - 1], expected, rtol=0, atol=1e-5)
+
+
 @pytest.mark.parametrize("bad", [{"alpha": -0.1}, {"k_p": 0.0}, {"k_d": float("nan")},
                                  {"phi_max": 0.0}, {"omega": float("inf")}])  # fmt: skip
 def test_serpenoid_refuses_bad_values(bad):
