@@ -366,3 +366,26 @@ def test_closed_loop_switches_heads_and_moves_forward(snake):
     # no jam-state change: the timer (91) ran from 0 through the direction changes
     np.testing.assert_allclose(sig["timer"], traj.t, rtol=0, atol=1e-9)
     assert traj.x[-1, N] > 0.1  # p_x: forward along +x
+
+
+def test_simulate_passes_zero_contact_forces_to_a_controller_that_reads_them(snake):
+    """Without obstacles simulate gives control and jump Measurements of zero force (N,)."""
+    seen = []
+
+    class Probe(snake_pin.Controller):
+        reads_measurements = True
+
+        def control(self, t, x, xdot, z, measurements=None):
+            seen.append(("control", measurements))
+            return snake_pin.ControlOutput(np.zeros(N - 1), np.zeros(0))
+
+        def jump(self, t, x, xdot, z, measurements=None):
+            seen.append(("jump", measurements))
+            return None
+
+    snake_pin.simulate(snake, Probe(), snake.straight_state(), np.zeros(N + 2), 0.05)
+    assert {kind for kind, _ in seen} == {"control", "jump"}
+    for _, m in seen:
+        assert isinstance(m, Measurements)
+        np.testing.assert_array_equal(m.contact_force, np.zeros(N))
+        assert not m.contact_force.flags.writeable
