@@ -83,6 +83,7 @@ __all__ = [
     "IsotropicCoulombGround",
     "JointAxisError",
     "JointTypeError",
+    "Measurements",
     "MeshError",
     "Measurements",
     "ModelSizeError",

@@ -10,7 +10,7 @@ inherits them instead of dropping them.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
@@ -65,7 +65,7 @@ class Controller(ABC):
     state_names: tuple[str, ...] = ()
     #: Set True in a subclass to be called as ``control(t, x, xdot, z, measurements=m)``
     #: and ``jump(t, x, xdot, z, measurements=m)`` with the plant's :class:`Measurements`.
-    reads_measurements: bool = False
+    reads_measurements: ClassVar[bool] = False
 
     def initial_state(self) -> np.ndarray:
         """z at t = 0 (len(state_names),): zeros unless overridden."""
