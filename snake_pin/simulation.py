@@ -127,7 +127,9 @@ def _with_measurements(method, controller: Controller, n_links: int):
     (zero contact forces: no obstacles) for a controller that reads them."""
     if not controller.reads_measurements:
         return method
-    return functools.partial(method, measurements=Measurements(np.zeros(n_links)))
+    zeros = np.zeros(n_links)
+    zeros.setflags(write=False)  # shared by every call: a controller cannot change it
+    return functools.partial(method, measurements=Measurements(zeros))
 
 
 def closed_loop_rhs(plant: Snake, controller: Controller, *, progress=None) -> _ClosedLoopRHS:
