@@ -47,6 +47,30 @@ SHIPPED_DESIGNS: dict[str, SnakeDesign] = {
         c_n=(6.0, 8.0, 10.0, 10.0, 10.0, 12.0),  # [N s/m]
         name="tapered6",
     ),
+    # Liljeback et al., T-RO 2010, VIII-B (the authors' robot): n = 10 identical links,
+    # 2l = 0.14 m, m = 1 kg, J = 0.0016 kg m^2. Its runs use the isotropic Coulomb ground
+    # (environment "isotropic"); the viscous c_t, c_n are not the paper's (the paper robot's).
+    "liljeback2010": SnakeDesign(
+        n_links=10,
+        link_length=0.14,  # [m]
+        link_mass=1.0,  # [kg]
+        link_inertia=0.0016,  # [kg m^2]
+        c_t=1.0,  # [N s/m]
+        c_n=10.0,  # [N s/m]
+        name="liljeback2010",
+    ),
+    # Transeth et al. 2008's robot, as Liljeback 2010 VIII-A uses it: n = 11, l = 0.061 m,
+    # m = 0.682 kg, J = 0.0013 kg m^2 (the stated J, not m l^2 / 3: ambiguity 17 of
+    # OBSTACLES.md); viscous c_t, c_n likewise not the paper's.
+    "transeth2008": SnakeDesign(
+        n_links=11,
+        link_length=0.122,  # [m]
+        link_mass=0.682,  # [kg]
+        link_inertia=0.0013,  # [kg m^2]
+        c_t=1.0,  # [N s/m]
+        c_n=10.0,  # [N s/m]
+        name="transeth2008",
+    ),
 }
 
 

@@ -374,18 +374,18 @@ ERRORS = {
         1,
         ("nosuch.urdf", "No such file"),
     ),
-    "unknown_design": (["urdf", "--design", "nosuch"], 2, ("nosuch", "paper, tapered6, uniform10")),
+    "unknown_design": (["urdf", "--design", "nosuch"], 2, ("nosuch", "liljeback2010, paper, tapered6, transeth2008, uniform10")),
     "unknown_design_simulate": (
         ["simulate", "--design", "nosuch", "--out", "{out}/never"],
         2,
-        ("nosuch", "paper, tapered6, uniform10"),
+        ("nosuch", "liljeback2010, paper, tapered6, transeth2008, uniform10"),
     ),
     "unknown_design_show": (
         ["show", "{files}/custom.npz", "--design", "nosuch", "--html", "{out}/e.html"],
         2,
-        ("nosuch", "paper, tapered6, uniform10"),
+        ("nosuch", "liljeback2010, paper, tapered6, transeth2008, uniform10"),
     ),
-    "unknown_info_target": (["info", "nosuch"], 1, ("nosuch", "paper, tapered6, uniform10")),
+    "unknown_info_target": (["info", "nosuch"], 1, ("nosuch", "liljeback2010, paper, tapered6, transeth2008, uniform10")),
     "unknown_erd": (["info", "erd:nosuch"], 1, ("erd:nosuch", "erd:double_pendulum")),
     "unknown_erd_simulate": (
         ["simulate", "--urdf", "erd:nosuch", "--out", "{out}/never"],

@@ -168,7 +168,27 @@ def test_paper_design_has_section_vi_parameters():
 
 
 def test_shipped_designs():
-    assert set(snake_pin.SHIPPED_DESIGNS) == {"paper", "uniform10", "tapered6"}
+    assert set(snake_pin.SHIPPED_DESIGNS) == {
+        "paper",
+        "uniform10",
+        "tapered6",
+        "liljeback2010",
+        "transeth2008",
+    }
+    lil = snake_pin.get_design("liljeback2010")  # Liljeback et al. 2010, VIII-B
+    assert (lil.n_links, lil.link_length, lil.link_mass, lil.link_inertia) == (
+        10,
+        (0.14,) * 10,
+        (1.0,) * 10,
+        (0.0016,) * 10,
+    )
+    tr = snake_pin.get_design("transeth2008")  # its VIII-A: l = 0.061 m, stated J
+    assert (tr.n_links, tr.link_length, tr.link_mass, tr.link_inertia) == (
+        11,
+        (0.122,) * 11,
+        (0.682,) * 11,
+        (0.0013,) * 11,
+    )
     u10 = snake_pin.get_design("uniform10")
     assert u10.n_links == 10 and u10.is_uniform and u10.link_mass == (0.3,) * 10
     t6 = snake_pin.get_design("tapered6")

@@ -35,7 +35,13 @@ from typing import Any
 import numpy as np
 
 from snake_pin import SnakeDesign
-from snake_pin.environments import CoulombGround, Environment, ViscousGround, Water
+from snake_pin.environments import (
+    CoulombGround,
+    Environment,
+    IsotropicCoulombGround,
+    ViscousGround,
+    Water,
+)
 from snake_pin.errors import DesignError, ExperimentError, ForceModelError
 
 from ._check import shown
@@ -53,7 +59,12 @@ __all__ = [
 ]
 
 #: The kinds of environment a spec names, and the class of each.
-ENVIRONMENT_KINDS = {"viscous": ViscousGround, "coulomb": CoulombGround, "water": Water}
+ENVIRONMENT_KINDS = {
+    "viscous": ViscousGround,
+    "coulomb": CoulombGround,
+    "water": Water,
+    "isotropic": IsotropicCoulombGround,
+}
 
 
 @dataclass(frozen=True)
@@ -85,8 +96,8 @@ ENVIRONMENT_FIELDS: tuple[EnvField, ...] = (
              "normal viscous friction (ground) or linear drag (water); default the design's"),
     EnvField("mu_t", "-", ("coulomb",), 0.1, "mu_t", "tangential Coulomb friction coefficient"),
     EnvField("mu_n", "-", ("coulomb",), 0.5, "mu_n", "normal Coulomb friction coefficient"),
-    EnvField("eps", "m/s", ("coulomb",), 1e-3, "eps",
-             "smoothing velocity of the Coulomb sign, tanh(v / eps)"),
+    EnvField("eps", "m/s", ("coulomb", "isotropic"), 1e-3, "eps",
+             "smoothing velocity of the Coulomb sign (tanh(v / eps); isotropic: v/sqrt(v^2+eps^2))"),
     EnvField("c_t2", "N s^2/m^2", ("water",), 0.0, "c_t2", "tangential quadratic drag"),
     EnvField("c_n2", "N s^2/m^2", ("water",), 0.0, "c_n2", "normal quadratic drag"),
     EnvField("mu_n_added", "kg", ("water",), 0.0, "mu_n", "added mass along the link normal"),
@@ -96,6 +107,8 @@ ENVIRONMENT_FIELDS: tuple[EnvField, ...] = (
              "quadratic fluid torque damping"),
     EnvField("current_x", "m/s", ("water",), 0.0, "current", "current velocity, world x"),
     EnvField("current_y", "m/s", ("water",), 0.0, "current", "current velocity, world y"),
+    EnvField("mu", "-", ("isotropic",), 0.3, "mu",
+             "isotropic Coulomb friction coefficient of the ground (Liljeback 2010 (10)-(15))"),
 )  # fmt: skip
 
 #: The model-error scales (1.0 = the exact model) and what each multiplies.
@@ -149,7 +162,8 @@ def make_environment(
     """The environment ``kind`` from a spec's parameter values, friction scaled.
 
     Args:
-        kind: "viscous", "coulomb" or "water".
+        kind: "viscous", "coulomb", "water" or "isotropic" (Liljeback 2010's ground; its
+            mu is scaled by ``c_t_scale``).
         params: Environment fields by name (missing or None: the default; for c_t and
             c_n the ``friction`` values). c_t and c_n may be per link (tail first).
         friction: The default (c_t, c_n) [N s/m], e.g. a design's per-link values, or a
@@ -177,6 +191,8 @@ def make_environment(
             return CoulombGround(
                 mu_t=scaled("mu_t", c_t_scale), mu_n=scaled("mu_n", c_n_scale), eps=value("eps")
             )
+        if kind == "isotropic":
+            return IsotropicCoulombGround(mu=scaled("mu", c_t_scale), eps=value("eps"))
         if kind == "water":
             return Water(
                 c_t=scaled("c_t", c_t_scale),

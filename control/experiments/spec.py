@@ -115,6 +115,7 @@ class RunSpec:
         lambda_2, lambda_3: Linear [N m s] and quadratic [N m s^2] fluid torque
             damping (default 0).
         current_x, current_y: The water's current, world frame [m/s] (default 0).
+        mu: Isotropic Coulomb friction of the "isotropic" ground [-] (default 0.3).
         model_environment: The environment the controller's model assumes (None:
             the plant's kind), built from the same parameter fields.
         model_c_t_scale: The model's tangential friction over the plant's (> 0; 1 exact):
@@ -176,6 +177,7 @@ class RunSpec:
     lambda_3: float | None = None  # [N m s^2]
     current_x: float | None = None  # [m/s]
     current_y: float | None = None  # [m/s]
+    mu: float | None = None  # [-]
     model_environment: str | None = None
     model_c_t_scale: float = 1.0
     model_c_n_scale: float = 1.0

@@ -44,7 +44,7 @@ class IsotropicCoulombGround(Environment):
     """
 
     mu: float = 0.3
-    eps: float = 1e-4
+    eps: float = 1e-3  # [m/s]: the configuration's eps (one default for both Coulomb laws)
     g: float = STANDARD_GRAVITY
 
     def __post_init__(self) -> None:
