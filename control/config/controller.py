@@ -22,12 +22,19 @@ from snake_pin.errors import ExperimentError, SnakePinError
 from ..gaits import LateralUndulation
 from ..guidance import IntegralLOS, LOSGuidance
 from ..heading import HeadingController
+from ..joint_pd import SerpenoidPD
 from ..joint_tracking import JointTracking
 from ..path_following import PathFollowingController
 from ..paths import Path, Waypoints, parse_path, path_from_dict
 from ._check import bounded_path, choice, flag, number, renamed, shorten, shown
+from .obstacle_controller import ObstacleAidedConfig
 
-__all__ = ["GUIDANCE_KINDS", "ControllerConfig", "GuidanceConfig"]
+__all__ = ["CONTROLLER_KINDS", "GUIDANCE_KINDS", "ControllerConfig", "GuidanceConfig"]
+
+#: The controllers a run can use: the paper's path following (gait, tracking, heading,
+#: guidance), Liljebäck 2010's obstacle-aided controller, and its open-loop serpenoid
+#: through the saturated PD (99).
+CONTROLLER_KINDS = ("path_following", "obstacle_aided", "serpenoid")
 
 #: The guidance laws: "los" (26) and "ilos" (integral LOS).
 GUIDANCE_KINDS = ("los", "ilos")
@@ -135,23 +142,35 @@ _NODES = {"gait": LateralUndulation, "tracking": JointTracking, "heading": Headi
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """The path-following controller: gait (23), joint tracking (24), heading (29)/(32)
-    and guidance (26); defaults: the paper's Section VI.
+    """The controller: by default the paper's path following, gait (23), joint tracking
+    (24), heading (29)/(32) and guidance (26), with the paper's Section VI values.
 
     Attributes:
+        kind: One of :data:`CONTROLLER_KINDS`: "path_following" (the nodes gait,
+            tracking, heading, guidance), "obstacle_aided" (the node obstacle_aided) or
+            "serpenoid" (the node serpenoid). The nodes of the other kinds are kept but not
+            built.
         gait: Lateral undulation alpha [rad], omega [rad/s], delta [rad].
         tracking: Joint tracking k_p [1/s^2], k_d [1/s].
         heading: Head-angle k_theta_p [1/s^2], k_theta_d [1/s], wrap.
         guidance: The guidance law and its path.
+        obstacle_aided: Liljebäck 2010's Section VII controller (VIII-B's values).
+        serpenoid: The open-loop serpenoid (99) through the PD (81) (VIII-B-2's values).
     """
 
+    kind: str = "path_following"
     gait: LateralUndulation = field(default_factory=LateralUndulation)
     tracking: JointTracking = field(default_factory=JointTracking)
     heading: HeadingController = field(default_factory=HeadingController)
     guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
+    obstacle_aided: ObstacleAidedConfig = field(default_factory=ObstacleAidedConfig)
+    serpenoid: SerpenoidPD = field(default_factory=SerpenoidPD)
 
     def __post_init__(self) -> None:
-        for name, cls in (*_NODES.items(), ("guidance", GuidanceConfig)):
+        choice("controller.kind", self.kind, CONTROLLER_KINDS)
+        nodes = (*_NODES.items(), ("guidance", GuidanceConfig),
+                 ("obstacle_aided", ObstacleAidedConfig), ("serpenoid", SerpenoidPD))  # fmt: skip
+        for name, cls in nodes:
             value = getattr(self, name)
             if not isinstance(value, cls):
                 raise ExperimentError(
@@ -159,8 +178,13 @@ class ControllerConfig:
                     f"controller.{name}",
                 )
 
-    def build(self, model: Snake) -> PathFollowingController:
-        """The :class:`PathFollowingController` on ``model`` (the controller's model)."""
+    def build(self, model: Snake):
+        """The controller of :attr:`kind` on ``model`` (the controller's model): a
+        :class:`PathFollowingController`, an ObstacleAidedController or the SerpenoidPD."""
+        if self.kind == "obstacle_aided":
+            return self.obstacle_aided.build(model)
+        if self.kind == "serpenoid":
+            return self.serpenoid
         return PathFollowingController(
             model,
             gait=self.gait,

@@ -97,7 +97,7 @@ ENVIRONMENT_FIELDS: tuple[EnvField, ...] = (
     EnvField("mu_t", "-", ("coulomb",), 0.1, "mu_t", "tangential Coulomb friction coefficient"),
     EnvField("mu_n", "-", ("coulomb",), 0.5, "mu_n", "normal Coulomb friction coefficient"),
     EnvField("eps", "m/s", ("coulomb", "isotropic"), 1e-3, "eps",
-             "smoothing velocity of the Coulomb sign (tanh(v / eps); isotropic: v/sqrt(v^2+eps^2))"),
+             "smoothing velocity of the Coulomb sign: tanh(v / eps), isotropic v / hypot(v, eps)"),
     EnvField("c_t2", "N s^2/m^2", ("water",), 0.0, "c_t2", "tangential quadratic drag"),
     EnvField("c_n2", "N s^2/m^2", ("water",), 0.0, "c_n2", "normal quadratic drag"),
     EnvField("mu_n_added", "kg", ("water",), 0.0, "mu_n", "added mass along the link normal"),

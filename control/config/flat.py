@@ -19,11 +19,15 @@ from snake_pin.errors import ExperimentError, SnakePinError
 
 from ..gaits import LateralUndulation
 from ..heading import HeadingController
+from ..joint_pd import JointPD, SerpenoidPD
 from ..joint_tracking import JointTracking
+from ..obstacle_aided import JamDetection, JamResolution, LeaderFollower
 from ..paths import Path
 from ._check import renamed, shown
 from .controller import ControllerConfig, GuidanceConfig
 from .environment import ENVIRONMENT_FIELDS
+from .obstacle_controller import ObstacleAidedConfig
+from .obstacles import ObstaclesConfig
 from .robot import RobotConfig, design_json
 from .world import EnvironmentConfig, ModelConfig
 
@@ -78,9 +82,17 @@ _NODES = (
     JointTracking,
     HeadingController,
     GuidanceConfig,
+    ObstacleAidedConfig,
+    LeaderFollower,
+    JamDetection,
+    JamResolution,
+    JointPD,
+    SerpenoidPD,
+    ObstaclesConfig,
 )
 #: Nodes reused from the controllers, whose errors name the bare field.
-_FOREIGN = (LateralUndulation, JointTracking, HeadingController)
+_FOREIGN = (LateralUndulation, JointTracking, HeadingController, LeaderFollower, JamDetection,
+            JamResolution, JointPD, SerpenoidPD)  # fmt: skip
 
 
 def _is_node(value) -> bool:

@@ -13,14 +13,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-from snake_pin import Snake, simulate
+from snake_pin import Controller, Snake, simulate
 from snake_pin.errors import ExperimentError
 from snake_pin.simulation import DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, MAX_SAMPLES, SOLVERS
 
-from ..path_following import PathFollowingController
 from . import flat
 from ._check import integer, number, ranged, sample_count, shown, vector
 from .controller import ControllerConfig
+from .obstacles import ObstaclesConfig
 from .robot import RobotConfig
 from .world import EnvironmentConfig, EnvironmentNode, ModelConfig
 
@@ -132,6 +132,7 @@ class RunConfig:
     Attributes:
         robot: The robot (design or URDF).
         environment: The plant's environment.
+        obstacles: The plant's obstacles (pegs; none by default).
         model: The controller's model (error scales; default the plant).
         controller: Gait, tracking, heading and guidance.
         start: The initial state.
@@ -140,6 +141,7 @@ class RunConfig:
 
     robot: RobotConfig = field(default_factory=RobotConfig)
     environment: EnvironmentNode = field(default_factory=EnvironmentConfig)
+    obstacles: ObstaclesConfig = field(default_factory=ObstaclesConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     start: StartConfig = field(default_factory=StartConfig)
@@ -203,6 +205,7 @@ class RunConfig:
 _NODE_CLASSES = {
     "robot": RobotConfig,
     "environment": EnvironmentConfig,
+    "obstacles": ObstaclesConfig,
     "model": ModelConfig,
     "controller": ControllerConfig,
     "start": StartConfig,
@@ -227,7 +230,7 @@ class Run(NamedTuple):
 
     plant: Snake
     model: Snake
-    controller: PathFollowingController
+    controller: Controller
     x0: np.ndarray
     xdot0: np.ndarray
     config: RunConfig
@@ -268,8 +271,9 @@ class Run(NamedTuple):
         config = self.config.replace(leaves)
         others = {k: v for k, v in simulate_overrides.items() if k not in solver}
         traj = simulate(
-            self.plant, self.controller, self.x0, self.xdot0, **config.solver.kwargs(), **others
-        )
+            self.plant, self.controller, self.x0, self.xdot0, **config.solver.kwargs(),
+            obstacles=config.obstacles.build(), **others,
+        )  # fmt: skip
         extra = {**traj.meta.extra, "config": config.to_json(), "model_error": self.model_error()}
         options = {k: v for k, v in others.items() if isinstance(v, (bool, int, float, str))}
         if options:

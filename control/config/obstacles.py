@@ -1,0 +1,98 @@
+"""The obstacles of the plant's world: a named peg field and/or pegs given one by one.
+
+``obstacles.field`` names a field of :data:`snake_pin.contact.FIELD_NAMES`
+("structured", "unstructured", "transeth2008"; digitised from Liljebäck et al. 2010), and
+``obstacles.pegs`` adds pegs ``(x, y, R)`` [m] (WORLD). With neither, the world has no
+obstacles and the run is the plain one. ``obstacles.mu`` is the obstacle friction mu_o,
+``obstacles.allow_narrow_gaps`` accepts pegs closer than a link length (assumption A4
+broken) and ``obstacles.detach_tolerance`` is the contact hysteresis (ambiguity 8 of
+``OBSTACLES.md``); None keeps the field's own (the named fields: mu_o = 0.2, narrow gaps
+allowed for the digitised unstructured field only, 1e-4 m).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from snake_pin.contact import FIELD_NAMES, Peg, PegField, named_field
+from snake_pin.errors import ExperimentError, SnakePinError
+
+from ._check import choice, flag, number, shorten, shown
+
+__all__ = ["ObstaclesConfig"]
+
+
+def _pegs(value) -> tuple[tuple[float, float, float], ...]:
+    key = "obstacles.pegs"
+    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)):
+        raise ExperimentError(f"{key} must be a list of (x, y, R) [m], got {shown(value)}", key)
+    out = []
+    for item in value:
+        if isinstance(item, Peg):
+            item = (item.x, item.y, item.radius)
+        if isinstance(item, (str, bytes)) or not isinstance(item, (list, tuple)) or len(item) != 3:
+            raise ExperimentError(f"{key}: each peg is (x, y, R) [m], got {shown(item)}", key)
+        out.append(tuple(number(key, v, "m") for v in item))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class ObstaclesConfig:
+    """The plant's obstacles (none by default: the paper's Section VI).
+
+    Attributes:
+        field: A named peg field (:data:`snake_pin.contact.FIELD_NAMES`) or None.
+        pegs: More pegs, each (x, y, R) [m] WORLD.
+        mu: Obstacle friction mu_o [-] in [0, 1] (None: the field's, 0.2 for a named one,
+            else 0).
+        allow_narrow_gaps: Accept pegs closer than a link length (None: the field's own).
+        detach_tolerance: Contact hysteresis [m] (None: the field's, 1e-4 m).
+    """
+
+    field: str | None = None
+    pegs: tuple[tuple[float, float, float], ...] = ()
+    mu: float | None = None  # [-]
+    allow_narrow_gaps: bool | None = None
+    detach_tolerance: float | None = None  # [m]
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        if self.field is not None:
+            choice("obstacles.field", self.field, FIELD_NAMES)
+        set_(self, "pegs", _pegs(self.pegs))
+        if self.mu is not None:
+            set_(self, "mu", number("obstacles.mu", self.mu, "-", nonneg=True))
+        if self.allow_narrow_gaps is not None:
+            set_(self, "allow_narrow_gaps", flag("obstacles.allow_narrow_gaps",
+                                                 self.allow_narrow_gaps))  # fmt: skip
+        if self.detach_tolerance is not None:
+            tol = number("obstacles.detach_tolerance", self.detach_tolerance, "m", positive=True)
+            set_(self, "detach_tolerance", tol)
+        self.build()  # the field is valid
+
+    def build(self) -> PegField | None:
+        """The :class:`snake_pin.contact.PegField`, or None without obstacles.
+
+        Raises:
+            ExperimentError: A peg or a parameter the field refuses (named by its key).
+        """
+        if self.field is None and not self.pegs:
+            return None
+        overrides = {
+            name: getattr(self, name)
+            for name in ("mu", "allow_narrow_gaps", "detach_tolerance")
+            if getattr(self, name) is not None
+        }
+        try:
+            pegs = tuple(Peg(x, y, r) for x, y, r in self.pegs)
+            if self.field is None:
+                return PegField(pegs, **overrides)
+            base = named_field(self.field, **overrides)
+            if not pegs:
+                return base
+            return PegField(base.pegs + pegs, mu=base.mu, allow_narrow_gaps=base.allow_narrow_gaps,
+                            detach_tolerance=base.detach_tolerance, name=base.name)  # fmt: skip
+        except SnakePinError as exc:
+            key = f"obstacles.{getattr(exc, 'field', None) or 'pegs'}"
+            key = key if key.split(".", 1)[1] in self.__dataclass_fields__ else "obstacles.pegs"
+            raise ExperimentError(f"invalid {key}: {shorten(str(exc))}", key) from None
