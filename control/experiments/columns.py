@@ -4,12 +4,15 @@ One row per run: ``run_id``, the parameters (:data:`PARAMETER_COLUMNS`), the
 status (:data:`STATUS_COLUMNS`), the outcomes (:data:`OUTCOME_COLUMNS`) and the
 wall time (:data:`NONDETERMINISTIC_COLUMNS`). Units are in the column names
 (``_s`` seconds, ``_m`` metres, ``_rad`` radians, ...); the parameter columns
-have the units of :class:`snake_control.experiments.RunSpec`.
+are the configuration's dotted keys (:mod:`snake_control.experiments.keys`), in the units
+of :class:`snake_control.config.RunConfig`.
 """
 
 from __future__ import annotations
 
 import pandas as pd
+
+from . import keys
 
 __all__ = [
     "BOOL_COLUMNS",
@@ -25,54 +28,10 @@ __all__ = [
     "dtype_of",
 ]
 
-#: Parameter columns of a row, in order (p0 is split into p0_x, p0_y; q0 is JSON text).
-PARAMETER_COLUMNS = (
-    "design",
-    "k_p",
-    "k_d",
-    "k_theta_p",
-    "k_theta_d",
-    "alpha",
-    "omega",
-    "delta",
-    "look_ahead",
-    "path",
-    "guidance",
-    "sigma",
-    "accept_radius",
-    "loop",
-    "theta_n0",
-    "p0_x",
-    "p0_y",
-    "q0",
-    "t_final",
-    "dt_sample",
-    "method",
-    "rtol",
-    "atol",
-    "settle_time",
-    "path_tolerance",
-    "max_rhs",
-    # the plant's environment (parameters it does not use are missing) and the model error
-    "environment",
-    "c_t",
-    "c_n",
-    "mu_t",
-    "mu_n",
-    "eps",
-    "c_t2",
-    "c_n2",
-    "mu_n_added",
-    "lambda_1",
-    "lambda_2",
-    "lambda_3",
-    "current_x",
-    "current_y",
-    "model_environment",
-    "model_c_t_scale",
-    "model_c_n_scale",
-    "model_mass_scale",
-)
+#: Parameter columns of a row, in order: the configuration's sweepable leaves by dotted key
+#: (:data:`snake_control.experiments.keys.PARAMETER_COLUMNS`; start.p0 as start.p0_x,
+#: start.p0_y; start.q0 as JSON text), then metrics.settle_time, metrics.path_tolerance.
+PARAMETER_COLUMNS = keys.PARAMETER_COLUMNS
 
 #: Status columns of a row: "ok" / "diverged" / "error", whether the run diverged,
 #: the error text (missing if ok), the time it stopped [s] and the number of
@@ -125,25 +84,15 @@ DETERMINISTIC_COLUMNS = ("run_id",) + PARAMETER_COLUMNS + STATUS_COLUMNS + OUTCO
 #: Every column of a table, in order.
 COLUMNS = DETERMINISTIC_COLUMNS + NONDETERMINISTIC_COLUMNS
 
-#: Text columns (pandas ``string`` dtype, missing as ``pd.NA``).
+#: Text columns (pandas ``string`` dtype, missing as ``pd.NA``): the text leaves of the
+#: configuration among the parameters, and the row's own.
 STR_COLUMNS = frozenset(
-    {
-        "run_id",
-        "design",
-        "method",
-        "q0",
-        "status",
-        "error",
-        "environment",
-        "model_environment",
-        "path",
-        "guidance",
-    }  # fmt: skip
+    {"run_id", "status", "error"} | {c for c, k in keys.LEAF_KINDS.items() if k == "str"}
 )
 #: Boolean columns (never missing).
 BOOL_COLUMNS = frozenset({"diverged"})
 #: Integer columns (pandas ``Int64``, missing as ``pd.NA``); every other column is float64.
-INT_COLUMNS = frozenset({"max_rhs", "n_rhs"})
+INT_COLUMNS = frozenset({"n_rhs"} | {c for c, k in keys.LEAF_KINDS.items() if k == "int"})
 
 
 def dtype_of(column: str):

@@ -17,6 +17,7 @@ from pathlib import Path
 from snake_pin.errors import DesignNotFoundError, ExperimentError, SnakePinError
 from snake_pin.inputs import read_bounded_text
 
+from . import keys
 from .spec import ANGLE_ALIASES, RunSpec, as_base
 from .values import shorten, shown
 
@@ -46,12 +47,10 @@ MAX_SWEEP_DEPTH = 16
 
 
 def _known(name: str) -> str:
-    valid = set(RunSpec.parameter_names()) | set(ANGLE_ALIASES) | {"p0_x", "p0_y"}
-    if name not in valid:
-        raise ExperimentError(
-            f"unknown parameter {shown(name)} in grid; valid: {', '.join(sorted(valid))}", name
-        )
-    return ANGLE_ALIASES.get(name, name)
+    """The RunSpec field an axis name (a dotted key) sets; ExperimentError for an old flat
+    name (naming its dotted key) or an unknown one (naming the nearest)."""
+    (spec_name,) = keys.spec_names({name: None}, strict=True, where="the grid")
+    return ANGLE_ALIASES.get(spec_name, spec_name)
 
 
 def _check_grid_size(names_per_axis, values_per_axis) -> None:
@@ -68,35 +67,44 @@ def _check_grid_size(names_per_axis, values_per_axis) -> None:
         )
 
 
-def grid(base: RunSpec | Mapping | None = None, /, **axes) -> list[RunSpec]:
+def grid(
+    base: RunSpec | Mapping | None = None, axes: Mapping | None = None, /, **more_axes
+) -> list[RunSpec]:
     """The cartesian product of parameter axes, the other parameters from ``base``.
 
-    Axes are lists of values; the first axis varies slowest (like
-    ``itertools.product``). Several parameters swept together share one axis
-    whose name joins them with commas; each value is then one number for all
-    of them or one value per name, e.g.
-    ``grid(**{"k_theta_p,k_theta_d": [50, 500]})`` sets both gains equal.
+    Axes are named by the configuration's dotted keys (:mod:`snake_control.experiments.keys`)
+    and are lists of values; the first axis varies slowest (like ``itertools.product``).
+    Several parameters swept together share one axis whose name joins them with commas;
+    each value is then one number for all of them or one value per name, e.g.
+    ``grid(base, {"controller.heading.k_theta_p,controller.heading.k_theta_d": [50, 500]})``
+    sets both gains equal.
 
     Args:
         base: A :class:`RunSpec` or a mapping of parameters (default: the defaults).
-        **axes: Parameter name (or comma-joined names, or a ``_deg`` alias) ->
-            list of values.
+        axes: Dotted key (or comma-joined keys, or a ``_deg`` alias such as
+            ``controller.gait.alpha_deg``) -> list of values.
+        **more_axes: More axes, as keyword arguments (``**{"solver.rtol": [...]}``).
 
     Returns:
         One :class:`RunSpec` per combination; ``[base]`` if no axes are given.
 
     Raises:
-        ExperimentError: An unknown parameter (named), a parameter in two axes,
+        ExperimentError: An unknown parameter or an old flat name (named, with its
+            dotted key), a parameter in two axes,
             an axis that is not a non-empty list or has more than MAX_AXIS_VALUES values,
             more than MAX_GRID_RUNS combinations (counted from the axis lengths, before
             any is built), or an invalid value.
 
     Example:
-        >>> specs = grid(alpha_deg=[20, 30], omega=[1.0, 2.0, 3.0])
+        >>> specs = grid(None, {"controller.gait.alpha_deg": [20, 30],
+        ...                     "controller.gait.omega": [1.0, 2.0, 3.0]})
         >>> len(specs)
         6
     """
     base = as_base(base)
+    if axes is not None and not isinstance(axes, Mapping):
+        raise ExperimentError(f"grid axes must be a mapping of dotted keys, got {shown(axes)}")
+    axes = {**(axes or {}), **more_axes}
     names_per_axis: list[tuple[str, ...]] = []
     values_per_axis: list[Sequence] = []
     seen: dict[str, str] = {}
@@ -148,15 +156,20 @@ def grid(base: RunSpec | Mapping | None = None, /, **axes) -> list[RunSpec]:
 def from_list(
     items: Iterable[Mapping | RunSpec], base: RunSpec | Mapping | None = None
 ) -> list[RunSpec]:
-    """One :class:`RunSpec` per mapping of parameters, the others from ``base``.
+    """One :class:`RunSpec` per mapping of parameters (dotted keys), the others from ``base``.
 
     Raises:
-        ExperimentError: An unknown parameter (named) or an invalid value.
+        ExperimentError: An unknown parameter or an old flat name (named, with its dotted
+            key) or an invalid value.
     """
     base = as_base(base)
     out = []
     for item in items:
-        out.append(item if isinstance(item, RunSpec) else RunSpec.from_dict(item, base=base))
+        if not isinstance(item, (RunSpec, Mapping)):
+            raise ExperimentError(f"a run must be a table of parameters, got {shown(item)}")
+        if isinstance(item, Mapping):
+            item = RunSpec.from_dict(keys.spec_names(item, strict=True, where="[[runs]]"), base)
+        out.append(item)
     return out
 
 
@@ -210,13 +223,17 @@ def sweep_specs(config: Mapping) -> list[RunSpec]:
             raise ExperimentError(
                 f"unknown key {shown(key)} in [sweep]; valid: {', '.join(_SWEEP_KEYS)}", key
             )
-    base = RunSpec.from_dict(config.get("base", {}))
+    base_table = config.get("base", {})
+    if not isinstance(base_table, Mapping):
+        raise ExperimentError("[base] must be a table of parameters", "base")
+    base_table = keys.flatten_tables(base_table)
+    base = RunSpec.from_dict(keys.spec_names(base_table, strict=True, where="[base]"))
     specs: list[RunSpec] = []
     axes = config.get("grid")
     if axes is not None:
         if not isinstance(axes, Mapping) or not all(isinstance(k, str) for k in axes):
             raise ExperimentError("[grid] must be a table of axes", "grid")
-        specs += grid(base, **dict(axes))
+        specs += grid(base, keys.flatten_tables(axes))
     runs = config.get("runs")
     if runs is not None:
         if not isinstance(runs, Sequence) or isinstance(runs, str):
@@ -227,7 +244,8 @@ def sweep_specs(config: Mapping) -> list[RunSpec]:
                 f"than MAX_GRID_RUNS = {MAX_GRID_RUNS:,} in all",
                 "runs",
             )
-        specs += from_list(runs, base)
+        specs += from_list([keys.flatten_tables(r) if isinstance(r, Mapping) else r
+                            for r in runs], base)  # fmt: skip
     if axes is None and runs is None:
         specs = [base]
     return specs

@@ -23,7 +23,7 @@ from snake_pin.errors import ExperimentError
 from snake_pin.simulation import DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL
 
 from .. import scenario
-from . import plant
+from . import keys, plant
 from .columns import PARAMETER_COLUMNS
 from .values import (
     MAX_RHS,
@@ -408,9 +408,11 @@ class RunSpec:
     def from_dict(cls, values: Mapping, base: RunSpec | None = None) -> RunSpec:
         """Build a spec from parameter values, the others from ``base`` (default: defaults).
 
-        Accepts the field names, the row columns (``p0_x``, ``p0_y``, ``q0`` as
-        JSON text, a design as JSON text or a dict) and the degree aliases of
-        :data:`ANGLE_ALIASES` (``alpha_deg``, ``delta_deg``, ``theta_n0_deg``).
+        Accepts the configuration's dotted keys (``controller.gait.alpha``; see
+        :mod:`snake_control.experiments.keys`), the row columns (``start.p0_x``,
+        ``start.p0_y``, ``start.q0`` as JSON text, a design as JSON text or a dict), the
+        degree aliases (``controller.gait.alpha_deg``, ...) and, from Python, the field
+        names themselves with their aliases (``alpha``, ``p0_x``, ``alpha_deg``).
         The row key ``run_id`` and any outcome/status column are not accepted;
         pass only parameters.
 
@@ -420,6 +422,7 @@ class RunSpec:
         """
         if not isinstance(values, Mapping):
             raise ExperimentError(f"expected a mapping of parameters, got {shown(values)}")
+        values = keys.spec_names(values, strict=False)
         names = set(cls.parameter_names())
         changes: dict = {}
 
@@ -482,28 +485,25 @@ class RunSpec:
         return x0, np.zeros(snake.layout.size)
 
     def row_parameters(self) -> dict:
-        """The parameter columns of a row (:data:`PARAMETER_COLUMNS`)."""
+        """The parameter columns of a row (:data:`PARAMETER_COLUMNS`, dotted keys)."""
         d = self.design
-        q0 = None if self.q0 is None else json.dumps(list(self.q0))
         unused = self._unused()
+        special = {
+            "robot.design": d if isinstance(d, str)
+            else json.dumps(design_json(d), sort_keys=True, separators=(",", ":")),
+            "start.p0_x": self.p0[0],
+            "start.p0_y": self.p0[1],
+            "start.q0": None if self.q0 is None else json.dumps(list(self.q0)),
+        }  # fmt: skip
         out: dict[str, object] = {}
-        for name in PARAMETER_COLUMNS:
-            if name == "design":
-                out[name] = (
-                    d
-                    if isinstance(d, str)
-                    else json.dumps(design_json(d), sort_keys=True, separators=(",", ":"))
-                )
-            elif name == "p0_x":
-                out[name] = self.p0[0]
-            elif name == "p0_y":
-                out[name] = self.p0[1]
-            elif name == "q0":
-                out[name] = q0
+        for column in PARAMETER_COLUMNS:
+            name = keys.SPEC_KEYS.get(column)
+            if column in special:
+                out[column] = special[column]
             elif name in unused:
-                out[name] = None
+                out[column] = None
             else:
-                out[name] = getattr(self, name)
+                out[column] = getattr(self, name)
         return out
 
 

@@ -1,0 +1,172 @@
+"""The names of a sweep: the configuration's dotted keys, and the table's columns from them.
+
+Sweep files (``[base]``, ``[grid]``, ``[[runs]]``) and grid axes name a run's parameters by
+their dotted keys in the configuration tree (``controller.gait.alpha``,
+``environment.current_y``; :meth:`snake_control.config.RunConfig.keys`), plus the two
+measurement parameters of a row, ``metrics.settle_time`` and ``metrics.path_tolerance``,
+which are not part of the run. Angles may be given in degrees with ``_deg``
+(``controller.gait.alpha_deg``). An old flat name (``alpha``, ``k_theta_p``) is refused
+with its dotted key (:func:`spec_names` with ``strict=True``).
+
+The parameter columns of a results table are the configuration's leaves a sweep can change,
+in tree order (:data:`PARAMETER_COLUMNS`): a leaf added to the tree and to
+:class:`~snake_control.experiments.RunSpec` is a column with no edit to a column list. A
+2-vector leaf (``start.p0``) is two columns ``start.p0_x``, ``start.p0_y``; a longer or
+variable one (``start.q0``) is JSON text; text leaves are string columns, whole-number
+leaves ``Int64`` (:data:`LEAF_KINDS`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from snake_pin.errors import ExperimentError
+
+from ..config import OLD_KEYS, PAPER
+from ..config.flat import nearest_keys
+from .values import shown
+
+__all__ = [
+    "DEGREE_KEYS",
+    "LEAF_KINDS",
+    "MEASURED_KEYS",
+    "PARAMETER_COLUMNS",
+    "SPEC_KEYS",
+    "SPLIT_COLUMNS",
+    "dotted_name",
+    "flatten_tables",
+    "spec_names",
+]
+
+#: The measurement parameters of a row (not part of the run): dotted key -> RunSpec field.
+MEASURED_KEYS = {"metrics.settle_time": "settle_time", "metrics.path_tolerance": "path_tolerance"}
+
+_ALIASES = ("p0_x", "p0_y", "alpha_deg", "delta_deg", "theta_n0_deg")
+
+#: Dotted key -> the RunSpec field it sets: every configuration leaf a sweep can change,
+#: then the measurement parameters.
+SPEC_KEYS: dict[str, str] = {
+    **{key: name for name, key in OLD_KEYS.items() if name not in _ALIASES},
+    **MEASURED_KEYS,
+}
+
+#: Angles in degrees: ``<key>_deg`` -> the dotted key in radians.
+DEGREE_KEYS = {
+    f"{OLD_KEYS[name[:-4]]}_deg": OLD_KEYS[name[:-4]]
+    for name in ("alpha_deg", "delta_deg", "theta_n0_deg")
+}
+
+#: A 2-vector leaf and its two columns (a row's form; also accepted as input).
+SPLIT_COLUMNS = {"start.p0": ("start.p0_x", "start.p0_y")}
+
+_FLAT_OF = {v: k for k, v in SPEC_KEYS.items()}
+
+
+def _kind_of(key: str) -> str:
+    """"str", "int" or "float": the column kind of a leaf, from its dataclass field type."""
+    from dataclasses import fields
+
+    node = PAPER
+    *path, leaf = key.split(".")
+    for name in path:
+        node = getattr(node, name)
+    annotation = str(next(f.type for f in fields(node) if f.name == leaf))
+    if "str" in annotation or annotation.startswith("tuple[float, ...]"):
+        return "str"  # text, or a variable-length vector as JSON text
+    if "int" in annotation and "float" not in annotation:
+        return "int"
+    return "float"
+
+
+def _columns() -> tuple[str, ...]:
+    out: list[str] = []
+    for key in PAPER.keys():
+        if key not in SPEC_KEYS:
+            continue  # a leaf RunSpec cannot change yet (robot.urdf, robot.head, ...)
+        out.extend(SPLIT_COLUMNS.get(key, (key,)))
+    return (*out, *MEASURED_KEYS)
+
+
+#: The parameter columns of a row: the sweepable leaves in tree order, then the measured.
+PARAMETER_COLUMNS: tuple[str, ...] = _columns()
+
+#: Column kind of each parameter column: "str", "int" or "float".
+LEAF_KINDS: dict[str, str] = {
+    c: ("float" if c not in SPEC_KEYS else "float" if c in MEASURED_KEYS else _kind_of(c))
+    for c in PARAMETER_COLUMNS
+}
+
+
+def _refuse(key, where: str) -> None:
+    if not isinstance(key, str):
+        raise ExperimentError(f"parameter names must be strings, got {shown(key)}")
+    if key in OLD_KEYS or key in _FLAT_OF:
+        dotted = dotted_name(key)
+        raise ExperimentError(
+            f"{shown(key)} in {where} is an old flat name: its dotted key is {dotted!r}", key
+        )
+    valid = [*SPEC_KEYS, *DEGREE_KEYS, *SPLIT_COLUMNS["start.p0"]]
+    if key in PAPER.keys():
+        raise ExperimentError(
+            f"{shown(key)} in {where} is a configuration key a sweep cannot change yet "
+            f"(run it with snake_control.config.run)",
+            key,
+        )
+    near = nearest_keys(key, valid)
+    hint = f"; nearest: {', '.join(near)}" if near else ""
+    raise ExperimentError(f"unknown parameter {shown(key)} in {where}{hint}", key)
+
+
+def spec_names(values: Mapping, *, strict: bool, where: str = "the sweep") -> dict:
+    """``values`` with dotted keys turned into the names :meth:`RunSpec.from_dict` takes.
+
+    ``start.p0_x``/``start.p0_y`` become ``p0_x``/``p0_y``, ``<key>_deg`` the field's
+    ``_deg`` alias. With ``strict`` (sweep files and grid axes), any other name is refused:
+    an old flat name with its dotted key, an unknown one with the nearest valid keys.
+    Without it (Python mappings, table rows), flat names pass through unchanged.
+
+    Raises:
+        ExperimentError: A refused name (``.parameter`` is the name as given).
+    """
+    out: dict = {}
+    for key, value in values.items():
+        if key in SPEC_KEYS:
+            name = SPEC_KEYS[key]
+        elif key in DEGREE_KEYS:
+            name = f"{SPEC_KEYS[DEGREE_KEYS[key]]}_deg"
+        elif key in SPLIT_COLUMNS["start.p0"]:
+            name = key.rsplit(".", 1)[1]
+        elif strict:
+            _refuse(key, where)
+        else:
+            name = key
+        if name in out:
+            raise ExperimentError(f"parameter {key!r} given twice", key)
+        out[name] = value
+    return out
+
+
+def dotted_name(name: str) -> str:
+    """The dotted key (or row column) of a RunSpec field or alias name (itself if none)."""
+    if name in ("p0_x", "p0_y"):
+        return f"start.{name}"
+    if name.endswith("_deg") and name[:-4] in _FLAT_OF:
+        return f"{_FLAT_OF[name[:-4]]}_deg"
+    return _FLAT_OF.get(name, name)
+
+
+def flatten_tables(values: Mapping, prefix: str = "") -> dict:
+    """TOML's nested tables as dotted keys: ``controller.gait.alpha = 0.5`` (unquoted, a
+    table ``{"controller": {"gait": {"alpha": 0.5}}}``) is ``{"controller.gait.alpha":
+    0.5}``, as the quoted ``"controller.gait.alpha" = 0.5``. A table at a leaf's key (a
+    design given as a table) is kept as that leaf's value."""
+    out: dict = {}
+    for key, value in values.items():
+        if not isinstance(key, str):
+            raise ExperimentError(f"parameter names must be strings, got {shown(key)}")
+        full = prefix + key
+        if isinstance(value, Mapping) and full not in SPEC_KEYS and "," not in key:
+            out.update(flatten_tables(value, full + "."))
+        else:
+            out[full] = value
+    return out
