@@ -131,7 +131,11 @@ def test_spec_roundtrips_through_its_row_parameters():
 
 
 def test_grid_is_the_cartesian_product():
-    specs = grid(alpha_deg=[20.0, 30.0], omega=[1.0, 2.0, 3.0], t_final=[5.0])
+    specs = grid(
+        None,
+        {"controller.gait.alpha_deg": [20.0, 30.0], "controller.gait.omega": [1.0, 2.0, 3.0],
+         "solver.t_final": [5.0]},
+    )  # fmt: skip
     assert len(specs) == 6
     got = [(round(math.degrees(s.alpha), 9), s.omega) for s in specs]
     assert got == [(a, w) for a in (20.0, 30.0) for w in (1.0, 2.0, 3.0)]
@@ -141,16 +145,19 @@ def test_grid_is_the_cartesian_product():
 
 def test_grid_base_and_linked_axes():
     base = RunSpec(t_final=7.0, design="tapered6")
-    specs = grid(base, **{"k_theta_p,k_theta_d": [10.0, (20.0, 30.0)]}, delta_deg=[90.0])
+    gains = "controller.heading.k_theta_p,controller.heading.k_theta_d"
+    specs = grid(base, {gains: [10.0, (20.0, 30.0)], "controller.gait.delta_deg": [90.0]})
     assert [(s.k_theta_p, s.k_theta_d) for s in specs] == [(10.0, 10.0), (20.0, 30.0)]
     assert all(s.t_final == 7.0 and s.design == "tapered6" for s in specs)
     assert specs[0].delta == pytest.approx(math.pi / 2)
     assert grid(base) == [base]
-    assert grid({"t_final": 3.0}, k_p=[1.0])[0].t_final == 3.0
+    assert grid({"solver.t_final": 3.0}, {"controller.tracking.k_p": [1.0]})[0].t_final == 3.0
 
 
 def test_from_list():
-    specs = from_list([{"k_p": 2.0}, {"p0_y": -1.0}], base=RunSpec(t_final=4.0))
+    specs = from_list(
+        [{"controller.tracking.k_p": 2.0}, {"start.p0_y": -1.0}], base=RunSpec(t_final=4.0)
+    )
     assert specs[0].k_p == 2.0 and specs[1].p0 == (0.0, -1.0)
     assert all(s.t_final == 4.0 for s in specs)
 
@@ -158,11 +165,11 @@ def test_from_list():
 @pytest.mark.parametrize(
     "call",
     [
-        lambda: grid(k_theta=[1.0]),
-        lambda: grid(**{"k_theta_p,gain_x": [1.0]}),
+        lambda: grid(None, {"controller.heading.k_theta": [1.0]}),
+        lambda: grid(None, {"controller.heading.k_theta_p,gain_x": [1.0]}),
         lambda: RunSpec.from_dict({"gain_x": 1.0}),
-        lambda: from_list([{"k_p": 1.0}, {"gain_x": 2.0}]),
-        lambda: sweep_specs({"base": {"t_final": 1.0}, "grid": {"gain_x": [1.0]}}),
+        lambda: from_list([{"controller.tracking.k_p": 1.0}, {"gain_x": 2.0}]),
+        lambda: sweep_specs({"base": {"solver.t_final": 1.0}, "grid": {"gain_x": [1.0]}}),
         lambda: sweep_specs({"base": {"gain_x": 1.0}}),
     ],
 )
@@ -170,21 +177,134 @@ def test_unknown_parameter_is_named(call):
     with pytest.raises(ExperimentError, match="gain_x|k_theta") as info:
         call()
     assert isinstance(info.value, snake_pin.SnakePinError)
-    assert info.value.parameter in ("gain_x", "k_theta")
+    assert info.value.parameter in ("gain_x", "controller.heading.k_theta")
 
 
 def test_unknown_parameter_in_toml(tmp_path):
     path = tmp_path / "bad.toml"
-    path.write_text("[base]\nt_final = 1.0\n[grid]\nk_thetap = [1.0, 2.0]\n")
-    with pytest.raises(ExperimentError, match="k_thetap") as info:
+    path.write_text(
+        '[base]\nsolver.t_final = 1.0\n[grid]\n"controller.heading.k_thetap" = [1.0, 2.0]\n'
+    )
+    with pytest.raises(
+        ExperimentError, match="k_thetap.*nearest: controller.heading.k_theta_p"
+    ) as info:
         read_sweep(path)
-    assert info.value.parameter == "k_thetap"
-    path.write_text("[bases]\nt_final = 1.0\n")
+    assert info.value.parameter == "controller.heading.k_thetap"
+    path.write_text("[bases]\nsolver.t_final = 1.0\n")
     with pytest.raises(ExperimentError, match="bases"):
         read_sweep(path)
     path.write_text("[base\n")
     with pytest.raises(ExperimentError, match="TOML"):
         read_sweep(path)
+
+
+@pytest.mark.parametrize(
+    ("table", "old", "dotted"),
+    [
+        ("[base]\nt_final = 1.0\n", "t_final", "solver.t_final"),
+        ("[base]\nalpha_deg = 20.0\n", "alpha_deg", "controller.gait.alpha_deg"),
+        ("[grid]\nk_p = [1.0, 2.0]\n", "k_p", "controller.tracking.k_p"),
+        ('[grid]\n"k_theta_p,k_theta_d" = [1.0]\n', "k_theta_p", "controller.heading.k_theta_p"),
+        ("[grid]\nmodel_mass_scale = [1.5]\n", "model_mass_scale", "model.mass_scale"),
+        ("[[runs]]\nsettle_time = 1.0\n", "settle_time", "metrics.settle_time"),
+        ("[[runs]]\np0_y = 2.0\n", "p0_y", "start.p0_y"),
+        ("[[runs]]\nenvironment = 'water'\n", "environment", "environment.kind"),
+    ],
+)
+def test_an_old_flat_key_in_a_sweep_file_names_its_dotted_key(tmp_path, table, old, dotted):
+    path = tmp_path / "old.toml"
+    path.write_text(table)
+    with pytest.raises(ExperimentError, match="old flat name") as info:
+        read_sweep(path)
+    assert f"its dotted key is {dotted!r}" in str(info.value)
+    assert info.value.parameter == old
+
+
+def test_unquoted_nested_toml_keys_are_the_quoted_dotted_keys(tmp_path):
+    quoted = tmp_path / "quoted.toml"
+    quoted.write_text(
+        '[base]\n"solver.t_final" = 3.0\n"controller.gait.alpha_deg" = 20.0\n'
+        '"start.p0" = [0.5, 1.5]\n"robot.design" = "tapered6"\n'
+        '[grid]\n"controller.heading.k_theta_p,controller.heading.k_theta_d" = [50.0, 80.0]\n'
+        '"environment.kind" = ["viscous", "water"]\n'
+        '[[runs]]\n"controller.tracking.k_p" = 2.0\n"start.p0_y" = -1.0\n'
+    )
+    unquoted = tmp_path / "unquoted.toml"  # dotted keys, sub-tables and inline tables
+    unquoted.write_text(
+        "[base]\nsolver.t_final = 3.0\nstart.p0 = [0.5, 1.5]\nrobot = { design = 'tapered6' }\n"
+        "[base.controller.gait]\nalpha_deg = 20.0\n"
+        "[grid]\n'controller.heading.k_theta_p,controller.heading.k_theta_d' = [50.0, 80.0]\n"
+        "environment.kind = ['viscous', 'water']\n"
+        "[[runs]]\ncontroller.tracking.k_p = 2.0\n[runs.start]\np0_y = -1.0\n"
+    )
+    specs = read_sweep(quoted)[1]
+    assert read_sweep(unquoted)[1] == specs and len(specs) == 5
+    assert all(s.t_final == 3.0 and s.design == "tapered6" for s in specs)
+    assert all(s.alpha == pytest.approx(math.radians(20.0), abs=1e-15) for s in specs)
+    assert [(s.k_theta_p, s.environment) for s in specs[:4]] == [
+        (50.0, "viscous"), (50.0, "water"), (80.0, "viscous"), (80.0, "water")
+    ]  # fmt: skip
+    assert specs[4].k_p == 2.0 and specs[4].p0 == (0.5, -1.0)
+
+
+def test_a_key_the_sweep_cannot_change_yet_is_named_as_such(tmp_path):
+    path = tmp_path / "urdf.toml"
+    path.write_text("[base]\nrobot.head = 'link_0'\n")
+    with pytest.raises(ExperimentError, match="cannot change yet") as info:
+        read_sweep(path)
+    assert info.value.parameter == "robot.head"
+
+
+#: Configuration leaves a sweep cannot change yet (RunSpec has no field for them).
+_NOT_SWEPT = ("robot.urdf", "robot.head", "robot.c_t", "robot.c_n", "controller.heading.wrap")
+
+
+def test_parameter_columns_are_the_configuration_leaves_in_tree_order():
+    from snake_control.config import RunConfig
+
+    expected = []
+    for key in RunConfig.keys():
+        if key == "start.p0":  # a 2-vector: one column per coordinate
+            expected += ["start.p0_x", "start.p0_y"]
+        elif key not in _NOT_SWEPT:
+            expected.append(key)
+    expected += ["metrics.settle_time", "metrics.path_tolerance"]  # measured, not run
+    assert PARAMETER_COLUMNS == tuple(expected)
+    for key in _NOT_SWEPT:
+        assert key in RunConfig.keys()
+        with pytest.raises(ExperimentError, match="cannot change yet"):
+            sweep_specs({"base": {key: None}})
+
+
+def test_each_parameter_column_holds_its_configuration_leaf():
+    spec = RunSpec(environment="water", current_y=0.02, k_p=4.0, alpha=0.4, q0=(0.1, 0.2, 0.3),
+                   p0=(1.5, -2.5), guidance="ilos", sigma=0.03, max_rhs=10**6)  # fmt: skip
+    row = spec.row_parameters()
+    leaves = spec.to_config().to_flat()
+    assert (row["start.p0_x"], row["start.p0_y"]) == tuple(leaves["start.p0"])
+    assert row["start.q0"] == "[0.1, 0.2, 0.3]" and tuple(leaves["start.q0"]) == (0.1, 0.2, 0.3)
+    checked = 0
+    for column, value in row.items():
+        if column in leaves and value is not None and column != "start.q0":
+            assert value == leaves[column], column
+            checked += 1
+    assert checked >= 20
+    assert row["controller.gait.alpha"] == 0.4 and row["environment.current_y"] == 0.02
+    assert row["controller.guidance.sigma"] == 0.03 and row["solver.max_rhs"] == 10**6
+
+
+def test_a_resumed_table_round_trips_to_the_same_runs(tmp_path, sequential_table, monkeypatch):
+    path = write_csv(sequential_table, tmp_path / "t.csv")
+    header, rows, dropped = read_rows(path)
+    assert header == list(COLUMNS) and dropped == 0 and len(rows) == 4
+    params = [{c: r[c] for c in PARAMETER_COLUMNS} for r in rows]
+    # a row's parameters are a valid [[runs]] entry (dotted keys, start.q0 as JSON text)
+    again = from_list(params)
+    assert [s.run_id for s in again] == [r["run_id"] for r in rows]
+    assert again == _specs()
+    calls = _count_runs(monkeypatch)
+    resumed = run_experiments(again, out=path, progress=False)
+    assert calls == [] and resumed.attrs == {"n_run": 0, "n_resumed": 4}
 
 
 @pytest.mark.parametrize(
@@ -260,7 +380,7 @@ def test_table_is_a_typed_dataframe(sequential_table):
     t = sequential_table
     assert isinstance(t, pd.DataFrame) and tuple(t.columns) == COLUMNS
     assert list(t["run_id"]) == [s.run_id for s in _specs()]
-    assert t["k_theta_p"].dtype == "float64" and t["n_rhs"].dtype == "Int64"
+    assert t["controller.heading.k_theta_p"].dtype == "float64" and t["n_rhs"].dtype == "Int64"
     assert t["diverged"].dtype == bool and isinstance(t["status"].dtype, pd.StringDtype)
     assert list(t["status"]) == ["ok"] * 4 and t["error"].isna().all()
     assert t.attrs == {"n_run": 4, "n_resumed": 0}
@@ -377,9 +497,10 @@ def test_csv_keeps_types_exactly(tmp_path, sequential_table):
     path = write_csv(sequential_table, tmp_path / "t.csv")
     back = read_csv(path)
     pd.testing.assert_frame_equal(back, sequential_table, check_exact=True)
-    assert list(back["design"]) == ["paper", "paper", "tapered6", "paper"]
-    assert back[back["design"] == "tapered6"]["run_id"].item() == sequential_table["run_id"][2]
-    assert back["q0"][3] == "[0.1, -0.1, 0.2]" and back["q0"].isna().sum() == 3
+    assert list(back["robot.design"]) == ["paper", "paper", "tapered6", "paper"]
+    tapered = back[back["robot.design"] == "tapered6"]
+    assert tapered["run_id"].item() == sequential_table["run_id"][2]
+    assert back["start.q0"][3] == "[0.1, -0.1, 0.2]" and back["start.q0"].isna().sum() == 3
 
 
 def test_resume_refuses_a_foreign_csv(tmp_path):
@@ -418,7 +539,7 @@ def test_toml_driver_writes_the_table(tmp_path, capsys):
     assert sweep.main([str(SMALL_TOML), "--out", str(tmp_path), "--quiet"]) == 0
     assert "(0 new, 2 resumed)" in capsys.readouterr().out
     one = tmp_path / "one.toml"
-    one.write_text("[base]\nt_final = 0.5\n")  # [s]: a sweep of one run
+    one.write_text("[base]\nsolver.t_final = 0.5\n")  # [s]: a sweep of one run
     assert sweep.main([str(one), "--out", str(tmp_path), "--quiet"]) == 0
     assert "one: 1 run (1 new, 0 resumed), 1 ok" in capsys.readouterr().out
     bad = tmp_path / "bad.toml"
@@ -605,12 +726,16 @@ def test_resume_drops_corrupt_and_duplicate_rows_and_reruns_them(tmp_path, monke
     first = run_experiments(specs, out=out, progress=False)
     header, *lines = out.read_bytes().split(b"\r\n")[:-1]
     r0, r1, r2, r3, r4 = lines
-    assert r2.startswith(specs[2].run_id.encode() + b",paper,3.0,")  # run_id, design, k_p
+    k_p = header.decode().split(",").index("controller.tracking.k_p")
+    cells = r2.decode().split(",")  # no quoted cells in these rows
+    assert cells[0] == specs[2].run_id and cells[k_p] == "3.0"
+    cells[k_p] = "3.5"
+    tampered = ",".join(cells).encode()
     corrupt = [
         header,
         r0[:20] + b"\x00\x00" + r0[22:],  # NUL bytes
         r1.replace(b",ok,False,", b",ok,Maybe,"),  # unparsable value
-        r2.replace(b",paper,3.0,", b",paper,3.5,"),  # tampered k_p: run_id does not match
+        tampered,  # tampered k_p: run_id does not match
         r3,
         r3,  # duplicate run_id: which copy is right cannot be told (both dropped)
         b"x,y,z",  # wrong number of cells
@@ -671,7 +796,7 @@ def test_progress_bar_counts_runs_and_failures(capsys):
 )
 def test_sweep_name_must_be_a_plain_file_name(tmp_path, name):
     toml = tmp_path / "s.toml"
-    toml.write_text(f"[sweep]\nname = '{name}'\n[base]\nt_final = 0.5\n")  # literal string
+    toml.write_text(f"[sweep]\nname = '{name}'\n[base]\nsolver.t_final = 0.5\n")  # literal string
     with pytest.raises(ExperimentError, match="plain file name") as info:
         read_sweep(toml)
     assert info.value.parameter == "name" and repr(name) in str(info.value)
@@ -683,7 +808,7 @@ def test_sweep_name_must_be_a_plain_file_name(tmp_path, name):
 
 def test_sweep_name_is_used_for_the_table(tmp_path):
     toml = tmp_path / "s.toml"
-    toml.write_text('[sweep]\nname = "gain-study_1"\n[base]\nt_final = 0.5\n')
+    toml.write_text('[sweep]\nname = "gain-study_1"\n[base]\nsolver.t_final = 0.5\n')
     assert read_sweep(toml)[0] == "gain-study_1"
     assert ex_report.run_sweep_file(toml, tmp_path / "out", quiet=True) == 0
     assert len(read_csv(tmp_path / "out" / "gain-study_1.csv")) == 1
@@ -693,7 +818,7 @@ def test_a_sweep_file_on_a_scheduler_refuses_local_workers_and_other_executors(t
     """What both front-ends (snake-pin sweep, examples/sweep.py) rely on: refused before
     any connection is tried (port 1 would not answer)."""
     toml = tmp_path / "s.toml"
-    toml.write_text("[base]\nt_final = 0.5\n")
+    toml.write_text("[base]\nsolver.t_final = 0.5\n")
     where = "tcp://127.0.0.1:1"
     with pytest.raises(ExperimentError, match="n_workers sizes a temporary LocalCluster"):
         ex_report.run_sweep_file(toml, tmp_path / "out", workers=2, scheduler=where, quiet=True)
@@ -746,7 +871,10 @@ def test_workers_exit_when_the_sweep_process_is_killed(tmp_path):
     psutil = pytest.importorskip("psutil")
     toml = tmp_path / "long.toml"
     # runs of minutes: without the parent watch the workers would outlive the test
-    toml.write_text("[base]\nt_final = 3000.0\ndt_sample = 1.0\n[grid]\nk_p = [1.0, 2.0]\n")
+    toml.write_text(
+        "[base]\nsolver.t_final = 3000.0\nsolver.dt_sample = 1.0\n"
+        "[grid]\ncontroller.tracking.k_p = [1.0, 2.0]\n"
+    )
     parent = subprocess.Popen(
         [sys.executable, str(ROOT / "examples" / "sweep.py"), str(toml), "--out", str(tmp_path)]
         + ["--workers", "2", "--quiet"],
@@ -778,7 +906,10 @@ def test_ctrl_c_stops_a_sweep_and_its_workers_with_one_line(tmp_path):
 
     psutil = pytest.importorskip("psutil")
     toml = tmp_path / "long.toml"
-    toml.write_text("[base]\nt_final = 3000.0\ndt_sample = 1.0\n[grid]\nk_p = [1.0, 2.0, 3.0]\n")
+    toml.write_text(
+        "[base]\nsolver.t_final = 3000.0\nsolver.dt_sample = 1.0\n"
+        "[grid]\ncontroller.tracking.k_p = [1.0, 2.0, 3.0]\n"
+    )
     parent = subprocess.Popen(
         [sys.executable, "-m", "snake_control.cli", "sweep", str(toml), "--out", str(tmp_path)]
         + ["--workers", "2", "--quiet"],
@@ -817,11 +948,15 @@ def test_a_sweep_compares_los_and_ilos_in_a_current():
 
     base = RunSpec(environment="water", current_y=0.01, look_ahead=0.3, theta_n0=0.0,
                    p0=(0.0, 0.0), t_final=160.0, dt_sample=0.5, settle_time=120.0)  # fmt: skip
-    specs = grid(base, **{"guidance,sigma": [("los", None), ("ilos", 0.01)]})
+    specs = grid(
+        base,
+        {"controller.guidance.kind,controller.guidance.sigma": [("los", None), ("ilos", 0.01)]},
+    )
     assert specs == read_sweep(ROOT / "examples" / "sweeps" / "guidance_current.toml")[1]
     table = run_experiments(specs, progress=False)
-    los, ilos = (table[table["guidance"] == g].iloc[0] for g in ("los", "ilos"))
+    los, ilos = (table[table["controller.guidance.kind"] == g].iloc[0] for g in ("los", "ilos"))
     assert los["status"] == ilos["status"] == "ok"
     assert 0.06 < los["ultimate_cross_track_error_m"] < 0.15  # the steady offset
     assert ilos["ultimate_cross_track_error_m"] < 0.01  # below 1 cm
-    assert ilos["sigma"] == 0.01 and math.isnan(los["sigma"])
+    sigma = "controller.guidance.sigma"
+    assert ilos[sigma] == 0.01 and math.isnan(los[sigma])
