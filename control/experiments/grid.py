@@ -46,6 +46,10 @@ MAX_SWEEP_BYTES = 1_000_000
 MAX_SWEEP_DEPTH = 16
 
 
+#: The RunSpec field names and their aliases (a value's error names one of them).
+_FIELD_NAMES = frozenset({*RunSpec.parameter_names(), *ANGLE_ALIASES, "p0_x", "p0_y"})
+
+
 def _known(name: str) -> str:
     """The RunSpec field an axis name (a dotted key) sets; ExperimentError for an old flat
     name (naming its dotted key) or an unknown one (naming the nearest)."""
@@ -206,8 +210,25 @@ def sweep_specs(config: Mapping) -> list[RunSpec]:
 
     Raises:
         ExperimentError: Unknown table or key, unknown parameter (named), bad value,
-            nesting deeper than MAX_SWEEP_DEPTH, more than MAX_GRID_RUNS runs.
+            nesting deeper than MAX_SWEEP_DEPTH, more than MAX_GRID_RUNS runs. A bad
+            value's error names its dotted key (``.parameter``, and the message starts
+            with it): the name the description uses, not the RunSpec field's.
     """
+    _check_tables(config)
+    try:
+        return _specs_of(config)
+    except ExperimentError as exc:
+        flat = exc.parameter
+        if not (isinstance(flat, str) and flat in _FIELD_NAMES):
+            raise
+        dotted = keys.dotted_name(flat)
+        if dotted in str(exc):
+            raise  # an old flat name refused: .parameter is the name as given
+        raise ExperimentError(f"{dotted}: {exc}", dotted) from None
+
+
+def _check_tables(config: Mapping) -> None:
+    """ExperimentError unless ``config`` is a table of the known tables and [sweep] keys."""
     if not isinstance(config, Mapping):
         raise ExperimentError(f"a sweep description must be a table, got {shown(config)}")
     _check_depth(config)
@@ -223,6 +244,10 @@ def sweep_specs(config: Mapping) -> list[RunSpec]:
             raise ExperimentError(
                 f"unknown key {shown(key)} in [sweep]; valid: {', '.join(_SWEEP_KEYS)}", key
             )
+
+
+def _specs_of(config: Mapping) -> list[RunSpec]:
+    """The runs of a checked sweep description: [grid], then [[runs]], over [base]."""
     base_table = config.get("base", {})
     if not isinstance(base_table, Mapping):
         raise ExperimentError("[base] must be a table of parameters", "base")
@@ -293,7 +318,8 @@ def read_sweep(path: str | os.PathLike) -> tuple[str, list[RunSpec]]:
             runs, a ``[sweep] name`` that is not a plain file name (see
             :func:`sweep_name`), or Python 3.10 without ``tomli``. The message starts
             with the file's path; any other SnakePinError of a value (e.g. an unknown
-            design) becomes an ExperimentError too.
+            design) becomes an ExperimentError too; its ``.parameter`` is the dotted key
+            of the file (``solver.rtol``, ``robot.design``).
     """
     path = Path(path)
     text = read_bounded_text(path, MAX_SWEEP_BYTES, "sweep file", _sweep_file_error)
@@ -305,7 +331,7 @@ def read_sweep(path: str | os.PathLike) -> tuple[str, list[RunSpec]]:
     except SnakePinError as exc:
         parameter = getattr(exc, "parameter", None)
         if isinstance(exc, DesignNotFoundError):
-            parameter = "design"
+            parameter = "robot.design"
         raise ExperimentError(f"{path}: {shorten(str(exc))}", parameter) from None
     return name, specs
 

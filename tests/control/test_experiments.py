@@ -255,6 +255,22 @@ def test_a_key_the_sweep_cannot_change_yet_is_named_as_such(tmp_path):
     assert info.value.parameter == "robot.head"
 
 
+@pytest.mark.parametrize(
+    ("config", "dotted"),
+    [
+        ({"base": {"solver.rtol": 1e-300}}, "solver.rtol"),
+        ({"base": {"controller.gait.alpha_deg": -3.0}}, "controller.gait.alpha"),
+        ({"grid": {"start.p0_y": ["x"]}}, "start.p0"),
+        ({"runs": [{"start.q0": [1.0]}]}, "start.q0"),
+        ({"base": {"environment": {"kind": "lava"}}}, "environment.kind"),
+    ],
+)
+def test_a_bad_value_in_a_sweep_names_its_dotted_key(tmp_path, config, dotted):
+    with pytest.raises(ExperimentError) as info:
+        sweep_specs(config)
+    assert info.value.parameter == dotted and str(info.value).startswith(f"{dotted}: ")
+
+
 #: Configuration leaves a sweep cannot change yet (RunSpec has no field for them).
 _NOT_SWEPT = ("robot.urdf", "robot.head", "robot.c_t", "robot.c_n", "controller.heading.wrap")
 

@@ -153,10 +153,10 @@ def test_a_valid_file_still_reads(tmp_path):
         [sweep]
         name = "ok"
         [base]
-        t_final = 2.0
-        max_rhs = 9007199254740992
+        solver.t_final = 2.0
+        solver.max_rhs = 9007199254740992
         [grid]
-        k_theta_p = [10, 20]
+        controller.heading.k_theta_p = [10, 20]
         """,
     )
     name, specs = read_sweep(path)
@@ -170,9 +170,21 @@ def _no_product(*axes):
     raise AssertionError("itertools.product was called before the grid was counted")
 
 
+#: Seven axes of a grid (dotted keys).
+_SEVEN = (
+    "controller.tracking.k_p",
+    "controller.tracking.k_d",
+    "controller.heading.k_theta_p",
+    "controller.heading.k_theta_d",
+    "controller.gait.omega",
+    "controller.guidance.look_ahead",
+    "controller.gait.alpha",
+)
+
+
 def test_a_huge_grid_is_refused_from_its_axis_lengths(tmp_path, monkeypatch):
     monkeypatch.setattr(grid_module.itertools, "product", _no_product)
-    names = ("k_p", "k_d", "k_theta_p", "k_theta_d", "omega", "look_ahead", "alpha")
+    names = _SEVEN
     lines = ["[grid]"] + [f"{n} = [{', '.join(str(i + 1) for i in range(100))}]" for n in names]
     path = _toml(tmp_path, "\n".join(lines) + "\n")
     assert path.stat().st_size < 5000
@@ -181,14 +193,16 @@ def test_a_huge_grid_is_refused_from_its_axis_lengths(tmp_path, monkeypatch):
 
 def test_a_grid_at_the_cap_is_counted_not_refused(monkeypatch):
     monkeypatch.setattr(grid_module, "MAX_GRID_RUNS", 4)
-    assert len(grid(k_p=[1.0, 2.0], k_d=[1.0, 2.0])) == 4
+    k_p, k_d = "controller.tracking.k_p", "controller.tracking.k_d"
+    assert len(grid(None, {k_p: [1.0, 2.0], k_d: [1.0, 2.0]})) == 4
     with pytest.raises(ExperimentError, match="6 runs"):
-        grid(k_p=[1.0, 2.0], k_d=[1.0, 2.0, 3.0])
+        grid(None, {k_p: [1.0, 2.0], k_d: [1.0, 2.0, 3.0]})
 
 
 def test_grid_and_runs_together_are_capped(monkeypatch):
     monkeypatch.setattr(grid_module, "MAX_GRID_RUNS", 4)
-    config = {"grid": {"k_p": [1.0, 2.0], "k_d": [1.0, 2.0]}, "runs": [{"k_p": 3.0}]}
+    k_p, k_d = "controller.tracking.k_p", "controller.tracking.k_d"
+    config = {"grid": {k_p: [1.0, 2.0], k_d: [1.0, 2.0]}, "runs": [{k_p: 3.0}]}
     with pytest.raises(ExperimentError) as info:
         sweep_specs(config)
     assert info.value.parameter == "runs" and "4 grid runs and 1 [[runs]]" in str(info.value)
@@ -198,16 +212,17 @@ def test_one_axis_is_bounded(monkeypatch):
     monkeypatch.setattr(grid_module.itertools, "product", _no_product)
     values = [1.0 + i for i in range(grid_module.MAX_AXIS_VALUES + 1)]
     with pytest.raises(ExperimentError) as info:
-        grid(k_p=values)
-    assert info.value.parameter == "k_p" and "10,001 values" in str(info.value)
+        grid(None, {"controller.tracking.k_p": values})
+    assert info.value.parameter == "controller.tracking.k_p"
+    assert "10,001 values" in str(info.value)
 
 
 def test_a_path_of_a_million_waypoints_is_one_short_line():
     path = "waypoints:" + ";".join(f"{i},{i % 2}" for i in range(1_000_000))
     with pytest.raises(ExperimentError) as info:
-        sweep_specs({"base": {"path": path}})
+        sweep_specs({"base": {"controller.guidance.path": path}})
     message = str(info.value)
-    assert info.value.parameter == "path" and "MAX_PATH_CHARS" in message
+    assert info.value.parameter == "controller.guidance.path" and "MAX_PATH_CHARS" in message
     assert len(message) < MESSAGE_LIMIT, len(message)
 
 
@@ -221,7 +236,13 @@ def test_a_path_of_many_short_waypoints_is_refused_by_count():
 
 def test_values_in_messages_are_cut():
     long = "x" * 1_000_000
-    for config in ({"base": {"environment": long}}, {"base": {long: 1}}, {"base": {"k_p": long}}):
+    for config in (
+        {"base": {"environment.kind": long}},
+        {"base": {long: 1}},
+        {"base": {"controller.tracking.k_p": long}},
+        {"base": {"controller": {long: 1}}},
+        {"grid": {long: [1]}},
+    ):
         with pytest.raises(ExperimentError) as info:
             sweep_specs(config)
         assert len(str(info.value)) < MESSAGE_LIMIT, len(str(info.value))
@@ -235,8 +256,8 @@ def test_values_in_messages_are_cut():
 
 @pytest.mark.parametrize("value", ["9" * 400, str(2**63), str(MAX_RHS + 1), "0", "-1"])
 def test_max_rhs_outside_its_range_is_refused(tmp_path, value):
-    path = _toml(tmp_path, f"[base]\nmax_rhs = {value}\n")
-    _refused(path, "max_rhs", "max_rhs", str(MAX_RHS))
+    path = _toml(tmp_path, f"[base]\nsolver.max_rhs = {value}\n")
+    _refused(path, "solver.max_rhs", "max_rhs", str(MAX_RHS))
 
 
 def test_max_rhs_accepts_its_range():
@@ -267,8 +288,8 @@ def test_out_of_range_run_values_fail_validation(tmp_path, changes, field):
     with pytest.raises(ExperimentError) as info:
         RunSpec.from_dict(changes)
     assert info.value.parameter == field, str(info.value)
-    body = "\n".join(f"{k} = {v!r}" for k, v in changes.items())
-    _refused(_toml(tmp_path, f"[base]\n{body}\n"), field, field)
+    body = "\n".join(f"solver.{k} = {v!r}" for k, v in changes.items())  # all solver leaves
+    _refused(_toml(tmp_path, f"[base]\n{body}\n"), f"solver.{field}", field)
 
 
 def test_the_bounds_themselves_are_accepted():
@@ -281,25 +302,25 @@ def test_the_bounds_themselves_are_accepted():
 
 
 def test_a_400_digit_float_is_refused_as_not_finite(tmp_path):
-    path = _toml(tmp_path, f"[base]\nk_p = {'9' * 400}.0\n")
-    _refused(path, "k_p", "k_p", "finite")
+    path = _toml(tmp_path, f"[base]\ncontroller.tracking.k_p = {'9' * 400}.0\n")
+    _refused(path, "controller.tracking.k_p", "k_p", "finite")
 
 
 def test_a_400_digit_integer_for_a_float_field_is_refused(tmp_path):
-    path = _toml(tmp_path, f"[base]\nk_p = {'9' * 400}\n")
-    _refused(path, "k_p", "k_p", "finite", "digits")
+    path = _toml(tmp_path, f"[base]\ncontroller.tracking.k_p = {'9' * 400}\n")
+    _refused(path, "controller.tracking.k_p", "k_p", "finite", "digits")
 
 
 def test_a_5000_digit_integer_is_invalid_toml(tmp_path):
-    path = _toml(tmp_path, f"[base]\nmax_rhs = {'9' * 5000}\n")
+    path = _toml(tmp_path, f"[base]\nsolver.max_rhs = {'9' * 5000}\n")
     _refused(path, None, "invalid TOML")
 
 
 @pytest.mark.parametrize("depth", [30, 1000, 100_000])
 def test_deep_nesting_is_a_named_error(tmp_path, depth):
-    arrays = _toml(tmp_path, f"[base]\nq0 = {'[' * depth}{']' * depth}\n", "arrays.toml")
+    arrays = _toml(tmp_path, f"[base]\nstart.q0 = {'[' * depth}{']' * depth}\n", "arrays.toml")
     _refused(arrays, None, "nested")
-    tables = _toml(tmp_path, f"[base]\nq0 = {'{a=' * depth}1{'}' * depth}\n", "tables.toml")
+    tables = _toml(tmp_path, f"[base]\nstart.q0 = {'{a=' * depth}1{'}' * depth}\n", "tables.toml")
     _refused(tables, None, "nested")
 
 
@@ -308,12 +329,12 @@ def test_a_deep_python_config_is_refused_without_recursion():
     for _ in range(100_000):
         value = [value]
     with pytest.raises(ExperimentError, match="nested"):
-        sweep_specs({"base": {"q0": value}})
+        sweep_specs({"base": {"start.q0": value}})
 
 
 def test_an_unknown_design_names_the_file_and_the_field(tmp_path):
-    path = _toml(tmp_path, '[base]\ndesign = "nope"\n')
-    _refused(path, "design", "nope")
+    path = _toml(tmp_path, '[base]\nrobot.design = "nope"\n')
+    _refused(path, "robot.design", "nope")
 
 
 # -- the command line: one line, nothing written ----------------------------------------------
@@ -347,9 +368,9 @@ def test_cli_fifo_and_grid_and_rtol(tmp_path):
     fifo = tmp_path / "pipe.toml"
     os.mkfifo(fifo)
     assert "FIFO" in _sweep_cli(tmp_path / "a", fifo).stderr
-    names = ("k_p", "k_d", "k_theta_p", "k_theta_d", "omega", "look_ahead", "alpha")
+    names = _SEVEN
     lines = ["[grid]"] + [f"{n} = [{', '.join(str(i + 1) for i in range(100))}]" for n in names]
     big = _toml(tmp_path, "\n".join(lines) + "\n", "grid7.toml")
     assert "100,000,000,000,000 runs" in _sweep_cli(tmp_path / "b", big).stderr
-    rtol = _toml(tmp_path, "[base]\nrtol = 1e-300\n", "rtol.toml")
+    rtol = _toml(tmp_path, "[base]\nsolver.rtol = 1e-300\n", "rtol.toml")
     assert "rtol" in _sweep_cli(tmp_path / "c", rtol).stderr
