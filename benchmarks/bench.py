@@ -406,11 +406,13 @@ def sweep_specs(n_runs: int, t_final: float) -> list:
 
     k = max(1, math.ceil(round(n_runs ** (1 / 3), 9)))
     specs = grid(
-        {"t_final": t_final},
-        **{
-            "k_theta_p,k_theta_d": np.geomspace(50.0, 1000.0, k).tolist(),
-            "alpha_deg": np.linspace(15.0, 45.0, k).tolist(),
-            "look_ahead": np.linspace(1.0, 5.0, k).tolist(),
+        {"solver.t_final": t_final},
+        {
+            "controller.heading.k_theta_p,controller.heading.k_theta_d": np.geomspace(
+                50.0, 1000.0, k
+            ).tolist(),
+            "controller.gait.alpha_deg": np.linspace(15.0, 45.0, k).tolist(),
+            "controller.guidance.look_ahead": np.linspace(1.0, 5.0, k).tolist(),
         },
     )
     return specs[:n_runs]
@@ -440,7 +442,11 @@ def sweep(n_runs: int, t_final: float, n_workers: int = 2) -> dict:
         "median_rhs_evaluations": float(n_rhs.median()) if len(n_rhs) else float("nan"),
         # what the pool adds beyond the runs themselves (spawn, imports, pickling, idle)
         "overhead_s": total - float(run_walls.sum()) / n_workers,
-        "axes": ["k_theta_p=k_theta_d", "alpha_deg", "look_ahead"],
+        "axes": [
+            "controller.heading.k_theta_p=controller.heading.k_theta_d",
+            "controller.gait.alpha_deg",
+            "controller.guidance.look_ahead",
+        ],
     }
 
 

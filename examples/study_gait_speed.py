@@ -39,10 +39,10 @@ def records_of(rows) -> list[dict]:
     """Design, gait (deg, rad/s, deg), status and speed [m/s] of each run."""
     return [
         {
-            "design": r["design"],
-            "alpha_deg": round(math.degrees(r["alpha"]), 9),
-            "omega_rad_per_s": r["omega"],
-            "delta_deg": round(math.degrees(r["delta"]), 9),
+            "design": r["robot.design"],
+            "alpha_deg": round(math.degrees(r["controller.gait.alpha"]), 9),
+            "omega_rad_per_s": r["controller.gait.omega"],
+            "delta_deg": round(math.degrees(r["controller.gait.delta"]), 9),
             "status": r["status"],
             "speed_m_per_s": r[SPEED],
             "final_cross_track_error_m": r["final_cross_track_error_m"],
@@ -152,10 +152,12 @@ def main(argv=None) -> int:
     base = RunSpec(t_final=t_final, settle_time=t_final / 2, max_rhs=MAX_RHS)
     specs = grid(
         base,
-        design=list(DESIGNS),
-        alpha_deg=list(alphas),
-        omega=list(omegas),
-        delta_deg=list(deltas),
+        {
+            "robot.design": list(DESIGNS),
+            "controller.gait.alpha_deg": list(alphas),
+            "controller.gait.omega": list(omegas),
+            "controller.gait.delta_deg": list(deltas),
+        },
     )
     start = time.perf_counter()
     try:

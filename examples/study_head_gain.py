@@ -45,7 +45,7 @@ def compare(rows) -> list[dict]:
     out = []
     for row in rows:
         rec = {
-            "k_theta": row["k_theta_p"],
+            "k_theta": row["controller.heading.k_theta_p"],
             "status": row["status"],
             "measured_max_abs_theta_error_rad": row["max_head_error_after_settle_rad"],
             "measured_max_theta_state_norm": row["max_head_error_state_norm_after_settle"],
@@ -54,20 +54,24 @@ def compare(rows) -> list[dict]:
             "sum_beta_min": row["sum_beta_min"],
         }
         ok = row["status"] == "ok" and rec["f_theta_sup_rad_per_s2"] is not None
+        k_theta_p, k_theta_d = (
+            row["controller.heading.k_theta_p"],
+            row["controller.heading.k_theta_d"],
+        )
         for m in METHODS:
             rec[f"bound_{m}"] = (
                 theta_error_ultimate_bound(
-                    row["k_theta_p"], row["k_theta_d"], rec["f_theta_sup_rad_per_s2"], method=m
+                    k_theta_p, k_theta_d, rec["f_theta_sup_rad_per_s2"], method=m
                 )
                 if ok
                 else None
             )
         rec["bound_theorem2_chain"] = (
             ultimate_bound(
-                row["k_theta_p"],
-                row["k_theta_d"],
-                row["k_p"],
-                row["k_d"],
+                k_theta_p,
+                k_theta_d,
+                row["controller.tracking.k_p"],
+                row["controller.tracking.k_d"],
                 rec["zeta_phi_sup"],
                 sum_beta=rec["sum_beta_min"],
             ).r
@@ -183,7 +187,7 @@ def main(argv=None) -> int:
     settle = QUICK_SETTLE if args.quick else SETTLE
     args.out.mkdir(parents=True, exist_ok=True)
     base = RunSpec(t_final=t_final, settle_time=settle, k_p=K_P, k_d=K_D, max_rhs=MAX_RHS)
-    specs = grid(base, **{"k_theta_p,k_theta_d": list(gains)})
+    specs = grid(base, {"controller.heading.k_theta_p,controller.heading.k_theta_d": list(gains)})
     start = time.perf_counter()
     try:
         table = run_experiments(

@@ -58,37 +58,42 @@ T_FINAL = 120.0  # [s] duration of each run
 QUICK_T_FINAL = 20.0  # [s]
 MAX_RHS = 5_000_000  # budget of right-hand-side evaluations per run
 
-#: The model-error parameters (spec fields) and what they scale.
+#: The model-error parameters (the configuration's dotted keys) and what they scale.
 PARAMETERS = {
-    "model_c_t_scale": "tangential friction (c_t; mu_t)",
-    "model_c_n_scale": "normal friction (c_n; mu_n)",
-    "model_mass_scale": "link masses and inertias",
+    "model.c_t_scale": "tangential friction (c_t; mu_t)",
+    "model.c_n_scale": "normal friction (c_n; mu_n)",
+    "model.mass_scale": "link masses and inertias",
 }
 
 WATER = {  # a small swimming snake (Kelasidi et al. 2014), coefficients per link
-    "environment": "water",
-    "c_t": 0.26,  # [N s/m] linear drag along the link
-    "c_n": 8.4,  # [N s/m] linear drag normal to it
-    "c_t2": 0.26,  # [N s^2/m^2] quadratic drag along the link
-    "c_n2": 8.4,  # [N s^2/m^2] quadratic drag normal to it
-    "mu_n_added": 0.40,  # [kg] added mass along the normal (rho pi C_m a^2 2l)
-    "lambda_1": 2.3e-7,  # [kg m^2] added moment of inertia
-    "lambda_2": 4.3e-4,  # [N m s] linear fluid torque damping
-    "lambda_3": 2.3e-5,  # [N m s^2] quadratic fluid torque damping
+    "environment.kind": "water",
+    "environment.c_t": 0.26,  # [N s/m] linear drag along the link
+    "environment.c_n": 8.4,  # [N s/m] linear drag normal to it
+    "environment.c_t2": 0.26,  # [N s^2/m^2] quadratic drag along the link
+    "environment.c_n2": 8.4,  # [N s^2/m^2] quadratic drag normal to it
+    "environment.mu_n_added": 0.40,  # [kg] added mass along the normal (rho pi C_m a^2 2l)
+    "environment.lambda_1": 2.3e-7,  # [kg m^2] added moment of inertia
+    "environment.lambda_2": 4.3e-4,  # [N m s] linear fluid torque damping
+    "environment.lambda_3": 2.3e-5,  # [N m s^2] quadratic fluid torque damping
 }
 CURRENT = (0.0, 0.05)  # [m/s] world frame: across the path (the x-axis)
 
-#: The plant's environment of each study, as RunSpec fields.
+#: The plant's environment of each study, by dotted key.
 ENVIRONMENTS = {
-    "viscous": {"environment": "viscous"},  # the design's c_t = 1, c_n = 10 N s/m
-    "coulomb": {"environment": "coulomb", "mu_t": 0.08, "mu_n": 0.5, "eps": 1e-3},
-    "water": {**WATER, "current_x": CURRENT[0], "current_y": CURRENT[1]},
+    "viscous": {"environment.kind": "viscous"},  # the design's c_t = 1, c_n = 10 N s/m
+    "coulomb": {
+        "environment.kind": "coulomb",
+        "environment.mu_t": 0.08,
+        "environment.mu_n": 0.5,
+        "environment.eps": 1e-3,
+    },
+    "water": {**WATER, "environment.current_x": CURRENT[0], "environment.current_y": CURRENT[1]},
 }
 #: Extra exact-scale runs in water: no current; a controller that assumes viscous ground.
 EXTRAS = {
     "water": {
         "no current": {**WATER},
-        "viscous model": {**ENVIRONMENTS["water"], "model_environment": "viscous"},
+        "viscous model": {**ENVIRONMENTS["water"], "model.environment": "viscous"},
     }
 }
 #: Outcomes plotted (column, label, log scale).
@@ -109,16 +114,20 @@ def specs_of(environments, scales, t_final: float) -> list[tuple[dict, RunSpec]]
     base = RunSpec(design=DESIGN, t_final=t_final, settle_time=t_final / 2, max_rhs=MAX_RHS)
     out = []
     for env in environments:
-        plant = base.replace(**ENVIRONMENTS[env])
+        plant = RunSpec.from_dict(ENVIRONMENTS[env], base)
         out.append(({"env": env, "parameter": "exact", "scale": 1.0}, plant))
         for name in PARAMETERS:
             for s in scales:
                 if s != 1.0:
                     out.append(
-                        ({"env": env, "parameter": name, "scale": s}, plant.replace(**{name: s}))
+                        (
+                            {"env": env, "parameter": name, "scale": s},
+                            RunSpec.from_dict({name: s}, plant),
+                        )
                     )
         for label, extra in EXTRAS.get(env, {}).items():
-            out.append(({"env": env, "parameter": label, "scale": 1.0}, base.replace(**extra)))
+            labels = {"env": env, "parameter": label, "scale": 1.0}
+            out.append((labels, RunSpec.from_dict(extra, base)))
     return out
 
 
@@ -322,7 +331,7 @@ def main(argv=None) -> int:
                     continue
                 if labels["parameter"] == "exact":
                     runs["exact model"] = spec
-                elif labels["parameter"] == "model_mass_scale" and labels["scale"] in (
+                elif labels["parameter"] == "model.mass_scale" and labels["scale"] in (
                     min(scales),
                     max(scales),
                 ):

@@ -4,10 +4,14 @@ The file has up to four parts (see examples/sweeps/*.toml):
 
 * ``[sweep]``: ``name`` (the CSV is ``OUT/<name>.csv``; default: the file's stem)
   and ``description``;
-* ``[base]``: parameters shared by all runs (any field of
-  snake_control.experiments.RunSpec, or ``alpha_deg``, ``delta_deg``, ``theta_n0_deg``);
+* ``[base]``: parameters shared by all runs, by the configuration's dotted keys
+  (``solver.t_final = 60.0``, ``controller.gait.alpha_deg = 30.0``; angles in degrees
+  with ``_deg``; ``snake_control.config.RunConfig.keys()`` lists them, and the
+  measurement parameters ``metrics.settle_time``, ``metrics.path_tolerance``);
+  an old flat name (``t_final``) is refused with its dotted key;
 * ``[grid]``: axes, each a list of values; their cartesian product is run. An
-  axis named ``"k_theta_p,k_theta_d"`` sets both parameters together;
+  axis named ``"controller.heading.k_theta_p,controller.heading.k_theta_d"``
+  sets both parameters together;
 * ``[[runs]]``: explicit runs, each a table of parameters over ``[base]``.
 
 Finished runs are appended to the CSV as they end; running the command again

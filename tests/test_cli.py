@@ -659,7 +659,7 @@ def test_sweep_writes_the_table_and_resumes(capsys, tmp_path):
 
     table = read_csv(tmp_path / "small.csv")
     assert len(table) == 2
-    assert sorted(table["k_theta_p"]) == [100.0, 500.0]
+    assert sorted(table["controller.heading.k_theta_p"]) == [100.0, 500.0]
     assert list(table["status"]) == ["ok", "ok"]
     assert "2 runs (2 new, 0 resumed)" in run.stdout
     run = in_process(capsys, "sweep", toml, "--out", tmp_path, "--quiet")
@@ -671,6 +671,9 @@ def test_sweep_errors_are_one_line(capsys, tmp_path):
     bad.write_text("[grid]\nk_nonsense = [1.0, 2.0]\n")
     run = in_process(capsys, "sweep", bad, "--out", tmp_path)
     assert_one_line_error(run, 1, "k_nonsense")
+    bad.write_text("[base]\nt_final = 1.0\n")  # an old flat name: its dotted key
+    run = in_process(capsys, "sweep", bad, "--out", tmp_path)
+    assert_one_line_error(run, 1, "its dotted key is 'solver.t_final'")
     run = in_process(capsys, "sweep", tmp_path / "missing.toml", "--out", tmp_path)
     assert_one_line_error(run, 1, "missing.toml")
     run = in_process(capsys, "sweep", bad, "--out", tmp_path, "--workers", "0")

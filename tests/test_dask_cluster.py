@@ -48,12 +48,13 @@ SWEEP_TOML = """\
 name = "cluster"
 
 [base]
-t_final = 60.0
-settle_time = 20.0
+solver.t_final = 60.0
+metrics.settle_time = 20.0
 
 [grid]
-"k_theta_p,k_theta_d" = [20.0, 30.0, 50.0, 70.0, 100.0, 150.0, 200.0, 300.0, 500.0,
-                         700.0, 1000.0, 2000.0]
+"controller.heading.k_theta_p,controller.heading.k_theta_d" = [
+    20.0, 30.0, 50.0, 70.0, 100.0, 150.0, 200.0, 300.0, 500.0, 700.0, 1000.0, 2000.0,
+]
 """
 N_RUNS = 12
 START_TIMEOUT_S = 45.0  # scheduler file written, workers registered
@@ -283,8 +284,8 @@ def test_run_experiments_on_a_scheduler_address_and_a_client(cluster, tmp_path):
     specs = [RunSpec(t_final=2.0, settle_time=1.0, k_theta_p=k, k_theta_d=k) for k in (50.0, 500.0)]
     toml = tmp_path / "two.toml"
     toml.write_text(
-        '[sweep]\nname = "two"\n[base]\nt_final = 2.0\nsettle_time = 1.0\n'
-        '[grid]\n"k_theta_p,k_theta_d" = [50.0, 500.0]\n',
+        '[sweep]\nname = "two"\n[base]\nsolver.t_final = 2.0\nmetrics.settle_time = 1.0\n'
+        '[grid]\n"controller.heading.k_theta_p,controller.heading.k_theta_d" = [50.0, 500.0]\n',
         encoding="utf-8",
     )
     with distributed.Client(cluster.address, timeout=30, set_as_default=False) as client:

@@ -10,10 +10,14 @@ __all__ = ["add_parser", "run"]
 
 _EPILOG = f"""\
 The TOML file has [sweep] (name, description), [base] (parameters shared by all
-runs: any field of snake_control.experiments.RunSpec, or alpha_deg, delta_deg,
-theta_n0_deg), [grid] (axes: lists of values; "k_theta_p,k_theta_d" sets both
-together) and [[runs]] (explicit runs). Finished runs are appended to
-OUT/<name>.csv as they end; running again skips them unless --no-resume.
+runs, by the configuration's dotted keys: solver.t_final = 60.0,
+controller.gait.alpha_deg = 30.0, metrics.settle_time = 20.0; the keys of
+snake_control.config.RunConfig.keys(); an old flat name such as t_final is refused
+with its dotted key), [grid] (axes: lists of values;
+"controller.heading.k_theta_p,controller.heading.k_theta_d" sets both together)
+and [[runs]] (explicit runs). The table's parameter columns are the same dotted
+keys. Finished runs are appended to OUT/<name>.csv as they end; running again
+skips them unless --no-resume.
 Exit status 1 if a run failed (its row records why).
 
 examples:

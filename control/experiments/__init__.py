@@ -15,15 +15,19 @@ A run_id hashes the parameters only, not the code: after changing the model
 or the controller, write to a new CSV file (or pass ``resume=False``) so that
 resuming does not reuse rows computed by the old code.
 
-Modules: :mod:`.spec` (RunSpec), :mod:`.grid` (grids, TOML sweeps),
-:mod:`.runner` (one run), :mod:`.columns` (the table's columns), :mod:`.table`
-(DataFrames, CSV, Parquet), :mod:`.files` (atomic writes, the table lock),
-:mod:`.executors` (sequential, processes, Dask), :mod:`.study`
-(run_experiments), :mod:`.report` (format_table, run_sweep_file).
+Modules: :mod:`.spec` (RunSpec), :mod:`.keys` (dotted keys and columns),
+:mod:`.grid` (grids, TOML sweeps), :mod:`.runner` (one run), :mod:`.columns` (the
+table's columns), :mod:`.table` (DataFrames, CSV, Parquet), :mod:`.files` (atomic
+writes, the table lock), :mod:`.executors` (sequential, processes, Dask),
+:mod:`.study` (run_experiments), :mod:`.report` (format_table, run_sweep_file).
+
+Sweeps (:func:`grid`, :func:`from_list`, TOML files) name the parameters by the
+configuration's dotted keys (:mod:`.keys`: ``controller.heading.k_theta_p``,
+``solver.t_final``), and so do the parameter columns of the table.
 
 Example:
     >>> from snake_control.experiments import grid, run_experiments
-    >>> specs = grid(k_theta_p=[50.0, 500.0], t_final=[2.0])
+    >>> specs = grid({"solver.t_final": 2.0}, {"controller.heading.k_theta_p": [50.0, 500.0]})
     >>> table = run_experiments(specs, progress=False)  # doctest: +SKIP
     >>> list(table["status"])  # doctest: +SKIP
     ['ok', 'ok']

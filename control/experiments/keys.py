@@ -63,7 +63,7 @@ _FLAT_OF = {v: k for k, v in SPEC_KEYS.items()}
 
 
 def _kind_of(key: str) -> str:
-    """"str", "int" or "float": the column kind of a leaf, from its dataclass field type."""
+    """The column kind of a leaf ("str", "int" or "float"), from its dataclass field type."""
     from dataclasses import fields
 
     node = PAPER

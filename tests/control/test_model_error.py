@@ -81,7 +81,7 @@ def test_defaults_and_the_parameters_a_run_uses():
     # part of the run: not in its row, its id or its equality
     unused = RunSpec(mu_t=0.3, current_y=1.0)
     assert unused == RunSpec() and unused.run_id == RunSpec().run_id
-    assert unused.mu_t == 0.3 and unused.row_parameters()["mu_t"] is None
+    assert unused.mu_t == 0.3 and unused.row_parameters()["environment.mu_t"] is None
     assert unused.replace(environment="coulomb").mu_t == 0.3
     assert len({unused, RunSpec()}) == 1
     # the model's environment named as the plant's is the exact model
@@ -115,7 +115,8 @@ def test_run_id_is_stable_and_sensitive_to_environment_and_model_error():
 
 
 def test_environment_fields_are_row_columns_and_roundtrip():
-    for name in ("environment", "mu_t", "current_y", "model_environment", "model_mass_scale"):
+    for name in ("environment.kind", "environment.mu_t", "environment.current_y",
+                 "model.environment", "model.mass_scale"):  # fmt: skip
         assert name in PARAMETER_COLUMNS
     for spec in (RunSpec(**WATER, model_environment="viscous", model_c_n_scale=0.5),
                  RunSpec(environment="coulomb", mu_t=0.08, model_mass_scale=0.75)):  # fmt: skip
@@ -170,7 +171,7 @@ def test_a_heavier_model_tracks_the_joints_worse():
     exact = run_one(base)
     heavy = run_one(base.replace(model_mass_scale=1.5))
     assert exact["status"] == heavy["status"] == "ok"
-    assert heavy["model_mass_scale"] == 1.5 and exact["model_mass_scale"] == 1.0
+    assert heavy["model.mass_scale"] == 1.5 and exact["model.mass_scale"] == 1.0
     e0, e1 = exact["max_joint_error_after_settle_rad"], heavy["max_joint_error_after_settle_rad"]
     assert e1 > 2.0 * e0, (e0, e1)
 
@@ -186,16 +187,16 @@ def test_a_toml_sweep_with_environment_axes(tmp_path):
 name = "envs"
 
 [base]
-t_final = {T_SHORT}
-mu_t = 0.08          # used by the Coulomb runs only
-mu_n = 0.5
-current_y = 0.05     # used by the water runs only
-c_t = 0.26
-c_n = 8.4
+solver.t_final = {T_SHORT}
+environment.mu_t = 0.08          # used by the Coulomb runs only
+environment.mu_n = 0.5
+environment.current_y = 0.05     # used by the water runs only
+environment.c_t = 0.26
+environment.c_n = 8.4
 
 [grid]
-environment = ["viscous", "coulomb", "water"]
-model_mass_scale = [1.0, 1.5]
+environment.kind = ["viscous", "coulomb", "water"]
+model.mass_scale = [1.0, 1.5]
 """,
         encoding="utf-8",
     )
@@ -207,10 +208,11 @@ model_mass_scale = [1.0, 1.5]
     table = run_experiments(specs, out=tmp_path / "envs.csv", progress=False)
     rows = rows_of(table)
     assert [r["status"] for r in rows] == ["ok"] * 6
-    by = {(r["environment"], r["model_mass_scale"]): r for r in rows}
-    assert by["coulomb", 1.0]["mu_t"] == 0.08 and by["viscous", 1.0]["mu_t"] is None
-    assert by["water", 1.0]["current_y"] == 0.05 and by["coulomb", 1.0]["current_y"] is None
-    assert by["viscous", 1.0]["c_t"] == 0.26  # c_t, c_n: viscous ground and water
+    by = {(r["environment.kind"], r["model.mass_scale"]): r for r in rows}
+    mu_t, current_y = "environment.mu_t", "environment.current_y"
+    assert by["coulomb", 1.0][mu_t] == 0.08 and by["viscous", 1.0][mu_t] is None
+    assert by["water", 1.0][current_y] == 0.05 and by["coulomb", 1.0][current_y] is None
+    assert by["viscous", 1.0]["environment.c_t"] == 0.26  # c_t, c_n: viscous ground and water
     for env in ("viscous", "coulomb", "water"):
         assert (
             by[env, 1.5]["max_joint_error_after_settle_rad"]
@@ -218,15 +220,15 @@ model_mass_scale = [1.0, 1.5]
         )
     with open(tmp_path / "envs.csv", newline="", encoding="utf-8") as fh:
         saved = list(csv.DictReader(fh))
-    assert [r["environment"] for r in saved] == [r["environment"] for r in rows]
+    assert [r["environment.kind"] for r in saved] == [r["environment.kind"] for r in rows]
 
 
 def test_a_toml_sweep_refuses_an_unknown_environment(tmp_path):
     path = tmp_path / "bad.toml"
-    path.write_text('[grid]\nenvironment = ["viscous", "honey"]\n', encoding="utf-8")
-    with pytest.raises(ExperimentError) as info:
+    path.write_text('[grid]\nenvironment.kind = ["viscous", "honey"]\n', encoding="utf-8")
+    with pytest.raises(ExperimentError, match="honey") as info:
         read_sweep(path)
-    assert info.value.parameter == "environment"
+    assert info.value.parameter == "environment.kind"
 
 
 # --------------------------------------------------------------------------- CLI

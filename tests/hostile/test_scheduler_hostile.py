@@ -182,10 +182,12 @@ LOST_TOML = """\
 [sweep]
 name = "lost"
 [base]
-t_final = 10.0
-settle_time = 5.0
+solver.t_final = 10.0
+metrics.settle_time = 5.0
 [grid]
-"k_theta_p,k_theta_d" = [20.0, 30.0, 50.0, 70.0, 100.0, 150.0, 200.0, 300.0, 500.0, 700.0]
+"controller.heading.k_theta_p,controller.heading.k_theta_d" = [
+    20.0, 30.0, 50.0, 70.0, 100.0, 150.0, 200.0, 300.0, 500.0, 700.0,
+]
 """
 
 
