@@ -94,3 +94,16 @@ def test_command_lines_run_as_written_in_order(workdir):
             stdin=subprocess.DEVNULL,
         )
         assert run.returncode == 0, f"{command!r} exited {run.returncode}:\n{run.stderr}"
+
+
+def test_toml_snippets_are_valid_sweeps():
+    """Each ```toml block of the README is a sweep description (dotted keys) as written."""
+    import tomllib
+
+    from snake_control.experiments import sweep_specs
+
+    blocks = _blocks("toml")
+    assert len(blocks) >= 4
+    for block in blocks:
+        specs = sweep_specs(tomllib.loads(block))
+        assert specs, block
