@@ -123,7 +123,8 @@ def spec_names(values: Mapping, *, strict: bool, where: str = "the sweep") -> di
     ``start.p0_x``/``start.p0_y`` become ``p0_x``/``p0_y``, ``<key>_deg`` the field's
     ``_deg`` alias. With ``strict`` (sweep files and grid axes), any other name is refused:
     an old flat name with its dotted key, an unknown one with the nearest valid keys.
-    Without it (Python mappings, table rows), flat names pass through unchanged.
+    Without it (Python mappings, table rows), flat names pass through unchanged; an
+    unknown dotted key is refused either way (naming the nearest dotted keys).
 
     Raises:
         ExperimentError: A refused name (``.parameter`` is the name as given).
@@ -136,8 +137,8 @@ def spec_names(values: Mapping, *, strict: bool, where: str = "the sweep") -> di
             name = f"{SPEC_KEYS[DEGREE_KEYS[key]]}_deg"
         elif key in SPLIT_COLUMNS["start.p0"]:
             name = key.rsplit(".", 1)[1]
-        elif strict:
-            _refuse(key, where)
+        elif strict or (isinstance(key, str) and "." in key):
+            _refuse(key, where)  # a dotted key mistyped: the nearest dotted keys
         else:
             name = key
         if name in out:

@@ -63,9 +63,11 @@ class RunSpec:
 
     Frozen and validated; numbers are stored as float, sequences as tuples.
     Initial velocities and the compensator state z = [phi_o, phi_o_dot] are
-    zero; the path is the world x-axis. Use :meth:`from_dict` or
-    :meth:`replace` for the row column names and the degree aliases
-    (``alpha_deg``, ``delta_deg``, ``theta_n0_deg``).
+    zero; the path is the world x-axis. Use :meth:`from_dict` for the configuration's
+    dotted keys, which are also the row columns (``controller.gait.alpha``,
+    ``start.p0_x``; :mod:`snake_control.experiments.keys`), and :meth:`from_dict` or
+    :meth:`replace` for the degree aliases (``alpha_deg``, ``delta_deg``,
+    ``theta_n0_deg``; ``controller.gait.alpha_deg`` ... by dotted key).
 
     Attributes:
         design: Shipped design name (see :data:`snake_pin.SHIPPED_DESIGNS`) or a
@@ -422,7 +424,7 @@ class RunSpec:
         """
         if not isinstance(values, Mapping):
             raise ExperimentError(f"expected a mapping of parameters, got {shown(values)}")
-        values = keys.spec_names(values, strict=False)
+        values = keys.spec_names(values, strict=False, where="the parameters")
         names = set(cls.parameter_names())
         changes: dict = {}
 

@@ -180,6 +180,13 @@ def test_unknown_parameter_is_named(call):
     assert info.value.parameter in ("gain_x", "controller.heading.k_theta")
 
 
+def test_a_mistyped_dotted_key_from_python_names_the_nearest_dotted_keys():
+    with pytest.raises(ExperimentError, match="nearest: controller.gait.alpha") as info:
+        RunSpec.from_dict({"controller.gait.alpah": 0.4})
+    assert info.value.parameter == "controller.gait.alpah"
+    assert RunSpec.from_dict({"controller.gait.alpha": 0.4}) == RunSpec(alpha=0.4)
+
+
 def test_unknown_parameter_in_toml(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text(
