@@ -17,6 +17,7 @@ from pathlib import Path
 from snake_pin.errors import DesignNotFoundError, ExperimentError, SnakePinError
 from snake_pin.inputs import read_bounded_text
 
+from . import keys
 from .spec import ANGLE_ALIASES, RunSpec, as_base
 from .values import shorten, shown
 
@@ -45,13 +46,15 @@ MAX_SWEEP_BYTES = 1_000_000
 MAX_SWEEP_DEPTH = 16
 
 
+#: The RunSpec field names and their aliases (a value's error names one of them).
+_FIELD_NAMES = frozenset({*RunSpec.parameter_names(), *ANGLE_ALIASES, "p0_x", "p0_y"})
+
+
 def _known(name: str) -> str:
-    valid = set(RunSpec.parameter_names()) | set(ANGLE_ALIASES) | {"p0_x", "p0_y"}
-    if name not in valid:
-        raise ExperimentError(
-            f"unknown parameter {shown(name)} in grid; valid: {', '.join(sorted(valid))}", name
-        )
-    return ANGLE_ALIASES.get(name, name)
+    """The RunSpec field an axis name (a dotted key) sets; ExperimentError for an old flat
+    name (naming its dotted key) or an unknown one (naming the nearest)."""
+    (spec_name,) = keys.spec_names({name: None}, strict=True, where="the grid")
+    return ANGLE_ALIASES.get(spec_name, spec_name)
 
 
 def _check_grid_size(names_per_axis, values_per_axis) -> None:
@@ -68,35 +71,44 @@ def _check_grid_size(names_per_axis, values_per_axis) -> None:
         )
 
 
-def grid(base: RunSpec | Mapping | None = None, /, **axes) -> list[RunSpec]:
+def grid(
+    base: RunSpec | Mapping | None = None, axes: Mapping | None = None, /, **more_axes
+) -> list[RunSpec]:
     """The cartesian product of parameter axes, the other parameters from ``base``.
 
-    Axes are lists of values; the first axis varies slowest (like
-    ``itertools.product``). Several parameters swept together share one axis
-    whose name joins them with commas; each value is then one number for all
-    of them or one value per name, e.g.
-    ``grid(**{"k_theta_p,k_theta_d": [50, 500]})`` sets both gains equal.
+    Axes are named by the configuration's dotted keys (:mod:`snake_control.experiments.keys`)
+    and are lists of values; the first axis varies slowest (like ``itertools.product``).
+    Several parameters swept together share one axis whose name joins them with commas;
+    each value is then one number for all of them or one value per name, e.g.
+    ``grid(base, {"controller.heading.k_theta_p,controller.heading.k_theta_d": [50, 500]})``
+    sets both gains equal.
 
     Args:
         base: A :class:`RunSpec` or a mapping of parameters (default: the defaults).
-        **axes: Parameter name (or comma-joined names, or a ``_deg`` alias) ->
-            list of values.
+        axes: Dotted key (or comma-joined keys, or a ``_deg`` alias such as
+            ``controller.gait.alpha_deg``) -> list of values.
+        **more_axes: More axes, as keyword arguments (``**{"solver.rtol": [...]}``).
 
     Returns:
         One :class:`RunSpec` per combination; ``[base]`` if no axes are given.
 
     Raises:
-        ExperimentError: An unknown parameter (named), a parameter in two axes,
+        ExperimentError: An unknown parameter or an old flat name (named, with its
+            dotted key), a parameter in two axes,
             an axis that is not a non-empty list or has more than MAX_AXIS_VALUES values,
             more than MAX_GRID_RUNS combinations (counted from the axis lengths, before
             any is built), or an invalid value.
 
     Example:
-        >>> specs = grid(alpha_deg=[20, 30], omega=[1.0, 2.0, 3.0])
+        >>> specs = grid(None, {"controller.gait.alpha_deg": [20, 30],
+        ...                     "controller.gait.omega": [1.0, 2.0, 3.0]})
         >>> len(specs)
         6
     """
     base = as_base(base)
+    if axes is not None and not isinstance(axes, Mapping):
+        raise ExperimentError(f"grid axes must be a mapping of dotted keys, got {shown(axes)}")
+    axes = {**(axes or {}), **more_axes}
     names_per_axis: list[tuple[str, ...]] = []
     values_per_axis: list[Sequence] = []
     seen: dict[str, str] = {}
@@ -148,15 +160,20 @@ def grid(base: RunSpec | Mapping | None = None, /, **axes) -> list[RunSpec]:
 def from_list(
     items: Iterable[Mapping | RunSpec], base: RunSpec | Mapping | None = None
 ) -> list[RunSpec]:
-    """One :class:`RunSpec` per mapping of parameters, the others from ``base``.
+    """One :class:`RunSpec` per mapping of parameters (dotted keys), the others from ``base``.
 
     Raises:
-        ExperimentError: An unknown parameter (named) or an invalid value.
+        ExperimentError: An unknown parameter or an old flat name (named, with its dotted
+            key) or an invalid value.
     """
     base = as_base(base)
     out = []
     for item in items:
-        out.append(item if isinstance(item, RunSpec) else RunSpec.from_dict(item, base=base))
+        if not isinstance(item, (RunSpec, Mapping)):
+            raise ExperimentError(f"a run must be a table of parameters, got {shown(item)}")
+        if isinstance(item, Mapping):
+            item = RunSpec.from_dict(keys.spec_names(item, strict=True, where="[[runs]]"), base)
+        out.append(item)
     return out
 
 
@@ -193,8 +210,25 @@ def sweep_specs(config: Mapping) -> list[RunSpec]:
 
     Raises:
         ExperimentError: Unknown table or key, unknown parameter (named), bad value,
-            nesting deeper than MAX_SWEEP_DEPTH, more than MAX_GRID_RUNS runs.
+            nesting deeper than MAX_SWEEP_DEPTH, more than MAX_GRID_RUNS runs. A bad
+            value's error names its dotted key (``.parameter``, and the message starts
+            with it): the name the description uses, not the RunSpec field's.
     """
+    _check_tables(config)
+    try:
+        return _specs_of(config)
+    except ExperimentError as exc:
+        flat = exc.parameter
+        if not (isinstance(flat, str) and flat in _FIELD_NAMES):
+            raise
+        dotted = keys.dotted_name(flat)
+        if dotted in str(exc):
+            raise  # an old flat name refused: .parameter is the name as given
+        raise ExperimentError(f"{dotted}: {exc}", dotted) from None
+
+
+def _check_tables(config: Mapping) -> None:
+    """ExperimentError unless ``config`` is a table of the known tables and [sweep] keys."""
     if not isinstance(config, Mapping):
         raise ExperimentError(f"a sweep description must be a table, got {shown(config)}")
     _check_depth(config)
@@ -210,13 +244,21 @@ def sweep_specs(config: Mapping) -> list[RunSpec]:
             raise ExperimentError(
                 f"unknown key {shown(key)} in [sweep]; valid: {', '.join(_SWEEP_KEYS)}", key
             )
-    base = RunSpec.from_dict(config.get("base", {}))
+
+
+def _specs_of(config: Mapping) -> list[RunSpec]:
+    """The runs of a checked sweep description: [grid], then [[runs]], over [base]."""
+    base_table = config.get("base", {})
+    if not isinstance(base_table, Mapping):
+        raise ExperimentError("[base] must be a table of parameters", "base")
+    base_table = keys.flatten_tables(base_table)
+    base = RunSpec.from_dict(keys.spec_names(base_table, strict=True, where="[base]"))
     specs: list[RunSpec] = []
     axes = config.get("grid")
     if axes is not None:
         if not isinstance(axes, Mapping) or not all(isinstance(k, str) for k in axes):
             raise ExperimentError("[grid] must be a table of axes", "grid")
-        specs += grid(base, **dict(axes))
+        specs += grid(base, keys.flatten_tables(axes))
     runs = config.get("runs")
     if runs is not None:
         if not isinstance(runs, Sequence) or isinstance(runs, str):
@@ -227,7 +269,8 @@ def sweep_specs(config: Mapping) -> list[RunSpec]:
                 f"than MAX_GRID_RUNS = {MAX_GRID_RUNS:,} in all",
                 "runs",
             )
-        specs += from_list(runs, base)
+        specs += from_list([keys.flatten_tables(r) if isinstance(r, Mapping) else r
+                            for r in runs], base)  # fmt: skip
     if axes is None and runs is None:
         specs = [base]
     return specs
@@ -275,7 +318,8 @@ def read_sweep(path: str | os.PathLike) -> tuple[str, list[RunSpec]]:
             runs, a ``[sweep] name`` that is not a plain file name (see
             :func:`sweep_name`), or Python 3.10 without ``tomli``. The message starts
             with the file's path; any other SnakePinError of a value (e.g. an unknown
-            design) becomes an ExperimentError too.
+            design) becomes an ExperimentError too; its ``.parameter`` is the dotted key
+            of the file (``solver.rtol``, ``robot.design``).
     """
     path = Path(path)
     text = read_bounded_text(path, MAX_SWEEP_BYTES, "sweep file", _sweep_file_error)
@@ -287,7 +331,7 @@ def read_sweep(path: str | os.PathLike) -> tuple[str, list[RunSpec]]:
     except SnakePinError as exc:
         parameter = getattr(exc, "parameter", None)
         if isinstance(exc, DesignNotFoundError):
-            parameter = "design"
+            parameter = "robot.design"
         raise ExperimentError(f"{path}: {shorten(str(exc))}", parameter) from None
     return name, specs
 
