@@ -278,8 +278,15 @@ def test_a_bad_value_in_a_sweep_names_its_dotted_key(tmp_path, config, dotted):
     assert info.value.parameter == dotted and str(info.value).startswith(f"{dotted}: ")
 
 
-#: Configuration leaves a sweep cannot change yet (RunSpec has no field for them).
+#: Configuration leaves a sweep cannot change yet (RunSpec has no field for them): these
+#: five, the obstacles, the controller kind and the nodes of the other controller kinds.
 _NOT_SWEPT = ("robot.urdf", "robot.head", "robot.c_t", "robot.c_n", "controller.heading.wrap")
+_NOT_SWEPT_NODES = ("obstacles.", "controller.kind", "controller.obstacle_aided.",
+                    "controller.serpenoid.")  # fmt: skip
+
+
+def _not_swept(key: str) -> bool:
+    return key in _NOT_SWEPT or key.startswith(_NOT_SWEPT_NODES)
 
 
 def test_parameter_columns_are_the_configuration_leaves_in_tree_order():
@@ -289,12 +296,11 @@ def test_parameter_columns_are_the_configuration_leaves_in_tree_order():
     for key in RunConfig.keys():
         if key == "start.p0":  # a 2-vector: one column per coordinate
             expected += ["start.p0_x", "start.p0_y"]
-        elif key not in _NOT_SWEPT:
+        elif not _not_swept(key):
             expected.append(key)
     expected += ["metrics.settle_time", "metrics.path_tolerance"]  # measured, not run
     assert PARAMETER_COLUMNS == tuple(expected)
-    for key in _NOT_SWEPT:
-        assert key in RunConfig.keys()
+    for key in [k for k in RunConfig.keys() if _not_swept(k)]:
         with pytest.raises(ExperimentError, match="cannot change yet"):
             sweep_specs({"base": {key: None}})
 
