@@ -73,7 +73,7 @@ import snake_pin  # noqa: E402
 from benchmarks.timing import interleaved_cost, round_robin_costs, time_block  # noqa: E402
 from snake_control import scenario  # noqa: E402
 from snake_control.scenario import paper_controller  # noqa: E402
-from snake_pin import Snake, SnakeDesign, kernels  # noqa: E402
+from snake_pin import Snake, SnakeDesign  # noqa: E402
 from snake_pin.environments import CoulombGround, ViscousGround, Water  # noqa: E402
 from snake_pin.simulation import (  # noqa: E402
     DEFAULT_ATOL,
@@ -196,59 +196,43 @@ class Case:
         return fns
 
     def pieces(self) -> dict:
-        """The pieces of one closed-loop evaluation, for the profile (see :func:`profile`)."""
+        """The pieces of one closed-loop evaluation, for the profile (see :func:`profile`):
+        on the two-call path (snake_pin.closed_loop), its two compiled calls and Pinocchio's
+        two, each timed through the same entry points the RHS uses; inside the second call,
+        its three stages timed on their own."""
         s, ctrl, t, x, xdot, z = self.snake, self.controller, self.t, self.x, self.xdot, self.z
         model, data = s.model, pin.Data(s.model)
-        tau, _ = ctrl.control(t, x, xdot, z)
-        out = {
-            "rhs": alternating(self.rhs, self.ys()),
-            "controller.control": alternating(
-                ctrl.control, [(t, *st) for t, st in zip(self.TIMES, self.states, strict=True)]
-            ),
-            "Snake.dynamics_terms": alternating(
-                s.dynamics_terms, [(a, b) for a, b, _ in self.states]
-            ),
-            # what the RHS pays after controller.control on the same Snake: a memo hit
-            "plant.forward_dynamics (memo hit)": lambda: s.forward_dynamics(x, xdot, tau),
-        }
-        # the compiled kernels, called as Snake.dynamics_terms calls them (this reads the
-        # Snake's packed geometry and environment tables: internals, so optional)
-        try:
-            geo, tables, buf = s._geometry, s._tables, s._buf
-            params, path, diag = ctrl._params, ctrl._path, ctrl._diag
-        except AttributeError as exc:
-            print(f"  (profile without the kernel pieces: {exc})")
+        out = {"rhs": alternating(self.rhs, self.ys())}
+        fused = getattr(self.rhs, "_fused", None)
+        if fused is None:
+            print("  (profile without the pieces: the RHS is not on the two-call path)")
             return out
-        q, v = np.zeros(model.nq), np.zeros(model.nv)
-        c, sn, _ = kernels.root_configuration(x, xdot, geo, q)
+        state, derivative, _, _, _, q, v, records = fused
+        q, v = q.copy(), v.copy()
+        geo, tables, terms, law = records
+        terms = type(terms)(*(a.copy() for a in terms))
+        y = self.y
+        state(y, geo, q, v)
         M = np.array(pin.crba(model, data, q, pin.Convention.WORLD))
-        kernels.root_velocity(xdot, M, c, sn, geo, v)
         nle = np.array(pin.nonLinearEffects(model, data, q, v))
-        buf = buf.copy()
-        kernels.dynamics_terms(M, nle, x, xdot, geo, *tables, buf)
-        law = snake_control_kernels().control_law
+        ctrl.control(t, x, xdot, z)  # makes the controller's own entry point
+        law_entry = ctrl._law_entry
+        tau, _, _ = law_entry(t, x, xdot, z, law, terms)
+        kern = s._kernels
         out.update(
             {
+                "closed_loop_state": lambda: state(y, geo, q, v),
                 "pin.crba": lambda: pin.crba(model, data, q, pin.Convention.WORLD),
                 "pin.nonLinearEffects": lambda: pin.nonLinearEffects(model, data, q, v),
-                "kernels.root_configuration": lambda: kernels.root_configuration(x, xdot, geo, q),
-                "kernels.root_velocity": lambda: kernels.root_velocity(xdot, M, c, sn, geo, v),
-                "kernels.dynamics_terms": lambda: kernels.dynamics_terms(
-                    M, nle, x, xdot, geo, *tables, buf
+                "closed_loop_derivative": lambda: derivative(t, y, M, nle, *records),
+                "kernels.dynamics_terms": lambda: kern.dynamics_terms(
+                    M, nle, x, xdot, geo, tables, terms
                 ),
-                "kernels.forward_from_terms": lambda: kernels.forward_from_terms(buf, tau),
-                "snake_control.kernels.control_law": lambda: law(
-                    t, x, xdot, z, params, *path, buf, diag
-                ),
+                "snake_control.kernels.control_law": lambda: law_entry(t, x, xdot, z, law, terms),
+                "kernels.forward_from_terms": lambda: kern.forward_from_terms(terms, tau),
             }
         )
         return out
-
-
-def snake_control_kernels():
-    import snake_control.kernels
-
-    return snake_control.kernels
 
 
 def per_call(cases, rounds: int, target_s: float, separate: bool = True) -> list[dict]:
@@ -263,10 +247,11 @@ def per_call(cases, rounds: int, target_s: float, separate: bool = True) -> list
     return rows
 
 
-KERNELS = (
-    "kernels.root_configuration",
-    "kernels.root_velocity",
+DETAILS = (
+    "pin.crba",
+    "pin.nonLinearEffects",
     "kernels.dynamics_terms",
+    "snake_control.kernels.control_law",
     "kernels.forward_from_terms",
 )
 
@@ -276,35 +261,19 @@ def profile(case: Case, rounds: int, target_s: float) -> dict:
     disturbed estimate on a shared machine); the glue is the difference, so small pieces
     are approximate. The parts add up to the RHS."""
     _, sec, _, aba = round_robin_costs(case.pieces(), case.aba, rounds=rounds, target_s=target_s)
-    dt = sec["Snake.dynamics_terms"]
-    fd_hit = sec["plant.forward_dynamics (memo hit)"]
     parts: dict = {}
     details: dict = {}
     if "pin.crba" in sec:
         pin_s = sec["pin.crba"] + sec["pin.nonLinearEffects"]
-        kern = sum(sec[k] for k in KERNELS)
         parts["Pinocchio (crba + nonLinearEffects)"] = pin_s
-        parts[
-            "snake_pin.kernels (root_configuration, root_velocity, dynamics_terms, "
-            "forward_from_terms)"
-        ] = kern
-        parts["Snake.dynamics_terms glue (checks, memo key, calls)"] = (
-            dt - pin_s - sum(sec[k] for k in KERNELS[:3])
+        parts["closed_loop_state (compiled: q, v)"] = sec["closed_loop_state"]
+        parts["closed_loop_derivative (compiled: terms, law, forward, dy)"] = sec[
+            "closed_loop_derivative"
+        ]
+        parts["Python glue (the RHS method, checks, calls)"] = (
+            sec["rhs"] - pin_s - sec["closed_loop_state"] - sec["closed_loop_derivative"]
         )
-        parts["plant.forward_dynamics glue (checks, memo hit)"] = (
-            fd_hit - sec["kernels.forward_from_terms"]
-        )
-        details = {k: sec[k] for k in ("pin.crba", "pin.nonLinearEffects", *KERNELS)}
-        details["snake_control.kernels.control_law"] = sec["snake_control.kernels.control_law"]
-    else:
-        parts["Snake.dynamics_terms (Pinocchio + kernels + glue)"] = dt
-        parts["plant.forward_dynamics (memo hit)"] = fd_hit
-    parts["controller law (one compiled call: gait, guidance, law; output)"] = (
-        sec["controller.control"] - dt
-    )
-    parts["simulate glue (slices, dy assembly, finiteness)"] = (
-        sec["rhs"] - sec["controller.control"] - fd_hit
-    )
+        details = {k: sec[k] for k in DETAILS}
     total = sec["rhs"]
     return {
         "N": case.n,
@@ -581,6 +550,7 @@ def warm_cli(repeats: int) -> dict:
             "--out",
             str(Path(tmp) / "out"),
             "--no-progress",
+            "--overwrite",
         ]
         for i in range(repeats + 1):
             proc, wall = _run(cmd, env)
@@ -819,6 +789,9 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--rounds", type=int, help="timing rounds per function")
     parser.add_argument("--repeat", type=int, help="repeats of the reference run (default 3)")
+    parser.add_argument(
+        "--no-startup", action="store_true", help="skip the loading and start-up measurements"
+    )
     args = parser.parse_args(argv)
 
     quick = args.quick
@@ -930,7 +903,8 @@ def main(argv=None) -> int:
             f"s, pool overhead {sw['overhead_s']:.1f} s), status {sw['status_counts']}"
         )
 
-    result["loading"] = ld = loading((100,) if quick else (100, 200, 500))
+    ld = [] if args.no_startup else loading((100,) if quick else (100, 200, 500))
+    result["loading"] = ld
     print(
         "Loading, each in a fresh process: "
         + ", ".join(
@@ -946,10 +920,11 @@ def main(argv=None) -> int:
         )
     )
 
-    st = startup(repeats=1 if quick else 3)
-    result["startup"] = st
-    for line in format_startup(st):
-        print(line)
+    if not args.no_startup:
+        st = startup(repeats=1 if quick else 3)
+        result["startup"] = st
+        for line in format_startup(st):
+            print(line)
 
     if args.integrators:
         study = []

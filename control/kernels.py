@@ -10,6 +10,13 @@ Each law exists once, here, on plain floats and arrays:
   compensator (29) + the torques (14), solved exactly when the controller's model has
   added mass (then p_ddot, and so theta_ref'', depend on vartheta).
 
+:func:`control_law` reads its parameters from one typed record, :class:`PathFollowingLaw`,
+and the model's partial linearisation from snake_pin's public
+:class:`snake_pin.linearization.DynamicsTerms` record, by name. It is also registered as
+the compiled law of that record for :func:`snake_pin.closed_loop.controller_law`, so that
+:func:`snake_pin.simulate` runs the whole closed loop in one compiled call after
+Pinocchio's (see :mod:`snake_pin.closed_loop`).
+
 The Python classes in :mod:`snake_control` (``LateralUndulation``, ``LOSGuidance``,
 ``HeadingController``, ``PathFollowingController``) validate parameters and call these.
 """
@@ -17,17 +24,20 @@ The Python classes in :mod:`snake_control` (``LateralUndulation``, ``LOSGuidance
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
+from numba import types
+from numba.extending import overload
 
+from snake_pin.closed_loop import controller_law
 from snake_pin.compile import compiled
-from snake_pin.kernels import unpack_terms
 
 from .path_kernels import los_reference
 
 __all__ = [
-    "N_DIAG",
-    "N_PARAMS",
+    "LawDiagnostics",
+    "PathFollowingLaw",
     "compensator",
     "control_law",
     "lateral_undulation",
@@ -81,19 +91,59 @@ def compensator(beta, f_theta, e, phi, dphi, sigma, k_p, k_d):
     return (-f_theta - beta_e - 2.0 * offset * sum_beta + sigma) / sum_beta
 
 
-# Layout of the parameter vector of :func:`control_law` (built by PathFollowingController).
-P_KP, P_KD, P_KTP, P_KTD, P_WRAP = 0, 1, 2, 3, 4
-P_AMPLITUDE, P_OMEGA, P_DELTA = 5, 6, 7
-P_LOOK_AHEAD, P_SIGMA, P_I_YINT, P_I_SEGMENT = 8, 9, 10, 11
-N_PARAMS = 12
-# Layout of its diagnostics buffer.
-D_THETA_REF, D_THETA_REF_DOT, D_THETA_REF_DDOT, D_SIGMA, D_PHI_DDOT = 0, 1, 2, 3, 4
-D_CROSS_TRACK, D_YINT_DOT = 5, 6
-N_DIAG = 7
+class PathFollowingLaw(NamedTuple):
+    """The parameters of :func:`control_law` (built by ``PathFollowingController``).
+
+    Attributes:
+        k_p, k_d: Joint tracking gains (24) [1/s^2, 1/s].
+        k_theta_p, k_theta_d: Head-angle gains (32) [1/s^2, 1/s].
+        wrap: Wrap the head-angle error into [-pi, pi).
+        amplitude, omega, delta: The gait (23) [rad, rad/s, rad].
+        look_ahead: Delta [m]; sigma: the integral LOS gain [m/s] (0: plain LOS).
+        y_int_index: Where y_int is in z, or -1 (plain LOS).
+        segment_index: Where the active way-point segment is in z, or -1.
+        path_params, path_points: The path (see :mod:`snake_control.path_kernels`).
+    """
+
+    k_p: float
+    k_d: float
+    k_theta_p: float
+    k_theta_d: float
+    wrap: bool
+    amplitude: float
+    omega: float
+    delta: float
+    look_ahead: float
+    sigma: float
+    y_int_index: int
+    segment_index: int
+    path_params: np.ndarray
+    path_points: np.ndarray
+
+
+class LawDiagnostics(NamedTuple):
+    """What :func:`control_law` found on the way to its torques (all floats).
+
+    Attributes:
+        theta_ref, theta_ref_dot, theta_ref_ddot: The guidance's reference and its two
+            derivatives [rad, rad/s, rad/s^2].
+        sigma: The head-angle input (32) [rad/s^2].
+        phi_o_ddot: The compensator (29) [rad/s^2] (nan where it is undefined).
+        cross_track: The cross-track error e [m].
+        y_int_dot: y_int' of integral LOS [-].
+    """
+
+    theta_ref: float
+    theta_ref_dot: float
+    theta_ref_ddot: float
+    sigma: float
+    phi_o_ddot: float
+    cross_track: float
+    y_int_dot: float
 
 
 @compiled
-def control_law(t, x, xdot, z, params, path_params, path_points, terms, diag):
+def control_law(t, x, xdot, z, law, terms):
     """The composed path-following controller at one instant (Sections IV-V of the paper).
 
     Gait (23) -> guidance on the path (26) (LOS, or integral LOS when sigma > 0) ->
@@ -106,48 +156,50 @@ def control_law(t, x, xdot, z, params, path_params, path_points, terms, diag):
         t: Time [s].
         x, xdot: The measured state and its rate (N+2,).
         z: The controller state [phi_o, phi_o', (y_int), (segment)].
-        params: Gains, gait and guidance (the P_* layout).
-        path_params, path_points: The path (see :mod:`snake_control.path_kernels`).
-        terms: The model's dynamics terms, flat (``DynamicsTerms.flat``): its partial
-            linearisation (14)-(18) alpha, zeta, coupling, f.
-        diag: Output buffer (N_DIAG,): theta_ref, its two derivatives, sigma, phi_o'', the
-            cross-track error and y_int'.
+        law: The :class:`PathFollowingLaw` record (gains, gait, guidance, path).
+        terms: The model's :class:`snake_pin.linearization.DynamicsTerms` at (x, xdot):
+            its partial linearisation (14)-(18) alpha, zeta, coupling, f.
 
     Returns:
-        tau (N-1,) [N m] and z_dot (like z). phi_o'' is nan where the compensator is
-        undefined (sum(beta) = 0).
+        tau (N-1,) [N m], z_dot (like z) and the :class:`LawDiagnostics`. phi_o'' is nan
+        where the compensator is undefined (sum(beta) = 0).
     """
-    nj = x.shape[0] - 3
-    n = nj + 1
-    Mx, hx, alpha, zeta, coupling, f = unpack_terms(terms, n)
-    S, dS, ddS = lateral_undulation(t, nj, params[P_AMPLITUDE], params[P_OMEGA], params[P_DELTA])
-    i_yint = int(params[P_I_YINT])
-    i_seg = int(params[P_I_SEGMENT])
-    y_int = z[i_yint] if i_yint >= 0 else 0.0
-    segment = z[i_seg] if i_seg >= 0 else 0.0
+    n_joints = x.shape[0] - 3
+    n = n_joints + 1
+    S, dS, ddS = lateral_undulation(t, n_joints, law.amplitude, law.omega, law.delta)
+    y_int = z[law.y_int_index] if law.y_int_index >= 0 else 0.0
+    segment = z[law.segment_index] if law.segment_index >= 0 else 0.0
     p = x[n : n + 2]
     p_dot = xdot[n : n + 2]
     theta_ref, dtheta_ref, dd0, gx, gy, y_dot, cross = los_reference(
-        path_params, path_points, p, p_dot, y_int, segment, params[P_LOOK_AHEAD], params[P_SIGMA]
+        law.path_params, law.path_points, p, p_dot, y_int, segment, law.look_ahead, law.sigma
     )
     guidance = (theta_ref, dtheta_ref, dd0, gx, gy)
+    gains = (law.k_p, law.k_d, law.k_theta_p, law.k_theta_d)
     tau, vartheta, ddphi, sigma, ddref = path_following_law(
-        x, xdot, z[0], z[1], S, dS, ddS, guidance, alpha, zeta, coupling, f,
-        params[P_KP:P_KTD + 1], params[P_WRAP] != 0.0,
+        x, xdot, z[0], z[1], S, dS, ddS, guidance, terms.alpha, terms.zeta, terms.coupling,
+        terms.f, gains, law.wrap,
     )  # fmt: skip
     z_dot = np.zeros(z.shape[0])
     z_dot[0] = z[1]
     z_dot[1] = ddphi
-    if i_yint >= 0:
-        z_dot[i_yint] = y_dot
-    diag[D_THETA_REF] = theta_ref
-    diag[D_THETA_REF_DOT] = dtheta_ref
-    diag[D_THETA_REF_DDOT] = ddref
-    diag[D_SIGMA] = sigma
-    diag[D_PHI_DDOT] = ddphi
-    diag[D_CROSS_TRACK] = cross
-    diag[D_YINT_DOT] = y_dot
-    return tau, z_dot
+    if law.y_int_index >= 0:
+        z_dot[law.y_int_index] = y_dot
+    diagnostics = LawDiagnostics(theta_ref, dtheta_ref, ddref, sigma, ddphi, cross, y_dot)
+    return tau, z_dot, diagnostics
+
+
+@overload(controller_law)
+def _path_following_closed_loop(law, t, x, xdot, z, terms):
+    """:func:`control_law` as the compiled law of a :class:`PathFollowingLaw` record."""
+    if isinstance(law, types.BaseNamedTuple) and law.instance_class is PathFollowingLaw:
+
+        def closed_loop_law(law, t, x, xdot, z, terms):
+            tau, z_dot, _ = control_law(t, x, xdot, z, law, terms)
+            return tau, z_dot
+
+        return closed_loop_law
+    return None
 
 
 @compiled

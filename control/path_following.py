@@ -19,16 +19,18 @@ from __future__ import annotations
 from dataclasses import asdict
 
 import numpy as np
+from numba import typeof, types
 
 from snake_pin import Controller, ControlOutput, Snake
+from snake_pin.compile import entry_point
+from snake_pin.controller import CompiledLaw
 from snake_pin.errors import ControllerError
 
-from . import kernels as kern
 from .gaits import LateralUndulation
 from .guidance import LOSGuidance
 from .heading import HeadingController, head_error_perturbation
 from .joint_tracking import JointTracking
-from .kernels import control_law
+from .kernels import LawDiagnostics, PathFollowingLaw, control_law
 from .paths import Waypoints
 
 __all__ = ["PathFollowingController"]
@@ -91,21 +93,24 @@ class PathFollowingController(Controller):
         if self._waypoints:
             names.append("segment")
         self.state_names = tuple(names)
-        params = np.zeros(kern.N_PARAMS)
-        params[kern.P_KP], params[kern.P_KD] = self.tracking.k_p, self.tracking.k_d
-        params[kern.P_KTP] = self.heading.k_theta_p
-        params[kern.P_KTD] = self.heading.k_theta_d
-        params[kern.P_WRAP] = 1.0 if self.heading.wrap else 0.0
-        params[kern.P_AMPLITUDE] = self.gait.alpha
-        params[kern.P_OMEGA] = self.gait.omega
-        params[kern.P_DELTA] = self.gait.delta
-        params[kern.P_LOOK_AHEAD] = self.guidance.look_ahead
-        params[kern.P_SIGMA] = self.guidance.sigma
-        params[kern.P_I_YINT] = names.index("y_int") if "y_int" in names else -1
-        params[kern.P_I_SEGMENT] = names.index("segment") if self._waypoints else -1
-        self._params = params
-        self._path = self.guidance.path.kernel()
-        self._diag = np.zeros(kern.N_DIAG)
+        path_params, path_points = self.guidance.path.kernel()
+        self._law = PathFollowingLaw(
+            k_p=float(self.tracking.k_p),
+            k_d=float(self.tracking.k_d),
+            k_theta_p=float(self.heading.k_theta_p),
+            k_theta_d=float(self.heading.k_theta_d),
+            wrap=bool(self.heading.wrap),
+            amplitude=float(self.gait.alpha),
+            omega=float(self.gait.omega),
+            delta=float(self.gait.delta),
+            look_ahead=float(self.guidance.look_ahead),
+            sigma=float(self.guidance.sigma),
+            y_int_index=names.index("y_int") if "y_int" in names else -1,
+            segment_index=names.index("segment") if self._waypoints else -1,
+            path_params=np.ascontiguousarray(path_params, dtype=float),
+            path_points=np.ascontiguousarray(path_points, dtype=float),
+        )
+        self._law_entry = None  # control_law's entry point, made at the first control()
 
     def initial_state(self) -> np.ndarray:
         """z(0): zeros (phi_o = phi_o' = 0, y_int = 0, the first segment)."""
@@ -126,36 +131,53 @@ class PathFollowingController(Controller):
             "guidance": self.guidance.describe(),
         }
 
+    def compiled_law(self) -> CompiledLaw:
+        """:func:`snake_control.kernels.control_law` on this controller's record and model."""
+        return CompiledLaw(self._law, self.model)
+
+    def _evaluate(self, t: float, x, xdot, z, terms):
+        """control_law's (tau, z_dot, diagnostics) through its entry point (no per-call
+        type dispatch of the records: see snake_pin.compile.entry_point)."""
+        x = np.asarray(x, dtype=float)
+        xdot = np.asarray(xdot, dtype=float)
+        z = np.asarray(z, dtype=float)
+        if self._law_entry is None:
+            vector = types.Array(types.float64, 1, "A")  # any strides
+            self._law_entry = entry_point(control_law, types.float64, vector, vector, vector,
+                                          typeof(self._law), typeof(terms))  # fmt: skip
+        args = (float(t), x, xdot, z, self._law, terms)
+        return self._law_entry(*args) if self._entry_fits(x, xdot, z) else control_law(*args)
+
+    @staticmethod
+    def _entry_fits(x, xdot, z) -> bool:
+        return x.ndim == xdot.ndim == z.ndim == 1
+
     def control(self, t: float, x: np.ndarray, xdot: np.ndarray, z: np.ndarray) -> ControlOutput:
         """Joint torques [N m] and z_dot at time t [s] from the measured state."""
         terms = self.model.dynamics_terms(x, xdot)
-        z = z if z.__class__ is np.ndarray else np.asarray(z, dtype=float)
-        tau, z_dot = control_law(t, x, xdot, z, self._params, *self._path, terms.flat,
-                                 self._diag)  # fmt: skip
+        tau, z_dot, diagnostics = self._evaluate(t, x, xdot, z, terms)
         if z_dot[1] != z_dot[1]:  # nan
-            raise ControllerError(self._undefined(t, x, terms.flat))
+            raise ControllerError(self._undefined(t, x, terms, diagnostics))
         return ControlOutput(tau, z_dot)
 
-    def _undefined(self, t: float, x, terms: np.ndarray) -> str:
+    def _undefined(self, t: float, x, terms, diag: LawDiagnostics) -> str:
         """Why phi_o'' is nan at (t, x): the first non-finite stage of the law, else sum(beta)."""
-        diag = self._diag
-        if diag[kern.D_THETA_REF] != diag[kern.D_THETA_REF]:
+        if diag.theta_ref != diag.theta_ref:
             p = np.asarray(x)[self.model.layout.p].tolist()
             return (f"the guidance is undefined at the CM {p} m: it is at a centre of curvature "
                     "of the path (no unique closest point)")  # fmt: skip
         overflow = "not finite (a float overflow: a parameter far too large?)"
-        if not np.all(np.isfinite(terms)):
+        if not all(np.all(np.isfinite(a)) for a in terms):
             return (f"at t = {t:g} s the controller's model dynamics (mass matrix, forces of "
                     f"its environment) are {overflow}")  # fmt: skip
         if not all(np.all(np.isfinite(a)) for a in self.gait.evaluate(t, self.model.n_joints)):
             return f"at t = {t:g} s the gait (23) S, S', S'' is {overflow}"
-        names = {kern.D_THETA_REF_DOT: "theta_ref'", kern.D_THETA_REF_DDOT: "theta_ref''",
-                 kern.D_SIGMA: "the head-angle input sigma (32)"}  # fmt: skip
-        for index, name in names.items():
-            if not np.isfinite(diag[index]):
+        names = {"theta_ref'": diag.theta_ref_dot, "theta_ref''": diag.theta_ref_ddot,
+                 "the head-angle input sigma (32)": diag.sigma}  # fmt: skip
+        for name, value in names.items():
+            if not np.isfinite(value):
                 return f"at t = {t:g} s {name} is {overflow}"
-        coupling = kern.unpack_terms(terms, self.n_links)[4]
-        if abs(float(np.sum(coupling[0]))) >= 1e-12:  # the compensator's own test
+        if abs(float(np.sum(terms.coupling[0]))) >= 1e-12:  # the compensator's own test
             return f"at t = {t:g} s the compensator's phi_o'' (29) is {overflow}"
         return "sum(beta) = 0: the dynamic compensator (29) is undefined here"
 
@@ -195,23 +217,23 @@ class PathFollowingController(Controller):
         f = np.empty((T, 3))
         tau = np.empty((T, nj))
         vartheta = np.empty((T, nj))
-        diag = np.empty((T, kern.N_DIAG))
+        diag = np.empty((T, len(LawDiagnostics._fields)))
         S = np.empty((T, nj))
         dS = np.empty((T, nj))
         for i in range(T):
             terms = self.model.dynamics_terms(x[i], xdot[i])
             beta[i] = terms.coupling[0]  # copies: the terms are the model's scratch buffers
             f[i] = terms.f
-            tau[i], _ = control_law(t[i], x[i], xdot[i], z[i], self._params, *self._path,
-                                    terms.flat, diag[i])  # fmt: skip
+            tau[i], _, diag[i] = self._evaluate(t[i], x[i], xdot[i], z[i], terms)
             # qddot = vartheta exactly under the model: solve the model's own (14)
             vartheta[i] = np.linalg.solve(terms.alpha, tau[i] - terms.zeta)
             S[i], dS[i], _ = self.gait.evaluate(t[i], nj)
         q_ref = S + z[:, :1]
         dq_ref = dS + z[:, 1:2]
-        theta_ref = diag[:, kern.D_THETA_REF]
-        dtheta_ref = diag[:, kern.D_THETA_REF_DOT]
-        ddtheta_ref = diag[:, kern.D_THETA_REF_DDOT]
+        column = {name: diag[:, i] for i, name in enumerate(LawDiagnostics._fields)}
+        theta_ref = column["theta_ref"]
+        dtheta_ref = column["theta_ref_dot"]
+        ddtheta_ref = column["theta_ref_ddot"]
         theta_ddot = f[:, 0] + np.einsum("ij,ij->i", beta, vartheta)  # (16), the model's
         sum_beta = beta.sum(axis=1)
         theta_n = x[:, nj]
@@ -228,8 +250,8 @@ class PathFollowingController(Controller):
             ),
             "theta_error_dot": dtheta_ref - xdot[:, nj],
             "theta_error_ddot": ddtheta_ref - theta_ddot,
-            "phi_o_ddot": diag[:, kern.D_PHI_DDOT],
-            "sigma": diag[:, kern.D_SIGMA],
+            "phi_o_ddot": column["phi_o_ddot"],
+            "sigma": column["sigma"],
             "tau": tau,
             "vartheta": vartheta,
             "beta": beta,
@@ -238,5 +260,5 @@ class PathFollowingController(Controller):
             "f_theta": head_error_perturbation(
                 sum_beta, z[:, 0], z[:, 1], self.tracking.k_p, self.tracking.k_d
             ),
-            "cross_track_error": diag[:, kern.D_CROSS_TRACK],
+            "cross_track_error": column["cross_track"],
         }

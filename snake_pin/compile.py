@@ -46,7 +46,7 @@ from numba.core.caching import (
 )
 from numba.misc.appdirs import AppDirs
 
-__all__ = ["CompileCacheWarning", "compiled"]
+__all__ = ["CompileCacheWarning", "compiled", "entry_point"]
 
 
 class CompileCacheWarning(UserWarning):
@@ -275,3 +275,15 @@ def compiled(fn: Callable[..., Any]) -> Callable[..., Any]:
     except RuntimeError:  # "cannot cache function ...: no locator available"
         pass  # compiled in memory at the first call
     return dispatcher
+
+
+def entry_point(dispatcher: Any, *argument_types: Any) -> Callable[..., Any]:
+    """The machine-code function of a :func:`compiled` kernel for exactly these numba types
+    (compiled, or loaded from the cache, now).
+
+    Calling it skips numba's per-call type dispatch, which costs microseconds when the
+    arguments are records (a NamedTuple is typed field by field in Python at every call).
+    It does not check the arguments: the caller passes exactly these types (an array of
+    layout ``"A"`` accepts any strides).
+    """
+    return dispatcher.compile(tuple(argument_types))

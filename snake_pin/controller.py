@@ -10,11 +10,11 @@ inherits them instead of dropping them.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
-__all__ = ["ControlOutput", "Controller"]
+__all__ = ["CompiledLaw", "ControlOutput", "Controller"]
 
 
 class ControlOutput(NamedTuple):
@@ -27,6 +27,19 @@ class ControlOutput(NamedTuple):
 
     tau: np.ndarray
     z_dot: np.ndarray
+
+
+class CompiledLaw(NamedTuple):
+    """A controller's law as compiled code (see :meth:`Controller.compiled_law`).
+
+    Attributes:
+        record: The typed record (a NamedTuple) of the law's parameters; its type has a
+            compiled law registered for :func:`snake_pin.closed_loop.controller_law`.
+        model: The :class:`snake_pin.Snake` whose dynamics terms the law reads.
+    """
+
+    record: Any
+    model: Any
 
 
 class Controller(ABC):
@@ -71,6 +84,13 @@ class Controller(ABC):
     def describe(self) -> dict:
         """A JSON-friendly description recorded in the trajectory's meta."""
         return {"type": type(self).__name__}
+
+    def compiled_law(self) -> CompiledLaw | None:
+        """The same law as :meth:`control`, as compiled code on a typed record, or None (the
+        default). When the law's model is the plant itself, ``simulate`` evaluates the
+        closed loop in two compiled calls (:mod:`snake_pin.closed_loop`); it falls back on
+        :meth:`control` to raise errors, so both must compute the same torques."""
+        return None
 
     @property
     def has_jump(self) -> bool:

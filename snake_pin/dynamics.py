@@ -24,13 +24,15 @@ against it and against the independent closed-form model to 1e-12.
 from __future__ import annotations
 
 import os
-from typing import overload
+from typing import Any, NamedTuple, overload
 
 import numpy as np
 import pinocchio as pin
+from numba import typeof, types
 from numpy.typing import ArrayLike
 
 from . import kernels
+from .compile import entry_point
 from .design import SnakeDesign
 from .environments import Environment, EnvironmentTables, ViscousGround
 from .environments.forces import VISCOUS
@@ -47,6 +49,33 @@ __all__ = ["Snake"]
 # at N = 64 (measured with benchmarks/bench.py, Pinocchio 4.1); it is equal at N = 4.
 _CRBA_CONVENTION = pin.Convention.WORLD
 _F64 = np.dtype(np.float64)
+
+
+class _Kernels(NamedTuple):
+    """The entry points of the kernels a Snake calls, for the types of its own records (see
+    :func:`snake_pin.compile.entry_point`): x, xdot and tau of any strides."""
+
+    root_configuration: Any
+    root_velocity: Any
+    dynamics_terms: Any
+    forward_from_terms: Any
+    generalized_force: Any
+
+
+def _kernel_entry_points(geo, tables, terms, q, v, M, nle) -> _Kernels:
+    vector = types.Array(types.float64, 1, "A")
+    geo_t, tables_t, terms_t = typeof(geo), typeof(tables), typeof(terms)
+    return _Kernels(
+        entry_point(kernels.root_configuration, vector, vector, geo_t, typeof(q)),
+        entry_point(
+            kernels.root_velocity, vector, vector, types.float64, types.float64, geo_t, typeof(v)
+        ),
+        entry_point(
+            kernels.dynamics_terms, typeof(M), typeof(nle), vector, vector, geo_t, tables_t, terms_t
+        ),
+        entry_point(kernels.forward_from_terms, terms_t, vector),
+        entry_point(kernels.generalized_force, vector, vector, geo_t, tables_t),
+    )
 
 
 def _readonly(value) -> np.ndarray:
@@ -105,12 +134,14 @@ class Snake:
         self._frames = snake_model.cm_frame_ids
         self._no_environment = EnvironmentTables.empty(self.n_links)
         # scratch buffers of the compiled path (like Pinocchio's data): q, v and the terms
-        self._q = np.zeros(self.model.nq)
+        self._q = np.array(self._geometry.q_template)
         self._v = np.zeros(self.model.nv)
-        self._buf = np.zeros(kernels.terms_size(self.n_links))
-        mx, hx, alpha, zeta, coupling, f = kernels.unpack_terms(self._buf, self.n_links)
-        self._terms = DynamicsTerms(mx, hx, alpha, zeta, coupling, f, self._buf)
+        self._terms = DynamicsTerms.empty(self.n_links)
         self._memo_key: bytes | None = None
+        M = pin.crba(self.model, self.data, self._q, _CRBA_CONVENTION)
+        nle = pin.nonLinearEffects(self.model, self.data, self._q, self._v)
+        self._kernels = _kernel_entry_points(self._geometry, self._tables, self._terms,
+                                             self._q, self._v, M, nle)  # fmt: skip
 
     def _set_environment(self, environment: Environment) -> None:
         self._environment = environment
@@ -140,7 +171,7 @@ class Snake:
 
     def _viscous_column(self, column: int) -> np.ndarray:
         lp = self._tables.link_params
-        return _readonly(lp[self._tables.kinds == VISCOUS, :, column].sum(axis=0))
+        return _readonly(lp[self._tables.kind == VISCOUS, :, column].sum(axis=0))
 
     # -- construction ---------------------------------------------------
     @classmethod
@@ -241,7 +272,7 @@ class Snake:
     @property
     def total_mass(self) -> float:
         """Total mass [kg]."""
-        return float(self._geometry[kernels.ROW_SCALARS, 1])
+        return self._geometry.total_mass
 
     @property
     def head_link(self) -> str:
@@ -415,14 +446,14 @@ class Snake:
         key = x.tobytes() + xdot.tobytes()
         if key == self._memo_key:
             return self._terms
-        geo, q, v, out = self._geometry, self._q, self._v, self._terms
-        c, s, finite = kernels.root_configuration(x, xdot, geo, q)
+        geo, q, v, out, kern = self._geometry, self._q, self._v, self._terms, self._kernels
+        c, s, finite = kern.root_configuration(x, xdot, geo, q)
         if not finite:
             self.check_state(x, xdot)  # raises StateError naming the entries
+        kern.root_velocity(x, xdot, c, s, geo, v)
         M = pin.crba(self.model, self.data, q, _CRBA_CONVENTION)
-        kernels.root_velocity(xdot, M, c, s, geo, v)
         nle = pin.nonLinearEffects(self.model, self.data, q, v)
-        kernels.dynamics_terms(M, nle, x, xdot, geo, *self._tables, self._buf)
+        kern.dynamics_terms(M, nle, x, xdot, geo, self._tables, out)
         self._memo_key = key
         return out
 
@@ -435,12 +466,12 @@ class Snake:
         """C(x, xdot) xdot of (7), (N+2,) in the paper's coordinates (no environment)."""
         x, xdot = self.check_state(x, xdot)
         self._memo_key = None  # the buffers are reused below
-        geo, q, v, out = self._geometry, self._q, self._v, self._terms
-        c, s, _ = kernels.root_configuration(x, xdot, geo, q)
+        geo, q, v, out, kern = self._geometry, self._q, self._v, self._terms, self._kernels
+        c, s, _ = kern.root_configuration(x, xdot, geo, q)
+        kern.root_velocity(x, xdot, c, s, geo, v)
         M = pin.crba(self.model, self.data, q, _CRBA_CONVENTION)
-        kernels.root_velocity(xdot, M, c, s, geo, v)
         nle = pin.nonLinearEffects(self.model, self.data, q, v)
-        kernels.dynamics_terms(M, nle, x, xdot, geo, *self._no_environment, self._buf)
+        kern.dynamics_terms(M, nle, x, xdot, geo, self._no_environment, out)
         return out.bias.copy()
 
     def friction_force(self, x: ArrayLike, xdot: ArrayLike) -> np.ndarray:
@@ -448,7 +479,7 @@ class Snake:
         coordinates [N m, N]: sum_i J_i^T f_i (velocity-dependent part; with added mass,
         the part proportional to xddot is in :meth:`mass_matrix`)."""
         x, xdot = self.check_state(x, xdot)
-        return kernels.generalized_force(x, xdot, self._geometry, *self._tables)
+        return self._kernels.generalized_force(x, xdot, self._geometry, self._tables)
 
     def bias(self, x: ArrayLike, xdot: ArrayLike) -> np.ndarray:
         """h(x, xdot) = C xdot + tau_ext = C xdot - F_env, so that M xddot + h = B tau."""
@@ -469,7 +500,7 @@ class Snake:
         self.dynamics_terms(x, xdot)
         if not (type(tau) is np.ndarray and tau.dtype is _F64 and tau.shape == self._tau_shape):
             tau = check_vector(tau, self.n_joints, "tau")
-        out = kernels.forward_from_terms(self._buf, tau)
+        out = self._kernels.forward_from_terms(self._terms, tau)
         if out[0] != out[0]:  # nan: a non-finite torque (or a mass matrix not positive definite)
             check_vector(tau, self.n_joints, "tau")
             if not np.all(np.isfinite(out)):

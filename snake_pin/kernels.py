@@ -35,6 +35,7 @@ independent closed-form model of ``tests/reference``.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -43,65 +44,107 @@ from .compile import compiled
 from .environments.forces import environment_forces
 
 __all__ = [
-    "pack_geometry",
+    "Geometry",
     "dynamics_terms",
     "forward_from_terms",
     "generalized_force",
     "link_kinematics",
+    "make_geometry",
     "root_configuration",
     "root_velocity",
     "solve_spd",
     "stack_derivative",
-    "terms_size",
-    "unpack_terms",
 ]
 
-# Rows of the packed geometry array (see :func:`pack_geometry`); columns are joints k
-# (N-1 used), links i (N used) or Pinocchio's q entries (nq used).
-ROW_SIGN = 0  # d_k: q_k = offset_k + d_k (Pinocchio angle of joint k)
-ROW_OFFSET = 1  # c_k [rad]
-ROW_HEAD_PATH = 2  # a_k: theta_N = phi_root + head_offset + sum_k a_k q_pin_k
-ROW_Q_INDEX = 3  # index of joint k's angle in Pinocchio's q
-ROW_Q_PAIR = 4  # 1 where joint k is stored as (cos, sin) (continuous joint)
-ROW_W_INDEX = 5  # index of joint k in w = v[2:] (w[0] is the root's rate)
-ROW_A_RE, ROW_A_IM = 6, 7  # joint k in the CM frame of link k [m]
-ROW_B_RE, ROW_B_IM = 8, 9  # joint k in the CM frame of link k + 1 [m]
-ROW_MU = 10  # mu_k = sum_{l > k} m_l / m
-ROW_MASS = 11  # link masses [kg]
-ROW_Q_TEMPLATE = 12  # Pinocchio's neutral q with the root at the origin (nq)
-ROW_SCALARS = 13  # [head_offset gamma_N (rad), total mass m (kg), N, nq]
-_N_ROWS = 14
+
+class Geometry(NamedTuple):
+    """The constants of one snake, as every kernel reads them (built by :func:`make_geometry`
+    from :func:`snake_pin.state.kernel_geometry`, once per Snake).
+
+    Joint k = 0..N-2 joins links k and k + 1; link i = 0..N-1, tail to head.
+
+    Attributes:
+        n_links: N.
+        n_q: The size of Pinocchio's q.
+        head_offset: gamma_N [rad]: theta_N = phi_root + gamma_N + sum_k head_path_k q_pin_k.
+        total_mass: m [kg].
+        root_link: The link the planar root joint carries (the URDF root).
+        root_origin: The root joint's origin in the CM frame of ``root_link`` [m] (complex
+            x + iy).
+        joint_sign: d_k (N-1,): Pinocchio's angle of joint k is q_pin_k = d_k (x_k - c_k).
+        joint_offset: c_k (N-1,) [rad].
+        head_path: a_k (N-1,) (see head_offset).
+        q_index: (N-1,) int: where joint k's angle is in Pinocchio's q.
+        q_pair: (N-1,) bool: joint k is stored as (cos, sin) in q (a continuous joint).
+        w_index: (N-1,) int: joint k's rate in w = v[2:] (w[0] is the root's rate).
+        joint_in_link: (N-1,) complex: joint k in the CM frame of link k [m].
+        joint_in_next: (N-1,) complex: joint k in the CM frame of link k + 1 [m].
+        mass_above: mu_k (N-1,) = sum_{l > k} m_l / m [-].
+        link_mass: (N,) link masses [kg].
+        q_template: (nq,) Pinocchio's neutral q with the root at the origin.
+    """
+
+    n_links: int
+    n_q: int
+    head_offset: float
+    total_mass: float
+    root_link: int
+    root_origin: complex
+    joint_sign: np.ndarray
+    joint_offset: np.ndarray
+    head_path: np.ndarray
+    q_index: np.ndarray
+    q_pair: np.ndarray
+    w_index: np.ndarray
+    joint_in_link: np.ndarray
+    joint_in_next: np.ndarray
+    mass_above: np.ndarray
+    link_mass: np.ndarray
+    q_template: np.ndarray
 
 
-def pack_geometry(sign: ArrayLike, offset: ArrayLike, head_path: ArrayLike, head_offset: float,
+def make_geometry(sign: ArrayLike, offset: ArrayLike, head_path: ArrayLike, head_offset: float,
                   q_index: ArrayLike, q_pair: ArrayLike, w_index: ArrayLike,
-                  q_template: np.ndarray, a: np.ndarray, b: np.ndarray,
-                  masses: ArrayLike) -> np.ndarray:  # fmt: skip
-    """The constants of one snake in one array (what every kernel takes as ``geo``).
+                  q_template: np.ndarray, a: np.ndarray, b: np.ndarray, masses: ArrayLike,
+                  root_link: int, root_origin: complex) -> Geometry:  # fmt: skip
+    """The :class:`Geometry` record of one snake (arrays copied, contiguous, read-only).
 
     Args:
-        sign, offset, head_path: d_k, c_k [rad], a_k per joint (see the ROW_* names).
+        sign, offset, head_path: d_k, c_k [rad], a_k per joint (see :class:`Geometry`).
         head_offset: gamma_N [rad].
         q_index, q_pair, w_index: Where joint k lives in Pinocchio's q and v[2:].
         q_template: Pinocchio's neutral q with the root at the origin (nq,).
         a, b: (N-1,) complex: joint k in the CM frames of links k and k + 1 [m].
         masses: (N,) link masses [kg].
+        root_link, root_origin: The root joint's link and its origin there [m].
     """
-    mass = np.asarray(masses, dtype=float)
-    n = mass.size
-    nq = len(q_template)
-    geo = np.zeros((_N_ROWS, max(n, nq, 4)))
+
+    def frozen(values, dtype) -> np.ndarray:
+        arr = np.array(values, dtype=dtype).reshape(-1)
+        arr.setflags(write=False)
+        return arr
+
+    mass = frozen(masses, np.float64)
     total = float(mass.sum())
-    rows = {ROW_SIGN: sign, ROW_OFFSET: offset, ROW_HEAD_PATH: head_path, ROW_Q_INDEX: q_index,
-            ROW_Q_PAIR: q_pair, ROW_W_INDEX: w_index, ROW_A_RE: np.real(a), ROW_A_IM: np.imag(a),
-            ROW_B_RE: np.real(b), ROW_B_IM: np.imag(b),
-            ROW_MU: (total - np.cumsum(mass)[:-1]) / total, ROW_MASS: mass,
-            ROW_Q_TEMPLATE: q_template}  # fmt: skip
-    for row, given in rows.items():
-        values = np.asarray(given, dtype=float)
-        geo[row, : values.size] = values
-    geo[ROW_SCALARS, :4] = (head_offset, total, n, nq)
-    return geo
+    return Geometry(
+        n_links=int(mass.size),
+        n_q=len(q_template),
+        head_offset=float(head_offset),
+        total_mass=total,
+        root_link=int(root_link),
+        root_origin=complex(root_origin),
+        joint_sign=frozen(sign, np.float64),
+        joint_offset=frozen(offset, np.float64),
+        head_path=frozen(head_path, np.float64),
+        q_index=frozen(q_index, np.int64),
+        q_pair=frozen(q_pair, np.bool_),
+        w_index=frozen(w_index, np.int64),
+        joint_in_link=frozen(a, np.complex128),
+        joint_in_next=frozen(b, np.complex128),
+        mass_above=frozen((total - np.cumsum(mass)[:-1]) / total, np.float64),
+        link_mass=mass,
+        q_template=frozen(q_template, np.float64),
+    )
 
 
 @compiled
@@ -128,62 +171,61 @@ def stack_derivative(xdot, xddot, z_dot):
 def root_configuration(x, xdot, geo, q):
     """Write Pinocchio's q (nq,) of x, with the root frame at the world origin, into ``q``;
     return cos and sin of the root angle phi, and whether x and xdot are all finite."""
-    nj = int(geo[ROW_SCALARS, 2]) - 1
-    nq = int(geo[ROW_SCALARS, 3])
-    q[:] = geo[ROW_Q_TEMPLATE, :nq]
-    phi = x[nj] - geo[ROW_SCALARS, 0]
-    for k in range(nj):
-        qa = geo[ROW_SIGN, k] * (x[k] - geo[ROW_OFFSET, k])
-        phi -= geo[ROW_HEAD_PATH, k] * qa
-        j = int(geo[ROW_Q_INDEX, k])
-        if geo[ROW_Q_PAIR, k] != 0.0:
-            q[j] = math.cos(qa)
-            q[j + 1] = math.sin(qa)
+    n_joints = geo.n_links - 1
+    q[:] = geo.q_template
+    phi = x[n_joints] - geo.head_offset
+    for k in range(n_joints):
+        angle = geo.joint_sign[k] * (x[k] - geo.joint_offset[k])
+        phi -= geo.head_path[k] * angle
+        j = geo.q_index[k]
+        if geo.q_pair[k]:
+            q[j] = math.cos(angle)
+            q[j + 1] = math.sin(angle)
         else:
-            q[j] = qa
-    c, s = math.cos(phi), math.sin(phi)
-    q[2] = c
-    q[3] = s
-    return c, s, _all_finite(x) and _all_finite(xdot)
+            q[j] = angle
+    cos_phi, sin_phi = math.cos(phi), math.sin(phi)
+    q[2] = cos_phi
+    q[3] = sin_phi
+    return cos_phi, sin_phi, _all_finite(x) and _all_finite(xdot)
 
 
 @compiled
-def root_velocity(xdot, M, c, s, geo, v):
-    """Write Pinocchio's v (nv,) of xdot into ``v``.
+def root_velocity(x, xdot, cos_phi, sin_phi, geo, v):
+    """Write Pinocchio's v (nv,) of (x, xdot) into ``v``, in closed form (no mass matrix).
 
-    v[2:] = w = G xdot[:N] and v[:2] = R^T pdot - B w / m (root LOCAL frame).
-
-    w is the root's rate and Pinocchio's joint rates; the first two rows of M v are the
-    linear momentum in the root frame, m R^T pdot, with M[:2, :2] = m I and B = M[:2, 2:].
-    (c, s) = (cos, sin) of the root angle. v[:2] is in the root's LOCAL frame.
+    v[2:] = w = G xdot[:N] (the root's rate, then Pinocchio's joint rates); v[:2] is the
+    velocity of the root joint's origin in the root's LOCAL frame: the root link's CM
+    velocity (the planar kinematics of the module docstring) plus its rate times the
+    origin's lever, turned by -phi ((cos_phi, sin_phi) of the root angle phi).
     """
-    n = int(geo[ROW_SCALARS, 2])
-    nj = n - 1
-    omega = xdot[nj]
-    for k in range(nj):
-        r = geo[ROW_SIGN, k] * xdot[k]
-        v[2 + int(geo[ROW_W_INDEX, k])] = r
-        omega -= geo[ROW_HEAD_PATH, k] * r
-    v[2] = omega
-    bx = 0.0
-    by = 0.0
-    for j in range(n):
-        bx += M[0, 2 + j] * v[2 + j]
-        by += M[1, 2 + j] * v[2 + j]
-    m = geo[ROW_SCALARS, 1]
-    px, py = xdot[n], xdot[n + 1]
-    v[0] = c * px + s * py - bx / m
-    v[1] = c * py - s * px - by / m
-
-
-@compiled
-def _a(geo, k):
-    return complex(geo[ROW_A_RE, k], geo[ROW_A_IM, k])
-
-
-@compiled
-def _b(geo, k):
-    return complex(geo[ROW_B_RE, k], geo[ROW_B_IM, k])
+    n = geo.n_links
+    n_joints = n - 1
+    root_rate = xdot[n_joints]
+    for k in range(n_joints):
+        joint_rate = geo.joint_sign[k] * xdot[k]
+        v[2 + geo.w_index[k]] = joint_rate
+        root_rate -= geo.head_path[k] * joint_rate
+    v[2] = root_rate
+    theta = np.empty(n)
+    rate = np.empty(n)
+    theta[n_joints] = x[n_joints]
+    rate[n_joints] = xdot[n_joints]
+    for i in range(n_joints - 1, -1, -1):
+        theta[i] = theta[i + 1] + x[i]
+        rate[i] = rate[i + 1] + xdot[i]
+    root = geo.root_link
+    # c_r' = p' + sum_k W[r, k] D_k',  W[r, k] = [k < r] - mu_k
+    velocity = complex(xdot[n], xdot[n + 1])
+    for k in range(n_joints):
+        ea = complex(math.cos(theta[k]), math.sin(theta[k])) * geo.joint_in_link[k]
+        eb = complex(math.cos(theta[k + 1]), math.sin(theta[k + 1])) * geo.joint_in_next[k]
+        weight = (1.0 if k < root else 0.0) - geo.mass_above[k]
+        velocity += weight * 1j * (rate[k] * ea - rate[k + 1] * eb)
+    heading = complex(math.cos(theta[root]), math.sin(theta[root]))
+    velocity += 1j * rate[root] * heading * geo.root_origin
+    local = velocity * complex(cos_phi, -sin_phi)
+    v[0] = local.real
+    v[1] = local.imag
 
 
 @compiled
@@ -196,13 +238,13 @@ def link_kinematics(x, xdot, geo):
         both WORLD, and the CM accelerations at zero generalised acceleration
         c_ddot0 (N,) complex [m/s^2] (the J_dot xdot terms), WORLD.
     """
-    n = int(geo[ROW_SCALARS, 2])
-    nj = n - 1
+    n = geo.n_links
+    n_joints = n - 1
     theta = np.empty(n)
     rate = np.empty(n)
-    theta[nj] = x[nj]
-    rate[nj] = xdot[nj]
-    for i in range(nj - 1, -1, -1):
+    theta[n_joints] = x[n_joints]
+    rate[n_joints] = xdot[n_joints]
+    for i in range(n_joints - 1, -1, -1):
         theta[i] = theta[i + 1] + x[i]
         rate[i] = rate[i + 1] + xdot[i]
     E = np.empty(n, dtype=np.complex128)
@@ -217,16 +259,16 @@ def link_kinematics(x, xdot, geo):
     mean = 0j
     mean_d = 0j
     mean_dd = 0j
-    for k in range(nj):
-        ea = E[k] * _a(geo, k)
-        eb = E[k + 1] * _b(geo, k)
+    for k in range(n_joints):
+        ea = E[k] * geo.joint_in_link[k]
+        eb = E[k + 1] * geo.joint_in_next[k]
         D = ea - eb
         Dd = 1j * (rate[k] * ea - rate[k + 1] * eb)
         Ddd = -(rate[k] ** 2) * ea + rate[k + 1] ** 2 * eb
         c[k + 1] = c[k] + D
         cdot[k + 1] = cdot[k] + Dd
         cdd[k + 1] = cdd[k] + Ddd
-        mu = geo[ROW_MU, k]
+        mu = geo.mass_above[k]
         mean += mu * D
         mean_d += mu * Dd
         mean_dd += mu * Ddd
@@ -243,35 +285,41 @@ def link_kinematics(x, xdot, geo):
 def _generalized(F, torque, E, geo):
     """sum_i J_i^T F_i + J_theta^T torque on x (N+2,): O(N) (see the module docstring)."""
     n = E.shape[0]
-    nj = n - 1
+    n_joints = n - 1
     total = 0j
     for i in range(n):
         total += F[i]
     Q = torque.copy()  # on the link angles theta
     S = 0j  # sum_{i > k} F_i
-    for k in range(nj - 1, -1, -1):
+    for k in range(n_joints - 1, -1, -1):
         S += F[k + 1]
-        G = (S - geo[ROW_MU, k] * total).conjugate()
-        Q[k] += (G * 1j * E[k] * _a(geo, k)).real
-        Q[k + 1] -= (G * 1j * E[k + 1] * _b(geo, k)).real
+        G = (S - geo.mass_above[k] * total).conjugate()
+        Q[k] += (G * 1j * E[k] * geo.joint_in_link[k]).real
+        Q[k + 1] -= (G * 1j * E[k + 1] * geo.joint_in_next[k]).real
     # theta = U x[:N]: the force on x[:N] is U^T Q (prefix sums; theta_N in every row)
     out = np.empty(n + 2)
     acc = 0.0
-    for j in range(nj):
+    for j in range(n_joints):
         acc += Q[j]
         out[j] = acc
-    out[nj] = acc + Q[nj]
+    out[n_joints] = acc + Q[n_joints]
     out[n] = total.real
     out[n + 1] = total.imag
     return out
 
 
 @compiled
-def generalized_force(x, xdot, geo, link_params, global_params):
+def generalized_force(x, xdot, geo, tables):
     """The environment's generalised force on x (N+2,), velocity-dependent part only
-    [N m, N]; with added mass, the part that multiplies xddot is in :func:`dynamics_terms`."""
+    [N m, N]; with added mass, the part that multiplies xddot is in :func:`dynamics_terms`.
+
+    Args:
+        x, xdot: The state and its rate (N+2,).
+        geo: The snake's :class:`Geometry`.
+        tables: The environment's :class:`~snake_pin.environments.EnvironmentTables`.
+    """
     theta, rate, E, c, cdot, cdd = link_kinematics(x, xdot, geo)
-    F, torque, am, ai = environment_forces(rate, E, cdot, cdd, link_params, global_params)
+    F, torque, am, ai = environment_forces(rate, E, cdot, cdd, tables)
     return _generalized(F, torque, E, geo)
 
 
@@ -279,7 +327,7 @@ def generalized_force(x, xdot, geo, link_params, global_params):
 def _added_mass_matrix(E, added_mass, added_inertia, geo):
     """sum_i mu_n,i J_n,i^T J_n,i + U^T diag(lambda_1) U on x, (N+2, N+2)."""
     n = E.shape[0]
-    nj = n - 1
+    n_joints = n - 1
     R = np.zeros((n, n + 2))  # row i: n_i^T J_i on x
     for i in range(n):
         if added_mass[i] == 0.0:
@@ -287,15 +335,15 @@ def _added_mass_matrix(E, added_mass, added_inertia, geo):
         nrm_c = (1j * E[i]).conjugate()
         # d c_i / d theta_j = W[i, j] i E_j a_j - W[i, j-1] i E_j b_{j-1}
         row_theta = np.zeros(n)
-        for k in range(nj):
-            w = (1.0 if k < i else 0.0) - geo[ROW_MU, k]
-            row_theta[k] += (nrm_c * (w * 1j * E[k] * _a(geo, k))).real
-            row_theta[k + 1] -= (nrm_c * (w * 1j * E[k + 1] * _b(geo, k))).real
+        for k in range(n_joints):
+            w = (1.0 if k < i else 0.0) - geo.mass_above[k]
+            row_theta[k] += (nrm_c * (w * 1j * E[k] * geo.joint_in_link[k])).real
+            row_theta[k + 1] -= (nrm_c * (w * 1j * E[k + 1] * geo.joint_in_next[k])).real
         acc = 0.0
-        for j in range(nj):
+        for j in range(n_joints):
             acc += row_theta[j]
             R[i, j] = acc
-        R[i, nj] = acc + row_theta[nj]
+        R[i, n_joints] = acc + row_theta[n_joints]
         R[i, n] = nrm_c.real  # n_i . (d c_i / d p) = n_i
         R[i, n + 1] = -nrm_c.imag
     A = R.T @ (R * added_mass.reshape(n, 1))
@@ -304,44 +352,15 @@ def _added_mass_matrix(E, added_mass, added_inertia, geo):
         if lam == 0.0:
             continue
         for j in range(i, n):
-            jj = j if j < nj else nj
+            jj = j if j < n_joints else n_joints
             for k in range(i, n):
-                kk = k if k < nj else nj
+                kk = k if k < n_joints else n_joints
                 A[jj, kk] += lam
     return A
 
 
-def terms_size(n_links: int) -> int:
-    """Length of the flat terms buffer of a snake of N links (see :func:`unpack_terms`)."""
-    n, nj = n_links + 2, n_links - 1
-    return n * n + n + nj * nj + nj + 3 * nj + 3
-
-
 @compiled
-def unpack_terms(buf, n_links):
-    """Views (Mx, hx, alpha, zeta, coupling, f) into a flat terms buffer.
-
-    Layout, all C-ordered: Mx (N+2, N+2), hx (N+2,), alpha (N-1, N-1), zeta (N-1,),
-    coupling (3, N-1), f (3,).
-    """
-    n, nj = n_links + 2, n_links - 1
-    i = 0
-    Mx = buf[i : i + n * n].reshape((n, n))
-    i += n * n
-    hx = buf[i : i + n]
-    i += n
-    alpha = buf[i : i + nj * nj].reshape((nj, nj))
-    i += nj * nj
-    zeta = buf[i : i + nj]
-    i += nj
-    coupling = buf[i : i + 3 * nj].reshape((3, nj))
-    i += 3 * nj
-    f = buf[i : i + 3]
-    return Mx, hx, alpha, zeta, coupling, f
-
-
-@compiled
-def dynamics_terms(M, nle, x, xdot, geo, link_params, global_params, buf):
+def dynamics_terms(M, nle, x, xdot, geo, tables, terms):
     """The equations of motion in the paper's coordinates and their partial linearisation.
 
     From Pinocchio's M and nonlinear effects at the root-at-origin configuration and
@@ -353,13 +372,18 @@ def dynamics_terms(M, nle, x, xdot, geo, link_params, global_params, buf):
     * minus the environment's generalised force, plus its added-mass matrix;
     * the Schur complement on x = [q_a, q_u], q_u = (theta_N, p_x, p_y) (14)-(18).
 
-    Writes into ``buf`` (see :func:`unpack_terms`):
-        Mx (N+2, N+2), hx (N+2,) with Mx xddot + hx = [tau; 0]; alpha (N-1, N-1),
-        zeta (N-1,), coupling (3, N-1) = -m22^-1 m21 (row 0 is beta) and f (3,).
+    Args:
+        M, nle: Pinocchio's mass matrix (both triangles) and nonlinear effects.
+        x, xdot: The state and its rate (N+2,).
+        geo: The snake's :class:`Geometry`; tables: its environment's
+            :class:`~snake_pin.environments.EnvironmentTables`.
+        terms: The :class:`~snake_pin.linearization.DynamicsTerms` to write: M_x, h_x with
+            M_x xddot + h_x = [tau; 0], and (14)-(18): alpha, zeta, coupling = -m22^-1 m21
+            (row 0 is beta) and f.
     """
-    n = int(geo[ROW_SCALARS, 2])
-    nj = n - 1
-    m = geo[ROW_SCALARS, 1]
+    n = geo.n_links
+    n_joints = n - 1
+    m = geo.total_mass
     # K and y in the order of w = v[2:]
     K = np.empty((n, n))
     y = np.empty(n)
@@ -372,50 +396,59 @@ def dynamics_terms(M, nle, x, xdot, geo, link_params, global_params, buf):
     # K G (columns: paper x[:N]), then G^T (K G) and G^T y
     KG = np.empty((n, n))
     for r in range(n):
-        for k in range(nj):
-            wk = int(geo[ROW_W_INDEX, k])
-            KG[r, k] = geo[ROW_SIGN, k] * (K[r, wk] - geo[ROW_HEAD_PATH, k] * K[r, 0])
-        KG[r, nj] = K[r, 0]
-    Mx, hx, alpha, zeta, coupling, f = unpack_terms(buf, n)
+        for k in range(n_joints):
+            wk = geo.w_index[k]
+            KG[r, k] = geo.joint_sign[k] * (K[r, wk] - geo.head_path[k] * K[r, 0])
+        KG[r, n_joints] = K[r, 0]
+    Mx, hx = terms.mass_matrix, terms.bias
     Mx[:, :] = 0.0
     hx[:] = 0.0
-    for k in range(nj):
-        wk = int(geo[ROW_W_INDEX, k])
-        dk = geo[ROW_SIGN, k]
-        hk = geo[ROW_HEAD_PATH, k]
+    for k in range(n_joints):
+        wk = geo.w_index[k]
+        dk = geo.joint_sign[k]
+        hk = geo.head_path[k]
         for s in range(n):
             Mx[k, s] = dk * (KG[wk, s] - hk * KG[0, s])
         hx[k] = dk * (y[wk] - hk * y[0])
     for s in range(n):
-        Mx[nj, s] = KG[0, s]
-    hx[nj] = y[0]
+        Mx[n_joints, s] = KG[0, s]
+    hx[n_joints] = y[0]
     Mx[n, n] = m
     Mx[n + 1, n + 1] = m
     # the environment
     theta, rate, E, c, cdot, cdd = link_kinematics(x, xdot, geo)
-    F, torque, am, ai = environment_forces(rate, E, cdot, cdd, link_params, global_params)
+    F, torque, am, ai = environment_forces(rate, E, cdot, cdd, tables)
     hx -= _generalized(F, torque, E, geo)
     if np.any(am != 0.0) or np.any(ai != 0.0):
         Mx += _added_mass_matrix(E, am, ai, geo)
-    # partial linearisation: Schur complement on the unactuated (theta_N, p)
-    inv22 = _inverse3(Mx[nj:, nj:])
+    _schur(terms)
+
+
+@compiled
+def _schur(terms):
+    """The partial linearisation (14)-(18) of ``terms``' M_x and h_x, written into its alpha,
+    zeta, coupling and f: the Schur complement on the unactuated (theta_N, p)."""
+    Mx, hx = terms.mass_matrix, terms.bias
+    alpha, zeta, coupling, f = terms.alpha, terms.zeta, terms.coupling, terms.f
+    n_joints = zeta.shape[0]
+    inv22 = _inverse3(Mx[n_joints:, n_joints:])
     coupling[:, :] = 0.0
     f[:] = 0.0
     for r in range(3):
         for s in range(3):
             w = inv22[r, s]
-            f[r] -= w * hx[nj + s]
-            for k in range(nj):
-                coupling[r, k] -= w * Mx[nj + s, k]
-    for k in range(nj):
+            f[r] -= w * hx[n_joints + s]
+            for k in range(n_joints):
+                coupling[r, k] -= w * Mx[n_joints + s, k]
+    for k in range(n_joints):
         z = hx[k]
         for r in range(3):
-            z += Mx[k, nj + r] * f[r]
+            z += Mx[k, n_joints + r] * f[r]
         zeta[k] = z
-        for j in range(nj):
+        for j in range(n_joints):
             a = Mx[k, j]
             for r in range(3):
-                a += Mx[k, nj + r] * coupling[r, j]
+                a += Mx[k, n_joints + r] * coupling[r, j]
             alpha[k, j] = a
 
 
@@ -472,22 +505,22 @@ def solve_spd(A, b):
 
 
 @compiled
-def forward_from_terms(buf, tau):
-    """xddot (N+2,) under joint torques tau (N-1,) [N m] from the terms in ``buf``:
-    alpha qddot = tau - zeta and (theta_N, p)'' = f + coupling qddot, (14)-(18) read
-    backwards (alpha is the Schur complement of a positive definite mass matrix, so it is
-    positive definite). All nan if a torque is not finite."""
-    nj = tau.shape[0]
-    Mx, hx, alpha, zeta, coupling, f = unpack_terms(buf, nj + 1)
-    out = np.empty(nj + 3)
+def forward_from_terms(terms, tau):
+    """xddot (N+2,) under joint torques tau (N-1,) [N m] from the
+    :class:`~snake_pin.linearization.DynamicsTerms` ``terms``: alpha qddot = tau - zeta and
+    (theta_N, p)'' = f + coupling qddot, (14)-(18) read backwards (alpha is the Schur
+    complement of a positive definite mass matrix, so it is positive definite). All nan if
+    a torque is not finite."""
+    n_joints = tau.shape[0]
+    out = np.empty(n_joints + 3)
     if not _all_finite(tau):
         out[:] = np.nan
         return out
-    qdd = solve_spd(alpha, tau - zeta)
-    out[:nj] = qdd
+    qdd = solve_spd(terms.alpha, tau - terms.zeta)
+    out[:n_joints] = qdd
     for r in range(3):
-        acc = f[r]
-        for k in range(nj):
-            acc += coupling[r, k] * qdd[k]
-        out[nj + r] = acc
+        acc = terms.f[r]
+        for k in range(n_joints):
+            acc += terms.coupling[r, k] * qdd[k]
+        out[n_joints + r] = acc
     return out

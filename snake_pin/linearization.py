@@ -87,7 +87,9 @@ def partial_linearization_terms(
 
 
 class DynamicsTerms(NamedTuple):
-    """The equations of motion at one state, in the paper's coordinates.
+    """The equations of motion at one state, in the paper's coordinates: the typed record
+    the compiled kernels write (:func:`snake_pin.kernels.dynamics_terms`) and read
+    (:func:`snake_pin.kernels.forward_from_terms`, a controller's compiled law).
 
     ``mass_matrix @ xddot + bias = [tau; 0, 0, 0]``, and their partial linearisation
     (14)-(18): ``alpha @ qddot + zeta = tau``, ``(theta_N, p)'' = f + coupling @ qddot``.
@@ -98,8 +100,6 @@ class DynamicsTerms(NamedTuple):
         alpha: (N-1, N-1) [kg m^2]; zeta: (N-1,) [N m].
         coupling: (3, N-1) -m22^-1 m21; row 0 is beta [-].
         f: (3,) [f_thetaN, f_x, f_y] [rad/s^2, m/s^2, m/s^2].
-        flat: All of the above in one array, the others being views into it (the layout of
-            :func:`snake_pin.kernels.unpack_terms`; what compiled controllers take).
     """
 
     mass_matrix: np.ndarray
@@ -108,4 +108,16 @@ class DynamicsTerms(NamedTuple):
     zeta: np.ndarray
     coupling: np.ndarray
     f: np.ndarray
-    flat: np.ndarray
+
+    @staticmethod
+    def empty(n_links: int) -> DynamicsTerms:
+        """Zeroed scratch arrays for a snake of N links (what the kernels write into)."""
+        n, n_joints = n_links + 2, n_links - 1
+        return DynamicsTerms(
+            mass_matrix=np.zeros((n, n)),
+            bias=np.zeros(n),
+            alpha=np.zeros((n_joints, n_joints)),
+            zeta=np.zeros(n_joints),
+            coupling=np.zeros((3, n_joints)),
+            f=np.zeros(3),
+        )

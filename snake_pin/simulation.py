@@ -13,9 +13,10 @@ import time
 
 import numpy as np
 
+from .closed_loop import ClosedLoopRHS
 from .controller import Controller
 from .dynamics import Snake
-from .errors import ControllerError, SimulationError, StateError
+from .errors import ControllerError, SimulationError
 from .integration import (
     _IMPLICIT,
     DEFAULT_ATOL,
@@ -29,7 +30,6 @@ from .integration import (
     ReusedJacobian,
     integrate,
 )
-from .kernels import stack_derivative
 from .state import check_vector
 from .trajectory import MAX_SAMPLES, Trajectory, TrajectoryMeta, plant_record
 
@@ -73,55 +73,7 @@ class _Progress:
         self.bar.close()
 
 
-def _not_finite(t: float, y: np.ndarray, tau) -> SimulationError:
-    """The error to raise when the state or its derivative is not finite."""
-    if not np.all(np.isfinite(y)):
-        bad = np.flatnonzero(~np.isfinite(y))
-        return SimulationError(
-            f"simulation diverged at t = {t:.6g} s: state entries {bad.tolist()} are not finite",
-            t=float(t),
-        )
-    torques = "?" if tau is None else np.asarray(tau).tolist()
-    return SimulationError(
-        f"simulation diverged at t = {t:.6g} s: non-finite accelerations (torques {torques})",
-        t=float(t),
-    )
-
-
-class _ClosedLoopRHS:
-    """y = [x, xdot, z] -> dy/dt: the controller's torques, the PLANT's forward dynamics.
-
-    Counts its calls in ``n_calls``.
-    """
-
-    def __init__(self, plant: Snake, controller: Controller, progress=None):
-        self.forward = plant.forward_dynamics
-        self.control = controller.control
-        self.progress = progress
-        self.size = plant.n_links + 2
-        self.n_calls = 0
-
-    def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
-        self.n_calls += 1
-        n = self.size
-        x = y[:n]
-        xdot = y[n : 2 * n]
-        try:
-            tau, z_dot = self.control(t, x, xdot, y[2 * n :])
-            xddot = self.forward(x, xdot, tau)
-        except StateError:  # a non-finite state or torque
-            raise _not_finite(t, y, None) from None
-        if self.progress is not None:
-            self.progress.update(t)
-        # y needs no check of its own: y0 is finite, and y stays finite as long as every
-        # dy is
-        dy, finite = stack_derivative(xdot, xddot, z_dot)
-        if not finite:
-            raise _not_finite(t, y, tau)
-        return dy
-
-
-def closed_loop_rhs(plant: Snake, controller: Controller, *, progress=None) -> _ClosedLoopRHS:
+def closed_loop_rhs(plant: Snake, controller: Controller, *, progress=None) -> ClosedLoopRHS:
     """The right-hand side ``rhs(t, y)`` that :func:`simulate` integrates, y = [x, xdot, z].
 
     Args:
@@ -133,7 +85,7 @@ def closed_loop_rhs(plant: Snake, controller: Controller, *, progress=None) -> _
         The callable; ``rhs.n_calls`` counts its evaluations. It raises
         :class:`SimulationError` when the state or its derivative is not finite.
     """
-    return _ClosedLoopRHS(plant, controller, progress)
+    return ClosedLoopRHS(plant, controller, progress)
 
 
 def _positive_number(name: str, value, unit: str, upper: float = math.inf) -> float:

@@ -28,7 +28,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from .errors import StateError
-from .kernels import pack_geometry
+from .kernels import Geometry, make_geometry
 from .model import SnakeModel
 
 __all__ = ["StateLayout", "StateMap", "check_vector", "kernel_geometry"]
@@ -134,8 +134,8 @@ def check_vector(value: ArrayLike, size: int, name: str) -> np.ndarray:
     return arr
 
 
-def kernel_geometry(snake_model: SnakeModel, data: pin.Data) -> np.ndarray:
-    """The packed constants of :func:`snake_pin.kernels.pack_geometry`, read off Pinocchio once.
+def kernel_geometry(snake_model: SnakeModel, data: pin.Data) -> Geometry:
+    """The :class:`snake_pin.kernels.Geometry` record of a snake, read off Pinocchio once.
 
     Every link's CM frame has its z-axis along the plane normal and its x-axis at the
     absolute link angle theta_i (see :mod:`snake_pin.model`), and every joint is fixed in
@@ -156,7 +156,10 @@ def kernel_geometry(snake_model: SnakeModel, data: pin.Data) -> np.ndarray:
     pin_joints = [model.joints[j] for j in snake_model.joint_ids]
     template = pin.neutral(model)
     template[:2] = 0.0
-    return pack_geometry(
+    root_joint = next(j for j in range(1, model.njoints) if model.parents[j] == 0)
+    root_link = next(i for i, f in enumerate(snake_model.cm_frame_ids)
+                     if model.frames[f].parentJoint == root_joint)  # fmt: skip
+    return make_geometry(
         sign=snake_model.joint_sign,
         offset=snake_model.joint_offset,
         head_path=snake_model.head_path,
@@ -168,6 +171,8 @@ def kernel_geometry(snake_model: SnakeModel, data: pin.Data) -> np.ndarray:
         a=np.array([in_cm_frame(k, o) for k, o in enumerate(joints)], dtype=complex),
         b=np.array([in_cm_frame(k + 1, o) for k, o in enumerate(joints)], dtype=complex),
         masses=snake_model.masses,
+        root_link=root_link,
+        root_origin=in_cm_frame(root_link, np.array(data.oMi[root_joint].translation)),
     )
 
 

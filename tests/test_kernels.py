@@ -164,7 +164,7 @@ def test_root_configuration_and_velocity(name, snakes, rng, random_state):
         close(q[2:], ref["q"][2:], what="root_configuration (angles)")
         M = pin.crba(snake.model, pin.Data(snake.model), q)
         close(M, ref["M"], what="M at the root-at-origin q")
-        kernels.root_velocity(xdot, M, c, s, geo, v)
+        kernels.root_velocity(x, xdot, c, s, geo, v)
         close(v, ref["v"], what="root_velocity = T^-1 xdot")
         for bad in (x, xdot):
             for where in (0, -1):
@@ -223,7 +223,7 @@ def test_generalized_force_equals_the_per_frame_jacobians(name, snakes, rng, ran
     snake, reference = snakes(name)
     for x, xdot in states(snake, name, rng, random_state):
         ref = straightforward(snake, x, xdot)
-        out = kernels.generalized_force(x, xdot, snake._geometry, *snake._tables)
+        out = kernels.generalized_force(x, xdot, snake._geometry, snake._tables)
         what = "generalized_force = T^-T (-J^T C J v)"
         close(out, ref["fric_x"], what=what)
         close(snake.friction_force(x, xdot), ref["fric_x"], what=what)
@@ -249,7 +249,7 @@ def test_dynamics_terms_equal_pinocchio_and_the_reference(name, snakes, rng, ran
         vdot = snake.aba_pin(ref["q"], ref["v"], tau)  # ABA with the per-frame friction
         expected = ref["T"] @ vdot + ref["drift"]
         terms = snake.dynamics_terms(x, xdot)
-        direct = kernels.forward_from_terms(terms.flat, tau)
+        direct = kernels.forward_from_terms(terms, tau)
         xddot = snake.forward_dynamics(x, xdot, tau)
         np.testing.assert_array_equal(direct, xddot)
         # Backward error: xddot solves M_x xddot + h_x = [tau; 0] to rounding.

@@ -10,15 +10,14 @@ N links. Environments add: ``ground + water`` is a :class:`SumEnvironment`, whos
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import ForceModelError
-from .forces import N_GLOBAL_PARAMS, N_LINK_PARAMS
+from .forces import EnvironmentTables
 
 __all__ = [
     "Environment",
@@ -54,47 +53,6 @@ def _floats(value: Any, name: str, unit: str, what: str = "numbers") -> np.ndarr
         return np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise ForceModelError(f"{name} must be {what} [{unit}], got {value!r}") from None
-
-
-class EnvironmentTables(NamedTuple):
-    """The arrays the kernels read (see :func:`snake_pin.environments.forces.environment_forces`).
-
-    Attributes:
-        link_params: (C, N, N_LINK_PARAMS) per-link parameters of each component.
-        global_params: (C, N_GLOBAL_PARAMS): current (x, y) [m/s] WORLD, eps [m/s], kind.
-    """
-
-    link_params: np.ndarray
-    global_params: np.ndarray
-
-    @staticmethod
-    def empty(n_links: int) -> EnvironmentTables:
-        """No forces at all (a snake in vacuum)."""
-        return EnvironmentTables(
-            np.zeros((0, n_links, N_LINK_PARAMS)), np.zeros((0, N_GLOBAL_PARAMS))
-        )
-
-    @staticmethod
-    def component(
-        kind: int, n_links: int, current: Sequence[float] = (0.0, 0.0), eps: float = 0.0
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Arrays for one component: (link_params (1, N, P) to fill, global_params (1, G))."""
-        lp = np.zeros((1, n_links, N_LINK_PARAMS))
-        gp = np.array([[float(current[0]), float(current[1]), float(eps), float(kind)]])
-        return lp, gp
-
-    @property
-    def kinds(self) -> np.ndarray:
-        """The kind of each component (snake_pin.environments.forces.VISCOUS, ...)."""
-        return self.global_params[:, 3].astype(int)
-
-    @staticmethod
-    def concatenate(parts: list[EnvironmentTables]) -> EnvironmentTables:
-        """The components of several tables together."""
-        return EnvironmentTables(
-            np.concatenate([p.link_params for p in parts]),
-            np.concatenate([p.global_params for p in parts]),
-        )
 
 
 def per_link(

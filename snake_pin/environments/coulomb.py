@@ -50,8 +50,8 @@ class CoulombGround(Environment):
         object.__setattr__(self, "g", check_scalar(self.g, "g", "m/s^2"))
 
     def tables(self, n_links: int, masses: np.ndarray) -> EnvironmentTables:
-        lp, gp = EnvironmentTables.component(COULOMB, n_links, eps=self.eps)
+        table = EnvironmentTables.component(COULOMB, n_links, eps=self.eps)
         weight = np.asarray(masses, dtype=float) * self.g  # [N]
-        lp[0, :, 0] = weight * per_link(self.mu_t, n_links, "mu_t", "-")
-        lp[0, :, 1] = weight * per_link(self.mu_n, n_links, "mu_n", "-")
-        return EnvironmentTables(lp, gp)
+        table.link_params[0, :, 0] = weight * per_link(self.mu_t, n_links, "mu_t", "-")
+        table.link_params[0, :, 1] = weight * per_link(self.mu_n, n_links, "mu_n", "-")
+        return table

@@ -9,6 +9,8 @@ Jacobians and adds the added-mass terms to the mass matrix.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -17,7 +19,7 @@ from ..compile import compiled
 __all__ = [
     "ADDED_MASS",
     "COULOMB",
-    "N_GLOBAL_PARAMS",
+    "EnvironmentTables",
     "N_LINK_PARAMS",
     "QUADRATIC_DRAG",
     "VISCOUS",
@@ -37,18 +39,59 @@ ADDED_MASS = 3
 #: Per-link parameters of one component: [c_t | F_t, c_n | F_n, mu_n, lambda_1,
 #: lambda_2, lambda_3] (the first two columns by kind; see snake_pin.environments).
 N_LINK_PARAMS = 6
-#: Global parameters of one component: [current_x, current_y (WORLD, m/s), eps (m/s), kind].
-N_GLOBAL_PARAMS = 4
+
+
+class EnvironmentTables(NamedTuple):
+    """The typed record :func:`environment_forces` reads: one row per component (force law).
+
+    Attributes:
+        kind: (C,) int: the law of each component (VISCOUS, COULOMB, ...).
+        link_params: (C, N, N_LINK_PARAMS) per-link parameters of each component.
+        current: (C,) complex: the current V_c = V_x + i V_y [m/s], WORLD.
+        eps: (C,) smoothing velocity [m/s] (COULOMB).
+    """
+
+    kind: np.ndarray
+    link_params: np.ndarray
+    current: np.ndarray
+    eps: np.ndarray
+
+    @staticmethod
+    def empty(n_links: int) -> EnvironmentTables:
+        """No forces at all (a snake in vacuum)."""
+        return EnvironmentTables(
+            np.zeros(0, dtype=np.int64),
+            np.zeros((0, n_links, N_LINK_PARAMS)),
+            np.zeros(0, dtype=np.complex128),
+            np.zeros(0),
+        )
+
+    @staticmethod
+    def component(
+        kind: int, n_links: int, current: Sequence[float] = (0.0, 0.0), eps: float = 0.0
+    ) -> EnvironmentTables:
+        """One component of law ``kind``, its per-link parameters zero (fill ``link_params[0]``)."""
+        return EnvironmentTables(
+            np.array([kind], dtype=np.int64),
+            np.zeros((1, n_links, N_LINK_PARAMS)),
+            np.array([complex(float(current[0]), float(current[1]))]),
+            np.array([float(eps)]),
+        )
+
+    @staticmethod
+    def concatenate(parts: Sequence[EnvironmentTables]) -> EnvironmentTables:
+        """The components of several tables together."""
+        return EnvironmentTables(*(np.concatenate(column) for column in zip(*parts, strict=True)))
 
 
 @compiled
-def environment_forces(rate, E, cdot, cdd, link_params, global_params):
+def environment_forces(rate, E, cdot, cdd, tables):
     """The forces of the environment on each link, from its components.
 
-    Each component c is one force law: its kind is ``global_params[c, 3]``, its per-link
-    parameters ``link_params[c]`` (N, N_LINK_PARAMS) and its current and eps
-    ``global_params[c, :3]`` ((V_x, V_y) [m/s] WORLD, eps [m/s]). With v_r = cdot_i - V_c
-    and (v_t, v_n) its components along the link and its normal:
+    ``tables`` is the :class:`EnvironmentTables` record: component c is one force law, of
+    kind ``tables.kind[c]``, per-link parameters ``tables.link_params[c]`` (N,
+    N_LINK_PARAMS), current ``tables.current[c]`` [m/s] WORLD and ``tables.eps[c]`` [m/s].
+    With v_r = cdot_i - V_c and (v_t, v_n) its components along the link and its normal:
 
     * VISCOUS: f = -[c_t v_t, c_n v_n] (link frame);
     * COULOMB: f = -[F_t tanh(v_t / eps), F_n tanh(v_n / eps)], F = m_i g mu;
@@ -68,11 +111,11 @@ def environment_forces(rate, E, cdot, cdd, link_params, global_params):
     torque = np.zeros(n)
     added_mass = np.zeros(n)
     added_inertia = np.zeros(n)
-    for comp in range(link_params.shape[0]):
-        kind = int(global_params[comp, 3])
-        lp = link_params[comp]
-        current = complex(global_params[comp, 0], global_params[comp, 1])
-        eps = global_params[comp, 2]
+    for comp in range(tables.kind.shape[0]):
+        kind = tables.kind[comp]
+        lp = tables.link_params[comp]
+        current = tables.current[comp]
+        eps = tables.eps[comp]
         for i in range(n):
             vr = (cdot[i] - current) * E[i].conjugate()  # v_t + i v_n, link frame
             vt, vn = vr.real, vr.imag

@@ -41,7 +41,7 @@ class ViscousGround(Environment):
         object.__setattr__(self, "c_n", link_values(self.c_n, "c_n", "N s/m"))
 
     def tables(self, n_links: int, masses: np.ndarray) -> EnvironmentTables:
-        lp, gp = EnvironmentTables.component(VISCOUS, n_links)
-        lp[0, :, 0] = per_link(self.c_t, n_links, "c_t", "N s/m")
-        lp[0, :, 1] = per_link(self.c_n, n_links, "c_n", "N s/m")
-        return EnvironmentTables(lp, gp)
+        table = EnvironmentTables.component(VISCOUS, n_links)
+        table.link_params[0, :, 0] = per_link(self.c_t, n_links, "c_t", "N s/m")
+        table.link_params[0, :, 1] = per_link(self.c_n, n_links, "c_n", "N s/m")
+        return table

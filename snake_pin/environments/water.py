@@ -81,17 +81,14 @@ class Water(Environment):
         def col(name: str) -> np.ndarray:
             return per_link(getattr(self, name), n_links, name, _FIELDS[name])
 
-        parts = []
-        lp, gp = EnvironmentTables.component(VISCOUS, n_links, current=self.current)
-        lp[0, :, 0], lp[0, :, 1] = col("c_t"), col("c_n")
-        parts.append(EnvironmentTables(lp, gp))
-        lp, gp = EnvironmentTables.component(QUADRATIC_DRAG, n_links, current=self.current)
-        lp[0, :, 0], lp[0, :, 1] = col("c_t2"), col("c_n2")
-        parts.append(EnvironmentTables(lp, gp))
-        lp, gp = EnvironmentTables.component(ADDED_MASS, n_links, current=self.current)
-        lp[0, :, 2], lp[0, :, 3] = col("mu_n"), col("lambda_1")
-        lp[0, :, 4], lp[0, :, 5] = col("lambda_2"), col("lambda_3")
-        parts.append(EnvironmentTables(lp, gp))
+        drag = EnvironmentTables.component(VISCOUS, n_links, current=self.current)
+        drag.link_params[0, :, 0], drag.link_params[0, :, 1] = col("c_t"), col("c_n")
+        quadratic = EnvironmentTables.component(QUADRATIC_DRAG, n_links, current=self.current)
+        quadratic.link_params[0, :, 0], quadratic.link_params[0, :, 1] = col("c_t2"), col("c_n2")
+        added = EnvironmentTables.component(ADDED_MASS, n_links, current=self.current)
+        added.link_params[0, :, 2], added.link_params[0, :, 3] = col("mu_n"), col("lambda_1")
+        added.link_params[0, :, 4], added.link_params[0, :, 5] = col("lambda_2"), col("lambda_3")
+        parts = [drag, quadratic, added]
         return EnvironmentTables.concatenate(parts)
 
     @classmethod

@@ -1,0 +1,188 @@
+"""The right-hand side :func:`snake_pin.simulate` integrates, in two compiled calls.
+
+One evaluation of the closed loop y = [x, xdot, z] -> dy/dt needs Pinocchio's mass
+matrix and nonlinear effects (``crba``, ``nonLinearEffects``) and arithmetic before and
+after them. When the controller offers a compiled law on its own model and that model is
+the plant object itself (the nominal case: :meth:`snake_pin.Controller.compiled_law`),
+the evaluation crosses between Python and compiled code as few times as Pinocchio allows:
+
+1. :func:`closed_loop_state`: Pinocchio's (q, v) of y (one compiled call);
+2. ``pin.crba`` and ``pin.nonLinearEffects`` (two Pinocchio calls);
+3. :func:`closed_loop_derivative`: the dynamics terms, the controller's law on them, the
+   plant's accelerations from the same terms, dy and whether it is finite (one call).
+
+A controller's law enters step 3 through numba's ``overload`` of :func:`controller_law`
+for the type of its record (see ``snake_control.kernels`` for the path-following law), so
+snake_pin calls it without importing the controller's package. The compiled entry points
+are taken once per right-hand side (:func:`snake_pin.compile.entry_point`), which skips
+numba's per-call type dispatch (microseconds with records as arguments): the arguments'
+types are checked here once, and y's on each call.
+
+Any other case (a controller without a compiled law, a separate model, an object that is
+not a Snake as the plant), and any evaluation whose result is not finite, goes through the
+general path: ``controller.control`` in Python, then ``plant.forward_dynamics``; that path
+also raises the errors, with their messages.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from numba import typeof, types
+
+from .compile import compiled, entry_point
+from .controller import Controller
+from .errors import SimulationError, StateError
+from .kernels import (
+    dynamics_terms,
+    forward_from_terms,
+    root_configuration,
+    root_velocity,
+    stack_derivative,
+)
+from .linearization import DynamicsTerms
+
+__all__ = ["ClosedLoopRHS", "closed_loop_derivative", "closed_loop_state", "controller_law"]
+
+_F64 = np.dtype(np.float64)
+_CRBA_CONVENTION = pin.Convention.WORLD
+
+
+def controller_law(law, t, x, xdot, z, terms):
+    """A controller's compiled law: (tau (N-1,) [N m], z_dot) at time t [s] from the state
+    (x, xdot), the controller's states z and its model's
+    :class:`~snake_pin.linearization.DynamicsTerms` at (x, xdot).
+
+    This Python body is never run: it is the point at which a controller registers the law
+    of its record type with ``numba.extending.overload`` (as ``snake_control.kernels``
+    does for ``PathFollowingLaw``), for :func:`closed_loop_derivative` to call.
+    """
+    raise NotImplementedError("controller_law is compiled only (register it with overload)")
+
+
+@compiled
+def closed_loop_state(y, geo, q, v):
+    """Write Pinocchio's q and v of y = [x, xdot, z] into ``q`` and ``v``; whether x and
+    xdot are finite."""
+    n = geo.n_links + 2
+    x = y[:n]
+    xdot = y[n : 2 * n]
+    cos_phi, sin_phi, finite = root_configuration(x, xdot, geo, q)
+    root_velocity(x, xdot, cos_phi, sin_phi, geo, v)
+    return finite
+
+
+@compiled
+def closed_loop_derivative(t, y, M, nle, geo, tables, terms, law):
+    """dy/dt of y = [x, xdot, z] and whether it is finite, from Pinocchio's M and nle at the
+    q and v of :func:`closed_loop_state`: the dynamics terms (written into ``terms``), the
+    controller's law of record ``law`` on them, and the plant's xddot from the same terms
+    (the plant is the controller's model)."""
+    n = geo.n_links + 2
+    x = y[:n]
+    xdot = y[n : 2 * n]
+    z = y[2 * n :]
+    dynamics_terms(M, nle, x, xdot, geo, tables, terms)
+    tau, z_dot = controller_law(law, t, x, xdot, z, terms)
+    xddot = forward_from_terms(terms, tau)
+    return stack_derivative(xdot, xddot, z_dot)
+
+
+def _not_finite(t: float, y: np.ndarray, tau) -> SimulationError:
+    """The error to raise when the state or its derivative is not finite."""
+    if not np.all(np.isfinite(y)):
+        bad = np.flatnonzero(~np.isfinite(y))
+        return SimulationError(
+            f"simulation diverged at t = {t:.6g} s: state entries {bad.tolist()} are not finite",
+            t=float(t),
+        )
+    torques = "?" if tau is None else np.asarray(tau).tolist()
+    return SimulationError(
+        f"simulation diverged at t = {t:.6g} s: non-finite accelerations (torques {torques})",
+        t=float(t),
+    )
+
+
+class ClosedLoopRHS:
+    """y = [x, xdot, z] -> dy/dt: the controller's torques, the PLANT's forward dynamics.
+
+    Args:
+        plant: The simulated robot (a Snake, or any object with ``n_links`` and
+            ``forward_dynamics``).
+        controller: The :class:`Controller`.
+        progress: Optional object whose ``update(t)`` is called at every evaluation.
+
+    Attributes:
+        n_calls: The evaluations so far.
+        fused: Whether evaluations take the two-call compiled path (module docstring).
+    """
+
+    def __init__(self, plant: Any, controller: Controller, progress=None):
+        self.forward = plant.forward_dynamics
+        self.control = controller.control
+        self.progress = progress
+        self.size = plant.n_links + 2
+        self.n_calls = 0
+        self._fused = _fused_parts(plant, controller)
+        self.fused = self._fused is not None
+
+    def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
+        self.n_calls += 1
+        fused = self._fused
+        if fused is not None and y.__class__ is np.ndarray and y.dtype is _F64:
+            state, derivative, shape, model, data, q, v, records = fused
+            if y.shape == shape and state(y, records[0], q, v):
+                M = pin.crba(model, data, q, _CRBA_CONVENTION)
+                nle = pin.nonLinearEffects(model, data, q, v)
+                dy, finite = derivative(t, y, M, nle, *records)
+                if finite:
+                    if self.progress is not None:
+                        self.progress.update(t)
+                    return dy
+        return self.general(t, y)
+
+    def general(self, t: float, y: np.ndarray) -> np.ndarray:
+        """One evaluation on the general path (Python controller, plant.forward_dynamics),
+        which raises SimulationError (or the controller's error) with its message."""
+        n = self.size
+        x = y[:n]
+        xdot = y[n : 2 * n]
+        try:
+            tau, z_dot = self.control(t, x, xdot, y[2 * n :])
+            xddot = self.forward(x, xdot, tau)
+        except StateError:  # a non-finite state or torque
+            raise _not_finite(t, y, None) from None
+        if self.progress is not None:
+            self.progress.update(t)
+        # y needs no check of its own: y0 is finite, and y stays finite as long as every
+        # dy is
+        dy, finite = stack_derivative(xdot, xddot, z_dot)
+        if not finite:
+            raise _not_finite(t, y, tau)
+        return dy
+
+
+def _fused_parts(plant: Any, controller: Controller) -> tuple | None:
+    """The entry points and records of the two-call path, or None where it does not apply."""
+    from .dynamics import Snake
+
+    law = controller.compiled_law()
+    if law is None or not isinstance(plant, Snake) or law.model is not plant:
+        return None
+    n_y = 2 * plant.layout.size + len(controller.state_names)
+    q = np.array(plant._geometry.q_template)
+    v = np.zeros(plant.model.nv)
+    geo, tables = plant._geometry, plant._tables
+    terms = DynamicsTerms.empty(plant.n_links)
+    records = (geo, tables, terms, law.record)
+    y_type = types.Array(types.float64, 1, "A")  # any strides: y is checked per call
+    state = entry_point(closed_loop_state, y_type, typeof(geo), typeof(q), typeof(v))
+    M = pin.crba(plant.model, plant.data, q, _CRBA_CONVENTION)
+    nle = pin.nonLinearEffects(plant.model, plant.data, q, v)
+    derivative = entry_point(
+        closed_loop_derivative, types.float64, y_type, typeof(M), typeof(nle),
+        *(typeof(r) for r in records),
+    )  # fmt: skip
+    return state, derivative, (n_y,), plant.model, plant.data, q, v, records
