@@ -95,6 +95,7 @@ __all__ = [
     "PaperTorquePolicy",
     "PathFollowingEnv",
     "REWARD_WEIGHTS",
+    "TRAINING_STEP",
 ]
 
 #: The registered id.
@@ -104,6 +105,10 @@ ENV_ID = "snake_pin/PathFollowing-v0"
 REWARD_WEIGHTS = {"progress": 1.0, "cross_track": 0.05, "energy": 0.5}
 
 _TWO_PI = 2.0 * math.pi
+
+#: The RK4 step of the training mode [s] (:attr:`PathFollowingEnv.training_step`): five
+#: steps per default control period of 0.05 s.
+TRAINING_STEP = 0.01
 
 
 #: Largest bound of a Box (torque_limit, rate_bound, speed_bound, max_cross_track,
@@ -251,6 +256,13 @@ class PathFollowingEnv(gymnasium.Env):
     """
 
     metadata = {"render_modes": []}
+    #: Training mode: None (default) integrates each control period with the adaptive
+    #: solver of :func:`snake_pin.simulate`; a step [s] (e.g. :data:`TRAINING_STEP`)
+    #: integrates it with fixed RK4 steps of at most that length instead
+    #: (:func:`snake_pin.simulation.advance`), about ten times faster, at an error against
+    #: the default that ``tests/control/test_gym_training.py`` measures and bounds. Set it
+    #: on an instance: ``env.unwrapped.training_step = TRAINING_STEP``.
+    training_step: float | None = None
     # Both spaces are Boxes (set in __init__); gymnasium.Env declares them as any Space.
     observation_space: spaces.Box
     action_space: spaces.Box
@@ -508,10 +520,7 @@ class PathFollowingEnv(gymnasium.Env):
         along0 = path.along_track(x0[lay.p])
         e0 = abs(self._obs_e(x0))
         try:
-            traj = snake_pin.simulate(
-                self.plant, controller, x0, xdot0, T, dt_sample=T, method=self.method,
-                rtol=self.rtol, atol=self.atol, record_signals=False,
-            )  # fmt: skip
+            x1, xdot1, z1, n_rhs = self._integrate(controller, x0, xdot0, T)
         except SimulationError as exc:
             self._done = True
             self._t += T
@@ -520,11 +529,10 @@ class PathFollowingEnv(gymnasium.Env):
                               progress=0.0, cross_track_integral=0.0, energy=0.0,
                               reward_terms={"termination": -self.termination_penalty})  # fmt: skip
             return self._obs.copy(), -self.termination_penalty, True, False, info
-        x1, xdot1 = traj.x[-1].copy(), traj.xdot[-1].copy()
         if self.action_mode == "torque":
             work = float(controller.tau @ (x1[: self._nj] - x0[: self._nj]))  # tau constant
         else:
-            work = float(traj.z[-1, 0])
+            work = float(z1[0])
             self._phase = float(np.mod(self._phase + controller.omega * T, _TWO_PI))
         self._x, self._xdot = x1, xdot1
         self._k += 1
@@ -548,12 +556,29 @@ class PathFollowingEnv(gymnasium.Env):
         self._done = terminated or truncated
         reward = float(sum(terms.values()))
         extra = {"progress": progress, "cross_track_integral": cross, "energy": work,
-                 "reward_terms": terms, "n_rhs": traj.meta.n_rhs}  # fmt: skip
+                 "reward_terms": terms, "n_rhs": n_rhs}  # fmt: skip
         if reason is not None:
             extra["reason"] = reason
         elif truncated:
             extra["reason"] = "time_limit"
         return obs.copy(), reward, terminated, truncated, self._info(**extra)
+
+    def _integrate(self, controller, x0, xdot0, T: float):
+        """The plant over one control period T [s]: (x, xdot, z, evaluations) at its end.
+
+        By default :func:`snake_pin.simulate` (the adaptive solver at ``rtol``/``atol``); in
+        training mode (:attr:`training_step` set) :func:`snake_pin.simulation.advance`,
+        fixed RK4 steps of at most ``training_step`` seconds.
+        """
+        if self.training_step is not None:
+            n_steps = max(1, math.ceil(T / self.training_step - 1e-9))
+            out = snake_pin.simulation.advance(self.plant, controller, x0, xdot0, T, n_steps)
+            return out.x, out.xdot, out.z, out.n_rhs
+        traj = snake_pin.simulate(
+            self.plant, controller, x0, xdot0, T, dt_sample=T, method=self.method,
+            rtol=self.rtol, atol=self.atol, record_signals=False,
+        )  # fmt: skip
+        return traj.x[-1].copy(), traj.xdot[-1].copy(), traj.z[-1], traj.meta.n_rhs
 
     def _obs_e(self, x) -> float:
         return float(self.path.cross_track_error(x[self._lay.p]))

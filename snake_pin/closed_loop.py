@@ -177,12 +177,10 @@ def _fused_parts(plant: Any, controller: Controller) -> tuple | None:
     geo, tables = plant._geometry, plant._tables
     terms = DynamicsTerms.empty(plant.n_links)
     records = (geo, tables, terms, law.record)
-    y_type = types.Array(types.float64, 1, "A")  # any strides: y is checked per call
-    state = entry_point(closed_loop_state, y_type, typeof(geo), typeof(q), typeof(v))
-    M = pin.crba(plant.model, plant.data, q, _CRBA_CONVENTION)
-    nle = pin.nonLinearEffects(plant.model, plant.data, q, v)
-    derivative = entry_point(
-        closed_loop_derivative, types.float64, y_type, typeof(M), typeof(nle),
-        *(typeof(r) for r in records),
-    )  # fmt: skip
+    vector = types.Array(types.float64, 1, "A")  # any strides (y is checked per call)
+    # Pinocchio's M: a dense copy, C-ordered (and symmetric: read the same either way)
+    matrix = types.Array(types.float64, 2, "C")
+    state = entry_point(closed_loop_state, vector, typeof(geo), vector, vector)
+    derivative = entry_point(closed_loop_derivative, types.float64, vector, matrix, vector,
+                             *(typeof(r) for r in records))  # fmt: skip
     return state, derivative, (n_y,), plant.model, plant.data, q, v, records

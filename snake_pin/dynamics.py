@@ -62,16 +62,18 @@ class _Kernels(NamedTuple):
     generalized_force: Any
 
 
-def _kernel_entry_points(geo, tables, terms, q, v, M, nle) -> _Kernels:
-    vector = types.Array(types.float64, 1, "A")
+def _kernel_entry_points(geo, tables, terms) -> _Kernels:
+    vector = types.Array(types.float64, 1, "A")  # x, xdot, tau, q, v, nle: any strides
+    # Pinocchio's M: a dense copy, C-ordered (and symmetric: read the same either way)
+    matrix = types.Array(types.float64, 2, "C")
     geo_t, tables_t, terms_t = typeof(geo), typeof(tables), typeof(terms)
     return _Kernels(
-        entry_point(kernels.root_configuration, vector, vector, geo_t, typeof(q)),
+        entry_point(kernels.root_configuration, vector, vector, geo_t, vector),
         entry_point(
-            kernels.root_velocity, vector, vector, types.float64, types.float64, geo_t, typeof(v)
+            kernels.root_velocity, vector, vector, types.float64, types.float64, geo_t, vector
         ),
         entry_point(
-            kernels.dynamics_terms, typeof(M), typeof(nle), vector, vector, geo_t, tables_t, terms_t
+            kernels.dynamics_terms, matrix, vector, vector, vector, geo_t, tables_t, terms_t
         ),
         entry_point(kernels.forward_from_terms, terms_t, vector),
         entry_point(kernels.generalized_force, vector, vector, geo_t, tables_t),
@@ -138,10 +140,7 @@ class Snake:
         self._v = np.zeros(self.model.nv)
         self._terms = DynamicsTerms.empty(self.n_links)
         self._memo_key: bytes | None = None
-        M = pin.crba(self.model, self.data, self._q, _CRBA_CONVENTION)
-        nle = pin.nonLinearEffects(self.model, self.data, self._q, self._v)
-        self._kernels = _kernel_entry_points(self._geometry, self._tables, self._terms,
-                                             self._q, self._v, M, nle)  # fmt: skip
+        self._kernels = _kernel_entry_points(self._geometry, self._tables, self._terms)
 
     def _set_environment(self, environment: Environment) -> None:
         self._environment = environment

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import NamedTuple
 
 import numpy as np
 
@@ -29,6 +30,7 @@ from .integration import (
     SOLVERS,
     ReusedJacobian,
     integrate,
+    integrate_fixed_step,
 )
 from .state import check_vector
 from .trajectory import MAX_SAMPLES, Trajectory, TrajectoryMeta, plant_record
@@ -38,6 +40,8 @@ __all__ = [
     "TrajectoryMeta",
     "SOLVERS",
     "simulate",
+    "Advance",
+    "advance",
     "closed_loop_rhs",
     "DEFAULT_METHOD",
     "DEFAULT_RTOL",
@@ -86,6 +90,46 @@ def closed_loop_rhs(plant: Snake, controller: Controller, *, progress=None) -> C
         :class:`SimulationError` when the state or its derivative is not finite.
     """
     return ClosedLoopRHS(plant, controller, progress)
+
+
+class Advance(NamedTuple):
+    """The closed loop's state after :func:`advance`.
+
+    Attributes:
+        x, xdot: The plant's state and its rate (N+2,); z: the controller's states.
+        n_rhs: The right-hand-side evaluations spent.
+    """
+
+    x: np.ndarray
+    xdot: np.ndarray
+    z: np.ndarray
+    n_rhs: int
+
+
+def advance(plant: Snake, controller: Controller, x0, xdot0, duration: float, n_steps: int,
+            *, z0=None) -> Advance:  # fmt: skip
+    """The closed loop after ``duration`` [s] in ``n_steps`` fixed RK4 steps: a lean
+    :func:`simulate` without error control, samples or a trajectory (for many short
+    segments, e.g. reinforcement learning; the step is the caller's accuracy choice).
+
+    The same right-hand side as :func:`simulate` (the plant's own dynamics), the same
+    divergence check and controller jumps (after each step). x0, xdot0 and z0 (default
+    ``controller.initial_state()``) must be finite vectors of the right sizes (StateError);
+    ``duration`` > 0 [s] and ``n_steps`` >= 1 (SimulationError).
+    """
+    size = plant.n_links + 2
+    x0 = check_vector(x0, size, "x0")
+    xdot0 = check_vector(xdot0, size, "xdot0")
+    z0 = controller.initial_state() if z0 is None else z0
+    z0 = check_vector(z0, len(controller.state_names), "z0")
+    duration = _positive_number("duration", duration, "s")
+    if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
+        raise SimulationError(f"n_steps must be a whole number >= 1, got {n_steps!r}")
+    rhs = closed_loop_rhs(plant, controller)
+    jump = controller.jump if controller.has_jump else None
+    y = integrate_fixed_step(rhs, np.concatenate([x0, xdot0, z0]), duration, n_steps,
+                             jump=jump, size=size)  # fmt: skip
+    return Advance(y[:size], y[size : 2 * size], y[2 * size :], rhs.n_calls)
 
 
 def _positive_number(name: str, value, unit: str, upper: float = math.inf) -> float:

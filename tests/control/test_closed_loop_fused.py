@@ -1,0 +1,87 @@
+"""The two-call closed loop (snake_pin.closed_loop) against the general path.
+
+The general path is the controller's Python ``control`` followed by the plant's own
+``forward_dynamics``: an evaluation made of separately tested pieces (tests/test_kernels.py
+checks them against Pinocchio's per-frame computation and the closed-form reference). The
+fused path must give the same dy, for every path kind (way-points: the segment state;
+integral LOS: y_int), with added mass, and fall back on the general path's errors.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import snake_pin
+from snake_control import IntegralLOS, LOSGuidance, PathFollowingController
+from snake_control.paths import Circle, Waypoints
+from snake_control.scenario import paper_controller
+from snake_pin.environments import Water
+from snake_pin.simulation import closed_loop_rhs
+
+TOL = 1e-12  # relative to max(1, max |dy|): the same arithmetic in another order
+
+
+def _controllers():
+    paper = snake_pin.load("paper")
+    water = paper.with_environment(Water(c_t=0.5, c_n=5.0, mu_n=0.1, lambda_1=1e-4,
+                                         current=(0.1, -0.05)))  # fmt: skip
+    waypoints = Waypoints(points=((0.0, 0.0), (1.0, 0.0), (1.0, 2.0)), accept_radius=0.3)
+    return {
+        "paper": (paper, paper_controller(paper)),
+        "waypoints": (paper, PathFollowingController(paper, guidance=LOSGuidance(path=waypoints))),
+        "integral_los_circle": (
+            paper,
+            PathFollowingController(paper, guidance=IntegralLOS(path=Circle((0.0, 3.0), 2.0))),
+        ),
+        "water_added_mass": (water, paper_controller(water)),
+    }
+
+
+CONTROLLERS = _controllers()
+
+
+@pytest.mark.parametrize("name", list(CONTROLLERS))
+def test_fused_rhs_equals_the_general_path(name, rng, random_state):
+    plant, controller = CONTROLLERS[name]
+    rhs = closed_loop_rhs(plant, controller)
+    assert rhs.fused
+    nz = len(controller.state_names)
+    for _ in range(8):
+        x, xdot = random_state(rng, plant.n_links)
+        z = rng.normal(0.0, 0.3, nz)
+        if "segment" in controller.state_names:
+            z[controller.state_names.index("segment")] = rng.integers(0, 2)
+        y = np.concatenate([x, xdot, z])
+        t = float(rng.uniform(0.0, 10.0))
+        fused = rhs(t, y)
+        general = rhs.general(t, y)
+        scale = max(1.0, float(np.abs(general).max()))
+        np.testing.assert_allclose(fused, general, rtol=0, atol=TOL * scale)
+        # a strided y (a view) takes the same path with the same result
+        wide = np.zeros(2 * y.size)
+        wide[::2] = y
+        np.testing.assert_allclose(rhs(t, wide[::2]), general, rtol=0, atol=TOL * scale)
+    assert rhs.n_calls == 16
+
+
+def test_a_separate_model_takes_the_general_path():
+    plant = snake_pin.load("paper")
+    model = snake_pin.load("paper")  # equal, but another object: no shared terms
+    assert not closed_loop_rhs(plant, paper_controller(model)).fused
+
+
+def test_the_fused_path_raises_the_general_paths_errors():
+    plant, controller = CONTROLLERS["paper"]
+    rhs = closed_loop_rhs(plant, controller)
+    y = np.concatenate([plant.straight_state(0.3), np.zeros(6), np.zeros(2)])
+    y[1] = np.nan
+    with pytest.raises(snake_pin.SimulationError, match="diverged"):
+        rhs(0.0, y)
+    # the centre of the circle: the guidance is undefined there (the controller's message)
+    plant, controller = CONTROLLERS["integral_los_circle"]
+    rhs = closed_loop_rhs(plant, controller)
+    x = plant.straight_state(0.3, p=(0.0, 3.0))
+    y = np.concatenate([x, np.zeros(6), np.zeros(3)])
+    with pytest.raises(snake_pin.SnakePinError, match="centre of curvature"):
+        rhs(0.0, y)

@@ -1,0 +1,78 @@
+"""The Gymnasium environment's training mode (fixed RK4 steps) against its default mode, and
+snake_pin.simulation.advance against simulate at tight tolerance.
+
+The default mode integrates each control period with simulate's adaptive LSODA (rtol 1e-8),
+the yardstick here. Training mode's RK4 at h = TRAINING_STEP = 0.01 s is 4th order, so its
+error is measured, not assumed: over ten control periods (0.5 s) from the same seeded
+reset, with the same actions, the states and rewards agree to the tolerances below. Random
+torques of +-1 N m on the paper's 0.3 kg links are the hardest case (joint rates up to
+~7 rad/s): errors up to ~1e-3 rad and ~1e-2 rad/s were measured; the gait mode's tracked,
+smooth motion agrees to ~2e-8.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import snake_pin
+from snake_control.gym_env import TRAINING_STEP, PathFollowingEnv
+from snake_control.scenario import P0, THETA_N0, paper_controller
+from snake_pin.simulation import advance
+
+#: mode: (|x| [rad, m], |xdot| [rad/s, m/s], |reward| [-]) over 10 steps of 0.05 s
+TOLERANCE = {"torque": (5e-3, 3e-2, 1e-3), "gait": (1e-6, 1e-5, 1e-7)}
+
+
+@pytest.mark.parametrize("mode", ["torque", "gait"])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_training_mode_agrees_with_the_default_mode(mode, seed):
+    default = PathFollowingEnv(action_mode=mode)
+    training = PathFollowingEnv(action_mode=mode)
+    training.training_step = TRAINING_STEP
+    default.reset(seed=seed)
+    training.reset(seed=seed)
+    default.action_space.seed(seed)
+    tol_x, tol_xdot, tol_reward = TOLERANCE[mode]
+    for _ in range(10):
+        action = default.action_space.sample()
+        _, r_default, term_d, trunc_d, info_d = default.step(action)
+        _, r_training, term_t, trunc_t, info_t = training.step(action)
+        np.testing.assert_allclose(info_t["x"], info_d["x"], rtol=0, atol=tol_x)
+        np.testing.assert_allclose(info_t["xdot"], info_d["xdot"], rtol=0, atol=tol_xdot)
+        assert abs(r_training - r_default) <= tol_reward
+        assert (term_t, trunc_t) == (term_d, trunc_d)
+        assert info_t["n_rhs"] == 4 * 5  # five RK4 steps of four evaluations
+        assert info_t["t"] == info_d["t"]
+
+
+def test_advance_converges_at_fourth_order_to_simulate():
+    """advance on the paper's closed loop (the two-call path) against LSODA at 1e-12: the
+    error of RK4 falls by ~16 when the step halves."""
+    snake = snake_pin.load("paper")
+    controller = paper_controller(snake)
+    x0 = snake.straight_state(theta_n=THETA_N0, p=P0)
+    xdot0 = np.zeros(snake.layout.size)
+    T = 0.4
+    traj = snake_pin.simulate(snake, controller, x0, xdot0, T, dt_sample=T, rtol=1e-12,
+                              atol=1e-13, record_signals=False)  # fmt: skip
+    exact = np.concatenate([traj.x[-1], traj.xdot[-1], traj.z[-1]])
+    errors = []
+    for n_steps in (200, 400):  # h = 2 ms and 1 ms: inside RK4's stability for -500 1/s
+        out = advance(snake, controller, x0, xdot0, T, n_steps)
+        assert out.n_rhs == 4 * n_steps
+        errors.append(np.abs(np.concatenate([out.x, out.xdot, out.z]) - exact).max())
+    assert errors[1] < 1e-6
+    assert 10.0 < errors[0] / errors[1] < 24.0, errors
+
+
+def test_advance_refuses_bad_input():
+    snake = snake_pin.load("paper")
+    controller = paper_controller(snake)
+    x0, xdot0 = snake.straight_state(), np.zeros(6)
+    with pytest.raises(snake_pin.SimulationError, match="n_steps"):
+        advance(snake, controller, x0, xdot0, 1.0, 0)
+    with pytest.raises(snake_pin.SimulationError, match="duration"):
+        advance(snake, controller, x0, xdot0, -1.0, 5)
+    with pytest.raises(snake_pin.StateError, match="x0"):
+        advance(snake, controller, x0[:-1], xdot0, 1.0, 5)
