@@ -207,29 +207,24 @@ class Case:
         if fused is None:
             print("  (profile without the pieces: the RHS is not on the two-call path)")
             return out
-        state, derivative, _, _, _, q, v, records = fused
-        q, v = q.copy(), v.copy()
-        geo, tables, terms, law = records
-        terms = type(terms)(*(a.copy() for a in terms))
+        state, derivative, _, _, _, q, v, ws = fused
         y = self.y
-        state(y, geo, q, v)
+        state(y, ws)
         M = np.array(pin.crba(model, data, q, pin.Convention.WORLD))
         nle = np.array(pin.nonLinearEffects(model, data, q, v))
         ctrl.control(t, x, xdot, z)  # makes the controller's own entry point
-        law_entry = ctrl._law_entry
+        law_entry, law, terms = ctrl._law_entry, ctrl._law, s._terms
         tau, _, _ = law_entry(t, x, xdot, z, law, terms)
         kern = s._kernels
         out.update(
             {
-                "closed_loop_state": lambda: state(y, geo, q, v),
+                "closed_loop_state": lambda: state(y, ws),
                 "pin.crba": lambda: pin.crba(model, data, q, pin.Convention.WORLD),
                 "pin.nonLinearEffects": lambda: pin.nonLinearEffects(model, data, q, v),
-                "closed_loop_derivative": lambda: derivative(t, y, M, nle, *records),
-                "kernels.dynamics_terms": lambda: kern.dynamics_terms(
-                    M, nle, x, xdot, geo, tables, terms
-                ),
+                "closed_loop_derivative": lambda: derivative(t, y, M, nle, ws),
+                "kernels.dynamics_terms": lambda: kern.terms(M, nle, x, xdot, s._workspace),
                 "snake_control.kernels.control_law": lambda: law_entry(t, x, xdot, z, law, terms),
-                "kernels.forward_from_terms": lambda: kern.forward_from_terms(terms, tau),
+                "kernels.forward_from_terms": lambda: kern.forward(s._workspace, tau),
             }
         )
         return out

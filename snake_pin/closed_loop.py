@@ -35,14 +35,9 @@ from numba import typeof, types
 from .compile import compiled, entry_point
 from .controller import Controller
 from .errors import SimulationError, StateError
-from .kernels import (
-    dynamics_terms,
-    forward_from_terms,
-    root_configuration,
-    root_velocity,
-    stack_derivative,
-)
+from .kernels import dynamics_terms, forward_from_terms, stack_derivative
 from .linearization import DynamicsTerms
+from .workspace import make_workspace, workspace_state
 
 __all__ = ["ClosedLoopRHS", "closed_loop_derivative", "closed_loop_state", "controller_law"]
 
@@ -63,30 +58,26 @@ def controller_law(law, t, x, xdot, z, terms):
 
 
 @compiled
-def closed_loop_state(y, geo, q, v):
-    """Write Pinocchio's q and v of y = [x, xdot, z] into ``q`` and ``v``; whether x and
-    xdot are finite."""
-    n = geo.n_links + 2
-    x = y[:n]
-    xdot = y[n : 2 * n]
-    cos_phi, sin_phi, finite = root_configuration(x, xdot, geo, q)
-    root_velocity(x, xdot, cos_phi, sin_phi, geo, v)
-    return finite
+def closed_loop_state(y, ws):
+    """Write Pinocchio's q and v of y = [x, xdot, z] into the workspace ``ws`` (see
+    :mod:`snake_pin.workspace`); whether x and xdot are finite."""
+    n = ws.geo.n_links + 2
+    return workspace_state(y[:n], y[n : 2 * n], ws)
 
 
 @compiled
-def closed_loop_derivative(t, y, M, nle, geo, tables, terms, law):
+def closed_loop_derivative(t, y, M, nle, ws):
     """dy/dt of y = [x, xdot, z] and whether it is finite, from Pinocchio's M and nle at the
-    q and v of :func:`closed_loop_state`: the dynamics terms (written into ``terms``), the
-    controller's law of record ``law`` on them, and the plant's xddot from the same terms
-    (the plant is the controller's model)."""
-    n = geo.n_links + 2
+    q and v of :func:`closed_loop_state`: the dynamics terms (written into ``ws.terms``),
+    the controller's law of record ``ws.law`` on them, and the plant's xddot from the same
+    terms (the plant is the controller's model)."""
+    n = ws.geo.n_links + 2
     x = y[:n]
     xdot = y[n : 2 * n]
     z = y[2 * n :]
-    dynamics_terms(M, nle, x, xdot, geo, tables, terms)
-    tau, z_dot = controller_law(law, t, x, xdot, z, terms)
-    xddot = forward_from_terms(terms, tau)
+    dynamics_terms(M, nle, x, xdot, ws.geo, ws.tables, ws.terms)
+    tau, z_dot = controller_law(ws.law, t, x, xdot, z, ws.terms)
+    xddot = forward_from_terms(ws.terms, tau)
     return stack_derivative(xdot, xddot, z_dot)
 
 
@@ -132,11 +123,11 @@ class ClosedLoopRHS:
         self.n_calls += 1
         fused = self._fused
         if fused is not None and y.__class__ is np.ndarray and y.dtype is _F64:
-            state, derivative, shape, model, data, q, v, records = fused
-            if y.shape == shape and state(y, records[0], q, v):
+            state, derivative, shape, model, data, q, v, ws = fused
+            if y.shape == shape and state(y, ws):
                 M = pin.crba(model, data, q, _CRBA_CONVENTION)
                 nle = pin.nonLinearEffects(model, data, q, v)
-                dy, finite = derivative(t, y, M, nle, *records)
+                dy, finite = derivative(t, y, M, nle, ws)
                 if finite:
                     if self.progress is not None:
                         self.progress.update(t)
@@ -174,13 +165,13 @@ def _fused_parts(plant: Any, controller: Controller) -> tuple | None:
     n_y = 2 * plant.layout.size + len(controller.state_names)
     q = np.array(plant._geometry.q_template)
     v = np.zeros(plant.model.nv)
-    geo, tables = plant._geometry, plant._tables
     terms = DynamicsTerms.empty(plant.n_links)
-    records = (geo, tables, terms, law.record)
+    ws = make_workspace(plant._geometry, plant._tables, terms, q, v, law.record)
+    ws_type = typeof(ws)
     vector = types.Array(types.float64, 1, "A")  # any strides (y is checked per call)
     # Pinocchio's M: a dense copy, C-ordered (and symmetric: read the same either way)
     matrix = types.Array(types.float64, 2, "C")
-    state = entry_point(closed_loop_state, vector, typeof(geo), vector, vector)
+    state = entry_point(closed_loop_state, vector, ws_type)
     derivative = entry_point(closed_loop_derivative, types.float64, vector, matrix, vector,
-                             *(typeof(r) for r in records))  # fmt: skip
-    return state, derivative, (n_y,), plant.model, plant.data, q, v, records
+                             ws_type)  # fmt: skip
+    return state, derivative, (n_y,), plant.model, plant.data, q, v, ws

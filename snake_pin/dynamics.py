@@ -31,7 +31,7 @@ import pinocchio as pin
 from numba import typeof, types
 from numpy.typing import ArrayLike
 
-from . import kernels
+from . import workspace
 from .compile import entry_point
 from .design import SnakeDesign
 from .environments import Environment, EnvironmentTables, ViscousGround
@@ -52,31 +52,26 @@ _F64 = np.dtype(np.float64)
 
 
 class _Kernels(NamedTuple):
-    """The entry points of the kernels a Snake calls, for the types of its own records (see
-    :func:`snake_pin.compile.entry_point`): x, xdot and tau of any strides."""
+    """The entry points of the kernels a Snake calls, for the type of its workspace (see
+    :mod:`snake_pin.workspace` and :func:`snake_pin.compile.entry_point`): x, xdot and tau
+    of any strides."""
 
-    root_configuration: Any
-    root_velocity: Any
-    dynamics_terms: Any
-    forward_from_terms: Any
-    generalized_force: Any
+    state: Any
+    terms: Any
+    forward: Any
+    force: Any
 
 
-def _kernel_entry_points(geo, tables, terms) -> _Kernels:
-    vector = types.Array(types.float64, 1, "A")  # x, xdot, tau, q, v, nle: any strides
+def _kernel_entry_points(ws) -> _Kernels:
+    vector = types.Array(types.float64, 1, "A")
     # Pinocchio's M: a dense copy, C-ordered (and symmetric: read the same either way)
     matrix = types.Array(types.float64, 2, "C")
-    geo_t, tables_t, terms_t = typeof(geo), typeof(tables), typeof(terms)
+    ws_t = typeof(ws)
     return _Kernels(
-        entry_point(kernels.root_configuration, vector, vector, geo_t, vector),
-        entry_point(
-            kernels.root_velocity, vector, vector, types.float64, types.float64, geo_t, vector
-        ),
-        entry_point(
-            kernels.dynamics_terms, matrix, vector, vector, vector, geo_t, tables_t, terms_t
-        ),
-        entry_point(kernels.forward_from_terms, terms_t, vector),
-        entry_point(kernels.generalized_force, vector, vector, geo_t, tables_t),
+        entry_point(workspace.workspace_state, vector, vector, ws_t),
+        entry_point(workspace.workspace_terms, matrix, vector, vector, vector, ws_t),
+        entry_point(workspace.workspace_forward, ws_t, vector),
+        entry_point(workspace.workspace_force, vector, vector, ws_t),
     )
 
 
@@ -140,7 +135,13 @@ class Snake:
         self._v = np.zeros(self.model.nv)
         self._terms = DynamicsTerms.empty(self.n_links)
         self._memo_key: bytes | None = None
-        self._kernels = _kernel_entry_points(self._geometry, self._tables, self._terms)
+        self._workspace = workspace.make_workspace(
+            self._geometry, self._tables, self._terms, self._q, self._v
+        )
+        self._vacuum = workspace.make_workspace(
+            self._geometry, self._no_environment, self._terms, self._q, self._v
+        )
+        self._kernels = _kernel_entry_points(self._workspace)
 
     def _set_environment(self, environment: Environment) -> None:
         self._environment = environment
@@ -445,16 +446,14 @@ class Snake:
         key = x.tobytes() + xdot.tobytes()
         if key == self._memo_key:
             return self._terms
-        geo, q, v, out, kern = self._geometry, self._q, self._v, self._terms, self._kernels
-        c, s, finite = kern.root_configuration(x, xdot, geo, q)
-        if not finite:
+        ws, q, v, kern = self._workspace, self._q, self._v, self._kernels
+        if not kern.state(x, xdot, ws):
             self.check_state(x, xdot)  # raises StateError naming the entries
-        kern.root_velocity(x, xdot, c, s, geo, v)
         M = pin.crba(self.model, self.data, q, _CRBA_CONVENTION)
         nle = pin.nonLinearEffects(self.model, self.data, q, v)
-        kern.dynamics_terms(M, nle, x, xdot, geo, self._tables, out)
+        kern.terms(M, nle, x, xdot, ws)
         self._memo_key = key
-        return out
+        return self._terms
 
     def mass_matrix(self, x: ArrayLike) -> np.ndarray:
         """M(x) of (7), (N+2, N+2), in the paper's coordinates [kg, kg m, kg m^2]."""
@@ -465,20 +464,19 @@ class Snake:
         """C(x, xdot) xdot of (7), (N+2,) in the paper's coordinates (no environment)."""
         x, xdot = self.check_state(x, xdot)
         self._memo_key = None  # the buffers are reused below
-        geo, q, v, out, kern = self._geometry, self._q, self._v, self._terms, self._kernels
-        c, s, _ = kern.root_configuration(x, xdot, geo, q)
-        kern.root_velocity(x, xdot, c, s, geo, v)
+        q, v, kern = self._q, self._v, self._kernels
+        kern.state(x, xdot, self._vacuum)
         M = pin.crba(self.model, self.data, q, _CRBA_CONVENTION)
         nle = pin.nonLinearEffects(self.model, self.data, q, v)
-        kern.dynamics_terms(M, nle, x, xdot, geo, self._no_environment, out)
-        return out.bias.copy()
+        kern.terms(M, nle, x, xdot, self._vacuum)
+        return self._terms.bias.copy()
 
     def friction_force(self, x: ArrayLike, xdot: ArrayLike) -> np.ndarray:
         """The environment's generalised force F_env = -tau_ext of (11), (N+2,), paper
         coordinates [N m, N]: sum_i J_i^T f_i (velocity-dependent part; with added mass,
         the part proportional to xddot is in :meth:`mass_matrix`)."""
         x, xdot = self.check_state(x, xdot)
-        return self._kernels.generalized_force(x, xdot, self._geometry, self._tables)
+        return self._kernels.force(x, xdot, self._workspace)
 
     def bias(self, x: ArrayLike, xdot: ArrayLike) -> np.ndarray:
         """h(x, xdot) = C xdot + tau_ext = C xdot - F_env, so that M xddot + h = B tau."""
@@ -499,7 +497,7 @@ class Snake:
         self.dynamics_terms(x, xdot)
         if not (type(tau) is np.ndarray and tau.dtype is _F64 and tau.shape == self._tau_shape):
             tau = check_vector(tau, self.n_joints, "tau")
-        out = self._kernels.forward_from_terms(self._terms, tau)
+        out = self._kernels.forward(self._workspace, tau)
         if out[0] != out[0]:  # nan: a non-finite torque (or a mass matrix not positive definite)
             check_vector(tau, self.n_joints, "tau")
             if not np.all(np.isfinite(out)):
