@@ -11,7 +11,8 @@ For each design and action pattern, ``rounds`` seeded episodes of ``steps`` step
 median over rounds of steps per wall second, the simulated seconds per wall second and
 the right-hand-side evaluations per step. Patterns: torque mode with zero torque,
 with uniform random torques (the env's default +-1 N m) and with the paper controller's
-torques (clipped at 1 N m); gait mode with the LOS gait policy. In the same run,
+torques (clipped at 1 N m); gait mode with the LOS gait policy; random torques and the
+LOS gait again in training mode (``env.training_step = TRAINING_STEP``). In the same run,
 Gymnasium's MuJoCo Swimmer-v5 (a 3-link swimmer, 0.04 s per step) with random actions,
 if MuJoCo is installed (``pip install mujoco imageio``); otherwise a note says it was
 skipped. The machine may be shared: numbers of one run are comparable with each other.
@@ -51,7 +52,12 @@ def _time_steps(env, policy, steps: int, seed: int) -> tuple[float, int, int]:
 
 
 def bench_snake(design: str, steps: int, rounds: int, period: float) -> list[dict]:
-    from snake_control.gym_env import LOSGaitPolicy, PaperTorquePolicy, PathFollowingEnv
+    from snake_control.gym_env import (
+        TRAINING_STEP,
+        LOSGaitPolicy,
+        PaperTorquePolicy,
+        PathFollowingEnv,
+    )
 
     def random_policy(env, seed):
         env.action_space.seed(seed)
@@ -65,12 +71,16 @@ def bench_snake(design: str, steps: int, rounds: int, period: float) -> list[dic
         "torque, random": ("torque", random_policy),
         "torque, paper controller": ("torque", lambda env, seed: PaperTorquePolicy(env)),
         "gait, LOS gait": ("gait", lambda env, seed: LOSGaitPolicy(env)),
+        "torque, random, training": ("torque", random_policy),
+        "gait, LOS gait, training": ("gait", lambda env, seed: LOSGaitPolicy(env)),
     }
     rows = []
     for name, (mode, make) in patterns.items():
         env = PathFollowingEnv(
             design=design, action_mode=mode, control_period=period, episode_length=1e6
         )
+        if name.endswith("training"):  # training mode: fixed RK4 steps
+            env.training_step = TRAINING_STEP
         _time_steps(env, make(env, 0), 5, 0)  # warm up (numba, caches)
         rates, sim_rates, rhs = [], [], []
         for k in range(rounds):

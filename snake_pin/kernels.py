@@ -1,12 +1,17 @@
 """Compiled arithmetic between the Pinocchio calls: one code path for every N.
 
-Everything here is a numba ``njit(cache=True)`` function on plain arrays; Pinocchio
-supplies the mass matrix (CRBA) and the nonlinear effects, and these kernels do the
-rest of the work of one dynamics evaluation:
+Everything here is a numba ``njit(cache=True)`` function on typed records: the snake's
+constants in a :class:`Geometry` (built here, :func:`make_geometry`), its environment's
+:class:`~snake_pin.environments.EnvironmentTables` (built next to the force laws) and the
+:class:`~snake_pin.linearization.DynamicsTerms` it writes. Pinocchio supplies the mass
+matrix (CRBA) and the nonlinear effects, and these kernels do the rest of the work of one
+dynamics evaluation (:mod:`snake_pin.workspace` carries the records into them in one
+argument; :mod:`snake_pin.closed_loop` fuses them with a controller's law):
 
 1. :func:`root_configuration`: Pinocchio's q of the paper's x, with the root at the
    world origin (the dynamics are invariant under translations of the plane);
-2. :func:`root_velocity`: Pinocchio's v of xdot, from the momentum rows of M;
+2. :func:`root_velocity`: Pinocchio's v of xdot, in closed form (before any Pinocchio
+   call: the root origin's velocity from the planar kinematics below);
 3. :func:`link_kinematics`: the link angles, their rates and the link CM velocities
    (WORLD), in closed form;
 4. :func:`environment_forces`: the forces of the environment on each link (see
