@@ -27,6 +27,7 @@ data file) is deleted and its kernel recompiled, with one warning.
 from __future__ import annotations
 
 import glob
+import hashlib
 import os
 import stat
 import sys
@@ -233,10 +234,35 @@ class _CacheImpl(CompileResultCacheImpl):
     ]
 
 
+#: The source files of every :func:`compiled` kernel imported so far.
+_KERNEL_FILES: set[str] = set()
+
+
+def _kernel_sources_stamp() -> str:
+    """A digest of the modification times and sizes of the kernels' source files.
+
+    numba invalidates a cached kernel when ITS file changes, not when a kernel it calls
+    (and compiles into itself) changes in another file: snake_pin.kernels.dynamics_terms
+    inlines environments/forces.py, the closed loop inlines a controller's law. With this
+    digest in every cache key, a change to any kernel file recompiles the kernels."""
+    parts = []
+    for path in sorted(_KERNEL_FILES):
+        try:
+            st = os.stat(path)
+        except OSError:
+            continue
+        parts.append(f"{path}:{st.st_mtime_ns}:{st.st_size}")
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()
+
+
 class _Cache(FunctionCache):
-    """numba's per-function cache with the checked locators, dropping corrupt entries."""
+    """numba's per-function cache with the checked locators, dropping corrupt entries, keyed
+    also on the other kernel files (:func:`_kernel_sources_stamp`)."""
 
     _impl_class = _CacheImpl
+
+    def _index_key(self, sig: Any, codegen: Any) -> Any:
+        return (*super()._index_key(sig, codegen), _kernel_sources_stamp())
 
     def _load_overload(self, sig: Any, target_context: Any) -> Any:
         try:
@@ -268,6 +294,7 @@ class _Cache(FunctionCache):
 
 def compiled(fn: Callable[..., Any]) -> Callable[..., Any]:
     """``numba.njit`` with the checked on-disk cache (module docstring), else none."""
+    _KERNEL_FILES.add(os.path.abspath(fn.__code__.co_filename))
     dispatcher = njit(cache=False)(fn)
     try:
         # numba's enable_caching() would install its own FunctionCache: the same hook
