@@ -326,7 +326,7 @@ def test_solve_spd_equals_numpy(n, rng):
         np.diag([1.0, 1.0, -1e-3]),
         np.array([[1.0, 1.0], [1.0, 1.0]]),  # singular
         np.array([[np.nan, 0.0], [0.0, 1.0]]),
-        np.diag(np.r_[np.ones(19), -1e-3]),  # the LAPACK path (n >= kernels.LAPACK_FROM)
+        np.diag(np.r_[np.ones(19), -1e-3]),  # the LAPACK path (n >= snake_pin.linalg.LAPACK_FROM)
         np.diag(np.r_[np.ones(19), np.nan]),
         np.ones((20, 20)),  # singular
     ],

@@ -365,5 +365,7 @@ def test_baseline_example_and_benchmark_run(tmp_path, capsys):
     assert load("benchmarks/bench_gym.py").main(["--quick", "--json", str(out)]) == 0
     data = json.loads(out.read_text())
     snake = [r for r in data["rows"] if r["env"].startswith("snake_pin")]
-    assert len(snake) == 4 and all(r["steps_per_s"] > 0 for r in snake)
+    assert len(snake) == 6 and all(r["steps_per_s"] > 0 for r in snake)  # 2 in training mode
+    training = [r for r in snake if r["pattern"].endswith("training")]
+    assert len(training) == 2 and all(r["rhs_per_step"] == 20.0 for r in training)
     assert data["note"] is None or "skipped" in data["note"]
