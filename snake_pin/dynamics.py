@@ -24,13 +24,15 @@ against it and against the independent closed-form model to 1e-12.
 from __future__ import annotations
 
 import os
-from typing import overload
+from typing import Any, NamedTuple, overload
 
 import numpy as np
 import pinocchio as pin
+from numba import typeof, types
 from numpy.typing import ArrayLike
 
-from . import kernels
+from . import workspace
+from .compile import entry_point
 from .design import SnakeDesign
 from .environments import Environment, EnvironmentTables, ViscousGround
 from .environments.forces import VISCOUS
@@ -47,6 +49,30 @@ __all__ = ["Snake"]
 # at N = 64 (measured with benchmarks/bench.py, Pinocchio 4.1); it is equal at N = 4.
 _CRBA_CONVENTION = pin.Convention.WORLD
 _F64 = np.dtype(np.float64)
+
+
+class _Kernels(NamedTuple):
+    """The entry points of the kernels a Snake calls, for the type of its workspace (see
+    :mod:`snake_pin.workspace` and :func:`snake_pin.compile.entry_point`): x, xdot and tau
+    of any strides."""
+
+    state: Any
+    terms: Any
+    forward: Any
+    force: Any
+
+
+def _kernel_entry_points(ws) -> _Kernels:
+    vector = types.Array(types.float64, 1, "A")
+    # Pinocchio's M: a dense copy, C-ordered (and symmetric: read the same either way)
+    matrix = types.Array(types.float64, 2, "C")
+    ws_t = typeof(ws)
+    return _Kernels(
+        entry_point(workspace.workspace_state, vector, vector, ws_t),
+        entry_point(workspace.workspace_terms, matrix, vector, vector, vector, ws_t),
+        entry_point(workspace.workspace_forward, ws_t, vector),
+        entry_point(workspace.workspace_force, vector, vector, ws_t),
+    )
 
 
 def _readonly(value) -> np.ndarray:
@@ -105,12 +131,17 @@ class Snake:
         self._frames = snake_model.cm_frame_ids
         self._no_environment = EnvironmentTables.empty(self.n_links)
         # scratch buffers of the compiled path (like Pinocchio's data): q, v and the terms
-        self._q = np.zeros(self.model.nq)
+        self._q = np.array(self._geometry.q_template)
         self._v = np.zeros(self.model.nv)
-        self._buf = np.zeros(kernels.terms_size(self.n_links))
-        mx, hx, alpha, zeta, coupling, f = kernels.unpack_terms(self._buf, self.n_links)
-        self._terms = DynamicsTerms(mx, hx, alpha, zeta, coupling, f, self._buf)
+        self._terms = DynamicsTerms.empty(self.n_links)
         self._memo_key: bytes | None = None
+        self._workspace = workspace.make_workspace(
+            self._geometry, self._tables, self._terms, self._q, self._v
+        )
+        self._vacuum = workspace.make_workspace(
+            self._geometry, self._no_environment, self._terms, self._q, self._v
+        )
+        self._kernels = _kernel_entry_points(self._workspace)
 
     def _set_environment(self, environment: Environment) -> None:
         self._environment = environment
@@ -141,7 +172,7 @@ class Snake:
 
     def _viscous_column(self, column: int) -> np.ndarray:
         lp = self._tables.link_params
-        return _readonly(lp[self._tables.kinds == VISCOUS, :, column].sum(axis=0))
+        return _readonly(lp[self._tables.kind == VISCOUS, :, column].sum(axis=0))
 
     # -- construction ---------------------------------------------------
     @classmethod
@@ -242,7 +273,7 @@ class Snake:
     @property
     def total_mass(self) -> float:
         """Total mass [kg]."""
-        return float(self._geometry[kernels.ROW_SCALARS, 1])
+        return self._geometry.total_mass
 
     @property
     def head_link(self) -> str:
@@ -416,16 +447,14 @@ class Snake:
         key = x.tobytes() + xdot.tobytes()
         if key == self._memo_key:
             return self._terms
-        geo, q, v, out = self._geometry, self._q, self._v, self._terms
-        c, s, finite = kernels.root_configuration(x, xdot, geo, q)
-        if not finite:
+        ws, q, v, kern = self._workspace, self._q, self._v, self._kernels
+        if not kern.state(x, xdot, ws):
             self.check_state(x, xdot)  # raises StateError naming the entries
         M = pin.crba(self.model, self.data, q, _CRBA_CONVENTION)
-        kernels.root_velocity(xdot, M, c, s, geo, v)
         nle = pin.nonLinearEffects(self.model, self.data, q, v)
-        kernels.dynamics_terms(M, nle, x, xdot, geo, *self._tables, self._buf)
+        kern.terms(M, nle, x, xdot, ws)
         self._memo_key = key
-        return out
+        return self._terms
 
     def mass_matrix(self, x: ArrayLike) -> np.ndarray:
         """M(x) of (7), (N+2, N+2), in the paper's coordinates [kg, kg m, kg m^2]."""
@@ -436,20 +465,19 @@ class Snake:
         """C(x, xdot) xdot of (7), (N+2,) in the paper's coordinates (no environment)."""
         x, xdot = self.check_state(x, xdot)
         self._memo_key = None  # the buffers are reused below
-        geo, q, v, out = self._geometry, self._q, self._v, self._terms
-        c, s, _ = kernels.root_configuration(x, xdot, geo, q)
+        q, v, kern = self._q, self._v, self._kernels
+        kern.state(x, xdot, self._vacuum)
         M = pin.crba(self.model, self.data, q, _CRBA_CONVENTION)
-        kernels.root_velocity(xdot, M, c, s, geo, v)
         nle = pin.nonLinearEffects(self.model, self.data, q, v)
-        kernels.dynamics_terms(M, nle, x, xdot, geo, *self._no_environment, self._buf)
-        return out.bias.copy()
+        kern.terms(M, nle, x, xdot, self._vacuum)
+        return self._terms.bias.copy()
 
     def friction_force(self, x: ArrayLike, xdot: ArrayLike) -> np.ndarray:
         """The environment's generalised force F_env = -tau_ext of (11), (N+2,), paper
         coordinates [N m, N]: sum_i J_i^T f_i (velocity-dependent part; with added mass,
         the part proportional to xddot is in :meth:`mass_matrix`)."""
         x, xdot = self.check_state(x, xdot)
-        return kernels.generalized_force(x, xdot, self._geometry, *self._tables)
+        return self._kernels.force(x, xdot, self._workspace)
 
     def bias(self, x: ArrayLike, xdot: ArrayLike) -> np.ndarray:
         """h(x, xdot) = C xdot + tau_ext = C xdot - F_env, so that M xddot + h = B tau."""
@@ -470,7 +498,7 @@ class Snake:
         self.dynamics_terms(x, xdot)
         if not (type(tau) is np.ndarray and tau.dtype is _F64 and tau.shape == self._tau_shape):
             tau = check_vector(tau, self.n_joints, "tau")
-        out = kernels.forward_from_terms(self._buf, tau)
+        out = self._kernels.forward(self._workspace, tau)
         if out[0] != out[0]:  # nan: a non-finite torque (or a mass matrix not positive definite)
             check_vector(tau, self.n_joints, "tau")
             if not np.all(np.isfinite(out)):

@@ -8,15 +8,16 @@ of its inputs: controllers hold only parameters.
 
 from __future__ import annotations
 
-import functools
 import math
 import time
+from typing import NamedTuple
 
 import numpy as np
 
-from .controller import Controller, Measurements
+from .closed_loop import ClosedLoopRHS, with_measurements
+from .controller import Controller
 from .dynamics import Snake
-from .errors import ControllerError, SimulationError, StateError
+from .errors import ControllerError, SimulationError
 from .integration import (
     _IMPLICIT,
     DEFAULT_ATOL,
@@ -29,8 +30,8 @@ from .integration import (
     SOLVERS,
     ReusedJacobian,
     integrate,
+    integrate_fixed_step,
 )
-from .kernels import stack_derivative
 from .state import check_vector
 from .trajectory import MAX_SAMPLES, Trajectory, TrajectoryMeta, plant_record
 
@@ -39,6 +40,8 @@ __all__ = [
     "TrajectoryMeta",
     "SOLVERS",
     "simulate",
+    "Advance",
+    "advance",
     "closed_loop_rhs",
     "DEFAULT_METHOD",
     "DEFAULT_RTOL",
@@ -74,65 +77,7 @@ class _Progress:
         self.bar.close()
 
 
-def _not_finite(t: float, y: np.ndarray, tau) -> SimulationError:
-    """The error to raise when the state or its derivative is not finite."""
-    if not np.all(np.isfinite(y)):
-        bad = np.flatnonzero(~np.isfinite(y))
-        return SimulationError(
-            f"simulation diverged at t = {t:.6g} s: state entries {bad.tolist()} are not finite",
-            t=float(t),
-        )
-    torques = "?" if tau is None else np.asarray(tau).tolist()
-    return SimulationError(
-        f"simulation diverged at t = {t:.6g} s: non-finite accelerations (torques {torques})",
-        t=float(t),
-    )
-
-
-class _ClosedLoopRHS:
-    """y = [x, xdot, z] -> dy/dt: the controller's torques, the PLANT's forward dynamics.
-
-    Counts its calls in ``n_calls``.
-    """
-
-    def __init__(self, plant: Snake, controller: Controller, progress=None):
-        self.forward = plant.forward_dynamics
-        self.control = _with_measurements(controller.control, controller, plant.n_links)
-        self.progress = progress
-        self.size = plant.n_links + 2
-        self.n_calls = 0
-
-    def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
-        self.n_calls += 1
-        n = self.size
-        x = y[:n]
-        xdot = y[n : 2 * n]
-        try:
-            tau, z_dot = self.control(t, x, xdot, y[2 * n :])
-            xddot = self.forward(x, xdot, tau)
-        except StateError:  # a non-finite state or torque
-            raise _not_finite(t, y, None) from None
-        if self.progress is not None:
-            self.progress.update(t)
-        # y needs no check of its own: y0 is finite, and y stays finite as long as every
-        # dy is
-        dy, finite = stack_derivative(xdot, xddot, z_dot)
-        if not finite:
-            raise _not_finite(t, y, tau)
-        return dy
-
-
-def _with_measurements(method, controller: Controller, n_links: int):
-    """``method`` (control or jump) as simulate calls it: with the plant's Measurements
-    (zero contact forces: no obstacles) for a controller that reads them."""
-    if not controller.reads_measurements:
-        return method
-    zeros = np.zeros(n_links)
-    zeros.setflags(write=False)  # shared by every call: a controller cannot change it
-    return functools.partial(method, measurements=Measurements(zeros))
-
-
-def closed_loop_rhs(plant: Snake, controller: Controller, *, progress=None) -> _ClosedLoopRHS:
+def closed_loop_rhs(plant: Snake, controller: Controller, *, progress=None) -> ClosedLoopRHS:
     """The right-hand side ``rhs(t, y)`` that :func:`simulate` integrates, y = [x, xdot, z].
 
     Args:
@@ -144,7 +89,47 @@ def closed_loop_rhs(plant: Snake, controller: Controller, *, progress=None) -> _
         The callable; ``rhs.n_calls`` counts its evaluations. It raises
         :class:`SimulationError` when the state or its derivative is not finite.
     """
-    return _ClosedLoopRHS(plant, controller, progress)
+    return ClosedLoopRHS(plant, controller, progress)
+
+
+class Advance(NamedTuple):
+    """The closed loop's state after :func:`advance`.
+
+    Attributes:
+        x, xdot: The plant's state and its rate (N+2,); z: the controller's states.
+        n_rhs: The right-hand-side evaluations spent.
+    """
+
+    x: np.ndarray
+    xdot: np.ndarray
+    z: np.ndarray
+    n_rhs: int
+
+
+def advance(plant: Snake, controller: Controller, x0, xdot0, duration: float, n_steps: int,
+            *, z0=None) -> Advance:  # fmt: skip
+    """The closed loop after ``duration`` [s] in ``n_steps`` fixed RK4 steps: a lean
+    :func:`simulate` without error control, samples or a trajectory (for many short
+    segments, e.g. reinforcement learning; the step is the caller's accuracy choice).
+
+    The same right-hand side as :func:`simulate` (the plant's own dynamics), the same
+    divergence check and controller jumps (after each step). x0, xdot0 and z0 (default
+    ``controller.initial_state()``) must be finite vectors of the right sizes (StateError);
+    ``duration`` > 0 [s] and ``n_steps`` >= 1 (SimulationError).
+    """
+    size = plant.n_links + 2
+    x0 = check_vector(x0, size, "x0")
+    xdot0 = check_vector(xdot0, size, "xdot0")
+    z0 = controller.initial_state() if z0 is None else z0
+    z0 = check_vector(z0, len(controller.state_names), "z0")
+    duration = _positive_number("duration", duration, "s")
+    if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
+        raise SimulationError(f"n_steps must be a whole number >= 1, got {n_steps!r}")
+    rhs = closed_loop_rhs(plant, controller)
+    jump = controller.jump if controller.has_jump else None
+    y = integrate_fixed_step(rhs, np.concatenate([x0, xdot0, z0]), duration, n_steps,
+                             jump=jump, size=size)  # fmt: skip
+    return Advance(y[:size], y[size : 2 * size], y[2 * size :], rhs.n_calls)
 
 
 def _positive_number(name: str, value, unit: str, upper: float = math.inf) -> float:
@@ -308,7 +293,7 @@ def simulate(
     start = time.perf_counter()
     try:
         t_out, Y = integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac,
-                              jump=_with_measurements(controller.jump, controller, size - 2)
+                              jump=with_measurements(controller.jump, controller, size - 2)
                               if controller.has_jump else None,
                               size=size, max_rhs=max_rhs, max_wall_time=max_wall_time)  # fmt: skip
     except SimulationError as exc:

@@ -61,10 +61,10 @@ class IsotropicCoulombGround(Environment):
     def link_tables(
         self, n_links: int, masses: np.ndarray, lengths: np.ndarray
     ) -> EnvironmentTables:
-        lp, gp = EnvironmentTables.component(ISOTROPIC_COULOMB, n_links, eps=self.eps)
+        table = EnvironmentTables.component(ISOTROPIC_COULOMB, n_links, eps=self.eps)
         weight = self.mu * np.asarray(masses, dtype=float) * self.g  # [N]
         half = 0.5 * np.asarray(lengths, dtype=float)  # l_i [m]
-        lp[0, :, 0] = weight
-        lp[0, :, 1] = 0.5 * weight * half
-        lp[0, :, 2] = self.eps / half
-        return EnvironmentTables(lp, gp)
+        table.link_params[0, :, 0] = weight
+        table.link_params[0, :, 1] = 0.5 * weight * half
+        table.link_params[0, :, 2] = self.eps / half
+        return table
