@@ -36,13 +36,15 @@ _FLAG_OF = {
 
 
 #: Leaves that no option of simulate sets.
-_NO_OPTION = ("controller.heading.wrap", "start.q0", "solver.max_rhs")
+_NO_OPTION = ("controller.heading.wrap", "start.q0", "solver.max_rhs", "controller.kind")
+#: Nodes set by a scenario (--scenario), not by options of their own.
+_NO_OPTION_NODES = ("obstacles.", "controller.obstacle_aided.", "controller.serpenoid.")
 
 
 def flag_of(key: str | None) -> str | None:
     """The option of the dotted configuration key ``key`` (``model.mass_scale`` ->
     ``--model-mass-scale``, ``controller.gait.alpha`` -> ``--alpha``), None if none."""
-    if not key or "." not in key or key in _NO_OPTION:
+    if not key or "." not in key or key in _NO_OPTION or key.startswith(_NO_OPTION_NODES):
         return None
     if key in _FLAG_OF:
         return _FLAG_OF[key]
