@@ -179,8 +179,9 @@ def convergence_time(t, e, tolerance: float) -> float | None:
     return float(t[outside[-1] + 1])
 
 
-def joint_work(traj: Trajectory) -> tuple[float, float]:
-    """(net, positive) work of the joint torques over the run [J].
+def joint_work(traj: Trajectory, t_start: float | None = None) -> tuple[float, float]:
+    """(net, positive) work of the joint torques over the run [J] (from ``t_start`` [s] on,
+    if given).
 
     Joint power P_i = tau_i q_i' [W] from the recorded torques (signal ``tau``, what the
     controller applied) and the joint rates of the state. Net work: integral of sum_i P_i
@@ -194,6 +195,9 @@ def joint_work(traj: Trajectory) -> tuple[float, float]:
         raise SnakePinError("trajectory lacks the signal 'tau'; run it with record_signals=True")
     power = np.asarray(traj.signals["tau"], dtype=float) * traj.q_dot
     t = np.asarray(traj.t, dtype=float)
+    if t_start is not None:
+        after = t >= t_start
+        power, t = power[after], t[after]
     if len(t) < 2:
         return 0.0, 0.0
     net = float(np.trapezoid(power.sum(axis=1), t))
@@ -256,20 +260,26 @@ def total_mass_of(traj: Trajectory) -> float | None:
 
 
 def cost_of_transport(
-    traj: Trajectory, mass: float | None = None, path: Path | None = None
+    traj: Trajectory,
+    mass: float | None = None,
+    path: Path | None = None,
+    t_start: float | None = None,
 ) -> float | None:
     """Dimensionless cost of transport W+ / (m g d): the positive joint work of
     :func:`joint_work` [J] over the total mass m [kg] (default :func:`total_mass_of`),
     G = 9.81 m/s^2 and the distance d travelled along the path [m] (the change of
-    :func:`along_track_progress`). None when m is unknown or d <= 0."""
+    :func:`along_track_progress`), over the run or from ``t_start`` [s] on (e.g. the
+    steady gait after a settle time). None when m is unknown or d <= 0."""
     mass = total_mass_of(traj) if mass is None else float(mass)
     if mass is None or not (mass > 0):
         return None
     s = along_track_progress(traj, path)
+    if t_start is not None:
+        s = s[np.asarray(traj.t, dtype=float) >= t_start]
     distance = float(s[-1] - s[0]) if len(s) else 0.0
     if not (distance > 0):
         return None
-    return joint_work(traj)[1] / (mass * G * distance)
+    return joint_work(traj, t_start)[1] / (mass * G * distance)
 
 
 def mean_forward_speed(

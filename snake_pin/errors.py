@@ -26,6 +26,7 @@ __all__ = [
     "OptionalDependencyError",
     "CLIError",
     "ExperimentError",
+    "OptimizeError",
     "RunBudgetError",
     "TableLockedError",
     "ViewerError",
@@ -164,6 +165,15 @@ class ExperimentError(SnakePinError, ValueError):
     def __init__(self, message: str, parameter: str | None = None) -> None:
         self.parameter = parameter
         super().__init__(message)
+
+
+class OptimizeError(ExperimentError):
+    """A gait optimisation is ill-posed (bad bounds, an empty search space, an objective
+    its path cannot measure, a budget too small), found before any run.
+
+    Attributes:
+        parameter: Name of the offending option (or None).
+    """
 
 
 class RunBudgetError(SimulationError):

@@ -15,6 +15,7 @@ __all__ = [
     "BOOL_COLUMNS",
     "COLUMNS",
     "DETERMINISTIC_COLUMNS",
+    "EXTRA_COLUMNS",
     "INT_COLUMNS",
     "NONDETERMINISTIC_COLUMNS",
     "OUTCOME_COLUMNS",
@@ -114,7 +115,15 @@ OUTCOME_COLUMNS = (
     "max_abs_f_theta_after_settle_rad_per_s2",
     "max_phi_state_norm_after_settle",
     "mean_forward_speed_after_settle_m_per_s",
+    # the steady gait's cost and its demands on the joints (the gait optimiser's
+    # objective and constraints, snake_control.optimize)
+    "cost_of_transport_after_settle_dimensionless",
+    "max_abs_joint_angle_after_settle_rad",
+    "max_abs_joint_torque_after_settle_N_m",
 )
+
+#: The outcome columns :func:`snake_control.experiments.run_one` adds to the summary's.
+EXTRA_COLUMNS = OUTCOME_COLUMNS[OUTCOME_COLUMNS.index("max_head_error_state_norm_after_settle") :]
 
 #: Columns that differ between otherwise identical runs (excluded from equality).
 NONDETERMINISTIC_COLUMNS = ("wall_time_s",)

@@ -22,8 +22,8 @@ from snake_pin import SimulationError, Snake, SnakePinError
 from snake_pin.errors import RunBudgetError
 
 from ..config import build_run
-from ..metrics import mean_forward_speed, path_following_summary
-from .columns import COLUMNS, OUTCOME_COLUMNS
+from ..metrics import cost_of_transport, mean_forward_speed, path_following_summary
+from .columns import COLUMNS, EXTRA_COLUMNS, OUTCOME_COLUMNS
 from .spec import RunSpec, as_spec
 
 __all__ = ["model_for", "run_one", "simulate_spec", "snake_for", "trajectory_for"]
@@ -62,7 +62,7 @@ def _extras(traj, settle: float) -> dict:
     s = traj.signals
     after = t >= settle
     if not after.any():
-        return dict.fromkeys(OUTCOME_COLUMNS[-4:])
+        return dict.fromkeys(EXTRA_COLUMNS)
     e = np.asarray(s["theta_error"])[after]
     edot = np.asarray(s["theta_error_dot"])[after] if "theta_error_dot" in s else 0 * e
     f = np.asarray(s["f_theta"])[after] if "f_theta" in s else None
@@ -74,6 +74,15 @@ def _extras(traj, settle: float) -> dict:
         if z.shape[1] >= 2
         else None,
         "mean_forward_speed_after_settle_m_per_s": mean_forward_speed(traj, t_start=settle),
+        "cost_of_transport_after_settle_dimensionless": cost_of_transport(traj, t_start=settle)
+        if "tau" in s
+        else None,
+        "max_abs_joint_angle_after_settle_rad": float(np.abs(traj.q[after]).max(initial=0.0)),
+        "max_abs_joint_torque_after_settle_N_m": float(
+            np.abs(np.asarray(s["tau"])[after]).max(initial=0.0)
+        )
+        if "tau" in s
+        else None,
     }
 
 
