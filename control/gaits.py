@@ -15,7 +15,18 @@ from snake_pin.errors import ControllerError
 
 from .kernels import lateral_undulation
 
-__all__ = ["LateralUndulation", "MAX_ALPHA", "MAX_OMEGA"]
+__all__ = ["LateralUndulation", "MAX_ALPHA", "MAX_OMEGA", "optimize"]  # noqa: F822 (lazy)
+
+
+def __getattr__(name: str):
+    """``optimize``: :func:`snake_control.optimize.optimize`, imported on first use (the
+    gait search imports the experiment engine and, when it runs, cma)."""
+    if name == "optimize":
+        from .optimize import optimize
+
+        return optimize
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 #: Largest gait amplitude |alpha| [rad] and angular frequency |omega| [rad/s]: beyond them
 #: S'' = -alpha omega^2 sin(...) and the torques it asks for leave any physical range (and,

@@ -7,6 +7,7 @@ Subcommands, one module each::
     snake-pin simulate  run the paper's path-following controller; trajectory, figures, summary
     snake-pin show      replay a trajectory in meshcat, or export it as one HTML file
     snake-pin sweep     run a parameter sweep described by a TOML file
+    snake-pin optimize  search the gait with CMA-ES (fastest, cheapest at a speed, front)
 
 This package is the composition root of the project, a room above both packages: it
 imports ``snake_pin`` and the controllers, and neither library imports it (``snake_pin``

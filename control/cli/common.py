@@ -97,6 +97,7 @@ COMMANDS = {
     "info": "show what a URDF (or a shipped design) loads as",
     "simulate": "run the path-following controller; write trajectory, figures and summary",
     "sweep": "run a parameter sweep described by a TOML file; write one CSV table",
+    "optimize": "search the gait with CMA-ES (fastest, cheapest at a speed, or the front)",
     "show": "replay a trajectory in meshcat, or export it as a self-contained HTML file",
 }
 
