@@ -238,6 +238,7 @@ def test_run_one_row(sequential_rows):
             "final_to_initial_cross_track_ratio",
             "path_laps",  # None on an open path
             "cost_of_transport_dimensionless",  # None until the CM progresses along the path
+            "cost_of_transport_after_settle_dimensionless",  # likewise, after settle
         ):
             assert isinstance(row[name], float), name
     assert row["head_settle_s"] == 1.0
