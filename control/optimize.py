@@ -345,6 +345,7 @@ def _engine(executor, n_workers, client, scheduler, out, progress) -> Iterator[E
                 import distributed  # noqa: F401
             except ImportError:
                 raise OptionalDependencyError("dask", "dask") from None
+            stack.enter_context(executors.summarised_logs())  # the cluster's closing words
             client, closers = executors._dask_client(None, scheduler, n_workers)
             for obj in reversed(closers):
                 stack.callback(obj.close)

@@ -8,6 +8,7 @@ import json
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -28,6 +29,8 @@ from snake_control.optimize_space import (  # noqa: E402
     score,
 )
 from snake_pin.errors import OptimizeError, OptionalDependencyError, SnakePinError  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
 
 # An analytic "simulation": speed peaks at alpha = 0.5, omega = 2, delta = 1.2; the cost of
 # transport is 1 + (alpha - 0.3)^2 + (omega - 1)^2; the joint angle is alpha.
@@ -316,3 +319,37 @@ def test_cli_end_to_end(tmp_path):
         pd.read_csv(out / "optimize.csv").drop(columns=["wall_time_s"]),
         table.drop(columns=["wall_time_s"]),
     )
+
+
+@pytest.mark.slow
+def test_dask_search_equals_the_sequential_one(tmp_path):
+    pytest.importorskip("distributed")
+    a = opt.optimize(BASE, SMALL, budget=4, popsize=2)
+    b = opt.optimize(BASE, SMALL, budget=4, popsize=2, executor="dask", n_workers=1)
+    drop = list(NONDETERMINISTIC_COLUMNS)
+    pd.testing.assert_frame_equal(a.table.drop(columns=drop), b.table.drop(columns=drop))
+
+
+@pytest.mark.slow
+def test_bench_300_evaluations_of_60_s_runs_on_2_workers(tmp_path):
+    """The issue's speed target: 300 evaluations of 60 s paper runs on 2 workers (<= 60 s).
+    Timings are reported, not asserted (the machine may be shared)."""
+    sys.path.insert(0, str(ROOT))
+    from benchmarks import bench_optimize
+
+    numbers, result = bench_optimize.search(300, 60.0, popsize=10, n_workers=2)
+    assert numbers["n_evaluations"] == 300 == len(result.table)
+    assert numbers["status_counts"].get("ok", 0) >= 290
+    assert numbers["wall_s"] > 0 and math.isfinite(numbers["evaluations_per_s"])
+    print(f"300 evaluations of 60 s runs on 2 workers: {numbers['wall_s']:.1f} s")
+
+
+@pytest.mark.slow
+def test_bench_quick_smoke(tmp_path):
+    sys.path.insert(0, str(ROOT))
+    from benchmarks import bench_optimize
+
+    assert bench_optimize.main(["--quick", "--json", str(tmp_path / "b.json")]) == 0
+    numbers = json.loads((tmp_path / "b.json").read_text())
+    assert numbers["n_evaluations"] == 8 and numbers["plain_sweep"]["n_runs"] == 8
+    assert numbers["evaluations_per_s"] > 0 and numbers["plain_sweep"]["runs_per_s"] > 0
