@@ -192,13 +192,24 @@ def _check_start(space: SearchSpace, start: Mapping | None) -> np.ndarray | None
         return None
     if not isinstance(start, Mapping):
         raise OptimizeError(f"start must be a mapping variable -> value, got {start!r}", "start")
+    unknown = [k for k in start if k not in space.names]
+    if unknown:
+        raise OptimizeError(
+            f"start {unknown[0]!r} is not a variable of the search space "
+            f"({', '.join(space.names)})",
+            str(unknown[0]),
+        )
+    point = {}
     for name, b in space.bounds:
         value = start.get(name)
-        if value is not None and not (b.low <= float(value) <= b.high):
+        if value is None:  # a variable not given starts at the centre of its bounds
+            value = 0.5 * (b.low + b.high)
+        elif not (b.low <= float(value) <= b.high):
             raise OptimizeError(
                 f"start {name}={value!r} is outside its bounds [{b.low!r}, {b.high!r}]", name
             )
-    return space.to_unit(start)
+        point[name] = value
+    return space.to_unit(point)
 
 
 # ---------------------------------------------------------------------------- CMA-ES
@@ -463,7 +474,8 @@ def optimize(
         popsize: Candidates per generation (None: cma's default).
         sigma0: Initial step in the unit cube of the bounds (0 < sigma0 <= 1).
         start: The start point (variable -> value within the bounds; the averaged model's
-            optimum where it applies); None: the centre of the bounds.
+            optimum where it applies); None, or a variable left out: the centre of the
+            bounds.
         executor, n_workers, client, scheduler: Where the runs execute (as for
             :func:`snake_control.experiments.run_experiments`); a pool or a local cluster
             is started once for the whole search.

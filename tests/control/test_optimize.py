@@ -150,6 +150,19 @@ def test_pareto_front_is_the_non_dominated_set():
     np.testing.assert_allclose(targets.loc[[1, 2]], [v_max / 3, 2 * v_max / 3], rtol=1e-12)
 
 
+def test_one_variable_and_a_start_point():
+    space = SearchSpace({"delta": (0.2, 3.0)})  # alpha and omega stay the base's
+    res = opt.optimize(
+        {"alpha": 0.5, "omega": 2.0}, space, budget=60, start={"delta": 2.5}, evaluate=analytic_rows
+    )
+    np.testing.assert_allclose(res.best_gait["delta"], 1.2, atol=0.01)
+    assert set(res.best_gait) == {"delta"}
+    assert (res.table["alpha"] == 0.5).all()
+    first = opt.optimize(space=space, budget=2, popsize=2, start={"delta": 2.5},
+                         sigma0=1e-9, evaluate=analytic_rows)  # fmt: skip
+    np.testing.assert_allclose(first.table["delta"], 2.5, atol=1e-6)  # starts where told
+
+
 def test_search_does_not_depend_on_numpy_global_rng():
     def noisy(specs):
         np.random.seed(len(specs))  # noqa: NPY002 (someone else's use of the global one)
@@ -243,6 +256,8 @@ def test_other_bad_options():
         Limits(max_torque=0.0)
     with pytest.raises(OptimizeError, match="outside its bounds"):
         opt.optimize(space=SPACE, start={"alpha": 2.0, "omega": 1, "delta": 1}, evaluate=never)
+    with pytest.raises(OptimizeError, match="not a variable"):
+        opt.optimize(space={"alpha": (0.1, 1.0)}, start={"omega": 1.0}, evaluate=never)
     assert issubclass(OptimizeError, SnakePinError)
 
 
@@ -297,6 +312,14 @@ def test_resume_after_an_interrupt_gives_the_uninterrupted_result(tmp_path, monk
     # each row is the engine's run of its gait: alpha and delta set, the rest the base's
     row = again.table.iloc[0]
     assert row["t_final"] == 2.0 and row["omega"] == RunSpec().omega
+
+
+def test_any_environment_with_a_model_error():
+    base = {"t_final": 1.0, "environment": "coulomb", "model_c_n_scale": 1.3}
+    res = opt.optimize(base, SMALL, budget=2, popsize=2)
+    assert list(res.table["status"]) == ["ok", "ok"]
+    assert (res.table["environment"] == "coulomb").all()
+    assert (res.table["model_c_n_scale"] == 1.3).all()
 
 
 def test_cli_end_to_end(tmp_path):
