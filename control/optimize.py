@@ -68,6 +68,7 @@ __all__ = [
     "OPTIMIZER_COLUMNS",
     "OptimizeResult",
     "Settings",
+    "check_path",
     "optimize",
     "pareto_front",
     "require_cma",
@@ -173,10 +174,17 @@ class OptimizeResult:
 # ---------------------------------------------------------------------------- checks
 
 
-def _check_path(base: RunSpec) -> None:
-    """Forward speed is the CM's mean speed along a straight path after settle: a gait's
-    steady speed. On a curved path the heading controller bends the body (phi_o), and
-    way-points end; neither measures the gait alone."""
+def check_path(base: RunSpec) -> None:
+    """Refuse a base run whose path the objectives cannot measure.
+
+    "Forward" speed is the CM's mean speed along a straight path after the settle time:
+    the gait's steady speed. On a curved path the heading controller bends the body
+    (phi_o) and the speed depends on the curvature, and way-points end; neither measures
+    the gait alone.
+
+    Raises:
+        OptimizeError: The path of ``base`` is not a line.
+    """
     from .paths import Line, parse_path
 
     if not isinstance(parse_path(base.path), Line):
@@ -501,7 +509,7 @@ def optimize(
     limits = limits or Limits()
     settings = Settings(budget=budget, seed=seed, popsize=popsize, sigma0=sigma0)
     base = as_base(base)
-    _check_path(base)
+    check_path(base)
     x0 = _check_start(space, start)
     x0 = np.full(len(space.names), 0.5) if x0 is None else x0
     stages = _plan(objective, settings.budget, x0)

@@ -150,7 +150,8 @@ def _best_json(result) -> str:
 
 def run(args) -> int:
     """Run the search; write the outputs; 0 if the best gait is feasible, else 1."""
-    from snake_control.optimize import Settings, optimize
+    from snake_control.experiments import RunSpec
+    from snake_control.optimize import Settings, check_path, optimize
     from snake_control.optimize_figures import plot_convergence, plot_pareto
     from snake_control.optimize_space import Limits, SearchSpace
     from snake_pin.io import atomic_write_text
@@ -170,6 +171,7 @@ def run(args) -> int:
     )
     objective = _objective(args)
     Settings(budget=args.budget, seed=args.seed, popsize=args.popsize, sigma0=args.sigma0)
+    check_path(RunSpec.from_dict(_base(args)))  # the base run is valid and measurable
     out = _folder(args)
     names = [out / OUTPUTS[k] for k in ("table", "journal", "best", "convergence")]
     record_outputs(out, names + ([out / OUTPUTS["pareto"]] if args.objective == "pareto" else []))

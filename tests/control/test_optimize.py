@@ -376,3 +376,22 @@ def test_bench_quick_smoke(tmp_path):
     numbers = json.loads((tmp_path / "b.json").read_text())
     assert numbers["n_evaluations"] == 8 and numbers["plain_sweep"]["n_runs"] == 8
     assert numbers["evaluations_per_s"] > 0 and numbers["plain_sweep"]["runs_per_s"] > 0
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        ["--bounds", "alpha=1:0.5"],
+        ["--bounds", "omega=nan:2"],
+        ["--budget", "0"],
+        ["--set", "path=circle:0,0,2"],
+        ["--objective", "cot"],  # no --target-speed
+    ],
+)
+def test_cli_errors_before_any_run(tmp_path, bad, capsys):
+    from snake_control.cli import main
+
+    out = tmp_path / "run"
+    assert main(["optimize", "--out", str(out), *bad]) == 1
+    assert "error" in capsys.readouterr().err
+    assert not out.exists()  # refused before the run folder is made
