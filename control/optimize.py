@@ -55,6 +55,7 @@ from .experiments import RunSpec, run_experiments
 from .experiments.spec import as_base
 from .experiments.table import rows_of, write_csv
 from .optimize_space import (
+    FAILED,
     MEASURES,
     VARIABLES,
     Limits,
@@ -432,7 +433,7 @@ def _start_near(search: _Search, target: float, tolerance: float, x0: np.ndarray
     for row in search.rows:
         s = score(row, search.limits, target, tolerance)
         speed = row.get(MEASURES["speed"])
-        if s.value >= 2e6 or speed is None:  # failed
+        if s.value >= FAILED or speed is None:  # the run failed
             continue
         key = (0, s.value) if s.feasible else (1, abs(float(speed) - target))
         if best_key is None or key < best_key:
