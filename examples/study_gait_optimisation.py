@@ -13,7 +13,8 @@ For each, :func:`snake_control.optimize.optimize` searches alpha in [5, 60] deg,
 [0.5, 2 pi] rad/s and delta in [10, 180] deg with |q_i| <= 90 deg after the settle time:
 the fastest gait (objective "speed"), then the cheapest (least cost of transport after
 settle) with |v - 0.05| <= 0.005 m/s (objective "cot"), started from the fastest gait
-scaled down in omega. Speeds and costs are measured over the second half of each run.
+scaled down in omega; the cheapest gait reported is the cheapest in that band of all
+the gaits both searches evaluated. Speeds and costs are measured over the second half of each run.
 Writes into --out: one table per search (<environment>_<objective>.csv and its runs'
 journal), gait_optimisation.json (the numbers), gait_optimisation.png (cost of transport
 against speed of every evaluated gait, the two optima marked, one panel per environment)
@@ -88,13 +89,49 @@ def study(name: str, out: Path, budget: int, workers: int) -> dict:
             "n_evaluations": res.n_evaluations,
         }
 
+    best = cheapest_in_band(fast, cheap)
     return {
         "t_final_s": t_final,
         "fastest": describe(fast),
-        "cheapest_at_0.05": describe(cheap),
+        "cheapest_at_0.05_by_the_cot_search": describe(cheap),
+        "cheapest_at_0.05_of_all_evaluated": None if best is None else in_band_numbers(best),
         "wall_s": wall,
         "_results": (fast, cheap),
+        "_cheapest": best,
     }
+
+
+def cheapest_in_band(*results) -> dict | None:
+    """The cheapest gait evaluated by any of the searches with |v - v*| <= tol, run "ok"
+    within the limits (the speed search evaluates such gaits too)."""
+    rows = [r for res in results for r in res.table.to_dict("records")]
+    band = [
+        r
+        for r in rows
+        if r[MEASURES["status"]] == "ok"
+        and r["limits_met"]
+        and abs(float(r[MEASURES["speed"]]) - TARGET_SPEED) <= TOLERANCE
+        and r[MEASURES["cot"]] is not None
+        and np.isfinite(float(r[MEASURES["cot"]]))
+    ]
+    return min(band, key=lambda r: float(r[MEASURES["cot"]])) if band else None
+
+
+def in_band_numbers(row: dict) -> dict:
+    return {
+        "alpha_deg": math.degrees(row["alpha"]),
+        "omega_rad_per_s": row["omega"],
+        "delta_deg": math.degrees(row["delta"]),
+        "speed_m_per_s": row[MEASURES["speed"]],
+        "cost_of_transport": row[MEASURES["cot"]],
+        "max_joint_angle_deg": math.degrees(row[MEASURES["joint_angle"]]),
+        "max_torque_N_m": row[MEASURES["torque"]],
+        "found_by": "speed search" if pd_isna(row["target_speed_m_per_s"]) else "CoT search",
+    }
+
+
+def pd_isna(value) -> bool:
+    return value is None or (isinstance(value, float) and math.isnan(value))
 
 
 def figures(results: dict, out: Path) -> None:
@@ -111,8 +148,10 @@ def figures(results: dict, out: Path) -> None:
             ok = (t[MEASURES["status"]] == "ok") & t["limits_met"].astype(bool)
             ax.plot(t.loc[ok, MEASURES["speed"]], t.loc[ok, MEASURES["cot"]], ".", ms=3,
                     color=color, alpha=0.5, label=label)  # fmt: skip
-        for res, marker, label in ((fast, "*", "fastest"), (cheap, "D", "cheapest at 0.05")):
-            row = res.best_row
+        marks = [(fast.best_row, "*", "fastest")]
+        if r["_cheapest"] is not None:
+            marks.append((r["_cheapest"], "D", "cheapest at 0.05 m/s"))
+        for row, marker, label in marks:
             ax.plot(row[MEASURES["speed"]], row[MEASURES["cot"]], marker, ms=9, color="k",
                     mfc="none", label=label)  # fmt: skip
         ax.axvspan(TARGET_SPEED - TOLERANCE, TARGET_SPEED + TOLERANCE, color="0.9")
@@ -155,9 +194,9 @@ def main() -> None:
     results = {}
     for name in args.only or ENVIRONMENTS:
         results[name] = study(name, args.out, args.budget, args.workers)
-        shown = {k: v for k, v in results[name].items() if k != "_results"}
+        shown = {k: v for k, v in results[name].items() if k[0] != "_"}
         print(name, json.dumps(shown, indent=1), flush=True)
-    numbers = {k: {kk: vv for kk, vv in v.items() if kk != "_results"} for k, v in results.items()}
+    numbers = {k: {kk: vv for kk, vv in v.items() if kk[0] != "_"} for k, v in results.items()}
     atomic_write_text(args.out / "gait_optimisation.json", json.dumps(numbers, indent=1) + "\n")
     figures(results, args.out)
 
