@@ -279,7 +279,7 @@ def test_gaits_optimize_is_lazy():
 
 # ---------------------------------------------------------------------------- the engine
 
-BASE = {"t_final": 2.0, "dt_sample": 0.05}
+BASE = {"t_final": 1.0, "dt_sample": 0.05}
 SMALL = SearchSpace({"alpha": (0.2, 0.6), "delta": (0.5, 2.5)})
 
 
@@ -311,7 +311,7 @@ def test_resume_after_an_interrupt_gives_the_uninterrupted_result(tmp_path, monk
     assert len(pd.read_csv(tmp_path / "b" / "o.csv")) == 8
     # each row is the engine's run of its gait: alpha and delta set, the rest the base's
     row = again.table.iloc[0]
-    assert row["t_final"] == 2.0 and row["omega"] == RunSpec().omega
+    assert row["t_final"] == 1.0 and row["omega"] == RunSpec().omega
 
 
 def test_any_environment_with_a_model_error():
@@ -326,7 +326,7 @@ def test_cli_end_to_end(tmp_path):
     from snake_control.cli import main
 
     out = tmp_path / "run"
-    args = ["optimize", "--out", str(out), "--budget", "4", "--popsize", "2", "--t-final", "2"]
+    args = ["optimize", "--out", str(out), "--budget", "4", "--popsize", "2", "--t-final", "1"]
     args += ["--bounds", "alpha=0.2:0.6", "--bounds", "delta_deg=40:140", "--quiet"]
     assert main(args) == 0
     best = json.loads((out / "best_gait.json").read_text())
