@@ -42,7 +42,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -51,9 +51,10 @@ import pandas as pd
 
 from snake_pin.errors import OptimizeError, OptionalDependencyError
 
-from .experiments import RunSpec, run_experiments
+from .experiments import RunSpec
 from .experiments.spec import as_base
 from .experiments.table import rows_of, write_csv
+from .optimize_engine import Evaluate, engine_evaluator
 from .optimize_space import (
     FAILED,
     MEASURES,
@@ -89,8 +90,6 @@ OPTIMIZER_COLUMNS = (
     "feasible",
     "limits_met",
 )
-
-Evaluate = Callable[[Sequence[RunSpec]], "pd.DataFrame | Sequence[Mapping]"]
 
 
 def require_cma():
@@ -340,51 +339,6 @@ class _Search:
         return {name: float(row[VARIABLES[name]]) for name in self.space.names}
 
 
-@contextlib.contextmanager
-def _engine(executor, n_workers, client, scheduler, out, progress) -> Iterator[Evaluate]:
-    """The engine's evaluation (run_experiments), with the pool or cluster started once."""
-    from .experiments import executors
-
-    journal = None if out is None else Path(out).with_suffix(".runs.csv")
-    with contextlib.ExitStack() as stack:
-        if executor == "processes":
-            import concurrent.futures as cf
-            import multiprocessing
-
-            executors.check_main_guard()
-            pool = cf.ProcessPoolExecutor(
-                max_workers=n_workers or os.cpu_count() or 1,
-                mp_context=multiprocessing.get_context("spawn"),
-                initializer=executors.worker_init,
-                initargs=(os.getpid(),),
-            )
-            stack.callback(pool.shutdown, cancel_futures=True)
-            executor, n_workers = pool, None
-        elif executor == "dask" and client is None:
-            try:
-                import distributed  # noqa: F401
-            except ImportError:
-                raise OptionalDependencyError("dask", "dask") from None
-            stack.enter_context(executors.summarised_logs())  # the cluster's closing words
-            client, closers = executors._dask_client(None, scheduler, n_workers)
-            for obj in reversed(closers):
-                stack.callback(obj.close)
-            n_workers = scheduler = None
-
-        def evaluate(specs):
-            return run_experiments(
-                specs,
-                executor=executor,
-                n_workers=n_workers,
-                client=client,
-                scheduler=scheduler,
-                out=journal,
-                progress=progress,
-            )
-
-        yield evaluate
-
-
 def pareto_front(table: pd.DataFrame) -> pd.DataFrame:
     """The non-dominated rows of ``table``: no other row is at least as fast and at least as
     cheap (cost of transport after settle) and better in one; only rows that met the
@@ -519,7 +473,7 @@ def optimize(
     require_cma()
     with contextlib.ExitStack() as stack:
         if evaluate is None:
-            engine = _engine(executor, n_workers, client, scheduler, out, progress)
+            engine = engine_evaluator(executor, n_workers, client, scheduler, out, progress)
             evaluate = stack.enter_context(engine)
         search = _Search(space, base, limits, settings, evaluate, out)
         search.run_stage(stages[0])
