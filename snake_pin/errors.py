@@ -26,6 +26,7 @@ __all__ = [
     "OptionalDependencyError",
     "CLIError",
     "ExperimentError",
+    "OptimizeError",
     "RunBudgetError",
     "TableLockedError",
     "ViewerError",
@@ -210,6 +211,15 @@ class ExperimentError(SnakePinError, ValueError):
         self.parameter = parameter
         self.reason = reason if reason is not None else message
         super().__init__(message)
+
+
+class OptimizeError(ExperimentError):
+    """A gait optimisation is ill-posed (bad bounds, an empty search space, an objective
+    its path cannot measure, a budget too small), found before any run.
+
+    Attributes:
+        parameter: Name of the offending option (or None).
+    """
 
 
 class RunBudgetError(SimulationError):
