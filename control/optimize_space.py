@@ -52,7 +52,11 @@ __all__ = [
 
 #: The optimiser's variables and the RunSpec field (the sweep's parameter) each one sets.
 #: The one place where the optimiser names the engine's parameters.
-VARIABLES = {"alpha": "alpha", "omega": "omega", "delta": "delta"}
+VARIABLES = {
+    "alpha": "controller.gait.alpha",
+    "omega": "controller.gait.omega",
+    "delta": "controller.gait.delta",
+}
 
 #: Units of the variables.
 UNITS = {"alpha": "rad", "omega": "rad/s", "delta": "rad"}

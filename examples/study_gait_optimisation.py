@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from snake_control.optimize import optimize
-from snake_control.optimize_space import MEASURES, Limits, Objective
+from snake_control.optimize_space import MEASURES, VARIABLES, Limits, Objective
 from snake_pin.io import atomic_output, atomic_write_text
 
 WATER = {  # a small swimming snake (Kelasidi et al. 2014), coefficients per link
@@ -119,9 +119,9 @@ def cheapest_in_band(*results) -> dict | None:
 
 def in_band_numbers(row: dict) -> dict:
     return {
-        "alpha_deg": math.degrees(row["alpha"]),
-        "omega_rad_per_s": row["omega"],
-        "delta_deg": math.degrees(row["delta"]),
+        "alpha_deg": math.degrees(row[VARIABLES["alpha"]]),
+        "omega_rad_per_s": row[VARIABLES["omega"]],
+        "delta_deg": math.degrees(row[VARIABLES["delta"]]),
         "speed_m_per_s": row[MEASURES["speed"]],
         "cost_of_transport": row[MEASURES["cot"]],
         "max_joint_angle_deg": math.degrees(row[MEASURES["joint_angle"]]),

@@ -8,6 +8,8 @@ import math
 import time
 from pathlib import Path
 
+from snake_control.config.environment import ENVIRONMENT_KINDS
+
 from .common import PROG, add_command, count, number, positive, usage_error
 
 __all__ = ["OUTPUTS", "add_parser", "run"]
@@ -244,7 +246,7 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=count, default=1, help="CMA-ES seed (default 1)")
     p.add_argument("--sigma0", type=positive, default=0.25, help="initial step, unit cube")
     p.add_argument("--design", choices=sorted(SHIPPED_DESIGNS), default="paper")
-    p.add_argument("--environment", choices=("viscous", "coulomb", "water"), default="viscous")
+    p.add_argument("--environment", choices=tuple(ENVIRONMENT_KINDS), default="viscous")
     p.add_argument("--t-final", type=positive, default=20.0, metavar="S", help="run length [s]")
     p.add_argument("--settle-time", type=positive, metavar="S", help="default t_final / 2")
     p.add_argument("--set", type=_setting, action="append", metavar="KEY=VALUE",

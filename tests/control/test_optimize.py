@@ -22,6 +22,7 @@ from snake_control.optimize_space import (  # noqa: E402
     FAILED,
     INFEASIBLE,
     MEASURES,
+    VARIABLES,
     Bounds,
     Limits,
     Objective,
@@ -47,9 +48,9 @@ def analytic_rows(specs):
         rows.append(
             {
                 "run_id": s.run_id,
-                "alpha": s.alpha,
-                "omega": s.omega,
-                "delta": s.delta,
+                VARIABLES["alpha"]: s.alpha,
+                VARIABLES["omega"]: s.omega,
+                VARIABLES["delta"]: s.delta,
                 MEASURES["status"]: "ok",
                 MEASURES["speed"]: analytic_speed(s.alpha, s.omega, s.delta),
                 MEASURES["cot"]: 1.0 + (s.alpha - 0.3) ** 2 + (s.omega - 1.0) ** 2,
@@ -85,11 +86,13 @@ def test_one_row_per_evaluation_with_the_optimiser_columns():
     np.testing.assert_array_equal(table["generation"], np.repeat(np.arange(4), 5))
     np.testing.assert_array_equal(table["candidate"], np.tile(np.arange(5), 4))
     # the objective column is the score of each row, recomputed independently
-    expected = -analytic_speed(table["alpha"], table["omega"], table["delta"])
+    expected = -analytic_speed(
+        table[VARIABLES["alpha"]], table[VARIABLES["omega"]], table[VARIABLES["delta"]]
+    )
     np.testing.assert_allclose(table["objective"], expected, rtol=0, atol=1e-15)
     # every candidate within the bounds
     for name, b in SPACE.bounds:
-        assert table[name].between(b.low, b.high).all()
+        assert table[VARIABLES[name]].between(b.low, b.high).all()
 
 
 def test_joint_angle_limit_is_respected():
@@ -157,10 +160,10 @@ def test_one_variable_and_a_start_point():
     )
     np.testing.assert_allclose(res.best_gait["delta"], 1.2, atol=0.01)
     assert set(res.best_gait) == {"delta"}
-    assert (res.table["alpha"] == 0.5).all()
+    assert (res.table[VARIABLES["alpha"]] == 0.5).all()
     first = opt.optimize(space=space, budget=2, popsize=2, start={"delta": 2.5},
                          sigma0=1e-9, evaluate=analytic_rows)  # fmt: skip
-    np.testing.assert_allclose(first.table["delta"], 2.5, atol=1e-6)  # starts where told
+    np.testing.assert_allclose(first.table[VARIABLES["delta"]], 2.5, atol=1e-6)  # starts where told
 
 
 def test_search_does_not_depend_on_numpy_global_rng():
@@ -311,15 +314,15 @@ def test_resume_after_an_interrupt_gives_the_uninterrupted_result(tmp_path, monk
     assert len(pd.read_csv(tmp_path / "b" / "o.csv")) == 8
     # each row is the engine's run of its gait: alpha and delta set, the rest the base's
     row = again.table.iloc[0]
-    assert row["t_final"] == 1.0 and row["omega"] == RunSpec().omega
+    assert row["solver.t_final"] == 1.0 and row[VARIABLES["omega"]] == RunSpec().omega
 
 
 def test_any_environment_with_a_model_error():
     base = {"t_final": 1.0, "environment": "coulomb", "model_c_n_scale": 1.3}
     res = opt.optimize(base, SMALL, budget=2, popsize=2)
     assert list(res.table["status"]) == ["ok", "ok"]
-    assert (res.table["environment"] == "coulomb").all()
-    assert (res.table["model_c_n_scale"] == 1.3).all()
+    assert (res.table["environment.kind"] == "coulomb").all()
+    assert (res.table["model.c_n_scale"] == 1.3).all()
 
 
 def test_cli_end_to_end(tmp_path):
@@ -334,7 +337,7 @@ def test_cli_end_to_end(tmp_path):
     assert len(table) == 4
     assert set(best["gait"]) == {"alpha", "delta"}
     row = table.loc[table["objective"].idxmin()]
-    np.testing.assert_allclose(best["gait"]["alpha"], row["alpha"], rtol=1e-15)
+    np.testing.assert_allclose(best["gait"]["alpha"], row[VARIABLES["alpha"]], rtol=1e-15)
     assert (out / "convergence.png").stat().st_size > 1000
     # a second run into the same folder resumes (same table, no new run)
     assert main(args) == 0
