@@ -274,6 +274,10 @@ def _check_sample_count(args) -> None:
 
 def run(args) -> int:
     """Simulate, then write trajectory.npz, summary.json and the figures; 0 on success."""
+    if args.scenario is not None:
+        from .scenario_run import run_scenario
+
+        return run_scenario(args)
     _check_sample_count(args)
     _check_source(args)
     guidance_of(args, (*args.p0,))  # a bad --path/--guidance combination exits 2 at once
@@ -359,3 +363,13 @@ def add_parser(sub) -> None:
         help="DIR holds a previous run: delete its files (those its manifest lists) first",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    from snake_control.config.scenarios import SCENARIOS
+
+    p.add_argument(
+        "--scenario",
+        choices=tuple(SCENARIOS),
+        default=None,
+        help="a named run (the paper's, Liljebäck et al. 2010's Section VIII): the whole "
+        "configuration; only the solver options (--t-final, --dt-sample, --method, --rtol, "
+        "--atol) change it",
+    )

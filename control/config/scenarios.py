@@ -49,6 +49,11 @@ THETA0_VIII_B = (7, -32, -57, -46, -8, 33, 53, 45, 12, -23)
 THETA0_VIII_A = (-18, 22, 48, 41, 5, -31, -45, -24, 14, 46, 45)
 
 
+#: The hybrid runs' solver: explicit RK45 (the paper's ode45 was at 1e-3), tighter, because
+#: the implicit LSODA restarts its Jacobian at every impact and detach.
+_HYBRID_SOLVER = {"solver.method": "RK45", "solver.rtol": 1e-6, "solver.atol": 1e-8}
+
+
 def _liljeback(field: str, controller: dict, t_final: float) -> RunConfig:
     q0, theta_n0 = _joints_of(THETA0_VIII_B)
     return PAPER.replace({
@@ -56,7 +61,7 @@ def _liljeback(field: str, controller: dict, t_final: float) -> RunConfig:
         "environment.kind": "isotropic", "environment.mu": 0.3,
         "obstacles.field": field,
         "start.q0": q0, "start.theta_n0": theta_n0, "start.p0": (0.0, 0.0),
-        "solver.t_final": t_final, "solver.dt_sample": 0.01,
+        "solver.t_final": t_final, "solver.dt_sample": 0.01, **_HYBRID_SOLVER,
         **controller,
     })  # fmt: skip
 
@@ -80,7 +85,7 @@ def _transeth() -> RunConfig:
         "controller.serpenoid.delta": 50 * _DEG, "controller.serpenoid.phase": 270 * _DEG,
         "controller.serpenoid.k_p": 20.0, "controller.serpenoid.k_d": 5.0,
         "start.q0": q0, "start.theta_n0": theta_n0, "start.p0": (0.51, 0.09),
-        "solver.t_final": 11.0, "solver.dt_sample": 0.01,
+        "solver.t_final": 11.0, "solver.dt_sample": 0.01, **_HYBRID_SOLVER,
     })  # fmt: skip
 
 
