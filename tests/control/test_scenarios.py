@@ -24,8 +24,12 @@ REPO = Path(__file__).resolve().parents[2]
 def test_each_preset_builds_its_robot_field_and_controller_clear_of_the_pegs(name):
     run = build_run(SCENARIOS[name])
     field = run.config.obstacles.build()
-    expected = {"liljeback2010-serpenoid": "structured", "liljeback2010-structured": "structured",
-                "liljeback2010-unstructured": "unstructured", "transeth2008": "transeth2008"}  # fmt: skip
+    expected = {
+        "liljeback2010-serpenoid": "structured",
+        "liljeback2010-structured": "structured",
+        "liljeback2010-unstructured": "unstructured",
+        "transeth2008": "transeth2008",
+    }
     assert field is not None and field.name == expected[name]
     assert run.plant.environment.describe()["type"] == "IsotropicCoulombGround"
     field.check(run.plant, run.x0)  # the initial snake does not touch a peg (named error if)
