@@ -156,22 +156,23 @@ def linearized_environment(
     Raises:
         AveragingError: Components in different currents, or an unknown kind of force.
     """
-    lp, gp = environment.tables(n_links, np.asarray(masses, dtype=float))
+    tables = environment.tables(n_links, np.asarray(masses, dtype=float))
     zero = np.zeros(n_links)
     out = {k: zero.copy() for k in ("c_t", "c_n", "mu_n", "lambda_1", "lambda_2")}
     dropped: list[str] = []
     currents = set()
-    for comp in range(gp.shape[0]):
-        kind, p = int(gp[comp, 3]), lp[comp]
+    for comp in range(len(tables.kind)):
+        kind, p, eps = int(tables.kind[comp]), tables.link_params[comp], tables.eps[comp]
         if not np.any(p):
             continue  # a component with no force
-        currents.add((float(gp[comp, 0]), float(gp[comp, 1])))
+        v_c = complex(tables.current[comp])  # [m/s] WORLD
+        currents.add((v_c.real, v_c.imag))
         if kind == VISCOUS:
             out["c_t"] += p[:, 0]
             out["c_n"] += p[:, 1]
         elif kind == COULOMB:  # tanh(v / eps) ~ v / eps for |v| << eps
-            out["c_t"] += p[:, 0] / gp[comp, 2]
-            out["c_n"] += p[:, 1] / gp[comp, 2]
+            out["c_t"] += p[:, 0] / eps
+            out["c_n"] += p[:, 1] / eps
         elif kind == QUADRATIC_DRAG:
             dropped.append("quadratic drag (c_t2, c_n2)")
         elif kind == ADDED_MASS:

@@ -17,6 +17,7 @@ Steps 2-6 are one compiled call, :func:`snake_control.kernels.control_law`.
 from __future__ import annotations
 
 from dataclasses import asdict
+from typing import Any
 
 import numpy as np
 from numba import typeof, types
@@ -110,7 +111,7 @@ class PathFollowingController(Controller):
             path_params=np.ascontiguousarray(path_params, dtype=float),
             path_points=np.ascontiguousarray(path_points, dtype=float),
         )
-        self._law_entry = None  # control_law's entry point, made at the first control()
+        self._law_entry: Any = None  # control_law's entry point, made at the first control()
 
     def initial_state(self) -> np.ndarray:
         """z(0): zeros (phi_o = phi_o' = 0, y_int = 0, the first segment)."""

@@ -45,6 +45,7 @@ class Measurements(NamedTuple):
 
     contact_force: np.ndarray
 
+
 class CompiledLaw(NamedTuple):
     """A controller's law as compiled code (see :meth:`Controller.compiled_law`).
 

@@ -71,7 +71,14 @@ import pinocchio as pin
 from .design import MAX_LINK_INERTIA, MAX_LINK_LENGTH, MAX_LINK_MASS, MAX_LINKS
 from .errors import ChainError, InertiaError, URDFError
 from .urdf import MAX_URDF_BYTES, read_urdf_text
-from .urdf_chain import AXIS_TOL, MAX_OFFSET, MAX_URDF_LINKS, parse_urdf_text, wrap_in_plane
+from .urdf_chain import (
+    AXIS_TOL,
+    MAX_OFFSET,
+    MAX_URDF_LINKS,
+    UrdfChain,
+    parse_urdf_text,
+    wrap_in_plane,
+)
 
 _TANGENT_TOL = 1e-9  # [m] shortest in-plane offset that defines a link direction
 
@@ -304,7 +311,7 @@ def build_snake_model(text: str | bytes, source: str = "<string>", head: str = "
     """
     if head not in ("tip", "root"):
         raise URDFError(f"head must be 'tip' or 'root', got {head!r}", name="head")
-    model, chain, chain_ids, text = _load_chain(text, source)
+    model, chain, chain_ids, loaded = _load_chain(text, source)
     n = len(chain_ids)
     # One kinematics pass along the chain, without a pin.Data: a Data costs O(N^3)
     # memory (see snake_pin.pin_data), and checking a URDF should not.
@@ -333,7 +340,7 @@ def build_snake_model(text: str | bytes, source: str = "<string>", head: str = "
             raise URDFError(f"{source}: {what} {total!r} {unit} is not finite", name=source)
     return SnakeModel(
         model=model,
-        urdf_text=text,
+        urdf_text=loaded,
         link_names=tuple(chain.body_links[k] for k in order),
         joint_names=joints.names,
         link_joint_ids=tuple(chain_ids[k] for k in order),
@@ -354,7 +361,7 @@ def build_snake_model(text: str | bytes, source: str = "<string>", head: str = "
 _NORMAL_WORLD = np.array([0.0, 0.0, 1.0])
 
 
-def _load_chain(text: str | bytes, source: str):
+def _load_chain(text: str | bytes, source: str) -> tuple[pin.Model, UrdfChain, list[int], str]:
     """(pin.Model, UrdfChain, the Pinocchio joint id of each chain body, the text loaded):
     the checked URDF (wrapped if its plane is rotated) loaded with a planar root."""
     robot, chain = parse_urdf_text(text, source)

@@ -75,6 +75,10 @@ def cli(*args, command=None, timeout: float = 300) -> Run:
     return Run(list(args), proc.returncode, proc.stdout, proc.stderr)
 
 
+#: The shipped designs as an unknown-design error lists them.
+_SHIPPED = "liljeback2010, paper, tapered6, transeth2008, uniform10"
+
+
 def assert_one_line_error(run: Run, status: int, *fragments: str) -> str:
     """The run failed with ``status`` and ONE stderr line ``snake-pin: error: ...``."""
     assert run.returncode == status, str(run)
@@ -374,18 +378,26 @@ ERRORS = {
         1,
         ("nosuch.urdf", "No such file"),
     ),
-    "unknown_design": (["urdf", "--design", "nosuch"], 2, ("nosuch", "liljeback2010, paper, tapered6, transeth2008, uniform10")),
+    "unknown_design": (
+        ["urdf", "--design", "nosuch"],
+        2,
+        ("nosuch", _SHIPPED),
+    ),
     "unknown_design_simulate": (
         ["simulate", "--design", "nosuch", "--out", "{out}/never"],
         2,
-        ("nosuch", "liljeback2010, paper, tapered6, transeth2008, uniform10"),
+        ("nosuch", _SHIPPED),
     ),
     "unknown_design_show": (
         ["show", "{files}/custom.npz", "--design", "nosuch", "--html", "{out}/e.html"],
         2,
-        ("nosuch", "liljeback2010, paper, tapered6, transeth2008, uniform10"),
+        ("nosuch", _SHIPPED),
     ),
-    "unknown_info_target": (["info", "nosuch"], 1, ("nosuch", "liljeback2010, paper, tapered6, transeth2008, uniform10")),
+    "unknown_info_target": (
+        ["info", "nosuch"],
+        1,
+        ("nosuch", _SHIPPED),
+    ),
     "unknown_erd": (["info", "erd:nosuch"], 1, ("erd:nosuch", "erd:double_pendulum")),
     "unknown_erd_simulate": (
         ["simulate", "--urdf", "erd:nosuch", "--out", "{out}/never"],

@@ -12,8 +12,15 @@ from snake_pin.environments import environment_from_dict
 from snake_pin.errors import ForceModelError
 
 N, MU, G = 5, 0.3, 9.81
-DESIGN = SnakeDesign(n_links=N, link_length=[0.14, 0.1, 0.12, 0.14, 0.08], link_mass=[1.0, 0.5,
-                     0.8, 1.2, 0.3], link_inertia=0.0016, c_t=1.0, c_n=10.0, name="ground")  # fmt: skip
+DESIGN = SnakeDesign(
+    n_links=N,
+    link_length=[0.14, 0.1, 0.12, 0.14, 0.08],
+    link_mass=[1.0, 0.5, 0.8, 1.2, 0.3],
+    link_inertia=0.0016,
+    c_t=1.0,
+    c_n=10.0,
+    name="ground",
+)
 
 
 def generalized(snake, x, f, tau):

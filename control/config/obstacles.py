@@ -32,7 +32,8 @@ def _pegs(value) -> tuple[tuple[float, float, float], ...]:
             item = (item.x, item.y, item.radius)
         if isinstance(item, (str, bytes)) or not isinstance(item, (list, tuple)) or len(item) != 3:
             raise ExperimentError(f"{key}: each peg is (x, y, R) [m], got {shown(item)}", key)
-        out.append(tuple(number(key, v, "m") for v in item))
+        x, y, r = (number(key, v, "m") for v in item)
+        out.append((x, y, r))
     return tuple(out)
 
 

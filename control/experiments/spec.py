@@ -501,7 +501,7 @@ class RunSpec:
             name = keys.SPEC_KEYS.get(column)
             if column in special:
                 out[column] = special[column]
-            elif name in unused:
+            elif name is None or name in unused:
                 out[column] = None
             else:
                 out[column] = getattr(self, name)

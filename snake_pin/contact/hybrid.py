@@ -383,7 +383,7 @@ def simulate_hybrid(
     try:
         run.run(y0)
     except (SimulationError, ContactError) as exc:
-        exc.n_rhs = run.rhs.n_calls
+        exc.n_rhs = run.rhs.n_calls  # type: ignore[union-attr]  # the evaluations spent
         raise
     record = ContactRecord(
         alpha=np.array(run.samples_alpha, dtype=np.int8),
