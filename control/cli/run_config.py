@@ -162,7 +162,9 @@ def run_config(args):
             model=cfg.ModelConfig(
                 model_kind, m["model_mass_scale"], m["model_c_t_scale"], m["model_c_n_scale"]
             ),  # fmt: skip
-            controller=cfg.ControllerConfig(gait, tracking, heading, _guidance(args)),
+            controller=cfg.ControllerConfig(
+                gait=gait, tracking=tracking, heading=heading, guidance=_guidance(args)
+            ),
             start=cfg.StartConfig(theta_n0=args.theta0, p0=args.p0),
             solver=cfg.SolverConfig(args.t_final, args.dt_sample, **values(args, SOLVER_OPTIONS)),
         )
