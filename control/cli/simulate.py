@@ -370,6 +370,6 @@ def add_parser(sub) -> None:
         choices=tuple(SCENARIOS),
         default=None,
         help="a named run (the paper's, Liljebäck et al. 2010's Section VIII): the whole "
-        "configuration; only the solver options (--t-final, --dt-sample, --method, --rtol, "
-        "--atol) change it",
+        "configuration; of the options above only the solver's (run length, sampling, "
+        "method, tolerances) change it",
     )
