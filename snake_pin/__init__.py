@@ -16,6 +16,7 @@ from .controller import Controller, ControlOutput, Measurements
 from .design import PAPER_DESIGN, SnakeDesign
 from .designs import SHIPPED_DESIGNS, get_design, load
 from .dynamics import Snake
+from .environments import IsotropicCoulombGround
 from .errors import (
     ActionError,
     ChainError,
@@ -50,7 +51,6 @@ from .errors import (
     URDFError,
     ViewerError,
 )
-from .environments import IsotropicCoulombGround
 from .linearization import PartialLinearization
 from .simulation import Trajectory, TrajectoryMeta, simulate
 from .state import StateLayout

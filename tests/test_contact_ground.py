@@ -12,8 +12,15 @@ from snake_pin.environments import environment_from_dict
 from snake_pin.errors import ForceModelError
 
 N, MU, G = 5, 0.3, 9.81
-DESIGN = SnakeDesign(n_links=N, link_length=[0.14, 0.1, 0.12, 0.14, 0.08], link_mass=[1.0, 0.5,
-                     0.8, 1.2, 0.3], link_inertia=0.0016, c_t=1.0, c_n=10.0, name="ground")  # fmt: skip
+DESIGN = SnakeDesign(
+    n_links=N,
+    link_length=[0.14, 0.1, 0.12, 0.14, 0.08],
+    link_mass=[1.0, 0.5, 0.8, 1.2, 0.3],
+    link_inertia=0.0016,
+    c_t=1.0,
+    c_n=10.0,
+    name="ground",
+)
 
 
 def generalized(snake, x, f, tau):
@@ -44,8 +51,9 @@ def test_forces_match_the_independent_law():
         for _ in range(3):
             x, xdot = rng.normal(size=N + 2), rng.normal(scale=0.3, size=N + 2)
             f, tau = law(snake, x, xdot, eps)
-            np.testing.assert_allclose(snake.friction_force(x, xdot), generalized(snake, x, f, tau),
-                                       atol=1e-7)  # fmt: skip
+            np.testing.assert_allclose(
+                snake.friction_force(x, xdot), generalized(snake, x, f, tau), atol=1e-7
+            )
 
 
 def test_converges_to_the_raw_law_as_eps_shrinks():
@@ -68,8 +76,15 @@ class Zero(snake_pin.Controller):
 
 
 def test_a_sliding_snake_decelerates_at_mu_g():
-    eq = SnakeDesign(n_links=N, link_length=0.14, link_mass=1.0, link_inertia=0.0016, c_t=1.0,
-                     c_n=10.0, name="slide")  # fmt: skip
+    eq = SnakeDesign(
+        n_links=N,
+        link_length=0.14,
+        link_mass=1.0,
+        link_inertia=0.0016,
+        c_t=1.0,
+        c_n=10.0,
+        name="slide",
+    )
     snake = snake_pin.Snake.from_design(eq, snake_pin.IsotropicCoulombGround(MU, 1e-4, G))
     v0 = 0.5
     x0 = snake.straight_state(0.3)

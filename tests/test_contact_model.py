@@ -19,8 +19,15 @@ from snake_pin.design import SnakeDesign
 from snake_pin.environments import Water
 
 N, HALF = 6, 0.07
-DESIGN = SnakeDesign(n_links=N, link_length=2 * HALF, link_mass=1.0, link_inertia=0.0016,
-                     c_t=1.0, c_n=10.0, name="contact_test")  # fmt: skip
+DESIGN = SnakeDesign(
+    n_links=N,
+    link_length=2 * HALF,
+    link_mass=1.0,
+    link_inertia=0.0016,
+    c_t=1.0,
+    c_n=10.0,
+    name="contact_test",
+)
 
 
 @pytest.fixture(scope="module")
@@ -38,8 +45,9 @@ def closed_form_C(theta):
         D[i, i], D[i, i + 1] = 1.0, -1.0
     Nm = A.T @ np.linalg.inv(D @ D.T) @ D
     S, C = np.diag(np.sin(theta)), np.diag(np.cos(theta))
-    return np.hstack([-HALF * (S @ Nm.T @ S + C @ Nm.T @ C), -np.sin(theta)[:, None],
-                      np.cos(theta)[:, None]])  # fmt: skip
+    return np.hstack(
+        [-HALF * (S @ Nm.T @ S + C @ Nm.T @ C), -np.sin(theta)[:, None], np.cos(theta)[:, None]]
+    )
 
 
 def to_project(Cl):
@@ -51,8 +59,9 @@ def to_project(Cl):
 
 
 def random_state(rng):
-    x = np.concatenate([rng.uniform(-1, 1, N - 1), rng.uniform(-np.pi, np.pi, 1),
-                        rng.normal(size=2)])  # fmt: skip
+    x = np.concatenate(
+        [rng.uniform(-1, 1, N - 1), rng.uniform(-np.pi, np.pi, 1), rng.normal(size=2)]
+    )
     return x, rng.normal(size=N + 2)
 
 
@@ -61,13 +70,15 @@ def test_normal_jacobian_is_the_closed_form_37(snake):
     for _ in range(5):
         x, xdot = random_state(rng)
         theta = snake.link_angles(x)
-        np.testing.assert_allclose(normal_jacobian(snake, x), to_project(closed_form_C(theta)),
-                                   atol=1e-12)  # fmt: skip
+        np.testing.assert_allclose(
+            normal_jacobian(snake, x), to_project(closed_form_C(theta)), atol=1e-12
+        )
         # row i maps xdot to the CM velocity along link i's local +y (Pinocchio's frames)
         v = snake.link_velocities(x, xdot)
         n_i = np.column_stack([-np.sin(theta), np.cos(theta)])
-        np.testing.assert_allclose(normal_jacobian(snake, x) @ xdot, np.sum(v * n_i, axis=1),
-                                   atol=1e-12)  # fmt: skip
+        np.testing.assert_allclose(
+            normal_jacobian(snake, x) @ xdot, np.sum(v * n_i, axis=1), atol=1e-12
+        )
 
 
 def test_drift_is_the_derivative_of_C_xdot(snake):
@@ -102,15 +113,21 @@ def test_flow_lcp_solves_53(snake):
             f = -0.2 * np.sign(v_t) * sol.lam[j] * t_i[i]
             # generalised force of a WORLD force f at the CM of link i: J_i^T f
             eps = 1e-7
-            J = np.column_stack([(snake.link_positions(x + eps * e)[i] -
-                                  snake.link_positions(x - eps * e)[i]) / (2 * eps)
-                                 for e in np.eye(N + 2)])  # fmt: skip
+            J = np.column_stack(
+                [
+                    (snake.link_positions(x + eps * e)[i] - snake.link_positions(x - eps * e)[i])
+                    / (2 * eps)
+                    for e in np.eye(N + 2)
+                ]
+            )
             force += J.T @ f
         force += Cbar.T @ sol.lam
         np.testing.assert_allclose(M @ sol.xddot, force, atol=1e-6)
-        np.testing.assert_allclose(Cbar @ sol.xddot + alpha[sol.links] *
-                                   normal_drift(snake, x, xdot)[sol.links], sol.a_n,
-                                   atol=1e-9)  # fmt: skip
+        np.testing.assert_allclose(
+            Cbar @ sol.xddot + alpha[sol.links] * normal_drift(snake, x, xdot)[sol.links],
+            sol.a_n,
+            atol=1e-9,
+        )
         if k >= 5:
             break
 
@@ -124,8 +141,9 @@ def test_a_link_pressed_on_pegs_by_a_known_force_is_held_by_that_lambda():
     sol = flow_lcp(plant, x, np.zeros(N + 2), np.zeros(N - 1), np.ones(N, dtype=int), mu=0.2)
     np.testing.assert_allclose(sol.lam, np.full(N, c_n * V), rtol=1e-12)
     np.testing.assert_allclose(sol.xddot, 0.0, atol=1e-12)
-    np.testing.assert_allclose(signed_contact_force(np.ones(N), sol.links, sol.lam, N),
-                               c_n * V, rtol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(
+        signed_contact_force(np.ones(N), sol.links, sol.lam, N), c_n * V, rtol=1e-12
+    )
     # with the pegs above (alpha = -1) nothing holds it: it accelerates along -y, lambda = 0
     sol = flow_lcp(plant, x, np.zeros(N + 2), np.zeros(N - 1), -np.ones(N, dtype=int), 0.2)
     np.testing.assert_allclose(sol.lam, 0.0, atol=1e-15)
@@ -154,8 +172,9 @@ def test_impacts_are_inelastic_and_do_not_raise_the_kinetic_energy(snake):
         Cbar = alpha[res.links, None] * to_project(closed_form_C(snake.link_angles(x)))[res.links]
         lam = brute_impulse(Cbar @ np.linalg.solve(M, Cbar.T), Cbar @ xdot)
         np.testing.assert_allclose(res.impulse, lam, atol=1e-10)
-        np.testing.assert_allclose(res.xdot_plus, xdot + np.linalg.solve(M, Cbar.T @ lam),
-                                   atol=1e-10)  # fmt: skip
+        np.testing.assert_allclose(
+            res.xdot_plus, xdot + np.linalg.solve(M, Cbar.T @ lam), atol=1e-10
+        )
         assert res.v_n_plus.min() >= -1e-12
         np.testing.assert_allclose(res.v_n_plus[res.impulse > 0], 0.0, atol=1e-12)
         ke = 0.5 * xdot @ M @ xdot

@@ -13,8 +13,15 @@ from snake_pin.contact.geometry import link_segments
 from snake_pin.design import SnakeDesign
 from snake_pin.errors import NarrowGapError, ObstacleError, ObstacleOverlapError
 
-ROBOT = SnakeDesign(n_links=10, link_length=0.14, link_mass=1.0, link_inertia=0.0016,
-                    c_t=1.0, c_n=10.0, name="liljeback2010")  # fmt: skip
+ROBOT = SnakeDesign(
+    n_links=10,
+    link_length=0.14,
+    link_mass=1.0,
+    link_inertia=0.0016,
+    c_t=1.0,
+    c_n=10.0,
+    name="liljeback2010",
+)
 THETA0 = np.deg2rad([7, -32, -57, -46, -8, 33, 53, 45, 12, -23])
 
 
@@ -60,13 +67,22 @@ def test_named_fields_pass_A4_and_the_paper_starts(snake):
 
 
 def test_bad_pegs_and_fields_are_named_errors():
-    for bad in ({"x": math.nan, "y": 0, "radius": 1}, {"x": 0, "y": 0, "radius": 0},
-                {"x": 0, "y": "1", "radius": 1}, {"x": 0, "y": 0, "radius": -0.1}):  # fmt: skip
+    for bad in (
+        {"x": math.nan, "y": 0, "radius": 1},
+        {"x": 0, "y": 0, "radius": 0},
+        {"x": 0, "y": "1", "radius": 1},
+        {"x": 0, "y": 0, "radius": -0.1},
+    ):
         with pytest.raises(ObstacleError):
             Peg(**bad)
     peg = Peg(0.0, 0.0, 0.1)
-    for kw in ({"mu": 1.5}, {"mu": -0.1}, {"detach_tolerance": 0.0},
-               {"detach_tolerance": 0.2}, {"allow_narrow_gaps": "yes"}):  # fmt: skip
+    for kw in (
+        {"mu": 1.5},
+        {"mu": -0.1},
+        {"detach_tolerance": 0.0},
+        {"detach_tolerance": 0.2},
+        {"allow_narrow_gaps": "yes"},
+    ):
         with pytest.raises(ObstacleError):
             PegField((peg,), **kw)
     with pytest.raises(ObstacleError):

@@ -32,7 +32,12 @@ import numpy as np
 from scipy.optimize import brentq
 
 from ..controller import Measurements
-from ..errors import ContactError, SimulationError, StateError, TwoSidedContactError
+from ..errors import (
+    ContactError,
+    SimulationError,
+    StateError,
+    TwoSidedContactError,
+)
 from ..integration import (
     _DIVERGENCE_LIMIT,
     _IMPLICIT,
@@ -60,6 +65,7 @@ class _HybridRHS:
 
     def __init__(self, plant, controller, field, progress=None):
         self.plant, self.controller, self.mu = plant, controller, field.mu
+        self.friction_eps = field.friction_eps
         self.n = plant.n_links + 2
         self.alpha = np.zeros(plant.n_links, dtype=int)
         self.held = Measurements(np.zeros(plant.n_links))
@@ -76,7 +82,18 @@ class _HybridRHS:
         n = self.n
         x, xdot, z = y[:n], y[n : 2 * n], y[2 * n :]
         tau, z_dot = self.torques(t, x, xdot, z)
-        return flow_lcp(self.plant, x, xdot, tau, self.alpha, self.mu, t=t, check_p=check_p), z_dot
+        sol = flow_lcp(
+            self.plant,
+            x,
+            xdot,
+            tau,
+            self.alpha,
+            self.mu,
+            t=t,
+            check_p=check_p,
+            friction_eps=self.friction_eps,
+        )
+        return sol, z_dot
 
     def __call__(self, t, y):
         self.n_calls += 1
@@ -130,7 +147,7 @@ class _Events:
     def locate(self, dense, t0, t1, alpha, start):
         """The first event in (t0, t1]: (t_e, "impact" | "detach", link) or None."""
         end = self.values(dense(t1), alpha)
-        self.end = end[:2]
+        self.end, self.end_full = end[:2], end
         imp0, det0 = start
         cand = []
         for i, j in zip(*np.nonzero((end[0] < 0) & (imp0 >= 0)), strict=True):
@@ -215,8 +232,10 @@ class _Run:
             )
         self.i_sample = max(self.i_sample, j)
 
-    def depth(self, t, t_old, y):
-        _, _, gaps, sides = self.events.values(y, self.rhs.alpha)
+    def depth(self, t, t_old, y, values=None):
+        if values is None:
+            values = self.events.values(y, self.rhs.alpha)
+        _, _, gaps, sides = values
         self.events.check_sides(t, gaps, sides, self.rhs.alpha)
         d = float(-gaps.min())
         self.max_penetration = max(self.max_penetration, d)
@@ -297,7 +316,7 @@ class _Run:
             if event is None:
                 y = solver.y
                 self.sample(dense, t)
-                self.depth(t, t_old, y)
+                self.depth(t, t_old, y, self.events.end_full)
                 self.measure(t, y)
                 y_new = self.controller_jump(t, y)
             else:

@@ -124,7 +124,16 @@ def _cholesky(M: np.ndarray):
 
 
 def flow_lcp(
-    snake, x, xdot, tau, alpha, mu: float, *, t: float | None = None, check_p: bool = True
+    snake,
+    x,
+    xdot,
+    tau,
+    alpha,
+    mu: float,
+    *,
+    t: float | None = None,
+    check_p: bool = True,
+    friction_eps: float = 0.0,
 ) -> FlowSolution:
     """Solve the flow LCP (53) at (x, xdot) under joint torques tau [N m].
 
@@ -136,6 +145,8 @@ def flow_lcp(
         mu: Obstacle friction coefficient mu_o [-].
         t: Time [s], for the error message.
         check_p: Check that A is a P-matrix (raise ContactError if not).
+        friction_eps: Smoothing speed of sgn(v_t) [m/s]: v_t / sqrt(v_t^2 + eps^2); 0 (the
+            default) is the paper's raw sign (sgn(0) = 0).
 
     Raises:
         ContactError: A is not a P-matrix (check_p), with t.
@@ -151,7 +162,8 @@ def flow_lcp(
     C, Ct = contact_jacobians(snake, x)
     Cbar = sides[:, None] * C[links]
     v_t = Ct[links] @ xdot
-    G = Cbar.T - mu * (Ct[links].T * np.sign(v_t))
+    s_t = np.sign(v_t) if friction_eps == 0 else v_t / np.sqrt(v_t * v_t + friction_eps**2)
+    G = Cbar.T - mu * (Ct[links].T * s_t)
     MinvG = cho_solve(_cholesky(M), G)
     A = Cbar @ MinvG
     drift = sides * normal_drift(snake, x, xdot)[links]

@@ -21,6 +21,7 @@ Named fields (:func:`named_field`), from the reading notes of Liljebaeck et al. 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -97,6 +98,10 @@ class PegField:
         detach_tolerance: A link in contact detaches when its distance to every peg
             exceeds the radius by this much [m] (ambiguity 8), > 0.
         name: The field's name, if it is a named one ("" otherwise).
+        friction_eps: Smoothing speed of the obstacle friction's sgn(v_t) in (49)
+            [m/s]: s(v) = v / sqrt(v^2 + friction_eps^2) (ambiguity 10; the raw sign, 0,
+            makes the flow discontinuous where a link sticks to a peg, and the stepper
+            crawls). >= 0.
     """
 
     pegs: tuple[Peg, ...]
@@ -104,6 +109,7 @@ class PegField:
     allow_narrow_gaps: bool = False
     detach_tolerance: float = 1e-4
     name: str = ""
+    friction_eps: float = 1e-3
 
     def __post_init__(self) -> None:
         pegs = tuple(self.pegs) if isinstance(self.pegs, (list, tuple)) else None
@@ -137,6 +143,12 @@ class PegField:
                 tol,
             )
         object.__setattr__(self, "detach_tolerance", tol)
+        eps = _number(self.friction_eps, "friction_eps")
+        if not (0.0 <= eps <= 1.0):
+            raise ObstacleError(
+                f"friction_eps must be in [0, 1] m/s, got {eps}", "friction_eps", eps
+            )
+        object.__setattr__(self, "friction_eps", eps)
         if not isinstance(self.name, str):
             raise ObstacleError(f"name must be text, got {self.name!r}", "name", self.name)
 
@@ -205,6 +217,7 @@ class PegField:
             "allow_narrow_gaps": self.allow_narrow_gaps,
             "detach_tolerance": self.detach_tolerance,
             "name": self.name,
+            "friction_eps": self.friction_eps,
         }
 
     @classmethod
@@ -224,16 +237,17 @@ class PegField:
             if not isinstance(p, (list, tuple)) or len(p) != 3:
                 raise ObstacleError(f"peg {k} must be [x, y, radius], got {p!r:.100}", "pegs", k)
             items.append(Peg(*p))
-        unknown = set(d) - {"type", "pegs", "mu", "allow_narrow_gaps", "detach_tolerance", "name"}
+        keys = ("mu", "allow_narrow_gaps", "detach_tolerance", "name", "friction_eps")
+        unknown = set(d) - {"type", "pegs", *keys}
         if unknown:
             raise ObstacleError(f"unknown PegField keys {sorted(unknown)}", "type", None)
-        kw = {k: d[k] for k in ("mu", "allow_narrow_gaps", "detach_tolerance", "name") if k in d}
+        kw = {k: d[k] for k in keys if k in d}
         return cls(tuple(items), **kw)
 
     def mirrored(self) -> PegField:
         """The field mirrored about the x axis (y -> -y)."""
         pegs = tuple(Peg(p.x, -p.y, p.radius) for p in self.pegs)
-        return PegField(pegs, self.mu, self.allow_narrow_gaps, self.detach_tolerance, self.name)
+        return dataclasses.replace(self, pegs=pegs)
 
 
 def _structured() -> list[Peg]:
@@ -297,7 +311,8 @@ def named_field(name: str, **overrides: Any) -> PegField:
 
     Args:
         name: One of :data:`FIELD_NAMES`.
-        overrides: PegField fields to set (mu, allow_narrow_gaps, detach_tolerance).
+        overrides: PegField fields to set (mu, allow_narrow_gaps, detach_tolerance,
+            friction_eps).
 
     Raises:
         ObstacleError: Unknown name or bad overrides.
@@ -306,7 +321,7 @@ def named_field(name: str, **overrides: Any) -> PegField:
         raise ObstacleError(
             f"unknown peg field {name!r}; known: {', '.join(FIELD_NAMES)}", "name", name
         )
-    bad = set(overrides) - {"mu", "allow_narrow_gaps", "detach_tolerance"}
+    bad = set(overrides) - {"mu", "allow_narrow_gaps", "detach_tolerance", "friction_eps"}
     if bad:
         raise ObstacleError(f"named_field cannot override {sorted(bad)}", "overrides", sorted(bad))
     kw = {"mu": 0.2, "allow_narrow_gaps": name == "unstructured", **overrides}

@@ -1,0 +1,204 @@
+"""The hybrid plant in a peg field: complementarity at every accepted step, impacts,
+mirror symmetry, the contact record in the trajectory file, measurements, named errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import snake_pin
+from snake_pin.contact import Peg, PegField, named_field
+from snake_pin.contact import hybrid as hybrid_module
+from snake_pin.design import SnakeDesign
+
+# the paper robot of VIII-B: n = 10, l = 0.07 m, m = 1 kg, J = 0.0016 kg m^2
+ROBOT = SnakeDesign(
+    n_links=10,
+    link_length=0.14,
+    link_mass=1.0,
+    link_inertia=0.0016,
+    c_t=1.0,
+    c_n=10.0,
+    name="liljeback2010",
+)
+THETA0 = np.deg2rad([7, -32, -57, -46, -8, 33, 53, 45, 12, -23])  # VIII-B, tail -> head
+#: Documented bound on the depth of a link in a peg over the short runs here [m] (the
+#: model constrains only the CM's normal velocity: links rotate into pegs, Remark 12).
+MAX_DEPTH = 5e-3
+T_SHORT = 0.1
+
+
+class SerpenoidPD(snake_pin.Controller):
+    """phi_ref,i = sign a sin(w t + i d) (99), u = k_P (phi_ref - phi) - k_D phi_dot (81)."""
+
+    def __init__(
+        self, n, sign=1.0, a=np.deg2rad(40), w=np.deg2rad(40), d=np.deg2rad(40), k_p=20.0, k_d=5.0
+    ):
+        self.n_links, self.sign = n, sign
+        self.a, self.w, self.d, self.k_p, self.k_d = a, w, d, k_p, k_d
+
+    def control(self, t, x, xdot, z):
+        i = np.arange(self.n_links - 1)
+        ref = self.sign * self.a * np.sin(self.w * t + i * self.d)
+        q, qd = x[: self.n_links - 1], xdot[: self.n_links - 1]
+        return self.k_p * (ref - q) - self.k_d * qd, np.zeros(0)
+
+
+class Listening(SerpenoidPD):
+    """Reads the plant's measurements; keeps what jump() received (test only)."""
+
+    reads_measurements = True
+
+    def __init__(self, n):
+        super().__init__(n)
+        self.heard = []
+
+    def control(self, t, x, xdot, z, measurements=None):
+        assert measurements is not None
+        return super().control(t, x, xdot, z)
+
+    def jump(self, t, x, xdot, z, measurements=None):
+        self.heard.append(np.array(measurements.contact_force))
+        return None
+
+
+@pytest.fixture(scope="module")
+def plant():
+    return snake_pin.Snake.from_design(ROBOT, snake_pin.IsotropicCoulombGround(0.3, 1e-2))
+
+
+def start(plant, mirror=False):
+    theta = -THETA0 if mirror else THETA0
+    return plant.layout.join(theta[:-1] - theta[1:], theta[-1], np.zeros(2))
+
+
+def run(plant, controller, field, t_final=T_SHORT, mirror=False, **kw):
+    return snake_pin.simulate(
+        plant,
+        controller,
+        start(plant, mirror),
+        np.zeros(12),
+        t_final,
+        obstacles=field,
+        rtol=1e-6,
+        atol=1e-8,
+        dt_sample=0.01,
+        method="RK45",
+        max_wall_time=300,
+        **kw,
+    )
+
+
+@pytest.fixture(scope="module")
+def jumps(plant):
+    """A short run in the structured field, with every accepted step's flow LCP and every
+    plant jump (pre-, post-state) recorded by wrapping the loop's methods."""
+    steps, events = [], []
+    measure, jump = hybrid_module._Run.measure, hybrid_module._Run.jump
+
+    def spy_measure(self, t, y):
+        steps.append(self.rhs.flow(t, y)[0])
+        return measure(self, t, y)
+
+    def spy_jump(self, t, y, kind, link):
+        before = (np.array(y), self.rhs.alpha.copy())
+        after = jump(self, t, y, kind, link)
+        events.append((kind, before, (np.array(after), self.rhs.alpha.copy())))
+        return after
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(hybrid_module._Run, "measure", spy_measure)
+    mp.setattr(hybrid_module._Run, "jump", spy_jump)
+    try:
+        traj = run(plant, SerpenoidPD(10), named_field("structured"))
+    finally:
+        mp.undo()
+    return traj, steps, events
+
+
+def test_complementarity_at_every_accepted_step(jumps):
+    traj, steps, _ = jumps
+    assert len(steps) > 10
+    for sol in steps:
+        if sol.lam.size:
+            assert sol.lam.min() >= 0 and sol.a_n.min() >= -1e-9
+            assert np.max(np.abs(sol.lam * sol.a_n)) <= 1e-9
+    assert traj.contact.max_residual <= 1e-9
+
+
+def test_impacts_keep_q_lose_energy_and_stop_the_impacted_links(plant, jumps):
+    traj, _, events = jumps
+    impacts = [e for e in events if e[0] == "impact"]
+    assert impacts, "the run has impacts"
+    assert traj.contact.n_impacts == len(impacts)
+    n = plant.n_links + 2
+    for _, (y0, a0), (y1, a1) in impacts:
+        np.testing.assert_array_equal(y1[:n], y0[:n])  # q unchanged (A9)
+        ke0 = plant.kinetic_energy(y0[:n], y0[n : 2 * n])
+        ke1 = plant.kinetic_energy(y1[:n], y1[n : 2 * n])
+        assert ke1 <= ke0 * (1 + 1e-12)
+        new = np.flatnonzero((a0 == 0) & (a1 != 0))
+        assert new.size
+        C = snake_pin.contact.normal_jacobian(plant, y1[:n])
+        v_n = a1[new] * (C[new] @ y1[n : 2 * n])
+        assert v_n.min() >= -1e-12  # inelastic: zero if pressed, away otherwise
+    assert np.all(traj.contact.impacts[:, 2] >= 0)
+
+
+def test_penetration_is_bounded(jumps):
+    traj, _, _ = jumps
+    assert 0 <= traj.contact.max_penetration <= MAX_DEPTH
+
+
+def test_mirror_symmetry(plant):
+    field = named_field("structured")
+    a = run(plant, SerpenoidPD(10), field, t_final=0.05)
+    b = run(plant, SerpenoidPD(10, sign=-1.0), field.mirrored(), t_final=0.05, mirror=True)
+    mirror = np.concatenate([-np.ones(10), [1.0, -1.0]])  # q, theta_N, p_y change sign
+    np.testing.assert_allclose(b.x, a.x * mirror, atol=1e-6)
+    np.testing.assert_allclose(b.contact.contact_force, -a.contact.contact_force, atol=1e-3)
+    np.testing.assert_array_equal(b.contact.alpha, -a.contact.alpha)
+
+
+def test_contact_record_round_trips_through_the_npz(jumps, tmp_path):
+    traj, _, _ = jumps
+    path = traj.save(tmp_path / "hybrid.npz")
+    back = snake_pin.Trajectory.load(path)
+    c, d = traj.contact, back.contact
+    assert d is not None and d.alpha.dtype == np.int8
+    np.testing.assert_array_equal(d.alpha, c.alpha)
+    np.testing.assert_array_equal(d.contact_force, c.contact_force)
+    np.testing.assert_array_equal(d.impacts, c.impacts)
+    assert d.field == c.field and PegField.from_description(d.field) == named_field("structured")
+    assert d.max_penetration == c.max_penetration
+    assert c.alpha.shape == c.contact_force.shape == (len(traj.t), 10)
+    # the signed force is alpha lambda: nonzero only in contact, with alpha's sign
+    assert np.all((c.contact_force == 0) | (c.alpha != 0))
+    assert np.all(c.contact_force * c.alpha >= 0)
+
+
+def test_measurements_come_from_the_plant(plant):
+    ctl = Listening(10)
+    traj = run(plant, ctl, named_field("structured"), t_final=0.05)
+    heard = np.array(ctl.heard)
+    assert len(heard) > 5 and np.any(heard != 0)
+    # without obstacles the same controller is called with zero contact forces
+    ctl = Listening(10)
+    snake_pin.simulate(plant, ctl, start(plant), np.zeros(12), 0.01, method="RK45")
+    assert ctl.heard and not np.any(np.array(ctl.heard))
+    assert traj.contact is not None
+
+
+def test_a_peg_on_the_initial_snake_is_a_named_error(plant):
+    x0 = start(plant)
+    field = PegField((Peg(0.0, 0.0, 0.01),))  # p_0 = (0, 0) is near the body? check below
+    c = snake_pin.contact.link_segments(plant, x0).centre[4]
+    on_body = PegField((Peg(c[0], c[1], 0.02),))
+    with pytest.raises(snake_pin.ObstacleOverlapError) as err:
+        snake_pin.simulate(plant, SerpenoidPD(10), x0, np.zeros(12), 0.01, obstacles=on_body)
+    assert err.value.link == 4 and err.value.peg == 0
+    assert isinstance(field, PegField)
+    narrow = PegField((Peg(5.0, 0.0, 0.05), Peg(5.15, 0.0, 0.05)))  # gap 0.05 < 2l = 0.14
+    with pytest.raises(snake_pin.NarrowGapError):
+        snake_pin.simulate(plant, SerpenoidPD(10), x0, np.zeros(12), 0.01, obstacles=narrow)
+    narrow.__class__(narrow.pegs, allow_narrow_gaps=True).check(plant, x0)
