@@ -123,6 +123,7 @@ def test_complementarity_at_every_accepted_step(jumps):
         if sol.lam.size:
             assert sol.lam.min() >= 0 and sol.a_n.min() >= -1e-9
             assert np.max(np.abs(sol.lam * sol.a_n)) <= 1e-9
+            assert sol.residual <= 1e-9
     assert traj.contact.max_residual <= 1e-9
 
 

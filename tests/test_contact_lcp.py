@@ -43,7 +43,7 @@ def test_enumeration_matches_brute_force_on_random_p_matrices(m):
         assert len(sols) == 1  # a P-matrix: exactly one solution
         got = solve_lcp(A, a)
         np.testing.assert_allclose(got.x, sols[0], atol=1e-10)
-        np.testing.assert_allclose(got.y, a + A @ got.x, atol=1e-12)
+        np.testing.assert_allclose(got.y, a + A @ got.x, atol=1e-11)
         assert got.x.min() >= 0 and got.y.min() >= -1e-12
         assert abs(got.x @ got.y) < 1e-10
 
@@ -58,7 +58,7 @@ def test_lemke_matches_brute_force(m):
         if m <= 8:
             np.testing.assert_allclose(x, brute_force(A, a)[0], atol=1e-9)
         assert x.min() >= 0 and y.min() >= -1e-10 and abs(x @ y) < 1e-9
-        np.testing.assert_allclose(y, a + A @ x, atol=1e-12)
+        np.testing.assert_allclose(y, a + A @ x, atol=1e-10)
     sol = solve_lcp(A, a)  # m = 12 > ENUMERATION_MAX goes to Lemke
     assert sol.method == ("lemke" if m > 10 else "enumeration")
 

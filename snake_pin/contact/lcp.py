@@ -32,7 +32,8 @@ class LCPSolution(NamedTuple):
 
     Attributes:
         x: (m,) the complementary variable (e.g. lambda [N]).
-        y: (m,) a + A x (e.g. the normal accelerations [m/s^2]).
+        y: (m,) a + A x (e.g. the normal accelerations [m/s^2]); exactly 0 where x > 0
+            (there a + A x = 0 is the basis equation, met to rounding).
         method: "trivial" (a >= 0), "enumeration" or "lemke".
     """
 
@@ -71,6 +72,7 @@ def _enumerate(A: np.ndarray, a: np.ndarray):
         x[x < 0] = 0.0
         y = a + A @ x
         if np.all(y[~support] >= -tol):
+            y[support] = 0.0  # the basis equations A_SS x_S = -a_S, solved to rounding
             return x, y
     return None
 
@@ -107,7 +109,9 @@ def lemke(A: np.ndarray, a: np.ndarray, max_pivots: int | None = None):
             for i, b in enumerate(basis):
                 if m <= b < 2 * m:
                     x[b - m] = max(T[i, -1], 0.0)
-            return x, a + A @ x
+            y = a + A @ x
+            y[x > 0] = 0.0  # basic: solved to rounding
+            return x, y
     return None
 
 

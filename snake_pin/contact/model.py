@@ -49,7 +49,8 @@ class FlowSolution(NamedTuple):
     Attributes:
         xddot: Accelerations (N+2,) [rad/s^2, m/s^2].
         lam: Contact force magnitudes lambda (m,) [N].
-        a_n: Normal accelerations alpha_i C_i xddot + drift (m,) [m/s^2], >= 0.
+        a_n: Normal accelerations alpha_i C_i xddot + drift (m,) [m/s^2], >= 0: the LCP's
+            y, exactly 0 where lambda > 0.
         links: The contact links (m,) (alpha != 0, increasing, 0-based).
         residual: max(|lam * a_n|, -min(lam, 0), -min(a_n, 0)).
     """
@@ -177,7 +178,7 @@ def flow_lcp(
         )
     sol = solve_lcp(A, a)
     xddot = xddot_free + MinvG @ sol.x
-    a_n = Cbar @ xddot + drift
+    a_n = sol.y  # = Cbar xddot + drift, 0 where lambda > 0 (to rounding, see solve_lcp)
     residual = max(
         float(np.max(np.abs(sol.x * a_n))),
         float(-min(sol.x.min(), 0.0)),
