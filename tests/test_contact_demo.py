@@ -12,11 +12,10 @@ import time
 
 import numpy as np
 import pytest
+from test_contact_hybrid import MAX_DEPTH, ROBOT, SerpenoidPD, start
 
 import snake_pin
 from snake_pin.contact import named_field
-
-from test_contact_hybrid import MAX_DEPTH, ROBOT, SerpenoidPD, start
 
 T_DEMO = float(os.environ.get("SNAKE_PIN_CONTACT_DEMO_T", "2.0"))  # [s]
 
