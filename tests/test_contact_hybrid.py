@@ -203,3 +203,21 @@ def test_a_peg_on_the_initial_snake_is_a_named_error(plant):
     with pytest.raises(snake_pin.NarrowGapError):
         snake_pin.simulate(plant, SerpenoidPD(10), x0, np.zeros(12), 0.01, obstacles=narrow)
     narrow.__class__(narrow.pegs, allow_narrow_gaps=True).check(plant, x0)
+
+
+def test_a_malformed_contact_record_is_refused(jumps, tmp_path):
+    traj, _, _ = jumps
+    arrays = dict(np.load(traj.save(tmp_path / "ok.npz")))
+    for name, bad in (
+        ("contact_alpha", np.zeros((3, 10), dtype=np.int8)),  # not (T, N)
+        ("contact_impacts", np.zeros((2, 4))),  # not (K, 3)
+        ("contact_summary", np.array("[1, 2]")),  # not an object with a field
+    ):
+        crafted = dict(arrays, **{name: bad})
+        np.savez(tmp_path / "bad.npz", **crafted)
+        with pytest.raises(snake_pin.SnakePinError):
+            snake_pin.Trajectory.load(tmp_path / "bad.npz")
+    partial = {k: v for k, v in arrays.items() if k != "contact_force"}
+    np.savez(tmp_path / "partial.npz", **partial)
+    with pytest.raises(snake_pin.SnakePinError):
+        snake_pin.Trajectory.load(tmp_path / "partial.npz")

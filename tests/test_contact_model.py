@@ -181,3 +181,17 @@ def test_impacts_are_inelastic_and_do_not_raise_the_kinetic_energy(snake):
         ke_plus = 0.5 * res.xdot_plus @ M @ res.xdot_plus
         assert ke_plus <= ke + 1e-12
         np.testing.assert_allclose(ke_plus, snake.kinetic_energy(x, res.xdot_plus), rtol=1e-10)
+
+
+def test_a_non_p_matrix_is_a_named_error_with_t(snake, monkeypatch):
+    # no state of the paper robot with mu_o <= 1 was found where A fails (Remark 19): the
+    # error path, with the test forced
+    import snake_pin.contact.model as model
+
+    monkeypatch.setattr(model, "is_p_matrix", lambda A: False)
+    x, xdot = random_state(np.random.default_rng(5))
+    alpha = np.array([1, 0, -1, 0, 0, 0])
+    with pytest.raises(snake_pin.ContactError) as err:
+        flow_lcp(snake, x, xdot, np.zeros(N - 1), alpha, 0.2, t=1.25)
+    assert err.value.t == 1.25 and err.value.links == (0, 2)
+    flow_lcp(snake, x, xdot, np.zeros(N - 1), alpha, 0.2, t=1.25, check_p=False)
