@@ -224,3 +224,20 @@ def test_a_malformed_contact_record_is_refused(jumps, tmp_path):
     np.savez(tmp_path / "partial.npz", **partial)
     with pytest.raises(snake_pin.SnakePinError):
         snake_pin.Trajectory.load(tmp_path / "partial.npz")
+
+
+def test_a_two_sided_contact_stops_the_run(plant):
+    # narrow gaps allowed: link 4 in contact with the peg below (alpha = +1) touches one above
+    x = plant.straight_state(0.0)
+    c = snake_pin.contact.link_segments(plant, x).centre[4]
+    field = PegField(
+        (Peg(c[0], c[1] - 0.05, 0.05), Peg(c[0], c[1] + 0.0499, 0.05)), allow_narrow_gaps=True
+    )
+    events = hybrid_module._Events(plant, field, 12)
+    alpha = np.zeros(10, dtype=int)
+    alpha[4] = 1
+    y = np.concatenate([x, np.zeros(12)])
+    _, _, gaps, sides = events.values(y, alpha)
+    with pytest.raises(snake_pin.TwoSidedContactError) as err:
+        events.check_sides(0.5, gaps, sides, alpha)
+    assert err.value.t == 0.5 and err.value.links == (4,)
