@@ -24,7 +24,7 @@ __all__ = ["ENUMERATION_MAX", "LCPSolution", "is_p_matrix", "lemke", "solve_lcp"
 
 #: Largest m solved by enumeration of the 2^m complementary bases.
 ENUMERATION_MAX = 10
-_MASKS = {}  # m -> the masks 0 .. 2^m - 1 sorted by popcount
+_MASKS: dict[int, np.ndarray] = {}  # m -> the masks 0 .. 2^m - 1 sorted by popcount
 
 
 class LCPSolution(NamedTuple):
