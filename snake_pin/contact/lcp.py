@@ -56,6 +56,10 @@ def _tolerance(A: np.ndarray, a: np.ndarray) -> float:
 
 def _enumerate(A: np.ndarray, a: np.ndarray):
     m = len(a)
+    if m == 1:  # a < 0 here (solve_lcp returns a >= 0 at once): x = -a / A
+        if not (A[0, 0] > 0):
+            return None
+        return np.array([-a[0] / A[0, 0]]), np.zeros(1)
     tol = _tolerance(A, a)
     guess = sum(1 << i for i in range(m) if a[i] < 0)
     bits = np.arange(m)

@@ -25,7 +25,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
 
 from .. import kernels
 from ..errors import ContactError, StateError
@@ -111,17 +110,23 @@ def signed_contact_force(alpha, links, lam, n_links: int) -> np.ndarray:
 
 def _contact_links(alpha, n: int) -> tuple[np.ndarray, np.ndarray]:
     alpha = np.asarray(alpha)
-    if alpha.shape != (n,) or not np.all((alpha == -1) | (alpha == 0) | (alpha == 1)):
+    if (
+        alpha.shape != (n,)
+        or alpha.dtype.kind not in "iuf"
+        or not np.abs(alpha).max() <= 1
+        or not np.all(alpha == np.round(alpha))
+    ):
         raise StateError(f"alpha must be N = {n} values in {{-1, 0, 1}}, got {alpha!r:.200}")
     links = np.flatnonzero(alpha)
     return links, alpha[links].astype(float)
 
 
-def _cholesky(M: np.ndarray):
+def _solve_spd(M: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """M^-1 B for the symmetric positive definite M (a small dense solve)."""
     try:
-        return cho_factor(M)
+        return np.linalg.solve(M, B)
     except np.linalg.LinAlgError:
-        raise StateError("the mass matrix is not positive definite") from None
+        raise StateError("the mass matrix is singular") from None
 
 
 def flow_lcp(
@@ -165,7 +170,7 @@ def flow_lcp(
     v_t = Ct[links] @ xdot
     s_t = np.sign(v_t) if friction_eps == 0 else v_t / np.sqrt(v_t * v_t + friction_eps**2)
     G = Cbar.T - mu * (Ct[links].T * s_t)
-    MinvG = cho_solve(_cholesky(M), G)
+    MinvG = _solve_spd(M, G)
     A = Cbar @ MinvG
     drift = sides * normal_drift(snake, x, xdot)[links]
     a = Cbar @ xddot_free + drift
@@ -201,7 +206,7 @@ def impact_lcp(snake, x, xdot_minus, alpha_plus) -> ImpactSolution:
         return ImpactSolution(xdot_minus.copy(), empty, empty, links)
     M = snake.mass_matrix(x)
     Cbar = sides[:, None] * normal_jacobian(snake, x)[links]
-    MinvCt = cho_solve(_cholesky(M), Cbar.T)
+    MinvCt = _solve_spd(M, Cbar.T)
     sol = solve_lcp(Cbar @ MinvCt, Cbar @ xdot_minus)
     xdot_plus = xdot_minus + MinvCt @ sol.x
     return ImpactSolution(xdot_plus, sol.x, Cbar @ xdot_plus, links)
