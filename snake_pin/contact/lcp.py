@@ -32,7 +32,8 @@ class LCPSolution(NamedTuple):
 
     Attributes:
         x: (m,) the complementary variable (e.g. lambda [N]).
-        y: (m,) a + A x (e.g. the normal accelerations [m/s^2]).
+        y: (m,) a + A x (e.g. the normal accelerations [m/s^2]); exactly 0 where x > 0
+            (there a + A x = 0 is the basis equation, met to rounding).
         method: "trivial" (a >= 0), "enumeration" or "lemke".
     """
 
@@ -55,6 +56,10 @@ def _tolerance(A: np.ndarray, a: np.ndarray) -> float:
 
 def _enumerate(A: np.ndarray, a: np.ndarray):
     m = len(a)
+    if m == 1:  # a < 0 here (solve_lcp returns a >= 0 at once): x = -a / A
+        if not (A[0, 0] > 0):
+            return None
+        return np.array([-a[0] / A[0, 0]]), np.zeros(1)
     tol = _tolerance(A, a)
     guess = sum(1 << i for i in range(m) if a[i] < 0)
     bits = np.arange(m)
@@ -71,6 +76,7 @@ def _enumerate(A: np.ndarray, a: np.ndarray):
         x[x < 0] = 0.0
         y = a + A @ x
         if np.all(y[~support] >= -tol):
+            y[support] = 0.0  # the basis equations A_SS x_S = -a_S, solved to rounding
             return x, y
     return None
 
@@ -107,7 +113,9 @@ def lemke(A: np.ndarray, a: np.ndarray, max_pivots: int | None = None):
             for i, b in enumerate(basis):
                 if m <= b < 2 * m:
                     x[b - m] = max(T[i, -1], 0.0)
-            return x, a + A @ x
+            y = a + A @ x
+            y[x > 0] = 0.0  # basic: solved to rounding
+            return x, y
     return None
 
 

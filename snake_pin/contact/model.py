@@ -25,7 +25,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
 
 from .. import kernels
 from ..errors import ContactError, StateError
@@ -49,7 +48,8 @@ class FlowSolution(NamedTuple):
     Attributes:
         xddot: Accelerations (N+2,) [rad/s^2, m/s^2].
         lam: Contact force magnitudes lambda (m,) [N].
-        a_n: Normal accelerations alpha_i C_i xddot + drift (m,) [m/s^2], >= 0.
+        a_n: Normal accelerations alpha_i C_i xddot + drift (m,) [m/s^2], >= 0: the LCP's
+            y, exactly 0 where lambda > 0.
         links: The contact links (m,) (alpha != 0, increasing, 0-based).
         residual: max(|lam * a_n|, -min(lam, 0), -min(a_n, 0)).
     """
@@ -110,21 +110,36 @@ def signed_contact_force(alpha, links, lam, n_links: int) -> np.ndarray:
 
 def _contact_links(alpha, n: int) -> tuple[np.ndarray, np.ndarray]:
     alpha = np.asarray(alpha)
-    if alpha.shape != (n,) or not np.all((alpha == -1) | (alpha == 0) | (alpha == 1)):
+    if (
+        alpha.shape != (n,)
+        or alpha.dtype.kind not in "iuf"
+        or not np.abs(alpha).max() <= 1
+        or not np.all(alpha == np.round(alpha))
+    ):
         raise StateError(f"alpha must be N = {n} values in {{-1, 0, 1}}, got {alpha!r:.200}")
     links = np.flatnonzero(alpha)
     return links, alpha[links].astype(float)
 
 
-def _cholesky(M: np.ndarray):
+def _solve_spd(M: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """M^-1 B for the symmetric positive definite M (a small dense solve)."""
     try:
-        return cho_factor(M)
+        return np.linalg.solve(M, B)
     except np.linalg.LinAlgError:
-        raise StateError("the mass matrix is not positive definite") from None
+        raise StateError("the mass matrix is singular") from None
 
 
 def flow_lcp(
-    snake, x, xdot, tau, alpha, mu: float, *, t: float | None = None, check_p: bool = True
+    snake,
+    x,
+    xdot,
+    tau,
+    alpha,
+    mu: float,
+    *,
+    t: float | None = None,
+    check_p: bool = True,
+    friction_eps: float = 0.0,
 ) -> FlowSolution:
     """Solve the flow LCP (53) at (x, xdot) under joint torques tau [N m].
 
@@ -136,6 +151,8 @@ def flow_lcp(
         mu: Obstacle friction coefficient mu_o [-].
         t: Time [s], for the error message.
         check_p: Check that A is a P-matrix (raise ContactError if not).
+        friction_eps: Smoothing speed of sgn(v_t) [m/s]: v_t / sqrt(v_t^2 + eps^2); 0 (the
+            default) is the paper's raw sign (sgn(0) = 0).
 
     Raises:
         ContactError: A is not a P-matrix (check_p), with t.
@@ -151,8 +168,9 @@ def flow_lcp(
     C, Ct = contact_jacobians(snake, x)
     Cbar = sides[:, None] * C[links]
     v_t = Ct[links] @ xdot
-    G = Cbar.T - mu * (Ct[links].T * np.sign(v_t))
-    MinvG = cho_solve(_cholesky(M), G)
+    s_t = np.sign(v_t) if friction_eps == 0 else v_t / np.sqrt(v_t * v_t + friction_eps**2)
+    G = Cbar.T - mu * (Ct[links].T * s_t)
+    MinvG = _solve_spd(M, G)
     A = Cbar @ MinvG
     drift = sides * normal_drift(snake, x, xdot)[links]
     a = Cbar @ xddot_free + drift
@@ -165,7 +183,7 @@ def flow_lcp(
         )
     sol = solve_lcp(A, a)
     xddot = xddot_free + MinvG @ sol.x
-    a_n = Cbar @ xddot + drift
+    a_n = sol.y  # = Cbar xddot + drift, 0 where lambda > 0 (to rounding, see solve_lcp)
     residual = max(
         float(np.max(np.abs(sol.x * a_n))),
         float(-min(sol.x.min(), 0.0)),
@@ -188,7 +206,7 @@ def impact_lcp(snake, x, xdot_minus, alpha_plus) -> ImpactSolution:
         return ImpactSolution(xdot_minus.copy(), empty, empty, links)
     M = snake.mass_matrix(x)
     Cbar = sides[:, None] * normal_jacobian(snake, x)[links]
-    MinvCt = cho_solve(_cholesky(M), Cbar.T)
+    MinvCt = _solve_spd(M, Cbar.T)
     sol = solve_lcp(Cbar @ MinvCt, Cbar @ xdot_minus)
     xdot_plus = xdot_minus + MinvCt @ sol.x
     return ImpactSolution(xdot_plus, sol.x, Cbar @ xdot_plus, links)
