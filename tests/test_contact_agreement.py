@@ -358,7 +358,9 @@ def test_hybrid_run_follows_the_oracle(mu_o, t_final):
     ref = ContactReference.identical(10, 0.07, 1.0, 0.0016)
     n = snake.n_links
     x0, xdot0 = _sideways_start(n)
-    field = contact.PegField(pegs=tuple(contact.Peg(*pg) for pg in SIDEWAYS_PEGS), mu=mu_o)
+    # the oracle's obstacle friction is the paper's raw sgn(v_t): no smoothing on either side
+    field = contact.PegField(pegs=tuple(contact.Peg(*pg) for pg in SIDEWAYS_PEGS), mu=mu_o,
+                             friction_eps=0.0)  # fmt: skip
     traj = snake_pin.simulate(snake, _ZeroTorque(n), x0, xdot0, t_final, obstacles=field,
                               dt_sample=0.01, rtol=1e-10, atol=1e-12, method="DOP853")  # fmt: skip
     qp, qd = to_theta_p(x0), to_theta_p(xdot0)
