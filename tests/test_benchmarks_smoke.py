@@ -77,8 +77,7 @@ def test_quick_benchmark_writes_table_and_json(tmp_path, capsys):
     assert all(finite(p["seconds"]) for p in prof["pieces"].values())
     parts = sum(p["seconds"] for p in prof["pieces"].values())
     assert math.isclose(parts, prof["rhs_seconds"], rel_tol=1e-9)  # the parts add up
-    law = "snake_control.kernels.control_law"
-    for name in ("pin.crba", "pin.nonLinearEffects", *bench.KERNELS, law):
+    for name in bench.DETAILS:  # Pinocchio's two calls, the kernels and the law
         assert positive(prof["details"][name]["seconds"]), name
 
     (load,) = result["loading"]  # N = 100 in the quick mode

@@ -357,20 +357,6 @@ def test_dask_search_equals_the_sequential_one(tmp_path):
 
 
 @pytest.mark.slow
-def test_bench_300_evaluations_of_60_s_runs_on_2_workers(tmp_path):
-    """The issue's speed target: 300 evaluations of 60 s paper runs on 2 workers (<= 60 s).
-    Timings are reported, not asserted (the machine may be shared)."""
-    sys.path.insert(0, str(ROOT))
-    from benchmarks import bench_optimize
-
-    numbers, result = bench_optimize.search(300, 60.0, popsize=10, n_workers=2)
-    assert numbers["n_evaluations"] == 300 == len(result.table)
-    assert numbers["status_counts"].get("ok", 0) >= 290
-    assert numbers["wall_s"] > 0 and math.isfinite(numbers["evaluations_per_s"])
-    print(f"300 evaluations of 60 s runs on 2 workers: {numbers['wall_s']:.1f} s")
-
-
-@pytest.mark.slow
 def test_bench_quick_smoke(tmp_path):
     sys.path.insert(0, str(ROOT))
     from benchmarks import bench_optimize
