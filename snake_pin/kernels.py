@@ -54,6 +54,7 @@ from numpy.typing import ArrayLike
 
 from .compile import compiled
 from .environments.forces import environment_forces
+from .linalg import all_finite as _all_finite
 from .linalg import inverse3, solve_spd
 
 __all__ = [
@@ -161,11 +162,18 @@ def make_geometry(sign: ArrayLike, offset: ArrayLike, head_path: ArrayLike, head
 
 
 @compiled
-def _all_finite(v):
-    for value in v:
-        if not math.isfinite(value):
-            return False
-    return True
+def _link_angles(x, xdot, n):
+    """theta_i = theta_N + sum_{j >= i} q_j (N,) [rad] and its rates [rad/s] from x, xdot
+    (snake_pin.state's layout): the one accumulation of the link angles."""
+    n_joints = n - 1
+    theta = np.empty(n)
+    rate = np.empty(n)
+    theta[n_joints] = x[n_joints]
+    rate[n_joints] = xdot[n_joints]
+    for i in range(n_joints - 1, -1, -1):
+        theta[i] = theta[i + 1] + x[i]
+        rate[i] = rate[i + 1] + xdot[i]
+    return theta, rate
 
 
 @compiled
@@ -219,13 +227,7 @@ def root_velocity(x, xdot, cos_phi, sin_phi, geo, v):
         v[2 + geo.w_index[k]] = joint_rate
         root_rate -= geo.head_path[k] * joint_rate
     v[2] = root_rate
-    theta = np.empty(n)
-    rate = np.empty(n)
-    theta[n_joints] = x[n_joints]
-    rate[n_joints] = xdot[n_joints]
-    for i in range(n_joints - 1, -1, -1):
-        theta[i] = theta[i + 1] + x[i]
-        rate[i] = rate[i + 1] + xdot[i]
+    theta, rate = _link_angles(x, xdot, n)
     root = geo.root_link
     # c_r' = p' + sum_k W[r, k] D_k',  W[r, k] = [k < r] - mu_k
     velocity = complex(xdot[n], xdot[n + 1])
@@ -253,13 +255,7 @@ def link_kinematics(x, xdot, geo):
     """
     n = geo.n_links
     n_joints = n - 1
-    theta = np.empty(n)
-    rate = np.empty(n)
-    theta[n_joints] = x[n_joints]
-    rate[n_joints] = xdot[n_joints]
-    for i in range(n_joints - 1, -1, -1):
-        theta[i] = theta[i + 1] + x[i]
-        rate[i] = rate[i + 1] + xdot[i]
+    theta, rate = _link_angles(x, xdot, n)
     E = np.empty(n, dtype=np.complex128)
     for i in range(n):
         E[i] = complex(math.cos(theta[i]), math.sin(theta[i]))

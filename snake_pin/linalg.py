@@ -9,11 +9,12 @@ import numpy as np
 
 from .compile import compiled
 
-__all__ = ["LAPACK_FROM", "inverse3", "solve_spd"]
+__all__ = ["LAPACK_FROM", "all_finite", "inverse3", "solve_spd"]
 
 
 @compiled
-def _all_finite(v):
+def all_finite(v):
+    """Whether every entry of the 1-D array ``v`` is finite (one pass, no temporary)."""
     for value in v:
         if not math.isfinite(value):
             return False
@@ -50,7 +51,7 @@ def solve_spd(A, b):
     """x with A x = b for a symmetric positive definite A (Cholesky, A = L L^T), or nan."""
     n = b.shape[0]
     if n >= LAPACK_FROM:
-        if not _all_finite(A.ravel()):
+        if not all_finite(A.ravel()):
             return np.full(n, np.nan)
         try:
             L = np.linalg.cholesky(np.ascontiguousarray(A))
