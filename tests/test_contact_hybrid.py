@@ -9,18 +9,10 @@ import pytest
 import snake_pin
 from snake_pin.contact import Peg, PegField, named_field
 from snake_pin.contact import hybrid as hybrid_module
-from snake_pin.design import SnakeDesign
+from snake_pin.designs import get_design
 
 # the paper robot of VIII-B: n = 10, l = 0.07 m, m = 1 kg, J = 0.0016 kg m^2
-ROBOT = SnakeDesign(
-    n_links=10,
-    link_length=0.14,
-    link_mass=1.0,
-    link_inertia=0.0016,
-    c_t=1.0,
-    c_n=10.0,
-    name="liljeback2010",
-)
+ROBOT = get_design("liljeback2010")  # the shipped VIII-B robot
 THETA0 = np.deg2rad([7, -32, -57, -46, -8, 33, 53, 45, 12, -23])  # VIII-B, tail -> head
 #: Documented bound on the depth of a link in a peg [m]: R - the distance from the peg's
 #: centre to the link segment, at the accepted steps. The model constrains only the CM's

@@ -10,18 +10,10 @@ import pytest
 import snake_pin
 from snake_pin.contact import FIELD_NAMES, Peg, PegField, contact_side, named_field, peg_gaps
 from snake_pin.contact.geometry import link_segments
-from snake_pin.design import SnakeDesign
+from snake_pin.designs import get_design
 from snake_pin.errors import NarrowGapError, ObstacleError, ObstacleOverlapError
 
-ROBOT = SnakeDesign(
-    n_links=10,
-    link_length=0.14,
-    link_mass=1.0,
-    link_inertia=0.0016,
-    c_t=1.0,
-    c_n=10.0,
-    name="liljeback2010",
-)
+ROBOT = get_design("liljeback2010")  # the shipped VIII-B robot
 THETA0 = np.deg2rad([7, -32, -57, -46, -8, 33, 53, 45, 12, -23])
 
 
