@@ -16,9 +16,9 @@ are invariant under translations of the plane) and three compiled kernels of
 :mod:`snake_pin.kernels` (configuration, velocity, then the reduction to the paper's
 coordinates, the environment's forces through the planar CM Jacobians and the partial
 linearisation), with one code path for every N. The per-frame Pinocchio computation
-(``getFrameJacobian`` in LOCAL, ``aba``) is kept in :meth:`Snake.cm_jacobians`,
-:meth:`Snake.friction_force_pin` and :meth:`Snake.aba_pin`; the tests check the kernels
-against it and against the independent closed-form model to 1e-12.
+(``getFrameJacobian`` in LOCAL, ``aba``) is :meth:`Snake.cm_jacobians` and the test
+oracle ``tests/reference/pinocchio_frames.py``; the tests check the kernels against it and
+against the independent closed-form model to 1e-12.
 """
 
 from __future__ import annotations
@@ -402,27 +402,11 @@ class Snake:
             [pin.getFrameJacobian(self.model, self.data, f, pin.LOCAL)[:2] for f in self._frames]
         )
 
-    def friction_force_pin(
-        self, q: np.ndarray, v: np.ndarray, J: np.ndarray | None = None
-    ) -> np.ndarray:
-        """Viscous friction (10)-(11) in Pinocchio's velocity coordinates (nv,) [N, N m],
-        per frame: -J^T diag(c_t, c_n) J v with the stacked LOCAL CM Jacobians J (the
-        independent path the tests compare the kernels with)."""
-        if J is None:
-            J = self.cm_jacobians(q)
-        diag = np.column_stack([self.c_t, self.c_n]).reshape(-1)
-        return -J.T @ (diag * (J @ v))
-
     def joint_torques_pin(self, tau: ArrayLike) -> np.ndarray:
         """Generalised force on Pinocchio's v (nv,) of the paper's joint torques tau [N m]."""
         out = np.zeros(self.model.nv)
         out[self.map.v_index] = self.map.d * tau
         return out
-
-    def aba_pin(self, q: np.ndarray, v: np.ndarray, tau: ArrayLike) -> np.ndarray:
-        """Pinocchio's acceleration dv/dt under joint torques tau [N m] and friction."""
-        tau_v = self.joint_torques_pin(tau) + self.friction_force_pin(q, v)
-        return np.array(pin.aba(self.model, self.data, q, v, tau_v))
 
     # -- the compiled path: every method below goes through dynamics_terms ---
     def dynamics_terms(self, x: ArrayLike, xdot: ArrayLike) -> DynamicsTerms:

@@ -17,6 +17,7 @@ import re
 import numpy as np
 import pinocchio as pin
 import pytest
+from reference.pinocchio_frames import aba_per_frame, viscous_force_per_frame
 
 import snake_pin
 from snake_pin import Snake, SnakeDesign, kernels
@@ -135,7 +136,7 @@ def straightforward(snake: Snake, x, xdot):
     Ti = smap.velocity_matrix_inverse(q, T)
     v = Ti @ xdot
     J = snake.cm_jacobians(q)  # computeJointJacobians + getFrameJacobian LOCAL per link
-    fric_v = snake.friction_force_pin(q, v, J)
+    fric_v = viscous_force_per_frame(snake, q, v, J)
     model, data = snake.model, pin.Data(snake.model)
     M = pin.crba(model, data, q)
     nle = pin.nonLinearEffects(model, data, q, v)
@@ -246,7 +247,7 @@ def test_dynamics_terms_equal_pinocchio_and_the_reference(name, snakes, rng, ran
         close(snake.coriolis(x, xdot), ref["hx"] + ref["fric_x"], what="C xdot vs Pinocchio")
         close(snake.coriolis(x, xdot), reference.coriolis(x, xdot), what="C xdot vs reference")
         tau = rng.normal(0.0, 1.0, k)
-        vdot = snake.aba_pin(ref["q"], ref["v"], tau)  # ABA with the per-frame friction
+        vdot = aba_per_frame(snake, ref["q"], ref["v"], tau)  # ABA with the per-frame friction
         expected = ref["T"] @ vdot + ref["drift"]
         terms = snake.dynamics_terms(x, xdot)
         direct = kernels.forward_from_terms(terms, tau)

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from reference.pinocchio_frames import aba_per_frame
 
 import snake_pin
 from snake_control import (
@@ -104,7 +105,7 @@ def test_closed_loop_torques_make_the_model_follow_vartheta():
     # the plant (here the same robot, through an independent path: Pinocchio's ABA with
     # per-frame friction) follows vartheta: qddot = vartheta (15)
     q, v = snake.to_pinocchio(x, xdot)
-    vdot = snake.aba_pin(q, v, out.tau)
+    vdot = aba_per_frame(snake, q, v, out.tau)
     xddot = snake.map.velocity_matrix(q) @ vdot  # joint rows: d xdot / dt = T vdot there
     np.testing.assert_allclose(xddot[:3], sig["vartheta"][0], rtol=1e-9, atol=1e-10)
 
