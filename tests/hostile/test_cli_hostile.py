@@ -1,12 +1,16 @@
 """Hostile inputs to ``snake-pin`` (issue 13): each fails at once with one line.
 
-Every case runs the real command in a subprocess with ``timeout=60``: a hang or a
-MemoryError would time out or print a traceback. Each must exit 1 or 2 with ONE
-line ``snake-pin: error: ...`` on stderr, nothing on stdout and nothing written.
+Each must exit 1 or 2 with ONE line ``snake-pin: error: ...`` on stderr, nothing on
+stdout and nothing written. The default set runs every case in this process through
+``main(argv)`` (the same code, minus the interpreter start, which dominated: 20 starts were
+28 s); the slow set runs each as the shell does, in a subprocess with ``timeout=60``, where
+a hang or a MemoryError would time out or print a traceback.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import subprocess
 import sys
@@ -18,6 +22,7 @@ import numpy as np
 import pytest
 
 import snake_pin
+from snake_control.cli import main
 from snake_control.cli.common import MAX_FRAMES, MAX_LINKS, MAX_SAMPLES, MAX_URDF_BYTES
 
 REPO = Path(__file__).resolve().parents[2]
@@ -92,6 +97,26 @@ def files(tmp_path_factory):
     return d
 
 
+class _Completed:
+    """What ``main(argv)`` returned and printed, shaped like ``subprocess.CompletedProcess``."""
+
+    def __init__(self, returncode: int, stdout: str, stderr: str):
+        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
+
+
+def _run_in_process(argv, out: Path):
+    """``main(argv)`` with the working directory ``out``; (result, seconds)."""
+    stdout, stderr = io.StringIO(), io.StringIO()
+    start, cwd = time.perf_counter(), os.getcwd()
+    try:
+        os.chdir(out)
+        with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+            status = main([str(a) for a in argv])
+    finally:
+        os.chdir(cwd)
+    return _Completed(status, stdout.getvalue(), stderr.getvalue()), time.perf_counter() - start
+
+
 def _run(argv, out: Path):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     start = time.perf_counter()
@@ -107,15 +132,20 @@ def _run(argv, out: Path):
     return proc, time.perf_counter() - start
 
 
-@pytest.fixture(scope="module")
-def results(files, tmp_path_factory):
-    """Every case, two at a time (interpreter start-up dominates): ``{name: (proc, s, out)}``."""
+@pytest.fixture(
+    scope="module", params=["in_process", pytest.param("subprocess", marks=pytest.mark.slow)]
+)
+def results(request, files, tmp_path_factory):
+    """Every case: ``{name: (proc, s, out)}``; in this process, or as subprocesses two at a
+    time (interpreter start-up dominates)."""
     outs = {name: tmp_path_factory.mktemp(name) for name in CASES}
 
-    def one(name):
+    def one(name, run=_run):
         argv = [str(a).format(out=outs[name], files=files) for a in CASES[name][0]]
-        return (*_run(argv, outs[name]), outs[name])
+        return (*run(argv, outs[name]), outs[name])
 
+    if request.param == "in_process":
+        return {name: one(name, _run_in_process) for name in CASES}
     with ThreadPoolExecutor(max_workers=2) as pool:
         futures = {name: pool.submit(one, name) for name in CASES}
         return {name: f.result() for name, f in futures.items()}
@@ -143,10 +173,15 @@ STALLS = {
 }
 
 
+@pytest.mark.parametrize(
+    "run",
+    [_run_in_process, pytest.param(_run, marks=pytest.mark.slow)],
+    ids=["in_process", "shell"],
+)
 @pytest.mark.parametrize("name", sorted(STALLS))
-def test_a_run_that_cannot_advance_stops_with_one_line(name, tmp_path):
+def test_a_run_that_cannot_advance_stops_with_one_line(name, run, tmp_path):
     argv = [str(a).format(out=tmp_path, files=tmp_path) for a in STALLS[name]]
-    proc, seconds = _run(argv, tmp_path)
+    proc, seconds = run(argv, tmp_path)
     report = f"{name}: exit {proc.returncode} in {seconds:.1f} s\n{proc.stdout}\n{proc.stderr}"
     assert proc.returncode == 1, report
     assert "Traceback" not in proc.stderr, report
