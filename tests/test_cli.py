@@ -1,18 +1,20 @@
 """Tests of the ``snake-pin`` command line, driven as a user drives it.
 
-The main paths run in a subprocess, ``python -m snake_control.cli ...`` (plus one run
-of the installed ``snake-pin`` console script when it is on PATH): the URDF
-written, info, a short simulation (5 s simulated) and its HTML replay, Ctrl-C,
-and errors of each kind (URDF rejected, friction missing, corrupt file, bad
-option). Starting Python and importing snake_pin takes seconds, so those
-commands are started together, in parallel, by the module fixture ``runs``; each
-test then checks one result. The remaining error paths and the help texts call
-``main(argv)`` in-process (the same code, minus the interpreter start) and check
-the same things: exit status, one ``snake-pin: error:`` line, no traceback.
+The paths where the shell matters run in a subprocess, ``python -m snake_control.cli
+...`` (plus one run of the installed ``snake-pin`` console script when it is on PATH): a
+short simulation (5 s simulated) and its HTML replay, Ctrl-C, and a rejected URDF.
+Starting Python and importing snake_pin takes seconds, so those commands are started
+together, in parallel, by the module fixture ``runs``; each test then checks one result.
+The other commands of ``runs`` (the URDF written, info, help, and errors of each kind) and
+the remaining error paths call ``main(argv)`` in this process (the same code, minus the
+interpreter start) and check the same things: exit status, one ``snake-pin: error:``
+line, no traceback. The slow set runs the README's commands as written, in a shell.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 import shutil
@@ -73,6 +75,18 @@ def cli(*args, command=None, timeout: float = 300) -> Run:
         cwd=REPO,
     )
     return Run(list(args), proc.returncode, proc.stdout, proc.stderr)
+
+
+def main_in_repo(*args) -> Run:
+    """``main(args)`` in this process, in the repo folder like :func:`cli`; its Run."""
+    stdout, stderr, cwd = io.StringIO(), io.StringIO(), os.getcwd()
+    try:
+        os.chdir(REPO)
+        with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+            status = main([str(a) for a in args])
+    finally:
+        os.chdir(cwd)
+    return Run(list(args), status, stdout.getvalue(), stderr.getvalue())
 
 
 #: The shipped designs as an unknown-design error lists them.
@@ -154,38 +168,45 @@ def runs(tmp_path_factory, files):
     mine = out / "mine.urdf"
     design = ["--link-length", "0.1,0.12,0.14", "--link-mass", "0.2,0.3,0.4"]
     design += ["--link-inertia", 0.0016, "--c-t", "0.5,1,1.5", "--c-n", 10, "--name", "mysnake"]
-    jobs = {
+    shell = {
         # slowest first: a 5 s simulation of the non-uniform design, then its replay
         "simulate": lambda: (
             cli("simulate", "--design", "tapered6", "--t-final", 5, "--out", t6),
             cli("show", t6 / "trajectory.npz", "--html", out / "replay.html", "--speed", 2),
         ),
         "sigint": lambda: _sigint_run(out / "interrupted"),
-        "urdf_paper_stdout": lambda: cli("urdf", "--design", "paper"),
+        "console_script": _console_script,
+        "info_ur5": lambda: cli("info", ur5),  # an error as the shell sees it
+    }
+    here = {
+        "urdf_paper_stdout": lambda: main_in_repo("urdf", "--design", "paper"),
         "round_trip": lambda: (
-            cli("urdf", "--n-links", 3, *design, "-o", mine),
-            cli("info", mine, "--json"),
+            main_in_repo("urdf", "--n-links", 3, *design, "-o", mine),
+            main_in_repo("info", mine, "--json"),
         ),
-        "info_paper_json": lambda: cli("info", REPO / "urdf" / "paper.urdf", "--json"),
+        "info_paper_json": lambda: main_in_repo("info", REPO / "urdf" / "paper.urdf", "--json"),
         # the README's line, by name: the file is example-robot-data's
-        "info_pendulum": lambda: cli(
+        "info_pendulum": lambda: main_in_repo(
             "info", "erd:double_pendulum", "--c-t", 1, "--c-n", 1, "--json"
         ),
-        "help": lambda: cli("--help"),
-        "console_script": _console_script,
-        # errors of each kind, as the shell sees them
-        "info_ur5": lambda: cli("info", ur5),
-        "no_friction": lambda: cli("info", ERD_PENDULUM),
-        "show_corrupt": lambda: cli("show", files / "corrupt.npz", "--html", out / "b.html"),
-        "not_a_number": lambda: cli(
+        "help": lambda: main_in_repo("--help"),
+        # errors of each kind
+        "no_friction": lambda: main_in_repo("info", ERD_PENDULUM),
+        "show_corrupt": lambda: main_in_repo(
+            "show", files / "corrupt.npz", "--html", out / "b.html"
+        ),
+        "not_a_number": lambda: main_in_repo(
             "urdf", "--n-links", 3, "--link-length", 0.1, "--link-mass", "heavy"
         ),
-        "bad_gain": lambda: cli("simulate", "--design", "paper", "--k-theta-p", 0, "--out", out),
+        "bad_gain": lambda: main_in_repo(
+            "simulate", "--design", "paper", "--k-theta-p", 0, "--out", out
+        ),
     }
     workers = max(2, min(8, 2 * (os.cpu_count() or 1)))
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        futures = {name: pool.submit(job) for name, job in jobs.items()}
-        results = {name: f.result() for name, f in futures.items()}
+        futures = {name: pool.submit(job) for name, job in shell.items()}
+        results = {name: job() for name, job in here.items()}  # meanwhile, in this thread
+        results.update({name: f.result() for name, f in futures.items()})
     results["out"] = out
     return results
 
