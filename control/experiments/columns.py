@@ -21,6 +21,7 @@ __all__ = [
     "EXTRA_COLUMNS",
     "INT_COLUMNS",
     "NONDETERMINISTIC_COLUMNS",
+    "OBSTACLE_COLUMNS",
     "OUTCOME_COLUMNS",
     "PARAMETER_COLUMNS",
     "STATUSES",
@@ -79,10 +80,30 @@ OUTCOME_COLUMNS = (
     "cost_of_transport_after_settle_dimensionless",
     "max_abs_joint_angle_after_settle_rad",
     "max_abs_joint_torque_after_settle_N_m",
+    # among obstacles (snake_control.obstacle_metrics.obstacle_summary): the contact
+    # record's figures (None without obstacles), the jams of the obstacle-aided controller
+    # (None for another), and the CM's displacement along the world x-axis (every run)
+    "n_impacts",
+    "n_detaches",
+    "max_contact_force_N",
+    "max_complementarity_residual",
+    "max_penetration_m",
+    "jams_detected",
+    "jams_resolved",
+    "distance_x_m",
+    "mean_velocity_x_m_per_s",
 )
 
 #: The outcome columns :func:`snake_control.experiments.run_one` adds to the summary's.
-EXTRA_COLUMNS = OUTCOME_COLUMNS[OUTCOME_COLUMNS.index("max_head_error_state_norm_after_settle") :]
+EXTRA_COLUMNS = OUTCOME_COLUMNS[
+    OUTCOME_COLUMNS.index("max_head_error_state_norm_after_settle") : OUTCOME_COLUMNS.index(
+        "n_impacts"
+    )
+]
+
+#: The outcome columns of :func:`snake_control.obstacle_metrics.obstacle_summary`
+#: (``max_contact_force_N``: the largest over the links).
+OBSTACLE_COLUMNS = OUTCOME_COLUMNS[OUTCOME_COLUMNS.index("n_impacts") :]
 
 #: Columns that differ between otherwise identical runs (excluded from equality).
 NONDETERMINISTIC_COLUMNS = ("wall_time_s",)
@@ -101,7 +122,10 @@ STR_COLUMNS = frozenset(
 #: Boolean columns (never missing).
 BOOL_COLUMNS = frozenset({"diverged"})
 #: Integer columns (pandas ``Int64``, missing as ``pd.NA``); every other column is float64.
-INT_COLUMNS = frozenset({"n_rhs"} | {c for c, k in keys.LEAF_KINDS.items() if k == "int"})
+INT_COLUMNS = frozenset(
+    {"n_rhs", "n_impacts", "n_detaches", "jams_detected", "jams_resolved"}
+    | {c for c, k in keys.LEAF_KINDS.items() if k == "int"}
+)
 
 
 def dtype_of(column: str):

@@ -23,7 +23,8 @@ from snake_pin.errors import RunBudgetError
 
 from ..config import build_run
 from ..metrics import cost_of_transport, mean_forward_speed, path_following_summary
-from .columns import COLUMNS, EXTRA_COLUMNS, OUTCOME_COLUMNS
+from ..obstacle_metrics import obstacle_summary
+from .columns import COLUMNS, EXTRA_COLUMNS, OBSTACLE_COLUMNS, OUTCOME_COLUMNS
 from .spec import RunSpec, as_spec
 
 __all__ = ["model_for", "run_one", "simulate_spec", "snake_for", "trajectory_for"]
@@ -86,6 +87,44 @@ def _extras(traj, settle: float) -> dict:
     }
 
 
+def _obstacle_outcomes(traj) -> dict:
+    """The :data:`OBSTACLE_COLUMNS` of ``traj`` (:func:`obstacle_summary`; the largest
+    contact force over the links)."""
+    summary = obstacle_summary(traj)
+    force = summary["max_contact_force_N"]
+    summary["max_contact_force_N"] = None if force is None else float(max(force, default=0.0))
+    return {k: summary.get(k) for k in OBSTACLE_COLUMNS}
+
+
+def _joint_outcomes(traj, settle: float) -> dict:
+    """What a run of another controller than path following measures after ``settle``:
+    its largest joint angle and torque (no head, path or compensator figures)."""
+    after = traj.t >= settle
+    s = traj.signals or {}
+    out = dict.fromkeys(OUTCOME_COLUMNS)
+    out["t_final_s"] = float(traj.t[-1])
+    if after.any():
+        out["max_abs_joint_angle_after_settle_rad"] = float(np.abs(traj.q[after]).max(initial=0.0))
+        if "tau" in s:
+            tau = np.abs(np.asarray(s["tau"])[after])
+            out["max_abs_joint_torque_after_settle_N_m"] = float(tau.max(initial=0.0))
+    return out
+
+
+def _outcomes(traj, spec: RunSpec) -> dict:
+    """The outcome columns of a finished run of ``spec``."""
+    settle = spec.settle
+    if spec.controller_kind == "path_following":
+        summary = path_following_summary(
+            traj, joint_settle=settle, head_settle=settle, path_tolerance=spec.path_tolerance
+        )
+        summary.update(_extras(traj, settle))
+    else:
+        summary = _joint_outcomes(traj, settle)
+    summary.update(_obstacle_outcomes(traj))
+    return {k: summary.get(k) for k in OUTCOME_COLUMNS}
+
+
 def simulate_spec(spec: RunSpec):
     """Simulate ``spec``: the trajectory.
 
@@ -123,7 +162,9 @@ def run_one(spec: RunSpec | Mapping) -> dict:
     Returns:
         A dict with the columns ``run_id``, :data:`PARAMETER_COLUMNS`,
         :data:`STATUS_COLUMNS`, :data:`OUTCOME_COLUMNS` (None when the run
-        failed or a figure is not measurable, e.g. a decay rate of a short run)
+        failed or a figure is not measurable, e.g. a decay rate of a short run; the
+        path-following figures only for ``controller.kind = "path_following"``, the
+        contact figures only among obstacles)
         and ``wall_time_s`` [s]. ``status`` is "ok"; "diverged" when the run
         raised :class:`snake_pin.SimulationError` (state diverged or solver
         gave up; ``error`` says when and why); "error" for any other
@@ -144,12 +185,7 @@ def run_one(spec: RunSpec | Mapping) -> dict:
     try:
         traj = simulate_spec(spec)
         n_rhs = traj.meta.n_rhs
-        settle = spec.settle
-        summary = path_following_summary(
-            traj, joint_settle=settle, head_settle=settle, path_tolerance=spec.path_tolerance
-        )
-        summary.update(_extras(traj, settle))
-        outcomes = {k: summary.get(k) for k in OUTCOME_COLUMNS}
+        outcomes = _outcomes(traj, spec)
         t_stop = float(traj.t[-1])
     except RunBudgetError as exc:
         status, error, t_stop, n_rhs = "error", f"{type(exc).__name__}: {exc}", exc.t, exc.n_rhs

@@ -47,6 +47,9 @@ __all__ = ["ANGLE_ALIASES", "METHODS", "RunSpec", "as_base", "as_spec", "design_
 #: 3: the path and the guidance law are parameters (every run_id of schema 2 changed).
 _SCHEMA = 3
 
+#: The robot's own friction leaves of ``RunSpec.leaves`` (they change its design).
+_ROBOT_FRICTION = ("robot.c_t", "robot.c_n")
+
 #: Guidance laws a spec accepts: "los" (26) or "ilos" (integral LOS).
 GUIDANCE_LAWS = ("los", "ilos")
 
@@ -125,6 +128,16 @@ class RunSpec:
         model_c_n_scale: Likewise for the normal friction (c_n; mu_n; c_n and c_n2).
         model_mass_scale: The model's link masses and link inertias over the plant's
             (> 0; 1 exact).
+        leaves: Every other leaf of the configuration tree by its dotted key
+            (:data:`snake_control.experiments.keys.LEAF_KEYS`: ``obstacles.field``,
+            ``obstacles.pegs``, ``controller.kind``, ``controller.serpenoid.alpha``,
+            ``controller.obstacle_aided.pd.k_p``, ``robot.head``, ...): a mapping (or
+            pairs), validated by the tree's nodes and stored as the sorted pairs
+            (key, value) of the leaves that differ from :data:`snake_control.config.PAPER`
+            (None, or a leaf's default, is leaving it out). :meth:`from_dict` and
+            :meth:`replace` take them as dotted keys. The run is
+            ``RunConfig.replace(...)`` of them on top of the flat fields
+            (:meth:`to_config`).
 
     The environment parameters a run uses are those of ``environment`` and
     ``model_environment``; used ones that are not given take their defaults. The
@@ -184,10 +197,13 @@ class RunSpec:
     model_c_t_scale: float = 1.0
     model_c_n_scale: float = 1.0
     model_mass_scale: float = 1.0
+    leaves: tuple[tuple[str, object], ...] = ()
     _id: str = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         set_ = object.__setattr__
+        leaves = _pairs(self.leaves)
+        set_(self, "leaves", ())  # checked last, on the configuration of the flat fields
         design = coerce_design(self.design)
         set_(self, "design", design)
         n_links = (design if isinstance(design, SnakeDesign) else get_design(design)).n_links
@@ -203,6 +219,7 @@ class RunSpec:
         set_(self, "path_tolerance", number("path_tolerance", self.path_tolerance, positive=True))
         self._check_guidance()
         self._check_environment(design)
+        self._check_leaves(leaves)
         set_(self, "_id", hashlib.sha1(self.canonical_json().encode()).hexdigest()[:16])
 
     def _check_run(self) -> None:
@@ -298,6 +315,60 @@ class RunSpec:
         self.plant_environment()  # per-link lengths etc.
         self.model_environment_object()
 
+    def _check_leaves(self, pairs: list[tuple]) -> None:
+        """Validate ``leaves`` through the tree (the error names the dotted key); keep the
+        canonical values of those that differ from the paper's, in tree order."""
+        from ..config import PAPER
+
+        values = {}
+        for key, value in pairs:
+            if key not in keys.LEAF_KEYS:
+                known = key in keys.SPEC_KEYS or key in keys.REFUSED_KEYS
+                keys.spec_names({key: None}, strict=True, where="RunSpec.leaves")
+                raise ExperimentError(
+                    f"{shown(key)} is not a key of RunSpec.leaves"
+                    + (" (give it as a parameter of from_dict)" if known else ""),
+                    key,
+                )
+            value = keys.leaf_value(key, value)
+            if value is not None:
+                values[key] = value
+        config = self._flat_config().replace(values)  # each node validates its leaves
+        flat, default = config.to_flat(), PAPER.to_flat()
+        kept = tuple((k, flat[k]) for k in keys.LEAF_KEYS if k in values and flat[k] != default[k])
+        object.__setattr__(self, "leaves", kept)
+
+    def leaf_used(self, key: str) -> bool:
+        """True when the run uses the leaf ``key`` of :data:`keys.LEAF_KEYS`: the
+        obstacle-aided controller's with ``controller.kind = "obstacle_aided"`` only, the
+        serpenoid's with "serpenoid" only, ``controller.heading.wrap`` with
+        "path_following" only, the obstacles' parameters with a field or pegs only."""
+        kind = self.controller_kind
+        needs = {
+            "controller.obstacle_aided.": kind == "obstacle_aided",
+            "controller.serpenoid.": kind == "serpenoid",
+            "controller.heading.": kind == "path_following",
+            "obstacles.": self.has_obstacles,
+        }
+        if key in ("obstacles.field", "obstacles.pegs"):
+            return True
+        return all(needed for prefix, needed in needs.items() if key.startswith(prefix))
+
+    def used_leaves(self) -> dict:
+        """The leaves of ``leaves`` the run uses (:meth:`leaf_used`)."""
+        return {k: v for k, v in self.leaves if self.leaf_used(k)}
+
+    @property
+    def controller_kind(self) -> str:
+        """The run's ``controller.kind`` ("path_following" unless set in ``leaves``)."""
+        return dict(self.leaves).get("controller.kind", "path_following")
+
+    @property
+    def has_obstacles(self) -> bool:
+        """True when the plant's world has obstacles (a field or pegs in ``leaves``)."""
+        given = dict(self.leaves)
+        return "obstacles.field" in given or "obstacles.pegs" in given
+
     # ---- identity
 
     def _unused(self) -> set[str]:
@@ -329,10 +400,15 @@ class RunSpec:
     def to_dict(self) -> dict:
         """The parameters as a JSON-friendly dict (a SnakeDesign as ``{"snake_design": ...}``;
         environment parameters the run does not use as None)."""
+        from ..config.flat import jsonable
+
         out = {}
         unused = self._unused()
         for name in self.parameter_names():
             value = None if name in unused else getattr(self, name)
+            if name == "leaves":
+                out[name] = jsonable(self.used_leaves())
+                continue
             if isinstance(value, SnakeDesign):
                 value = design_json(value)
             elif isinstance(value, tuple):
@@ -343,6 +419,8 @@ class RunSpec:
     def canonical_json(self) -> str:
         """Canonical JSON of the parameters (sorted keys, shortest float repr): hashed by run_id."""
         data = {"schema": _SCHEMA, **self.to_dict()}
+        if not data["leaves"]:
+            del data["leaves"]  # a run of the flat fields only: its run_id of schema 3
         return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
     @property
@@ -360,9 +438,12 @@ class RunSpec:
         return self.snake_design().n_links
 
     def snake_design(self) -> SnakeDesign:
-        """The :class:`snake_pin.SnakeDesign` of this run."""
+        """The :class:`snake_pin.SnakeDesign` of this run (with ``robot.c_t``/``robot.c_n``
+        of ``leaves`` applied)."""
         d = self.design
-        return d if isinstance(d, SnakeDesign) else get_design(d)
+        design = d if isinstance(d, SnakeDesign) else get_design(d)
+        friction = {k[len("robot.") :]: v for k, v in self.leaves if k in _ROBOT_FRICTION}
+        return design.replace(**friction) if friction else design
 
     def _environment_params(self) -> dict:
         return {f.name: getattr(self, f.name) for f in plant.ENVIRONMENT_FIELDS}
@@ -424,6 +505,7 @@ class RunSpec:
         if not isinstance(values, Mapping):
             raise ExperimentError(f"expected a mapping of parameters, got {shown(values)}")
         values = keys.spec_names(values, strict=False, where="the parameters")
+        leaf_changes = {k: values.pop(k) for k in list(values) if k in keys.LEAF_KEYS}
         names = set(cls.parameter_names())
         changes: dict = {}
 
@@ -456,6 +538,8 @@ class RunSpec:
                 raise ExperimentError("p0 given twice (as p0 and p0_x/p0_y)", "p0")
             start = (base or cls()).p0
             changes["p0"] = (p0_parts.get("p0_x", start[0]), p0_parts.get("p0_y", start[1]))
+        if leaf_changes:
+            changes["leaves"] = _merged(changes.get("leaves", base), leaf_changes)
         if base is None:
             return cls(**changes)
         if not isinstance(base, RunSpec):
@@ -466,16 +550,21 @@ class RunSpec:
         """A copy with some parameters changed (same names as :meth:`from_dict`)."""
         return type(self).from_dict(changes, base=self)
 
-    def to_config(self):
-        """The :class:`snake_control.config.RunConfig` of this run: each parameter at its
-        dotted key (:data:`snake_control.config.OLD_KEYS`), the others the paper's. The
-        measurement parameters of a row (``settle_time``, ``path_tolerance``) are not part
-        of the run; parameters the run does not use are left out (None)."""
+    def _flat_config(self):
+        """The RunConfig of the flat fields (the leaves of ``leaves`` the paper's)."""
         from ..config import PAPER
         from ..config.flat import from_old
 
-        measured = ("settle_time", "path_tolerance")
+        measured = ("settle_time", "path_tolerance", "leaves")
         return from_old({k: v for k, v in self.to_dict().items() if k not in measured}, PAPER)
+
+    def to_config(self):
+        """The :class:`snake_control.config.RunConfig` of this run: each flat parameter at
+        its dotted key (:data:`snake_control.config.OLD_KEYS`), then the leaves of
+        :meth:`used_leaves` (``RunConfig.replace``), the others the paper's. The
+        measurement parameters of a row (``settle_time``, ``path_tolerance``) are not part
+        of the run; parameters the run does not use are left out (None)."""
+        return self._flat_config().replace(self.used_leaves())
 
     # ---- rows
 
@@ -497,15 +586,62 @@ class RunSpec:
             "start.q0": None if self.q0 is None else json.dumps(list(self.q0)),
         }  # fmt: skip
         out: dict[str, object] = {}
+        leaves = self._leaf_columns()
         for column in PARAMETER_COLUMNS:
             name = keys.SPEC_KEYS.get(column)
-            if column in special:
+            if column in leaves:
+                out[column] = leaves[column]
+            elif column in special:
                 out[column] = special[column]
             elif name is None or name in unused:
                 out[column] = None
             else:
                 out[column] = getattr(self, name)
         return out
+
+    def _leaf_columns(self) -> dict:
+        """The row's columns of :data:`keys.LEAF_KEYS`: the value the run uses (its
+        default if not set; JSON text for :data:`keys.JSON_KEYS`), None if unused."""
+        from ..config import PAPER
+        from ..config.flat import jsonable
+
+        given, default = dict(self.leaves), PAPER.to_flat()
+        out: dict = {}
+        for key in keys.LEAF_KEYS:
+            value = given.get(key, default[key]) if self.leaf_used(key) else None
+            if key in keys.JSON_KEYS and value is not None:
+                value = json.dumps(jsonable({key: value})[key], separators=(",", ":"))
+            out[key] = value
+        return out
+
+
+def _pairs(leaves) -> list[tuple]:
+    """The (key, value) pairs of ``RunSpec.leaves`` given as a mapping or as pairs."""
+    if isinstance(leaves, Mapping):
+        return list(leaves.items())
+    if isinstance(leaves, (str, bytes)) or not isinstance(leaves, (tuple, list)):
+        raise ExperimentError(f"leaves must be a mapping of dotted keys, got {shown(leaves)}",
+                              "leaves")  # fmt: skip
+    out = []
+    for pair in leaves:
+        if not isinstance(pair, (tuple, list)) or len(pair) != 2:
+            raise ExperimentError(f"leaves: expected (key, value) pairs, got {shown(pair)}",
+                                  "leaves")  # fmt: skip
+        out.append(tuple(pair))
+    return out
+
+
+def _merged(leaves, changes: Mapping) -> dict:
+    """``leaves`` (a mapping, pairs, or the base RunSpec or None of :meth:`RunSpec.from_dict`
+    whose leaves they are) with ``changes``; a change to None removes a leaf."""
+    if leaves is None or isinstance(leaves, RunSpec):
+        leaves = () if leaves is None else leaves.leaves
+    out = dict(_pairs(leaves))
+    for key, value in changes.items():
+        out.pop(key, None)
+        if value is not None:
+            out[key] = value
+    return out
 
 
 def as_spec(spec) -> RunSpec:

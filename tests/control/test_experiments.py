@@ -254,10 +254,13 @@ def test_unquoted_nested_toml_keys_are_the_quoted_dotted_keys(tmp_path):
     assert specs[4].k_p == 2.0 and specs[4].p0 == (0.5, -1.0)
 
 
-def test_a_key_the_sweep_cannot_change_yet_is_named_as_such(tmp_path):
+def test_a_key_the_sweep_refuses_is_named_with_the_reason(tmp_path):
     path = tmp_path / "urdf.toml"
-    path.write_text("[base]\nrobot.head = 'link_0'\n")
-    with pytest.raises(ExperimentError, match="cannot change yet") as info:
+    path.write_text("[base]\nrobot.urdf = 'snake.urdf'\n")
+    with pytest.raises(ExperimentError, match="cannot change: a sweep's robot is robot.design"):
+        read_sweep(path)
+    path.write_text("[base]\nrobot.head = 'link_0'\n")  # sweepable: its value is checked
+    with pytest.raises(ExperimentError, match="robot.head must be one of") as info:
         read_sweep(path)
     assert info.value.parameter == "robot.head"
 
@@ -278,17 +281,6 @@ def test_a_bad_value_in_a_sweep_names_its_dotted_key(tmp_path, config, dotted):
     assert info.value.parameter == dotted and str(info.value).startswith(f"{dotted}: ")
 
 
-#: Configuration leaves a sweep cannot change yet (RunSpec has no field for them): these
-#: five, the obstacles, the controller kind and the nodes of the other controller kinds.
-_NOT_SWEPT = ("robot.urdf", "robot.head", "robot.c_t", "robot.c_n", "controller.heading.wrap")
-_NOT_SWEPT_NODES = ("obstacles.", "controller.kind", "controller.obstacle_aided.",
-                    "controller.serpenoid.")  # fmt: skip
-
-
-def _not_swept(key: str) -> bool:
-    return key in _NOT_SWEPT or key.startswith(_NOT_SWEPT_NODES)
-
-
 def test_parameter_columns_are_the_configuration_leaves_in_tree_order():
     from snake_control.config import RunConfig
 
@@ -296,13 +288,10 @@ def test_parameter_columns_are_the_configuration_leaves_in_tree_order():
     for key in RunConfig.keys():
         if key == "start.p0":  # a 2-vector: one column per coordinate
             expected += ["start.p0_x", "start.p0_y"]
-        elif not _not_swept(key):
+        elif key != "robot.urdf":  # the one leaf a sweep refuses (test_sweep_leaves.py)
             expected.append(key)
     expected += ["metrics.settle_time", "metrics.path_tolerance"]  # measured, not run
     assert PARAMETER_COLUMNS == tuple(expected)
-    for key in [k for k in RunConfig.keys() if _not_swept(k)]:
-        with pytest.raises(ExperimentError, match="cannot change yet"):
-            sweep_specs({"base": {key: None}})
 
 
 def test_each_parameter_column_holds_its_configuration_leaf():
