@@ -361,7 +361,7 @@ class RunSpec:
     @property
     def controller_kind(self) -> str:
         """The run's ``controller.kind`` ("path_following" unless set in ``leaves``)."""
-        return dict(self.leaves).get("controller.kind", "path_following")
+        return str(dict(self.leaves).get("controller.kind", "path_following"))
 
     @property
     def has_obstacles(self) -> bool:
@@ -402,7 +402,7 @@ class RunSpec:
         environment parameters the run does not use as None)."""
         from ..config.flat import jsonable
 
-        out = {}
+        out: dict[str, object] = {}
         unused = self._unused()
         for name in self.parameter_names():
             value = None if name in unused else getattr(self, name)
@@ -609,6 +609,8 @@ class RunSpec:
         out: dict = {}
         for key in keys.LEAF_KEYS:
             value = given.get(key, default[key]) if self.leaf_used(key) else None
+            if isinstance(value, bool):
+                value = float(value)  # a float column, 0/1 (as ``controller.guidance.loop``)
             if key in keys.JSON_KEYS and value is not None:
                 value = json.dumps(jsonable({key: value})[key], separators=(",", ":"))
             out[key] = value

@@ -188,6 +188,7 @@ def test_an_old_flat_key_gets_an_error_naming_its_new_key(old, new):
 
 def test_every_runspec_parameter_of_the_run_has_a_new_key():
     not_run = {"settle_time", "path_tolerance"}  # measurement parameters of a sweep row
+    not_run.add("leaves")  # the other leaves, by their dotted keys (test_sweep_leaves.py)
     assert set(RunSpec.parameter_names()) - not_run <= set(OLD_KEYS)
 
 

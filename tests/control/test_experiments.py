@@ -33,6 +33,7 @@ from snake_control.experiments import (
 )
 from snake_control.experiments import report as ex_report
 from snake_control.experiments import runner as runner_module
+from snake_control.experiments.columns import OBSTACLE_COLUMNS
 from snake_control.experiments.table import read_rows, rows_of
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -301,9 +302,10 @@ def test_each_parameter_column_holds_its_configuration_leaf():
     leaves = spec.to_config().to_flat()
     assert (row["start.p0_x"], row["start.p0_y"]) == tuple(leaves["start.p0"])
     assert row["start.q0"] == "[0.1, 0.2, 0.3]" and tuple(leaves["start.q0"]) == (0.1, 0.2, 0.3)
+    assert row["obstacles.pegs"] == "[]" and leaves["obstacles.pegs"] == ()  # JSON text
     checked = 0
     for column, value in row.items():
-        if column in leaves and value is not None and column != "start.q0":
+        if column in leaves and value is not None and column not in ("start.q0", "obstacles.pegs"):
             assert value == leaves[column], column
             checked += 1
     assert checked >= 20
@@ -377,8 +379,12 @@ def test_run_one_row(sequential_rows):
             "path_laps",  # None on an open path
             "cost_of_transport_dimensionless",  # None until the CM progresses along the path
             "cost_of_transport_after_settle_dimensionless",  # likewise, after settle
+            *OBSTACLE_COLUMNS,  # without obstacles: None but the x displacement
         ):
             assert isinstance(row[name], float), name
+    assert row["n_impacts"] is None and row["jams_detected"] is None  # no pegs, no jams
+    dx = row["distance_x_m"]
+    assert isinstance(dx, float) and row["mean_velocity_x_m_per_s"] == dx / T_SHORT
     assert row["head_settle_s"] == 1.0
     assert row["initial_cross_track_error_m"] == 1.0
     # values, not only types: from the straight snake at rest the joint errors solve

@@ -188,16 +188,15 @@ def test_the_parameter_columns_hold_every_sweepable_leaf():
 
 # --------------------------------------------------------------------------- runs
 
-#: A 3-link Liljebäck robot (identical links, 0.14 m) beside one peg: a few impacts in 0.4 s.
+#: A 3-link Liljebäck robot (identical links, 0.14 m) beside one peg: an impact in 0.4 s.
 _THREE = SnakeDesign(n_links=3, link_length=(0.14,) * 3, link_mass=(1.0,) * 3,
                      link_inertia=(0.0016,) * 3, c_t=(1.0,) * 3, c_n=(10.0,) * 3,
                      name="three", visual="box", link_width=0.042)  # fmt: skip
-_PEG = (0.0, 0.075, 0.05)  # [m] x, y, R: above the middle link
 _HYBRID = {
     "robot.design": _THREE,
     "environment.kind": "isotropic",
     "environment.mu": 0.3,
-    "obstacles.pegs": (_PEG,),
+    "environment.eps": 1e-3,  # [m/s] the default, which a RunSpec states
     "start.theta_n0": 0.0,
     "start.p0": (0.0, 0.0),
     "solver.t_final": 0.4,
@@ -206,10 +205,13 @@ _HYBRID = {
     "solver.rtol": 1e-6,
     "solver.atol": 1e-8,
 }
+#: Each kind with its peg (x, y, R) [m]: 4 mm above the middle link, which the serpenoid
+#: hits; 0.1 mm right of the head link, which the leader-follower turns into (3.4 N).
 _KINDS = {
     "serpenoid": {"controller.kind": "serpenoid", "controller.serpenoid.alpha": 0.7,
-                  "controller.serpenoid.omega": 3.0},
-    "obstacle_aided": {"controller.kind": "obstacle_aided"},
+                  "controller.serpenoid.omega": 3.0, "obstacles.pegs": ((0.0, 0.075, 0.05),)},
+    "obstacle_aided": {"controller.kind": "obstacle_aided",
+                       "obstacles.pegs": ((0.14, -0.0711, 0.05),)},
 }  # fmt: skip
 
 
@@ -236,7 +238,8 @@ def test_a_sweep_row_among_obstacles_is_the_configured_run(kind):
     row = run_one(spec)
     assert row["status"] == "ok", row["error"]
     assert row["controller.kind"] == kind and row["n_impacts"] == direct.contact.n_impacts
-    assert row["obstacles.pegs"] == json.dumps([list(_PEG)], separators=(",", ":"))
+    pegs = [list(p) for p in changes["obstacles.pegs"]]
+    assert row["obstacles.pegs"] == json.dumps(pegs, separators=(",", ":"))
     force = float(np.abs(direct.contact.contact_force).max())
     np.testing.assert_allclose(row["max_contact_force_N"], force, rtol=0, atol=1e-12)
     dx = float(direct.p[-1, 0] - direct.p[0, 0])
@@ -249,3 +252,23 @@ def test_a_sweep_row_among_obstacles_is_the_configured_run(kind):
         assert row["jams_detected"] is not None and row["jams_resolved"] is not None
     else:
         assert row["jams_detected"] is None
+
+
+def test_the_shipped_obstacle_sweep_is_the_papers_presets():
+    """examples/sweeps/obstacles.toml: Liljebäck 2010's presets (scenarios.py), 10 s, in
+    both fields (the RunSpec states the ground's default eps that the preset leaves None)."""
+    from pathlib import Path
+
+    from snake_control.config.scenarios import SCENARIOS
+
+    path = Path(__file__).resolve().parents[2] / "examples" / "sweeps" / "obstacles.toml"
+    name, specs = read_sweep(path)
+    assert name == "obstacles" and len(specs) == 4
+    same = {"solver.t_final": 10.0, "environment.eps": 1e-3}
+    for spec in specs:
+        field = spec.to_config().obstacles.field
+        preset = {"obstacle_aided": "liljeback2010-structured",
+                  "serpenoid": "liljeback2010-serpenoid"}[spec.controller_kind]  # fmt: skip
+        expected = SCENARIOS[preset].replace({**same, "obstacles.field": field})
+        assert spec.to_config() == expected
+    assert {s.to_config().obstacles.field for s in specs} == {"structured", "unstructured"}
