@@ -101,6 +101,10 @@ def _annotation(key: str) -> str:
 JSON_KEYS = frozenset(k for k in LEAF_KEYS if "tuple" in _annotation(k))
 
 
+#: The flags of LEAF_KEYS: 0/1 float columns in a row, like ``controller.guidance.loop``.
+_BOOL_KEYS = frozenset(k for k in LEAF_KEYS if "bool" in _annotation(k))
+
+
 def _kind_of(key: str) -> str:
     """The column kind of a leaf ("str", "int" or "float"), from its dataclass field type."""
     annotation = _annotation(key)
@@ -138,12 +142,15 @@ LEAF_KINDS: dict[str, str] = {
 
 def leaf_value(key: str, value):
     """A value of a leaf of :data:`LEAF_KEYS` as the tree takes it: JSON text of a
-    :data:`JSON_KEYS` leaf (a row's form) parsed, a pandas NaN as None (the default)."""
+    :data:`JSON_KEYS` leaf (a row's form) parsed, a flag's 0.0/1.0 as False/True, a pandas
+    NaN as None (the default)."""
     import json
     import math
 
     if isinstance(value, float) and math.isnan(value):
         return None
+    if key in _BOOL_KEYS and isinstance(value, float) and value in (0.0, 1.0):
+        return bool(value)  # a row's 0/1 column
     if key in JSON_KEYS and isinstance(value, str):
         try:
             return json.loads(value)

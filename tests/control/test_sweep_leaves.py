@@ -272,3 +272,44 @@ def test_the_shipped_obstacle_sweep_is_the_papers_presets():
         expected = SCENARIOS[preset].replace({**same, "obstacles.field": field})
         assert spec.to_config() == expected
     assert {s.to_config().obstacles.field for s in specs} == {"structured", "unstructured"}
+
+
+def test_a_table_of_leaf_runs_resumes_to_the_same_runs(tmp_path, monkeypatch):
+    """Rows with pegs (JSON text), a kind, a flag and another kind's gains go through the
+    CSV and come back as the same specs: a resumed sweep runs none of them again."""
+    from snake_control.experiments import from_list, run_experiments
+    from snake_control.experiments.table import read_rows
+
+    def failing(spec):  # a row in milliseconds: the run itself is not what is tested here
+        raise ExperimentError("not run in this test", "solver")
+
+    monkeypatch.setattr(runner_module, "simulate_spec", failing)
+    specs = [
+        RunSpec.from_dict({"obstacles.pegs": [[3.0, 1.0, 0.05]], "obstacles.mu": 0.1}),
+        RunSpec.from_dict(
+            {
+                "controller.kind": "serpenoid",
+                "controller.serpenoid.phase": 1.0,
+                "obstacles.field": "structured",
+            }
+        ),
+        RunSpec.from_dict({"controller.heading.wrap": False, "robot.c_t": 2.0}),
+        RunSpec.from_dict(
+            {
+                "controller.kind": "obstacle_aided",
+                "robot.design": "liljeback2010",
+                "controller.obstacle_aided.leader.start": "left",
+            }
+        ),
+    ]
+    path = tmp_path / "leaves.csv"
+    table = run_experiments(specs, out=path, progress=False)
+    assert list(table["status"]) == ["error"] * 4
+    assert list(table["controller.kind"]) == ["path_following", "serpenoid", "path_following",
+                                              "obstacle_aided"]  # fmt: skip
+    _, rows, dropped = read_rows(path)
+    assert dropped == 0 and [r["run_id"] for r in rows] == [s.run_id for s in specs]
+    again = from_list([{c: r[c] for c in PARAMETER_COLUMNS} for r in rows])
+    assert again == specs
+    resumed = run_experiments(specs, out=path, progress=False)
+    assert resumed.attrs == {"n_run": 0, "n_resumed": 4}
