@@ -2,7 +2,9 @@
 
 A :class:`RunSpec` describes one closed-loop run completely (design, gains,
 gait, guidance, initial state, duration, solver, the plant's environment and
-the controller's model error); it is frozen and validated,
+the controller's model error as flat fields; every other leaf of the configuration tree,
+such as the obstacles and the controller's kind, by its dotted key in
+:attr:`RunSpec.leaves`); it is frozen and validated,
 and its :attr:`RunSpec.run_id` hashes the parameters (not the code), so the
 same spec has the same id in every process and on every machine.
 """
