@@ -17,6 +17,15 @@ import numpy as np
 
 from ..errors import OptionalDependencyError, ViewerError
 from ..io import atomic_output
+from .contact import (
+    DEFAULT_FORCE_SCALE,
+    FORCE_RGBA,
+    PEG_RGBA,
+    _arrow_scale,
+    _scale_label,
+    contact_frames,
+    force_arrows,
+)
 from .meshcat_viewer import SnakeViewer
 from .recorder import offline_visualizer
 from .scene import (
@@ -205,6 +214,8 @@ def export_html(
     package_dirs=None,
     title: str | None = None,
     path_xy=None,
+    contact=None,
+    force_scale: float = DEFAULT_FORCE_SCALE,
 ) -> Path:
     """Write a replay of a trajectory as ONE self-contained HTML file.
 
@@ -218,7 +229,7 @@ def export_html(
     time of the frame on screen (``#snake-time``, top left; it follows the
     animation clock, pauses and scrubbing included) and a legend
     (``#snake-legend``, bottom left: snake, desired path, CM trace, head
-    reference direction, those drawn). The file is written atomically (a
+    reference direction, pegs, contact-force scale, those drawn). The file is written atomically (a
     temporary file in the same folder, then renamed).
 
     Args:
@@ -251,6 +262,13 @@ def export_html(
             spline's samples, way-points), drawn as a polyline instead of ``path_line``.
         package_dirs: Mesh folders, as for :class:`SnakeViewer`.
         title: Page title (default: ``"snake_pin replay"``).
+        contact: The run's :class:`~snake_pin.contact.ContactRecord` (``traj.contact``)
+            or None (default: nothing more is drawn). Its pegs are drawn as cylinders
+            (``overlays/pegs/<j>``) and the contact force on each link in contact as an
+            arrow from its CM along the force, ``force_scale * |f_c|`` long
+            (``overlays/contact_forces/link_<i>``, animated; see
+            :mod:`snake_pin.viz.contact`); the legend lists both.
+        force_scale: Arrow length per newton [m/N], > 0.
 
     Returns:
         The path written.
@@ -258,8 +276,9 @@ def export_html(
     Raises:
         OptionalDependencyError: meshcat is not installed.
         StateError: xs is not (len(times), N+2), times not increasing, bad theta_ref
-            or path_xy.
-        ViewerError: Bad fps, speed, camera or heading_length, or more than
+            or path_xy, or the record's forces are not (len(times), N).
+        ObstacleError: The record's field is not a valid PegField description.
+        ViewerError: Bad fps, speed, camera, heading_length or force_scale, or more than
             :data:`~snake_pin.viz.timing.MAX_FRAMES` frames.
         MeshError: A visual mesh cannot be loaded or lies outside the URDF's
             folder and package roots.
@@ -269,6 +288,7 @@ def export_html(
     wall, sim, frames = resample_trajectory(t, x, fps=fps, speed=speed)
     ref = _theta_ref_series(theta_ref, t, sim)
     _check_camera(camera, heading_length)
+    cf = contact_frames(contact, t, sim, snake.n_links, force_scale)
     sv = SnakeViewer(snake, viewer=offline_visualizer(), package_dirs=package_dirs)
     vis = sv.viewer
     vis["/Axes"].set_property("visible", False)
@@ -283,12 +303,14 @@ def export_html(
     pieces = _draw_trace(sv, cm_xy) if trace else []
     if ref is not None:
         sv.draw_heading(frames[0], ref[0], length=heading_length)
+    if cf is not None:
+        _draw_contact(sv, frames[0], cf)
     mode = _place_camera(sv, snake, frames, cm_xy, camera, path_xy)
-    anim = _animation(sv, frames, wall * fps, fps, ref, pieces if trace else None, mode)
+    anim = _animation(sv, frames, wall * fps, fps, ref, pieces if trace else None, mode, cf)
     if len(frames) > 1:  # a one-frame clip has zero duration: show the static scene
         vis.set_animation(anim, play=True, repetitions=math.inf if loop else 1)
     shown_path = path_xy is not None or path_line is not None
-    legend = _legend(sv, shown_path, trace, ref is not None)
+    legend = _legend(sv, shown_path, trace, ref is not None, cf)
     overlay = _overlay_html(float(t[0]), float(t[-1]), float(speed), float(fps), legend)
     html = _scene_html(vis.window.commands(), title=title or "snake_pin replay", overlay=overlay)
     out = Path(path)
@@ -324,9 +346,31 @@ def _place_camera(sv, snake, frames, cm_xy, camera, path_xy) -> str:
     return mode
 
 
-def _animation(sv, frames, frame_numbers, fps, ref, pieces, mode):
+def _draw_contact(sv, x0, cf) -> None:
+    """The pegs, and an arrow node for every link in contact at some frame, shown at x0."""
+    sv._draw_pegs(cf.centres, cf.radii)
+    for i in cf.links:
+        sv._force_node(int(i))
+    sv.draw_contact_forces(x0, cf.forces[0], cf.scale)
+
+
+def _animate_forces(frame, sv, xk, forces, cf) -> None:
+    """Key the force arrows of one frame: pose at the CM along the force, scale
+    (L, width, 1) with L = scale |f_c| [m], 1e-9 when f_c = 0. No "visible" key: in
+    meshcat 0.3.2's page a node hidden before the animation starts stays hidden whatever
+    its visible track says (seen in headless Chromium), so an arrow is shrunk instead."""
+    arrows = force_arrows(sv.snake, xk, forces, cf.scale)
+    for i in cf.links:
+        node = frame[f"{_OVERLAYS}/contact_forces/link_{i}"]
+        length = float(arrows.length[i])
+        _animate_pose(node, sv.force_pose(arrows.origin[i], arrows.angle[i]))
+        node.set_property("scale", "vector3", _arrow_scale(sv.snake, length))
+
+
+def _animation(sv, frames, frame_numbers, fps, ref, pieces, mode, cf=None):
     """The keyframe animation: every geometry's pose, the heading arrow, the CM trace
-    (``pieces`` None: none) and, in "follow" mode, the scene shifted under the CM."""
+    (``pieces`` None: none), the contact-force arrows (``cf`` None: none) and, in "follow"
+    mode, the scene shifted under the CM."""
     from meshcat.animation import Animation
 
     vis = sv.viewer
@@ -343,6 +387,8 @@ def _animation(sv, frames, frame_numbers, fps, ref, pieces, mode):
                 _animate_pose(frame[f"{_OVERLAYS}/heading"], sv.heading_transform(xk, ref[k]))
             if pieces is not None:
                 shown = _animate_trace(frame, k, cm_xy, pieces, shown)
+            if cf is not None:
+                _animate_forces(frame, sv, xk, cf.forces[k], cf)
             if mode == "follow":  # keep the CM at the orbit centre (see set_camera)
                 shift = _translation([-cm_xy[k, 0], -cm_xy[k, 1], 0.0])
                 _animate_pose(frame, shift)
@@ -350,7 +396,7 @@ def _animation(sv, frames, frame_numbers, fps, ref, pieces, mode):
     return anim
 
 
-def _legend(sv, path: bool, trace: bool, heading: bool) -> list[tuple[str, str]]:
+def _legend(sv, path: bool, trace: bool, heading: bool, cf=None) -> list[tuple[str, str]]:
     """The legend's (label, CSS colour) rows for what is drawn."""
     geoms = sv.visual_model.geometryObjects
     body, head = _hex(geoms[0].meshColor), _hex(geoms[-1].meshColor)
@@ -361,4 +407,7 @@ def _legend(sv, path: bool, trace: bool, heading: bool) -> list[tuple[str, str]]
         legend.append(("CM trace", _hex(_TRACE_COLOR)))
     if heading:
         legend.append(("head reference direction", _hex(_HEADING_COLOR)))
+    if cf is not None:
+        legend.append((f"pegs ({len(cf.radii)})", _hex(PEG_RGBA)))
+        legend.append((_scale_label(cf.scale), _hex(FORCE_RGBA)))
     return legend

@@ -34,6 +34,16 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import MeshError, StateError, ViewerError
+from .contact import (
+    DEFAULT_FORCE_SCALE,
+    _arrow_height,
+    _arrow_object,
+    _arrow_scale,
+    _peg_height,
+    _peg_objects,
+    contact_frames,
+    force_arrows,
+)
 from .meshes import _visual_model
 from .scene import (
     _BACKGROUND,
@@ -128,6 +138,7 @@ class SnakeViewer:
             self.viewer["/Background"].set_property("top_color", _BACKGROUND[0])
             self.viewer["/Background"].set_property("bottom_color", _BACKGROUND[1])
             self._heading_length: float | None = None
+            self._force_nodes: set[int] = set()
             self.display(snake.straight_state())
         except BaseException:
             self.close()
@@ -279,6 +290,71 @@ class SnakeViewer:
             self._heading_length = length
         node.set_transform(self.heading_transform(x, theta_ref))
 
+    def draw_pegs(self, field) -> None:
+        """Draw the pegs of a :class:`snake_pin.contact.PegField`, replacing those drawn.
+
+        Each peg is a grey cylinder of its radius standing on the plane z = 0 at its
+        centre (WORLD), half the longest link tall, at ``overlays/pegs/<index>``.
+
+        Raises:
+            ViewerError: ``field`` is not a PegField.
+        """
+        from ..contact.obstacles import PegField
+
+        if not isinstance(field, PegField):
+            raise ViewerError(f"draw_pegs takes a PegField, got {type(field).__name__}")
+        self._draw_pegs(field.centres, field.radii)
+
+    def _draw_pegs(self, centres: np.ndarray, radii: np.ndarray) -> None:
+        """Peg cylinders at centres (P, 2) [m] WORLD with radii (P,) [m]."""
+        node = self.viewer[f"{_OVERLAYS}/pegs"]
+        node.delete()
+        for j, (geometry, material, pose) in enumerate(
+            _peg_objects(centres, radii, _peg_height(self.snake))
+        ):
+            node[str(j)].set_object(geometry, material)
+            node[str(j)].set_transform(pose)
+
+    def _force_node(self, link: int):
+        """The arrow node of ``link`` (0-based), its unit arrow created on first use."""
+        node = self.viewer[f"{_OVERLAYS}/contact_forces/link_{link}"]
+        if link not in self._force_nodes:
+            node.set_object(*_arrow_object())
+            self._force_nodes.add(link)
+        return node
+
+    def force_pose(self, origin, angle: float) -> np.ndarray:
+        """Pose (4x4, no scale) of a force arrow: at ``origin`` (2,) [m] WORLD, at the arrow
+        height (a quarter of the longest link above z = 0), rotated by ``angle`` [rad]."""
+        return _rot_z(float(angle), [origin[0], origin[1], _arrow_height(self.snake)])
+
+    def draw_contact_forces(self, x, forces, scale: float = DEFAULT_FORCE_SCALE) -> None:
+        """Draw the contact force on each link as an arrow from its CM (see
+        :mod:`snake_pin.viz.contact`): along the link normal times sgn(f_c), of length
+        ``scale * |f_c|`` [m]; a link with f_c = 0 shows none (its arrow, once drawn, is
+        shrunk to 1e-9 m).
+
+        Args:
+            x: State (N+2,) [rad, m].
+            forces: Signed contact force per link (N,) [N] along its local +y (a row of
+                ``traj.contact.contact_force``).
+            scale: Arrow length per newton [m/N], > 0.
+
+        Raises:
+            ViewerError: Bad scale.
+            StateError: x invalid or forces not N finite numbers.
+        """
+        f = np.asarray(forces, dtype=float)
+        if f.shape != (self.snake.n_links,) or not np.all(np.isfinite(f)):
+            raise StateError(f"forces must be {self.snake.n_links} finite numbers [N]")
+        arrows = force_arrows(self.snake, x, f, scale)
+        for i in sorted(self._force_nodes | set(np.flatnonzero(f != 0.0).tolist())):
+            node = self._force_node(i)
+            length = float(arrows.length[i])
+            scaled = self.force_pose(arrows.origin[i], arrows.angle[i])
+            scaled[:3, :3] *= _arrow_scale(self.snake, length)
+            node.set_transform(scaled)  # f_c = 0: shrunk to 1e-9 m, not hidden (see html)
+
     def set_camera(self, target, position) -> None:
         """Look at ``target`` from ``position`` (world frame [m]); the mouse orbits ``target``.
 
@@ -313,7 +389,17 @@ class SnakeViewer:
         local = [float(offset[0]), float(offset[2]), float(-offset[1])]
         self.viewer["/Cameras/default/rotated/<object>"].set_property("position", local)
 
-    def play(self, times, xs, speed: float = 1.0, theta_ref=None, fps: float = 30.0) -> int:
+    def play(
+        self,
+        times,
+        xs,
+        speed: float = 1.0,
+        theta_ref=None,
+        fps: float = 30.0,
+        *,
+        contact=None,
+        force_scale: float = DEFAULT_FORCE_SCALE,
+    ) -> int:
         """Replay a trajectory in real time (times ``speed``), resampled to ``fps``.
 
         Blocks for about ``(times[-1] - times[0]) / speed`` seconds.
@@ -325,18 +411,26 @@ class SnakeViewer:
             theta_ref: None, one reference heading [rad] or one per sample (T,):
                 drawn as an arrow at the head (see :meth:`draw_heading`).
             fps: Frame rate [1/s].
+            contact: The run's :class:`~snake_pin.contact.ContactRecord`
+                (``traj.contact``) or None: its pegs are drawn, and at each frame the
+                contact forces as arrows (:meth:`draw_contact_forces`).
+            force_scale: Arrow length per newton [m/N], > 0.
 
         Returns:
             The number of frames shown.
 
         Raises:
-            StateError: xs is not (len(times), N+2) or times not increasing.
-            ViewerError: fps or speed out of range, or more than
+            StateError: xs is not (len(times), N+2), times not increasing, or the
+                record's forces not (len(times), N).
+            ViewerError: fps, speed or force_scale out of range, or more than
                 :data:`~snake_pin.viz.timing.MAX_FRAMES` frames.
         """
         t, x = _check_times_states(times, xs, self.snake.layout.size)
         wall, sim, frames = resample_trajectory(t, x, fps=fps, speed=speed)
         ref = _theta_ref_series(theta_ref, t, sim)
+        cf = contact_frames(contact, t, sim, self.snake.n_links, force_scale)
+        if cf is not None:
+            self._draw_pegs(cf.centres, cf.radii)
         start = time.perf_counter()
         for k, xk in enumerate(frames):
             delay = start + wall[k] - time.perf_counter()
@@ -345,6 +439,8 @@ class SnakeViewer:
             self.display(xk)
             if ref is not None:
                 self.draw_heading(xk, ref[k])
+            if cf is not None:
+                self.draw_contact_forces(xk, cf.forces[k], cf.scale)
         return len(frames)
 
 

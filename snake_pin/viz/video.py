@@ -17,6 +17,14 @@ import numpy as np
 
 from ..errors import OptionalDependencyError, OutputError, ViewerError
 from ..io import atomic_output
+from .contact import (
+    DEFAULT_FORCE_SCALE,
+    FORCE_RGBA,
+    PEG_RGBA,
+    _scale_label,
+    contact_frames,
+    force_arrows,
+)
 from .scene import (
     _HEADING_COLOR,
     _PATH_COLOR,
@@ -101,12 +109,16 @@ def write_video(
     path_xy=None,
     theta_ref=None,
     dpi: float = 100,
+    contact=None,
+    force_scale: float = DEFAULT_FORCE_SCALE,
 ) -> Path:
     """Write a top-down animation of a trajectory to ``.mp4`` or ``.gif``.
 
     Each frame shows the links as line segments (body green, head orange;
     from each link's CM, angle and length), the desired path, the CM trace so
-    far, the head's reference direction as an arrow and the simulated time.
+    far, the head's reference direction as an arrow and the simulated time;
+    with a contact record, its pegs (grey discs) and the contact forces (red
+    arrows from the link CMs, see :mod:`snake_pin.viz.contact`).
     The view is fixed, framing the whole motion (x to the right, y up, equal
     scales, axes in metres). Frames follow :func:`resample_trajectory`: a
     trajectory spanning D seconds gives ``ceil(D * fps / speed) + 1`` frames
@@ -129,6 +141,11 @@ def write_video(
         theta_ref: None, one reference heading [rad] or one per sample (T,).
         dpi: Pixels per inch of the 6.4 x 4.8 in figure (100: 640 x 480 px),
             in [10, 600].
+        contact: The run's :class:`~snake_pin.contact.ContactRecord` (``traj.contact``)
+            or None (default: nothing more is drawn): its pegs as discs of their radii
+            at their centres, and per frame the contact force on each link in contact
+            as an arrow from its CM along the force, ``force_scale * |f_c|`` long.
+        force_scale: Arrow length per newton [m/N], > 0.
 
     Returns:
         The path written.
@@ -136,8 +153,10 @@ def write_video(
     Raises:
         OptionalDependencyError: matplotlib, imageio-ffmpeg (``.mp4``) or
             Pillow (``.gif``) is not installed.
-        StateError: xs is not (len(t), N+2), t not increasing, bad theta_ref.
-        ViewerError: Unknown suffix, bad fps, speed, dpi or path_xy, or more
+        StateError: xs is not (len(t), N+2), t not increasing, bad theta_ref, or the
+            record's forces not (len(t), N).
+        ObstacleError: The record's field is not a valid PegField description.
+        ViewerError: Unknown suffix, bad fps, speed, dpi, path_xy or force_scale, or more
             than :data:`~snake_pin.viz.timing.MAX_FRAMES` frames.
         OutputError: ``path`` is not a regular file or a new path (nothing is
             written), or writing failed (full disk; ffmpeg's reason): names ``path``.
@@ -157,6 +176,7 @@ def write_video(
     fps, speed = float(fps), float(speed)
     ref = _theta_ref_series(theta_ref, times, sim)
     line = None if path_xy is None else _path_points(path_xy, "path_xy", ViewerError)
+    cf = contact_frames(contact, times, sim, snake.n_links, force_scale)
     matplotlib, imageio_ffmpeg = _import_matplotlib(suffix)
 
     n = snake.n_links
@@ -166,8 +186,8 @@ def write_video(
     xlim, ylim = _frame_box(ends, 1.2 * arrow_len, _SIZE_IN[0] / _SIZE_IN[1])
     digits = max(0, min(3, math.ceil(-math.log10(speed / fps) - 1e-9)))
 
-    fig, artists = _figure(matplotlib, n, xlim, ylim, line, ref is not None, dpi)
-    links, trace, heading, clock = artists
+    fig, artists = _figure(matplotlib, n, xlim, ylim, line, ref is not None, dpi, cf)
+    links, trace, heading, clock, forces = artists
     arrow = _arrow_points(arrow_len).reshape(-1, 2, 2)  # 3 segments along +x
 
     if suffix == ".mp4":
@@ -192,6 +212,8 @@ def write_video(
                     c, s = math.cos(ref[k]), math.sin(ref[k])
                     head_cm = 0.5 * (ends[k, n - 1] + ends[k, 2 * n - 1])
                     heading.set_segments(arrow @ np.array([[c, s], [-s, c]]) + head_cm)
+                if forces is not None and cf is not None:
+                    forces.set_segments(_force_segments(snake, frames[k], cf.forces[k], cf.scale))
                 clock.set_text(f"t = {sim[k]:.{digits}f} s")
                 writer.grab_frame()
     return out
@@ -219,8 +241,40 @@ def _ffmpeg_failure_names(out: Path, tmp: Path):
         log.setLevel(level)
 
 
-def _figure(matplotlib, n: int, xlim, ylim, line, with_heading: bool, dpi: float):
-    """The figure and its animated artists ``(links, trace, heading, clock)``."""
+def _force_segments(snake, x, forces, scale: float) -> np.ndarray:
+    """The line segments (3 per link in contact, (M, 2, 2) [m]) of the force arrows at x."""
+    arrows = force_arrows(snake, x, forces, scale)
+    segments = []
+    for i in np.flatnonzero(arrows.length > 0):
+        c, s = math.cos(arrows.angle[i]), math.sin(arrows.angle[i])
+        local = _arrow_points(float(arrows.length[i])).reshape(-1, 2, 2)
+        segments.append(local @ np.array([[c, s], [-s, c]]) + arrows.origin[i])
+    return np.concatenate(segments) if segments else np.zeros((0, 2, 2))
+
+
+def _contact_artists(ax, cf, handles: list):
+    """Draw the pegs of ``cf`` (discs), add the force arrows' (empty) collection and both
+    legend entries; return the collection."""
+    from matplotlib.collections import LineCollection, PatchCollection
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Circle, Patch
+
+    discs = [
+        Circle((float(c[0]), float(c[1])), float(r))
+        for c, r in zip(cf.centres, cf.radii, strict=True)
+    ]
+    edge = tuple(0.6 * v for v in PEG_RGBA[:3])
+    ax.add_collection(PatchCollection(discs, facecolor=PEG_RGBA, edgecolor=edge, lw=0.8, zorder=1))
+    handles.append(Patch(facecolor=PEG_RGBA, edgecolor=edge, label=f"pegs ({len(cf.radii)})"))
+    forces = LineCollection([], colors=[FORCE_RGBA], linewidths=2.0, capstyle="round", zorder=4)
+    ax.add_collection(forces)
+    handles.append(Line2D([], [], color=FORCE_RGBA, lw=2.0, label=_scale_label(cf.scale)))
+    return forces
+
+
+def _figure(matplotlib, n: int, xlim, ylim, line, with_heading: bool, dpi: float, cf=None):
+    """The figure and its animated artists ``(links, trace, heading, clock, forces)``
+    (heading None without a reference, forces None without a contact record ``cf``)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
@@ -254,6 +308,7 @@ def _figure(matplotlib, n: int, xlim, ylim, line, with_heading: bool, dpi: float
     colours = [BODY_RGBA] * (n - 1) + [HEAD_RGBA]
     links = LineCollection([], colors=colours, linewidths=5, capstyle="round", zorder=3)
     ax.add_collection(links)
+    forces = None if cf is None else _contact_artists(ax, cf, handles)
     ax.legend(handles=handles, loc="lower right", fontsize=8, framealpha=0.9)
     clock = ax.text(
         0.02,
@@ -266,4 +321,4 @@ def _figure(matplotlib, n: int, xlim, ylim, line, with_heading: bool, dpi: float
         bbox={"facecolor": "white", "edgecolor": "0.6", "alpha": 0.9},
         zorder=5,
     )
-    return fig, (links, trace, heading, clock)
+    return fig, (links, trace, heading, clock, forces)
