@@ -24,6 +24,7 @@ import numpy as np
 from snake_pin.dynamics import Snake
 from snake_pin.errors import CLIError, MeshError, SnakePinError, ViewerError
 from snake_pin.io import check_output
+from snake_pin.viz.contact import DEFAULT_FORCE_SCALE, check_force_scale
 from snake_pin.viz.server import DEFAULT_HOST, check_host
 from snake_pin.viz.timing import MAX_FPS, MAX_SPEED, MIN_FPS, replay_frame_count
 
@@ -52,7 +53,10 @@ drawn is the one the run followed (a line over the CM's motion, a circle, the
 way-points, a spline). Without --html or --video a meshcat server is started and its
 URL printed; the replay starts once Enter is pressed (interactive terminal) or after
 --wait seconds; with no interactive input and no --wait it starts at once. After the
-replay, Enter (or Ctrl-C) closes the viewer. A replay lasts (simulated time) / --speed
+replay, Enter (or Ctrl-C) closes the viewer. A run with pegs (simulate --scenario, or
+obstacles in its configuration) shows them, and the contact force on each link in contact
+as a red arrow from its CM along the force, --force-scale metres per newton long (in the
+viewer, the HTML replay and the video). A replay lasts (simulated time) / --speed
 and has ceil((simulated time) / --speed * --fps) + 1 frames, at most {MAX_FRAMES:,}.
 
 examples:
@@ -61,6 +65,7 @@ examples:
   {PROG} show runs/course/trajectory.npz --video course.mp4 --speed 20 --fps 15
   {PROG} show run.npz --urdf my_snake.urdf --wait 10
   {PROG} show run.npz --package-dir /opt/ros/share --html replay.html
+  {PROG} show runs/serpenoid/trajectory.npz --video pegs.mp4 --force-scale 0.005
 """
 
 
@@ -179,10 +184,12 @@ def _export(args, snake, traj, label) -> int:
         speed=args.speed,
         package_dirs=args.package_dir,
         title=f"snake-pin replay: {Path(args.trajectory).name}",
+        contact=traj.contact,
+        force_scale=args.force_scale,
     )
     print(
         f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB; {label}, "
-        f"{traj.t[-1] - traj.t[0]:g} s at speed {args.speed:g})"
+        f"{traj.t[-1] - traj.t[0]:g} s at speed {args.speed:g}{_contact_note(args, traj)})"
     )
     return 0
 
@@ -199,12 +206,31 @@ def _video(args, snake, traj, label) -> int:
         speed=args.speed,
         path_xy=_path_xy(traj),
         theta_ref=traj.signals.get("theta_ref"),
+        contact=traj.contact,
+        force_scale=args.force_scale,
     )
     print(
         f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB; {label}, "
-        f"{traj.t[-1] - traj.t[0]:g} s at speed {args.speed:g})"
+        f"{traj.t[-1] - traj.t[0]:g} s at speed {args.speed:g}{_contact_note(args, traj)})"
     )
     return 0
+
+
+def _contact_note(args, traj) -> str:
+    """ ", P pegs, contact forces at S m/N" for a run with a contact record, else ""."""
+    if traj.contact is None:
+        return ""
+    pegs = traj.contact.field.get("pegs", [])
+    return f", {len(pegs)} pegs, contact forces at {args.force_scale:g} m/N"
+
+
+def _force_scale(text: str) -> float:
+    """An arrow length per newton [m/N], > 0 and finite."""
+    value = number(text)
+    try:
+        return check_force_scale(value)
+    except ViewerError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("force_scale ")) from None
 
 
 def _interactive() -> bool:
@@ -248,7 +274,8 @@ def _live(args, snake, traj, label) -> int:
         duration = (traj.t[-1] - traj.t[0]) / args.speed
         print(f"replaying {label}: {duration:.1f} s at speed {args.speed:g} (Ctrl-C stops)")
         theta_ref = traj.signals.get("theta_ref")
-        viewer.play(traj.t, traj.x, speed=args.speed, theta_ref=theta_ref, fps=args.fps)
+        viewer.play(traj.t, traj.x, speed=args.speed, theta_ref=theta_ref, fps=args.fps,
+                    contact=traj.contact, force_scale=args.force_scale)  # fmt: skip
         if _interactive():
             _wait("replay finished; press Enter to close the viewer (Ctrl-C also works)", None)
         else:
@@ -331,6 +358,14 @@ def add_parser(sub) -> None:
         default=30.0,
         metavar="F",
         help=f"frame rate [1/s], in [{MIN_FPS:g}, {MAX_FPS:g}] (default 30)",
+    )
+    p.add_argument(
+        "--force-scale",
+        type=_force_scale,
+        default=DEFAULT_FORCE_SCALE,
+        metavar="M_PER_N",
+        help="length of a contact-force arrow per newton [m/N], > 0 (default "
+        f"{DEFAULT_FORCE_SCALE:g}: 1 cm per {0.01 / DEFAULT_FORCE_SCALE:g} N); runs with pegs only",
     )
     p.add_argument(
         "--host",

@@ -11,6 +11,8 @@
 * :func:`write_video` (:mod:`.video`): a top-down ``.mp4`` or ``.gif`` of a
   trajectory drawn with matplotlib.
 * :func:`resample_trajectory` (:mod:`.timing`): the frame grid every replay uses.
+* :mod:`.contact`: what a hybrid run's contact record draws in all three (pegs, contact
+  forces as arrows of :data:`DEFAULT_FORCE_SCALE` [m/N] unless told otherwise).
 
 meshcat and matplotlib are optional (extras ``viz`` and ``video``): names are
 imported on first use, so ``import snake_pin`` and ``import snake_pin.viz``
@@ -23,6 +25,7 @@ import importlib
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # for type checkers and linters; at run time see __getattr__
+    from .contact import DEFAULT_FORCE_SCALE, FORCE_RGBA, PEG_RGBA
     from .html import export_html
     from .meshcat_viewer import SnakeViewer, wait_for_browser
     from .recorder import OfflineWindow, offline_visualizer
@@ -39,12 +42,15 @@ if TYPE_CHECKING:  # for type checkers and linters; at run time see __getattr__
 
 __all__ = [
     "BODY_RGBA",
+    "DEFAULT_FORCE_SCALE",
+    "FORCE_RGBA",
     "HEAD_RGBA",
     "MAX_FPS",
     "MAX_FRAMES",
     "MAX_SPEED",
     "MIN_FPS",
     "OfflineWindow",
+    "PEG_RGBA",
     "SnakeViewer",
     "export_html",
     "offline_visualizer",
@@ -56,6 +62,9 @@ __all__ = [
 
 _HOME = {
     "BODY_RGBA": "scene",
+    "DEFAULT_FORCE_SCALE": "contact",
+    "FORCE_RGBA": "contact",
+    "PEG_RGBA": "contact",
     "HEAD_RGBA": "scene",
     "MAX_FPS": "timing",
     "MAX_FRAMES": "timing",

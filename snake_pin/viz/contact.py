@@ -8,7 +8,7 @@ A trajectory with a :class:`snake_pin.contact.ContactRecord` (``traj.contact``) 
 * per frame, the contact force on each link in contact as an arrow from the link's CM along
   the force: the link's normal n_i = (-sin theta_i, cos theta_i) (local +y, WORLD) times
   sgn(f_c,i), of length ``force_scale * |f_c,i|`` [m], ``force_scale`` in [m/N]
-  (default :data:`DEFAULT_FORCE_SCALE`: 1 cm per 5 N). f_c,i is the record's signed force
+  (default :data:`DEFAULT_FORCE_SCALE`: 1 cm per 10 N). f_c,i is the record's signed force
   along local +y (the paper's alpha_i lambda_j(i)), linearly interpolated between the
   record's samples at the frame's simulated time, like the states.
 
@@ -34,8 +34,8 @@ __all__ = [
     "force_arrows",
 ]
 
-#: Default length of a force arrow per newton [m/N] (0.2 m for 100 N).
-DEFAULT_FORCE_SCALE = 2e-3
+#: Default length of a force arrow per newton [m/N] (0.1 m for 100 N).
+DEFAULT_FORCE_SCALE = 1e-3
 #: Largest force scale accepted [m/N] (1 km per newton: a typo, not a choice).
 MAX_FORCE_SCALE = 1e3
 #: Colour of the pegs (RGBA, 0..1).
