@@ -263,7 +263,7 @@ def _contact_artists(ax, cf, handles: list):
         Circle((float(c[0]), float(c[1])), float(r))
         for c, r in zip(cf.centres, cf.radii, strict=True)
     ]
-    edge = tuple(0.6 * v for v in PEG_RGBA[:3])
+    edge = (0.6 * PEG_RGBA[0], 0.6 * PEG_RGBA[1], 0.6 * PEG_RGBA[2])
     ax.add_collection(PatchCollection(discs, facecolor=PEG_RGBA, edgecolor=edge, lw=0.8, zorder=1))
     handles.append(Patch(facecolor=PEG_RGBA, edgecolor=edge, label=f"pegs ({len(cf.radii)})"))
     forces = LineCollection([], colors=[FORCE_RGBA], linewidths=2.0, capstyle="round", zorder=4)
