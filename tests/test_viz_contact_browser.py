@@ -1,7 +1,7 @@
 """An exported HTML replay with a contact record, in headless Chromium: the pegs are drawn
 and a force arrow that starts at zero shows once its force does.
 
-Regression test: an arrow node hidden (``visible`` false) before the animation started stayed
+Regression test: an arrow mesh hidden (``visible`` false) before the animation started stayed
 hidden in meshcat 0.3.2's page whatever its visible track said; the arrows are now shrunk to
 1e-9 m instead. Negative control: the same page with zero forces has no red pixels.
 Skipped without a Chromium binary; slow (two renders with software WebGL).

@@ -356,9 +356,10 @@ def _draw_contact(sv, x0, cf) -> None:
 
 def _animate_forces(frame, sv, xk, forces, cf) -> None:
     """Key the force arrows of one frame: pose at the CM along the force, scale
-    (L, width, 1) with L = scale |f_c| [m], 1e-9 when f_c = 0. No "visible" key: in
-    meshcat 0.3.2's page a node hidden before the animation starts stays hidden whatever
-    its visible track says (seen in headless Chromium), so an arrow is shrunk instead."""
+    (L, width, 1) with L = scale |f_c| [m], 1e-9 when f_c = 0. No "visible" key: an arrow
+    mesh hidden before meshcat 0.3.2's animation started never reappeared in headless
+    Chromium whatever its visible track said (the CM trace's line pieces do reappear; the
+    cause is not known), so an arrow is shrunk instead."""
     arrows = force_arrows(sv.snake, xk, forces, cf.scale)
     for i in cf.links:
         node = frame[f"{_OVERLAYS}/contact_forces/link_{i}"]
