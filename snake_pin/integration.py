@@ -227,12 +227,7 @@ def integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac, *, ju
     RunBudgetError, and a solver whose steps stay below ``_STALL_STEP`` x max(1, t) for
     ``_STALL_STEPS`` steps in a row raises SimulationError (stalled).
     """
-    solver_class = _METHODS.get(method) if isinstance(method, str) else method
-    if not (isinstance(solver_class, type) and issubclass(solver_class, OdeSolver)):
-        raise SimulationError(
-            f"solver setup failed: method must be one of {', '.join(_METHODS)} or an "
-            f"OdeSolver class, got {method!r}"
-        )
+    solver_class = _solver_class(method)
     options = {"rtol": rtol, "atol": atol, "max_step": max_step}
     if jac is not None:
         options["jac"] = jac
@@ -245,47 +240,20 @@ def integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac, *, ju
 
     solver = start(0.0, y0)
     name = method if isinstance(method, str) else method.__name__
-    limit = _DIVERGENCE_LIMIT
     ts, ys = [t_eval[:1]], [y0[:, None]]  # the first sample is y0 itself
     i = 1
     n_eval = len(t_eval)
     clock = time.perf_counter()
     tiny = 0
     while solver.status == "running":
-        try:
-            message = solver.step()
-        except ValueError as exc:  # e.g. a StateError or ControllerError from the loop
-            raise SimulationError(
-                f"solver {name} failed at t = {solver.t:.6g} s: {exc}", t=float(solver.t)
-            ) from None
-        if solver.status == "failed":
-            raise SimulationError(
-                f"solver {name} failed at t = {solver.t:.6g} s: {message}", t=float(solver.t)
-            )
-        t, y = solver.t, solver.y
-        values = y.tolist()
-        if max(values) >= limit or -min(values) >= limit:
-            raise _diverged(solver)
+        t, y = _accepted_step(solver, name)
         if i < n_eval and t_eval[i] <= t:
             j = int(np.searchsorted(t_eval, t, side="right"))
             ts.append(t_eval[i:j])
             ys.append(solver.dense_output()(t_eval[i:j]))
             i = j
-        step = t - solver.t_old if solver.t_old is not None else math.inf
-        tiny = tiny + 1 if step < _STALL_STEP * max(1.0, abs(t)) else 0
-        if tiny >= _STALL_STEPS:
-            raise SimulationError(
-                f"solver {name} stalled at t = {t:.6g} s: {tiny} steps in a row below "
-                f"{_STALL_STEP:g} x max(1, t) (a stiff or singular closed loop; check the gains "
-                "and the tolerances)",
-                t=float(t),
-            )
-        if max_rhs is not None:
-            _check_budget(rhs.n_calls, max_rhs, t, t_final)
-        if max_wall_time is not None and time.perf_counter() - clock > max_wall_time:
-            raise RunBudgetError(
-                f"wall-time budget of {max_wall_time:g} s exceeded at t = {t:.6g} s", t=float(t)
-            )
+        tiny = _tiny_steps(solver, t, tiny, name)
+        _check_budgets(rhs, t, t_final, max_rhs, max_wall_time, clock)
         if jump is not None and solver.status == "running":
             z_new = jump(t, y[:size], y[size : 2 * size], y[2 * size :])
             if z_new is not None:
@@ -296,6 +264,64 @@ def integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac, *, ju
                 solver = start(t, y_new)
     _release(solver)
     return np.concatenate(ts), np.hstack(ys).T
+
+
+def _solver_class(method) -> type[OdeSolver]:
+    """The OdeSolver class of a method name or class (SimulationError for anything else)."""
+    solver_class = _METHODS.get(method) if isinstance(method, str) else method
+    if not (isinstance(solver_class, type) and issubclass(solver_class, OdeSolver)):
+        raise SimulationError(
+            f"solver setup failed: method must be one of {', '.join(_METHODS)} or an "
+            f"OdeSolver class, got {method!r}"
+        )
+    return solver_class
+
+
+def _accepted_step(solver: OdeSolver, name: str) -> tuple[float, np.ndarray]:
+    """One accepted step of ``solver``: its (t, y), or SimulationError when the step
+    failed or max |y| crossed the divergence limit (located on the step's dense output)."""
+    try:
+        message = solver.step()
+    except ValueError as exc:  # e.g. a StateError or ControllerError from the loop
+        raise SimulationError(
+            f"solver {name} failed at t = {solver.t:.6g} s: {exc}", t=float(solver.t)
+        ) from None
+    if solver.status == "failed":
+        raise SimulationError(
+            f"solver {name} failed at t = {solver.t:.6g} s: {message}", t=float(solver.t)
+        )
+    t, y = solver.t, solver.y
+    values = y.tolist()
+    if max(values) >= _DIVERGENCE_LIMIT or -min(values) >= _DIVERGENCE_LIMIT:
+        raise _diverged(solver)
+    return t, y
+
+
+def _tiny_steps(solver: OdeSolver, t: float, tiny: int, name: str) -> int:
+    """The count of steps in a row below ``_STALL_STEP`` x max(1, t), this one included;
+    SimulationError (stalled) when it reaches ``_STALL_STEPS``."""
+    step = t - solver.t_old if solver.t_old is not None else math.inf
+    tiny = tiny + 1 if step < _STALL_STEP * max(1.0, abs(t)) else 0
+    if tiny >= _STALL_STEPS:
+        raise SimulationError(
+            f"solver {name} stalled at t = {t:.6g} s: {tiny} steps in a row below "
+            f"{_STALL_STEP:g} x max(1, t) (a stiff or singular closed loop; check the gains "
+            "and the tolerances)",
+            t=float(t),
+        )
+    return tiny
+
+
+def _check_budgets(rhs, t: float, t_final: float, max_rhs: int | None,
+                   max_wall_time: float | None, clock: float) -> None:  # fmt: skip
+    """RunBudgetError when the run is over (or on pace to exceed) its evaluation budget, or
+    has run longer than ``max_wall_time`` [s] since ``clock`` (time.perf_counter)."""
+    if max_rhs is not None:
+        _check_budget(rhs.n_calls, max_rhs, t, t_final)
+    if max_wall_time is not None and time.perf_counter() - clock > max_wall_time:
+        raise RunBudgetError(
+            f"wall-time budget of {max_wall_time:g} s exceeded at t = {t:.6g} s", t=float(t)
+        )
 
 
 def integrate_fixed_step(rhs, y0, t_final, n_steps, *, jump=None, size=0) -> np.ndarray:

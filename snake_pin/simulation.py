@@ -219,6 +219,36 @@ def simulate(
             failed or stalled (says when and why); RunBudgetError (a SimulationError) when
             a budget is exceeded. Its ``n_rhs`` is the number of evaluations spent.
     """
+    _check_controller(plant, controller)
+    size = plant.n_links + 2
+    x0 = check_vector(x0, size, "x0")
+    xdot0 = check_vector(xdot0, size, "xdot0")
+    names = tuple(controller.state_names)
+    z0 = controller.initial_state() if z0 is None else z0
+    z0 = check_vector(z0, len(names), "z0")
+    opts = _checked_options(t_final, dt_sample, rtol, atol, max_step, max_rhs, max_wall_time)
+    t_eval = _sample_times(opts.t_final, opts.dt_sample)
+    bar = _Progress(opts.t_final) if progress else None
+    options = {
+        "method": method,
+        "rtol": opts.rtol,
+        "atol": opts.atol,
+        "max_step": max_step,
+        "jac_reuse": jac_reuse,
+        "max_rhs": opts.max_rhs,
+        "max_wall_time": opts.max_wall_time,
+    }
+    if obstacles is not None:
+        return _simulate_hybrid(plant, controller, x0, xdot0, z0, opts.t_final, t_eval, bar,
+                                obstacles=obstacles, record_signals=record_signals,
+                                **options)  # fmt: skip
+    return _simulate_plain(plant, controller, np.concatenate([x0, xdot0, z0]), opts.t_final,
+                           t_eval, bar, record_signals=record_signals, **options)  # fmt: skip
+
+
+def _check_controller(plant: Snake, controller: Controller) -> None:
+    """Refuse (ControllerError) a controller that is not a :class:`Controller` or is built
+    for another number of links than the plant's."""
     if not isinstance(controller, Controller):
         raise ControllerError(
             f"simulate needs a snake_pin.Controller (subclass it and define control()), got "
@@ -229,12 +259,23 @@ def simulate(
         raise ControllerError(
             f"controller is built for {n_links} links, the plant has {plant.n_links}"
         )
-    size = plant.n_links + 2
-    x0 = check_vector(x0, size, "x0")
-    xdot0 = check_vector(xdot0, size, "xdot0")
-    names = tuple(controller.state_names)
-    z0 = controller.initial_state() if z0 is None else z0
-    z0 = check_vector(z0, len(names), "z0")
+
+
+class _Options(NamedTuple):
+    """simulate()'s checked durations [s], tolerances [-] and budgets."""
+
+    t_final: float
+    dt_sample: float
+    rtol: float
+    atol: float
+    max_rhs: int
+    max_wall_time: float | None
+
+
+def _checked_options(t_final, dt_sample, rtol, atol, max_step, max_rhs,
+                     max_wall_time) -> _Options:  # fmt: skip
+    """simulate()'s durations, tolerances and budgets as checked numbers (SimulationError
+    naming the first bad one); ``max_rhs`` None becomes the default budget for t_final."""
     t_final = _positive_number("t_final", t_final, "s")
     dt_sample = _positive_number("dt_sample", dt_sample, "s")
     rtol = _positive_number("rtol", rtol, "-", upper=1.0)
@@ -249,43 +290,30 @@ def simulate(
         raise SimulationError(f"max_rhs must be a whole number >= 1, got {max_rhs!r}")
     if max_wall_time is not None:
         max_wall_time = _positive_number("max_wall_time", max_wall_time, "s")
+    return _Options(t_final, dt_sample, rtol, atol, max_rhs, max_wall_time)
+
+
+def _sample_times(t_final: float, dt_sample: float) -> np.ndarray:
+    """The sample times [s]: 0, dt_sample, ... and t_final itself (SimulationError beyond
+    :data:`MAX_SAMPLES` samples)."""
     n_samples = math.floor(t_final / dt_sample + 1e-9) + 1
     if n_samples > MAX_SAMPLES:
         raise SimulationError(
             f"t_final / dt_sample = {t_final:g} / {dt_sample:g} asks for {n_samples:.3g} "
             f"samples, more than MAX_SAMPLES = {MAX_SAMPLES:,}: raise dt_sample"
         )
-
-    bar = _Progress(t_final) if progress else None
     t_eval = np.arange(n_samples) * dt_sample
     if t_eval[-1] < t_final - 1e-12:
         t_eval = np.append(t_eval, t_final)
-    if obstacles is not None:
-        options = {
-            "method": method,
-            "rtol": rtol,
-            "atol": atol,
-            "max_step": max_step,
-            "jac_reuse": jac_reuse,
-            "max_rhs": max_rhs,
-            "max_wall_time": max_wall_time,
-        }
-        return _simulate_hybrid(
-            plant,
-            controller,
-            x0,
-            xdot0,
-            z0,
-            t_final,
-            t_eval,
-            bar,
-            obstacles=obstacles,
-            record_signals=record_signals,
-            **options,
-        )
-    rhs = closed_loop_rhs(plant, controller, progress=bar)
-    y0 = np.concatenate([x0, xdot0, z0])
+    return t_eval
 
+
+def _simulate_plain(plant, controller, y0, t_final, t_eval, bar, *, record_signals, method,
+                    rtol, atol, max_step, jac_reuse, max_rhs,
+                    max_wall_time) -> Trajectory:  # fmt: skip
+    """simulate() without obstacles: the plant's smooth dynamics from y0 = [x0, xdot0, z0]."""
+    size = plant.n_links + 2
+    rhs = closed_loop_rhs(plant, controller, progress=bar)
     jac = None
     method_name = method if isinstance(method, str) else getattr(method, "__name__", str(method))
     if jac_reuse is not None and method_name in _IMPLICIT:
@@ -309,8 +337,9 @@ def simulate(
     wall = time.perf_counter() - start
     solver = {"method": method_name, "rtol": rtol, "atol": atol, "max_step": max_step,
               "jac_reuse": jac_reuse if jac is not None else None}  # fmt: skip
-    return _trajectory(plant, controller, t_out, Y, names, solver, t_final, rhs.n_calls,
-                       0 if jac is None else jac.n_fresh, wall, record_signals)  # fmt: skip
+    return _trajectory(plant, controller, t_out, Y, tuple(controller.state_names), solver,
+                       t_final, rhs.n_calls, 0 if jac is None else jac.n_fresh, wall,
+                       record_signals)  # fmt: skip
 
 
 def _trajectory(plant, controller, t_out, Y, names, solver, t_final, n_rhs, n_jac, wall,

@@ -419,8 +419,17 @@ def _check_headers(headers: dict[str, ArrayHeader]) -> None:
     missing = [k for k in _RESERVED if k not in headers]
     if missing:
         raise ValueError(f"not a snake-pin trajectory (it lacks {', '.join(missing)})")
-    values = 0
     _check_contact_headers(headers)
+    _check_kinds(headers)
+    _check_shapes(headers)
+    if headers["meta"].dtype.itemsize // 4 > _MAX_META_CHARS:
+        raise ValueError(f"meta is over {_MAX_META_CHARS:,} chars")
+
+
+def _check_kinds(headers: dict[str, ArrayHeader]) -> None:
+    """Refuse (ValueError) an array of the wrong kind (text, numbers, booleans) and a file
+    whose arrays hold more than :data:`MAX_TRAJECTORY_VALUES` values in all."""
+    values = 0
     for name, h in headers.items():
         if name in _CONTACT:
             values += h.size
@@ -436,6 +445,11 @@ def _check_headers(headers: dict[str, ArrayHeader]) -> None:
         values += h.size
     if values > MAX_TRAJECTORY_VALUES:
         raise ValueError(f"its arrays hold {values:,} numbers, more than {MAX_TRAJECTORY_VALUES:,}")
+
+
+def _check_shapes(headers: dict[str, ArrayHeader]) -> None:
+    """Refuse (ValueError) arrays whose shapes disagree: t (T,), x and xdot (T, N+2), z
+    (T, len(state_names)), the contact record's (T, N) and every signal (T, ...)."""
     t, x = headers["t"].shape, headers["x"].shape
     if len(t) != 1 or not 1 <= t[0] <= MAX_SAMPLES:
         raise ValueError(f"t must have shape (T,), 1 <= T <= {MAX_SAMPLES:,}, got shape {t}")
@@ -456,8 +470,6 @@ def _check_headers(headers: dict[str, ArrayHeader]) -> None:
     for name, h in headers.items():
         if name not in _RESERVED and name not in _CONTACT and (not h.shape or h.shape[0] != t[0]):
             raise ValueError(f"signal {name!r} has shape {h.shape}, not ({t[0]}, ...)")
-    if headers["meta"].dtype.itemsize // 4 > _MAX_META_CHARS:
-        raise ValueError(f"meta is over {_MAX_META_CHARS:,} chars")
 
 
 def _check_contact_headers(headers: dict[str, ArrayHeader]) -> None:

@@ -424,6 +424,23 @@ class RunSpec:
         if not isinstance(values, Mapping):
             raise ExperimentError(f"expected a mapping of parameters, got {shown(values)}")
         values = keys.spec_names(values, strict=False, where="the parameters")
+        changes, p0_parts = cls._field_changes(values)
+        if p0_parts:
+            if "p0" in changes:
+                raise ExperimentError("p0 given twice (as p0 and p0_x/p0_y)", "p0")
+            start = (base or cls()).p0
+            changes["p0"] = (p0_parts.get("p0_x", start[0]), p0_parts.get("p0_y", start[1]))
+        if base is None:
+            return cls(**changes)
+        if not isinstance(base, RunSpec):
+            raise ExperimentError(f"base must be a RunSpec, got {type(base).__name__}")
+        return dataclasses.replace(base, **changes)
+
+    @classmethod
+    def _field_changes(cls, values: Mapping) -> tuple[dict, dict]:
+        """:meth:`from_dict`'s values by field name (degree aliases in radians, ``q0`` JSON
+        text decoded), and the ``p0_x``/``p0_y`` parts apart; ExperimentError for a name
+        that is not a string, unknown, or given twice."""
         names = set(cls.parameter_names())
         changes: dict = {}
 
@@ -451,16 +468,7 @@ class RunSpec:
                     f"{', '.join(sorted(names | set(ANGLE_ALIASES) | {'p0_x', 'p0_y'}))}",
                     key,
                 )
-        if p0_parts:
-            if "p0" in changes:
-                raise ExperimentError("p0 given twice (as p0 and p0_x/p0_y)", "p0")
-            start = (base or cls()).p0
-            changes["p0"] = (p0_parts.get("p0_x", start[0]), p0_parts.get("p0_y", start[1]))
-        if base is None:
-            return cls(**changes)
-        if not isinstance(base, RunSpec):
-            raise ExperimentError(f"base must be a RunSpec, got {type(base).__name__}")
-        return dataclasses.replace(base, **changes)
+        return changes, p0_parts
 
     def replace(self, **changes) -> RunSpec:
         """A copy with some parameters changed (same names as :meth:`from_dict`)."""

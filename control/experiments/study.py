@@ -152,23 +152,13 @@ def run_experiments(
     checked: list[RunSpec] = [as_spec(s) for s in specs]
     _validate(executor, n_workers, client, scheduler)
     csv_path, parquet_path = table_paths(out)
-    for target in (csv_path, parquet_path):  # a FIFO would block the resume's read
-        if target is not None:
-            check_output(target)
-    if parquet_path is not None:
-        require_pyarrow()
+    _check_outputs(csv_path, parquet_path)
     unique: dict[str, RunSpec] = {}
     for s in checked:
         unique.setdefault(s.run_id, s)
 
     with contextlib.ExitStack() as stack:
-        done: dict[str, dict] = {}
-        journal = None
-        if csv_path is not None:
-            stack.enter_context(TableLock(csv_path))
-            done, rewrite = _resume(csv_path, resume)
-            journal = CsvJournal(csv_path, rewrite)
-            stack.callback(journal.close)
+        done, journal = _open_journal(stack, csv_path, resume)
         todo = [s for rid, s in unique.items() if rid not in done]
         results = {rid: done[rid] for rid in unique if rid in done}
         n_resumed = len(results)
@@ -182,28 +172,64 @@ def run_experiments(
                 dynamic_ncols=True,
             )
         )
-        failed = 0
-
-        def finish(row: dict) -> None:
-            nonlocal failed
-            results[row["run_id"]] = row
-            if journal is not None:
-                journal.write(row)
-            if row["status"] != "ok":
-                failed += 1
-                bar.set_postfix_str(f"{failed} failed", refresh=False)
-            bar.update(1)
-
-        if not todo:
-            pass
-        elif executor == "sequential":
-            executors.run_sequential(todo, finish)
-        elif executor == "dask":
-            executors.run_dask(todo, client, n_workers, finish, scheduler=scheduler)
-        else:
-            executors.run_pool(todo, executor, n_workers, finish)
+        finish = _Finisher(results, journal, bar)
+        if todo:
+            _dispatch(todo, executor, n_workers, client, scheduler, finish)
         table = frame_of([results[s.run_id] for s in checked])
         table.attrs.update(n_run=len(todo), n_resumed=n_resumed)
         if parquet_path is not None:
             write_parquet(table, parquet_path)
     return table
+
+
+def _check_outputs(csv_path: Path | None, parquet_path: Path | None) -> None:
+    """Refuse (OutputError) an output that is not a regular file's path, before any run (a
+    FIFO would block the resume's read); a Parquet output needs pyarrow."""
+    for target in (csv_path, parquet_path):
+        if target is not None:
+            check_output(target)
+    if parquet_path is not None:
+        require_pyarrow()
+
+
+def _open_journal(stack: contextlib.ExitStack, csv_path: Path | None,
+                  resume: bool) -> tuple[dict[str, dict], CsvJournal | None]:  # fmt: skip
+    """(rows already done by run_id, the open CSV journal) with the table's lock held until
+    ``stack`` closes; ({}, None) without a CSV."""
+    if csv_path is None:
+        return {}, None
+    stack.enter_context(TableLock(csv_path))
+    done, rewrite = _resume(csv_path, resume)
+    journal = CsvJournal(csv_path, rewrite)
+    stack.callback(journal.close)
+    return done, journal
+
+
+class _Finisher:
+    """Takes each finished row: keeps it by run_id, journals it, counts the failures on the
+    progress bar."""
+
+    def __init__(self, results: dict[str, dict], journal: CsvJournal | None, bar) -> None:
+        self.results = results
+        self.journal = journal
+        self.bar = bar
+        self.failed = 0
+
+    def __call__(self, row: dict) -> None:
+        self.results[row["run_id"]] = row
+        if self.journal is not None:
+            self.journal.write(row)
+        if row["status"] != "ok":
+            self.failed += 1
+            self.bar.set_postfix_str(f"{self.failed} failed", refresh=False)
+        self.bar.update(1)
+
+
+def _dispatch(todo: list[RunSpec], executor, n_workers, client, scheduler, finish) -> None:
+    """Run ``todo`` on the executor, ``finish(row)`` on each row as it arrives."""
+    if executor == "sequential":
+        executors.run_sequential(todo, finish)
+    elif executor == "dask":
+        executors.run_dask(todo, client, n_workers, finish, scheduler=scheduler)
+    else:
+        executors.run_pool(todo, executor, n_workers, finish)
