@@ -6,8 +6,10 @@ Import name ``snake_control`` (the folder ``control/`` of the repository, mapped
 ``snake_control`` imports ``snake_pin``; ``snake_pin`` never imports ``snake_control``.
 The command line (:mod:`snake_control.cli`) is the room above both.
 
-The names below are imported on first use (PEP 562), so that importing a submodule
-(``snake_control.cli`` for ``snake-pin urdf``) does not load every controller.
+Its errors are in :mod:`snake_control.errors` (re-exported here), under
+:class:`snake_pin.SnakePinError`. The names below are imported on first use (PEP 562), so
+that importing a submodule (``snake_control.cli`` for ``snake-pin urdf``) does not load
+every controller.
 """
 
 from __future__ import annotations
@@ -36,11 +38,23 @@ _EXPORTS = {
     "compensator_acceleration": "heading",
     "head_error_perturbation": "heading",
     "parse_path": "paths",
+    "ExperimentError": "errors",
+    "OptimizeError": "errors",
+    "TableLockedError": "errors",
+    "PathError": "errors",
+    "GuidanceError": "errors",
+    "GymEnvError": "errors",
+    "ActionError": "errors",
+    "AveragingError": "errors",
 }
 
 __all__ = [
-    "PAPER",
+    "ActionError",
+    "AveragingError",
     "Circle",
+    "ExperimentError",
+    "GuidanceError",
+    "GymEnvError",
     "HeadingController",
     "IntegralLOS",
     "JointTracking",
@@ -48,10 +62,14 @@ __all__ = [
     "LateralUndulation",
     "Line",
     "ObstacleAidedController",
+    "OptimizeError",
+    "PAPER",
+    "PathError",
     "PathFollowingController",
     "RunConfig",
     "SerpenoidPD",
     "Spline",
+    "TableLockedError",
     "Waypoints",
     "build_run",
     "compensator_acceleration",
@@ -62,6 +80,16 @@ __all__ = [
 
 if TYPE_CHECKING:
     from .config import PAPER, RunConfig, build_run, run
+    from .errors import (
+        ActionError,
+        AveragingError,
+        ExperimentError,
+        GuidanceError,
+        GymEnvError,
+        OptimizeError,
+        PathError,
+        TableLockedError,
+    )
     from .gaits import LateralUndulation
     from .guidance import IntegralLOS, LOSGuidance
     from .heading import HeadingController, compensator_acceleration, head_error_perturbation

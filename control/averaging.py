@@ -39,8 +39,8 @@ from snake_pin.design import SnakeDesign
 from snake_pin.designs import get_design
 from snake_pin.environments import Environment, ViscousGround
 from snake_pin.environments.forces import ADDED_MASS, COULOMB, QUADRATIC_DRAG, VISCOUS
-from snake_pin.errors import SnakePinError
 
+from .errors import AveragingError
 from .gaits import LateralUndulation
 
 __all__ = [
@@ -57,10 +57,6 @@ __all__ = [
 DELTA_GRID_SIZE = 720
 #: Tolerance of the refinement of the maximising delta [rad].
 DELTA_XTOL = 1e-9
-
-
-class AveragingError(SnakePinError, ValueError):
-    """The averaged model does not apply: bad design, environment or gait for it."""
 
 
 class LinearizedEnvironment(NamedTuple):

@@ -25,8 +25,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from snake_pin.errors import ControllerError, GuidanceError, PathError
+from snake_pin.errors import ControllerError
 
+from .errors import GuidanceError, PathError
 from .joint_tracking import positive_gain
 from .path_kernels import los_reference
 from .paths import Line, Path

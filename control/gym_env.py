@@ -67,9 +67,10 @@ from gymnasium import spaces
 import snake_pin
 from snake_pin import SnakeDesign
 from snake_pin.environments import Environment
-from snake_pin.errors import ActionError, GymEnvError, SimulationError
+from snake_pin.errors import SimulationError
 
 from .config import RunConfig
+from .errors import ActionError, GymEnvError
 from .gaits import MAX_ALPHA, MAX_OMEGA
 from .guidance import LOSGuidance
 from .gym_policies import GaitController, HeldTorque, LOSGaitPolicy, PaperTorquePolicy

@@ -14,8 +14,8 @@ import math
 import numpy as np
 
 from snake_pin import Controller, ControlOutput, Snake
-from snake_pin.errors import GymEnvError
 
+from .errors import GymEnvError
 from .heading import wrap_angles
 
 __all__ = ["GaitController", "HeldTorque", "LOSGaitPolicy", "PaperTorquePolicy"]

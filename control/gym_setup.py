@@ -28,9 +28,10 @@ import numpy as np
 import snake_pin
 from snake_pin import Snake, SnakeDesign
 from snake_pin.environments import Environment
-from snake_pin.errors import ExperimentError, GymEnvError, PathError, StateError
+from snake_pin.errors import StateError
 
 from .config import PAPER, Run, RunConfig, build_run
+from .errors import ExperimentError, GymEnvError, PathError
 from .joint_tracking import JointTracking
 from .paths import Line, Path
 

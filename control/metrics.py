@@ -16,8 +16,8 @@ import math
 import numpy as np
 
 from snake_pin import SnakePinError, Trajectory
-from snake_pin.errors import GuidanceError
 
+from .errors import GuidanceError
 from .paths import Line, Path, path_from_dict
 
 __all__ = [

@@ -19,8 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from snake_pin.errors import PathError
-
+from .errors import PathError
 from .path_kernels import CIRCLE, LINE, POLYLINE, SPLINE, path_frame, waypoint_switch
 
 __all__ = [

@@ -18,18 +18,14 @@ from .designs import SHIPPED_DESIGNS, get_design, load
 from .dynamics import Snake
 from .environments import IsotropicCoulombGround
 from .errors import (
-    ActionError,
     ChainError,
     CLIError,
     ContactError,
     ControllerError,
     DesignError,
     DesignNotFoundError,
-    ExperimentError,
     ForceModelError,
     FrictionError,
-    GuidanceError,
-    GymEnvError,
     InertiaError,
     JointAxisError,
     JointTypeError,
@@ -38,19 +34,17 @@ from .errors import (
     NarrowGapError,
     ObstacleError,
     ObstacleOverlapError,
-    OptimizeError,
     OptionalDependencyError,
     OutputError,
-    PathError,
     RunBudgetError,
     RunFolderError,
     SimulationError,
     SnakePinError,
     StateError,
-    TableLockedError,
     TwoSidedContactError,
     URDFError,
     ViewerError,
+    _moved_error,
 )
 from .linearization import PartialLinearization
 from .simulation import Trajectory, TrajectoryMeta, simulate
@@ -60,15 +54,9 @@ from .urdf import read_friction, urdf_string, write_urdf
 __version__ = "0.1.0"
 
 __all__ = [
-    "ActionError",
-    "GymEnvError",
     "CLIError",
-    "ExperimentError",
     "ForceModelError",
-    "GuidanceError",
-    "PathError",
     "RunBudgetError",
-    "TableLockedError",
     "ViewerError",
     "PAPER_DESIGN",
     "SHIPPED_DESIGNS",
@@ -91,7 +79,6 @@ __all__ = [
     "NarrowGapError",
     "ObstacleError",
     "ObstacleOverlapError",
-    "OptimizeError",
     "OptionalDependencyError",
     "OutputError",
     "RunFolderError",
@@ -113,3 +100,9 @@ __all__ = [
     "urdf_string",
     "write_urdf",
 ]
+
+
+def __getattr__(name: str) -> type[SnakePinError]:
+    # The controllers' errors moved to snake_control.errors: snake_pin.PathError still
+    # works, with a DeprecationWarning, for one release.
+    return _moved_error(__name__, name)

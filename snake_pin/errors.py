@@ -1,12 +1,19 @@
-"""Every exception of snake_pin and snake_control, under one base class.
+"""The exceptions of snake_pin, under the project's one base class.
 
 Every error the framework raises on bad input derives from :class:`SnakePinError`,
-so ``except snake_pin.SnakePinError`` catches all of them. Each subclass carries the
-offending name or value in its attributes as well as in its message.
+so ``except snake_pin.SnakePinError`` catches all of them, the controllers' errors
+(:mod:`snake_control.errors`) included. Each subclass carries the offending name or value
+in its attributes as well as in its message.
+
+The controllers' errors lived here until this release: ``from snake_pin.errors import
+PathError`` (and ``snake_pin.PathError``) still gives the class of
+:mod:`snake_control.errors`, with a DeprecationWarning naming it, until the next release.
 """
 
 from __future__ import annotations
 
+import importlib
+import warnings
 from collections.abc import Iterable
 
 __all__ = [
@@ -25,16 +32,9 @@ __all__ = [
     "DesignNotFoundError",
     "OptionalDependencyError",
     "CLIError",
-    "ExperimentError",
-    "OptimizeError",
     "RunBudgetError",
-    "TableLockedError",
     "ViewerError",
     "ForceModelError",
-    "PathError",
-    "GuidanceError",
-    "GymEnvError",
-    "ActionError",
     "ModelSizeError",
     "OutputError",
     "RunFolderError",
@@ -48,6 +48,42 @@ __all__ = [
 
 class SnakePinError(Exception):
     """Base class of every error raised by snake_pin and snake_control."""
+
+
+#: The controllers' errors that moved to :mod:`snake_control.errors` (kept importable from
+#: here, with a DeprecationWarning, for one release).
+_MOVED = (
+    "ExperimentError",
+    "OptimizeError",
+    "TableLockedError",
+    "PathError",
+    "GuidanceError",
+    "GymEnvError",
+    "ActionError",
+)
+
+
+def _moved_error(module: str, name: str) -> type[SnakePinError]:
+    """The class ``name`` of :mod:`snake_control.errors`, with a DeprecationWarning that
+    names its new home; AttributeError for any other name. ``module`` is the module the old
+    name was asked of (``snake_pin.errors`` or ``snake_pin``).
+
+    The one place snake_pin reaches into snake_control, by name and on this deprecated
+    access only: ``import snake_pin`` loads no controller module.
+    """
+    if name not in _MOVED:
+        raise AttributeError(f"module {module!r} has no attribute {name!r}")
+    warnings.warn(
+        f"{module}.{name} has moved to snake_control.errors.{name} (also importable from "
+        f"snake_control); the old name is removed in the next release",
+        DeprecationWarning,
+        stacklevel=3,
+    )
+    return getattr(importlib.import_module("snake_control.errors"), name)
+
+
+def __getattr__(name: str) -> type[SnakePinError]:
+    return _moved_error(__name__, name)
 
 
 class DesignError(SnakePinError, ValueError):
@@ -195,39 +231,8 @@ class CLIError(SnakePinError):
     """A problem with what was asked on the command line, found after parsing (exit 1)."""
 
 
-class ExperimentError(SnakePinError, ValueError):
-    """An experiment description is invalid (unknown or bad parameter, bad sweep file).
-
-    Attributes:
-        parameter: Name of the offending parameter (or None).
-        reason: What is wrong with its value, without the name (``"must be > 0"``);
-            the whole message when not given. A front end that names the parameter its
-            own way (an option) words its message from ``reason``.
-    """
-
-    def __init__(
-        self, message: str, parameter: str | None = None, reason: str | None = None
-    ) -> None:
-        self.parameter = parameter
-        self.reason = reason if reason is not None else message
-        super().__init__(message)
-
-
-class OptimizeError(ExperimentError):
-    """A gait optimisation is ill-posed (bad bounds, an empty search space, an objective
-    its path cannot measure, a budget too small), found before any run.
-
-    Attributes:
-        parameter: Name of the offending option (or None).
-    """
-
-
 class RunBudgetError(SimulationError):
     """A run used more right-hand-side evaluations (or wall time) than its budget."""
-
-
-class TableLockedError(ExperimentError):
-    """Another process is writing the same sweep table (its OS lock is held)."""
 
 
 class ViewerError(SnakePinError, ValueError):
@@ -245,30 +250,6 @@ class ForceModelError(SnakePinError, ValueError):
     def __init__(self, message: str, parameter: str | None = None) -> None:
         self.parameter = parameter
         super().__init__(message)
-
-
-class PathError(SnakePinError, ValueError):
-    """A path is invalid (fewer than two way-points, repeated points, radius <= 0...)."""
-
-
-class GuidanceError(ControllerError):
-    """A guidance law parameter is invalid (look-ahead <= 0, sigma < 0...)."""
-
-
-class GymEnvError(SnakePinError, ValueError):
-    """A parameter of the Gymnasium environment (snake_control.gym_env) is invalid.
-
-    Attributes:
-        parameter: Name of the offending parameter.
-    """
-
-    def __init__(self, message: str, parameter: str | None = None):
-        self.parameter = parameter
-        super().__init__(message)
-
-
-class ActionError(StateError):
-    """An action of the wrong shape, not a number, or not finite (NaN, inf)."""
 
 
 class ModelSizeError(SnakePinError, MemoryError):

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from snake_control.cli import build_parser, main
+from snake_control.errors import PathError
 from snake_control.paths import parse_path
-from snake_pin.errors import PathError
 
 MANIFEST = ".snake_pin_run"  # snake_pin.run_folder.MANIFEST (imported in the tests: new)
 

@@ -20,9 +20,9 @@ from snake_control.experiments import plant as env_fields
 from snake_control.experiments import values as spec_values
 from snake_control.guidance import IntegralLOS
 from snake_control.paths import PATH_KINDS, Waypoints, parse_path
-from snake_pin.errors import ExperimentError, PathError
 from snake_pin.simulation import DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, SOLVERS
 
+from ..errors import ExperimentError, PathError
 from .common import (
     nonnegative,
     number,

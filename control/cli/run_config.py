@@ -9,8 +9,9 @@ values a law refuses, are usage errors naming the option (exit 2), found before 
 from __future__ import annotations
 
 from snake_pin.designs import get_design
-from snake_pin.errors import ExperimentError, ForceModelError, FrictionError, SnakePinError
+from snake_pin.errors import ForceModelError, FrictionError, SnakePinError
 
+from ..errors import ExperimentError
 from .common import check_urdf_file, friction_error_for_cli, usage_error
 from .options import (
     CONTROLLER_OPTIONS,

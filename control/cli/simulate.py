@@ -17,16 +17,11 @@ import numpy as np
 
 from snake_pin.design import SnakeDesign
 from snake_pin.designs import get_design
-from snake_pin.errors import (
-    CLIError,
-    ControllerError,
-    GuidanceError,
-    OptionalDependencyError,
-    OutputError,
-)
+from snake_pin.errors import CLIError, ControllerError, OptionalDependencyError, OutputError
 from snake_pin.io import atomic_write_text, check_output
 from snake_pin.run_folder import prepare_run_folder, record_outputs
 
+from ..errors import GuidanceError
 from .common import MAX_SAMPLES, PROG, add_command, add_snake_source, usage_error
 from .design_options import DESIGN_FIELDS, add_design_options, command_line_design, design_flag
 from .options import (

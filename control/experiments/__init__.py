@@ -33,8 +33,9 @@ Example:
     ['ok', 'ok']
 """
 
-from snake_pin.errors import ExperimentError, RunBudgetError, TableLockedError
+from snake_pin.errors import RunBudgetError
 
+from ..errors import ExperimentError, TableLockedError
 from .columns import (
     COLUMNS,
     NONDETERMINISTIC_COLUMNS,

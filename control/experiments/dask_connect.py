@@ -21,7 +21,7 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
-from snake_pin.errors import ExperimentError
+from ..errors import ExperimentError
 
 __all__ = ["check_scheduler", "connect_client"]
 

@@ -23,8 +23,9 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 
-from snake_pin.errors import ExperimentError, OptionalDependencyError
+from snake_pin.errors import OptionalDependencyError
 
+from ..errors import ExperimentError
 from . import dask_connect, runner
 from .spec import RunSpec
 

@@ -12,8 +12,10 @@ import contextlib
 import os
 from pathlib import Path
 
-from snake_pin.errors import OutputError, TableLockedError
+from snake_pin.errors import OutputError
 from snake_pin.io import atomic_write, open_regular
+
+from ..errors import TableLockedError
 
 try:
     import fcntl

@@ -14,9 +14,10 @@ import sys
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
-from snake_pin.errors import DesignNotFoundError, ExperimentError, SnakePinError
+from snake_pin.errors import DesignNotFoundError, SnakePinError
 from snake_pin.inputs import read_bounded_text
 
+from ..errors import ExperimentError
 from . import keys
 from .spec import ANGLE_ALIASES, RunSpec, as_base
 from .values import shorten, shown

@@ -9,8 +9,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from snake_pin.errors import ExperimentError
-
+from ..errors import ExperimentError
 from .columns import PARAMETER_COLUMNS
 from .grid import read_sweep, sweep_name
 from .study import run_experiments

@@ -18,9 +18,9 @@ from pathlib import Path
 import pandas as pd
 from tqdm.auto import tqdm
 
-from snake_pin.errors import ExperimentError
 from snake_pin.io import check_output
 
+from ..errors import ExperimentError
 from . import executors
 from .columns import COLUMNS
 from .files import TableLock

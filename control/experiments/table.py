@@ -25,8 +25,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from snake_pin.errors import ExperimentError, OptionalDependencyError, SnakePinError
+from snake_pin.errors import OptionalDependencyError, SnakePinError
 
+from ..errors import ExperimentError
 from .columns import (
     BOOL_COLUMNS,
     COLUMNS,

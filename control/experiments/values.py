@@ -1,7 +1,7 @@
 """Field values of a run spec: numbers, vectors, designs and JSON, checked one by one.
 
 Each function returns the value in its canonical form (floats, tuples, a design name or a
-:class:`snake_pin.SnakeDesign`) or raises :class:`snake_pin.errors.ExperimentError` naming
+:class:`snake_pin.SnakeDesign`) or raises :class:`snake_control.errors.ExperimentError` naming
 the field. A value quoted in a message is cut to :data:`MAX_SHOWN_CHARS` (:func:`shown`).
 
 The bounded run fields have one documented range each, :data:`RUN_RANGES`, which
@@ -20,7 +20,6 @@ from collections.abc import Iterable, Mapping
 from numbers import Integral, Real
 
 from snake_pin import SnakeDesign, get_design
-from snake_pin.errors import ExperimentError
 
 # the bounds and the message shortener live with the configuration tree (one table)
 from ..config.bounds import (
@@ -39,6 +38,7 @@ from ..config.bounds import (
     shorten,
     shown,
 )
+from ..errors import ExperimentError
 
 __all__ = [
     "MAX_ATOL",
@@ -140,8 +140,7 @@ def path_value(text):
     Raises:
         ExperimentError: Not a text, too long, too many points, or not a path.
     """
-    from snake_pin.errors import PathError
-
+    from ..errors import PathError
     from ..paths import parse_path
 
     if not isinstance(text, str):

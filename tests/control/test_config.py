@@ -19,8 +19,9 @@ from snake_control.config import (
     StartConfig,
 )
 from snake_control.config.environment import ENVIRONMENT_FIELDS
+from snake_control.errors import ExperimentError
 from snake_control.experiments import RunSpec
-from snake_pin.errors import ControllerError, ExperimentError, SnakePinError
+from snake_pin.errors import ControllerError, SnakePinError
 
 NAN, INF = float("nan"), float("inf")
 

@@ -11,6 +11,7 @@ import pytest
 
 from snake_control import scenario
 from snake_control.config import PAPER, RobotConfig, RunConfig, build_run, run
+from snake_control.errors import ExperimentError
 from snake_control.gaits import LateralUndulation
 from snake_control.guidance import IntegralLOS, LOSGuidance
 from snake_control.heading import HeadingController
@@ -18,7 +19,6 @@ from snake_control.joint_tracking import JointTracking
 from snake_control.path_following import PathFollowingController
 from snake_control.paths import Waypoints
 from snake_pin import Trajectory
-from snake_pin.errors import ExperimentError
 
 ROOT = Path(__file__).resolve().parents[2]
 

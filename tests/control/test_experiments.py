@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+import snake_control.errors
 import snake_pin
 from snake_control.experiments import (
     COLUMNS,
@@ -637,7 +638,7 @@ def test_a_script_without_main_guard_fails_and_says_so(tmp_path):
     )
     assert run.returncode != 0 and "finished" not in run.stdout
     last = run.stderr.strip().splitlines()[-1]
-    assert last.startswith("snake_pin.errors.ExperimentError: a worker process died"), last
+    assert last.startswith("snake_control.errors.ExperimentError: a worker process died"), last
     # the workers' own error names the fix
     assert "run_experiments was called while a worker process imported" in run.stderr
     assert 'if __name__ == "__main__":' in run.stderr
@@ -683,7 +684,7 @@ def test_one_writer_per_table(tmp_path, monkeypatch):
     holder = _lock_holder(out)
     try:
         calls = _count_runs(monkeypatch)
-        with pytest.raises(snake_pin.TableLockedError, match=r"t\.csv") as info:
+        with pytest.raises(snake_control.errors.TableLockedError, match=r"t\.csv") as info:
             run_experiments([RunSpec(t_final=0.5)], out=out, progress=False)
         # refused at once: a writer that waited would get the lock when the holder's
         # sleep ends, and run

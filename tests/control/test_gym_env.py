@@ -16,6 +16,7 @@ gymnasium = pytest.importorskip("gymnasium")
 
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
+import snake_control.errors  # noqa: E402
 import snake_pin  # noqa: E402
 from snake_control import LOSGuidance  # noqa: E402
 from snake_control.gym_env import (  # noqa: E402
@@ -260,7 +261,7 @@ def test_vector_envs_run(vector):
         ({"path": "circle"}, GymEnvError),
         ({"delta": float("inf")}, GymEnvError),
         ({"config": {"robot.design": "paper"}}, GymEnvError),
-        ({"path": ((0.0, 0.0), (0.0, 0.0))}, snake_pin.PathError),
+        ({"path": ((0.0, 0.0), (0.0, 0.0))}, snake_control.errors.PathError),
         ({"control_period": 0.0}, GymEnvError),
         ({"control_period": -0.05}, GymEnvError),
         ({"control_period": float("nan")}, GymEnvError),

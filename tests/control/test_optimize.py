@@ -17,6 +17,7 @@ import pytest
 pytest.importorskip("cma")
 
 from snake_control import optimize as opt  # noqa: E402
+from snake_control.errors import OptimizeError  # noqa: E402
 from snake_control.experiments import NONDETERMINISTIC_COLUMNS, RunSpec  # noqa: E402
 from snake_control.optimize_space import (  # noqa: E402
     FAILED,
@@ -29,7 +30,7 @@ from snake_control.optimize_space import (  # noqa: E402
     SearchSpace,
     score,
 )
-from snake_pin.errors import OptimizeError, OptionalDependencyError, SnakePinError  # noqa: E402
+from snake_pin.errors import OptionalDependencyError, SnakePinError  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -17,6 +17,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize_scalar
 
+import snake_control.errors
 import snake_pin
 from snake_control.guidance import IntegralLOS, LOSGuidance
 from snake_control.path_kernels import frame_derivatives, los_reference, path_frame, waypoint_switch
@@ -500,7 +501,7 @@ def test_bad_paths_are_path_errors(build, match):
     if match is None:  # a closed spline given its closing point: accepted, not repeated
         assert build().closed
         return
-    with pytest.raises(snake_pin.PathError, match=match):
+    with pytest.raises(snake_control.errors.PathError, match=match):
         build()
 
 
@@ -519,5 +520,5 @@ def test_bad_paths_are_path_errors(build, match):
     ],
 )
 def test_bad_guidance_is_a_guidance_error(build, match):
-    with pytest.raises(snake_pin.GuidanceError, match=match):
+    with pytest.raises(snake_control.errors.GuidanceError, match=match):
         build()

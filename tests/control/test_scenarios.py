@@ -15,7 +15,7 @@ import pytest
 
 from snake_control.config import PAPER, build_run
 from snake_control.config.scenarios import SCENARIOS, THETA0_VIII_B, scenario
-from snake_pin.errors import ExperimentError
+from snake_control.errors import ExperimentError
 
 REPO = Path(__file__).resolve().parents[2]
 

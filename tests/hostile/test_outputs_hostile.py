@@ -22,7 +22,8 @@ import numpy as np
 import pytest
 
 import snake_pin
-from snake_pin.errors import OutputError, SnakePinError, TableLockedError
+from snake_control.errors import ExperimentError, TableLockedError
+from snake_pin.errors import OutputError, SnakePinError
 from snake_pin.io import atomic_output, atomic_write, atomic_write_text, open_regular
 
 REPO = Path(__file__).resolve().parents[2]
@@ -317,7 +318,7 @@ def test_a_failed_sweep_leaves_no_lock_file(tmp_path):
 
     out = tmp_path / "t.csv"
     out.write_text("run_id,other\n")  # another table: refused after taking the lock
-    with pytest.raises(snake_pin.ExperimentError, match="other columns"):
+    with pytest.raises(ExperimentError, match="other columns"):
         run_experiments([RunSpec(t_final=0.5)], out=out, progress=False)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv"]
 

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import pytest
 
+from snake_control.errors import ExperimentError
 from snake_control.experiments import RunSpec, grid, read_sweep, sweep_specs
 from snake_control.experiments.values import (
     MAX_ATOL,
@@ -29,7 +30,6 @@ from snake_control.experiments.values import (
     MIN_RTOL,
     shown,
 )
-from snake_pin.errors import ExperimentError
 
 grid_module = importlib.import_module("snake_control.experiments.grid")  # not the function
 

@@ -14,18 +14,11 @@ import pytest
 
 import snake_pin
 from snake_control.cli import main
+from snake_control.errors import ActionError, GuidanceError, GymEnvError, PathError
 from snake_control.guidance import IntegralLOS, LOSGuidance
 from snake_control.paths import Circle, Line, Waypoints
 from snake_pin.environments import CoulombGround, ViscousGround, Water
-from snake_pin.errors import (
-    ActionError,
-    ControllerError,
-    ForceModelError,
-    GuidanceError,
-    GymEnvError,
-    PathError,
-    SimulationError,
-)
+from snake_pin.errors import ControllerError, ForceModelError, SimulationError
 
 SIM = ["simulate", "--design", "paper", "--no-progress", "--t-final", "0.5"]
 
