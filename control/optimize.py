@@ -49,8 +49,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from snake_pin.errors import OptimizeError, OptionalDependencyError
+from snake_pin.errors import OptionalDependencyError
 
+from .errors import OptimizeError
 from .experiments import RunSpec
 from .experiments.spec import as_base
 from .experiments.table import rows_of, write_csv

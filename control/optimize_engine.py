@@ -15,8 +15,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from snake_pin.errors import ExperimentError, OptionalDependencyError
+from snake_pin.errors import OptionalDependencyError
 
+from .errors import ExperimentError
 from .experiments import RunSpec, run_experiments
 
 __all__ = ["Evaluate", "engine_evaluator"]

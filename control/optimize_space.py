@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from snake_pin.errors import OptimizeError
+from .errors import OptimizeError
 
 __all__ = [
     "DEFAULT_BOUNDS",

@@ -1,7 +1,7 @@
 """Leaf checks of the configuration tree: each names the dotted key it checks.
 
 Every function returns the value in its canonical form (float, tuple, bool, str) or raises
-:class:`snake_pin.errors.ExperimentError` whose message and ``parameter`` name the dotted
+:class:`snake_control.errors.ExperimentError` whose message and ``parameter`` name the dotted
 key (``controller.guidance.look_ahead``) and whose message gives the unit.
 """
 
@@ -11,8 +11,9 @@ import math
 from collections.abc import Iterable
 from numbers import Integral, Real
 
-from snake_pin.errors import ExperimentError, SnakePinError
+from snake_pin.errors import SnakePinError
 
+from ..errors import ExperimentError
 from . import bounds
 from .bounds import sample_count, shorten, shown
 

@@ -17,8 +17,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from snake_pin import Snake
-from snake_pin.errors import ExperimentError, SnakePinError
+from snake_pin.errors import SnakePinError
 
+from ..errors import ExperimentError
 from ..gaits import LateralUndulation
 from ..guidance import IntegralLOS, LOSGuidance
 from ..heading import HeadingController

@@ -24,7 +24,7 @@ design of the controller's model (``snake_control.experiments.plant`` re-exports
     fluid torque or current in the model).
 
 Every parameter is validated by the environment class itself (a bad value raises
-:class:`~snake_pin.errors.ExperimentError` naming the field).
+:class:`~snake_control.errors.ExperimentError` naming the field).
 """
 
 from __future__ import annotations
@@ -42,8 +42,9 @@ from snake_pin.environments import (
     ViscousGround,
     Water,
 )
-from snake_pin.errors import DesignError, ExperimentError, ForceModelError
+from snake_pin.errors import DesignError, ForceModelError
 
+from ..errors import ExperimentError
 from ._check import shown
 
 __all__ = [

@@ -15,8 +15,9 @@ import difflib
 from collections.abc import Mapping
 
 from snake_pin import SnakeDesign
-from snake_pin.errors import ExperimentError, SnakePinError
+from snake_pin.errors import SnakePinError
 
+from ..errors import ExperimentError
 from ..gaits import LateralUndulation
 from ..heading import HeadingController
 from ..joint_pd import JointPD, SerpenoidPD

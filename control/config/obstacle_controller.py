@@ -14,8 +14,8 @@ import math
 from dataclasses import dataclass, field
 
 from snake_pin import Snake
-from snake_pin.errors import ExperimentError
 
+from ..errors import ExperimentError
 from ..joint_pd import JointPD
 from ..obstacle_aided import JamDetection, JamResolution, LeaderFollower, ObstacleAidedController
 from ._check import number, shown

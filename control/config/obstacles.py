@@ -15,8 +15,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from snake_pin.contact import FIELD_NAMES, Peg, PegField, named_field
-from snake_pin.errors import ExperimentError, SnakePinError
+from snake_pin.errors import SnakePinError
 
+from ..errors import ExperimentError
 from ._check import choice, flag, number, shorten, shown
 
 __all__ = ["ObstaclesConfig"]

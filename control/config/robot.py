@@ -17,8 +17,9 @@ from dataclasses import dataclass
 from snake_pin import Snake, SnakeDesign, get_design
 from snake_pin.designs import ERD_PREFIX
 from snake_pin.environments import Environment
-from snake_pin.errors import ExperimentError, FrictionError, SnakePinError
+from snake_pin.errors import FrictionError, SnakePinError
 
+from ..errors import ExperimentError
 from ._check import choice, number, shown, vector
 
 __all__ = ["RobotConfig", "design_json", "snake_of"]

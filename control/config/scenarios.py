@@ -27,8 +27,7 @@ import math
 
 import numpy as np
 
-from snake_pin.errors import ExperimentError
-
+from ..errors import ExperimentError
 from .tree import PAPER, RunConfig
 
 __all__ = ["SCENARIOS", "scenario"]

@@ -14,9 +14,9 @@ from typing import NamedTuple
 import numpy as np
 
 from snake_pin import Controller, Snake, simulate
-from snake_pin.errors import ExperimentError
 from snake_pin.simulation import DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, MAX_SAMPLES, SOLVERS
 
+from ..errors import ExperimentError
 from . import flat
 from ._check import integer, number, ranged, sample_count, shown, vector
 from .controller import ControllerConfig

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 from snake_pin import Snake
 from snake_pin.environments import Environment
-from snake_pin.errors import ExperimentError
 
+from ..errors import ExperimentError
 from ._check import number, vector
 from .environment import (
     ENVIRONMENT_FIELDS,

@@ -20,10 +20,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from snake_pin.errors import ExperimentError
-
 from ..config import OLD_KEYS, PAPER
 from ..config.flat import nearest_keys
+from ..errors import ExperimentError
 from .values import shown
 
 __all__ = [
