@@ -150,19 +150,21 @@ def plot_paper_figures(traj: Trajectory, out_dir: str | os.PathLike, dpi: int = 
     plt = _pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    t = traj.t
-    s = traj.signals
     written = []
-
-    def save(fig, number):
+    for number, draw in ((3, _fig3), (4, _fig4), (5, _fig5), (6, _fig6), (7, _fig7)):
+        fig = draw(plt, traj)
         path = out / FIGURE_FILES[number]
         fig.tight_layout()
         with atomic_output(path) as tmp:  # a reader never sees half a PNG
             fig.savefig(tmp, dpi=dpi)
         plt.close(fig)
         written.append(path)
+    return written
 
-    # Fig. 3: the compensator states, whole run (left) and its last seconds (right).
+
+def _fig3(plt, traj: Trajectory):
+    """Fig. 3: the compensator states, whole run (left) and its last seconds (right)."""
+    t = traj.t
     fig, ax = plt.subplots(
         2, 2, figsize=(10, 5), sharex="col", gridspec_kw={"width_ratios": [3, 1]}
     )
@@ -180,10 +182,13 @@ def plot_paper_figures(traj: Trajectory, out_dir: str | os.PathLike, dpi: int = 
     for a in ax.flat:
         a.grid(alpha=0.3)
     fig.suptitle("Fig. 3: dynamic compensator states")
-    save(fig, 3)
+    return fig
 
-    # Fig. 4: joints vs references, and the tracking errors. Joints that coincide
-    # (phase difference a multiple of 2 pi) are drawn once and labelled together.
+
+def _fig4(plt, traj: Trajectory):
+    """Fig. 4: joints vs references, and the tracking errors. Joints that coincide (phase
+    difference a multiple of 2 pi) are drawn once and labelled together."""
+    t, s = traj.t, traj.signals
     fig, ax = plt.subplots(2, 1, figsize=(7, 6))
     t_zoom = t <= min(t[-1], 20.0)
     q = traj.q
@@ -212,26 +217,35 @@ def plot_paper_figures(traj: Trajectory, out_dir: str | os.PathLike, dpi: int = 
     ax[0].set_xlabel("time [s]")
     ax[0].set_title("joints (solid) and references (dashed), first 20 s", fontsize=10)
     ax[0].legend(ncol=2, fontsize=8, loc="upper right")
-    solver = traj.meta.solver
-    ax[1].set_ylabel(r"$|\tilde q_i|$ [rad]")
-    ax[1].set_xlabel("time [s]")
+    _solver_floor(ax[1], traj.meta.solver)
+    for a in ax:
+        a.grid(alpha=0.3)
+    fig.suptitle("Fig. 4: joint tracking")
+    return fig
+
+
+def _solver_floor(ax, solver: dict) -> None:
+    """Fig. 4's error axis: its labels, the solver's atol as a line and a note that the
+    error floor is the solver's tolerance."""
+    ax.set_ylabel(r"$|\tilde q_i|$ [rad]")
+    ax.set_xlabel("time [s]")
     tol = ", ".join(f"{k} = {solver[k]:g}" for k in ("rtol", "atol") if k in solver)
     if "atol" in solver:
-        ax[1].axhline(solver["atol"], color="k", ls=":", lw=1.0)
+        ax.axhline(solver["atol"], color="k", ls=":", lw=1.0)
     if tol:
-        ax[1].annotate(
+        ax.annotate(
             f"the error floor is the ODE solver's tolerance ({tol}), not the controller",
             xy=(0.02, 0.04),
             xycoords="axes fraction",
             fontsize=7,
         )
-    ax[1].legend(fontsize=8, loc="upper right")
-    for a in ax:
-        a.grid(alpha=0.3)
-    fig.suptitle("Fig. 4: joint tracking")
-    save(fig, 4)
+    ax.legend(fontsize=8, loc="upper right")
 
-    # Fig. 5: link angles, head highlighted.
+
+def _fig5(plt, traj: Trajectory):
+    """Fig. 5: link angles over the first 20 s, head highlighted."""
+    t = traj.t
+    t_zoom = t <= min(t[-1], 20.0)
     fig, ax = plt.subplots(figsize=(7, 4))
     theta = traj.link_angles
     for i in range(traj.n_links):
@@ -248,9 +262,12 @@ def plot_paper_figures(traj: Trajectory, out_dir: str | os.PathLike, dpi: int = 
     ax.set_title("Fig. 5: link angles (first 20 s); the head angle does not oscillate")
     ax.legend(fontsize=8, ncol=2, loc="upper right")
     ax.grid(alpha=0.3)
-    save(fig, 5)
+    return fig
 
-    # Fig. 6: head angle vs reference, and the error.
+
+def _fig6(plt, traj: Trajectory):
+    """Fig. 6: head angle vs reference, and the error (its last seconds inset)."""
+    t, s = traj.t, traj.signals
     fig, ax = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
     ax[0].plot(t, traj.theta_n, label=r"$\theta_N$")
     ax[0].plot(t, s["theta_ref"], "--", label=r"$\theta_{ref}$")
@@ -267,11 +284,12 @@ def plot_paper_figures(traj: Trajectory, out_dir: str | os.PathLike, dpi: int = 
     for a in ax:
         a.grid(alpha=0.3)
     fig.suptitle("Fig. 6: head angle tracking")
-    save(fig, 6)
+    return fig
 
-    # Fig. 7: CM path in the plane, over the desired path.
+
+def _fig7(plt, traj: Trajectory):
+    """Fig. 7: CM path in the plane, over the desired path."""
     fig, ax = plt.subplots(figsize=(7, 4))
     plot_path(ax, traj)
     ax.set_title("Fig. 7: CM path converging to the desired path")
-    save(fig, 7)
-    return written
+    return fig

@@ -208,16 +208,8 @@ class PathFollowingEnv(gymnasium.Env):
         render_mode: str | None = None,
         config: RunConfig | None = None,
     ):
-        if render_mode is not None:
-            raise GymEnvError(f"render_mode must be None, got {render_mode!r}", "render_mode")
+        rtol, atol = _checked_solver(render_mode, method, rtol, atol)
         self.render_mode = None
-        if method is not None and method not in snake_pin.simulation.SOLVERS:
-            raise GymEnvError(
-                f"method must be one of {', '.join(snake_pin.simulation.SOLVERS)}, got {method!r}",
-                "method",
-            )
-        rtol = None if rtol is None else positive("rtol", rtol, "-")
-        atol = None if atol is None else positive("atol", atol, "-")
         built = gym_run(config, design=design, environment=environment, path=path, delta=delta,
                         tracking=tracking, method=method, rtol=rtol, atol=atol)  # fmt: skip
         self.run = built.run
@@ -229,6 +221,34 @@ class PathFollowingEnv(gymnasium.Env):
         self.tracking = self.config.controller.tracking
         solver = self.config.solver
         self.method, self.rtol, self.atol = solver.method, solver.rtol, solver.atol
+        self._set_episode(control_period, episode_length)
+        self._set_actions(action_mode, torque_limit, alpha_max, omega_max, offset_max)
+        self._set_reward(reward_weights, termination_penalty)
+        self.max_cross_track = positive("max_cross_track", max_cross_track, "m", MAX_BOUND)
+        self.rate_bound = positive("rate_bound", rate_bound, "rad/s", MAX_BOUND)
+        self.speed_bound = positive("speed_bound", speed_bound, "m/s", MAX_BOUND)
+        self.init_angle_noise = nonnegative("init_angle_noise", init_angle_noise, "rad")
+        self.init_position_noise = nonnegative("init_position_noise", init_position_noise, "m")
+
+        lay = self.plant.layout
+        self._lay = lay
+        self._nj = self.plant.n_joints
+        if initial_state is None:
+            self._x_init, self._xdot_init = self.run.x0.copy(), self.run.xdot0.copy()
+        else:
+            self._x_init, self._xdot_init = check_initial_state(initial_state, lay.size)
+        self._set_spaces()
+        self._x = self._x_init.copy()
+        self._xdot = self._xdot_init.copy()
+        self._t = 0.0
+        self._k = 0
+        self._phase = 0.0
+        self._obs: np.ndarray | None = None  # the last observation; set by reset()
+        self._segment = 0  # the active segment of a way-point path
+        self._done = True
+
+    def _set_episode(self, control_period, episode_length) -> None:
+        """The control period [s], the episode length [s] and its number of steps."""
         self.control_period = positive("control_period", control_period, "s")
         self.episode_length = positive("episode_length", episode_length, "s")
         ratio = self.episode_length / self.control_period
@@ -245,6 +265,10 @@ class PathFollowingEnv(gymnasium.Env):
                 f"({self.control_period} s)",
                 "episode_length",
             )
+
+    def _set_actions(self, action_mode, torque_limit, alpha_max, omega_max, offset_max) -> None:
+        """The action mode and its bounds: torque [N m]; gait alpha [rad], omega [rad/s] and
+        offset [rad]."""
         if action_mode not in ("torque", "gait"):
             raise GymEnvError(
                 f"action_mode must be 'torque' or 'gait', got {action_mode!r}", "action_mode"
@@ -254,6 +278,10 @@ class PathFollowingEnv(gymnasium.Env):
         self.alpha_max = positive("alpha_max", alpha_max, "rad", MAX_ALPHA)
         self.omega_max = positive("omega_max", omega_max, "rad/s", MAX_OMEGA)
         self.offset_max = positive("offset_max", offset_max, "rad", MAX_BOUND)
+
+    def _set_reward(self, reward_weights, termination_penalty) -> None:
+        """The reward's weights (:data:`REWARD_WEIGHTS`, some replaced) and the penalty of a
+        termination."""
         weights = dict(REWARD_WEIGHTS)
         for key, value in dict(reward_weights or {}).items():
             if key not in REWARD_WEIGHTS:
@@ -264,27 +292,17 @@ class PathFollowingEnv(gymnasium.Env):
             weights[key] = nonnegative(f"reward_weights[{key!r}]", value, "-")
         self.reward_weights = weights
         self.termination_penalty = nonnegative("termination_penalty", termination_penalty, "-")
-        self.max_cross_track = positive("max_cross_track", max_cross_track, "m", MAX_BOUND)
-        self.rate_bound = positive("rate_bound", rate_bound, "rad/s", MAX_BOUND)
-        self.speed_bound = positive("speed_bound", speed_bound, "m/s", MAX_BOUND)
-        self.init_angle_noise = nonnegative("init_angle_noise", init_angle_noise, "rad")
-        self.init_position_noise = nonnegative("init_position_noise", init_position_noise, "m")
 
-        lay = self.plant.layout
-        self._lay = lay
-        self._nj = nj = self.plant.n_joints
-        size = lay.size
-        if initial_state is None:
-            self._x_init, self._xdot_init = self.run.x0.copy(), self.run.xdot0.copy()
-        else:
-            self._x_init, self._xdot_init = check_initial_state(initial_state, size)
-
+    def _set_spaces(self) -> None:
+        """The observation Box (joint angles and rates, head error, cross-track error, CM
+        velocity) and the action Box of the action mode."""
+        nj = self._nj
         high = np.concatenate((
             np.full(nj, math.pi), np.full(nj, self.rate_bound),
             [math.pi, self.max_cross_track, self.speed_bound, self.speed_bound],
         ))  # fmt: skip
         self.observation_space = spaces.Box(-high, high, dtype=np.float64)
-        if action_mode == "torque":
+        if self.action_mode == "torque":
             self.action_space = spaces.Box(
                 -self.torque_limit, self.torque_limit, shape=(nj,), dtype=np.float64
             )
@@ -294,14 +312,6 @@ class PathFollowingEnv(gymnasium.Env):
                 np.array([self.alpha_max, self.omega_max, self.offset_max]),
                 dtype=np.float64,
             )
-        self._x = self._x_init.copy()
-        self._xdot = self._xdot_init.copy()
-        self._t = 0.0
-        self._k = 0
-        self._phase = 0.0
-        self._obs: np.ndarray | None = None  # the last observation; set by reset()
-        self._segment = 0  # the active segment of a way-point path
-        self._done = True
 
     # -- state and observation ------------------------------------------------------
     @property
@@ -502,3 +512,17 @@ def _register() -> None:
 
 
 _register()
+
+
+def _checked_solver(render_mode, method, rtol, atol) -> tuple[float | None, float | None]:
+    """Refuse (GymEnvError) a render mode and an unknown solver; rtol, atol checked (> 0)."""
+    if render_mode is not None:
+        raise GymEnvError(f"render_mode must be None, got {render_mode!r}", "render_mode")
+    if method is not None and method not in snake_pin.simulation.SOLVERS:
+        raise GymEnvError(
+            f"method must be one of {', '.join(snake_pin.simulation.SOLVERS)}, got {method!r}",
+            "method",
+        )
+    rtol = None if rtol is None else positive("rtol", rtol, "-")
+    atol = None if atol is None else positive("atol", atol, "-")
+    return rtol, atol

@@ -231,78 +231,84 @@ def design_to_urdf(design: SnakeDesign) -> yourdfpy.URDF:
     import yourdfpy  # imported here: it pulls in trimesh, slow to import (~1.5 s)
 
     n = design.n_links
-    links, joints = [], []
-    width = design.link_width
-    for i in range(1, n + 1):
-        length = design.link_length[i - 1]
-        inertia = design.link_inertia[i - 1]
-        rgba = _HEAD_RGBA if i == n else _BODY_RGBA
-        material = yourdfpy.Material(
-            name="head" if i == n else "body", color=yourdfpy.Color(rgba=np.array(rgba))
+    links = [_link(yourdfpy, design, i) for i in range(1, n + 1)]
+    joints = [
+        yourdfpy.Joint(
+            name=joint_name(i),
+            type="continuous",
+            parent=link_name(i),
+            child=link_name(i + 1),
+            origin=_origin(design.link_length[i - 1]),
+            axis=np.array([0.0, 0.0, 1.0]),
         )
-        if design.visual == "box":
-            shapes = [
-                (
-                    yourdfpy.Geometry(box=yourdfpy.Box(size=np.array([length, width, width]))),
-                    _origin(length / 2),
-                ),
-            ]
-        else:
-            # URDF has no capsule primitive: a cylinder along x with a sphere at each
-            # end, the whole exactly one link long.
-            radius = min(width, length) / 2
-            along_x = _origin(length / 2)
-            along_x[:3, :3] = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
-            body = max(length - 2 * radius, 1e-6)
-            shapes = [
-                (
-                    yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=radius, length=body)),
-                    along_x,
-                ),
-                (yourdfpy.Geometry(sphere=yourdfpy.Sphere(radius=radius)), _origin(radius)),
-                (
-                    yourdfpy.Geometry(sphere=yourdfpy.Sphere(radius=radius)),
-                    _origin(length - radius),
-                ),
-            ]
-        visuals = [
-            yourdfpy.Visual(
-                name=f"{link_name(i)}_visual" + (f"_{k}" if k else ""),
-                origin=origin,
-                geometry=geometry,
-                material=material,
-            )
-            for k, (geometry, origin) in enumerate(shapes)
-        ]
-        links.append(
-            yourdfpy.Link(
-                name=link_name(i),
-                inertial=yourdfpy.Inertial(
-                    origin=_origin(length / 2),
-                    mass=design.link_mass[i - 1],
-                    # Only izz acts in planar motion; the out-of-plane terms are set
-                    # to the same value so the tensor is physically consistent.
-                    inertia=np.diag([inertia, inertia, inertia]),
-                ),
-                visuals=visuals,
-            )
-        )
-    for i in range(1, n):
-        joints.append(
-            yourdfpy.Joint(
-                name=joint_name(i),
-                type="continuous",
-                parent=link_name(i),
-                child=link_name(i + 1),
-                origin=_origin(design.link_length[i - 1]),
-                axis=np.array([0.0, 0.0, 1.0]),
-            )
-        )
+        for i in range(1, n)
+    ]
     robot = yourdfpy.Robot(name=design.name, links=links, joints=joints)
     urdf = yourdfpy.URDF(robot=robot, build_scene_graph=False, load_meshes=False)
     if not urdf.validate():
         raise URDFError(f"generated URDF of {design.name!r} failed validation: {urdf.errors}")
     return urdf
+
+
+def _link(yourdfpy, design: SnakeDesign, i: int):
+    """Link ``i`` (1-based, tail first) of a design's URDF: its inertial at the link's
+    middle (link frame, x along the link) and its visuals."""
+    length = design.link_length[i - 1]
+    inertia = design.link_inertia[i - 1]
+    rgba = _HEAD_RGBA if i == design.n_links else _BODY_RGBA
+    material = yourdfpy.Material(
+        name="head" if i == design.n_links else "body", color=yourdfpy.Color(rgba=np.array(rgba))
+    )
+    visuals = [
+        yourdfpy.Visual(
+            name=f"{link_name(i)}_visual" + (f"_{k}" if k else ""),
+            origin=origin,
+            geometry=geometry,
+            material=material,
+        )
+        for k, (geometry, origin) in enumerate(_shapes(yourdfpy, design, length))
+    ]
+    return yourdfpy.Link(
+        name=link_name(i),
+        inertial=yourdfpy.Inertial(
+            origin=_origin(length / 2),
+            mass=design.link_mass[i - 1],
+            # Only izz acts in planar motion; the out-of-plane terms are set
+            # to the same value so the tensor is physically consistent.
+            inertia=np.diag([inertia, inertia, inertia]),
+        ),
+        visuals=visuals,
+    )
+
+
+def _shapes(yourdfpy, design: SnakeDesign, length: float) -> list:
+    """The (geometry, origin) pairs of a link ``length`` [m] long, in its frame: a box, or a
+    capsule drawn as a cylinder along x with a sphere at each end."""
+    width = design.link_width
+    if design.visual == "box":
+        return [
+            (
+                yourdfpy.Geometry(box=yourdfpy.Box(size=np.array([length, width, width]))),
+                _origin(length / 2),
+            ),
+        ]
+    # URDF has no capsule primitive: a cylinder along x with a sphere at each
+    # end, the whole exactly one link long.
+    radius = min(width, length) / 2
+    along_x = _origin(length / 2)
+    along_x[:3, :3] = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+    body = max(length - 2 * radius, 1e-6)
+    return [
+        (
+            yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=radius, length=body)),
+            along_x,
+        ),
+        (yourdfpy.Geometry(sphere=yourdfpy.Sphere(radius=radius)), _origin(radius)),
+        (
+            yourdfpy.Geometry(sphere=yourdfpy.Sphere(radius=radius)),
+            _origin(length - radius),
+        ),
+    ]
 
 
 def urdf_string(design: SnakeDesign) -> str:

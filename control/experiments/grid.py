@@ -109,7 +109,16 @@ def grid(
     base = as_base(base)
     if axes is not None and not isinstance(axes, Mapping):
         raise ExperimentError(f"grid axes must be a mapping of dotted keys, got {shown(axes)}")
-    axes = {**(axes or {}), **more_axes}
+    names_per_axis, values_per_axis = _checked_axes({**(axes or {}), **more_axes})
+    _check_grid_size(names_per_axis, values_per_axis)
+    axis_values = [list(v) for v in values_per_axis]
+    return [RunSpec.from_dict(_changes(names_per_axis, combo), base=base)
+            for combo in itertools.product(*axis_values)]  # fmt: skip
+
+
+def _checked_axes(axes: dict) -> tuple[list[tuple[str, ...]], list[Sequence]]:
+    """(the names of each axis, its values): every name known and in one axis only, every
+    axis a non-empty list of at most MAX_AXIS_VALUES values (ExperimentError)."""
     names_per_axis: list[tuple[str, ...]] = []
     values_per_axis: list[Sequence] = []
     seen: dict[str, str] = {}
@@ -136,26 +145,26 @@ def grid(
             )
         names_per_axis.append(names)
         values_per_axis.append(values)
-    _check_grid_size(names_per_axis, values_per_axis)
-    axis_values = [list(v) for v in values_per_axis]
-    specs = []
-    for combo in itertools.product(*axis_values):
-        changes = {}
-        for names, value in zip(names_per_axis, combo, strict=True):
-            if len(names) == 1:
-                changes[names[0]] = value
-            elif isinstance(value, Sequence) and not isinstance(value, str):
-                if len(value) != len(names):
-                    raise ExperimentError(
-                        f"axis {','.join(names)!r}: value {shown(value)} needs {len(names)} "
-                        "entries",
-                        names[0],
-                    )
-                changes.update(zip(names, value, strict=True))
-            else:
-                changes.update(dict.fromkeys(names, value))
-        specs.append(RunSpec.from_dict(changes, base=base))
-    return specs
+    return names_per_axis, values_per_axis
+
+
+def _changes(names_per_axis: list[tuple[str, ...]], combo: tuple) -> dict:
+    """One combination's parameters: an axis of several names takes one value for all of
+    them or one per name (ExperimentError for another count)."""
+    changes = {}
+    for names, value in zip(names_per_axis, combo, strict=True):
+        if len(names) == 1:
+            changes[names[0]] = value
+        elif isinstance(value, Sequence) and not isinstance(value, str):
+            if len(value) != len(names):
+                raise ExperimentError(
+                    f"axis {','.join(names)!r}: value {shown(value)} needs {len(names)} entries",
+                    names[0],
+                )
+            changes.update(zip(names, value, strict=True))
+        else:
+            changes.update(dict.fromkeys(names, value))
+    return changes
 
 
 def from_list(
