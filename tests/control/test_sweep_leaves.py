@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from snake_control.config import PAPER, RunConfig, build_run
+from snake_control.errors import ExperimentError
 from snake_control.experiments import RunSpec, grid, run_one
 from snake_control.experiments import runner as runner_module
 from snake_control.experiments.grid import read_sweep, sweep_specs
@@ -22,7 +23,6 @@ from snake_control.experiments.keys import (
 )
 from snake_control.experiments.runner import trajectory_for
 from snake_pin import SnakeDesign, simulate
-from snake_pin.errors import ExperimentError
 
 #: The context a leaf needs to be part of the run (its controller kind, or obstacles).
 _CONTEXT = {
