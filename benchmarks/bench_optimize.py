@@ -8,19 +8,23 @@ Run from the repository root::
 
 What is measured: :func:`snake_control.optimize.optimize` maximising the forward speed of
 the paper robot on viscous ground over alpha, omega, delta (the default bounds), with
-``budget`` evaluations of ``t_final`` second runs in generations of ``popsize`` on
-``executor="processes"`` with 2 workers (the pool started once for the whole search),
-total wall time including the pool's start-up; then the same gaits (the search's table)
-as one plain sweep, ``run_experiments(executor="processes", n_workers=2)``. Both report
-evaluations per second; their ratio is what the search's generation barrier (a
-generation waits for its slowest run before the next is asked) and its per-generation
-overhead cost. Target (issue 20): 300 evaluations of 60 s runs in <= 60 s on 2 workers.
+``budget`` evaluations of ``t_final`` second runs in generations of ``popsize`` on the
+engine's process pool with 2 workers (started once for the whole search), total wall time
+including the pool's start-up; then the same gaits (the search's table) as one plain
+sweep, ``run_experiments(executor="processes", n_workers=2)``, in the same process. Both
+report evaluations per second and the fraction of the workers' time spent in runs; for
+the search also the first generation's wall time (it starts the workers: imports, the
+numba cache, the Pinocchio model) and the workers' idle time at the later generations'
+barriers (a generation waits for its slowest run before the next is asked; its runs are
+submitted longest first). Target (issue 20): 300 evaluations of 60 s runs in <= 60 s on
+2 workers.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -34,20 +38,40 @@ TARGET_WALL_S = 60.0
 
 
 def search(budget: int, t_final: float, popsize: int, n_workers: int) -> tuple[dict, object]:
-    """The CMA-ES search: its numbers and its result."""
-    from snake_control.optimize import optimize
+    """The CMA-ES search: its numbers and its result.
 
+    The search runs on the engine's evaluator (:func:`snake_control.optimize_engine.
+    engine_evaluator`, as ``optimize(executor="processes")`` does), wrapped to time each
+    generation: the pool's start (to the first generation), each generation's wall time
+    and its runs' wall times, and from them the time the workers sat idle at the
+    generations' barriers.
+    """
+    from snake_control.optimize import optimize
+    from snake_control.optimize_engine import engine_evaluator
+
+    generations: list[dict] = []
     start = time.perf_counter()
-    result = optimize(
-        {"t_final": t_final},
-        budget=budget,
-        popsize=popsize,
-        executor="processes",
-        n_workers=n_workers,
-        seed=1,
-    )
+    with engine_evaluator("processes", n_workers, None, None, None, False) as evaluate:
+
+        def timed(specs):
+            t0 = time.perf_counter()
+            table = evaluate(specs)
+            runs = table["wall_time_s"].astype(float)
+            generations.append(
+                {
+                    "wall_s": time.perf_counter() - t0,
+                    "n": len(specs),
+                    "sum_run_s": float(runs.sum()),
+                    "max_run_s": float(runs.max()),
+                }
+            )
+            return table
+
+        result = optimize({"t_final": t_final}, budget=budget, popsize=popsize, seed=1,
+                          evaluate=timed)  # fmt: skip
     wall = time.perf_counter() - start
     runs = result.table["wall_time_s"].astype(float)
+    later = generations[1:]  # the first generation also starts the workers
     return {
         "n_evaluations": result.n_evaluations,
         "t_final_s": t_final,
@@ -57,9 +81,14 @@ def search(budget: int, t_final: float, popsize: int, n_workers: int) -> tuple[d
         "evaluations_per_s": result.n_evaluations / wall,
         "sum_run_wall_s": float(runs.sum()),
         "median_run_wall_s": float(runs.median()),
+        "busy_fraction": float(runs.sum()) / (n_workers * wall),
+        "first_generation_wall_s": generations[0]["wall_s"],
+        "generation_wall_s": [g["wall_s"] for g in generations],
+        "barrier_idle_s": sum(g["wall_s"] - g["sum_run_s"] / n_workers for g in later),
         "status_counts": {str(k): int(v) for k, v in result.table["status"].value_counts().items()},
         "best_gait": result.best_gait,
         "best_speed_m_per_s": result.best_value,
+        "start": {"gait": result.start.values, "reason": result.start.reason},
         "target_wall_s": TARGET_WALL_S,
     }, result
 
@@ -79,7 +108,9 @@ def plain_sweep(result, n_workers: int) -> dict:
     start = time.perf_counter()
     table = run_experiments(specs, executor="processes", n_workers=n_workers, progress=False)
     wall = time.perf_counter() - start
-    return {"n_runs": len(table), "wall_s": wall, "runs_per_s": len(table) / wall}
+    runs = float(table["wall_time_s"].astype(float).sum())
+    return {"n_runs": len(table), "wall_s": wall, "runs_per_s": len(table) / wall,
+            "sum_run_wall_s": runs, "busy_fraction": runs / (n_workers * wall)}  # fmt: skip
 
 
 def main(argv=None) -> int:
@@ -101,11 +132,21 @@ def main(argv=None) -> int:
     print(
         f"CMA-ES: {s['n_evaluations']} evaluations of {s['t_final_s']:g} s runs on "
         f"{s['n_workers']} workers in {s['wall_s']:.1f} s ({s['evaluations_per_s']:.2f}/s; "
-        f"target {TARGET_WALL_S:g} s for 300 of 60 s); median run {s['median_run_wall_s']:.2f} s"
+        f"target {TARGET_WALL_S:g} s for 300 of 60 s); median run {s['median_run_wall_s']:.2f} s; "
+        f"workers busy {100 * s['busy_fraction']:.0f} %; first generation (with the pool's "
+        f"start) {s['first_generation_wall_s']:.1f} s; idle at the later barriers "
+        f"{s['barrier_idle_s']:.1f} s"
     )
     if "plain_sweep" in s:
         p = s["plain_sweep"]
-        print(f"plain sweep of the same runs: {p['wall_s']:.1f} s ({p['runs_per_s']:.2f}/s)")
+        print(f"plain sweep of the same runs: {p['wall_s']:.1f} s ({p['runs_per_s']:.2f}/s); "
+              f"workers busy {100 * p['busy_fraction']:.0f} %")  # fmt: skip
+    try:
+        load = os.getloadavg()[0]
+        print(f"load average (1 min) at the end: {load:.1f}")
+        numbers["load_average_1min"] = load
+    except OSError:
+        pass
     print(f"best gait {s['best_gait']}: {s['best_speed_m_per_s']:.4f} m/s")
     if args.json is not None:
         from snake_pin.io import atomic_write_text

@@ -254,8 +254,9 @@ def averaged_motion(
     if not (env.c_t.sum() > 0):
         raise AveragingError("no tangential drag (sum of c_t is 0): V is not second order")
     n, omega = design.n_links, gait.omega
-    # q_j = alpha sin(omega t + (j - 1) delta) = Re(-i alpha e^{i (j - 1) delta} e^{i omega t})
-    joint = -1j * gait.alpha * np.exp(1j * gait.delta * np.arange(n - 1))
+    # q_j = alpha_j sin(omega t + (j - 1) delta) = Re(-i alpha_j e^{i (j - 1) delta} e^{i omega t})
+    # (alpha_j = alpha, or the gait's amplitude profile: LateralUndulation.amplitudes)
+    joint = -1j * gait.amplitudes(n - 1) * np.exp(1j * gait.delta * np.arange(n - 1))
     if omega == 0.0 or gait.alpha == 0.0:
         zeros = np.zeros(n, dtype=complex)
         return AveragedMotion(0.0, env.current.copy(), omega, joint, zeros, zeros, env.dropped)

@@ -2,7 +2,8 @@
 
 Each law exists once, here, on plain floats and arrays:
 
-* :func:`lateral_undulation`: the gait (23), S_i, S_i', S_i'';
+* :func:`lateral_undulation`: the gait (23), S_i, S_i', S_i'' (joint amplitudes
+  :func:`joint_amplitude`: the paper's constant one, or a profile linear along the body);
 * :func:`control_law`: the whole controller at one instant (gait, guidance on the path of
   :mod:`snake_control.path_kernels`, heading law, compensator, tracking, torques);
 * :func:`compensator`: the head-angle compensator (29) (the NOTES reading);
@@ -40,6 +41,7 @@ __all__ = [
     "PathFollowingLaw",
     "compensator",
     "control_law",
+    "joint_amplitude",
     "lateral_undulation",
     "path_following_law",
     "wrap_angle",
@@ -53,8 +55,19 @@ def wrap_angle(a):
 
 
 @compiled
-def lateral_undulation(t, n_joints, amplitude, omega, delta):
-    """S_i = a sin(omega t + i delta) (23) and its first two time derivatives, i = 0..n-1.
+def joint_amplitude(i, n_joints, amplitude, slope):
+    """The amplitude of joint i = 0..n_joints-1 (tail first) [rad]: the profile linear in
+    the joint index, alpha_i = alpha (1 + s (2 i / (n_joints - 1) - 1)); alpha for a single
+    joint. s = 0 is the paper's constant amplitude (exactly: alpha * 1.0)."""
+    if n_joints < 2:
+        return amplitude
+    return amplitude * (1.0 + slope * (2.0 * i / (n_joints - 1) - 1.0))
+
+
+@compiled
+def lateral_undulation(t, n_joints, amplitude, omega, delta, slope):
+    """S_i = a_i sin(omega t + i delta) (23) and its first two time derivatives, i = 0..n-1,
+    with a_i = :func:`joint_amplitude` (i, n, amplitude, slope).
 
     Returns:
         S [rad], S' [rad/s], S'' [rad/s^2], each (n_joints,).
@@ -63,11 +76,12 @@ def lateral_undulation(t, n_joints, amplitude, omega, delta):
     dS = np.empty(n_joints)
     ddS = np.empty(n_joints)
     for i in range(n_joints):
+        a = joint_amplitude(i, n_joints, amplitude, slope)
         phase = omega * t + i * delta
         s, c = math.sin(phase), math.cos(phase)
-        S[i] = amplitude * s
-        dS[i] = amplitude * omega * c
-        ddS[i] = -amplitude * omega * omega * s
+        S[i] = a * s
+        dS[i] = a * omega * c
+        ddS[i] = -a * omega * omega * s
     return S, dS, ddS
 
 
@@ -99,6 +113,7 @@ class PathFollowingLaw(NamedTuple):
         k_theta_p, k_theta_d: Head-angle gains (32) [1/s^2, 1/s].
         wrap: Wrap the head-angle error into [-pi, pi).
         amplitude, omega, delta: The gait (23) [rad, rad/s, rad].
+        amplitude_slope: Its amplitude profile s [-] (:func:`joint_amplitude`; 0: constant).
         look_ahead: Delta [m]; sigma: the integral LOS gain [m/s] (0: plain LOS).
         y_int_index: Where y_int is in z, or -1 (plain LOS).
         segment_index: Where the active way-point segment is in z, or -1.
@@ -113,6 +128,7 @@ class PathFollowingLaw(NamedTuple):
     amplitude: float
     omega: float
     delta: float
+    amplitude_slope: float
     look_ahead: float
     sigma: float
     y_int_index: int
@@ -166,7 +182,9 @@ def control_law(t, x, xdot, z, law, terms):
     """
     n_joints = x.shape[0] - 3
     n = n_joints + 1
-    S, dS, ddS = lateral_undulation(t, n_joints, law.amplitude, law.omega, law.delta)
+    S, dS, ddS = lateral_undulation(
+        t, n_joints, law.amplitude, law.omega, law.delta, law.amplitude_slope
+    )
     y_int = z[law.y_int_index] if law.y_int_index >= 0 else 0.0
     segment = z[law.segment_index] if law.segment_index >= 0 else 0.0
     p = x[n : n + 2]

@@ -52,9 +52,8 @@ import pandas as pd
 from snake_pin.errors import OptimizeError, OptionalDependencyError
 
 from .experiments import RunSpec
-from .experiments.spec import as_base
 from .experiments.table import rows_of, write_csv
-from .optimize_engine import Evaluate, engine_evaluator
+from .optimize_engine import BRIDGED, Evaluate, engine_base, engine_evaluator, spec_name
 from .optimize_space import (
     FAILED,
     MEASURES,
@@ -65,6 +64,7 @@ from .optimize_space import (
     SearchSpace,
     score,
 )
+from .optimize_start import StartPoint, start_point
 
 __all__ = [
     "OPTIMIZER_COLUMNS",
@@ -154,6 +154,9 @@ class OptimizeResult:
         front: The Pareto front of "pareto" (rows of ``table``, by increasing speed);
             None for the other objectives.
         objective: The objective.
+        start: Where the first stage started and why (:class:`StartPoint`: the averaged
+            model's optimum on viscous ground for the speed, else the centre of the
+            bounds; a given start overrides both).
     """
 
     best_gait: dict
@@ -164,6 +167,7 @@ class OptimizeResult:
     history: pd.DataFrame
     front: pd.DataFrame | None
     objective: Objective
+    start: StartPoint
 
     @property
     def n_evaluations(self) -> int:
@@ -193,31 +197,6 @@ def check_path(base: RunSpec) -> None:
             f"run's path {base.path!r} is not a line (use line:X,Y,DX,DY)",
             "path",
         )
-
-
-def _check_start(space: SearchSpace, start: Mapping | None) -> np.ndarray | None:
-    if start is None:
-        return None
-    if not isinstance(start, Mapping):
-        raise OptimizeError(f"start must be a mapping variable -> value, got {start!r}", "start")
-    unknown = [k for k in start if k not in space.names]
-    if unknown:
-        raise OptimizeError(
-            f"start {unknown[0]!r} is not a variable of the search space "
-            f"({', '.join(space.names)})",
-            str(unknown[0]),
-        )
-    point = {}
-    for name, b in space.bounds:
-        value = start.get(name)
-        if value is None:  # a variable not given starts at the centre of its bounds
-            value = 0.5 * (b.low + b.high)
-        elif not (b.low <= float(value) <= b.high):
-            raise OptimizeError(
-                f"start {name}={value!r} is outside its bounds [{b.low!r}, {b.high!r}]", name
-            )
-        point[name] = value
-    return space.to_unit(point)
 
 
 # ---------------------------------------------------------------------------- CMA-ES
@@ -265,7 +244,9 @@ class _Search:
 
     def specs_of(self, units) -> list[RunSpec]:
         return [
-            self.base.replace(**{VARIABLES[k]: v for k, v in self.space.from_unit(u).items()})
+            self.base.replace(
+                **{spec_name(VARIABLES[k]): v for k, v in self.space.from_unit(u).items()}
+            )
             for u in units
         ]
 
@@ -314,6 +295,10 @@ class _Search:
         rows = _rows(self.evaluate(specs))
         if len(rows) != len(specs):
             raise OptimizeError(f"the evaluation returned {len(rows)} rows for {len(specs)} runs")
+        for row, spec in zip(rows, specs, strict=True):  # the leaves the engine's row lacks
+            for key, name in BRIDGED.items():
+                if hasattr(spec, name):
+                    row[key] = getattr(spec, name)
         scores = [score(r, self.limits, stage.target, stage.tolerance) for r in rows]
         for i, (row, s) in enumerate(zip(rows, scores, strict=True)):
             self.rows.append(
@@ -436,9 +421,10 @@ def optimize(
         seed: CMA-ES's seed (>= 1): the same seed gives the same search.
         popsize: Candidates per generation (None: cma's default).
         sigma0: Initial step in the unit cube of the bounds (0 < sigma0 <= 1).
-        start: The start point (variable -> value within the bounds; the averaged model's
-            optimum where it applies); None, or a variable left out: the centre of the
-            bounds.
+        start: Start values (variable -> value within its bounds) overriding the default
+            start: the averaged model's optimum for "speed" and "pareto" on viscous
+            ground, the centre of the bounds elsewhere (:mod:`snake_control.optimize_start`;
+            ``OptimizeResult.start`` records it).
         executor, n_workers, client, scheduler: Where the runs execute (as for
             :func:`snake_control.experiments.run_experiments`); a pool or a local cluster
             is started once for the whole search.
@@ -463,10 +449,10 @@ def optimize(
     objective = objective if isinstance(objective, Objective) else Objective(objective)
     limits = limits or Limits()
     settings = Settings(budget=budget, seed=seed, popsize=popsize, sigma0=sigma0)
-    base = as_base(base)
+    base = engine_base(base, bridged=any(VARIABLES[n] in BRIDGED for n in space.names))
     check_path(base)
-    x0 = _check_start(space, start)
-    x0 = np.full(len(space.names), 0.5) if x0 is None else x0
+    first = start_point(base, space, objective, limits, start)
+    x0 = first.unit(space)
     stages = _plan(objective, settings.budget, x0)
     if out is not None and Path(out).suffix.lower() != ".csv":
         raise OptimizeError(f"out must be a .csv file, got {str(out)!r}", "out")
@@ -479,7 +465,7 @@ def optimize(
         search.run_stage(stages[0])
         if objective.kind == "pareto":
             _front_stages(search, objective, stages[0], x0)
-    return _result(search, objective)
+    return _result(search, objective, first)
 
 
 def _default_bounds():
@@ -499,7 +485,7 @@ def _front_stages(search: _Search, objective: Objective, first: _Stage, x0) -> N
         search.run_stage(_Stage(k, target, tol, first.budget, start))
 
 
-def _result(search: _Search, objective: Objective) -> OptimizeResult:
+def _result(search: _Search, objective: Objective, start: StartPoint) -> OptimizeResult:
     table = search.table()
     row, value, feasible = _best(search, objective)
     return OptimizeResult(
@@ -511,4 +497,5 @@ def _result(search: _Search, objective: Objective) -> OptimizeResult:
         history=pd.DataFrame(search.history),
         front=pareto_front(table) if objective.kind == "pareto" else None,
         objective=objective,
+        start=start,
     )

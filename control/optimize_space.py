@@ -41,7 +41,9 @@ __all__ = [
     "INFEASIBLE",
     "MEASURES",
     "OBJECTIVES",
+    "UNITS",
     "VARIABLES",
+    "VARIABLE_BOUNDS",
     "Bounds",
     "Limits",
     "Objective",
@@ -56,10 +58,12 @@ VARIABLES = {
     "alpha": "controller.gait.alpha",
     "omega": "controller.gait.omega",
     "delta": "controller.gait.delta",
+    "amplitude_slope": "controller.gait.amplitude_slope",
 }
 
-#: Units of the variables.
-UNITS = {"alpha": "rad", "omega": "rad/s", "delta": "rad"}
+#: Units of the variables (amplitude_slope s: the joint amplitudes are
+#: alpha (1 + s (2 i / (N - 2) - 1)), i = 0..N-2 tail first; see LateralUndulation).
+UNITS = {"alpha": "rad", "omega": "rad/s", "delta": "rad", "amplitude_slope": "-"}
 
 #: What the optimiser reads from a row, by the engine's column names.
 MEASURES = {
@@ -109,12 +113,18 @@ class Bounds:
         object.__setattr__(self, "high", high)
 
 
-#: Default bounds: alpha 5..60 deg, omega 0.5..2 pi rad/s, delta 10..180 deg.
+#: Default bounds, and the default search space: alpha 5..60 deg, omega 0.5..2 pi rad/s,
+#: delta 10..180 deg (the amplitude profile is searched only when asked for).
 DEFAULT_BOUNDS = {
     "alpha": Bounds(math.radians(5.0), math.radians(60.0)),
     "omega": Bounds(0.5, 2.0 * math.pi),
     "delta": Bounds(math.radians(10.0), math.radians(180.0)),
 }
+
+#: Bounds of every variable when it is searched without bounds of its own (``--vary``):
+#: :data:`DEFAULT_BOUNDS` and amplitude_slope -0.5..0.5 (the end joints' amplitudes
+#: between half and 1.5 times alpha).
+VARIABLE_BOUNDS = {**DEFAULT_BOUNDS, "amplitude_slope": Bounds(-0.5, 0.5)}
 
 
 @dataclass(frozen=True)
@@ -123,12 +133,14 @@ class SearchSpace:
 
     Attributes:
         bounds: Variable name (a key of :data:`VARIABLES`: "alpha" [rad], "omega" [rad/s],
-            "delta" [rad]) -> :class:`Bounds` (or a (low, high) pair), stored as a tuple of
-            (name, Bounds) pairs in the order of :data:`VARIABLES`.
+            "delta" [rad], "amplitude_slope" [-]) -> :class:`Bounds` (or a (low, high)
+            pair), stored as a tuple of (name, Bounds) pairs in the order of
+            :data:`VARIABLES`.
 
     Raises:
         OptimizeError: No variable (an empty search space), an unknown variable, or bad
-            bounds (see :class:`Bounds`); alpha's low bound below 0.
+            bounds (see :class:`Bounds`); alpha's low bound below 0; amplitude_slope's
+            bounds not inside (-1, 1).
 
     Example:
         >>> space = SearchSpace({"alpha": (0.1, 0.8), "delta": (0.5, 3.0)})
@@ -167,6 +179,14 @@ class SearchSpace:
                 pairs.append((name, b))
         if dict(pairs).get("alpha", Bounds(0.0, 1.0)).low < 0:
             raise OptimizeError("alpha's low bound must be >= 0 [rad]", "alpha")
+        slope = dict(pairs).get("amplitude_slope", Bounds(0.0, 0.5))
+        if not (-1.0 < slope.low and slope.high < 1.0):
+            raise OptimizeError(
+                f"amplitude_slope's bounds must be inside (-1, 1) (the joint amplitudes "
+                f"alpha (1 + s (2 i / (N - 2) - 1)) stay >= 0), got [{slope.low!r}, "
+                f"{slope.high!r}]",
+                "amplitude_slope",
+            )
         object.__setattr__(self, "bounds", tuple(pairs))
 
     @property

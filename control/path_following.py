@@ -104,6 +104,7 @@ class PathFollowingController(Controller):
             amplitude=float(self.gait.alpha),
             omega=float(self.gait.omega),
             delta=float(self.gait.delta),
+            amplitude_slope=float(self.gait.amplitude_slope),
             look_ahead=float(self.guidance.look_ahead),
             sigma=float(self.guidance.sigma),
             y_int_index=names.index("y_int") if "y_int" in names else -1,

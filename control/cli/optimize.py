@@ -26,6 +26,9 @@ OUTPUTS = {
 #: Degree forms of the variables accepted by --bounds and --start.
 _DEGREES = {"alpha_deg": "alpha", "delta_deg": "delta"}
 
+#: The variables (snake_control.optimize_space.VARIABLES; the CLI imports it lazily).
+_NAMES = ("alpha", "omega", "delta", "amplitude_slope")
+
 _EPILOG = f"""\
 The runs are the sweep's runs (snake_control.experiments.RunSpec): the paper robot on
 viscous ground by default; --environment, --design and --set KEY=VALUE (any RunSpec
@@ -54,11 +57,21 @@ def _variable(text: str) -> tuple[str, str]:
         raise argparse.ArgumentTypeError(f"expected NAME=..., got {text!r}")
     name, value = text.split("=", 1)
     name = name.strip()
-    if name not in ("alpha", "omega", "delta", *_DEGREES):
+    if name not in (*_NAMES, *_DEGREES):
         raise argparse.ArgumentTypeError(
-            f"unknown variable {name!r}; one of alpha, omega, delta, alpha_deg, delta_deg"
+            f"unknown variable {name!r}; one of {', '.join((*_NAMES, *_DEGREES))}"
         )
     return name, value
+
+
+def _vary(text: str) -> list[str]:
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    for name in names:
+        if name not in _NAMES:
+            raise argparse.ArgumentTypeError(
+                f"unknown variable {name!r}; one of {', '.join(_NAMES)}"
+            )
+    return names
 
 
 def _bounds(text: str) -> tuple[str, tuple[float, float]]:
@@ -114,6 +127,18 @@ def _folder(args) -> Path:
     return out
 
 
+def _space(args):
+    """The search space: --bounds, plus --vary's variables at their default bounds (None:
+    alpha, omega, delta at the defaults)."""
+    from snake_control.optimize_space import VARIABLE_BOUNDS, SearchSpace
+
+    bounds = dict(args.bounds or [])
+    for names in args.vary or []:
+        for name in names:
+            bounds.setdefault(name, VARIABLE_BOUNDS[name])
+    return SearchSpace(bounds) if bounds else None
+
+
 def _objective(args):
     from snake_control.optimize_space import Objective
 
@@ -137,6 +162,12 @@ def _best_json(result) -> str:
         "feasible": result.feasible,
         "run_id": result.best_row.get("run_id"),
         "n_evaluations": result.n_evaluations,
+        "start": {
+            "gait": result.start.values,
+            "origins": result.start.origins,
+            "reason": result.start.reason,
+            "predicted_speed_m_per_s": result.start.predicted_speed,
+        },
     }
     if result.front is not None:
         data["front"] = [
@@ -152,10 +183,10 @@ def _best_json(result) -> str:
 
 def run(args) -> int:
     """Run the search; write the outputs; 0 if the best gait is feasible, else 1."""
-    from snake_control.experiments import RunSpec
     from snake_control.optimize import Settings, check_path, optimize
+    from snake_control.optimize_engine import engine_base
     from snake_control.optimize_figures import plot_convergence, plot_pareto
-    from snake_control.optimize_space import Limits, SearchSpace
+    from snake_control.optimize_space import Limits
     from snake_pin.io import atomic_write_text
     from snake_pin.run_folder import record_outputs
 
@@ -164,7 +195,7 @@ def run(args) -> int:
     executor = args.executor or (
         "dask" if args.scheduler else "sequential" if (args.workers or 1) == 1 else "processes"
     )
-    space = SearchSpace(dict(args.bounds)) if args.bounds else None
+    space = _space(args)
     limits = Limits(
         max_joint_angle=None
         if args.max_joint_angle_deg is None
@@ -173,7 +204,7 @@ def run(args) -> int:
     )
     objective = _objective(args)
     Settings(budget=args.budget, seed=args.seed, popsize=args.popsize, sigma0=args.sigma0)
-    check_path(RunSpec.from_dict(_base(args)))  # the base run is valid and measurable
+    check_path(engine_base(_base(args)))  # the base run is valid and measurable
     out = _folder(args)
     names = [out / OUTPUTS[k] for k in ("table", "journal", "best", "convergence")]
     record_outputs(out, names + ([out / OUTPUTS["pareto"]] if args.objective == "pareto" else []))
@@ -234,11 +265,22 @@ def add_parser(sub) -> None:
         type=_bounds,
         action="append",
         metavar="NAME=LOW:HIGH",
-        help="a variable and its bounds (alpha [rad], omega [rad/s], delta [rad], alpha_deg, "
-        "delta_deg); repeat; default alpha 5..60 deg, omega 0.5..2 pi, delta 10..180 deg",
+        help="a variable and its bounds (alpha [rad], omega [rad/s], delta [rad], "
+        "amplitude_slope [-], alpha_deg, delta_deg); repeat; default alpha 5..60 deg, "
+        "omega 0.5..2 pi, delta 10..180 deg",
+    )
+    p.add_argument(
+        "--vary",
+        type=_vary,
+        action="append",
+        metavar="NAME[,NAME...]",
+        help="search these variables too, at their default bounds unless --bounds gives "
+        "them (amplitude_slope: -0.5..0.5, the joint amplitudes alpha (1 + s (2 i / (N - 2) "
+        "- 1)), tail first); e.g. --vary alpha,omega,delta,amplitude_slope",
     )
     p.add_argument("--start", type=_start, action="append", metavar="NAME=VALUE",
-                   help="start point (default the centre of the bounds); repeat")  # fmt: skip
+                   help="start value (default: the averaged model's optimum for the speed "
+                   "on viscous ground, else the centre of the bounds); repeat")  # fmt: skip
     p.add_argument("--max-joint-angle-deg", type=positive, metavar="DEG", help="|q_i| limit")
     p.add_argument("--max-torque", type=positive, metavar="NM", help="|tau_i| limit [N m]")
     p.add_argument("--budget", type=count, default=60, metavar="N", help="evaluations (runs)")
