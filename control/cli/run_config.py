@@ -36,7 +36,8 @@ _FLAG_OF = {
 
 
 #: Leaves that no option of simulate sets.
-_NO_OPTION = ("controller.heading.wrap", "start.q0", "solver.max_rhs", "controller.kind")
+_NO_OPTION = ("controller.heading.wrap", "start.q0", "solver.max_rhs", "controller.kind",
+              "controller.gait.amplitude_slope")  # fmt: skip
 #: Nodes set by a scenario (--scenario), not by options of their own.
 _NO_OPTION_NODES = ("obstacles.", "controller.obstacle_aided.", "controller.serpenoid.")
 

@@ -279,8 +279,9 @@ def test_a_bad_value_in_a_sweep_names_its_dotted_key(tmp_path, config, dotted):
 
 
 #: Configuration leaves a sweep cannot change yet (RunSpec has no field for them): these
-#: five, the obstacles, the controller kind and the nodes of the other controller kinds.
-_NOT_SWEPT = ("robot.urdf", "robot.head", "robot.c_t", "robot.c_n", "controller.heading.wrap")
+#: six, the obstacles, the controller kind and the nodes of the other controller kinds.
+_NOT_SWEPT = ("robot.urdf", "robot.head", "robot.c_t", "robot.c_n", "controller.heading.wrap",
+              "controller.gait.amplitude_slope")  # fmt: skip
 _NOT_SWEPT_NODES = ("obstacles.", "controller.kind", "controller.obstacle_aided.",
                     "controller.serpenoid.")  # fmt: skip
 
