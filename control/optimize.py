@@ -1,4 +1,4 @@
-"""Gait optimisation: CMA-ES over the lateral undulation's alpha, omega, delta.
+"""Gait optimisation: CMA-ES over the lateral undulation's alpha, omega, delta, amplitude profile.
 
 :func:`optimize` searches the gait variables of a :class:`SearchSpace` (within the
 user's bounds) for the fastest gait, the cheapest gait at a given speed, or the
@@ -12,7 +12,9 @@ Every evaluation is a run of the experiment engine: one generation is one
 processes or Dask; the pool or cluster is started once for the whole search), on
 the plant and controller model of the base spec (any environment, any model error).
 Every evaluated gait is one row of the optimiser's table: the engine's row plus
-:data:`OPTIMIZER_COLUMNS`.
+:data:`OPTIMIZER_COLUMNS`. The first stage starts from the averaged model's optimum where
+it applies (the speed on viscous ground), else from the centre of the bounds
+(:mod:`snake_control.optimize_start`; ``OptimizeResult.start`` records where and why).
 
 Resuming: with ``out``, the engine journals each finished run to ``<out>.runs.csv``
 and the optimiser rewrites its table ``out`` after each generation. Running again

@@ -21,7 +21,6 @@ the start and why in :class:`StartPoint` (``OptimizeResult.start``).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -108,8 +107,8 @@ def _averaged(base, space, limits, fixed) -> tuple[dict[str, float], float, str]
     gait.update(fixed)
     chosen: dict[str, float] = {}
     if "amplitude_slope" in bounds and "amplitude_slope" not in fixed:
-        b = bounds["amplitude_slope"]
-        chosen["amplitude_slope"] = gait["amplitude_slope"] = 0.5 * (b.low + b.high)
+        b = bounds["amplitude_slope"]  # the centre (start_point records it so)
+        gait["amplitude_slope"] = 0.5 * (b.low + b.high)
     if "omega" in bounds and "omega" not in fixed:
         chosen["omega"] = gait["omega"] = bounds["omega"].high  # V grows with omega
     if "alpha" in bounds and "alpha" not in fixed:
@@ -163,13 +162,16 @@ def start_point(
         try:
             chosen, speed, why = _averaged(base, space, limits, fixed)
         except SnakePinError as exc:  # e.g. AveragingError: no tangential drag
-            chosen, speed, why = {}, math.nan, f"the averaged model does not apply ({exc})"
-        if speed > 0:
+            chosen, speed, why = {}, None, f"the averaged model does not apply ({exc})"
+        else:
+            if not chosen:
+                why = "the averaged model sets alpha, omega and delta only"
+            elif not (speed > 0):
+                why = f"the averaged model predicts no forward motion ({speed:.3g} m/s) there"
+        if chosen and speed is not None and speed > 0:
             values.update(chosen)
             origins.update(dict.fromkeys(chosen, "averaged"))
         else:
-            if chosen:
-                why = f"the averaged model predicts no forward motion ({speed:.3g} m/s) there"
             speed = None
     elif why is None:
         why = "every variable given"
@@ -179,4 +181,4 @@ def start_point(
     order = {name: i for i, name in enumerate(VARIABLES)}
     values = dict(sorted(values.items(), key=lambda kv: order[kv[0]]))
     origins = {name: origins[name] for name in values}
-    return StartPoint(values, origins, why, None if speed is None or math.isnan(speed) else speed)
+    return StartPoint(values, origins, why, speed)

@@ -248,3 +248,40 @@ def test_generation_runs_longest_first():
     order = cost_order(specs)
     rates = [abs(s.alpha * s.omega) for s in specs]
     assert order == list(np.argsort(rates)[::-1])
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        ["--bounds", "amplitude_slope=-2:0.5"],
+        ["--vary", "alpha,nope"],
+        ["--set", "amplitude_slope=1.5"],
+        ["--start", "amplitude_slope=0.9", "--vary", "amplitude_slope"],  # outside -0.5..0.5
+    ],
+)
+def test_cli_profile_errors_before_any_run(tmp_path, bad, capsys):
+    from snake_control.cli import main
+
+    out = tmp_path / "run"
+    assert main(["optimize", "--out", str(out), "--budget", "2", *bad]) in (1, 2)
+    assert "error" in capsys.readouterr().err.lower()
+    assert not out.exists()
+
+
+def test_cli_varies_the_slope(tmp_path):
+    import json
+
+    import pandas as pd
+
+    from snake_control.cli import main
+
+    out = tmp_path / "run"
+    args = ["optimize", "--out", str(out), "--budget", "2", "--popsize", "2", "--t-final", "1",
+            "--vary", "amplitude_slope", "--bounds", "alpha=0.2:0.6", "--quiet"]  # fmt: skip
+    assert main(args) in (0, 1)
+    table = pd.read_csv(out / "optimize.csv")
+    assert table[VARIABLES["amplitude_slope"]].between(-0.5, 0.5).all()
+    assert (table["status"] == "ok").all()
+    best = json.loads((out / "best_gait.json").read_text())
+    assert set(best["gait"]) == {"alpha", "amplitude_slope"}
+    assert best["start"]["origins"] == {"alpha": "averaged", "amplitude_slope": "centre"}
