@@ -31,7 +31,7 @@ from snake_pin.errors import OptimizeError, SnakePinError
 from .experiments import RunSpec
 from .optimize_space import VARIABLES, Limits, Objective, SearchSpace
 
-__all__ = ["ORIGINS", "StartPoint", "averaged_applies", "start_point"]
+__all__ = ["ORIGINS", "StartPoint", "averaged_applies", "check_start", "start_point"]
 
 #: Where a start variable comes from: given by the user, the averaged model's optimum, the
 #: centre of its bounds.
@@ -60,8 +60,12 @@ class StartPoint:
         return space.to_unit(self.values)
 
 
-def _given(space: SearchSpace, start: Mapping | None) -> dict[str, float]:
-    """The user's start values, checked: known variables, finite, inside their bounds."""
+def check_start(space: SearchSpace, start: Mapping | None) -> dict[str, float]:
+    """The user's start values, checked: known variables, numbers inside their bounds.
+
+    Raises:
+        OptimizeError: A variable not searched, or a value outside its bounds or not a number.
+    """
     if start is None:
         return {}
     if not isinstance(start, Mapping):
@@ -154,7 +158,7 @@ def start_point(
         OptimizeError: ``start`` names a variable not searched, or a value outside its
             bounds or not a number.
     """
-    fixed = _given(space, start)
+    fixed = check_start(space, start)
     values, origins = dict(fixed), dict.fromkeys(fixed, "given")
     why = averaged_applies(base, objective)
     speed = None

@@ -186,7 +186,8 @@ def run(args) -> int:
     from snake_control.optimize import Settings, check_path, optimize
     from snake_control.optimize_engine import engine_base
     from snake_control.optimize_figures import plot_convergence, plot_pareto
-    from snake_control.optimize_space import Limits
+    from snake_control.optimize_space import Limits, SearchSpace
+    from snake_control.optimize_start import check_start
     from snake_pin.io import atomic_write_text
     from snake_pin.run_folder import record_outputs
 
@@ -205,6 +206,8 @@ def run(args) -> int:
     objective = _objective(args)
     Settings(budget=args.budget, seed=args.seed, popsize=args.popsize, sigma0=args.sigma0)
     check_path(engine_base(_base(args)))  # the base run is valid and measurable
+    start_values = dict(args.start) if args.start else None
+    check_start(space or SearchSpace(), start_values)
     out = _folder(args)
     names = [out / OUTPUTS[k] for k in ("table", "journal", "best", "convergence")]
     record_outputs(out, names + ([out / OUTPUTS["pareto"]] if args.objective == "pareto" else []))
@@ -218,7 +221,7 @@ def run(args) -> int:
         seed=args.seed,
         popsize=args.popsize,
         sigma0=args.sigma0,
-        start=dict(args.start) if args.start else None,
+        start=start_values,
         executor=executor,
         n_workers=args.workers if executor != "sequential" else None,
         scheduler=args.scheduler,
