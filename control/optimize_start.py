@@ -127,15 +127,13 @@ def _averaged(base, space, limits, fixed) -> tuple[dict[str, float], float, str]
         best = optimal_delta(design, ground, gait["omega"])
         chosen["delta"] = gait["delta"] = min(max(best, b.low), b.high)
     v = predicted_speed(design, ground, LateralUndulation(**gait))
-    return (
-        chosen,
-        v,
-        (
-            f"viscous ground: the averaged model's V ~ alpha^2 omega f(delta) starts delta at "
-            f"optimal_delta(N={design.n_links}), alpha and omega at the largest within the "
-            f"bounds and the joint-angle limit (predicted {v:.4g} m/s)"
-        ),
+    rules = {"alpha": "alpha the largest within its bounds and the joint-angle limit",
+             "omega": "omega the largest within its bounds",
+             "delta": f"delta = optimal_delta(N={design.n_links})"}  # fmt: skip
+    why = "viscous ground: the averaged model (V ~ alpha^2 omega f(delta)) sets " + "; ".join(
+        rules[k] for k in chosen
     )
+    return chosen, v, f"{why} (predicted {v:.4g} m/s)"
 
 
 def start_point(
