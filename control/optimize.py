@@ -55,8 +55,9 @@ from snake_pin.errors import OptionalDependencyError
 
 from .errors import OptimizeError
 from .experiments import RunSpec
+from .experiments.spec import as_base
 from .experiments.table import rows_of, write_csv
-from .optimize_engine import BRIDGED, Evaluate, engine_base, engine_evaluator, spec_name
+from .optimize_engine import Evaluate, engine_evaluator
 from .optimize_space import (
     FAILED,
     MEASURES,
@@ -247,9 +248,7 @@ class _Search:
 
     def specs_of(self, units) -> list[RunSpec]:
         return [
-            self.base.replace(
-                **{spec_name(VARIABLES[k]): v for k, v in self.space.from_unit(u).items()}
-            )
+            self.base.replace(**{VARIABLES[k]: v for k, v in self.space.from_unit(u).items()})
             for u in units
         ]
 
@@ -298,10 +297,6 @@ class _Search:
         rows = _rows(self.evaluate(specs))
         if len(rows) != len(specs):
             raise OptimizeError(f"the evaluation returned {len(rows)} rows for {len(specs)} runs")
-        for row, spec in zip(rows, specs, strict=True):  # the leaves the engine's row lacks
-            for key, name in BRIDGED.items():
-                if hasattr(spec, name):
-                    row[key] = getattr(spec, name)
         scores = [score(r, self.limits, stage.target, stage.tolerance) for r in rows]
         for i, (row, s) in enumerate(zip(rows, scores, strict=True)):
             self.rows.append(
@@ -452,7 +447,7 @@ def optimize(
     objective = objective if isinstance(objective, Objective) else Objective(objective)
     limits = limits or Limits()
     settings = Settings(budget=budget, seed=seed, popsize=popsize, sigma0=sigma0)
-    base = engine_base(base, bridged=any(VARIABLES[n] in BRIDGED for n in space.names))
+    base = as_base(base)
     check_path(base)
     first = start_point(base, space, objective, limits, start)
     x0 = first.unit(space)

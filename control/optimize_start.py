@@ -26,8 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from snake_pin.errors import OptimizeError, SnakePinError
+from snake_pin.errors import SnakePinError
 
+from .errors import OptimizeError
 from .experiments import RunSpec
 from .optimize_space import VARIABLES, Limits, Objective, SearchSpace
 

@@ -183,8 +183,8 @@ def _best_json(result) -> str:
 
 def run(args) -> int:
     """Run the search; write the outputs; 0 if the best gait is feasible, else 1."""
+    from snake_control.experiments.spec import as_base
     from snake_control.optimize import Settings, check_path, optimize
-    from snake_control.optimize_engine import engine_base
     from snake_control.optimize_figures import plot_convergence, plot_pareto
     from snake_control.optimize_space import Limits, SearchSpace
     from snake_control.optimize_start import check_start
@@ -205,7 +205,7 @@ def run(args) -> int:
     )
     objective = _objective(args)
     Settings(budget=args.budget, seed=args.seed, popsize=args.popsize, sigma0=args.sigma0)
-    check_path(engine_base(_base(args)))  # the base run is valid and measurable
+    check_path(as_base(_base(args)))  # the base run is valid and measurable
     start_values = dict(args.start) if args.start else None
     check_start(space or SearchSpace(), start_values)
     out = _folder(args)

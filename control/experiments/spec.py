@@ -21,6 +21,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from snake_pin import Snake, SnakeDesign, get_design
+from snake_pin.errors import SnakePinError
 from snake_pin.simulation import DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL
 
 from .. import scenario
@@ -334,7 +335,13 @@ class RunSpec:
             value = keys.leaf_value(key, value)
             if value is not None:
                 values[key] = value
-        config = self._flat_config().replace(values)  # each node validates its leaves
+        try:
+            config = self._flat_config().replace(values)  # each node validates its leaves
+        except SnakePinError as exc:  # a sweep's bad value is the sweep's error, by its key
+            if isinstance(exc, ExperimentError):
+                raise
+            named = [k for k in values if k in str(exc)]
+            raise ExperimentError(str(exc), named[0] if named else None) from exc
         flat, default = config.to_flat(), PAPER.to_flat()
         kept = tuple((k, flat[k]) for k in keys.LEAF_KEYS if k in values and flat[k] != default[k])
         object.__setattr__(self, "leaves", kept)

@@ -13,14 +13,16 @@ import pytest
 
 from snake_control.averaging import averaged_motion, optimal_delta, predicted_speed
 from snake_control.config import PAPER
+from snake_control.errors import ExperimentError, OptimizeError
 from snake_control.experiments import RunSpec
 from snake_control.gaits import LateralUndulation
-from snake_pin.errors import ControllerError, ExperimentError, OptimizeError, SnakePinError
+from snake_pin.errors import ControllerError, SnakePinError
 
 pytest.importorskip("cma")
 
 from snake_control import optimize as opt  # noqa: E402
-from snake_control.optimize_engine import GaitSpec, cost_order, engine_base  # noqa: E402
+from snake_control.experiments.spec import as_base  # noqa: E402
+from snake_control.optimize_engine import cost_order  # noqa: E402
 from snake_control.optimize_space import (  # noqa: E402
     MEASURES,
     VARIABLES,
@@ -29,6 +31,8 @@ from snake_control.optimize_space import (  # noqa: E402
     SearchSpace,
 )
 from snake_control.optimize_start import start_point  # noqa: E402
+
+SLOPE = "controller.gait.amplitude_slope"
 
 
 def numpy_profile(alpha, slope, n_joints):
@@ -95,8 +99,8 @@ def test_closed_loop_follows_the_profile():
     alpha, omega, delta, s = 0.35, 2.0, 1.1, 0.6
     amp = numpy_profile(alpha, s, 3)
     q0 = amp * np.sin(delta * np.arange(3))
-    spec = GaitSpec(t_final=2.0, alpha=alpha, omega=omega, delta=delta, amplitude_slope=s,
-                    q0=tuple(q0), rtol=1e-10, atol=1e-12)  # fmt: skip
+    spec = RunSpec(t_final=2.0, alpha=alpha, omega=omega, delta=delta, q0=tuple(q0),
+                   rtol=1e-10, atol=1e-12).replace(**{SLOPE: s})  # fmt: skip
     traj = trajectory_for(spec)
     t = traj.t[:, None]
     reference = amp * np.sin(omega * t + delta * np.arange(3)) + traj.z[:, :1]  # + phi_o
@@ -111,21 +115,18 @@ def test_closed_loop_follows_the_profile():
     assert np.abs(miss).max() > 0.05
 
 
-def test_gait_spec_bridges_the_leaf():
+def test_a_run_spec_carries_the_profile_leaf():
     plain = RunSpec(t_final=3.0)
-    zero = GaitSpec(t_final=3.0)
-    assert zero.run_id == plain.run_id and zero == plain  # slope 0: the RunSpec's run
-    tilted = zero.replace(amplitude_slope=0.3)
+    zero = plain.replace(**{SLOPE: 0.0})
+    assert zero.run_id == plain.run_id and zero == plain  # slope 0: the paper's value
+    tilted = plain.replace(**{SLOPE: 0.3})
     assert tilted.run_id != plain.run_id
     assert tilted.to_config().controller.gait.amplitude_slope == 0.3
-    assert tilted.to_config().replace({"controller.gait.amplitude_slope": 0.0}) == (
-        plain.to_config()
-    )
-    base = engine_base({"t_final": 3.0, "controller.gait.amplitude_slope": -0.2})
-    assert isinstance(base, GaitSpec) and base.amplitude_slope == -0.2
-    assert type(engine_base({"t_final": 3.0})) is RunSpec
+    assert tilted.to_config().replace({SLOPE: 0.0}) == plain.to_config()
+    base = as_base({"t_final": 3.0, SLOPE: -0.2})
+    assert base.to_config().controller.gait.amplitude_slope == -0.2
     with pytest.raises(ExperimentError, match="amplitude_slope"):
-        GaitSpec(amplitude_slope=1.0)
+        plain.replace(**{SLOPE: 1.0})
 
 
 def test_averaged_model_takes_the_profile():
@@ -147,13 +148,9 @@ def slope_rows(specs):
     """Analytic runs: the speed peaks at alpha 0.5, delta 1.2, amplitude_slope 0.3."""
     out = []
     for s in specs:
-        speed = (
-            0.1
-            - (s.alpha - 0.5) ** 2
-            - (s.delta - 1.2) ** 2
-            - (getattr(s, "amplitude_slope", 0.0) - 0.3) ** 2
-        )
-        out.append({"run_id": s.run_id, VARIABLES["alpha"]: s.alpha,
+        slope = dict(s.leaves).get(SLOPE, 0.0)
+        speed = 0.1 - (s.alpha - 0.5) ** 2 - (s.delta - 1.2) ** 2 - (slope - 0.3) ** 2
+        out.append({"run_id": s.run_id, VARIABLES["alpha"]: s.alpha, SLOPE: slope,
                     VARIABLES["omega"]: s.omega, VARIABLES["delta"]: s.delta,
                     MEASURES["status"]: "ok", MEASURES["speed"]: speed, MEASURES["cot"]: 1.0,
                     MEASURES["joint_angle"]: s.alpha,
@@ -174,10 +171,10 @@ def test_search_over_the_amplitude_slope():
 def test_joint_limit_uses_the_largest_joint_amplitude():
     space = SearchSpace({"alpha": (0.1, 1.0), "amplitude_slope": (-0.8, 0.8)})
     base = {"controller.gait.amplitude_slope": 0.0}
-    first = start_point(engine_base(base, True), space, Objective("speed"),
+    first = start_point(as_base(base), space, Objective("speed"),
                         Limits(max_joint_angle=0.6))  # fmt: skip
     assert first.values["amplitude_slope"] == 0.0
-    start = start_point(engine_base(base, True), space, Objective("speed"),
+    start = start_point(as_base(base), space, Objective("speed"),
                         Limits(max_joint_angle=0.6), {"amplitude_slope": 0.5})  # fmt: skip
     np.testing.assert_allclose(start.values["alpha"], 0.6 / 1.5, rtol=1e-15)
     np.testing.assert_allclose(first.values["alpha"], 0.6, rtol=1e-15)
