@@ -22,7 +22,9 @@ and the contact work is below 1e-14 J: zero to round-off. In (53) a contact link
 lambda > 0 has a_n = 0, so its v_n stays at the value the impact left it, 0; the work
 lambda v_n is non-zero only when a link leaves the peg (lambda = 0, v_n > 0) and is pressed
 again (lambda > 0) before it detaches (the gap within detach_tolerance), with v_n > 0
-frozen: that did not occur in this throw. See _report for the 10-link throw's figure.
+frozen: that did not occur in this throw. It does in the 10-link throw of the slow test
+below (structured field, 0.5 s): W = +2.07e-3 J, 0.085 % of T(0) = 2.43 J, 0.16 % of its
+impact losses (1.31 J).
 """
 
 from __future__ import annotations
@@ -180,4 +182,45 @@ def test_the_energy_changes_by_the_impact_losses_and_the_contact_work(plant, thr
     work = float(np.trapezoid(power, t))
     np.testing.assert_allclose(Tf - T0, sum(losses) + work, rtol=0, atol=BUDGET_ATOL)
     assert sum(losses) < -0.5 * T0  # the impacts take most of the energy
-    assert abs(work) < 1e-12 * T0 / 1e-3  # measured ~1e-15 J of the 0.24 J
+    assert abs(work) < 1e-9  # [J]: measured ~1e-15 J of the 0.24 J
+
+
+#: The 10-link throw among the structured field's pegs (frictionless): VIII-B's shape, random
+#: joint rates (seed 1, 1 rad/s), theta_N rate 0.5 rad/s, CM velocity (0.4, 0.3) m/s.
+TEN_T_FINAL, TEN_RTOL, TEN_ATOL = 0.5, 1e-9, 1e-11  # [s], [-], [state units]
+
+
+@pytest.mark.slow
+def test_the_contact_work_of_a_ten_link_throw_is_measured():
+    """The 10-link throw (7 impacts, 7 detaches): the budget closes and the contact work is
+    NOT zero. Measured: W = +2.07e-3 J (energy added: contact links pressed again while
+    moving away from their peg, v_n > 0 frozen by a_n = 0), 0.085 % of T(0) = 2.43 J and
+    0.16 % of the impact losses (1.31 J); the budget's residual 4.7e-6 J. Its tolerance:
+    across each event's sample interval the power jumps, so the trapezoid is off by up to
+    DT_SAMPLE max|P| per event (1 event: 9e-6 J here); plus the integrator's, ~TEN_RTOL T."""
+    from snake_pin.contact import named_field
+    from snake_pin.designs import get_design
+
+    plant = snake_pin.Snake.from_design(get_design("liljeback2010"), ViscousGround(0.0, 0.0))
+    L = plant.layout
+    theta = np.deg2rad([7, -32, -57, -46, -8, 33, 53, 45, 12, -23])  # VIII-B, tail -> head
+    x0 = L.join(theta[:-1] - theta[1:], theta[-1], np.zeros(2))
+    rng = np.random.default_rng(1)
+    xdot0 = L.join(rng.normal(0.0, 1.0, 9), 0.5, np.array([0.4, 0.3]))
+    field = PegField(named_field("structured").pegs, mu=0.0)
+    traj = snake_pin.simulate(plant, ZeroTorque(plant.n_joints), x0, xdot0, TEN_T_FINAL,
+                              obstacles=field, rtol=TEN_RTOL, atol=TEN_ATOL,
+                              dt_sample=DT_SAMPLE, method="RK45", max_wall_time=600)  # fmt: skip
+    c = traj.contact
+    assert c.n_impacts >= 3
+    T0 = kinetic_energy(plant, traj.x[0], traj.xdot[0])
+    Tf = kinetic_energy(plant, traj.x[-1], traj.xdot[-1])
+    losses = [impact_loss(plant, x, a, links, lam)
+              for _, x, _, a, links, lam in impact_states(plant, traj)]  # fmt: skip
+    power = contact_power(plant, traj)
+    work = float(np.trapezoid(power, traj.t))
+    n_events = c.n_impacts + c.n_detaches
+    atol = n_events * DT_SAMPLE * np.abs(power).max() + 10 * TEN_RTOL * T0
+    np.testing.assert_allclose(Tf - T0, sum(losses) + work, rtol=0, atol=atol)
+    assert max(losses) < 0.0
+    assert abs(work) > 10 * atol  # measurably not zero: the paper's model's own work
