@@ -86,6 +86,7 @@ def plot_obstacle_figures(traj: Trajectory, out_dir: str | os.PathLike, dpi: int
 
     def save(fig, name):
         path = out / name
+        fig.tight_layout()  # the axis labels inside the image
         with atomic_output(path) as tmp:
             fig.savefig(tmp, dpi=dpi)
         plt.close(fig)
