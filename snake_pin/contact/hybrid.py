@@ -72,6 +72,7 @@ class _HybridRHS:
         self.reads = bool(controller.reads_measurements)
         self.progress = progress
         self.n_calls = 0
+        self.pressed = np.zeros(plant.n_links, dtype=bool)  # lambda > 0 at the last solve
 
     def torques(self, t, x, xdot, z):
         if self.reads:
@@ -92,7 +93,10 @@ class _HybridRHS:
             t=t,
             check_p=check_p,
             friction_eps=self.friction_eps,
+            guess=self.pressed,
         )
+        self.pressed[:] = False
+        self.pressed[sol.links] = sol.lam > 0
         return sol, z_dot
 
     def __call__(self, t, y):

@@ -1,8 +1,9 @@
 """Exact linear complementarity problems: find x with y = a + A x, x >= 0, y >= 0, x . y = 0.
 
 * :func:`solve_lcp`: enumeration of the complementary bases for m <= :data:`ENUMERATION_MAX`
-  (supports tried in order of their Hamming distance from the guess {i : a_i < 0}, so the
-  usual few-contact cases cost one or two small solves), Lemke's complementary pivoting
+  (a caller's guess first, e.g. the last solve's support, then the supports in order of
+  their Hamming distance from {i : a_i < 0}, so the usual few-contact cases cost one or two
+  small solves; the loop is compiled, :mod:`.lcp_kernels`), Lemke's complementary pivoting
   (covering vector of ones) above that, or when no basis passes (not a P-matrix).
 * :func:`is_p_matrix`: every principal minor > 0, by the recursive test of Tsatsomeros and
   Li (2000) (A is P iff a_11 > 0 and both A with row/column 1 deleted and the Schur
@@ -19,6 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import ContactError
+from .lcp_kernels import enumerate_bases
 
 __all__ = ["ENUMERATION_MAX", "LCPSolution", "is_p_matrix", "lemke", "solve_lcp"]
 
@@ -54,31 +56,19 @@ def _tolerance(A: np.ndarray, a: np.ndarray) -> float:
     return 1e-11 * max(1.0, float(np.max(np.abs(a))), float(np.max(np.abs(A))))
 
 
-def _enumerate(A: np.ndarray, a: np.ndarray):
+def _enumerate(A: np.ndarray, a: np.ndarray, guess=None):
     m = len(a)
     if m == 1:  # a < 0 here (solve_lcp returns a >= 0 at once): x = -a / A
         if not (A[0, 0] > 0):
             return None
         return np.array([-a[0] / A[0, 0]]), np.zeros(1)
-    tol = _tolerance(A, a)
-    guess = sum(1 << i for i in range(m) if a[i] < 0)
-    bits = np.arange(m)
-    for delta in _masks(m).tolist():
-        support = ((guess ^ delta) >> bits) & 1 == 1
-        x = np.zeros(m)
-        if support.any():
-            try:
-                x[support] = np.linalg.solve(A[np.ix_(support, support)], -a[support])
-            except np.linalg.LinAlgError:
-                continue
-        if np.any(x < -tol):
-            continue
-        x[x < 0] = 0.0
-        y = a + A @ x
-        if np.all(y[~support] >= -tol):
-            y[support] = 0.0  # the basis equations A_SS x_S = -a_S, solved to rounding
-            return x, y
-    return None
+    # e.g. the support of the previous solve (often still right), then by Hamming distance
+    # from {i : a_i < 0}; compiled (lcp_kernels)
+    bits = 1 << np.arange(m)
+    first = -1 if guess is None else int(np.dot(np.asarray(guess, dtype=np.int64), bits))
+    start = int(np.dot((a < 0).astype(np.int64), bits))
+    x, y, found = enumerate_bases(A, a, first, start, _masks(m), _tolerance(A, a))
+    return (x, y) if found else None
 
 
 def lemke(A: np.ndarray, a: np.ndarray, max_pivots: int | None = None):
@@ -119,12 +109,15 @@ def lemke(A: np.ndarray, a: np.ndarray, max_pivots: int | None = None):
     return None
 
 
-def solve_lcp(A, a) -> LCPSolution:
+def solve_lcp(A, a, guess=None) -> LCPSolution:
     """Solve y = a + A x, x >= 0, y >= 0, x . y = 0 exactly (see the module docstring).
 
     Args:
         A: (m, m) matrix.
         a: (m,) vector.
+        guess: (m,) bools, a support {i : x_i > 0} to try first (e.g. the last solve's);
+            if its basis fails the complementarity test, the enumeration runs as without
+            it (for a P-matrix the solution is unique, so the guess changes no result).
 
     Raises:
         ContactError: Bad shapes, non-finite entries, or no solution found.
@@ -136,7 +129,7 @@ def solve_lcp(A, a) -> LCPSolution:
         raise ContactError(f"LCP needs a finite (m, m) A and (m,) a, got {A.shape} and {a.shape}")
     if m == 0 or np.all(a >= 0):
         return LCPSolution(np.zeros(m), a.copy(), "trivial")
-    found = _enumerate(A, a) if m <= ENUMERATION_MAX else None
+    found = _enumerate(A, a, guess) if m <= ENUMERATION_MAX else None
     if found is not None:
         return LCPSolution(found[0], found[1], "enumeration")
     found = lemke(A, a)

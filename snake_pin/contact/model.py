@@ -4,9 +4,11 @@ With x = [q_1..q_{N-1}, theta_N, p_x, p_y] and M(x) xddot + h(x, xdot) = B tau (
 dynamics, its environment's forces in h):
 
 * C(x) (37): row i maps xdot to the velocity of link i's CM along the link's local +y axis
-  [m/s]; it is the normal row of the LOCAL Jacobian of the link's CM frame (Pinocchio,
-  ``Snake.cm_jacobians``) times the map v = T^-1(x) xdot to Pinocchio's velocity.
-  C_t, from the tangential rows, gives the CM velocities along the links.
+  [m/s]; C_t, from the tangential rows, gives the CM velocities along the links. Both come
+  from the compiled CM kinematics (:mod:`snake_pin.contact.kinematics`, one pass with the
+  drift and v_t), not from Pinocchio's LOCAL CM Jacobians times T^-1(x): the same rows to
+  rounding (tests/test_contact_model.py checks them against Pinocchio's ``cm_jacobians``
+  and the closed form (37)) at a fraction of the cost. Pinocchio supplies M and the bias.
 * (dC/dt) xdot: the normal CM accelerations at xddot = 0, from the exact formula
   d/dt (n_i . c_i') = n_i . c_i'' - theta_i' (t_i . c_i') with c_i'' at xddot = 0 from the
   Snake's compiled kinematics (tested against finite differences of C xdot).
@@ -26,8 +28,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .. import kernels
 from ..errors import ContactError, StateError
+from .kinematics import contact_kinematics
 from .lcp import is_p_matrix, solve_lcp
 
 __all__ = [
@@ -80,10 +82,8 @@ class ImpactSolution(NamedTuple):
 def contact_jacobians(snake, x) -> tuple[np.ndarray, np.ndarray]:
     """(C, C_t), each (N, N+2): the normal (37) and tangential CM-velocity rows on xdot."""
     x, _ = snake.check_state(x)
-    q = snake.map.configuration(x)
-    J = snake.cm_jacobians(q)  # (2N, nv) LOCAL rows (v_t, v_n) per link
-    Ti = snake.map.velocity_matrix_inverse(q)  # v = Ti xdot
-    return J[1::2] @ Ti, J[0::2] @ Ti
+    C, Ct, _, _ = contact_kinematics(x, np.zeros_like(x), snake._geometry)
+    return C, Ct
 
 
 def normal_jacobian(snake, x) -> np.ndarray:
@@ -95,9 +95,7 @@ def normal_jacobian(snake, x) -> np.ndarray:
 def normal_drift(snake, x, xdot) -> np.ndarray:
     """(dC/dt) xdot (N,) [m/s^2]: the normal CM accelerations at xddot = 0."""
     x, xdot = snake.check_state(x, xdot)
-    _, rate, E, _, cdot, cdd = kernels.link_kinematics(x, xdot, snake._geometry)
-    conj = E.conjugate()
-    return (cdd * conj).imag - rate * (cdot * conj).real
+    return contact_kinematics(x, xdot, snake._geometry)[2]
 
 
 def signed_contact_force(alpha, links, lam, n_links: int) -> np.ndarray:
@@ -140,6 +138,7 @@ def flow_lcp(
     t: float | None = None,
     check_p: bool = True,
     friction_eps: float = 0.0,
+    guess: np.ndarray | None = None,
 ) -> FlowSolution:
     """Solve the flow LCP (53) at (x, xdot) under joint torques tau [N m].
 
@@ -153,6 +152,8 @@ def flow_lcp(
         check_p: Check that A is a P-matrix (raise ContactError if not).
         friction_eps: Smoothing speed of sgn(v_t) [m/s]: v_t / sqrt(v_t^2 + eps^2); 0 (the
             default) is the paper's raw sign (sgn(0) = 0).
+        guess: (N,) bools, links whose lambda is thought > 0 (e.g. the last solve's), tried
+            first by :func:`~snake_pin.contact.lcp.solve_lcp` (no effect on the result).
 
     Raises:
         ContactError: A is not a P-matrix (check_p), with t.
@@ -165,14 +166,14 @@ def flow_lcp(
         empty = np.zeros(0)
         return FlowSolution(xddot_free, empty, empty, links, 0.0)
     M = snake.dynamics_terms(x, xdot).mass_matrix.copy()
-    C, Ct = contact_jacobians(snake, x)
+    C, Ct, drift_all, v_t_all = contact_kinematics(x, xdot, snake._geometry)
     Cbar = sides[:, None] * C[links]
-    v_t = Ct[links] @ xdot
+    v_t = v_t_all[links]
     s_t = np.sign(v_t) if friction_eps == 0 else v_t / np.sqrt(v_t * v_t + friction_eps**2)
     G = Cbar.T - mu * (Ct[links].T * s_t)
     MinvG = _solve_spd(M, G)
     A = Cbar @ MinvG
-    drift = sides * normal_drift(snake, x, xdot)[links]
+    drift = sides * drift_all[links]
     a = Cbar @ xddot_free + drift
     if check_p and not is_p_matrix(A):
         raise ContactError(
@@ -181,7 +182,7 @@ def flow_lcp(
             t=t,
             links=links,
         )
-    sol = solve_lcp(A, a)
+    sol = solve_lcp(A, a, None if guess is None else np.asarray(guess, dtype=bool)[links])
     xddot = xddot_free + MinvG @ sol.x
     a_n = sol.y  # = Cbar xddot + drift, 0 where lambda > 0 (to rounding, see solve_lcp)
     residual = max(

@@ -1,0 +1,99 @@
+"""Compiled enumeration of an LCP's complementary bases (the hot loop of :mod:`.lcp`).
+
+For y = a + A x, x >= 0, y >= 0, x . y = 0 with m <= 10: try the support ``guess`` first,
+then the supports start ^ delta for the masks delta in the given order (by popcount: the
+nearest to ``start`` first). A support S passes when the basis equations A_SS x_S = -a_S
+(Gaussian elimination with partial pivoting; a pivot below 1e-300 rejects S) give
+x_S >= -tol and y = a + A x >= -tol off S; then x < 0 is clamped to 0 and y_S set to 0 (the
+basis equations, met to rounding). The same arithmetic as the NumPy loop it replaces, at a
+few microseconds for the few-contact cases instead of a few hundred.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..compile import compiled
+
+__all__ = ["enumerate_bases"]
+
+
+@compiled
+def _solve_small(B, b):
+    """B^-1 b by Gaussian elimination with partial pivoting (B, b copied); ok flag."""
+    k = b.shape[0]
+    B = B.copy()
+    b = b.copy()
+    for c in range(k):
+        p = c
+        for r in range(c + 1, k):
+            if abs(B[r, c]) > abs(B[p, c]):
+                p = r
+        if not (abs(B[p, c]) > 1e-300):
+            return b, False
+        if p != c:
+            for j in range(k):
+                B[c, j], B[p, j] = B[p, j], B[c, j]
+            b[c], b[p] = b[p], b[c]
+        for r in range(c + 1, k):
+            f = B[r, c] / B[c, c]
+            for j in range(c, k):
+                B[r, j] -= f * B[c, j]
+            b[r] -= f * b[c]
+    for c in range(k - 1, -1, -1):
+        s = b[c]
+        for j in range(c + 1, k):
+            s -= B[c, j] * b[j]
+        b[c] = s / B[c, c]
+    return b, True
+
+
+@compiled
+def _try_basis(A, a, mask, tol, x, y):
+    """Whether the support ``mask`` (bit i: x_i > 0) solves the LCP; x, y filled if so."""
+    m = a.shape[0]
+    idx = np.empty(m, dtype=np.int64)
+    k = 0
+    for i in range(m):
+        if (mask >> i) & 1:
+            idx[k] = i
+            k += 1
+    x[:] = 0.0
+    if k > 0:
+        B = np.empty((k, k))
+        b = np.empty(k)
+        for r in range(k):
+            b[r] = -a[idx[r]]
+            for c in range(k):
+                B[r, c] = A[idx[r], idx[c]]
+        sol, ok = _solve_small(B, b)
+        if not ok:
+            return False
+        for r in range(k):
+            if sol[r] < -tol:
+                return False
+            x[idx[r]] = max(sol[r], 0.0)
+    for i in range(m):
+        s = a[i]
+        for j in range(m):
+            s += A[i, j] * x[j]
+        y[i] = s
+        if not ((mask >> i) & 1) and s < -tol:
+            return False
+    for r in range(k):
+        y[idx[r]] = 0.0
+    return True
+
+
+@compiled
+def enumerate_bases(A, a, guess, start, masks, tol):
+    """(x, y, found): the first passing support of guess (if >= 0), then start ^ masks[k]."""
+    m = a.shape[0]
+    x = np.zeros(m)
+    y = np.zeros(m)
+    if guess >= 0 and _try_basis(A, a, guess, tol, x, y):
+        return x, y, True
+    for delta in masks:
+        if _try_basis(A, a, start ^ delta, tol, x, y):
+            return x, y, True
+    return x, y, False
