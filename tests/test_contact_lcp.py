@@ -108,3 +108,18 @@ def test_p_matrix_test_matches_principal_minors():
     A = np.array([[1.0, -3.0], [0.0, 1.0]])
     assert all_principal_minors_positive(A) and is_p_matrix(A)
     assert not is_p_matrix(np.array([[1.0, 2.0], [2.0, 1.0]]))
+
+
+@pytest.mark.parametrize("m", [2, 4, 7])
+def test_a_guessed_support_changes_nothing(m):
+    """The flow LCP tries the last solve's support first: any guess, right or wrong, gives
+    the one solution brute force finds (a P-matrix)."""
+    rng = np.random.default_rng(10 + m)
+    for _ in range(10):
+        A = random_p_matrix(rng, m)
+        a = rng.normal(size=m)
+        (expected,) = brute_force(A, a)
+        for guess in (expected > 0, ~(expected > 0), rng.random(m) < 0.5):
+            got = solve_lcp(A, a, guess)
+            np.testing.assert_allclose(got.x, expected, atol=1e-10)
+            assert got.y.min() >= -1e-12 and abs(got.x @ got.y) < 1e-10

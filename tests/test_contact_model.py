@@ -9,6 +9,7 @@ import pytest
 
 import snake_pin
 from snake_pin.contact import (
+    contact_jacobians,
     flow_lcp,
     impact_lcp,
     normal_drift,
@@ -63,6 +64,19 @@ def random_state(rng):
         [rng.uniform(-1, 1, N - 1), rng.uniform(-np.pi, np.pi, 1), rng.normal(size=2)]
     )
     return x, rng.normal(size=N + 2)
+
+
+def test_compiled_rows_are_pinocchios_local_cm_jacobians(snake):
+    """contact_jacobians (compiled kinematics) against Pinocchio's LOCAL CM Jacobians
+    (rows v_t, v_n per link) times T^-1(x), which it replaced in the flow LCP."""
+    rng = np.random.default_rng(7)
+    for _ in range(10):
+        x, _ = random_state(rng)
+        q = snake.map.configuration(x)
+        J = snake.cm_jacobians(q) @ snake.map.velocity_matrix_inverse(q)
+        C, Ct = contact_jacobians(snake, x)
+        np.testing.assert_allclose(C, J[1::2], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(Ct, J[0::2], rtol=0, atol=1e-12)
 
 
 def test_normal_jacobian_is_the_closed_form_37(snake):

@@ -20,6 +20,7 @@ from snake_control.obstacle_aided import (
     delta_y,
 )
 from snake_pin import ControllerError, Measurements, SnakeDesign
+from snake_pin.contact.geometry import link_segments
 from snake_pin.environments.viscous import ViscousGround
 
 N, L = 10, 0.07  # the robot of VIII-B: n = 10 links of half-length l = 0.07 m
@@ -93,6 +94,26 @@ def test_serpenoid_pd_settles_on_the_saturated_references(snake):
     expected = np.clip(0.7 * np.sin(np.arange(N - 1) * 0.9), -0.5, 0.5)
     # slow pole k_P / k_D = 4 1/s: exp(-16) of the initial error after 4 s
     np.testing.assert_allclose(traj.x[-1, : N - 1], expected, rtol=0, atol=1e-5)
+
+
+@pytest.mark.parametrize(("delta_sign", "forward"), [(1.0, True), (-1.0, False)])
+def test_serpenoid_99_wave_runs_head_to_tail_and_propels_towards_the_head(
+    snake, delta_sign, forward
+):
+    """(99) with delta > 0 puts joint i + 1 (nearer the head) ahead in phase, so the wave
+    runs from the head to the tail, which on an anisotropic ground (c_n > c_t) drives the
+    CM towards the head: along +x from a straight snake with theta_N = 0 (link 1 the
+    tail, at -x). The reversed wave (delta < 0) drives it backwards. This is what would
+    catch a phase or joint-order sign error between the notes' phi_i and the project's q_i.
+    """
+    gait = SerpenoidPD(delta=delta_sign * 40 * DEG)  # VIII-B-2: 40 deg, 40 deg/s, 40 deg
+    x0 = snake.straight_state()
+    cm_x = link_segments(snake, x0).centre[:, 0]
+    assert np.all(np.diff(cm_x) > 0)  # link 1 (tail) at -x, link N (head) at +x
+    traj = snake_pin.simulate(snake, gait, x0, np.zeros(N + 2), 9.0, dt_sample=0.5)
+    p_x = traj.p[:, 0]
+    # one gait period (360 deg / 40 deg/s = 9 s): several cm, the sign set by the wave
+    assert (p_x[-1] > 0.02) if forward else (p_x[-1] < -0.02)
 
 
 @pytest.mark.parametrize("bad", [{"alpha": -0.1}, {"k_p": 0.0}, {"k_d": float("nan")},
