@@ -143,7 +143,8 @@ class _Events:
         if np.any(bad):
             link = int(np.flatnonzero(bad.any(axis=1))[0])
             raise TwoSidedContactError(
-                f"link {link + 1} (1-based) touches pegs on both of its sides (narrow gaps)",
+                f"link {link + 1} (1-based) touches pegs on both of its sides (narrow gaps, "
+                f"or the link already inside a peg: the model's Remark 12)",
                 t=float(t),
                 links=(link,),
             )
