@@ -54,7 +54,11 @@ THETA0_VIII_A = (-18, 22, 48, 41, 5, -31, -45, -24, 14, 46, 45)
 #: limited by accuracy (the start's transient, the LCP's switching, the smoothed Coulomb
 #: laws), not by stiffness or events, so the implicit solvers need as many evaluations or more
 #: (RK45 8,856; LSODA 7,533; BDF 8,965; Radau 15,540) for the same CM to 1e-4 m.
+#: The budget: the serpenoid preset needed more than simulate's default of 1,000,000
+#: evaluations (it stopped at t = 19.86 of 20 s): about 50k per simulated second, so 200k per
+#: second of t_final here.
 _HYBRID_SOLVER = {"solver.method": "RK45", "solver.rtol": 1e-6, "solver.atol": 1e-8}
+_HYBRID_RHS_PER_SECOND = 200_000
 
 
 def _liljeback(field: str, controller: dict, t_final: float) -> RunConfig:
@@ -65,6 +69,7 @@ def _liljeback(field: str, controller: dict, t_final: float) -> RunConfig:
         "obstacles.field": field,
         "start.q0": q0, "start.theta_n0": theta_n0, "start.p0": (0.0, 0.0),
         "solver.t_final": t_final, "solver.dt_sample": 0.01, **_HYBRID_SOLVER,
+        "solver.max_rhs": int(_HYBRID_RHS_PER_SECOND * t_final),
         **controller,
     })  # fmt: skip
 
@@ -89,6 +94,7 @@ def _transeth() -> RunConfig:
         "controller.serpenoid.k_p": 20.0, "controller.serpenoid.k_d": 5.0,
         "start.q0": q0, "start.theta_n0": theta_n0, "start.p0": (0.51, 0.09),
         "solver.t_final": 11.0, "solver.dt_sample": 0.01, **_HYBRID_SOLVER,
+        "solver.max_rhs": int(_HYBRID_RHS_PER_SECOND * 11.0),
     })  # fmt: skip
 
 
