@@ -359,4 +359,5 @@ class NarrowGapError(ObstacleError):
 
 
 class TwoSidedContactError(ContactError):
-    """A link touches pegs on both of its sides (possible only with narrow gaps allowed)."""
+    """A link touches pegs on both of its sides: with narrow gaps allowed (A4 broken), or
+    when a link already inside a peg (the penetration the paper's model allows) meets another."""
