@@ -49,6 +49,29 @@ def _solve_small(B, b):
 
 
 @compiled
+def _support_solution(A, a, idx, k, tol, x):
+    """Solve A[S, S] x_S = -a_S on the support S = idx[:k] into x (zero elsewhere); False if
+    the block is singular or some x_i < -tol."""
+    x[:] = 0.0
+    if k == 0:
+        return True
+    B = np.empty((k, k))
+    b = np.empty(k)
+    for r in range(k):
+        b[r] = -a[idx[r]]
+        for c in range(k):
+            B[r, c] = A[idx[r], idx[c]]
+    sol, ok = _solve_small(B, b)
+    if not ok:
+        return False
+    for r in range(k):
+        if sol[r] < -tol:
+            return False
+        x[idx[r]] = max(sol[r], 0.0)
+    return True
+
+
+@compiled
 def _try_basis(A, a, mask, tol, x, y):
     """Whether the support ``mask`` (bit i: x_i > 0) solves the LCP; x, y filled if so."""
     m = a.shape[0]
@@ -58,21 +81,8 @@ def _try_basis(A, a, mask, tol, x, y):
         if (mask >> i) & 1:
             idx[k] = i
             k += 1
-    x[:] = 0.0
-    if k > 0:
-        B = np.empty((k, k))
-        b = np.empty(k)
-        for r in range(k):
-            b[r] = -a[idx[r]]
-            for c in range(k):
-                B[r, c] = A[idx[r], idx[c]]
-        sol, ok = _solve_small(B, b)
-        if not ok:
-            return False
-        for r in range(k):
-            if sol[r] < -tol:
-                return False
-            x[idx[r]] = max(sol[r], 0.0)
+    if not _support_solution(A, a, idx, k, tol, x):
+        return False
     for i in range(m):
         s = a[i]
         for j in range(m):
