@@ -127,3 +127,23 @@ def test_quick_benchmark_writes_table_and_json(tmp_path, capsys):
     assert set(result["targets"]) == set(bench.TARGETS)
     assert positive(result["targets"]["rhs_aba_ratio_N4"]["value"])
     assert result["targets"]["rhs_aba_ratio_N64"]["value"] is None  # not measured in --quick
+
+
+@pytest.mark.slow
+def test_quick_contact_benchmark_reports_both_lcps_and_the_preset(tmp_path, capsys):
+    from benchmarks import bench_contact
+
+    out = tmp_path / "contact.json"
+    assert bench_contact.main(["--quick", "--json", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "| m | aba [us] | flow LCP [aba]" in printed
+    assert "liljeback2010-structured for 0.02 s: ok" in printed
+    result = json.loads(out.read_text())
+    assert [row["m"] for row in result["lcp"]] == list(bench_contact.CONTACTS)
+    for row in result["lcp"]:
+        for name in ("flow_lcp", "flow_lcp_p_matrix_test", "impact_lcp"):
+            for key in COST_KEYS:
+                assert positive(row[name][key]), (row["m"], name, key)
+    run = result["run"]
+    assert run["status"] == "ok" and run["reached_t_s"] == 0.02
+    assert positive(run["wall_s"]) and isinstance(run["n_rhs"], int) and run["n_rhs"] > 0
