@@ -259,12 +259,13 @@ def test_the_shipped_obstacle_sweep_is_the_papers_presets():
     both fields (the RunSpec states the ground's default eps that the preset leaves None)."""
     from pathlib import Path
 
-    from snake_control.config.scenarios import SCENARIOS
+    from snake_control.config.scenarios import _HYBRID_RHS_PER_SECOND, SCENARIOS
 
     path = Path(__file__).resolve().parents[2] / "examples" / "sweeps" / "obstacles.toml"
     name, specs = read_sweep(path)
     assert name == "obstacles" and len(specs) == 4
-    same = {"solver.t_final": 10.0, "environment.eps": 1e-3}
+    same = {"solver.t_final": 10.0, "environment.eps": 1e-3,
+            "solver.max_rhs": int(_HYBRID_RHS_PER_SECOND * 10.0)}  # fmt: skip
     for spec in specs:
         field = spec.to_config().obstacles.field
         preset = {"obstacle_aided": "liljeback2010-structured",
