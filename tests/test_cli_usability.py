@@ -212,6 +212,7 @@ def test_a_replay_written_into_a_run_folder_goes_with_the_run(capsys, tmp_path):
     assert not (out / "replay.html").exists()
 
 
+@pytest.mark.slow
 def test_the_live_viewer_prints_its_url_once(tmp_path):
     """Issue 21 item 8: meshcat's own 'You can open the visualizer...' line and show's
     'meshcat viewer: open URL' gave the URL twice."""

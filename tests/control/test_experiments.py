@@ -419,6 +419,7 @@ def test_processes_give_identical_rows(sequential_table):
     assert_same_runs(table, sequential_table)
 
 
+@pytest.mark.slow
 def test_dask_gives_identical_rows(sequential_table):
     pytest.importorskip("dask")
     distributed = pytest.importorskip("distributed")
@@ -595,6 +596,7 @@ class _Unpicklable(RunSpec):
         raise pickle.PicklingError("this spec refuses to be pickled")
 
 
+@pytest.mark.slow
 def test_a_dying_worker_raises_at_once_and_saves_no_error_row(tmp_path):
     out = tmp_path / "t.csv"
     ok = RunSpec(t_final=0.5)
@@ -625,6 +627,7 @@ print("finished")
 """
 
 
+@pytest.mark.slow
 def test_a_script_without_main_guard_fails_and_says_so(tmp_path):
     script = tmp_path / "unguarded.py"
     script.write_text(_UNGUARDED)
@@ -640,6 +643,7 @@ def test_a_script_without_main_guard_fails_and_says_so(tmp_path):
     assert "error" not in set(read_csv(tmp_path / "t.csv")["status"])
 
 
+@pytest.mark.slow
 def test_run_budget_and_divergence_are_rows_not_exceptions():
     ok = RunSpec(t_final=1.0)
     rows = rows_of(

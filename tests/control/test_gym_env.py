@@ -337,6 +337,7 @@ def _readme_snippet() -> str:
     return section.split("```python\n", 1)[1].split("```", 1)[0]
 
 
+@pytest.mark.slow
 def test_readme_snippet_runs_as_written(tmp_path):
     """The README's Gymnasium snippet (check_env, the paper-controller baseline, an async
     vectorised rollout), as a script in a temporary folder."""
@@ -349,6 +350,7 @@ def test_readme_snippet_runs_as_written(tmp_path):
     assert "vectorised: (2, 10)" in out.stdout
 
 
+@pytest.mark.slow
 def test_baseline_example_and_benchmark_run(tmp_path, capsys):
     import importlib.util
     import json

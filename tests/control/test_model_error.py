@@ -309,6 +309,7 @@ def test_cli_water_with_a_current_and_a_viscous_model(capsys, tmp_path):
 # --------------------------------------------------------------------------- the study
 
 
+@pytest.mark.slow
 def test_the_study_quick_runs_end_to_end(tmp_path, capsys):
     spec = importlib.util.spec_from_file_location("study_model_error", STUDY)
     study = importlib.util.module_from_spec(spec)

@@ -72,6 +72,7 @@ def test_a_constant_huge_torque_stops_on_its_pace_with_an_explicit_budget(paper)
     assert 0.0 < err.t < 1.0  # [s] of the 400 s asked for
 
 
+@pytest.mark.slow
 def test_a_constant_huge_torque_stops_early_with_the_default_budget(paper):
     """The default budget of a 50 s run is DEFAULT_MIN_RHS = 1e6 evaluations: the run
     stops after a tenth of it."""
