@@ -359,5 +359,6 @@ class NarrowGapError(ObstacleError):
 
 
 class TwoSidedContactError(ContactError):
-    """A link touches pegs on both of its sides: with narrow gaps allowed (A4 broken), or
-    when a link already inside a peg (the penetration the paper's model allows) meets another."""
+    """A link touches pegs on both of its sides, in a field that allows gaps narrower than a
+    link (A4 broken). In a field that keeps A4 a link reaches a peg on its other side only by
+    going into a peg (Remark 12): that is measured as penetration, not an error."""

@@ -129,7 +129,11 @@ class _Events:
         return seg, gaps, sides
 
     def values(self, y, alpha):
-        """(impact (N, K), detach (N,)) function values; inactive entries are +-inf."""
+        """(impact (N, K), detach (N,)) function values; inactive entries are +-inf.
+
+        As the paper: impacts (61) are those of free links, and a link in contact keeps its
+        side alpha until it clears every peg by the tolerance (62).
+        """
         seg, gaps, sides = self.geometry(y)
         free = alpha == 0
         impact = np.maximum(gaps, sides * seg.v_n[:, None])
@@ -139,12 +143,19 @@ class _Events:
         return impact, detach, gaps, sides
 
     def check_sides(self, t, gaps, sides, alpha):
+        """Stop on a link touching pegs on both sides, in a field with narrow gaps allowed
+        (A4 broken by the user). In a field that keeps A4 a link gets there only by going
+        into a peg (Remark 12): a link rotated deep into its peg sees the peg's centre cross
+        its axis, so the peg reads as on its other side. The model goes on, as the paper's
+        does (the link keeps alpha until it clears every peg), and the depth is measured."""
+        if not self.field.allow_narrow_gaps:
+            return
         bad = (alpha[:, None] != 0) & (gaps <= 0) & (sides == -alpha[:, None])
         if np.any(bad):
             link = int(np.flatnonzero(bad.any(axis=1))[0])
             raise TwoSidedContactError(
-                f"link {link + 1} (1-based) touches pegs on both of its sides (narrow gaps, "
-                f"or the link already inside a peg: the model's Remark 12)",
+                f"link {link + 1} (1-based) touches pegs on both of its sides (the field "
+                f"allows gaps narrower than a link, A4)",
                 t=float(t),
                 links=(link,),
             )
@@ -373,7 +384,8 @@ def simulate_hybrid(
     Raises:
         ObstacleOverlapError, NarrowGapError: The field refused for this snake and x0.
         ContactError: The flow LCP's A is not a P-matrix at an accepted step (with t), or a
-            link touches pegs on both sides (TwoSidedContactError).
+            link touches pegs on both sides in a field that allows narrow gaps
+            (TwoSidedContactError).
         SimulationError: As :func:`snake_pin.simulate` (divergence, stall, budgets).
     """
     from .obstacles import PegField
