@@ -715,7 +715,7 @@ _LOAD_SCRIPT = """
 import json, sys, time
 import pinocchio as pin
 from snake_pin import Snake, SnakeDesign
-from snake_pin.model import build_snake_model
+from snake_pin.model import build_snake_chain
 from snake_pin.urdf import urdf_string
 n, what = int(sys.argv[1]), sys.argv[2]
 design = SnakeDesign(n, 0.14, 0.3, 0.0016, c_t=1.0, c_n=10.0, name=f"load{n}")
@@ -724,7 +724,7 @@ start = time.perf_counter()
 if what == "snake":
     Snake.from_design(design)
 else:
-    sm = build_snake_model(urdf_string(design), source=f"<design load{n}>")
+    sm = build_snake_chain(urdf_string(design), source=f"<design load{n}>")
     built = time.perf_counter() - start
     start = time.perf_counter()
     pin.Data(sm.model)
@@ -736,7 +736,7 @@ print(json.dumps(result))
 
 
 def loading(n_values) -> list[dict]:
-    """Wall time to check and load a generated URDF of N links (``build_snake_model``),
+    """Wall time to check and load a generated URDF of N links (``build_snake_chain``),
     to build the whole Snake (``Snake.from_design``, URDF generation included), and,
     as the yardstick, Pinocchio's bare ``pin.Data(model)`` for the same model: its four
     nv^3 tensors dominate a long Snake (see ``snake_pin.pin_data.data_bytes``).
@@ -750,7 +750,7 @@ def loading(n_values) -> list[dict]:
     rows = []
     for n in n_values:
         nv = n + 2
-        row = {"N": n, "build_snake_model_s": None, "data_s": None, "snake_s": None}
+        row = {"N": n, "build_snake_chain_s": None, "data_s": None, "snake_s": None}
         row["data_gib"] = data_bytes(nv) / 2**30
         free = available_memory()
         if free is None or data_bytes(nv) < 0.8 * free:
@@ -766,7 +766,7 @@ def loading(n_values) -> list[dict]:
                 got = json.loads(out.stdout.strip().splitlines()[-1])
                 row[f"{what}_s"] = got[what]
                 if what == "data":
-                    row["build_snake_model_s"] = got["built"]
+                    row["build_snake_chain_s"] = got["built"]
         rows.append(row)
     return rows
 
@@ -911,7 +911,7 @@ def main(argv=None) -> int:
         + ", ".join(
             f"N = {r['N']}: "
             + (
-                f"build_snake_model {r['build_snake_model_s']:.3f} s, pin.Data "
+                f"build_snake_chain {r['build_snake_chain_s']:.3f} s, pin.Data "
                 f"{r['data_s']:.2f} s, Snake.from_design {r['snake_s']:.2f} s"
                 if r["snake_s"] is not None
                 else "not measured (the Data would not fit in the free memory)"

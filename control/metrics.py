@@ -210,7 +210,7 @@ def joint_limit_violations(traj: Trajectory, limits) -> tuple[np.ndarray, np.nda
     enforce them): ``(max_excess, time_outside)``, each of shape (N - 1,).
 
     ``limits`` is (N - 1, 2) [rad], [lower, upper] of each q_i in the paper's sign
-    convention (``snake.snake_model.joint_limits``; -inf, inf: no limit). max_excess: the
+    convention (``snake.chain.joint_limits``; -inf, inf: no limit). max_excess: the
     largest distance of q_i beyond them over the samples [rad], 0 when within; time_outside
     [s]: the trapezoidal rule on the samples (an interval with one end outside counts
     half). Raises SnakePinError for limits that are not (N - 1, 2) numbers, lower <= upper.
@@ -458,7 +458,7 @@ def run_summary(
         joint_settle: Joint errors are judged after this time [s].
         head_settle: Head-angle errors are judged after this time [s].
         joint_limits: The plant's (N - 1, 2) joint limits [rad]
-            (``snake.snake_model.joint_limits``); default the controller's model's.
+            (``snake.chain.joint_limits``); default the controller's model's.
     """
     from .analysis import analyze
 
@@ -487,9 +487,9 @@ def run_summary(
     ]
     summary["paper_a_hat_is_hurwitz"] = bool(report.paper_is_hurwitz)
     summary["exact_reduced_is_hurwitz"] = bool(report.exact_is_hurwitz)
-    snake_model = controller.model.snake_model
-    limits = snake_model.joint_limits if joint_limits is None else joint_limits
-    violations = _limit_report(traj, limits, snake_model.joint_names)
+    chain = controller.model.chain
+    limits = chain.joint_limits if joint_limits is None else joint_limits
+    violations = _limit_report(traj, limits, chain.joint_names)
     summary["joint_limit_violations"] = violations
     summary["max_joint_limit_excess_rad"] = max(v["max_excess_rad"] for v in violations)
     meta = traj.meta

@@ -24,6 +24,7 @@ against the independent closed-form model to 1e-12.
 from __future__ import annotations
 
 import os
+import warnings
 from typing import Any, NamedTuple, overload
 
 import numpy as np
@@ -38,7 +39,7 @@ from .environments import Environment, EnvironmentTables, ViscousGround
 from .environments.forces import VISCOUS
 from .errors import ForceModelError, StateError
 from .linearization import DynamicsTerms, PartialLinearization
-from .model import SnakeModel, build_snake_model
+from .model import SnakeChain, build_snake_chain
 from .pin_data import make_data
 from .state import StateLayout, StateMap, check_vector, kernel_geometry
 from .urdf import read_urdf_text, urdf_string, viscous_ground_of_urdf
@@ -92,6 +93,7 @@ class Snake:
 
     Attributes:
         model: The ``pin.Model`` (planar root joint, gravity zero).
+        chain: The :class:`snake_pin.model.SnakeChain` (chain description) it was built on.
         data: Its ``pin.Data`` scratch space.
         layout: Named slices of x.
         link_names: URDF names of the links, tail (1) to head (N).
@@ -103,7 +105,7 @@ class Snake:
 
     def __init__(
         self,
-        snake_model: SnakeModel,
+        chain: SnakeChain,
         environment: Environment,
         design: SnakeDesign | None = None,
         source: str = "<string>",
@@ -113,22 +115,22 @@ class Snake:
                 f"environment must be a snake_pin.environments.Environment, got "
                 f"{type(environment).__name__}"
             )
-        self.snake_model = snake_model
-        self.model = snake_model.model
-        self.data = make_data(self.model, snake_model.n_links)
-        self.layout = StateLayout(snake_model.n_links)
-        self.map = StateMap(snake_model, self.data)
-        self.link_names = snake_model.link_names
-        self.joint_names = snake_model.joint_names
+        self.chain = chain
+        self.model = chain.model
+        self.data = make_data(self.model, chain.n_links)
+        self.layout = StateLayout(chain.n_links)
+        self.map = StateMap(chain, self.data)
+        self.link_names = chain.link_names
+        self.joint_names = chain.joint_names
         self.design = design
         self.source = source
         #: The URDF text it was loaded from (None for a design).
         self.urdf_text: str | None = None
-        self._geometry = kernel_geometry(snake_model, self.data)
+        self._geometry = kernel_geometry(chain, self.data)
         self._size = self.layout.size
         self._tau_shape = (self.n_joints,)
         self._set_environment(environment)
-        self._frames = snake_model.cm_frame_ids
+        self._frames = chain.cm_frame_ids
         self._no_environment = EnvironmentTables.empty(self.n_links)
         # scratch buffers of the compiled path (like Pinocchio's data): q, v and the terms
         self._q = np.array(self._geometry.q_template)
@@ -143,9 +145,17 @@ class Snake:
         )
         self._kernels = _kernel_entry_points(self._workspace)
 
+    @property
+    def snake_model(self) -> SnakeChain:
+        """Deprecated name of :attr:`chain`."""
+        warnings.warn(
+            "Snake.snake_model is deprecated; use Snake.chain", DeprecationWarning, stacklevel=2
+        )
+        return self.chain
+
     def _set_environment(self, environment: Environment) -> None:
         self._environment = environment
-        sm = self.snake_model
+        sm = self.chain
         self._tables = environment.link_tables(self.n_links, sm.masses, sm.lengths)
 
     @property
@@ -155,7 +165,7 @@ class Snake:
 
     def with_environment(self, environment: Environment) -> Snake:
         """The same robot in another environment (a new Snake; this one is unchanged)."""
-        other = Snake(self.snake_model, environment, design=self.design, source=self.source)
+        other = Snake(self.chain, environment, design=self.design, source=self.source)
         other.urdf_text = self.urdf_text
         return other
 
@@ -187,7 +197,7 @@ class Snake:
         if not isinstance(design, SnakeDesign):
             raise TypeError(f"expected a SnakeDesign, got {type(design).__name__}")
         text = urdf_string(design)
-        sm = build_snake_model(text, source=f"<design {design.name}>")
+        sm = build_snake_chain(text, source=f"<design {design.name}>")
         if environment is None:
             environment = ViscousGround(c_t=tuple(design.c_t), c_n=tuple(design.c_n))
         return cls(sm, environment, design=design, source=f"<design {design.name}>")
@@ -237,7 +247,7 @@ class Snake:
         environment: Environment | None = None,
     ) -> Snake:
         """Load a snake from URDF text (as :meth:`from_urdf`; ``source`` names it)."""
-        sm = build_snake_model(text, source=source, head=head)
+        sm = build_snake_chain(text, source=source, head=head)
         if environment is None:
             environment = viscous_ground_of_urdf(text, sm.link_names, sm.masses, source, c_t, c_n)
         snake = cls(sm, environment, source=source)
@@ -253,22 +263,22 @@ class Snake:
     @property
     def n_joints(self) -> int:
         """Number of joints N - 1."""
-        return self.snake_model.n_joints
+        return self.chain.n_joints
 
     @property
     def link_lengths(self) -> np.ndarray:
         """Link lengths [m], tail first (read-only)."""
-        return _readonly(self.snake_model.lengths)
+        return _readonly(self.chain.lengths)
 
     @property
     def link_masses(self) -> np.ndarray:
         """Link masses [kg], tail first (read-only)."""
-        return _readonly(self.snake_model.masses)
+        return _readonly(self.chain.masses)
 
     @property
     def link_inertias(self) -> np.ndarray:
         """Link moments of inertia about their CM, normal to the plane [kg m^2] (read-only)."""
-        return _readonly(self.snake_model.inertias)
+        return _readonly(self.chain.inertias)
 
     @property
     def total_mass(self) -> float:

@@ -1,6 +1,6 @@
 """From a URDF to a Pinocchio model of a planar snake.
 
-:func:`build_snake_model` checks a URDF (before Pinocchio sees it), loads it
+:func:`build_snake_chain` checks a URDF (before Pinocchio sees it), loads it
 with a planar floating base (``pin.JointModelPlanar``) as root joint, orders
 the chain tail to head, and adds an operational frame ``<link>_cm`` at the
 centre of mass of every link, with its x-axis along the link's forward
@@ -38,7 +38,7 @@ What is refused, and why (each with a named error, before Pinocchio when it can 
 * any error urdfdom logs while Pinocchio loads the checked document (its messages,
   joined into one line, become the URDFError message).
 
-Revolute ``<limit lower upper>`` are recorded in :attr:`SnakeModel.joint_limits`
+Revolute ``<limit lower upper>`` are recorded in :attr:`SnakeChain.joint_limits`
 (paper sign convention) but are NOT enforced by the simulation (they are reported:
 ``snake-pin info``, and ``joint_limit_violations`` in a run's summary). ``<dynamics>``
 (damping, friction), ``<safety_controller>`` and ``<calibration>`` are ignored.
@@ -60,6 +60,7 @@ import os
 import re
 import sys
 import tempfile
+import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -83,8 +84,8 @@ from .urdf_chain import (
 _TANGENT_TOL = 1e-9  # [m] shortest in-plane offset that defines a link direction
 
 __all__ = [
-    "SnakeModel",
-    "build_snake_model",
+    "SnakeChain",
+    "build_snake_chain",
     "parse_urdf_text",
     "read_urdf_text",
     "MAX_LINKS",
@@ -95,8 +96,14 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class SnakeModel:
-    """A Pinocchio model of a planar snake with its chain ordered tail to head.
+class SnakeChain:
+    """The chain description of a planar snake: its Pinocchio model and the chain, ordered
+    tail to head, that maps the paper's coordinates onto it.
+
+    One name per concept: ``model`` is always a ``pin.Model``; a :class:`SnakeChain` is
+    this description (``Snake.chain``, built by :func:`build_snake_chain`); a controller's
+    ``model`` is its :class:`snake_pin.Snake`, its model of the robot. (``SnakeModel``
+    and ``build_snake_model`` are deprecated names of this class and its builder.)
 
     Attributes:
         model: The ``pin.Model``: planar root joint (``q = [x, y, cos, sin]``,
@@ -289,7 +296,7 @@ def _neutral_kinematics(
     return placements, axes
 
 
-def build_snake_model(text: str | bytes, source: str = "<string>", head: str = "tip") -> SnakeModel:
+def build_snake_chain(text: str | bytes, source: str = "<string>", head: str = "tip") -> SnakeChain:
     """Check a URDF, load it into Pinocchio with a planar root and order the chain.
 
     Pinocchio is given the very document that was checked (the element tree
@@ -303,7 +310,7 @@ def build_snake_model(text: str | bytes, source: str = "<string>", head: str = "
             root; ``"root"``: the head is the URDF root link.
 
     Returns:
-        The :class:`SnakeModel`.
+        The :class:`SnakeChain`.
 
     Raises:
         URDFError: (or a subclass) if the URDF is not a planar snake, is out of
@@ -338,7 +345,7 @@ def build_snake_model(text: str | bytes, source: str = "<string>", head: str = "
     ):
         if not (0.0 < total < math.inf):  # cannot fail within the per-link bounds
             raise URDFError(f"{source}: {what} {total!r} {unit} is not finite", name=source)
-    return SnakeModel(
+    return SnakeChain(
         model=model,
         urdf_text=loaded,
         link_names=tuple(chain.body_links[k] for k in order),
@@ -492,3 +499,19 @@ def _add_cm_frame(model, link: str, jid: int, body: _Body, forward_sign: float) 
     rot = np.column_stack([t, np.cross(body.normal, t), body.normal])
     frame = pin.Frame(f"{link}_cm", jid, pin.SE3(rot, body.cm), pin.FrameType.OP_FRAME)
     return model.addFrame(frame)
+
+
+_DEPRECATED = {"SnakeModel": "SnakeChain", "build_snake_model": "build_snake_chain"}
+
+
+def __getattr__(name: str):
+    """The deprecated names, with a DeprecationWarning naming the new one."""
+    if name in _DEPRECATED:
+        new = _DEPRECATED[name]
+        warnings.warn(
+            f"snake_pin.model.{name} is deprecated; use snake_pin.model.{new}",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return globals()[new]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

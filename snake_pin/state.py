@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike
 
 from .errors import StateError
 from .kernels import Geometry, make_geometry
-from .model import SnakeModel
+from .model import SnakeChain
 
 __all__ = ["StateLayout", "StateMap", "check_vector", "kernel_geometry"]
 
@@ -134,7 +134,7 @@ def check_vector(value: ArrayLike, size: int, name: str) -> np.ndarray:
     return arr
 
 
-def kernel_geometry(snake_model: SnakeModel, data: pin.Data) -> Geometry:
+def kernel_geometry(chain: SnakeChain, data: pin.Data) -> Geometry:
     """The :class:`snake_pin.kernels.Geometry` record of a snake, read off Pinocchio once.
 
     Every link's CM frame has its z-axis along the plane normal and its x-axis at the
@@ -143,34 +143,34 @@ def kernel_geometry(snake_model: SnakeModel, data: pin.Data) -> Geometry:
     in-plane coordinates a_k in the CM frame of link k and b_k in that of link k + 1.
     ``data`` is scratch space (a Data costs O(N^3) memory: see :mod:`snake_pin.pin_data`).
     """
-    model = snake_model.model
+    model = chain.model
     pin.forwardKinematics(model, data, pin.neutral(model))
     pin.updateFramePlacements(model, data)
 
     def in_cm_frame(link: int, point: np.ndarray) -> complex:
-        frame = data.oMf[snake_model.cm_frame_ids[link]]
+        frame = data.oMf[chain.cm_frame_ids[link]]
         local = frame.rotation.T @ (point - frame.translation)
         return complex(local[0], local[1])
 
-    joints = [np.array(data.oMi[j].translation) for j in snake_model.joint_ids]
-    pin_joints = [model.joints[j] for j in snake_model.joint_ids]
+    joints = [np.array(data.oMi[j].translation) for j in chain.joint_ids]
+    pin_joints = [model.joints[j] for j in chain.joint_ids]
     template = pin.neutral(model)
     template[:2] = 0.0
     root_joint = next(j for j in range(1, model.njoints) if model.parents[j] == 0)
-    root_link = next(i for i, f in enumerate(snake_model.cm_frame_ids)
+    root_link = next(i for i, f in enumerate(chain.cm_frame_ids)
                      if model.frames[f].parentJoint == root_joint)  # fmt: skip
     return make_geometry(
-        sign=snake_model.joint_sign,
-        offset=snake_model.joint_offset,
-        head_path=snake_model.head_path,
-        head_offset=float(snake_model.head_offset),
+        sign=chain.joint_sign,
+        offset=chain.joint_offset,
+        head_path=chain.head_path,
+        head_offset=float(chain.head_offset),
         q_index=[j.idx_q for j in pin_joints],
         q_pair=[j.nq == 2 for j in pin_joints],
         w_index=[j.idx_v - 2 for j in pin_joints],
         q_template=template,
         a=np.array([in_cm_frame(k, o) for k, o in enumerate(joints)], dtype=complex),
         b=np.array([in_cm_frame(k + 1, o) for k, o in enumerate(joints)], dtype=complex),
-        masses=snake_model.masses,
+        masses=chain.masses,
         root_link=root_link,
         root_origin=in_cm_frame(root_link, np.array(data.oMi[root_joint].translation)),
     )
@@ -180,24 +180,24 @@ class StateMap:
     """Maps between the paper's (x, xdot) and Pinocchio's (q, v) for one snake.
 
     Args:
-        snake_model: The loaded model (chain order, signs and offsets).
+        chain: The loaded model (chain order, signs and offsets).
         data: Pinocchio data to use as scratch space (owned by the caller).
 
     Attributes:
         v_index: Index of each paper joint in Pinocchio's v.
     """
 
-    def __init__(self, snake_model: SnakeModel, data: pin.Data):
-        self.sm = snake_model
-        self.model = snake_model.model
+    def __init__(self, chain: SnakeChain, data: pin.Data):
+        self.sm = chain
+        self.model = chain.model
         self.data = data
-        self.layout = StateLayout(snake_model.n_links)
+        self.layout = StateLayout(chain.n_links)
         model = self.model
-        self.d = snake_model.joint_sign
-        self.c = snake_model.joint_offset
-        self.head_path = snake_model.head_path
-        self.head_offset = snake_model.head_offset
-        joints = [model.joints[j] for j in snake_model.joint_ids]
+        self.d = chain.joint_sign
+        self.c = chain.joint_offset
+        self.head_path = chain.head_path
+        self.head_offset = chain.head_offset
+        joints = [model.joints[j] for j in chain.joint_ids]
         self.v_index = np.array([j.idx_v for j in joints])
         bounded = [i for i, j in enumerate(joints) if j.nq == 1]
         unbounded = [i for i, j in enumerate(joints) if j.nq == 2]

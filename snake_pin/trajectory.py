@@ -199,7 +199,7 @@ def plant_record(snake: Snake) -> dict:
     else:
         out["urdf_text"] = snake.urdf_text
         out["urdf_path"] = snake.source
-        out["head"] = "root" if snake.snake_model.head_is_root else "tip"
+        out["head"] = "root" if snake.chain.head_is_root else "tip"
     return out
 
 

@@ -81,7 +81,7 @@ def test_quick_benchmark_writes_table_and_json(tmp_path, capsys):
         assert positive(prof["details"][name]["seconds"]), name
 
     (load,) = result["loading"]  # N = 100 in the quick mode
-    assert load["N"] == 100 and positive(load["build_snake_model_s"]) and positive(load["snake_s"])
+    assert load["N"] == 100 and positive(load["build_snake_chain_s"]) and positive(load["snake_s"])
     assert positive(load["data_s"]) and positive(load["data_gib"])
 
     run = result["reference_run"]

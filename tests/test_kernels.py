@@ -112,7 +112,7 @@ def snakes(tmp_path_factory):
                 cache[name] = Snake.from_urdf(path, head="root"), reference(tapered, True)
             elif name == "tapered6_urdf_revolute":
                 snake = Snake.from_urdf_text(revolute_urdf(text), source="revolute")
-                assert all(snake.model.joints[j].nq == 1 for j in snake.snake_model.joint_ids)
+                assert all(snake.model.joints[j].nq == 1 for j in snake.chain.joint_ids)
                 cache[name] = snake, reference(tapered)
             else:
                 design, _ = builders[name]()
@@ -184,7 +184,7 @@ def test_root_configuration_and_velocity(name, snakes, rng, random_state):
 def test_link_kinematics_equal_pinocchio_frames(name, snakes, rng, random_state):
     snake, _ = snakes(name)
     model, data = snake.model, pin.Data(snake.model)
-    frames = snake.snake_model.cm_frame_ids
+    frames = snake.chain.cm_frame_ids
     for x, xdot in states(snake, name, rng, random_state):
         ref = straightforward(snake, x, xdot)
         q, v = ref["q"], ref["v"]

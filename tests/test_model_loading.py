@@ -135,7 +135,7 @@ def test_double_pendulum_loads_as_a_three_link_snake(rel):
     # inertia about the joint axis x is ixx of each link
     np.testing.assert_allclose(snake.link_inertias, [2.636e-05, 0.00040827, 0.0011753], rtol=1e-9)
     np.testing.assert_array_equal(snake.c_t, [1.0, 2.0, 3.0])
-    assert "snake_pin_plane" in snake.snake_model.urdf_text
+    assert "snake_pin_plane" in snake.chain.urdf_text
 
 
 def test_double_pendulum_moves_in_the_world_plane(rng):
@@ -146,7 +146,7 @@ def test_double_pendulum_moves_in_the_world_plane(rng):
         q, _ = snake.to_pinocchio(x)
         pin.forwardKinematics(snake.model, snake.data, q)
         pin.updateFramePlacements(snake.model, snake.data)
-        frames = [snake.data.oMf[f] for f in snake.snake_model.cm_frame_ids]
+        frames = [snake.data.oMf[f] for f in snake.chain.cm_frame_ids]
         heights.append([f.translation[2] for f in frames])
         normals.append([f.rotation[:, 2] for f in frames])
         np.testing.assert_allclose(snake.center_of_mass(x), x[3:], rtol=0, atol=1e-14)
@@ -538,7 +538,7 @@ def test_foreign_urdf_of_a_design_gives_its_reference_dynamics(
         snake.link_inertias, np.array(FOREIGN_DESIGN.link_inertia)[order], rtol=1e-10
     )
     np.testing.assert_array_equal(snake.c_n, np.array(FOREIGN_DESIGN.c_n)[order])
-    assert ("snake_pin_plane" in snake.snake_model.urdf_text) == rotate_plane
+    assert ("snake_pin_plane" in snake.chain.urdf_text) == rotate_plane
 
     ref = reference_of(FOREIGN_DESIGN, reverse=reverse)
     for _ in range(5):
@@ -549,3 +549,19 @@ def test_foreign_urdf_of_a_design_gives_its_reference_dynamics(
         assert_matches(snake.mass_matrix(x), ref.mass_matrix(x), rtol=1e-9)
         assert_matches(snake.bias(x, xdot), ref.bias(x, xdot), rtol=1e-9)
         assert_matches(snake.forward_dynamics(x, xdot, tau), ref.forward_dynamics(x, xdot, tau))
+
+
+def test_the_chain_description_has_one_name_and_the_old_ones_warn():
+    import snake_pin.model as model_module
+    from snake_pin.designs import get_design
+
+    snake = snake_pin.Snake.from_design(get_design("paper"))
+    assert isinstance(snake.chain, model_module.SnakeChain)
+    assert snake.model is snake.chain.model  # the pin.Model
+    with pytest.warns(DeprecationWarning, match="Snake.chain"):
+        assert snake.snake_model is snake.chain
+    for old, new in (("SnakeModel", "SnakeChain"), ("build_snake_model", "build_snake_chain")):
+        with pytest.warns(DeprecationWarning, match=new):
+            assert getattr(model_module, old) is getattr(model_module, new)
+    with pytest.raises(AttributeError):
+        model_module.NoSuchName  # noqa: B018

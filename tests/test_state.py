@@ -89,7 +89,7 @@ def test_round_trip_pinocchio_to_x_and_back(name, snakes, rng):
         phi = rng.uniform(-np.pi, np.pi)
         q[:4] = [*rng.uniform(-2, 2, 2), np.cos(phi), np.sin(phi)]
         # random angles on every snake joint (continuous: cos, sin)
-        for jid in snake.snake_model.joint_ids:
+        for jid in snake.chain.joint_ids:
             j = model.joints[jid]
             a = rng.uniform(-1.0, 1.0)
             q[j.idx_q : j.idx_q + j.nq] = [a] if j.nq == 1 else [np.cos(a), np.sin(a)]
@@ -161,7 +161,7 @@ def test_cm_frames_are_along_the_links(name, snakes, rng, random_state, referenc
         q, _ = snake.to_pinocchio(x)
         pin.forwardKinematics(snake.model, snake.data, q)
         pin.updateFramePlacements(snake.model, snake.data)
-        frames = [snake.data.oMf[f] for f in snake.snake_model.cm_frame_ids]
+        frames = [snake.data.oMf[f] for f in snake.chain.cm_frame_ids]
         angles = np.array([np.arctan2(f.rotation[1, 0], f.rotation[0, 0]) for f in frames])
         theta = snake.link_angles(x)
         np.testing.assert_allclose(theta, ref.link_angles(x), rtol=0, atol=1e-13)

@@ -121,9 +121,7 @@ def test_display_places_each_link_at_pinocchio_pose(snake):
     # independent Pinocchio computation: fresh data, fresh geometry model
     model = snake.model
     data = model.createData()
-    gmodel = pin.buildGeomFromUrdfString(
-        model, snake.snake_model.urdf_text, pin.GeometryType.VISUAL
-    )
+    gmodel = pin.buildGeomFromUrdfString(model, snake.chain.urdf_text, pin.GeometryType.VISUAL)
     gdata = gmodel.createData()
     q, _ = snake.to_pinocchio(x)
     pin.forwardKinematics(model, data, q)
@@ -137,7 +135,7 @@ def test_display_places_each_link_at_pinocchio_pose(snake):
         assert T is not None, name
         assert_allclose(T, gdata.oMg[i].homogeneous, atol=1e-12, err_msg=name)
         # the box sits on the link's CM frame (data.oMf), x-axis along the link
-        oMf = data.oMf[snake.snake_model.cm_frame_ids[i]]
+        oMf = data.oMf[snake.chain.cm_frame_ids[i]]
         assert_allclose(T[:3, 3], oMf.translation, atol=1e-12)
         assert_allclose(T[:3, 0], oMf.rotation[:, 0], atol=1e-12)
         # ... which is the paper's geometry: CM p_i and angle theta_i
@@ -531,7 +529,7 @@ endsolid box
 
 
 def _urdf_with_mesh(tmp_path: Path, filename: str) -> Path:
-    text = snake_pin.load("paper").snake_model.urdf_text
+    text = snake_pin.load("paper").chain.urdf_text
     text = text.replace('<box size="0.14 0.042 0.042" />', f'<mesh filename="{filename}" />', 1)
     path = tmp_path / "robot" / "snake.urdf"
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -585,7 +583,7 @@ def _confinement_tree(tmp_path: Path):
 
 
 def _snake_with_mesh(urdf_dir: Path, filename: str):
-    text = snake_pin.load("paper").snake_model.urdf_text
+    text = snake_pin.load("paper").chain.urdf_text
     text = text.replace('<box size="0.14 0.042 0.042" />', f'<mesh filename="{filename}" />', 1)
     (urdf_dir / "snake.urdf").write_text(text)
     return snake_pin.Snake.from_urdf(urdf_dir / "snake.urdf", c_t=1.0, c_n=10.0)

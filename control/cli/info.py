@@ -44,7 +44,7 @@ def _robot_name(snake: Snake) -> str | None:
     if snake.design is not None:
         return snake.design.name
     try:
-        return ET.fromstring(snake.snake_model.urdf_text).get("name")
+        return ET.fromstring(snake.chain.urdf_text).get("name")
     except ET.ParseError:
         return None
 
@@ -66,8 +66,7 @@ def snake_info(snake: Snake) -> dict:
         for i, name in enumerate(snake.link_names)
     ]
     limits = [
-        [float(v) if np.isfinite(v) else None for v in row]
-        for row in snake.snake_model.joint_limits
+        [float(v) if np.isfinite(v) else None for v in row] for row in snake.chain.joint_limits
     ]
     joints = [
         {
@@ -88,7 +87,7 @@ def snake_info(snake: Snake) -> dict:
         "links": links,
         "joints": joints,
         "head_link": snake.head_link,
-        "head_is_urdf_root": bool(snake.snake_model.head_is_root),
+        "head_is_urdf_root": bool(snake.chain.head_is_root),
         "total_mass_kg": snake.total_mass,
         "total_length_m": float(np.sum(snake.link_lengths)),
         "beta_straight": [float(b) for b in pl.beta],

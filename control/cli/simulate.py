@@ -306,7 +306,7 @@ def run(args) -> int:
     # listed before they are written: an interrupted run's files are its own, too
     record_outputs(out, [traj_path, summary_path, *(out / f for f in _figure_files().values())])
     traj.save(traj_path)
-    summary = run_summary(traj, controller, snake.snake_model.joint_limits)
+    summary = run_summary(traj, controller, snake.chain.joint_limits)
     summary["model_error"] = model_error
     atomic_write_text(
         summary_path, json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n"

@@ -52,7 +52,7 @@ def link_segments(snake, x: np.ndarray, xdot: np.ndarray | None = None) -> Segme
     return Segments(
         centre=np.column_stack([c.real, c.imag]),
         tangent=np.column_stack([E.real, E.imag]),
-        half=0.5 * np.asarray(snake.snake_model.lengths, dtype=float),
+        half=0.5 * np.asarray(snake.chain.lengths, dtype=float),
         v_t=local.real.copy(),
         v_n=local.imag.copy(),
     )

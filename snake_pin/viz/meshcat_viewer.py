@@ -71,7 +71,7 @@ class SnakeViewer:
     """Show a :class:`snake_pin.Snake` in meshcat, with its path, CM trace and heading.
 
     Args:
-        snake: The snake (its ``model`` and the URDF in ``snake.snake_model.urdf_text``).
+        snake: The snake (its ``model`` and the URDF in ``snake.chain.urdf_text``).
         viewer: An existing ``meshcat.Visualizer`` to draw into, e.g.
             :func:`offline_visualizer` for a server-less, in-memory scene. None
             (default) creates one: it connects to ``zmq_url`` if given, else

@@ -208,7 +208,7 @@ def _confined_urdf(snake, package_dirs) -> tuple[str, list[Path]]:
     Returns:
         ``(urdf_text, roots)``: the rewritten URDF and every allowed root.
     """
-    text = snake.snake_model.urdf_text
+    text = snake.chain.urdf_text
     urdf_dir = _urdf_dir(snake)
     named: list[str] = []
     if package_dirs is None:

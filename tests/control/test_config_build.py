@@ -60,7 +60,7 @@ def test_snakes_are_built_once_per_process():
     assert a.plant is b.plant
     water = build_run(PAPER.replace({"environment.kind": "water", "environment.c_t": 0.3}))
     assert water.plant is not a.plant
-    assert water.plant.snake_model is a.plant.snake_model  # one Pinocchio model per robot
+    assert water.plant.chain is a.plant.chain  # one Pinocchio model per robot
 
 
 def test_a_model_error_builds_another_model():

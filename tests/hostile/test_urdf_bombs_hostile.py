@@ -26,7 +26,7 @@ import pinocchio as pin
 import pytest
 
 from snake_pin import ChainError, FrictionError, URDFError
-from snake_pin.model import build_snake_model
+from snake_pin.model import build_snake_chain
 from snake_pin.urdf import (
     MAX_URDF_ATTRIBUTES,
     MAX_URDF_ATTRIBUTES_PER_TAG,
@@ -71,9 +71,9 @@ def _chain(robot_attrs="", extra="", lim="3", friction=False) -> str:
 
 
 def _refused(text, error, *words):
-    """build_snake_model(text) raises exactly ``error``, one line, naming every word."""
+    """build_snake_chain(text) raises exactly ``error``, one line, naming every word."""
     with pytest.raises(error) as info:
-        build_snake_model(text)
+        build_snake_chain(text)
     err = info.value
     assert type(err) is error, (type(err), err)
     message = str(err)
@@ -144,7 +144,7 @@ def test_the_attribute_limit_per_tag_is_not_off_by_one(no_pinocchio):
 
 def test_a_legal_urdf_at_the_attribute_limit_loads():
     """63 extra attributes on <robot> (64 with its name): Pinocchio loads it (in ~1 ms)."""
-    sm = build_snake_model(_chain(robot_attrs=_attrs(MAX_URDF_ATTRIBUTES_PER_TAG - 1)))
+    sm = build_snake_chain(_chain(robot_attrs=_attrs(MAX_URDF_ATTRIBUTES_PER_TAG - 1)))
     assert sm.link_names == ("a", "b", "c")
 
 
@@ -204,7 +204,7 @@ def test_namespaces_count_as_attributes_of_the_serialised_root(no_pinocchio):
 
 def test_a_few_namespaces_still_load():
     extra = '<p:x xmlns:p="urn:a" p:k="1"/><q:y xmlns:q="urn:b"/>'
-    assert build_snake_model(_chain(extra=extra)).link_names == ("a", "b", "c")
+    assert build_snake_chain(_chain(extra=extra)).link_names == ("a", "b", "c")
 
 
 def _fixed_chain(n):
@@ -223,7 +223,7 @@ def test_a_kinematic_tree_deeper_than_the_limit_is_refused_before_pinocchio(no_p
 
 
 def test_a_kinematic_tree_at_the_depth_limit_loads():
-    sm = build_snake_model(_fixed_chain(MAX_URDF_TREE_DEPTH - 3))
+    sm = build_snake_chain(_fixed_chain(MAX_URDF_TREE_DEPTH - 3))
     assert sm.link_names == ("a", "b", "c")
     np.testing.assert_allclose(sm.masses[-1], 0.5 * (MAX_URDF_TREE_DEPTH - 2), rtol=1e-12)
 
@@ -248,9 +248,9 @@ def test_a_4000_links_deep_fixed_chain_no_longer_crashes_the_process():
         sys.path.insert(0, {str(HERE)!r})
         from test_urdf_bombs_hostile import _fixed_chain
         from snake_pin import ChainError
-        from snake_pin.model import build_snake_model
+        from snake_pin.model import build_snake_chain
         try:
-            build_snake_model(_fixed_chain(4000))
+            build_snake_chain(_fixed_chain(4000))
         except ChainError as exc:
             print("refused:", exc)
         """,
@@ -267,11 +267,11 @@ def test_the_9_8_megabyte_tag_of_900_000_attributes_is_refused_in_bounded_time()
         """
         import json, time
         from snake_pin.errors import URDFError
-        from snake_pin.model import build_snake_model
+        from snake_pin.model import build_snake_chain
         text = '<robot name="r"' + "".join(f' a{i}=""' for i in range(900_000)) + "/>"
         t0 = time.perf_counter()
         try:
-            build_snake_model(text)
+            build_snake_chain(text)
         except URDFError as exc:
             print(json.dumps([len(text), str(exc), time.perf_counter() - t0]))
         """,
@@ -305,10 +305,10 @@ def test_the_worst_legal_urdf_loads_in_bounded_time():
         import sys, time
         sys.path.insert(0, {str(HERE)!r})
         from test_urdf_bombs_hostile import worst_legal_urdf
-        from snake_pin.model import build_snake_model
+        from snake_pin.model import build_snake_chain
         text = worst_legal_urdf()
         t0 = time.perf_counter()
-        sm = build_snake_model(text)
+        sm = build_snake_chain(text)
         print(len(text), text.count("<"), sm.n_links, time.perf_counter() - t0)
         """,
         timeout=300,
@@ -349,8 +349,8 @@ def test_the_summary_reports_the_excess_over_the_limits_computed_from_the_states
     from snake_control.metrics import run_summary
 
     snake, controller, traj = limited_runs[0]
-    np.testing.assert_allclose(snake.snake_model.joint_limits, [[-0.1, 0.1]] * 2, atol=1e-12)
-    summary = run_summary(traj, controller, joint_limits=snake.snake_model.joint_limits)
+    np.testing.assert_allclose(snake.chain.joint_limits, [[-0.1, 0.1]] * 2, atol=1e-12)
+    summary = run_summary(traj, controller, joint_limits=snake.chain.joint_limits)
     q1, q2 = traj.x[:, 0], traj.x[:, 1]  # x = [q_1, q_2, theta_N, p_x, p_y]
     assert np.max(np.abs(q1)) > 0.2  # the run does go beyond the limits
     entries = summary["joint_limit_violations"]

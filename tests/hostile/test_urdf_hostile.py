@@ -32,7 +32,7 @@ from snake_pin import (
     URDFError,
 )
 from snake_pin.design import MAX_LINKS
-from snake_pin.model import MAX_URDF_LINKS, build_snake_model, parse_urdf_text
+from snake_pin.model import MAX_URDF_LINKS, build_snake_chain, parse_urdf_text
 from snake_pin.urdf import (
     MAX_URDF_BYTES,
     MAX_URDF_DEPTH,
@@ -90,9 +90,9 @@ def no_pinocchio(monkeypatch):
 
 
 def _refused(text, error, *words, name=None, source="<string>"):
-    """build_snake_model(text) raises exactly `error`, one line, naming every word."""
+    """build_snake_chain(text) raises exactly `error`, one line, naming every word."""
     with pytest.raises(error) as info:
-        build_snake_model(text, source=source)
+        build_snake_chain(text, source=source)
     err = info.value
     assert type(err) is error, (type(err), err)
     assert isinstance(err, SnakePinError) and isinstance(err, ValueError)
@@ -109,7 +109,7 @@ def _refused(text, error, *words, name=None, source="<string>"):
 
 
 def test_the_chain_loads_as_the_baseline():
-    sm = build_snake_model(_chain())
+    sm = build_snake_chain(_chain())
     assert sm.link_names == ("a", "b", "c")
     np.testing.assert_allclose(sm.masses, [0.5, 0.5, 0.5])
 
@@ -150,7 +150,7 @@ def test_pinocchio_gets_the_checked_document_not_the_raw_text(monkeypatch):
     monkeypatch.setattr(pin, "buildModelFromXML", spy)
     text = _chain(j1=_joint("j1", "a", "b", xyz="0.1\t0\t0"), c=_link("c", mass="0.7"))
     text = "<!-- a comment --><?some instruction?>" + text
-    sm = build_snake_model(text)
+    sm = build_snake_chain(text)
     assert len(seen) == 1 and "\t" not in seen[0] and "comment" not in seen[0]
     assert seen[0] == sm.urdf_text
     np.testing.assert_allclose(sm.masses, [0.5, 0.5, 0.7])
@@ -185,7 +185,7 @@ def test_a_utf8_file_with_a_byte_order_mark_reads(tmp_path):
     path.write_bytes(b"\xef\xbb\xbf" + _chain().encode("utf-8"))
     text = read_urdf_text(path)
     assert text.startswith("<robot")
-    assert build_snake_model(text, source=str(path)).n_links == 3
+    assert build_snake_chain(text, source=str(path)).n_links == 3
 
 
 # -- reading files: refused before reading ---------------------------------------------------
@@ -274,7 +274,7 @@ def test_very_deep_nesting_within_the_size_limit_is_refused_quickly():
     depth = 90_000  # about 0.6 MB, under MAX_URDF_TAGS
     text = "<robot>" + "<x>" * depth + "</x>" * depth + "</robot>"
     with pytest.raises(URDFError, match="nested"):
-        build_snake_model(text)
+        build_snake_chain(text)
 
 
 def test_too_many_urdf_links_are_refused(no_pinocchio):
@@ -300,7 +300,7 @@ def test_a_mass_urdfdom_would_not_read_is_refused(mass, no_pinocchio):
 
 @pytest.mark.parametrize("mass", ["3E-1", "+0.3", ".3", "3.", " 0.3"])
 def test_a_mass_urdfdom_reads_loads(mass):
-    sm = build_snake_model(_chain(b=_link("b", mass=mass)))
+    sm = build_snake_chain(_chain(b=_link("b", mass=mass)))
     assert sm.masses[1] == pytest.approx(float(mass))
 
 
@@ -414,14 +414,14 @@ def test_revolute_limits_are_recorded_in_the_paper_sign_convention():
         j1=_joint("j1", "a", "b", extra=lim),
         j2=_joint("j2", "b", "c", jtype="continuous", extra=""),
     )
-    sm = build_snake_model(text)
+    sm = build_snake_chain(text)
     assert sm.joint_limits.shape == (2, 2)
     # q_1 = theta_1 - theta_2 = -(URDF angle of j1, which turns b relative to a)
     assert sm.joint_sign[0] == -1.0
     np.testing.assert_allclose(sm.joint_limits[0], [-0.2, 0.1], rtol=0, atol=1e-15)
     assert sm.joint_limits[1, 0] == -math.inf and sm.joint_limits[1, 1] == math.inf
     # a flipped axis flips the sign: q_1 = +(URDF angle)
-    flipped = build_snake_model(
+    flipped = build_snake_chain(
         _chain(
             j1=_joint("j1", "a", "b", axis="0 0 -1", extra=lim),
             j2=_joint("j2", "b", "c", jtype="continuous", extra=""),
@@ -430,7 +430,7 @@ def test_revolute_limits_are_recorded_in_the_paper_sign_convention():
     assert flipped.joint_sign[0] == 1.0
     np.testing.assert_allclose(flipped.joint_limits[0], [-0.1, 0.2], rtol=0, atol=1e-15)
     # head at the URDF root: links reversed, q_1 is the URDF's j2 (continuous)
-    root = build_snake_model(text, head="root")
+    root = build_snake_chain(text, head="root")
     assert root.joint_names == ("j2", "j1")
     assert np.all(np.isinf(root.joint_limits[0]))
     expected = sorted(root.joint_sign[1] * np.array([-0.1, 0.2]) + root.joint_offset[1])
@@ -444,14 +444,14 @@ def test_limits_follow_the_neutral_offset_of_a_bent_pose():
         '<joint name="j1" type="revolute"><origin xyz="0.1 0 0" rpy="0 0 -0.5"/>'
         f'<parent link="a"/><child link="b"/><axis xyz="0 0 1"/>{lim}</joint>'
     )
-    sm = build_snake_model(_chain(j1=bent))
+    sm = build_snake_chain(_chain(j1=bent))
     c, d = sm.joint_offset[0], sm.joint_sign[0]
     np.testing.assert_allclose(sm.joint_limits[0], sorted([c - 0.1 * d, c + 0.1 * d]), atol=1e-15)
     assert abs(c) > 0.1  # the offset really moved the limits
 
 
 def test_a_design_snake_has_no_limits():
-    sm = build_snake_model(urdf_string(SnakeDesign(4, 0.14, 0.3, 0.0016)))
+    sm = build_snake_chain(urdf_string(SnakeDesign(4, 0.14, 0.3, 0.0016)))
     assert sm.joint_limits.shape == (3, 2) and np.all(np.isinf(sm.joint_limits))
 
 
@@ -516,7 +516,7 @@ def test_a_huge_per_link_sequence_is_refused_before_conversion():
 
 def test_the_largest_design_values_load():
     d = SnakeDesign(2, 1e3, 1e6, 1e12, c_t=1e9, c_n=1e9)
-    sm = build_snake_model(urdf_string(d))
+    sm = build_snake_chain(urdf_string(d))
     np.testing.assert_allclose(sm.masses, [1e6, 1e6])
     assert np.all(np.isfinite(sm.lengths)) and np.all(np.isfinite(sm.inertias))
 
@@ -534,7 +534,7 @@ def test_a_300_link_snake_loads_correctly():
         link_mass=rng.uniform(0.1, 1.0, n),
         link_inertia=rng.uniform(1e-4, 1e-2, n),
     )
-    sm = build_snake_model(urdf_string(d), source="<n300>")
+    sm = build_snake_chain(urdf_string(d), source="<n300>")
     assert sm.n_links == n and sm.n_joints == n - 1
     assert sm.model.njoints == n + 1  # universe, planar root, N - 1 joints
     np.testing.assert_allclose(sm.masses.sum(), d.total_mass, rtol=1e-12)
@@ -595,10 +595,10 @@ def test_available_memory_reads_meminfo_then_falls_back_to_physical_memory(monke
 _MEASURE_DATA = """
 import sys, psutil, pinocchio as pin
 from snake_pin.design import SnakeDesign
-from snake_pin.model import build_snake_model
+from snake_pin.model import build_snake_chain
 from snake_pin.pin_data import data_bytes
 from snake_pin.urdf import urdf_string
-sm = build_snake_model(urdf_string(SnakeDesign(150, 0.1, 0.3, 1e-3)), source="<n150>")
+sm = build_snake_chain(urdf_string(SnakeDesign(150, 0.1, 0.3, 1e-3)), source="<n150>")
 process = psutil.Process()
 before = process.memory_info().rss
 data = pin.Data(sm.model)
@@ -653,7 +653,7 @@ def test_recorded_limits_match_pinocchio_and_the_state_conversion(tmp_path):
     path = tmp_path / "limited.urdf"
     path.write_text(text, encoding="utf-8")
     snake = Snake.from_urdf(path, c_t=1.0, c_n=10.0)
-    sm = snake.snake_model
+    sm = snake.chain
     for i, jid in enumerate(sm.joint_ids):
         idx = sm.model.joints[jid].idx_q
         pin_limits = (sm.model.lowerPositionLimit[idx], sm.model.upperPositionLimit[idx])

@@ -81,7 +81,7 @@ def paper_npz(tmp_path_factory) -> Path:
 
 
 def _mesh_urdf(filename: str) -> str:
-    text = snake_pin.load("paper").snake_model.urdf_text
+    text = snake_pin.load("paper").chain.urdf_text
     return text.replace('<box size="0.14 0.042 0.042" />', f'<mesh filename="{filename}" />', 1)
 
 
