@@ -359,6 +359,7 @@ class NarrowGapError(ObstacleError):
 
 
 class TwoSidedContactError(ContactError):
-    """A link touches pegs on both of its sides, in a field that allows gaps narrower than a
-    link (A4 broken). In a field that keeps A4 a link reaches a peg on its other side only by
-    going into a peg (Remark 12): that is measured as penetration, not an error."""
+    """A link touches pegs on both of its sides (one on its contact side, another inside it on
+    the other side), in a field that allows gaps narrower than a link (A4 broken). A link deep
+    in its one peg, whose centre has crossed the link's axis (Remark 12), is not two-sided: it
+    is measured as penetration; in a field that keeps A4 nothing is checked."""

@@ -235,25 +235,32 @@ def test_a_two_sided_contact_stops_the_run(plant):
     assert err.value.t == 0.5 and err.value.links == (4,)
 
 
-def test_a_link_deep_in_its_own_peg_goes_on_where_the_field_keeps_a4(plant):
+def test_a_link_deep_in_its_own_peg_is_not_a_two_sided_contact(plant):
     # link 4 in contact (alpha = +1: its peg below) has rotated so deep into the peg that the
-    # centre is 1 mm above its axis, so the peg reads as on its other side (Remark 12). In
-    # a field that keeps A4 the run goes on, as the paper's model does; the link stays in
-    # contact (it has not cleared the peg), and the depth is what gets reported.
+    # centre is 1 mm above its axis, so the peg reads as on its other side (Remark 12; the
+    # structured preset met this at t = 9.76 s, the unstructured one at 14.37 s with the
+    # head). One peg is not two sides: the run goes on, as the paper's model does, and the
+    # link stays in contact (it has not cleared the peg). A second peg on its contact side,
+    # touching, makes it two-sided: the named error where narrow gaps are allowed.
     x = plant.straight_state(0.0)
     c = snake_pin.contact.link_segments(plant, x).centre[4]
     alpha = np.zeros(10, dtype=int)
     alpha[4] = 1
     y = np.concatenate([x, np.zeros(12)])
+    deep = Peg(c[0], c[1] + 0.001, 0.05)
     for narrow in (False, True):
-        field = PegField((Peg(c[0], c[1] + 0.001, 0.05),), allow_narrow_gaps=narrow)
+        field = PegField((deep,), allow_narrow_gaps=narrow)
         events = hybrid_module._Events(plant, field, 12)
         _, detach, gaps, sides = events.values(y, alpha)
         assert sides[4, 0] == -1
         np.testing.assert_allclose(gaps[4, 0], 0.001 - 0.05, rtol=0, atol=1e-12)
         np.testing.assert_allclose(detach[4], gaps[4, 0] - field.detach_tolerance, rtol=1e-12)
-        if narrow:  # A4 broken by the user's choice: the named error
-            with pytest.raises(snake_pin.TwoSidedContactError):
-                events.check_sides(0.5, gaps, sides, alpha)
-        else:
-            events.check_sides(0.5, gaps, sides, alpha)
+        events.check_sides(0.5, gaps, sides, alpha)
+    below = Peg(c[0] + 0.06, c[1] - 0.05 - 0.5 * field.detach_tolerance, 0.05)
+    field = PegField((deep, below), allow_narrow_gaps=True)
+    events = hybrid_module._Events(plant, field, 12)
+    _, _, gaps, sides = events.values(y, alpha)
+    assert sides[4, 1] == 1 and 0 < gaps[4, 1] <= field.detach_tolerance
+    with pytest.raises(snake_pin.TwoSidedContactError) as err:
+        events.check_sides(0.5, gaps, sides, alpha)
+    assert err.value.links == (4,)

@@ -143,16 +143,24 @@ class _Events:
         return impact, detach, gaps, sides
 
     def check_sides(self, t, gaps, sides, alpha):
-        """Stop on a link touching pegs on both sides, in a field with narrow gaps allowed
-        (A4 broken by the user). In a field that keeps A4 a link gets there only by going
-        into a peg (Remark 12): a link rotated deep into its peg sees the peg's centre cross
-        its axis, so the peg reads as on its other side. The model goes on, as the paper's
-        does (the link keeps alpha until it clears every peg), and the depth is measured."""
+        """Stop on a link that touches pegs on both of its sides, in a field with narrow gaps
+        allowed (A4 broken by the user): one peg on its contact side within the detach
+        tolerance and another inside the link's segment on the other side.
+
+        A link rotated deep into its one peg, or the head gone into one end-on (Remark 12),
+        sees that peg's centre cross its axis, so the peg reads as on its other side with
+        none on its contact side: not two pegs, and the model goes on, as the paper's does
+        (the link keeps alpha until it clears every peg), with the depth measured. In a
+        field that keeps A4 a link reaches a second peg only that way, so it is not checked.
+        """
         if not self.field.allow_narrow_gaps:
             return
-        bad = (alpha[:, None] != 0) & (gaps <= 0) & (sides == -alpha[:, None])
+        in_contact = alpha[:, None] != 0
+        held = in_contact & (gaps <= self.tol) & (sides == alpha[:, None])
+        other = in_contact & (gaps <= 0) & (sides == -alpha[:, None])
+        bad = held.any(axis=1) & other.any(axis=1)
         if np.any(bad):
-            link = int(np.flatnonzero(bad.any(axis=1))[0])
+            link = int(np.flatnonzero(bad)[0])
             raise TwoSidedContactError(
                 f"link {link + 1} (1-based) touches pegs on both of its sides (the field "
                 f"allows gaps narrower than a link, A4)",
