@@ -10,7 +10,8 @@ from pathlib import Path
 
 from snake_control.config.environment import ENVIRONMENT_KINDS
 
-from .common import PROG, add_command, count, number, positive, usage_error
+from .common import PROG, add_command, count, number, positive
+from .sweep import check_scheduler_options, scheduler_address
 
 __all__ = ["OUTPUTS", "add_parser", "run"]
 
@@ -41,8 +42,11 @@ Writes into DIR: {OUTPUTS["table"]} (one row per evaluated gait: the sweep's col
 stage, generation, candidate, target_speed_m_per_s, objective, feasible, limits_met),
 {OUTPUTS["journal"]} (the runs' journal), {OUTPUTS["best"]}, {OUTPUTS["convergence"]}
 and, for --objective pareto, {OUTPUTS["pareto"]}. Running the same command into the same
-DIR resumes an interrupted search (the finished runs are not run again, and the result
-is that of an uninterrupted search); --overwrite starts afresh.
+DIR resumes an interrupted search (Ctrl-C, a kill; the finished runs are not run again,
+and the result is that of an uninterrupted search); --overwrite starts afresh.
+--scheduler runs on a Dask cluster that is already up (as for sweep); its address must
+answer as a Dask scheduler within 30 s before anything is written, and a worker that
+dies mid-search is survived (the scheduler reruns its runs elsewhere).
 
 examples:
   {PROG} optimize --out opt/ --budget 60 --t-final 60 --workers 2
@@ -150,6 +154,26 @@ def _objective(args):
     )
 
 
+def _check_scheduler(address: str) -> None:
+    """The Dask scheduler at ``address`` answers (within the engine's connect timeout),
+    checked before the run folder is prepared: a wrong address leaves no folder behind
+    and, with --overwrite, does not delete the previous search.
+
+    Raises:
+        ExperimentError: Nothing answers, or not as a Dask scheduler (one line).
+        OptionalDependencyError: dask.distributed is not installed.
+    """
+    from snake_control.experiments import dask_connect, executors
+    from snake_pin.errors import OptionalDependencyError
+
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise OptionalDependencyError("dask", "dask") from None
+    with executors.summarised_logs():
+        dask_connect.check_scheduler(address, executors.DASK_CONNECT_TIMEOUT_S)
+
+
 def _best_json(result) -> str:
     data = {
         "objective": result.objective.kind,
@@ -183,6 +207,7 @@ def _best_json(result) -> str:
 
 def run(args) -> int:
     """Run the search; write the outputs; 0 if the best gait is feasible, else 1."""
+    from snake_control.experiments.files import lock_path
     from snake_control.experiments.spec import as_base
     from snake_control.optimize import Settings, check_path, optimize
     from snake_control.optimize_figures import plot_convergence, plot_pareto
@@ -191,8 +216,7 @@ def run(args) -> int:
     from snake_pin.io import atomic_write_text
     from snake_pin.run_folder import record_outputs
 
-    if args.scheduler is not None and args.workers is not None:
-        usage_error(args, "--workers sizes a local pool; with --scheduler the cluster's run")
+    check_scheduler_options(args)
     executor = args.executor or (
         "dask" if args.scheduler else "sequential" if (args.workers or 1) == 1 else "processes"
     )
@@ -208,8 +232,11 @@ def run(args) -> int:
     check_path(as_base(_base(args)))  # the base run is valid and measurable
     start_values = dict(args.start) if args.start else None
     check_start(space or SearchSpace(), start_values)
+    if args.scheduler is not None:
+        _check_scheduler(args.scheduler)
     out = _folder(args)
     names = [out / OUTPUTS[k] for k in ("table", "journal", "best", "convergence")]
+    names.append(lock_path(out / OUTPUTS["journal"]))  # a killed search leaves it: ours
     record_outputs(out, names + ([out / OUTPUTS["pareto"]] if args.objective == "pareto" else []))
     start = time.perf_counter()
     result = optimize(
@@ -297,6 +324,7 @@ def add_parser(sub) -> None:
     p.add_argument("--set", type=_setting, action="append", metavar="KEY=VALUE",
                    help="any other parameter of the base run (RunSpec); repeat")  # fmt: skip
     p.add_argument("--workers", type=count, metavar="N", help="worker processes (default 1)")
-    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="a running Dask scheduler")
+    p.add_argument("--scheduler", type=scheduler_address, metavar="tcp://HOST:PORT",
+                   help="a running Dask scheduler (implies --executor dask)")  # fmt: skip
     p.add_argument("--executor", choices=("sequential", "processes", "dask"))
     p.add_argument("--quiet", action="store_true", help="no progress bars")

@@ -6,7 +6,7 @@ import argparse
 
 from .common import PROG, add_command, count, usage_error
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_parser", "check_scheduler_options", "run", "scheduler_address"]
 
 _EPILOG = f"""\
 The TOML file has [sweep] (name, description), [base] (parameters shared by all
@@ -41,7 +41,8 @@ def _workers(text: str) -> int:
     return value
 
 
-def _address(text: str) -> str:
+def scheduler_address(text: str) -> str:
+    """A ``--scheduler`` value: an address with its scheme, ``tcp://HOST:PORT``."""
     if "://" not in text or not text.split("://", 1)[1]:
         raise argparse.ArgumentTypeError(
             f"expected a scheduler address such as tcp://127.0.0.1:8786, got {text!r}"
@@ -49,10 +50,8 @@ def _address(text: str) -> str:
     return text
 
 
-def run(args) -> int:
-    """Run the sweep (snake_control.experiments.run_sweep_file); its exit status."""
-    from snake_control.experiments import run_sweep_file
-
+def check_scheduler_options(args) -> None:
+    """Refuse (usage error, exit 2) --scheduler with --executor other than dask or --workers."""
     if args.scheduler is not None:
         if args.executor not in (None, "dask"):
             usage_error(args, f"--scheduler runs on Dask; it cannot be --executor {args.executor}")
@@ -60,6 +59,13 @@ def run(args) -> int:
             usage_error(
                 args, "--workers sizes a local pool; with --scheduler the cluster's workers run"
             )
+
+
+def run(args) -> int:
+    """Run the sweep (snake_control.experiments.run_sweep_file); its exit status."""
+    from snake_control.experiments import run_sweep_file
+
+    check_scheduler_options(args)
     return run_sweep_file(
         args.sweep,
         args.out,
@@ -89,7 +95,7 @@ def add_parser(sub) -> None:
     )
     p.add_argument(
         "--scheduler",
-        type=_address,
+        type=scheduler_address,
         metavar="tcp://HOST:PORT",
         help="run on the Dask cluster of this running scheduler (implies --executor dask)",
     )

@@ -348,6 +348,25 @@ def test_cli_end_to_end(tmp_path):
     )
 
 
+def test_overwrite_after_a_killed_search(tmp_path):
+    """A killed search (SIGKILL, out of memory) leaves its journal's lock file (the OS
+    releases the lock, the file stays): it is the search's own file, so --overwrite
+    removes it with the others instead of refusing the folder as holding foreign files."""
+    from snake_control.cli import main
+    from snake_control.experiments.files import lock_path
+
+    out = tmp_path / "run"
+    args = ["optimize", "--out", str(out), "--budget", "2", "--popsize", "2", "--t-final", "1"]
+    args += ["--bounds", "alpha=0.2:0.6", "--quiet"]
+    assert main(args) == 0
+    lock = lock_path(out / "optimize.runs.csv")
+    assert not lock.exists()  # a search that ends removes it
+    lock.touch()  # what a killed search leaves: an empty file
+    assert main([*args, "--overwrite"]) == 0
+    assert not lock.exists()
+    assert len(pd.read_csv(out / "optimize.csv")) == 2
+
+
 @pytest.mark.slow
 def test_dask_search_equals_the_sequential_one(tmp_path):
     pytest.importorskip("distributed")
