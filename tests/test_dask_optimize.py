@@ -8,11 +8,15 @@ generations of 4, 60 s runs) is run as a user runs it, by the command line in se
 processes:
 
 1. on one machine (``--workers 2``, the README's command): the reference;
-2. on the cluster, sent SIGINT once its table has a generation: it exits 130;
-3. the same command again (it resumes), SIGKILLed once its table has grown by a
-   generation (nothing of it runs its ``finally``);
-4. the same command again, one worker SIGKILLed while it runs a task of the search (the
-   scheduler reruns the task on the other worker): it finishes, exit status 0.
+2. on the cluster, sent SIGINT once its table has a generation and the next generation
+   is part done (some runs journalled, the others on the workers): it exits 130;
+3. the same command again (it resumes), SIGKILLed likewise once its table has grown by a
+   generation (nothing of it runs its ``finally``; the journal's lock file stays);
+4. the same command again, one worker SIGKILLed while it holds a run of the search (the
+   scheduler reruns it on the other worker): it finishes, exit status 0.
+
+The fast tests at the end: the scheduler options' usage errors, and an address that does
+not answer named in one line before the run folder is made.
 
 The final ``optimize.csv`` must equal the reference row by row (the runs are deterministic:
 every number to 1e-12 relative, every text exactly, the wall time aside), its journal
@@ -99,20 +103,25 @@ def _wait_for(proc: subprocess.Popen, done, what: str, log: Path, timeout: float
         time.sleep(0.02)
 
 
-def _same_table(got: pd.DataFrame, ref: pd.DataFrame) -> None:
-    """Row by row: texts and flags exactly, numbers to RTOL (missing where missing)."""
+def _same_table(got: pd.DataFrame, ref: pd.DataFrame) -> float:
+    """Row by row: texts and flags exactly, numbers to RTOL (missing where missing); the
+    largest relative difference of a number."""
     got, ref = got.drop(columns=["wall_time_s"]), ref.drop(columns=["wall_time_s"])
     assert list(got.columns) == list(ref.columns)
     assert len(got) == len(ref) == BUDGET
+    worst = 0.0
     for col in ref.columns:
         a, b = got[col], ref[col]
         if pd.api.types.is_numeric_dtype(b) and not pd.api.types.is_bool_dtype(b):
-            np.testing.assert_allclose(
-                a.to_numpy(float), b.to_numpy(float), rtol=RTOL, atol=ATOL, err_msg=col
-            )
+            x, y = a.to_numpy(float), b.to_numpy(float)
+            np.testing.assert_allclose(x, y, rtol=RTOL, atol=ATOL, err_msg=col)
+            nonzero = np.isfinite(y) & (y != 0)
+            if nonzero.any():
+                worst = max(worst, float(np.max(np.abs(x - y)[nonzero] / np.abs(y[nonzero]))))
         else:
             assert a.isna().tolist() == b.isna().tolist(), col
             assert a.dropna().tolist() == b.dropna().tolist(), col
+    return worst
 
 
 class _Interrupted:
@@ -219,7 +228,7 @@ def test_optimize_on_a_cluster_resumes_after_interrupts(cluster, tmp_path):
 
     # The table and the best gait of the uninterrupted search, row by row.
     got = pd.read_csv(search.table)
-    _same_table(got, pd.read_csv(ref_dir / "optimize.csv"))
+    worst = _same_table(got, pd.read_csv(ref_dir / "optimize.csv"))
     _check_best(search.out, ref_dir)
     # The journal: every evaluated run exactly once (raw rows, nothing dropped), none lost.
     with open(search.journal, newline="", encoding="utf-8") as fh:
@@ -230,7 +239,8 @@ def test_optimize_on_a_cluster_resumes_after_interrupts(cluster, tmp_path):
         assert run_ids.count(key.removeprefix("snake-pin-run-")) == 1
     print(
         f"one machine: {t_ref:.1f} s; cluster, three commands: {t_cluster:.1f} s; "
-        f"{search.seen}; the killed worker held {killed_keys}"
+        f"{search.seen}; the killed worker held {killed_keys}; largest relative difference "
+        f"from the one-machine table {worst:.3g}"
     )
 
 
