@@ -4,7 +4,8 @@ A run (``snake-pin simulate --out DIR``, ``examples/paper_section6.py --out DIR`
 its files into DIR and lists each one, as it is written, in the manifest
 ``DIR/.snake_pin_run`` (JSON: ``{"outputs": [names]}``). :func:`prepare_run_folder`
 refuses a DIR that holds anything, unless ``overwrite``: then it deletes the files the
-manifest lists (and the manifest), and nothing else; a DIR that still holds other files
+manifest lists (and the manifest, and the temporary file of an atomic write of one of them
+that a killed run left), and nothing else; a DIR that still holds other files
 (written by hand, or by a command that does not list its outputs) is refused, so that a
 new run is never mixed with files it did not write. :func:`record_outputs` adds files
 written into DIR by a later command (e.g. a replay or a video of the run), so that the
@@ -57,6 +58,13 @@ def record_outputs(folder: str | os.PathLike, paths: Iterable[str | os.PathLike]
     atomic_write_text(folder / MANIFEST, json.dumps({"outputs": names}, indent=1) + "\n")
 
 
+def _temporary_of(name: str, outputs: set[str]) -> bool:
+    """Whether ``name`` is the temporary file of an atomic write of one of ``outputs``
+    (``.<output>.<random>.tmp``, :func:`snake_pin.io.atomic_write`): a run killed while it
+    wrote that output (SIGKILL, out of memory) leaves it behind."""
+    return name.endswith(".tmp") and any(name.startswith(f".{o}.") for o in outputs)
+
+
 def prepare_run_folder(folder: str | os.PathLike, overwrite: bool = False) -> Path:
     """Create ``folder`` for a new run, empty (the run's first :func:`record_outputs` writes
     its manifest); see the module docstring.
@@ -84,7 +92,7 @@ def prepare_run_folder(folder: str | os.PathLike, overwrite: bool = False) -> Pa
             str(folder),
         )
     ours = set(run_outputs(folder)) | {MANIFEST}
-    foreign = [n for n in present if n not in ours]
+    foreign = [n for n in present if n not in ours and not _temporary_of(n, ours)]
     if foreign:
         shown = ", ".join(foreign[:3]) + (", ..." if len(foreign) > 3 else "")
         raise RunFolderError(

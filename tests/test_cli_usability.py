@@ -161,6 +161,36 @@ def test_run_folder_rules(tmp_path):
     assert (foreign / "notes.txt").read_text() == "mine"
 
 
+def test_overwrite_after_a_run_killed_while_it_wrote_an_output(tmp_path):
+    """SIGKILL inside an atomic write leaves its temporary file ``.<name>.<random>.tmp``: a
+    file of the run (one of its listed outputs), removed by --overwrite; the temporary
+    file of a name the manifest does not list is still someone else's."""
+    from snake_pin.errors import RunFolderError
+    from snake_pin.run_folder import prepare_run_folder, record_outputs
+
+    run = prepare_run_folder(tmp_path / "run")
+    record_outputs(run, [run / "optimize.csv"])
+    code = (
+        "import os, signal, sys\n"
+        "from snake_pin.io import atomic_write\n"
+        "def write(fh):\n"
+        "    fh.write('run_id\\n'); fh.flush(); os.kill(os.getpid(), signal.SIGKILL)\n"
+        "atomic_write(sys.argv[1], write)\n"
+    )
+    killed = subprocess.run(
+        [sys.executable, "-c", code, str(run / "optimize.csv")], timeout=60, cwd=tmp_path
+    )
+    assert killed.returncode == -9
+    left = sorted(p.name for p in run.iterdir() if p.name != MANIFEST)
+    assert len(left) == 1 and left[0].startswith(".optimize.csv.") and left[0].endswith(".tmp")
+    prepare_run_folder(run, overwrite=True)
+    assert list(run.iterdir()) == []
+    record_outputs(run, [run / "optimize.csv"])
+    (run / ".notes.txt.abc.tmp").write_text("not the run's")
+    with pytest.raises(RunFolderError, match="notes.txt"):
+        prepare_run_folder(run, overwrite=True)
+
+
 @pytest.mark.slow
 def test_simulate_refuses_a_previous_run_and_overwrite_replaces_it(capsys, tmp_path):
     from snake_pin.run_folder import record_outputs
