@@ -137,7 +137,7 @@ def along_track_progress(traj: Trajectory, path: Path | None = None) -> np.ndarr
     assumes less than half a lap between samples.
     """
     path = path_of(traj) if path is None else path
-    s = np.array([path.along_track(p) for p in traj.p])
+    s = path.along_track_of(traj.p)
     period = path.lap_length()
     if period is not None and len(s) > 1:
         s = np.unwrap(s, period=period)

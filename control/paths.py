@@ -133,6 +133,10 @@ class Path:
         """Arc length from the path's start to the point closest to p [m] (see subclasses)."""
         raise NotImplementedError
 
+    def along_track_of(self, points: ArrayLike) -> np.ndarray:
+        """:meth:`along_track` of each row of ``points`` (T, 2) [m], WORLD: (T,) [m]."""
+        return np.array([self.along_track(p) for p in np.asarray(points, dtype=float)])
+
     def draw_points(self, n: int = 200) -> np.ndarray:
         """Points (n, 2) [m] along the path, for figures and viewers."""
         raise NotImplementedError
@@ -171,9 +175,13 @@ class Line(Path):
 
     def along_track(self, p: ArrayLike) -> float:
         p = _point(p, "p")
-        return (p[0] - self.point[0]) * self.direction[0] + (p[1] - self.point[1]) * self.direction[
-            1
-        ]
+        return float(self.along_track_of(np.array([p]))[0])
+
+    def along_track_of(self, points: ArrayLike) -> np.ndarray:
+        """(p - point) . direction of each row of ``points`` (T, 2) [m] at once: (T,) [m]."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        (x0, y0), (dx, dy) = self.point, self.direction
+        return (pts[:, 0] - x0) * dx + (pts[:, 1] - y0) * dy
 
     def draw_points(self, n: int = 200, span: tuple[float, float] = (-10.0, 10.0)) -> np.ndarray:
         s = np.linspace(span[0], span[1], n)

@@ -522,3 +522,15 @@ def test_bad_paths_are_path_errors(build, match):
 def test_bad_guidance_is_a_guidance_error(build, match):
     with pytest.raises(snake_control.errors.GuidanceError, match=match):
         build()
+
+
+def test_along_track_of_many_points_is_the_projection_on_a_line_and_the_pointwise_value_elsewhere():
+    rng = np.random.default_rng(7)
+    pts = rng.uniform(-5.0, 5.0, (50, 2))  # [m]
+    line = Line(point=(1.0, -2.0), direction=(3.0, 4.0))
+    expected = (pts - np.array([1.0, -2.0])) @ np.array([0.6, 0.8])  # unit direction
+    np.testing.assert_allclose(line.along_track_of(pts), expected, rtol=0, atol=1e-12)
+    np.testing.assert_allclose([line.along_track(p) for p in pts], expected, rtol=0, atol=1e-12)
+    circle = Circle(center=(0.5, 0.0), radius=2.0)
+    angles = np.mod(np.arctan2(pts[:, 1], pts[:, 0] - 0.5), 2 * np.pi)
+    np.testing.assert_allclose(circle.along_track_of(pts), 2.0 * angles, rtol=0, atol=1e-12)
