@@ -187,6 +187,25 @@ def _shortcut_of(key: str) -> str:
     return key.rsplit(".", 1)[-1]  # solver.method -> method
 
 
+def _check_supported(config: RunConfig) -> None:
+    """Refuse what the environment would otherwise drop: obstacles (its steps are separate
+    runs, and a run's contact state does not carry over from one to the next) and another
+    controller than path following (the actions drive the joints)."""
+    if config.obstacles.build() is not None:
+        raise GymEnvError(
+            "config: the Gymnasium environment has no obstacles (obstacles.field / "
+            "obstacles.pegs are set); run a peg field with 'snake-pin simulate' or "
+            "snake_control.config.run",
+            "config",
+        )
+    if config.controller.kind != "path_following":
+        raise GymEnvError(
+            f"config: controller.kind must be 'path_following' in the Gymnasium environment "
+            f"(its actions drive the joints), got {config.controller.kind!r}",
+            "config",
+        )
+
+
 def gym_run(
     config: RunConfig | None,
     *,
@@ -221,6 +240,7 @@ def gym_run(
         key = getattr(exc, "parameter", None) or ""
         name = _shortcut_of(key) if key else "config"
         raise GymEnvError(f"{name}: {exc}", name) from None
+    _check_supported(built.config)
     plant = built.plant
     if isinstance(environment, Environment):
         plant = plant.with_environment(environment)

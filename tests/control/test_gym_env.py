@@ -377,3 +377,23 @@ def test_baseline_example_and_benchmark_run(tmp_path, capsys):
     training = [r for r in snake if r["pattern"].endswith("training")]
     assert len(training) == 2 and all(r["rhs_per_step"] == 20.0 for r in training)
     assert data["note"] is None or "skipped" in data["note"]
+
+
+@pytest.mark.parametrize(
+    ("changes", "words"),
+    [
+        ({"obstacles.field": "structured"}, ("no obstacles", "obstacles.field")),
+        ({"obstacles.pegs": [(1.0, 1.0, 0.05)]}, ("no obstacles", "obstacles.pegs")),
+        ({"controller.kind": "serpenoid"}, ("controller.kind", "'serpenoid'")),
+    ],
+)
+def test_a_configuration_the_env_would_drop_is_refused(changes, words):
+    # the steps are separate runs: a peg field's contact state would not carry over, and
+    # the actions replace the configuration's controller; refused, not silently dropped
+    from snake_control.config import PAPER
+
+    with pytest.raises(GymEnvError) as err:
+        PathFollowingEnv(config=PAPER.replace(changes))
+    for word in words:
+        assert word in str(err.value)
+    assert err.value.parameter == "config"
