@@ -43,6 +43,7 @@ __all__ = [
     "ObstacleOverlapError",
     "NarrowGapError",
     "TwoSidedContactError",
+    "ContactModelError",
 ]
 
 
@@ -363,3 +364,13 @@ class TwoSidedContactError(ContactError):
     the other side), in a field that allows gaps narrower than a link (A4 broken). A link deep
     in its one peg, whose centre has crossed the link's axis (Remark 12), is not two-sided: it
     is measured as penetration; in a field that keeps A4 nothing is checked."""
+
+
+class ContactModelError(ObstacleError):
+    """A parameter of a contact model is invalid (e.g. a :class:`snake_pin.contact.
+    PhysicalContact` with a link half-width <= 0), raised before any run.
+
+    Attributes:
+        field: Name of the offending parameter.
+        value: The offending value.
+    """

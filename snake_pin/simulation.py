@@ -166,6 +166,7 @@ def simulate(
     max_rhs: int | None = None,
     max_wall_time: float | None = None,
     obstacles=None,
+    contact=None,
 ) -> Trajectory:
     """Integrate the closed loop: the controller's torques drive the PLANT's dynamics.
 
@@ -203,6 +204,13 @@ def simulate(
             Liljebaeck et al. (2010) in it (:func:`snake_pin.contact.hybrid.simulate_hybrid`:
             unilateral contact with friction, impacts, detachment) and record
             ``traj.contact``; None (default): no obstacles, the plain run.
+        contact: The contact model among ``obstacles``: None (default) is the paper's
+            hybrid model above; a :class:`snake_pin.contact.PhysicalContact` runs the
+            physical model instead (capsule links, the obstacle's normal, a Coulomb cone
+            solved by Pinocchio's ADMM or PGS; a fixed-step plant,
+            :func:`snake_pin.contact.stepping.simulate_physical`: ``method``, ``rtol``,
+            ``atol``, ``max_step`` and ``jac_reuse`` do not apply, ``max_rhs`` bounds its
+            steps). Its record is in ``traj.meta.extra["contact_model"]``.
 
     A controller that overrides :meth:`Controller.jump` may switch its state after each
     accepted step (return the new z, or None); the solver restarts from there.
@@ -238,6 +246,11 @@ def simulate(
         "max_rhs": opts.max_rhs,
         "max_wall_time": opts.max_wall_time,
     }
+    if contact is not None:
+        return _simulate_physical(plant, controller, x0, xdot0, z0, opts.t_final, t_eval, bar,
+                                  obstacles=obstacles, contact=contact,
+                                  record_signals=record_signals, max_rhs=opts.max_rhs,
+                                  max_wall_time=opts.max_wall_time)  # fmt: skip
     if obstacles is not None:
         return _simulate_hybrid(plant, controller, x0, xdot0, z0, opts.t_final, t_eval, bar,
                                 obstacles=obstacles, record_signals=record_signals,
@@ -390,3 +403,37 @@ def _simulate_hybrid(plant, controller, x0, xdot0, z0, t_final, t_eval, bar, *, 
               "jac_reuse": options["jac_reuse"] if jac_used else None}  # fmt: skip
     return _trajectory(plant, controller, t_out, Y, tuple(controller.state_names), solver,
                        t_final, n_rhs, n_jac, wall, record_signals, contact=record)  # fmt: skip
+
+
+def _simulate_physical(plant, controller, x0, xdot0, z0, t_final, t_eval, bar, *, obstacles,
+                       contact, record_signals, max_rhs, max_wall_time) -> Trajectory:  # fmt: skip
+    """simulate() with the physical contact model: snake_pin.contact.stepping."""
+    from .contact.physical import PhysicalContact
+    from .contact.stepping import simulate_physical
+
+    if obstacles is None:
+        raise SimulationError("contact= needs obstacles= (a snake_pin.contact.PegField)")
+    if not isinstance(contact, PhysicalContact):
+        raise SimulationError(
+            f"contact must be None or a snake_pin.contact.PhysicalContact, got "
+            f"{type(contact).__name__}"
+        )
+    if not isinstance(plant, Snake):
+        raise SimulationError("a run with obstacles needs a snake_pin.Snake plant")
+    start = time.perf_counter()
+    try:
+        t_out, Y, record, n_steps, n_bad = simulate_physical(
+            plant, controller, x0, xdot0, z0, t_final, t_eval, obstacles=obstacles,
+            contact=contact, max_rhs=max_rhs, max_wall_time=max_wall_time,
+            progress=bar)  # fmt: skip
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - start
+    solver = {"method": f"time-stepping ({contact.solver})", "rtol": None, "atol": None,
+              "max_step": contact.time_step, "jac_reuse": None}  # fmt: skip
+    traj = _trajectory(plant, controller, t_out, Y, tuple(controller.state_names), solver,
+                       t_final, n_steps, 0, wall, record_signals, contact=record)  # fmt: skip
+    traj.meta.extra["contact_model"] = {**contact.describe(), "n_steps": n_steps,
+                                        "n_unconverged_solves": n_bad}  # fmt: skip
+    return traj

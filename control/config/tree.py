@@ -272,7 +272,7 @@ class Run(NamedTuple):
         others = {k: v for k, v in simulate_overrides.items() if k not in solver}
         traj = simulate(
             self.plant, self.controller, self.x0, self.xdot0, **config.solver.kwargs(),
-            obstacles=config.obstacles.build(), **others,
+            obstacles=config.obstacles.build(), contact=config.obstacles.contact(), **others,
         )  # fmt: skip
         extra = {**traj.meta.extra, "config": config.to_json(), "model_error": self.model_error()}
         options = {k: v for k, v in others.items() if isinstance(v, (bool, int, float, str))}

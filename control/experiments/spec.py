@@ -52,6 +52,8 @@ _SCHEMA = 3
 
 #: The robot's own friction leaves of ``RunSpec.leaves`` (they change its design).
 _ROBOT_FRICTION = ("robot.c_t", "robot.c_n")
+#: The leaves of the physical contact model, used with ``obstacles.model = "physical"`` only.
+_PHYSICAL_LEAVES = ("obstacles.link_half_width", "obstacles.time_step", "obstacles.contact_solver")
 
 #: Guidance laws a spec accepts: "los" (26) or "ilos" (integral LOS).
 GUIDANCE_LAWS = ("los", "ilos")
@@ -350,7 +352,9 @@ class RunSpec:
         """True when the run uses the leaf ``key`` of :data:`keys.LEAF_KEYS`: the
         obstacle-aided controller's with ``controller.kind = "obstacle_aided"`` only, the
         serpenoid's with "serpenoid" only, ``controller.heading.wrap`` with
-        "path_following" only, the obstacles' parameters with a field or pegs only."""
+        "path_following" only, the obstacles' parameters with a field or pegs only (and the
+        physical contact model's, :data:`_PHYSICAL_LEAVES`, with ``obstacles.model =
+        "physical"`` only)."""
         kind = self.controller_kind
         needs = {
             "controller.obstacle_aided.": kind == "obstacle_aided",
@@ -360,7 +364,15 @@ class RunSpec:
         }
         if key in ("obstacles.field", "obstacles.pegs"):
             return True
+        if key in _PHYSICAL_LEAVES:  # the physical contact model's own
+            needs["obstacles."] = self.has_obstacles and self._leaf("obstacles.model") == "physical"
         return all(needed for prefix, needed in needs.items() if key.startswith(prefix))
+
+    def _leaf(self, key: str):
+        """The value of ``key`` in ``leaves``, else the paper's."""
+        from ..config import PAPER
+
+        return dict(self.leaves).get(key, PAPER.to_flat()[key])
 
     def used_leaves(self) -> dict:
         """The leaves of ``leaves`` the run uses (:meth:`leaf_used`)."""

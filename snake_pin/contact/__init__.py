@@ -3,7 +3,9 @@
 Pegs and fields (:mod:`.obstacles`), contact geometry and the side variable
 (:mod:`.geometry`), exact LCPs (:mod:`.lcp`), the flow and impulse LCPs (:mod:`.model`),
 the hybrid simulation (:mod:`.hybrid`, through ``snake_pin.simulate(..., obstacles=...)``)
-and its trajectory record (:mod:`.record`).
+and its trajectory record (:mod:`.record`); the physical model (capsule links, the
+obstacle's normal, a Coulomb cone through Pinocchio's conic solvers, :mod:`.physical`) and
+its time-stepping plant (:mod:`.stepping`, through ``simulate(..., contact=PhysicalContact())``).
 """
 
 from .geometry import Segments, contact_side, link_segments, peg_gaps
@@ -19,9 +21,11 @@ from .model import (
     signed_contact_force,
 )
 from .obstacles import FIELD_NAMES, MAX_PEGS, Peg, PegField, named_field
+from .physical import CONTACT_SOLVERS, PhysicalContact
 from .record import ContactRecord
 
 __all__ = [
+    "CONTACT_SOLVERS",
     "ENUMERATION_MAX",
     "FIELD_NAMES",
     "MAX_PEGS",
@@ -31,6 +35,7 @@ __all__ = [
     "LCPSolution",
     "Peg",
     "PegField",
+    "PhysicalContact",
     "Segments",
     "contact_jacobians",
     "contact_side",

@@ -30,6 +30,8 @@ _CONTEXT = {
     "controller.serpenoid.": {"controller.kind": "serpenoid"},
     "obstacles.": {"obstacles.field": "structured"},
 }
+#: The physical contact model's leaves need it chosen, too.
+_PHYSICAL = ("obstacles.link_half_width", "obstacles.time_step", "obstacles.contact_solver")
 
 #: A value other than the paper's for the leaves the generic rule (:func:`_sample`) cannot
 #: guess (text, None defaults, tuples). A leaf added to the tree that the rule cannot cover
@@ -42,6 +44,8 @@ _SAMPLES = {
     "obstacles.mu": 0.3,
     "obstacles.allow_narrow_gaps": True,
     "obstacles.detach_tolerance": 2e-4,
+    "obstacles.model": "physical",
+    "obstacles.contact_solver": "pgs",
     "controller.kind": "serpenoid",
     "controller.obstacle_aided.leader.start": "left",
     "controller.obstacle_aided.history_dt": 0.01,
@@ -65,6 +69,8 @@ def _sample(key: str, default):
 
 
 def _context(key: str) -> dict:
+    if key in _PHYSICAL:
+        return {"obstacles.field": "structured", "obstacles.model": "physical"}
     return next((c for prefix, c in _CONTEXT.items() if key.startswith(prefix)), {})
 
 
