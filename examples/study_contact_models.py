@@ -15,10 +15,12 @@ field's pegs, R = 5 cm, mu_o = 0.2, from VIII-B's start) for ``--t-final`` secon
 
 For each run it reports the distance along x [m], the mean x speed [m/s], the jams the
 obstacle-aided controller detected and resolved, the largest contact force on any link
-[N], the deepest penetration [m] over the run and after the start's transient (t >=
+[N] (its time, and the 99th percentile over the samples of the largest link force), the
+deepest penetration [m] over the run and after the start's transient (t >=
 SETTLE; the physical model's capsules overlap the paper's start, 1 mm from a peg for
 width-0 links), the impacts (paper model only) and the wall time [s]. Writes into
-``--out``: contact_models.csv and contact_models.md (atomically). A run that stops with an
+``--out``: contact_models.csv and contact_models.md (atomically), and with ``--save`` each
+run's trajectory (``<controller>_<model>.npz``). A run that stops with an
 error (e.g. the paper model's contact LCP failing) is a row with its status.
 """
 
@@ -31,6 +33,8 @@ import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+
+import numpy as np
 
 from snake_control.config import build_run
 from snake_control.config.scenarios import scenario
@@ -54,7 +58,8 @@ RUNS = (  # (name, controller.kind, obstacles.model)
 )
 COLUMNS = (
     "run", "status", "t_final_s", "distance_x_m", "mean_velocity_x_m_per_s",
-    "jams_detected", "jams_resolved", "max_contact_force_N", "max_penetration_m",
+    "jams_detected", "jams_resolved", "max_contact_force_N", "t_max_contact_force_s",
+    "p99_contact_force_N", "max_penetration_m",
     "max_penetration_after_settle_m", "penetration_time_s", "n_impacts", "wall_time_s",
 )  # fmt: skip
 
@@ -86,8 +91,9 @@ def penetration_after(traj, plant, field, model: str, settle: float) -> float:
 
 
 def run_one(item) -> dict:
-    """One row of the table (the run's status instead of its numbers if it failed)."""
-    name, kind, model, t_final = item
+    """One row of the table (the run's status instead of its numbers if it failed); the
+    trajectory is saved into ``save`` (a folder) unless it is None."""
+    name, kind, model, t_final, save = item
     config = config_of(kind, model, t_final)
     built = build_run(config)
     row: dict = {"run": name, "status": "ok", "t_final_s": t_final}
@@ -104,6 +110,11 @@ def run_one(item) -> dict:
                                   "jams_resolved", "max_penetration_m", "penetration_time_s",
                                   "n_impacts")})  # fmt: skip
     row["max_contact_force_N"] = max(s["max_contact_force_N"])
+    largest = np.max(np.abs(traj.contact.contact_force), axis=1)  # (T,) over the links
+    row["t_max_contact_force_s"] = float(traj.t[int(np.argmax(largest))])
+    row["p99_contact_force_N"] = float(np.percentile(largest, 99))
+    if save is not None:
+        traj.save(save / f"{name.replace('/', '_')}.npz")
     row["max_penetration_after_settle_m"] = penetration_after(
         traj, built.plant, config.obstacles.build(), model, SETTLE
     )
@@ -140,16 +151,18 @@ def main(argv=None) -> int:
     parser.add_argument("--jobs", type=int, default=1, help="runs in parallel processes")
     parser.add_argument("--runs", nargs="*", default=[r[0] for r in RUNS],
                         choices=[r[0] for r in RUNS], help="a subset of the runs")  # fmt: skip
+    parser.add_argument("--save", action="store_true", help="save each run's trajectory.npz")
     args = parser.parse_args(argv)
     if not (args.t_final > 0) or args.jobs < 1:
         parser.error("--t-final must be > 0 and --jobs >= 1")
-    items = [(n, k, m, args.t_final) for n, k, m in RUNS if n in args.runs]
+    args.out.mkdir(parents=True, exist_ok=True)
+    save = args.out if args.save else None
+    items = [(n, k, m, args.t_final, save) for n, k, m in RUNS if n in args.runs]
     if args.jobs == 1:
         rows = [run_one(item) for item in items]
     else:
         with ProcessPoolExecutor(args.jobs) as pool:
             rows = list(pool.map(run_one, items))
-    args.out.mkdir(parents=True, exist_ok=True)
     text_csv, text_md = tables(rows)
     atomic_write_text(args.out / "contact_models.csv", text_csv)
     atomic_write_text(args.out / "contact_models.md", text_md)
