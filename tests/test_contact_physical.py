@@ -313,3 +313,20 @@ def test_the_configuration_reaches_the_physical_model():
     )
     assert record["n_steps"] == 50
     assert traj.contact.contact_force.shape == (3, 3)
+
+
+def test_the_command_line_sets_the_physical_model_of_a_scenario(tmp_path, capsys):
+    from snake_control.cli import main
+
+    out = tmp_path / "run"
+    argv = ["simulate", "--scenario", "liljeback2010-structured", "--t-final", "0.01",
+            "--set", "obstacles.model=physical", "--set", "obstacles.time_step=2e-4",
+            "--out", str(out), "--no-progress"]  # fmt: skip
+    assert main(argv) == 0
+    traj = snake_pin.Trajectory.load(out / "trajectory.npz")
+    assert traj.meta.extra["contact_model"]["time_step"] == 2e-4
+    assert traj.meta.extra["contact_model"]["n_steps"] == 50
+    bad = [*argv[:-3], "--out", str(tmp_path / "bad"), "--no-progress"]
+    bad[bad.index("obstacles.model=physical")] = "obstacles.model=nope"
+    assert main(bad) == 1
+    assert "obstacles.model must be one of" in capsys.readouterr().err

@@ -1,8 +1,9 @@
 """``snake-pin simulate --scenario NAME``: a named run of ``snake_control.config.SCENARIOS``.
 
 The preset is the whole configuration; of the run options only the solver's (--t-final,
---dt-sample, --method, --rtol, --atol) may change it. A run with obstacles or another
-controller than path following writes trajectory.npz, summary.json
+--dt-sample, --method, --rtol, --atol) and ``--set obstacles.KEY=VALUE`` (e.g.
+``--set obstacles.model=physical``: the physical contact model) may change it. A run with
+obstacles or another controller than path following writes trajectory.npz, summary.json
 (:func:`snake_control.obstacle_metrics.obstacle_summary`) and the figures of
 :func:`snake_control.obstacle_figures.plot_obstacle_figures`.
 """
@@ -35,6 +36,9 @@ def _changes(args) -> dict:
     for dest, default in parsed.items():
         value = getattr(args, dest, default)
         if dest in _OUTPUT_DESTS or value == default:
+            continue
+        if dest == "set":  # --set obstacles.KEY=VALUE
+            changes.update(dict(value))
             continue
         if dest in SOLVER_DESTS:
             changes[f"solver.{SOLVER_DESTS[dest]}"] = value

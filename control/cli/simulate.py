@@ -267,12 +267,31 @@ def _check_sample_count(args) -> None:
         )
 
 
+def _obstacle_setting(text: str) -> tuple[str, object]:
+    """--set KEY=VALUE: an ``obstacles.*`` leaf and its value (a number when it reads as
+    one, true/false a flag, else the text)."""
+    import argparse
+
+    key, sep, value = text.partition("=")
+    key, value = key.strip(), value.strip()
+    if not sep or not key.startswith("obstacles."):
+        raise argparse.ArgumentTypeError(f"expected obstacles.KEY=VALUE, got {text!r}")
+    if value.lower() in ("true", "false"):
+        return key, value.lower() == "true"
+    try:
+        return key, float(value)
+    except ValueError:
+        return key, value
+
+
 def run(args) -> int:
     """Simulate, then write trajectory.npz, summary.json and the figures; 0 on success."""
     if args.scenario is not None:
         from .scenario_run import run_scenario
 
         return run_scenario(args)
+    if args.set:
+        usage_error(args, "--set changes a preset: it needs --scenario")
     _check_sample_count(args)
     _check_source(args)
     guidance_of(args, (*args.p0,))  # a bad --path/--guidance combination exits 2 at once
@@ -361,10 +380,18 @@ def add_parser(sub) -> None:
     from snake_control.config.scenarios import SCENARIOS
 
     p.add_argument(
+        "--set",
+        type=_obstacle_setting,
+        action="append",
+        metavar="KEY=VALUE",
+        help="with --scenario: change a leaf of the preset's obstacles (e.g. "
+        "obstacles.model=physical, obstacles.link_half_width=0.02, obstacles.time_step=1e-4)",
+    )
+    p.add_argument(
         "--scenario",
         choices=tuple(SCENARIOS),
         default=None,
         help="a named run (the paper's, Liljebäck et al. 2010's Section VIII): the whole "
         "configuration; of the options above only the solver's (run length, sampling, "
-        "method, tolerances) change it",
+        "method, tolerances) and --set obstacles.KEY=VALUE change it",
     )
