@@ -6,8 +6,9 @@ central finite differences of the material point's position (from the Snake's li
 positions and angles, not Pinocchio's frame Jacobian); a held link against static
 equilibrium; a sliding contact against the closed-form Coulomb solution on the finite-
 difference Delassus matrix and the linear-momentum balance; the frictionless impulses
-against the repo's exact LCP (:func:`snake_pin.contact.lcp.solve_lcp`); a throw against the
-energy (no ground, no torque, frictionless pegs) and mirror symmetry.
+against the repo's exact LCP (:func:`snake_pin.contact.lcp.solve_lcp`); the Delassus matrix
+against Pinocchio's ``computeDelassusMatrix``; a throw against the energy (no ground, no
+torque, frictionless pegs) and mirror symmetry.
 """
 
 from __future__ import annotations
@@ -330,3 +331,39 @@ def test_the_command_line_sets_the_physical_model_of_a_scenario(tmp_path, capsys
     bad[bad.index("obstacles.model=physical")] = "obstacles.model=nope"
     assert main(bad) == 1
     assert "obstacles.model must be one of" in capsys.readouterr().err
+
+
+def test_the_delassus_matrix_is_pinocchios(plant):
+    """G = J M^-1 J^T (paper coordinates, frame Jacobians) against Pinocchio's own
+    ``computeDelassusMatrix`` of a ``RigidConstraintModel`` CONTACT_3D at the contact point,
+    axes (t_c, e_z, n), on Pinocchio's (q, v)."""
+    import pinocchio as pin
+
+    from snake_pin.contact.physical import delassus
+
+    x = plant.layout.join(np.array([0.4, -0.3]), 0.7, np.array([0.1, -0.2]))
+    seg = link_segments(plant, x)
+    normal = np.array([-seg.tangent[1, 1], seg.tangent[1, 0]])
+    u = np.array([np.cos(0.4), np.sin(0.4)])
+    field = PegField((Peg(*(seg.centre[1] - (R + W) * normal), R),
+                      Peg(*(seg.centre[2] + seg.half[2] * seg.tangent[2] + (R + W) * u), R)),
+                     allow_narrow_gaps=True)  # fmt: skip
+    contacts, _ = capsule_contacts(seg, field.centres, field.radii, W, 1e-3)
+    assert contacts.link.tolist() == [1, 2]
+    G, _ = delassus(plant.mass_matrix(x), contact_point_jacobian(plant, x, contacts))
+    model, data = plant.model, plant.data
+    q, _ = plant.to_pinocchio(x)
+    pin.forwardKinematics(model, data, q)
+    pin.updateFramePlacements(model, data)
+    models, datas = pin.StdVec_RigidConstraintModel(), pin.StdVec_RigidConstraintData()
+    for k, link in enumerate(contacts.link):
+        joint = model.frames[plant.snake_model.cm_frame_ids[int(link)]].parentJoint
+        n = np.array([*contacts.normal[k], 0.0])
+        axes = np.column_stack([[-n[1], n[0], 0.0], [0.0, 0.0, 1.0], n])  # t_c x e_z = n
+        where = data.oMi[joint].inverse() * pin.SE3(axes, np.array([*contacts.point[k], 0.0]))
+        c = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, model, joint, where,
+                                     pin.ReferenceFrame.LOCAL)  # fmt: skip
+        models.append(c)
+        datas.append(c.createData())
+    D = pin.computeDelassusMatrix(model, data, q, models, datas)
+    np.testing.assert_allclose(G, D, atol=1e-12)

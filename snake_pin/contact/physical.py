@@ -27,13 +27,15 @@ LINK normal, here:
   by ``pin.ADMMConstraintSolver`` or ``pin.PGSConstraintSolver`` on
   ``pin.PointContactConstraintModel``s carrying ``pin.CoulombFrictionCone(mu_o)``.
 
-Why the Delassus matrix is built here: ``pin.computeDelassusMatrix`` and
-``pin.getConstraintsJacobian`` work on Pinocchio's 3D constraint models attached to joint
-frames at fixed placements, while a contact point here moves along the capsule each step
-and the snake's dynamics are in the paper's coordinates (M from ``Snake.dynamics_terms``,
-with the environment's added mass); J M^-1 J^T from the frame Jacobians is the same
-operator and is what Pinocchio's solvers take (``DelassusOperatorDense``). The constraint
-models are passed only for their cones and sizes.
+Why the Delassus matrix is built here: ``pin.computeDelassusMatrix`` takes the legacy
+``RigidConstraintModel``s, placed on a joint at a fixed placement, and Pinocchio's M of the
+bare multibody; a contact point here moves along the capsule at every step and the plant's
+M is the paper's (``Snake.dynamics_terms``, with an environment's added mass, e.g. Water).
+J M^-1 J^T from the frame Jacobians is the same operator (tests/test_contact_physical.py
+checks it against ``computeDelassusMatrix`` of CONTACT_3D models at the contact points to
+1e-12) and is what Pinocchio's solvers take (``DelassusOperatorDense``). The
+``PointContactConstraintModel``s are passed for their cones and sizes only (the generic
+``ConstraintModel.set()`` is not reachable from Python: "Set method is not accessible").
 """
 
 from __future__ import annotations
