@@ -367,3 +367,18 @@ def test_the_delassus_matrix_is_pinocchios(plant):
         datas.append(c.createData())
     D = pin.computeDelassusMatrix(model, data, q, models, datas)
     np.testing.assert_allclose(G, D, atol=1e-12)
+
+
+@pytest.mark.slow
+def test_the_contact_model_study_runs_and_writes_its_tables(tmp_path):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "study_contact_models.py"
+    spec = importlib.util.spec_from_file_location("study_contact_models", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.main(["--t-final", "0.02", "--out", str(tmp_path)]) == 0
+    table = (tmp_path / "contact_models.csv").read_text().splitlines()
+    assert len(table) == 1 + len(module.RUNS)
+    assert table[0].startswith("run,status,t_final_s,distance_x_m")
