@@ -357,7 +357,7 @@ def test_the_delassus_matrix_is_pinocchios(plant):
     pin.updateFramePlacements(model, data)
     models, datas = pin.StdVec_RigidConstraintModel(), pin.StdVec_RigidConstraintData()
     for k, link in enumerate(contacts.link):
-        joint = model.frames[plant.snake_model.cm_frame_ids[int(link)]].parentJoint
+        joint = model.frames[plant.chain.cm_frame_ids[int(link)]].parentJoint
         n = np.array([*contacts.normal[k], 0.0])
         axes = np.column_stack([[-n[1], n[0], 0.0], [0.0, 0.0, 1.0], n])  # t_c x e_z = n
         where = data.oMi[joint].inverse() * pin.SE3(axes, np.array([*contacts.point[k], 0.0]))

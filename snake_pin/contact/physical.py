@@ -222,7 +222,7 @@ def contact_point_jacobian(snake, x: np.ndarray, contacts: CapsuleContacts) -> n
     Ti = snake.map.velocity_matrix_inverse(q)
     pin.computeJointJacobians(model, data, q)
     pin.updateFramePlacements(model, data)
-    frames = snake.snake_model.cm_frame_ids
+    frames = snake.chain.cm_frame_ids
     m = len(contacts.link)
     J = np.zeros((3 * m, x.size))
     cache: dict[int, np.ndarray] = {}
