@@ -198,6 +198,15 @@ def build(args):
     from snake_control.config import build_run
 
     config = run_config(args)
+    if getattr(args, "set", None):  # --set obstacles.KEY=VALUE: pegs in the plant's world
+        try:
+            config = config.replace(dict(args.set))
+        except ExperimentError as exc:
+            _usage(args, exc)
+        if config.obstacles.build() is None:  # a peg parameter would change nothing
+            keys = ", ".join(key for key, _ in args.set)
+            usage_error(args, f"--set {keys}: this run has no pegs (set obstacles.field or "
+                              f"obstacles.pegs too)")  # fmt: skip
     try:
         build_run(_exact(config))  # the plant: its errors are the robot's (not the model's)
         try:

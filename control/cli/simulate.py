@@ -165,6 +165,12 @@ def _figure_files() -> dict:
     return FIGURE_FILES
 
 
+def _obstacle_figure_files() -> tuple[str, ...]:
+    from snake_control.obstacle_figures import OBSTACLE_FIGURES
+
+    return tuple(OBSTACLE_FIGURES)
+
+
 def _import_control():
     """This project's controllers (``snake_control``, the folder ``control/``)."""
     try:
@@ -276,6 +282,16 @@ def _obstacle_setting(text: str) -> tuple[str, object]:
     key, value = key.strip(), value.strip()
     if not sep or not key.startswith("obstacles."):
         raise argparse.ArgumentTypeError(f"expected obstacles.KEY=VALUE, got {text!r}")
+    if key == "obstacles.pegs":  # X,Y,R;X,Y,R [m]
+        try:
+            pegs = [tuple(float(v) for v in peg.split(",")) for peg in value.split(";")]
+        except ValueError:
+            pegs = []
+        if not pegs or any(len(peg) != 3 for peg in pegs):
+            raise argparse.ArgumentTypeError(
+                f"obstacles.pegs takes X,Y,R;X,Y,R;... [m], got {value!r}"
+            )
+        return key, pegs
     if value.lower() in ("true", "false"):
         return key, value.lower() == "true"
     try:
@@ -290,8 +306,6 @@ def run(args) -> int:
         from .scenario_run import run_scenario
 
         return run_scenario(args)
-    if args.set:
-        usage_error(args, "--set changes a preset: it needs --scenario")
     _check_sample_count(args)
     _check_source(args)
     guidance_of(args, (*args.p0,))  # a bad --path/--guidance combination exits 2 at once
@@ -323,14 +337,24 @@ def run(args) -> int:
     traj.meta = dataclasses.replace(traj.meta, extra=extra)
     traj_path, summary_path = out / "trajectory.npz", out / "summary.json"
     # listed before they are written: an interrupted run's files are its own, too
-    record_outputs(out, [traj_path, summary_path, *(out / f for f in _figure_files().values())])
+    pegs = traj.contact is not None
+    names = [*_figure_files().values(), *(_obstacle_figure_files() if pegs else ())]
+    record_outputs(out, [traj_path, summary_path, *(out / f for f in names)])
     traj.save(traj_path)
     summary = run_summary(traj, controller, snake.chain.joint_limits)
     summary["model_error"] = model_error
+    if pegs:  # --set obstacles.*: the contact figures of the run among the pegs too
+        from snake_control.obstacle_metrics import obstacle_summary
+
+        summary["obstacles"] = obstacle_summary(traj)
     atomic_write_text(
         summary_path, json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n"
     )
     figures = plot_paper_figures(traj, out)
+    if pegs:
+        from snake_control.obstacle_figures import plot_obstacle_figures
+
+        figures = [*figures, *plot_obstacle_figures(traj, out)]
     print(
         f"simulated {args.t_final:g} s: integration {traj.meta.wall_time:.2f} s "
         f"({traj.meta.n_rhs} right-hand-side evaluations)"
@@ -384,8 +408,11 @@ def add_parser(sub) -> None:
         type=_obstacle_setting,
         action="append",
         metavar="KEY=VALUE",
-        help="with --scenario: change a leaf of the preset's obstacles (e.g. "
-        "obstacles.model=physical, obstacles.link_half_width=0.02, obstacles.time_step=1e-4)",
+        help="a leaf of the plant's obstacles, repeatable: pegs for a path-following run "
+        "(obstacles.field=structured, obstacles.pegs=X,Y,R;X,Y,R [m], obstacles.mu=0.2), whose "
+        "summary.json then has an 'obstacles' part and whose contact figures are written too, "
+        "or a change of a --scenario's (obstacles.model=physical, "
+        "obstacles.link_half_width=0.02, obstacles.time_step=1e-4)",
     )
     p.add_argument(
         "--scenario",
