@@ -300,6 +300,32 @@ def _obstacle_setting(text: str) -> tuple[str, object]:
         return key, value
 
 
+def _write_outputs(out, traj, summary: dict, model_error: dict, plot_paper_figures):
+    """Write trajectory.npz, summary.json (with ``model_error``, and an ``obstacles`` part
+    for a run among pegs) and the figures (the contact ones too among pegs) into ``out``,
+    each listed in the folder's manifest before it is written (an interrupted run's files
+    are its own, too). Returns (the summary, the figure paths)."""
+    traj_path, summary_path = out / "trajectory.npz", out / "summary.json"
+    pegs = traj.contact is not None
+    names = [*_figure_files().values(), *(_obstacle_figure_files() if pegs else ())]
+    record_outputs(out, [traj_path, summary_path, *(out / f for f in names)])
+    traj.save(traj_path)
+    summary["model_error"] = model_error
+    if pegs:  # --set obstacles.*: the contact figures of the run among the pegs too
+        from snake_control.obstacle_metrics import obstacle_summary
+
+        summary["obstacles"] = obstacle_summary(traj)
+    atomic_write_text(
+        summary_path, json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n"
+    )
+    figures = plot_paper_figures(traj, out)
+    if pegs:
+        from snake_control.obstacle_figures import plot_obstacle_figures
+
+        figures = [*figures, *plot_obstacle_figures(traj, out)]
+    return summary, figures
+
+
 def run(args) -> int:
     """Simulate, then write trajectory.npz, summary.json and the figures; 0 on success."""
     if args.scenario is not None:
@@ -336,25 +362,10 @@ def run(args) -> int:
     extra = {**traj.meta.extra, "initial_state": initial}  # the Run recorded model_error
     traj.meta = dataclasses.replace(traj.meta, extra=extra)
     traj_path, summary_path = out / "trajectory.npz", out / "summary.json"
-    # listed before they are written: an interrupted run's files are its own, too
-    pegs = traj.contact is not None
-    names = [*_figure_files().values(), *(_obstacle_figure_files() if pegs else ())]
-    record_outputs(out, [traj_path, summary_path, *(out / f for f in names)])
-    traj.save(traj_path)
-    summary = run_summary(traj, controller, snake.chain.joint_limits)
-    summary["model_error"] = model_error
-    if pegs:  # --set obstacles.*: the contact figures of the run among the pegs too
-        from snake_control.obstacle_metrics import obstacle_summary
-
-        summary["obstacles"] = obstacle_summary(traj)
-    atomic_write_text(
-        summary_path, json.dumps(_json_safe(summary), indent=2, allow_nan=False) + "\n"
-    )
-    figures = plot_paper_figures(traj, out)
-    if pegs:
-        from snake_control.obstacle_figures import plot_obstacle_figures
-
-        figures = [*figures, *plot_obstacle_figures(traj, out)]
+    summary, figures = _write_outputs(
+        out, traj, run_summary(traj, controller, snake.chain.joint_limits), model_error,
+        plot_paper_figures,
+    )  # fmt: skip
     print(
         f"simulated {args.t_final:g} s: integration {traj.meta.wall_time:.2f} s "
         f"({traj.meta.n_rhs} right-hand-side evaluations)"
