@@ -67,3 +67,18 @@ def assert_matches():
         return float(np.max(np.abs(actual - expected)) / scale) if scale > 0 else 0.0
 
     return check
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    """A Dask scheduler and two workers on loopback, each its own process (the ``Cluster``
+    of tests/test_dask_cluster.py), stopped and checked gone after the test."""
+    from test_dask_cluster import Cluster
+
+    c = Cluster(tmp_path)
+    try:
+        c.start()
+        yield c
+    finally:
+        c.stop()
+        assert all(p.poll() is not None for p in c.procs)

@@ -161,17 +161,6 @@ class Cluster:
         return "\n".join(f"--- {k}\n{_log_tail(v)}" for k, v in self.logs.items())
 
 
-@pytest.fixture
-def cluster(tmp_path):
-    c = Cluster(tmp_path)
-    try:
-        c.start()
-        yield c
-    finally:
-        c.stop()
-        assert all(p.poll() is not None for p in c.procs)
-
-
 def _data_rows(path: Path) -> list[list[str]]:
     """The raw rows of the CSV journal (header checked), nothing dropped or merged."""
     with open(path, newline="", encoding="utf-8") as fh:

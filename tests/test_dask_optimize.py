@@ -55,17 +55,6 @@ STOP_TIMEOUT_S = 30.0  # from SIGINT to the exit
 RTOL, ATOL = 1e-12, 1e-15
 
 
-@pytest.fixture
-def cluster(tmp_path):
-    c = Cluster(tmp_path)
-    try:
-        c.start()
-        yield c
-    finally:
-        c.stop()
-        assert all(p.poll() is not None for p in c.procs)
-
-
 def _optimize(out: Path, log: Path, *extra: str) -> subprocess.Popen:
     cmd = [sys.executable, "-m", "snake_control.cli", "optimize", "--out", str(out)]
     with open(log, "ab") as fh:  # the child keeps its own descriptor
