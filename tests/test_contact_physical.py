@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_contact_energy import THREE, ZeroTorque  # the 3-link Liljebäck snake, u = 0
 
 import snake_pin
 from snake_control.config import PAPER, build_run
 from snake_control.config.obstacles import ObstaclesConfig
 from snake_control.errors import ExperimentError
-from snake_pin import SnakeDesign
 from snake_pin.contact import Peg, PegField, PhysicalContact, solve_lcp
 from snake_pin.contact.geometry import link_segments
 from snake_pin.contact.physical import (
@@ -32,25 +32,11 @@ from snake_pin.contact.stepping import contact_step
 from snake_pin.environments.viscous import ViscousGround
 from snake_pin.errors import ContactModelError, SimulationError
 
-#: A 3-link snake (identical links of 0.14 m, 1 kg, 0.0016 kg m^2; the Liljebäck links).
-THREE = SnakeDesign(n_links=3, link_length=(0.14,) * 3, link_mass=(1.0,) * 3,
-                    link_inertia=(0.0016,) * 3, c_t=(1.0,) * 3, c_n=(10.0,) * 3,
-                    name="three", visual="box", link_width=0.042)  # fmt: skip
 W = 0.021  # [m] capsule half-width
 R = 0.05  # [m] peg radius
 H = 1e-3  # [s] step of the step-level checks
 TIGHT = PhysicalContact(link_half_width=W, time_step=H, tolerance=1e-13, max_iterations=20000)
 FD_STEP = 1e-6  # central differences: error ~ FD_STEP^2 |p'''| ~ 1e-12 m/rad
-
-
-class ZeroTorque(snake_pin.Controller):
-    """u = 0 at every joint [N m]."""
-
-    def __init__(self, n_joints: int):
-        self.n_joints = n_joints
-
-    def control(self, t, x, xdot, z):
-        return np.zeros(self.n_joints), np.zeros(0)
 
 
 @pytest.fixture(scope="module")
