@@ -77,16 +77,22 @@ def cli(*args, command=None, timeout: float = 300) -> Run:
     return Run(list(args), proc.returncode, proc.stdout, proc.stderr)
 
 
-def main_in_repo(*args) -> Run:
-    """``main(args)`` in this process, in the repo folder like :func:`cli`; its Run."""
+def main_in(folder, args) -> tuple[int, str, str]:
+    """``main(args)`` in this process with the working directory ``folder``: (exit status,
+    stdout, stderr)."""
     stdout, stderr, cwd = io.StringIO(), io.StringIO(), os.getcwd()
     try:
-        os.chdir(REPO)
+        os.chdir(folder)
         with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
             status = main([str(a) for a in args])
     finally:
         os.chdir(cwd)
-    return Run(list(args), status, stdout.getvalue(), stderr.getvalue())
+    return status, stdout.getvalue(), stderr.getvalue()
+
+
+def main_in_repo(*args) -> Run:
+    """``main(args)`` in this process, in the repo folder like :func:`cli`; its Run."""
+    return Run(list(args), *main_in(REPO, args))
 
 
 #: The shipped designs as an unknown-design error lists them.

@@ -9,8 +9,6 @@ a hang or a MemoryError would time out or print a traceback.
 
 from __future__ import annotations
 
-import contextlib
-import io
 import os
 import subprocess
 import sys
@@ -20,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_cli import main_in
 
 import snake_pin
-from snake_control.cli import main
 from snake_control.cli.common import MAX_FRAMES, MAX_LINKS, MAX_SAMPLES, MAX_URDF_BYTES
 
 REPO = Path(__file__).resolve().parents[2]
@@ -106,15 +104,9 @@ class _Completed:
 
 def _run_in_process(argv, out: Path):
     """``main(argv)`` with the working directory ``out``; (result, seconds)."""
-    stdout, stderr = io.StringIO(), io.StringIO()
-    start, cwd = time.perf_counter(), os.getcwd()
-    try:
-        os.chdir(out)
-        with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-            status = main([str(a) for a in argv])
-    finally:
-        os.chdir(cwd)
-    return _Completed(status, stdout.getvalue(), stderr.getvalue()), time.perf_counter() - start
+    start = time.perf_counter()
+    result = _Completed(*main_in(out, argv))
+    return result, time.perf_counter() - start
 
 
 def _run(argv, out: Path):
