@@ -297,16 +297,20 @@ def _accepted_step(solver: OdeSolver, name: str) -> tuple[float, np.ndarray]:
     return t, y
 
 
-def _tiny_steps(solver: OdeSolver, t: float, tiny: int, name: str) -> int:
+#: What a stall of the smooth closed loop usually means (the hybrid plant names its own).
+_STALL_HINT = "a stiff or singular closed loop; check the gains and the tolerances"
+
+
+def _tiny_steps(solver: OdeSolver, t: float, tiny: int, name: str, hint: str = _STALL_HINT) -> int:
     """The count of steps in a row below ``_STALL_STEP`` x max(1, t), this one included;
-    SimulationError (stalled) when it reaches ``_STALL_STEPS``."""
+    SimulationError (stalled, with ``hint`` on its likely cause) when it reaches
+    ``_STALL_STEPS``."""
     step = t - solver.t_old if solver.t_old is not None else math.inf
     tiny = tiny + 1 if step < _STALL_STEP * max(1.0, abs(t)) else 0
     if tiny >= _STALL_STEPS:
         raise SimulationError(
             f"solver {name} stalled at t = {t:.6g} s: {tiny} steps in a row below "
-            f"{_STALL_STEP:g} x max(1, t) (a stiff or singular closed loop; check the gains "
-            "and the tolerances)",
+            f"{_STALL_STEP:g} x max(1, t) ({hint})",
             t=float(t),
         )
     return tiny

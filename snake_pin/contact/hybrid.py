@@ -39,15 +39,13 @@ from ..errors import (
     TwoSidedContactError,
 )
 from ..integration import (
-    _DIVERGENCE_LIMIT,
     _IMPLICIT,
     _METHODS,
-    _STALL_STEP,
-    _STALL_STEPS,
     ReusedJacobian,
-    _check_budget,
-    _diverged,
+    _accepted_step,
+    _check_budgets,
     _release,
+    _tiny_steps,
 )
 from ..kernels import stack_derivative
 from .geometry import link_segments, peg_gaps
@@ -294,26 +292,13 @@ class _Run:
         return y
 
     # -- the loop ------------------------------------------------------------
-    def step_checks(self, solver, tiny):
-        """Divergence, stall and budget checks of an accepted step; the new stall count."""
-        t, values = solver.t, solver.y
-        if np.max(np.abs(values)) >= _DIVERGENCE_LIMIT:
-            raise _diverged(solver)
-        step = t - solver.t_old if solver.t_old is not None else math.inf
-        tiny = tiny + 1 if step < _STALL_STEP * max(1.0, abs(t)) else 0
-        if tiny >= _STALL_STEPS:
-            raise SimulationError(
-                f"hybrid solver stalled at t = {t:.6g} s: {tiny} steps in a row "
-                f"below {_STALL_STEP:g} x max(1, t) (contact chatter?)",
-                t=float(t),
-            )
+    def step(self, solver, tiny):
+        """One accepted step of the solver with simulate's checks (a failed step, divergence,
+        stall, the budgets; :mod:`snake_pin.integration`); the new stall count."""
         o = self.opts
-        _check_budget(self.rhs.n_calls, o["max_rhs"], t, o["t_final"])
-        if o["max_wall_time"] is not None and time.perf_counter() - self.clock > o["max_wall_time"]:
-            raise SimulationError(
-                f"wall-time budget of {o['max_wall_time']:g} s exceeded at t = {t:.6g} s",
-                t=float(t),
-            )
+        t, _ = _accepted_step(solver, o["name"])
+        tiny = _tiny_steps(solver, t, tiny, o["name"], hint="contact chatter?")
+        _check_budgets(self.rhs, t, o["t_final"], o["max_rhs"], o["max_wall_time"], self.clock)
         return tiny
 
     def run(self, y0):
@@ -324,17 +309,7 @@ class _Run:
         start = self.events.values(y0, self.rhs.alpha)[:2]
         solver, tiny = self.start(0.0, y0), 0
         while solver.status == "running":
-            try:
-                message = solver.step()
-            except ValueError as exc:
-                raise SimulationError(
-                    f"solver failed at t = {solver.t:.6g} s: {exc}", t=float(solver.t)
-                ) from None
-            if solver.status == "failed":
-                raise SimulationError(
-                    f"solver failed at t = {solver.t:.6g} s: {message}", t=float(solver.t)
-                )
-            tiny = self.step_checks(solver, tiny)
+            tiny = self.step(solver, tiny)
             t_old, t, dense = solver.t_old, solver.t, solver.dense_output()
             event = self.events.locate(dense, t_old, t, self.rhs.alpha, start)
             if event is None:
@@ -418,6 +393,7 @@ def simulate_hybrid(
         "t_final": t_final,
         "max_rhs": max_rhs,
         "max_wall_time": max_wall_time,
+        "name": f"{name} (hybrid)",
         "progress": progress,
     }
     run = _Run(plant, controller, obstacles, t_eval, opts)
