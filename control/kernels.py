@@ -177,8 +177,9 @@ def control_law(t, x, xdot, z, law, terms):
             its partial linearisation (14)-(18) alpha, zeta, coupling, f.
 
     Returns:
-        tau (N-1,) [N m], z_dot (like z) and the :class:`LawDiagnostics`. phi_o'' is nan
-        where the compensator is undefined (sum(beta) = 0).
+        tau (N-1,) [N m], z_dot (like z) and the diagnostics: a tuple of floats in the
+        order of :class:`LawDiagnostics`' fields (``LawDiagnostics(*diagnostics)`` names
+        them). phi_o'' is nan where the compensator is undefined (sum(beta) = 0).
     """
     n_joints = x.shape[0] - 3
     n = n_joints + 1
@@ -203,7 +204,10 @@ def control_law(t, x, xdot, z, law, terms):
     z_dot[1] = ddphi
     if law.y_int_index >= 0:
         z_dot[law.y_int_index] = y_dot
-    diagnostics = LawDiagnostics(theta_ref, dtheta_ref, ddref, sigma, ddphi, cross, y_dot)
+    # a plain tuple, not a LawDiagnostics: boxing a NamedTuple on the return to Python runs
+    # its Python __new__ inside the compiled call, where a Ctrl-C crashed the interpreter
+    # (a segfault instead of KeyboardInterrupt); a tuple of floats boxes in C
+    diagnostics = (theta_ref, dtheta_ref, ddref, sigma, ddphi, cross, y_dot)
     return tau, z_dot, diagnostics
 
 

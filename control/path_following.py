@@ -159,7 +159,7 @@ class PathFollowingController(Controller):
         terms = self.model.dynamics_terms(x, xdot)
         tau, z_dot, diagnostics = self._evaluate(t, x, xdot, z, terms)
         if z_dot[1] != z_dot[1]:  # nan
-            raise ControllerError(self._undefined(t, x, terms, diagnostics))
+            raise ControllerError(self._undefined(t, x, terms, LawDiagnostics(*diagnostics)))
         return ControlOutput(tau, z_dot)
 
     def _undefined(self, t: float, x, terms, diag: LawDiagnostics) -> str:

@@ -47,7 +47,7 @@ from numba.core.caching import (
 )
 from numba.misc.appdirs import AppDirs
 
-__all__ = ["CompileCacheWarning", "compiled", "entry_point"]
+__all__ = ["CompileCacheWarning", "compiled", "entry_point", "is_interrupt"]
 
 
 class CompileCacheWarning(UserWarning):
@@ -314,3 +314,13 @@ def entry_point(dispatcher: Any, *argument_types: Any) -> Callable[..., Any]:
     layout ``"A"`` accepts any strides).
     """
     return dispatcher.compile(tuple(argument_types))
+
+
+def is_interrupt(exc: BaseException) -> bool:
+    """Whether ``exc`` is a Ctrl-C that reached a compiled kernel: numba wraps the
+    KeyboardInterrupt in a SystemError ("returned a result with an exception set"), once per
+    compiled call it crossed, each the direct cause of the next."""
+    seen = 0
+    while isinstance(exc, SystemError) and exc.__cause__ is not None and seen < 100:
+        exc, seen = exc.__cause__, seen + 1
+    return isinstance(exc, KeyboardInterrupt)

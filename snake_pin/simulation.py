@@ -15,6 +15,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .closed_loop import ClosedLoopRHS, with_measurements
+from .compile import is_interrupt
 from .controller import Controller
 from .dynamics import Snake
 from .errors import ControllerError, SimulationError
@@ -246,17 +247,23 @@ def simulate(
         "max_rhs": opts.max_rhs,
         "max_wall_time": opts.max_wall_time,
     }
-    if contact is not None:
-        return _simulate_physical(plant, controller, x0, xdot0, z0, opts.t_final, t_eval, bar,
-                                  obstacles=obstacles, contact=contact,
-                                  record_signals=record_signals, max_rhs=opts.max_rhs,
-                                  max_wall_time=opts.max_wall_time)  # fmt: skip
-    if obstacles is not None:
-        return _simulate_hybrid(plant, controller, x0, xdot0, z0, opts.t_final, t_eval, bar,
-                                obstacles=obstacles, record_signals=record_signals,
-                                **options)  # fmt: skip
-    return _simulate_plain(plant, controller, np.concatenate([x0, xdot0, z0]), opts.t_final,
-                           t_eval, bar, record_signals=record_signals, **options)  # fmt: skip
+    try:
+        if contact is not None:
+            return _simulate_physical(plant, controller, x0, xdot0, z0, opts.t_final, t_eval,
+                                      bar, obstacles=obstacles, contact=contact,
+                                      record_signals=record_signals, max_rhs=opts.max_rhs,
+                                      max_wall_time=opts.max_wall_time)  # fmt: skip
+        if obstacles is not None:
+            return _simulate_hybrid(plant, controller, x0, xdot0, z0, opts.t_final, t_eval,
+                                    bar, obstacles=obstacles, record_signals=record_signals,
+                                    **options)  # fmt: skip
+        return _simulate_plain(plant, controller, np.concatenate([x0, xdot0, z0]),
+                               opts.t_final, t_eval, bar, record_signals=record_signals,
+                               **options)  # fmt: skip
+    except SystemError as exc:  # Ctrl-C while a compiled kernel ran (integrating or
+        if is_interrupt(exc):  # recording): numba wraps it
+            raise KeyboardInterrupt from None
+        raise
 
 
 def _check_controller(plant: Snake, controller: Controller) -> None:
@@ -339,10 +346,6 @@ def _simulate_plain(plant, controller, y0, t_final, t_eval, bar, *, record_signa
                               size=size, max_rhs=max_rhs, max_wall_time=max_wall_time)  # fmt: skip
     except SimulationError as exc:
         exc.n_rhs = rhs.n_calls  # the evaluations spent, for a sweep's row
-        raise
-    except SystemError as exc:  # Ctrl-C while a compiled kernel ran: numba wraps it
-        if isinstance(exc.__cause__, KeyboardInterrupt):
-            raise KeyboardInterrupt from None
         raise
     finally:
         if bar is not None:
