@@ -183,6 +183,12 @@ class PathFollowingController(Controller):
             return f"at t = {t:g} s the compensator's phi_o'' (29) is {overflow}"
         return "sum(beta) = 0: the dynamic compensator (29) is undefined here"
 
+    @property
+    def has_jump(self) -> bool:
+        """Whether :meth:`jump` can switch anything: on a way-point path only (on any other
+        path ``simulate`` then skips the call, and may step in compiled code)."""
+        return self._waypoints
+
     def jump(self, t: float, x: np.ndarray, xdot: np.ndarray, z: np.ndarray) -> np.ndarray | None:
         """Way-point switching (called by simulate after each accepted step): the new z when
         the CM is inside the circle of acceptance of the active segment's end, else None."""

@@ -116,5 +116,8 @@ class Controller(ABC):
 
     @property
     def has_jump(self) -> bool:
-        """Whether this controller overrides :meth:`jump` (``simulate`` skips the call if not)."""
+        """Whether ``simulate`` must call :meth:`jump` after each accepted step (default:
+        whether the class overrides it; a subclass whose jumps depend on its setup, e.g. a
+        path with way-points, says so here). Without jumps, ``simulate`` may step LSODA in
+        compiled code between samples (:mod:`snake_pin.sampled_lsoda`)."""
         return type(self).jump is not Controller.jump

@@ -14,6 +14,7 @@ import numpy as np
 from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, OdeSolver, Radau
 from scipy.optimize import brentq
 
+from . import sampled_lsoda
 from .errors import RunBudgetError, SimulationError
 
 __all__ = [
@@ -238,12 +239,37 @@ def integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac, *, ju
         except ValueError as exc:
             raise SimulationError(f"solver setup failed: {exc}") from None
 
-    solver = start(0.0, y0)
-    name = method if isinstance(method, str) else method.__name__
-    ts, ys = [t_eval[:1]], [y0[:, None]]  # the first sample is y0 itself
-    i = 1
-    n_eval = len(t_eval)
     clock = time.perf_counter()
+
+    def check(t):
+        _check_budgets(rhs, t, t_final, max_rhs, max_wall_time, clock)
+
+    solver = start(0.0, y0)
+    if jump is None and sampled_lsoda.supports(solver):
+        try:  # compiled stepping between check times; a replay where it stops
+            reached = sampled_lsoda.run_between_samples(
+                solver, rhs, jac, t_eval, _DIVERGENCE_LIMIT, check, max_rhs
+            )
+        finally:
+            _release(solver)
+        k = reached.n_samples
+        if k == len(t_eval):
+            return t_eval, reached.Y
+        solver = start(reached.t, reached.y)
+        t_rest, Y_rest = _stepwise(solver, start, t_eval[k:], method, jac, jump, size, check)
+        return np.concatenate([t_eval[:k], t_rest]), np.vstack([reached.Y[:k], Y_rest])
+    t_out, Y = _stepwise(solver, start, t_eval[1:], method, jac, jump, size, check)
+    return np.concatenate([t_eval[:1], t_out]), np.vstack([y0[None, :], Y])
+
+
+def _stepwise(solver, start, t_eval, method, jac, jump, size, check):
+    """integrate()'s step-by-step loop: (t_eval, Y) sampled on t_eval (all after the
+    solver's start) from the dense output of each accepted step, with the stall and budget
+    checks (``check(t)``) and the jumps after each."""
+    name = method if isinstance(method, str) else method.__name__
+    ts, ys = [t_eval[:0]], [np.empty((len(solver.y), 0))]
+    i = 0
+    n_eval = len(t_eval)
     tiny = 0
     while solver.status == "running":
         t, y = _accepted_step(solver, name)
@@ -253,7 +279,7 @@ def integrate(rhs, y0, t_final, t_eval, method, rtol, atol, max_step, jac, *, ju
             ys.append(solver.dense_output()(t_eval[i:j]))
             i = j
         tiny = _tiny_steps(solver, t, tiny, name)
-        _check_budgets(rhs, t, t_final, max_rhs, max_wall_time, clock)
+        check(t)
         if jump is not None and solver.status == "running":
             z_new = jump(t, y[:size], y[size : 2 * size], y[2 * size :])
             if z_new is not None:

@@ -122,8 +122,10 @@ ERD_PENDULUM = "erd:double_pendulum"  # the same file, by name
 
 
 def _sigint_run(out: Path) -> Run:
-    """Start a long simulation, press Ctrl-C once it runs."""
-    args = ["simulate", "--design", "paper", "--no-progress", "--out", str(out)]
+    """Start a long simulation (4,000 s: several seconds of integration), press Ctrl-C
+    once it runs."""
+    args = ["simulate", "--design", "paper", "--t-final", "4000", "--no-progress", "--out",
+            str(out)]  # fmt: skip
     proc = subprocess.Popen(
         CLI + args,
         stdin=subprocess.DEVNULL,
