@@ -125,7 +125,7 @@ def path_cross_track_error(traj: Trajectory, path: Path | None = None) -> np.nda
     point as the controller's.
     """
     path = path_of(traj) if path is None else path
-    return np.array([path.cross_track_error(p) for p in traj.p])
+    return path.cross_track_of(traj.p)
 
 
 def along_track_progress(traj: Trajectory, path: Path | None = None) -> np.ndarray:

@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from snake_pin.compile import compiled
 
 __all__ = [
@@ -31,6 +33,7 @@ __all__ = [
     "LINE",
     "POLYLINE",
     "SPLINE",
+    "cross_track_errors",
     "frame_derivatives",
     "los_reference",
     "path_frame",
@@ -159,6 +162,16 @@ def path_frame(path_params, path_points, px, py, segment):
         length = math.hypot(bx - ax, by - ay)
         return _line_frame(px, py, ax, ay, (bx - ax) / length, (by - ay) / length)
     return _spline_frame(path_points, int(path_params[1]), px, py)
+
+
+@compiled
+def cross_track_errors(path_params, path_points, points):
+    """:func:`path_frame`'s e [m] at each row of ``points`` (T, 2) [m], WORLD: (T,) [m]
+    (segment 0: for a polyline, the first segment's line)."""
+    e = np.empty(points.shape[0])
+    for i in range(points.shape[0]):
+        e[i] = path_frame(path_params, path_points, points[i, 0], points[i, 1], 0.0)[0]
+    return e
 
 
 @compiled

@@ -20,7 +20,15 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .errors import PathError
-from .path_kernels import CIRCLE, LINE, POLYLINE, SPLINE, path_frame, waypoint_switch
+from .path_kernels import (
+    CIRCLE,
+    LINE,
+    POLYLINE,
+    SPLINE,
+    cross_track_errors,
+    path_frame,
+    waypoint_switch,
+)
 
 __all__ = [
     "Circle",
@@ -62,6 +70,19 @@ def _point(value: ArrayLike, name: str, bound: float = math.inf) -> tuple[float,
     if not np.all(np.abs(arr) <= bound):
         raise PathError(f"{name} must be within +-{bound:g} m, got {value!r}")
     return float(arr[0]), float(arr[1])
+
+
+def _point_rows(value: ArrayLike) -> np.ndarray:
+    """``value`` as finite points (T, 2) [m] (PathError otherwise)."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise PathError(f"points must be rows of (x, y) [m], got {value!r:.100}") from None
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise PathError(f"points must be rows of (x, y) [m], got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise PathError("points must be finite [m]")
+    return np.ascontiguousarray(arr)
 
 
 def _points(value: ArrayLike, name: str, minimum: int = 2) -> tuple[tuple[float, float], ...]:
@@ -115,6 +136,12 @@ class Path:
     def cross_track_error(self, p: ArrayLike) -> float:
         """Signed distance of p from the path [m], positive to the left of travel."""
         return float(self.frame(p)[0])
+
+    def cross_track_of(self, points: ArrayLike) -> np.ndarray:
+        """:meth:`cross_track_error` of each row of ``points`` (T, 2) [m], WORLD: (T,) [m]
+        (one compiled call; PathError unless the rows are finite points)."""
+        params, path_points = self._kernel
+        return cross_track_errors(params, path_points, _point_rows(points))
 
     def lap_length(self) -> float | None:
         """Arc length of one lap of a closed course [m]; None for an open path."""
@@ -296,6 +323,11 @@ class Waypoints(Path):
         dist = np.hypot(*(a + u[:, None] * d - p).T)
         k = int(np.argmin(dist))
         return k, float(np.sum(length[:k]) + u[k] * length[k])
+
+    def cross_track_of(self, points: ArrayLike) -> np.ndarray:
+        """:meth:`cross_track_error` (the nearest segment's) of each row of ``points``
+        (T, 2) [m], WORLD: (T,) [m]."""
+        return np.array([self.cross_track_error(p) for p in _point_rows(points)])
 
     def cross_track_error(self, p: ArrayLike) -> float:
         """Signed distance to the closest point of the polyline (any segment) [m]."""

@@ -534,3 +534,29 @@ def test_along_track_of_many_points_is_the_projection_on_a_line_and_the_pointwis
     circle = Circle(center=(0.5, 0.0), radius=2.0)
     angles = np.mod(np.arctan2(pts[:, 1], pts[:, 0] - 0.5), 2 * np.pi)
     np.testing.assert_allclose(circle.along_track_of(pts), 2.0 * angles, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        "line:1,2,0.3,-1",
+        "circle:0,0,3",
+        "circle:1,1,2,cw",
+        "waypoints:0,0;4,0;4,4",
+        "spline:0,0;2,1;4,0;6,2",
+    ],  # fmt: skip
+)
+def test_cross_track_of_many_points_is_each_points_cross_track_error(spec):
+    path = parse_path(spec)
+    points = np.random.default_rng(1).uniform(-5.0, 5.0, (50, 2))  # [m]
+    expected = [path.cross_track_error(p) for p in points]
+    np.testing.assert_allclose(path.cross_track_of(points), expected, rtol=0, atol=1e-12)
+
+
+def test_cross_track_of_a_line_is_the_signed_distance_to_the_left():
+    path = parse_path("line:1,2,3,4")  # direction (0.6, 0.8)
+    points = np.array([[1.0, 2.0], [1.0 - 0.8, 2.0 + 0.6], [4.0 + 1.6, 6.0 - 1.2]])  # [m]
+    np.testing.assert_allclose(path.cross_track_of(points), [0.0, 1.0, -2.0], atol=1e-12)
+    for bad in ([[0.0, np.nan]], [1.0, 2.0], "points"):
+        with pytest.raises(snake_control.errors.PathError, match="points must be"):
+            path.cross_track_of(bad)
