@@ -4,8 +4,10 @@ Each law exists once, here, on plain floats and arrays:
 
 * :func:`lateral_undulation`: the gait (23), S_i, S_i', S_i'' (joint amplitudes
   :func:`joint_amplitude`: the paper's constant one, or a profile linear along the body);
-* :func:`control_law`: the whole controller at one instant (gait, guidance on the path of
-  :mod:`snake_control.path_kernels`, heading law, compensator, tracking, torques);
+* :func:`law_stages`: the whole controller at one instant (gait, guidance on the path of
+  :mod:`snake_control.path_kernels`, heading law, compensator, tracking, torques), and its
+  two views: :func:`control_law` (torques, z_dot, diagnostics) and :func:`law_signals`
+  (what a run records);
 * :func:`compensator`: the head-angle compensator (29) (the NOTES reading);
 * :func:`path_following_law`: gait + joint tracking (24) + heading law (32) +
   compensator (29) + the torques (14), solved exactly when the controller's model has
@@ -43,6 +45,8 @@ __all__ = [
     "control_law",
     "joint_amplitude",
     "lateral_undulation",
+    "law_signals",
+    "law_stages",
     "path_following_law",
     "wrap_angle",
 ]
@@ -160,6 +164,24 @@ class LawDiagnostics(NamedTuple):
 
 @compiled
 def control_law(t, x, xdot, z, law, terms):
+    """The composed path-following controller at one instant: :func:`law_stages`' torques,
+    z_dot and diagnostics (what the closed loop and ``control`` need)."""
+    tau, z_dot, diagnostics, _, _, _ = law_stages(t, x, xdot, z, law, terms)
+    return tau, z_dot, diagnostics
+
+
+@compiled
+def law_signals(t, x, xdot, z, law, terms):
+    """:func:`law_stages` for the record of a run: (tau, diagnostics, vartheta, S, S'), the
+    torques [N m], the diagnostics, the commanded joint accelerations vartheta (N-1,)
+    [rad/s^2] (the model's qddot under tau: tau = alpha vartheta + zeta, (14)) and the gait
+    (23) S, S' (N-1,) [rad, rad/s] the joints tracked."""
+    tau, _, diagnostics, vartheta, S, dS = law_stages(t, x, xdot, z, law, terms)
+    return tau, diagnostics, vartheta, S, dS
+
+
+@compiled
+def law_stages(t, x, xdot, z, law, terms):
     """The composed path-following controller at one instant (Sections IV-V of the paper).
 
     Gait (23) -> guidance on the path (26) (LOS, or integral LOS when sigma > 0) ->
@@ -177,9 +199,10 @@ def control_law(t, x, xdot, z, law, terms):
             its partial linearisation (14)-(18) alpha, zeta, coupling, f.
 
     Returns:
-        tau (N-1,) [N m], z_dot (like z) and the diagnostics: a tuple of floats in the
+        tau (N-1,) [N m], z_dot (like z), the diagnostics: a tuple of floats in the
         order of :class:`LawDiagnostics`' fields (``LawDiagnostics(*diagnostics)`` names
-        them). phi_o'' is nan where the compensator is undefined (sum(beta) = 0).
+        them), vartheta (N-1,) [rad/s^2] and the gait S, S' (N-1,) [rad, rad/s]. phi_o''
+        is nan where the compensator is undefined (sum(beta) = 0).
     """
     n_joints = x.shape[0] - 3
     n = n_joints + 1
@@ -208,7 +231,7 @@ def control_law(t, x, xdot, z, law, terms):
     # its Python __new__ inside the compiled call, where a Ctrl-C crashed the interpreter
     # (a segfault instead of KeyboardInterrupt); a tuple of floats boxes in C
     diagnostics = (theta_ref, dtheta_ref, ddref, sigma, ddphi, cross, y_dot)
-    return tau, z_dot, diagnostics
+    return tau, z_dot, diagnostics, vartheta, S, dS
 
 
 @overload(controller_law)

@@ -31,7 +31,7 @@ from .gaits import LateralUndulation
 from .guidance import LOSGuidance
 from .heading import HeadingController, head_error_perturbation
 from .joint_tracking import JointTracking
-from .kernels import LawDiagnostics, PathFollowingLaw, control_law
+from .kernels import LawDiagnostics, PathFollowingLaw, control_law, law_signals
 from .paths import Waypoints
 
 __all__ = ["PathFollowingController"]
@@ -113,6 +113,7 @@ class PathFollowingController(Controller):
             path_points=np.ascontiguousarray(path_points, dtype=float),
         )
         self._law_entry: Any = None  # control_law's entry point, made at the first control()
+        self._record_entry: Any = None  # law_signals' entry point, made at the first record
 
     def initial_state(self) -> np.ndarray:
         """z(0): zeros (phi_o = phi_o' = 0, y_int = 0, the first segment)."""
@@ -149,6 +150,16 @@ class PathFollowingController(Controller):
                                           typeof(self._law), typeof(terms))  # fmt: skip
         args = (float(t), x, xdot, z, self._law, terms)
         return self._law_entry(*args) if self._entry_fits(x, xdot, z) else control_law(*args)
+
+    def _signals_entry(self):
+        """law_signals' entry point (made at the first record) for rows of (T, k) arrays."""
+        if self._record_entry is None:
+            row = types.Array(types.float64, 1, "A")  # a row of a (T, k) array
+            terms = self.model.dynamics_terms(np.zeros(self.model.layout.size),
+                                              np.zeros(self.model.layout.size))  # fmt: skip
+            self._record_entry = entry_point(law_signals, types.float64, row, row, row,
+                                             typeof(self._law), typeof(terms))  # fmt: skip
+        return self._record_entry
 
     @staticmethod
     def _entry_fits(x, xdot, z) -> bool:
@@ -228,14 +239,15 @@ class PathFollowingController(Controller):
         diag = np.empty((T, len(LawDiagnostics._fields)))
         S = np.empty((T, nj))
         dS = np.empty((T, nj))
+        record = self._signals_entry()
         for i in range(T):
             terms = self.model.dynamics_terms(x[i], xdot[i])
             beta[i] = terms.coupling[0]  # copies: the terms are the model's scratch buffers
             f[i] = terms.f
-            tau[i], _, diag[i] = self._evaluate(t[i], x[i], xdot[i], z[i], terms)
-            # qddot = vartheta exactly under the model: solve the model's own (14)
-            vartheta[i] = np.linalg.solve(terms.alpha, tau[i] - terms.zeta)
-            S[i], dS[i], _ = self.gait.evaluate(t[i], nj)
+            # vartheta: the model's qddot under tau (tau = alpha vartheta + zeta, (14))
+            tau[i], diag[i], vartheta[i], S[i], dS[i] = record(
+                float(t[i]), x[i], xdot[i], z[i], self._law, terms
+            )
         q_ref = S + z[:, :1]
         dq_ref = dS + z[:, 1:2]
         column = {name: diag[:, i] for i, name in enumerate(LawDiagnostics._fields)}

@@ -154,3 +154,21 @@ def test_recorded_sigma_is_law_32_of_the_recorded_signals():
     err = np.angle(np.exp(1j * (s["theta_ref"] - traj.theta_n)))
     expected = s["theta_ref_ddot"] + 7.0 * (s["theta_ref_dot"] - traj.xdot[:, 3]) + 40.0 * err
     np.testing.assert_allclose(s["sigma"], expected, rtol=1e-12, atol=1e-12)
+
+
+def test_the_recorded_signals_satisfy_the_models_14_and_the_gait_23():
+    """signals_batch takes vartheta and S, S' from the law itself: they must be the model's
+    qddot under the recorded torques, solve(alpha, tau - zeta), and the gait's (23)."""
+    from snake_control.config import PAPER, build_run
+
+    run = build_run(PAPER)
+    traj = run.simulate(t_final=3.0, dt_sample=0.25)
+    ctrl, model = run.controller, run.model
+    nj = model.n_joints
+    for i in range(len(traj.t)):
+        terms = model.dynamics_terms(traj.x[i], traj.xdot[i])
+        expected = np.linalg.solve(terms.alpha, traj.tau[i] - terms.zeta)
+        np.testing.assert_allclose(traj.vartheta[i], expected, rtol=1e-10, atol=1e-9)
+        S, dS, _ = ctrl.gait.evaluate(traj.t[i], nj)
+        np.testing.assert_allclose(traj.q_ref[i], S + traj.z[i, 0], rtol=0, atol=1e-14)
+        np.testing.assert_allclose(traj.q_ref_dot[i], dS + traj.z[i, 1], rtol=0, atol=1e-14)
