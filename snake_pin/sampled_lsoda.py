@@ -9,7 +9,7 @@ so the solution, are those of the step-by-step path (the same solver, tolerances
 Jacobian); only the samples are interpolated by LSODA itself instead of scipy's dense
 output (the same polynomial: on the paper's 400 s run the two agree to 8e-11 of the state,
 with the same 57,722 evaluations).
-On the paper's 60 s run this takes 8.6 us an evaluation instead of 12.9.
+The paper's 400 s run integrates in 0.50-0.65 s (two bench runs) instead of 1.10 s.
 
 The checks of the step-by-step path run here at the check times only. Whatever the
 step-by-step path would report with a location (a failed step, an error from the loop,
