@@ -28,6 +28,9 @@ SCRIPT = textwrap.dedent(
     from snake_control.config import PAPER, build_run
     from snake_pin.compile import is_interrupt
 
+    # Ctrl-C raises KeyboardInterrupt here even when the test runner was started with
+    # SIGINT ignored (a background job), which Python would otherwise keep
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     run = build_run(PAPER)
     traj = run.simulate(t_final=2.0, record_signals=False)
     x, xdot, z = traj.x, traj.xdot, traj.z
