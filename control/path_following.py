@@ -151,12 +151,10 @@ class PathFollowingController(Controller):
         args = (float(t), x, xdot, z, self._law, terms)
         return self._law_entry(*args) if self._entry_fits(x, xdot, z) else control_law(*args)
 
-    def _signals_entry(self):
+    def _signals_entry(self, terms):
         """law_signals' entry point (made at the first record) for rows of (T, k) arrays."""
         if self._record_entry is None:
             row = types.Array(types.float64, 1, "A")  # a row of a (T, k) array
-            terms = self.model.dynamics_terms(np.zeros(self.model.layout.size),
-                                              np.zeros(self.model.layout.size))  # fmt: skip
             self._record_entry = entry_point(law_signals, types.float64, row, row, row,
                                              typeof(self._law), typeof(terms))  # fmt: skip
         return self._record_entry
@@ -239,13 +237,12 @@ class PathFollowingController(Controller):
         diag = np.empty((T, len(LawDiagnostics._fields)))
         S = np.empty((T, nj))
         dS = np.empty((T, nj))
-        record = self._signals_entry()
         for i in range(T):
             terms = self.model.dynamics_terms(x[i], xdot[i])
             beta[i] = terms.coupling[0]  # copies: the terms are the model's scratch buffers
             f[i] = terms.f
             # vartheta: the model's qddot under tau (tau = alpha vartheta + zeta, (14))
-            tau[i], diag[i], vartheta[i], S[i], dS[i] = record(
+            tau[i], diag[i], vartheta[i], S[i], dS[i] = self._signals_entry(terms)(
                 float(t[i]), x[i], xdot[i], z[i], self._law, terms
             )
         q_ref = S + z[:, :1]
