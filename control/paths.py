@@ -72,26 +72,27 @@ def _point(value: ArrayLike, name: str, bound: float = math.inf) -> tuple[float,
     return float(arr[0]), float(arr[1])
 
 
-def _point_rows(value: ArrayLike) -> np.ndarray:
-    """``value`` as finite points (T, 2) [m] (PathError otherwise)."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise PathError(f"points must be rows of (x, y) [m], got {value!r:.100}") from None
-    if arr.ndim != 2 or arr.shape[1] != 2:
-        raise PathError(f"points must be rows of (x, y) [m], got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise PathError("points must be finite [m]")
-    return np.ascontiguousarray(arr)
-
-
-def _points(value: ArrayLike, name: str, minimum: int = 2) -> tuple[tuple[float, float], ...]:
+def _xy_rows(value: ArrayLike, name: str) -> np.ndarray:
+    """``value`` as a float array (T, 2) of (x, y) rows [m] (PathError naming ``name``)."""
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise PathError(f"{name} must be a list of (x, y) points [m], got {value!r}") from None
     if arr.ndim != 2 or arr.shape[1] != 2:
         raise PathError(f"{name} must be a list of (x, y) points [m], got shape {arr.shape}")
+    return arr
+
+
+def _point_rows(value: ArrayLike) -> np.ndarray:
+    """``value`` as finite points (T, 2) [m] (PathError otherwise)."""
+    arr = _xy_rows(value, "points")
+    if not np.all(np.isfinite(arr)):
+        raise PathError("points must be finite [m]")
+    return np.ascontiguousarray(arr)
+
+
+def _points(value: ArrayLike, name: str, minimum: int = 2) -> tuple[tuple[float, float], ...]:
+    arr = _xy_rows(value, name)
     if len(arr) < minimum:
         raise PathError(f"{name} needs at least {minimum} points, got {len(arr)}")
     if len(arr) > 10_000:

@@ -38,6 +38,7 @@ import numpy as np
 
 from snake_control.config import build_run
 from snake_control.config.scenarios import scenario
+from snake_control.experiments.report import format_cell
 from snake_control.obstacle_metrics import obstacle_summary
 from snake_pin import SnakePinError
 from snake_pin.contact.geometry import link_segments, peg_gaps
@@ -121,14 +122,6 @@ def run_one(item) -> dict:
     return row
 
 
-def _shown(value) -> str:
-    if value is None:
-        return "-"
-    if isinstance(value, float):
-        return f"{value:.4g}"
-    return str(value)
-
-
 def tables(rows) -> tuple[str, str]:
     """(CSV text, markdown text) of the rows."""
     buf = io.StringIO()
@@ -137,7 +130,7 @@ def tables(rows) -> tuple[str, str]:
     for row in rows:
         writer.writerow({k: row.get(k) for k in COLUMNS})
     md = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
-    md += ["| " + " | ".join(_shown(row.get(k)) for k in COLUMNS) + " |" for row in rows]
+    md += ["| " + " | ".join(format_cell(row.get(k)) for k in COLUMNS) + " |" for row in rows]
     return buf.getvalue(), "\n".join(md) + "\n"
 
 

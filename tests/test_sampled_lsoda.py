@@ -5,23 +5,11 @@ the step-by-step path (divergence, loop errors, budgets, the step limit) still r
 import numpy as np
 import pytest
 from scipy.integrate import LSODA, RK45
+from test_simulation import Runaway  # s' = s^2: s = 1e6 at t = 1 - 1e-6 s
 
 import snake_pin
 from snake_control.config import PAPER, build_run
 from snake_pin import ControllerError, ControlOutput, RunBudgetError, SimulationError, sampled_lsoda
-
-
-class Runaway(snake_pin.Controller):
-    """s' = s^2, s(0) = 1: s = 1 / (1 - t) reaches the divergence limit 1e6 at 1 - 1e-6 s."""
-
-    n_links = None
-    state_names = ("s",)
-
-    def initial_state(self):
-        return np.array([1.0])
-
-    def control(self, t, x, xdot, z):
-        return ControlOutput(tau=np.full(len(x) - 3, 1e-3), z_dot=np.array([z[0] ** 2]))
 
 
 class FailsAfter(snake_pin.Controller):

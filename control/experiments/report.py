@@ -15,7 +15,7 @@ from .grid import read_sweep, sweep_name
 from .study import run_experiments
 from .table import rows_of
 
-__all__ = ["SHOWN_OUTCOMES", "format_table", "run_sweep_file"]
+__all__ = ["SHOWN_OUTCOMES", "format_cell", "format_table", "run_sweep_file"]
 
 #: Outcome columns shown by :func:`format_table` (column, label).
 SHOWN_OUTCOMES = (
@@ -25,7 +25,8 @@ SHOWN_OUTCOMES = (
 )
 
 
-def _fmt_cell(value) -> str:
+def format_cell(value) -> str:
+    """A table cell: "-" for None, a float to 4 significant digits, anything else as str."""
     if value is None:
         return "-"
     if isinstance(value, float):
@@ -41,8 +42,8 @@ def format_table(table: pd.DataFrame, outcomes=SHOWN_OUTCOMES) -> str:
     lines = [header]
     for row in rows:
         lines.append(
-            [row["run_id"], *(_fmt_cell(row[c]) for c in varying), row["status"]]
-            + [_fmt_cell(row[c]) for c, _ in outcomes]
+            [row["run_id"], *(format_cell(row[c]) for c in varying), row["status"]]
+            + [format_cell(row[c]) for c, _ in outcomes]
         )
     widths = [max(len(r[i]) for r in lines) for i in range(len(header))]
     out = ["  ".join(cell.rjust(w) for cell, w in zip(r, widths, strict=True)) for r in lines]
