@@ -9,6 +9,7 @@ import pytest
 import snake_pin
 from snake_pin.contact import Peg, PegField, named_field
 from snake_pin.contact import hybrid as hybrid_module
+from snake_pin.contact.model import flow_residual
 from snake_pin.designs import get_design
 
 # the paper robot of VIII-B: n = 10, l = 0.07 m, m = 1 kg, J = 0.0016 kg m^2
@@ -118,7 +119,7 @@ def test_complementarity_at_every_accepted_step(jumps):
         if sol.lam.size:
             assert sol.lam.min() >= 0 and sol.a_n.min() >= -1e-9
             assert np.max(np.abs(sol.lam * sol.a_n)) <= 1e-9
-            assert sol.residual <= 1e-9
+            assert flow_residual(sol.lam, sol.a_n) <= 1e-9
     assert traj.contact.max_residual <= 1e-9
 
 

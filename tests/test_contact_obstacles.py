@@ -112,3 +112,40 @@ def test_gap_and_side_by_hand(snake):
     tip = c[-1] + np.array([0.07, 0.0])
     gaps, _ = peg_gaps(link_segments(snake, x), np.array([tip + [0.3, 0.4]]), np.array([0.1]))
     np.testing.assert_allclose(gaps[-1, 0], 0.5 - 0.1, atol=1e-12)
+
+
+def test_event_values_against_pinocchio_frames(snake):
+    """The compiled event functions (61)-(62) against a NumPy computation on Pinocchio's CM
+    frames: gap = |P - c - clip((P - c) . t, +-l) t| - R, side = -sgn(n . (P - c)),
+    impact = max(gap, side v_n) for free links, detach = min gap - tol for links in contact."""
+    from snake_pin.contact.geometry import event_values
+
+    rng = np.random.default_rng(7)
+    half = 0.5 * np.asarray(snake.chain.lengths)
+    for _ in range(20):
+        x = x0_of(snake, rng.uniform(-1.0, 1.0, snake.n_links), rng.uniform(-0.2, 0.2, 2))
+        xdot = rng.normal(size=x.shape)
+        centres = rng.uniform(-0.8, 0.8, (15, 2))
+        radii = rng.uniform(0.02, 0.1, 15)
+        alpha = rng.integers(-1, 2, snake.n_links).astype(np.int64)
+        imp, det, gaps, sides = event_values(
+            x, xdot, snake._geometry, half, centres, radii, alpha, 1e-4
+        )
+        c = snake.link_positions(x)
+        theta = snake.link_angles(x)
+        t = np.column_stack([np.cos(theta), np.sin(theta)])
+        n = np.column_stack([-t[:, 1], t[:, 0]])
+        v_n = np.einsum("nd,nd->n", snake.link_velocities(x, xdot), n)
+        r = centres[None] - c[:, None]  # (N, K, 2)
+        along = np.einsum("nkd,nd->nk", r, t)
+        s = np.clip(along, -half[:, None], half[:, None])
+        nearest = c[:, None] + s[..., None] * t[:, None]
+        expect = np.linalg.norm(centres[None] - nearest, axis=2) - radii[None]
+        np.testing.assert_allclose(gaps, expect, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(sides, -np.sign(np.einsum("nkd,nd->nk", r, n)))
+        free = alpha == 0
+        np.testing.assert_allclose(
+            imp[free], np.maximum(expect, sides * v_n[:, None])[free], rtol=0, atol=1e-12
+        )
+        assert np.all(imp[~free] == np.inf) and np.all(det[free] == -np.inf)
+        np.testing.assert_allclose(det[~free], expect.min(axis=1)[~free] - 1e-4, atol=1e-12)

@@ -17,8 +17,10 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import kernels
+from ..compile import compiled
+from ..kernels import link_kinematics
 
-__all__ = ["Segments", "contact_side", "link_segments", "peg_gaps"]
+__all__ = ["Segments", "contact_side", "event_values", "link_segments", "peg_gaps"]
 
 
 class Segments(NamedTuple):
@@ -58,18 +60,64 @@ def link_segments(snake, x: np.ndarray, xdot: np.ndarray | None = None) -> Segme
     )
 
 
+@compiled
+def _gaps(cx, cy, tx, ty, half, centres, radii):
+    """(gaps (N, K) [m], sides (N, K) int64) of the segments (centre c, tangent t, half
+    length) to the pegs: see :func:`peg_gaps`."""
+    n, n_pegs = cx.shape[0], centres.shape[0]
+    gaps = np.empty((n, n_pegs))
+    sides = np.empty((n, n_pegs), dtype=np.int64)
+    for i in range(n):
+        for j in range(n_pegs):
+            rx = centres[j, 0] - cx[i]
+            ry = centres[j, 1] - cy[i]
+            along = rx * tx[i] + ry * ty[i]
+            normal = ry * tx[i] - rx * ty[i]  # n = (-t_y, t_x)
+            s = min(max(along, -half[i]), half[i])
+            gaps[i, j] = np.hypot(along - s, normal) - radii[j]
+            sides[i, j] = -int(np.sign(normal))
+    return gaps, sides
+
+
+@compiled
+def event_values(x, xdot, geo, half, centres, radii, alpha, detach_tolerance):
+    """The event functions (61)-(62) at (x, xdot) in one pass (the hybrid plant's
+    :class:`~snake_pin.contact.hybrid` events, called at every accepted step and root
+    iteration): (impact (N, K) = max(gap, side v_n x 1 s) for free links, +inf for links in
+    contact; detach (N,) = min_j gap - detach_tolerance for links in contact, -inf for
+    free ones; gaps (N, K) [m]; sides (N, K)), alpha (N,) int64."""
+    _, _, E, c, cdot, _ = link_kinematics(x, xdot, geo)
+    v_n = (cdot * E.conjugate()).imag
+    gaps, sides = _gaps(c.real.copy(), c.imag.copy(), E.real.copy(), E.imag.copy(), half,
+                        centres, radii)  # fmt: skip
+    n, n_pegs = gaps.shape
+    impact = np.empty((n, n_pegs))
+    detach = np.empty(n)
+    for i in range(n):
+        free = alpha[i] == 0
+        lowest = np.inf
+        for j in range(n_pegs):
+            g = gaps[i, j]
+            w = sides[i, j] * v_n[i]
+            impact[i, j] = (g if (g >= w or g != g) else w) if free else np.inf  # np.maximum
+            if g < lowest or g != g:
+                lowest = g
+        detach[i] = -np.inf if free else lowest - detach_tolerance
+    return impact, detach, gaps, sides
+
+
 def peg_gaps(seg: Segments, centres: np.ndarray, radii: np.ndarray):
     """Gaps (N, K) [m] between the links and the pegs, and the sides (N, K) in {-1, 0, 1}.
 
     gap_ij = dist(centre_j, L_i) - R_j; side_ij = -sgn(n_i . (centre_j - c_i)) (32).
     """
-    r = centres[None, :, :] - seg.centre[:, None, :]  # (N, K, 2) CM -> peg centre
-    t = seg.tangent[:, None, :]
-    along = np.einsum("nkd,nkd->nk", r, np.broadcast_to(t, r.shape))
-    normal = r[..., 1] * t[..., 0] - r[..., 0] * t[..., 1]  # n = (-t_y, t_x)
-    s = np.clip(along, -seg.half[:, None], seg.half[:, None])
-    dist = np.hypot(along - s, normal)
-    return dist - radii[None, :], -np.sign(normal).astype(int)
+
+    def column(a):
+        return np.ascontiguousarray(a, dtype=float)
+
+    return _gaps(column(seg.centre[:, 0]), column(seg.centre[:, 1]), column(seg.tangent[:, 0]),
+                 column(seg.tangent[:, 1]), column(seg.half), column(centres).reshape(-1, 2),
+                 column(radii).reshape(-1))  # fmt: skip
 
 
 def contact_side(snake, x, field, link: int) -> int:

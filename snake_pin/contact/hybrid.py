@@ -25,7 +25,6 @@ every accepted step and every plant jump, as in :func:`snake_pin.simulate`.
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -48,8 +47,8 @@ from ..integration import (
     _tiny_steps,
 )
 from ..kernels import stack_derivative
-from .geometry import link_segments, peg_gaps
-from .model import flow_lcp, impact_lcp, signed_contact_force
+from .geometry import event_values
+from .model import check_p_matrix, flow_residual, impact_lcp, signed_contact_force, solve_flow
 from .record import ContactRecord
 
 __all__ = ["simulate_hybrid"]
@@ -65,12 +64,22 @@ class _HybridRHS:
         self.plant, self.controller, self.mu = plant, controller, field.mu
         self.friction_eps = field.friction_eps
         self.n = plant.n_links + 2
-        self.alpha = np.zeros(plant.n_links, dtype=int)
+        self.alpha = np.zeros(plant.n_links, dtype=np.int64)
         self.held = Measurements(np.zeros(plant.n_links))
         self.reads = bool(controller.reads_measurements)
         self.progress = progress
         self.n_calls = 0
         self.pressed = np.zeros(plant.n_links, dtype=bool)  # lambda > 0 at the last solve
+        # the last evaluation: (t, y, alpha) -> (FlowTerms, z_dot), forgotten when the held
+        # measurement changes; an accepted step of an FSAL method (RK45, DOP853) ends with
+        # one at its end point, which measure() reuses
+        self._last_key: tuple | None = None
+        self._last: tuple | None = None
+
+    def hold(self, measurements: Measurements) -> None:
+        """Hold ``measurements`` for the controller from now on."""
+        self.held = measurements
+        self._last_key = self._last = None
 
     def torques(self, t, x, xdot, z):
         if self.reads:
@@ -78,23 +87,19 @@ class _HybridRHS:
         return self.controller.control(t, x, xdot, z)
 
     def flow(self, t, y, check_p=False):
+        """(FlowTerms, z_dot) at (t, y) for the current alpha and held measurement."""
+        key = (t, y.tobytes(), self.alpha.tobytes())
+        if key == self._last_key and self._last is not None:
+            sol, z_dot = self._last
+            if check_p:
+                check_p_matrix(sol.lcp_matrix, sol.links, self.mu, t)
+            return sol, z_dot
         n = self.n
         x, xdot, z = y[:n], y[n : 2 * n], y[2 * n :]
         tau, z_dot = self.torques(t, x, xdot, z)
-        sol = flow_lcp(
-            self.plant,
-            x,
-            xdot,
-            tau,
-            self.alpha,
-            self.mu,
-            t=t,
-            check_p=check_p,
-            friction_eps=self.friction_eps,
-            guess=self.pressed,
-        )
-        self.pressed[:] = False
-        self.pressed[sol.links] = sol.lam > 0
+        sol = solve_flow(self.plant, x, xdot, tau, self.alpha, self.mu, self.friction_eps,
+                         self.pressed, t=t, check_p=check_p)  # fmt: skip
+        self._last_key, self._last = key, (sol, z_dot)
         return sol, z_dot
 
     def __call__(self, t, y):
@@ -118,27 +123,23 @@ class _Events:
 
     def __init__(self, plant, field, n):
         self.plant, self.field, self.n = plant, field, n
-        self.centres, self.radii = field.centres, field.radii
-        self.tol = field.detach_tolerance
-
-    def geometry(self, y):
-        seg = link_segments(self.plant, y[: self.n], y[self.n : 2 * self.n])
-        gaps, sides = peg_gaps(seg, self.centres, self.radii)
-        return seg, gaps, sides
+        self.centres = np.ascontiguousarray(field.centres, dtype=float).reshape(-1, 2)
+        self.radii = np.ascontiguousarray(field.radii, dtype=float).reshape(-1)
+        self.tol = float(field.detach_tolerance)
+        self.geo = plant._geometry
+        self.half = 0.5 * np.asarray(plant.chain.lengths, dtype=float)
 
     def values(self, y, alpha):
-        """(impact (N, K), detach (N,)) function values; inactive entries are +-inf.
+        """(impact (N, K), detach (N,), gaps (N, K), sides (N, K)) at y: the event function
+        values of :func:`~snake_pin.contact.geometry.event_values`; inactive entries are
+        +-inf.
 
         As the paper: impacts (61) are those of free links, and a link in contact keeps its
         side alpha until it clears every peg by the tolerance (62).
         """
-        seg, gaps, sides = self.geometry(y)
-        free = alpha == 0
-        impact = np.maximum(gaps, sides * seg.v_n[:, None])
-        impact[~free] = math.inf
-        detach = gaps.min(axis=1) - self.tol
-        detach[free] = -math.inf
-        return impact, detach, gaps, sides
+        n = self.n
+        return event_values(y[:n], y[n : 2 * n], self.geo, self.half, self.centres,
+                            self.radii, alpha, self.tol)  # fmt: skip
 
     def check_sides(self, t, gaps, sides, alpha):
         """Stop on a link that touches pegs on both of its sides, in a field with narrow gaps
@@ -223,9 +224,9 @@ class _Run:
     def measure(self, t, y):
         """Hold the plant's flow-LCP force at (t, y); P-matrix test; residual; depth."""
         sol, _ = self.rhs.flow(t, y, check_p=True)
-        self.max_residual = max(self.max_residual, sol.residual)
+        self.max_residual = max(self.max_residual, flow_residual(sol.lam, sol.a_n))
         force = signed_contact_force(self.rhs.alpha, sol.links, sol.lam, self.plant.n_links)
-        self.rhs.held = Measurements(force)
+        self.rhs.hold(Measurements(force))
 
     def controller_jump(self, t, y):
         if not self.controller.has_jump:

@@ -20,13 +20,14 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import ContactError
-from .lcp_kernels import enumerate_bases
+from .lcp_kernels import LCP_LEMKE, LCP_NONFINITE, mask_table, solve_small_lcp
 
-__all__ = ["ENUMERATION_MAX", "LCPSolution", "is_p_matrix", "lemke", "solve_lcp"]
+__all__ = ["ENUMERATION_MAX", "MASKS", "LCPSolution", "is_p_matrix", "lemke", "solve_lcp"]
 
 #: Largest m solved by enumeration of the 2^m complementary bases.
 ENUMERATION_MAX = 10
-_MASKS: dict[int, np.ndarray] = {}  # m -> the masks 0 .. 2^m - 1 sorted by popcount
+#: The enumeration's order of the supports, for every m <= ENUMERATION_MAX.
+MASKS = mask_table(ENUMERATION_MAX)
 
 
 class LCPSolution(NamedTuple):
@@ -42,33 +43,6 @@ class LCPSolution(NamedTuple):
     x: np.ndarray
     y: np.ndarray
     method: str
-
-
-def _masks(m: int) -> np.ndarray:
-    if m not in _MASKS:
-        masks = np.arange(1 << m)
-        pop = np.array([bin(k).count("1") for k in masks.tolist()])
-        _MASKS[m] = masks[np.argsort(pop, kind="stable")]
-    return _MASKS[m]
-
-
-def _tolerance(A: np.ndarray, a: np.ndarray) -> float:
-    return 1e-11 * max(1.0, float(np.max(np.abs(a))), float(np.max(np.abs(A))))
-
-
-def _enumerate(A: np.ndarray, a: np.ndarray, guess=None):
-    m = len(a)
-    if m == 1:  # a < 0 here (solve_lcp returns a >= 0 at once): x = -a / A
-        if not (A[0, 0] > 0):
-            return None
-        return np.array([-a[0] / A[0, 0]]), np.zeros(1)
-    # e.g. the support of the previous solve (often still right), then by Hamming distance
-    # from {i : a_i < 0}; compiled (lcp_kernels)
-    bits = 1 << np.arange(m)
-    first = -1 if guess is None else int(np.dot(np.asarray(guess, dtype=np.int64), bits))
-    start = int(np.dot((a < 0).astype(np.int64), bits))
-    x, y, found = enumerate_bases(A, a, first, start, _masks(m), _tolerance(A, a))
-    return (x, y) if found else None
 
 
 def lemke(A: np.ndarray, a: np.ndarray, max_pivots: int | None = None):
@@ -125,13 +99,16 @@ def solve_lcp(A, a, guess=None) -> LCPSolution:
     A = np.asarray(A, dtype=float)
     a = np.asarray(a, dtype=float).reshape(-1)
     m = len(a)
-    if A.shape != (m, m) or not (np.all(np.isfinite(A)) and np.all(np.isfinite(a))):
+    if A.shape != (m, m):
         raise ContactError(f"LCP needs a finite (m, m) A and (m,) a, got {A.shape} and {a.shape}")
-    if m == 0 or np.all(a >= 0):
-        return LCPSolution(np.zeros(m), a.copy(), "trivial")
-    found = _enumerate(A, a, guess) if m <= ENUMERATION_MAX else None
-    if found is not None:
-        return LCPSolution(found[0], found[1], "enumeration")
+    bits = (
+        -1 if guess is None else int(np.dot(np.asarray(guess, dtype=np.int64), 1 << np.arange(m)))
+    )
+    x, y, status = solve_small_lcp(np.ascontiguousarray(A), np.ascontiguousarray(a), bits, MASKS)
+    if status == LCP_NONFINITE:
+        raise ContactError(f"LCP needs a finite (m, m) A and (m,) a, got {A.shape} and {a.shape}")
+    if status != LCP_LEMKE:
+        return LCPSolution(x, y, "trivial" if m == 0 or np.all(a >= 0) else "enumeration")
     found = lemke(A, a)
     if found is None:
         raise ContactError(f"the LCP of size {m} has no solution found (A not a P-matrix?)")

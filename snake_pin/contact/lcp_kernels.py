@@ -15,7 +15,34 @@ import numpy as np
 
 from ..compile import compiled
 
-__all__ = ["enumerate_bases"]
+__all__ = [
+    "LCP_LEMKE",
+    "LCP_NONFINITE",
+    "LCP_OK",
+    "all_finite",
+    "enumerate_bases",
+    "mask_table",
+    "solve_small_lcp",
+]
+
+#: Status of :func:`solve_small_lcp`: solved.
+LCP_OK = 0
+#: Status: A or a not finite (the LCP is not solved).
+LCP_NONFINITE = 1
+#: Status: no complementary basis passed (or m > the table's size): solve A, a by Lemke.
+LCP_LEMKE = 2
+
+
+def mask_table(m_max: int) -> np.ndarray:
+    """(m_max + 1, 2^m_max) int64: row m holds the supports 0 .. 2^m - 1 sorted by popcount
+    (stably, so increasing within a popcount) in its first 2^m entries, the order in which
+    :func:`~snake_pin.contact.lcp_kernels.enumerate_bases` tries them."""
+    table = np.zeros((m_max + 1, 1 << m_max), dtype=np.int64)
+    for m in range(m_max + 1):
+        masks = np.arange(1 << m)
+        pop = np.array([bin(k).count("1") for k in masks.tolist()])
+        table[m, : 1 << m] = masks[np.argsort(pop, kind="stable")]
+    return table
 
 
 @compiled
@@ -107,3 +134,53 @@ def enumerate_bases(A, a, guess, start, masks, tol):
         if _try_basis(A, a, start ^ delta, tol, x, y):
             return x, y, True
     return x, y, False
+
+
+@compiled
+def _max_abs(values):
+    out = 0.0
+    for v in values.ravel():
+        out = max(out, abs(v))
+    return out
+
+
+@compiled
+def all_finite(values):
+    for v in values.ravel():
+        if not np.isfinite(v):
+            return False
+    return True
+
+
+@compiled
+def solve_small_lcp(A, a, guess_bits, masks):
+    """(x, y, status) of y = a + A x, x >= 0, y >= 0, x . y = 0: x = 0 if a >= 0, x = -a / A
+    for m = 1, else the enumeration (the support ``guess_bits`` first if >= 0, then by
+    Hamming distance from {i : a_i < 0}, tolerance 1e-11 max(1, |a|, |A|)), for m up to
+    the size of the :func:`mask_table` ``masks``. Status LCP_OK, LCP_NONFINITE (A or a
+    not finite) or LCP_LEMKE (m too large, or no basis passed: Lemke's turn)."""
+    enumeration_max = masks.shape[0] - 1
+    m = a.shape[0]
+    x = np.zeros(m)
+    if not (all_finite(A) and all_finite(a)):
+        return x, a.copy(), LCP_NONFINITE
+    trivial = True
+    for i in range(m):
+        if not (a[i] >= 0):
+            trivial = False
+    if m == 0 or trivial:
+        return x, a.copy(), LCP_OK
+    if m > enumeration_max:
+        return x, a.copy(), LCP_LEMKE
+    if m == 1:  # a < 0: x = -a / A
+        if not (A[0, 0] > 0):
+            return x, a.copy(), LCP_LEMKE
+        x[0] = -a[0] / A[0, 0]
+        return x, np.zeros(1), LCP_OK
+    start = 0
+    for i in range(m):
+        if a[i] < 0:
+            start |= 1 << i
+    tol = 1e-11 * max(1.0, _max_abs(a), _max_abs(A))
+    x, y, found = enumerate_bases(A, a, guess_bits, start, masks[m, : 1 << m], tol)
+    return x, y, LCP_OK if found else LCP_LEMKE

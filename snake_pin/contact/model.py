@@ -29,18 +29,25 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import ContactError, StateError
+from ..state import check_vector
+from .flow_kernels import flow_solve
 from .kinematics import contact_kinematics
-from .lcp import is_p_matrix, solve_lcp
+from .lcp import MASKS, is_p_matrix, lemke, solve_lcp
+from .lcp_kernels import LCP_LEMKE, LCP_NONFINITE
 
 __all__ = [
     "FlowSolution",
+    "FlowTerms",
     "ImpactSolution",
+    "check_p_matrix",
     "contact_jacobians",
     "flow_lcp",
+    "flow_residual",
     "impact_lcp",
     "normal_drift",
     "normal_jacobian",
     "signed_contact_force",
+    "solve_flow",
 ]
 
 
@@ -127,6 +134,93 @@ def _solve_spd(M: np.ndarray, B: np.ndarray) -> np.ndarray:
         raise StateError("the mass matrix is singular") from None
 
 
+_F64 = np.dtype(np.float64)
+
+
+class FlowTerms(NamedTuple):
+    """What :func:`solve_flow` computes (the raw form of a :class:`FlowSolution`).
+
+    Attributes:
+        xddot: Accelerations (N+2,) [rad/s^2, m/s^2].
+        lam: Contact force magnitudes lambda (m,) [N].
+        a_n: Normal accelerations (m,) [m/s^2].
+        lcp_matrix: The LCP's A (m, m) (for the P-matrix test).
+        links: The contact links (m,) int64, increasing, 0-based.
+    """
+
+    xddot: np.ndarray
+    lam: np.ndarray
+    a_n: np.ndarray
+    lcp_matrix: np.ndarray
+    links: np.ndarray
+
+
+def check_p_matrix(A: np.ndarray, links: np.ndarray, mu: float, t: float | None) -> None:
+    """ContactError (with t and the links) unless the flow LCP's A is a P-matrix."""
+    if not is_p_matrix(A):
+        raise ContactError(
+            f"the flow LCP matrix of links {(np.asarray(links) + 1).tolist()} (1-based) is not "
+            f"a P-matrix (mu_o = {mu:g} is above the bound of Proposition 18)",
+            t=t,
+            links=links,
+        )
+
+
+def solve_flow(snake, x, xdot, tau, alpha, mu, friction_eps, pressed, *, has_guess=True,
+               t=None, check_p=False) -> FlowTerms:  # fmt: skip
+    """The flow LCP (53) without the input checks of :func:`flow_lcp` (the hybrid plant's
+    right-hand side): x, xdot (N+2,) float64 arrays, alpha (N,) int64 in {-1, 0, 1},
+    ``pressed`` (N,) bools (the last solve's support, tried first with ``has_guess``,
+    and overwritten with this one's). One Pinocchio evaluation of the Snake
+    (``dynamics_terms``) and one compiled call (:func:`.flow_kernels.flow_solve`); Lemke's
+    fallback in Python.
+
+    Raises:
+        StateError: A non-finite torque, or a singular mass matrix.
+        ContactError: A not a P-matrix (with ``check_p``), a non-finite LCP, or no
+            solution found (with t).
+    """
+    snake.dynamics_terms(x, xdot)
+    if not (type(tau) is np.ndarray and tau.dtype is _F64 and tau.shape == (snake.n_joints,)):
+        tau = check_vector(tau, snake.n_joints, "tau")
+    try:
+        xddot, lam, a_n, A, a, minv_g, links, status = flow_solve(
+            snake._workspace, tau, x, xdot, alpha, float(mu), float(friction_eps), pressed,
+            has_guess, MASKS,
+        )  # fmt: skip
+    except np.linalg.LinAlgError:
+        raise StateError("the mass matrix is singular") from None
+    if xddot[0] != xddot[0]:  # nan: a non-finite torque (or M not positive definite)
+        check_vector(tau, snake.n_joints, "tau")
+        raise StateError(f"the mass matrix at x = {np.asarray(x).tolist()} is singular")
+    if check_p:
+        check_p_matrix(A, links, mu, t)
+    if status == LCP_NONFINITE:
+        raise ContactError(f"LCP needs a finite (m, m) A and (m,) a, got {A.shape} and {a.shape}")
+    if status == LCP_LEMKE:
+        found = lemke(A, a)
+        if found is None:
+            raise ContactError(
+                f"the LCP of size {len(a)} has no solution found (A not a P-matrix?)", t=t
+            )
+        lam, a_n = found
+        pressed[:] = False
+        pressed[links] = lam > 0
+        xddot = xddot + minv_g @ lam
+    return FlowTerms(xddot, lam, a_n, A, links)
+
+
+def flow_residual(lam: np.ndarray, a_n: np.ndarray) -> float:
+    """max(|lam * a_n|, -min(lam, 0), -min(a_n, 0)): 0 for an exact solution of the LCP."""
+    if lam.size == 0:
+        return 0.0
+    return max(
+        float(np.max(np.abs(lam * a_n))),
+        float(-min(lam.min(), 0.0)),
+        float(-min(a_n.min(), 0.0)),
+    )
+
+
 def flow_lcp(
     snake,
     x,
@@ -153,44 +247,25 @@ def flow_lcp(
         friction_eps: Smoothing speed of sgn(v_t) [m/s]: v_t / sqrt(v_t^2 + eps^2); 0 (the
             default) is the paper's raw sign (sgn(0) = 0).
         guess: (N,) bools, links whose lambda is thought > 0 (e.g. the last solve's), tried
-            first by :func:`~snake_pin.contact.lcp.solve_lcp` (no effect on the result).
+            first by the enumeration (no effect on the result for a P-matrix).
 
     Raises:
         ContactError: A is not a P-matrix (check_p), with t.
+        StateError: Bad x, xdot, tau or alpha, or a singular mass matrix.
     """
     n = snake.n_links
-    links, sides = _contact_links(alpha, n)
+    links, _ = _contact_links(alpha, n)
     x, xdot = snake.check_state(x, xdot)
-    xddot_free = np.array(snake.forward_dynamics(x, xdot, tau))
-    if links.size == 0:
-        empty = np.zeros(0)
-        return FlowSolution(xddot_free, empty, empty, links, 0.0)
-    M = snake.dynamics_terms(x, xdot).mass_matrix.copy()
-    C, Ct, drift_all, v_t_all = contact_kinematics(x, xdot, snake._geometry)
-    Cbar = sides[:, None] * C[links]
-    v_t = v_t_all[links]
-    s_t = np.sign(v_t) if friction_eps == 0 else v_t / np.sqrt(v_t * v_t + friction_eps**2)
-    G = Cbar.T - mu * (Ct[links].T * s_t)
-    MinvG = _solve_spd(M, G)
-    A = Cbar @ MinvG
-    drift = sides * drift_all[links]
-    a = Cbar @ xddot_free + drift
-    if check_p and not is_p_matrix(A):
-        raise ContactError(
-            f"the flow LCP matrix of links {(links + 1).tolist()} (1-based) is not a P-matrix "
-            f"(mu_o = {mu:g} is above the bound of Proposition 18)",
-            t=t,
-            links=links,
-        )
-    sol = solve_lcp(A, a, None if guess is None else np.asarray(guess, dtype=bool)[links])
-    xddot = xddot_free + MinvG @ sol.x
-    a_n = sol.y  # = Cbar xddot + drift, 0 where lambda > 0 (to rounding, see solve_lcp)
-    residual = max(
-        float(np.max(np.abs(sol.x * a_n))),
-        float(-min(sol.x.min(), 0.0)),
-        float(-min(a_n.min(), 0.0)),
-    )
-    return FlowSolution(xddot, sol.x, a_n, links, residual)
+    tau = check_vector(tau, snake.n_joints, "tau")
+    side = np.zeros(n, dtype=np.int64)
+    side[links] = np.asarray(alpha)[links].astype(np.int64)
+    pressed = np.zeros(n, dtype=bool)
+    if guess is not None:
+        pressed[:] = np.asarray(guess, dtype=bool).reshape(n)
+    res = solve_flow(snake, x, xdot, tau, side, mu, friction_eps, pressed,
+                     has_guess=guess is not None, t=t, check_p=check_p)  # fmt: skip
+    residual = flow_residual(res.lam, res.a_n)
+    return FlowSolution(res.xddot, res.lam, res.a_n, res.links, residual)
 
 
 def impact_lcp(snake, x, xdot_minus, alpha_plus) -> ImpactSolution:

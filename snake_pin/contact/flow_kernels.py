@@ -1,0 +1,102 @@
+"""The flow LCP (53) in one compiled call after Pinocchio (the hybrid plant's hot path).
+
+:func:`flow_solve` reads the Snake's workspace (its DynamicsTerms, filled by
+``Snake.dynamics_terms`` from Pinocchio's crba and nonLinearEffects, and its Geometry) and
+does in one pass what :mod:`snake_pin.contact.model` documents: xddot_free = M^-1 (B tau -
+h), the contact rows (:func:`~snake_pin.contact.kinematics.contact_kinematics`), Cbar, the
+friction columns Lambda, M^-1 (Cbar^T - mu_o Lambda) by LAPACK's gesv, A and a, the LCP by
+the enumeration of :mod:`.lcp_kernels`, and xddot. The products go through BLAS (gemm,
+also for the matrix-vector ones, as a column), and gesv is LAPACK's, as NumPy calls them:
+the numbers are those of the NumPy form it replaced, to the last bit (checked on whole
+runs when it was introduced). Lemke's fallback (m > ENUMERATION_MAX, or no basis passing)
+stays in Python: the kernel says so with its status (:data:`.lcp_kernels.LCP_LEMKE`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..compile import compiled
+from ..kernels import forward_from_terms
+from .kinematics import contact_kinematics
+from .lcp_kernels import LCP_OK, all_finite, solve_small_lcp
+
+__all__ = ["flow_solve"]
+
+
+@compiled
+def _column_product(A, x):
+    """A @ x for a vector x, as BLAS gemm on the column x (NumPy's arithmetic for it)."""
+    return (A @ np.ascontiguousarray(x).reshape(-1, 1))[:, 0]
+
+
+@compiled
+def flow_solve(ws, tau, x, xdot, alpha, mu, friction_eps, pressed, has_guess, masks):
+    """The flow LCP (53) at (x, xdot) under tau [N m] on the workspace ``ws`` whose terms are
+    those of (x, xdot) (``Snake.dynamics_terms`` just called).
+
+    Args:
+        ws: The Snake's workspace.
+        tau: Joint torques (N-1,) [N m].
+        x, xdot: State and velocity (N+2,).
+        alpha: Side variables (N,) int64 in {-1, 0, 1}.
+        mu: Obstacle friction coefficient mu_o [-].
+        friction_eps: Smoothing speed of sgn(v_t) [m/s] (0: the raw sign).
+        pressed: (N,) bools, the links with lambda > 0 at the last solve: with
+            ``has_guess`` its support is tried first; overwritten with this solve's (not if
+            the status is not FLOW_OK).
+        has_guess: Whether to try ``pressed`` first (no effect on the result for a
+            P-matrix A: the solution is unique).
+        masks: :func:`.lcp_kernels.mask_table` (its size is the enumeration's largest m).
+
+    Returns:
+        (xddot (N+2,), lam (m,) [N], a_n (m,) [m/s^2], A (m, m), a (m,),
+        M^-1 (Cbar^T - mu_o Lambda) (N+2, m), links (m,) int64, status): LCP_OK, or
+        LCP_NONFINITE / LCP_LEMKE with lam and a_n not solved and xddot = xddot_free.
+        xddot is all nan for a non-finite torque (or a mass matrix not positive definite).
+    """
+    n = alpha.shape[0]
+    size = n + 2
+    xddot = forward_from_terms(ws.terms, tau)
+    m = 0
+    for i in range(n):
+        if alpha[i] != 0:
+            m += 1
+    links = np.empty(m, dtype=np.int64)
+    k = 0
+    for i in range(n):
+        if alpha[i] != 0:
+            links[k] = i
+            k += 1
+    if m == 0 or not all_finite(xddot):
+        pressed[:] = False
+        empty = np.zeros(0)
+        return xddot, empty, empty, np.zeros((0, 0)), empty, np.zeros((size, 0)), links, LCP_OK
+    C, Ct, drift_all, v_t_all = contact_kinematics(x, xdot, ws.geo)
+    cbar = np.empty((m, size))
+    G = np.empty((size, m))
+    drift = np.empty(m)
+    eps2 = friction_eps * friction_eps
+    guess_bits = 0 if has_guess else -1
+    for r in range(m):
+        i = links[r]
+        side = float(alpha[i])
+        v_t = v_t_all[i]
+        s_t = np.sign(v_t) if friction_eps == 0.0 else v_t / np.sqrt(v_t * v_t + eps2)
+        for j in range(size):
+            cbar[r, j] = side * C[i, j]
+            G[j, r] = cbar[r, j] - mu * (Ct[i, j] * s_t)
+        drift[r] = side * drift_all[i]
+        if has_guess and pressed[i]:
+            guess_bits |= 1 << r
+    minv_g = np.ascontiguousarray(np.linalg.solve(ws.terms.mass_matrix, G))  # as NumPy's
+    A = cbar @ minv_g
+    a = _column_product(cbar, xddot) + drift
+    lam, a_n, status = solve_small_lcp(A, a, guess_bits, masks)
+    if status != LCP_OK:
+        return xddot, lam, a_n, A, a, minv_g, links, status
+    pressed[:] = False
+    for r in range(m):
+        pressed[links[r]] = lam[r] > 0
+    xddot = xddot + _column_product(minv_g, lam)
+    return xddot, lam, a_n, A, a, minv_g, links, status
