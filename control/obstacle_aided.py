@@ -42,16 +42,16 @@ from typing import NamedTuple
 import numpy as np
 
 from snake_pin import Controller, ControlOutput, Measurements, Snake, StateLayout
+from snake_pin.controller import CompiledLaw
 from snake_pin.errors import ControllerError
 
 from .delay_line import DelayLine
 from .joint_pd import JointPD, SerpenoidPD, finite_number, positive_number
 from .obstacle_kernels import (
-    P_PHI_MAX,
+    ObstacleAidedLaw,
     head_offset,
     jammed_count,
     obstacle_aided_law,
-    pack_params,
     supervisor_sets,
 )
 
@@ -235,10 +235,12 @@ class ObstacleAidedController(Controller):
         self._z_dot = np.zeros(len(self.state_names))
         self._z_dot[self.z_layout.timer] = 1.0  # (91): only the timer flows
         zl = self.z_layout
-        self._params = pack_params(
+        phi_max = math.inf if self.pd.phi_max is None else float(self.pd.phi_max)
+        self._record = ObstacleAidedLaw(
             self.n_links, zl.theta_n_ref, zl.f_jam.start, zl.mode, zl.history.start,
-            self.line.n_samples, self.line.dt, self.delay, self.resolution.k_theta,
-            self.pd.k_p, self.pd.k_d, self.pd.phi_max, zl.jam, zl.timer, self.half_length,
+            int(self.line.n_samples), float(self.line.dt), float(self.delay),
+            float(self.resolution.k_theta), float(self.pd.k_p), float(self.pd.k_d), phi_max,
+            zl.jam, zl.timer, float(self.half_length),
         )  # fmt: skip
 
     @classmethod
@@ -288,14 +290,19 @@ class ObstacleAidedController(Controller):
         n_j = self.layout.n_joints
         ref, tau = np.empty(n_j), np.empty(n_j)
         obstacle_aided_law(float(t), np.asarray(x, dtype=float), np.asarray(xdot, dtype=float),
-                           np.asarray(z, dtype=float), self._params, ref, tau)  # fmt: skip
+                           np.asarray(z, dtype=float), self._record, ref, tau)  # fmt: skip
         return ref, tau
 
     def jammed_joints(self, q: np.ndarray, phi_ref: np.ndarray) -> int:
         """How many joints q (N-1,) [rad] are off their saturated reference (from the raw
         phi_ref (N-1,) [rad]) by more than Delta phi_max (84); jammed iff two or more."""
         return int(jammed_count(np.asarray(q, dtype=float), np.asarray(phi_ref, dtype=float),
-                                self._params[P_PHI_MAX], self.detection.delta_phi_max))  # fmt: skip
+                                self._record.phi_max, self.detection.delta_phi_max))  # fmt: skip
+
+    def compiled_law(self) -> CompiledLaw:
+        """The law of :meth:`control` (which reads no measurement) on its typed record
+        (:class:`~snake_control.obstacle_kernels.ObstacleAidedLaw`); it reads no model."""
+        return CompiledLaw(self._record, None)
 
     def control(self, t: float, x: np.ndarray, xdot: np.ndarray, z: np.ndarray,
                 measurements: Measurements | None = None) -> ControlOutput:  # fmt: skip
@@ -310,7 +317,7 @@ class ObstacleAidedController(Controller):
         is not touched. ``contact_force`` (N,) [N] is the signed measured f_c."""
         zl, det, lead = self.z_layout, self.detection, self.leader
         in_dir, in_jam, in_res, dy = supervisor_sets(
-            float(t), np.asarray(x, dtype=float), np.asarray(z, dtype=float), self._params,
+            float(t), np.asarray(x, dtype=float), np.asarray(z, dtype=float), self._record,
             lead.theta_left, lead.delta_y_max, det.delta_phi_max, det.t_jam_max,
             det.t_resolution_max,
         )  # fmt: skip

@@ -6,78 +6,105 @@ validates its parameters and calls it; equation numbers are those of ``OBSTACLES
 
 from __future__ import annotations
 
-import numpy as np
+from typing import NamedTuple
 
+import numpy as np
+from numba import types
+from numba.extending import overload
+
+from snake_pin.closed_loop import controller_law
 from snake_pin.compile import compiled
 
 from .delay_line import read_history
 
 __all__ = [
-    "N_PARAMS",
+    "ObstacleAidedLaw",
     "head_offset",
     "jammed_count",
     "obstacle_aided_law",
-    "pack_params",
     "supervisor_sets",
 ]
 
-# indices into the parameter vector of obstacle_aided_law
-P_N_LINKS, P_THETA_REF, P_F_JAM, P_MODE, P_HISTORY = 0, 1, 2, 3, 4
-P_N_SAMPLES, P_DT, P_DELAY, P_K_THETA, P_K_P, P_K_D, P_PHI_MAX = 5, 6, 7, 8, 9, 10, 11
-P_JAM, P_TIMER, P_HALF_LENGTH = 12, 13, 14
-N_PARAMS = 15
 
+class ObstacleAidedLaw(NamedTuple):
+    """The parameters of the compiled law (built by ``ObstacleAidedController``), and the
+    layout of its state z (82).
 
-def pack_params(n_links, theta_ref, f_jam, mode, history, n_samples, dt, delay, k_theta,
-                k_p, k_d, phi_max, jam, timer, half_length) -> np.ndarray:  # fmt: skip
-    """The parameter vector of the kernels (indices into z as floats, phi_max None ->
-    inf), in the order of the P_* indices."""
-    p = np.empty(N_PARAMS)
-    p[:] = (n_links, theta_ref, f_jam, mode, history, n_samples, dt, delay, k_theta, k_p, k_d,
-            np.inf if phi_max is None else phi_max, jam, timer, half_length)  # fmt: skip
-    return p
+    Attributes:
+        n_links: Number of links N.
+        theta_ref: Index of theta_n,ref in z.
+        f_jam: Index of f_jam's first entry (N entries) in z.
+        mode: Index of the mode in z.
+        history: Index of the delay line's first entry in z.
+        n_samples: Slots K of the delay line's ring.
+        dt: Grid interval h of the delay line [s].
+        delay: Delay Delta t = 2l / v_ref per joint [s].
+        k_theta: Jam-resolution gain [rad/N].
+        k_p: PD gain k_P [N m/rad].
+        k_d: PD gain k_D [N m s/rad].
+        phi_max: Saturation of the references [rad] (inf: none).
+        jam: Index of jam in z.
+        timer: Index of the timer in z (the only flowing entry, zdot = 1 (91)).
+        half_length: Half link length l [m].
+    """
+
+    n_links: int
+    theta_ref: int
+    f_jam: int
+    mode: int
+    history: int
+    n_samples: int
+    dt: float
+    delay: float
+    k_theta: float
+    k_p: float
+    k_d: float
+    phi_max: float
+    jam: int
+    timer: int
+    half_length: float
 
 
 @compiled
-def obstacle_aided_law(t, x, xdot, z, params, ref, tau):
+def obstacle_aided_law(t, x, xdot, z, law, ref, tau):
     """References ref (N-1,) [rad] (unsaturated) and torques tau (N-1,) [N m] at time t [s].
 
     x, xdot: the paper's state and rate (N+2,); z: the controller state (its layout by the
-    indices in ``params``). Mode 0: phi_i,ref = phi_{n-1}(t - (n-i-1) Delta t) from the
-    delay line (its pre-fill, or the current shape while it is unprimed), and
-    phi_{n-1},ref = theta_{n-1} - theta_n,ref. Mode 1: (79) with f_jam from z. Then
-    tau = k_P (clip(ref, +-phi_max) - phi) - k_D phidot.
+    indices of the :class:`ObstacleAidedLaw` ``law``). Mode 0: phi_i,ref =
+    phi_{n-1}(t - (n-i-1) Delta t) from the delay line (its pre-fill, or the current shape
+    while it is unprimed), and phi_{n-1},ref = theta_{n-1} - theta_n,ref. Mode 1: (79) with
+    f_jam from z. Then tau = k_P (clip(ref, +-phi_max) - phi) - k_D phidot.
     """
-    n = int(params[P_N_LINKS])
+    n = law.n_links
     nj = n - 1
     theta = np.empty(n)  # theta_i = theta_N + sum_{j >= i} q_j
     theta[n - 1] = x[nj]
     for i in range(nj - 1, -1, -1):
         theta[i] = theta[i + 1] + x[i]
-    if z[int(params[P_MODE])] > 0.5:
-        k_theta = params[P_K_THETA]
-        f0 = int(params[P_F_JAM])
+    if z[law.mode] > 0.5:
+        k_theta = law.k_theta
+        f0 = law.f_jam
         for i in range(nj):
             ref[i] = x[i]
         for i in range(nj - 1):
             ref[i] += k_theta * (-z[f0 + i] * np.cos(theta[i])
                                  + z[f0 + i + 1] * np.cos(theta[i + 1]))  # fmt: skip
     else:
-        h0 = int(params[P_HISTORY])
-        n_samples = int(params[P_N_SAMPLES])
+        h0 = law.history
+        n_samples = law.n_samples
         part = z[h0 : h0 + 1 + nj + 2 * n_samples]
         prefill = np.empty(nj)
         for k in range(nj):  # node k at -k Delta t: phi_{n-1-k}(0) (1-based)
             prefill[k] = part[1 + k] if part[0] >= 0 else x[nj - 1 - k]
         s = np.empty(nj - 1)
         for i in range(nj - 1):
-            s[i] = t - (nj - 1 - i) * params[P_DELAY]
-        read_history(part, s, prefill, n_samples, params[P_DT], params[P_DELAY], ref[: nj - 1])
-        ref[nj - 1] = theta[nj - 1] - z[int(params[P_THETA_REF])]
-    phi_max = params[P_PHI_MAX]
+            s[i] = t - (nj - 1 - i) * law.delay
+        read_history(part, s, prefill, n_samples, law.dt, law.delay, ref[: nj - 1])
+        ref[nj - 1] = theta[nj - 1] - z[law.theta_ref]
+    phi_max = law.phi_max
     for i in range(nj):
         r = min(max(ref[i], -phi_max), phi_max)
-        tau[i] = params[P_K_P] * (r - x[i]) - params[P_K_D] * xdot[i]
+        tau[i] = law.k_p * (r - x[i]) - law.k_d * xdot[i]
     return tau
 
 
@@ -104,26 +131,45 @@ def head_offset(theta, half_length):
 
 
 @compiled
-def supervisor_sets(t, x, z, params, theta_left, delta_y_max, delta_phi_max, t_jam_max,
+def supervisor_sets(t, x, z, law, theta_left, delta_y_max, delta_phi_max, t_jam_max,
                     t_resolution_max):  # fmt: skip
     """Membership of (x, eta) in D_dir (83), D_jam (85) and D_res (86), and Delta y (71)
     [m]: (in_dir, in_jam, in_res, delta_y). Jam detection (84) compares phi with the
     SATURATED leader-follower reference (ambiguity 13)."""
-    n = int(params[P_N_LINKS])
+    n = law.n_links
     nj = n - 1
     theta = np.empty(n)
     theta[n - 1] = x[nj]
     for i in range(nj - 1, -1, -1):
         theta[i] = theta[i + 1] + x[i]
-    dy = head_offset(theta, params[P_HALF_LENGTH])
-    mode = z[int(params[P_MODE])] > 0.5
-    jam = z[int(params[P_JAM])] > 0.5
-    timer = z[int(params[P_TIMER])]
-    left = z[int(params[P_THETA_REF])] == theta_left
+    dy = head_offset(theta, law.half_length)
+    mode = z[law.mode] > 0.5
+    jam = z[law.jam] > 0.5
+    timer = z[law.timer]
+    left = z[law.theta_ref] == theta_left
     in_dir = (not mode) and ((left and dy > delta_y_max) or ((not left) and dy < -delta_y_max))
     if mode:
         return in_dir, False, timer > t_resolution_max, dy
     ref, tau = np.empty(nj), np.empty(nj)
-    obstacle_aided_law(t, x, x, z, params, ref, tau)
-    count = jammed_count(x[:nj], ref, params[P_PHI_MAX], delta_phi_max)
+    obstacle_aided_law(t, x, x, z, law, ref, tau)
+    count = jammed_count(x[:nj], ref, law.phi_max, delta_phi_max)
     return in_dir, (count >= 2) != jam, jam and timer > t_jam_max, dy
+
+
+@overload(controller_law)
+def _obstacle_aided_closed_loop(law, t, x, xdot, z, terms):
+    """:func:`obstacle_aided_law` as the compiled law of an :class:`ObstacleAidedLaw` record
+    (the model's terms are not read): (tau, z_dot), z_dot = 1 at the timer, 0 elsewhere."""
+    if isinstance(law, types.BaseNamedTuple) and law.instance_class is ObstacleAidedLaw:
+
+        def closed_loop_law(law, t, x, xdot, z, terms):
+            n_joints = law.n_links - 1
+            ref = np.empty(n_joints)
+            tau = np.empty(n_joints)
+            obstacle_aided_law(t, x, xdot, z, law, ref, tau)
+            z_dot = np.zeros(z.shape[0])
+            z_dot[law.timer] = 1.0
+            return tau, z_dot
+
+        return closed_loop_law
+    return None

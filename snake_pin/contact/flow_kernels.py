@@ -15,13 +15,17 @@ stays in Python: the kernel says so with its status (:data:`.lcp_kernels.LCP_LEM
 from __future__ import annotations
 
 import numpy as np
+from numba import types
+from numba.experimental import structref
+from numba.extending import overload
 
+from ..closed_loop import controller_law
 from ..compile import compiled
-from ..kernels import forward_from_terms
+from ..kernels import dynamics_terms, forward_from_terms, stack_derivative
 from .kinematics import contact_kinematics
 from .lcp_kernels import LCP_OK, all_finite, solve_small_lcp
 
-__all__ = ["flow_solve"]
+__all__ = ["FlowScratch", "flow_solve", "hybrid_derivative", "make_flow_scratch"]
 
 
 @compiled
@@ -100,3 +104,98 @@ def flow_solve(ws, tau, x, xdot, alpha, mu, friction_eps, pressed, has_guess, ma
         pressed[links[r]] = lam[r] > 0
     xddot = xddot + _column_product(minv_g, lam)
     return xddot, lam, a_n, A, a, minv_g, links, status
+
+
+# -- the fused right-hand side of the hybrid plant ----------------------------------------
+
+
+@structref.register
+class FlowScratchType(types.StructRef):
+    """The numba type of a :class:`FlowScratch` (its fields' types)."""
+
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class FlowScratch(structref.StructRefProxy):
+    """The hybrid plant's mode and the last flow solve, for :func:`hybrid_derivative`:
+    ``alpha`` (N,) int64 and ``pressed`` (N,) bools (shared with the Python loop, which
+    changes alpha at jumps), ``masks`` (the enumeration's order), ``mu`` [-] and
+    ``friction_eps`` [m/s]; written by each call: ``lam`` (N,) [N], ``a_n`` (N,) [m/s^2],
+    ``lcp`` (N, N), ``links`` (N,), their first m entries valid, and ``count`` = [m,
+    status]. Built by :func:`make_flow_scratch`; opaque to Python."""
+
+
+structref.define_boxing(FlowScratchType, FlowScratch)
+
+
+def _new_scratch(alpha, pressed, masks, mu, friction_eps, lam, a_n, lcp, links, count):
+    raise NotImplementedError("compiled only")
+
+
+@overload(_new_scratch)
+def _new_scratch_overload(alpha, pressed, masks, mu, friction_eps, lam, a_n, lcp, links, count):
+    fields = [("alpha", alpha), ("pressed", pressed), ("masks", masks), ("mu", mu),
+              ("friction_eps", friction_eps), ("lam", lam), ("a_n", a_n), ("lcp", lcp),
+              ("links", links), ("count", count)]  # fmt: skip
+    scratch_type = FlowScratchType(fields)
+
+    def new(alpha, pressed, masks, mu, friction_eps, lam, a_n, lcp, links, count):
+        sc = structref.new(scratch_type)
+        sc.alpha = alpha
+        sc.pressed = pressed
+        sc.masks = masks
+        sc.mu = mu
+        sc.friction_eps = friction_eps
+        sc.lam = lam
+        sc.a_n = a_n
+        sc.lcp = lcp
+        sc.links = links
+        sc.count = count
+        return sc
+
+    return new
+
+
+@compiled
+def _make_scratch(alpha, pressed, masks, mu, friction_eps, lam, a_n, lcp, links, count):
+    return _new_scratch(alpha, pressed, masks, mu, friction_eps, lam, a_n, lcp, links, count)
+
+
+def make_flow_scratch(alpha, pressed, masks, mu: float, friction_eps: float, lam, a_n, lcp,
+                      links, count) -> FlowScratch:  # fmt: skip
+    """The :class:`FlowScratch` of these arrays (held by reference, not copied)."""
+    return _make_scratch(alpha, pressed, masks, float(mu), float(friction_eps), lam, a_n, lcp,
+                         links, count)  # fmt: skip
+
+
+@compiled
+def hybrid_derivative(t, y, M, nle, ws, scratch):
+    """dy/dt of y = [x, xdot, z] in the flow of the current mode, and whether it is usable,
+    from Pinocchio's M and nle at the q, v of ``closed_loop_state(y, ws)``: the plant's
+    dynamics terms (into ``ws.terms``), the controller's compiled law of record ``ws.law``
+    (:func:`snake_pin.closed_loop.controller_law`), :func:`flow_solve` (its lambda, a_n, A
+    and links into ``scratch``). Not usable (False): a non-finite result, or an LCP left to
+    Lemke or not finite (``scratch.count[1]``), for the caller's general path."""
+    n = ws.geo.n_links + 2
+    x = y[:n]
+    xdot = y[n : 2 * n]
+    z = y[2 * n :]
+    dynamics_terms(M, nle, x, xdot, ws.geo, ws.tables, ws.terms)
+    tau, z_dot = controller_law(ws.law, t, x, xdot, z, ws.terms)
+    xddot, lam, a_n, A, _, _, links, status = flow_solve(
+        ws, tau, x, xdot, scratch.alpha, scratch.mu, scratch.friction_eps, scratch.pressed,
+        True, scratch.masks,
+    )  # fmt: skip
+    m = links.shape[0]
+    scratch.count[0] = m
+    scratch.count[1] = status
+    for r in range(m):
+        scratch.lam[r] = lam[r]
+        scratch.a_n[r] = a_n[r]
+        scratch.links[r] = links[r]
+        for c in range(m):
+            scratch.lcp[r, c] = A[r, c]
+    if status != LCP_OK:
+        return np.zeros(y.shape[0]), False
+    return stack_derivative(xdot, xddot, z_dot)

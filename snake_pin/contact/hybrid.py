@@ -28,8 +28,12 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import pinocchio as pin
+from numba import typeof, types
 from scipy.optimize import brentq
 
+from ..closed_loop import closed_loop_state
+from ..compile import entry_point
 from ..controller import Measurements
 from ..errors import (
     ContactError,
@@ -47,12 +51,25 @@ from ..integration import (
     _tiny_steps,
 )
 from ..kernels import stack_derivative
+from ..linearization import DynamicsTerms
+from ..workspace import make_workspace
+from .flow_kernels import hybrid_derivative, make_flow_scratch
 from .geometry import event_values
-from .model import check_p_matrix, flow_residual, impact_lcp, signed_contact_force, solve_flow
+from .lcp import MASKS
+from .model import (
+    FlowTerms,
+    check_p_matrix,
+    flow_residual,
+    impact_lcp,
+    signed_contact_force,
+    solve_flow,
+)
 from .record import ContactRecord
 
 __all__ = ["simulate_hybrid"]
 
+_F64 = np.dtype(np.float64)
+_CRBA_CONVENTION = pin.Convention.WORLD  # as the Snake's (snake_pin.dynamics)
 _ROOT_XTOL = 1e-13  # [s] event location
 _EVENT_SLACK = 1e-12  # [m or m/s x 1 s] an event function this close to its level is at it
 
@@ -70,11 +87,14 @@ class _HybridRHS:
         self.progress = progress
         self.n_calls = 0
         self.pressed = np.zeros(plant.n_links, dtype=bool)  # lambda > 0 at the last solve
-        # the last evaluation: (t, y, alpha) -> (FlowTerms, z_dot), forgotten when the held
-        # measurement changes; an accepted step of an FSAL method (RK45, DOP853) ends with
-        # one at its end point, which measure() reuses
+        # the last evaluation: (t, y, alpha) -> (FlowTerms, z_dot), or the dy of a fused one
+        # (its solve in the scratch buffers), forgotten when the held measurement changes;
+        # an accepted step of an FSAL method (RK45, DOP853) ends with one at its end point,
+        # which measure() reuses
         self._last_key: tuple | None = None
-        self._last: tuple | None = None
+        self._last: tuple | np.ndarray | None = None
+        self._fused = _fused_parts(plant, controller, self)
+        self.fused = self._fused is not None
 
     def hold(self, measurements: Measurements) -> None:
         """Hold ``measurements`` for the controller from now on."""
@@ -87,14 +107,21 @@ class _HybridRHS:
         return self.controller.control(t, x, xdot, z)
 
     def flow(self, t, y, check_p=False):
-        """(FlowTerms, z_dot) at (t, y) for the current alpha and held measurement."""
+        """(FlowTerms, z_dot) at (t, y) for the current alpha and held measurement (z_dot
+        None if the last evaluation, at the same t and y, is reused)."""
+        n = self.n
         key = (t, y.tobytes(), self.alpha.tobytes())
         if key == self._last_key and self._last is not None:
+            if isinstance(self._last, np.ndarray) and self._fused is not None:  # fused: scratch
+                lam, a_n, lcp, links, count = self._fused[-1]
+                m = int(count[0])
+                sol = FlowTerms(self._last[n : 2 * n], lam[:m].copy(), a_n[:m].copy(),
+                                lcp[:m, :m].copy(), links[:m].copy())  # fmt: skip
+                self._last = (sol, None)
             sol, z_dot = self._last
             if check_p:
                 check_p_matrix(sol.lcp_matrix, sol.links, self.mu, t)
             return sol, z_dot
-        n = self.n
         x, xdot, z = y[:n], y[n : 2 * n], y[2 * n :]
         tau, z_dot = self.torques(t, x, xdot, z)
         sol = solve_flow(self.plant, x, xdot, tau, self.alpha, self.mu, self.friction_eps,
@@ -104,18 +131,68 @@ class _HybridRHS:
 
     def __call__(self, t, y):
         self.n_calls += 1
+        fused = self._fused
+        if fused is not None and y.__class__ is np.ndarray and y.dtype is _F64:
+            state, derivative, shape, model, data, q, v, ws, scratch, buffers = fused
+            if y.shape == shape and state(y, ws):
+                M = pin.crba(model, data, q, _CRBA_CONVENTION)
+                nle = pin.nonLinearEffects(model, data, q, v)
+                dy, usable = derivative(t, y, M, nle, ws, scratch)
+                if usable:
+                    if self.progress is not None:
+                        self.progress.update(t)
+                    # the solve stays in the scratch buffers until the next fused call
+                    self._last_key = (t, y.tobytes(), self.alpha.tobytes())
+                    self._last = dy
+                    return dy
+        return self.general(t, y)
+
+    def general(self, t, y):
+        """One evaluation through :meth:`flow` (the controller's ``control`` in Python), which
+        raises the errors with their messages."""
         try:
             sol, z_dot = self.flow(t, y)
         except StateError:
             raise SimulationError(
                 f"simulation diverged at t = {t:.6g} s (non-finite state or torque)", t=float(t)
             ) from None
+        if z_dot is None:  # the last evaluation was at this (t, y): evaluate afresh
+            self._last_key = self._last = None
+            sol, z_dot = self.flow(t, y)
         if self.progress is not None:
             self.progress.update(t)
         dy, finite = stack_derivative(y[self.n : 2 * self.n], sol.xddot, z_dot)
         if not finite:
             raise SimulationError(f"simulation diverged at t = {t:.6g} s", t=float(t))
         return dy
+
+
+def _fused_parts(plant, controller, rhs: _HybridRHS) -> tuple | None:
+    """The entry points and records of the fused path (one compiled call before Pinocchio's
+    crba and nonLinearEffects, one after: :func:`.flow_kernels.hybrid_derivative`), or None
+    where it does not apply: a controller without a compiled law, or whose law reads a
+    model other than the plant, or a plant that is not a Snake."""
+    from ..dynamics import Snake
+
+    law = controller.compiled_law()
+    if law is None or not isinstance(plant, Snake) or law.model not in (None, plant):
+        return None
+    n = plant.n_links
+    n_y = 2 * plant.layout.size + len(controller.state_names)
+    q = np.array(plant._geometry.q_template)
+    v = np.zeros(plant.model.nv)
+    terms = DynamicsTerms.empty(n)
+    ws = make_workspace(plant._geometry, plant._tables, terms, q, v, law.record)
+    buffers = (np.zeros(n), np.zeros(n), np.zeros((n, n)), np.zeros(n, dtype=np.int64),
+               np.zeros(2, dtype=np.int64))  # fmt: skip
+    scratch = make_flow_scratch(rhs.alpha, rhs.pressed, MASKS, rhs.mu, rhs.friction_eps,
+                                *buffers)  # fmt: skip
+    vector = types.Array(types.float64, 1, "A")  # any strides (y is checked per call)
+    matrix = types.Array(types.float64, 2, "C")  # Pinocchio's M, a dense C-ordered copy
+    state = entry_point(closed_loop_state, vector, typeof(ws))
+    derivative = entry_point(hybrid_derivative, types.float64, vector, matrix, vector,
+                             typeof(ws), typeof(scratch))  # fmt: skip
+    return state, derivative, (n_y,), plant.model, plant.data, q, v, ws, scratch, buffers
 
 
 class _Events:
