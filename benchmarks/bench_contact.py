@@ -3,8 +3,8 @@
 
 Run from the repository root::
 
-    python benchmarks/bench_contact.py                  # the LCPs, then 0.5 s of the preset
-    python benchmarks/bench_contact.py --t-final 30     # the whole 30 s preset (minutes)
+    python benchmarks/bench_contact.py                  # the LCPs, then the 30 s preset
+    python benchmarks/bench_contact.py --t-final 0.5    # only 0.5 s of the preset
     python benchmarks/bench_contact.py --quick          # smoke mode (few rounds, 0.02 s)
     python benchmarks/bench_contact.py --json c.json    # also write every number as JSON
 
@@ -17,6 +17,10 @@ What is measured:
   (:func:`benchmarks.timing.interleaved_cost`). The flow LCP is timed as the right-hand
   side calls it (no P-matrix test, the last support as its guess) and with the P-matrix
   test the accepted steps add.
+* One right-hand side of the hybrid plant as ``simulate`` calls it (the preset's
+  obstacle-aided controller's compiled law, the fused path of
+  :mod:`snake_pin.contact.hybrid`: one compiled call before Pinocchio's crba and
+  nonLinearEffects and one after), for the same m.
 * ``snake-pin simulate --scenario liljeback2010-structured``'s run, in this process, for
   ``--t-final`` simulated seconds: wall and CPU time, right-hand sides, impacts, and the
   wall per simulated second. Target (issue 19): the 30 s run in under 10 s on the 2-core
@@ -61,14 +65,19 @@ def _plant_and_state():
     built = build_run(scenario(PRESET))
     rng = np.random.default_rng(SEED)
     xdot = 0.2 * rng.standard_normal(built.plant.layout.size)
-    return built.plant, built.x0, xdot
+    return built, built.x0, xdot
 
 
 def lcp_costs(rounds: int, target_s: float) -> list[dict]:
     """Cost of one flow LCP and one impact LCP per number of contacts m [s, aba]."""
+    from snake_control.config.scenarios import scenario
+    from snake_pin.contact.hybrid import _HybridRHS
     from snake_pin.contact.model import flow_lcp, impact_lcp
 
-    plant, x, xdot = _plant_and_state()
+    built, x, xdot = _plant_and_state()
+    plant = built.plant
+    rhs = _HybridRHS(plant, built.controller, scenario(PRESET).obstacles.build())
+    y = np.concatenate([x, xdot, built.controller.initial_state()])
     q, v = plant.to_pinocchio(x, xdot)
     data = pin.Data(plant.model)
     tau_v = np.zeros(plant.model.nv)
@@ -94,7 +103,12 @@ def lcp_costs(rounds: int, target_s: float) -> list[dict]:
         def impact(alpha=alpha):
             return impact_lcp(plant, x, xdot, alpha)
 
+        def right_hand_side(alpha=alpha):
+            rhs.alpha[:] = alpha
+            return rhs(0.0, y)
+
         costs = {
+            "hybrid_rhs": interleaved_cost(right_hand_side, aba, rounds, target_s),
             "flow_lcp": interleaved_cost(flow, aba, rounds, target_s),
             "flow_lcp_p_matrix_test": interleaved_cost(lambda: flow(True), aba, rounds, target_s),
             "impact_lcp": interleaved_cost(impact, aba, rounds, target_s),
@@ -137,14 +151,15 @@ def preset_run(t_final: float) -> dict:
 def format_lcp_table(rows: list[dict]) -> str:
     lines = [
         "| m | aba [us] | flow LCP [aba] | + P-matrix test [aba] | impact LCP [aba] "
-        "| flow LCP [us] |",
-        "|---|---|---|---|---|---|",
+        "| flow LCP [us] | hybrid RHS [aba] | hybrid RHS [us] |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['m']} | {1e6 * r['flow_lcp']['aba_seconds']:.2f} "
             f"| {r['flow_lcp']['aba_ratio']:.0f} | {r['flow_lcp_p_matrix_test']['aba_ratio']:.0f} "
-            f"| {r['impact_lcp']['aba_ratio']:.0f} | {1e6 * r['flow_lcp']['seconds']:.0f} |"
+            f"| {r['impact_lcp']['aba_ratio']:.0f} | {1e6 * r['flow_lcp']['seconds']:.0f} "
+            f"| {r['hybrid_rhs']['aba_ratio']:.1f} | {1e6 * r['hybrid_rhs']['seconds']:.1f} |"
         )
     return "\n".join(lines)
 
@@ -156,7 +171,7 @@ def main(argv=None) -> int:
     parser.add_argument("--rounds", type=int, help="timing rounds per function")
     parser.add_argument("--json", type=Path, metavar="PATH", help="write the results as JSON")
     args = parser.parse_args(argv)
-    t_final = args.t_final or (0.02 if args.quick else 0.5)
+    t_final = args.t_final or (0.02 if args.quick else 30.0)
     if not (t_final > 0 and math.isfinite(t_final)):
         parser.error(f"--t-final must be a positive number of seconds, got {t_final}")
     rounds = args.rounds or (3 if args.quick else 15)

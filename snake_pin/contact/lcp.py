@@ -20,7 +20,14 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import ContactError
-from .lcp_kernels import LCP_LEMKE, LCP_NONFINITE, mask_table, solve_small_lcp
+from .lcp_kernels import (
+    LCP_LEMKE,
+    LCP_NONFINITE,
+    all_finite,
+    mask_table,
+    solve_small_lcp,
+    symmetric_part_positive_definite,
+)
 
 __all__ = ["ENUMERATION_MAX", "MASKS", "LCPSolution", "is_p_matrix", "lemke", "solve_lcp"]
 
@@ -131,13 +138,9 @@ def is_p_matrix(A) -> bool:
     Quick sufficient test first (A + A^T positive definite, by Cholesky), then the exact
     recursive test of Tsatsomeros and Li (O(2^m) small Schur complements).
     """
-    A = np.asarray(A, dtype=float)
-    if A.ndim != 2 or A.shape[0] != A.shape[1] or not np.all(np.isfinite(A)):
+    A = np.ascontiguousarray(A, dtype=float)
+    if A.ndim != 2 or A.shape[0] != A.shape[1] or not all_finite(A):
         return False
-    if A.shape[0] == 0:
+    if A.shape[0] == 0 or symmetric_part_positive_definite(A):
         return True
-    try:
-        np.linalg.cholesky(A + A.T)
-        return True
-    except np.linalg.LinAlgError:
-        return _ptest(A)
+    return _ptest(A)

@@ -23,6 +23,7 @@ __all__ = [
     "enumerate_bases",
     "mask_table",
     "solve_small_lcp",
+    "symmetric_part_positive_definite",
 ]
 
 #: Status of :func:`solve_small_lcp`: solved.
@@ -184,3 +185,14 @@ def solve_small_lcp(A, a, guess_bits, masks):
     tol = 1e-11 * max(1.0, _max_abs(a), _max_abs(A))
     x, y, found = enumerate_bases(A, a, guess_bits, start, masks[m, : 1 << m], tol)
     return x, y, LCP_OK if found else LCP_LEMKE
+
+
+@compiled
+def symmetric_part_positive_definite(A):
+    """Whether A + A^T is positive definite (LAPACK's Cholesky succeeds): then A is a
+    P-matrix (the quick sufficient test of :func:`.lcp.is_p_matrix`)."""
+    try:
+        np.linalg.cholesky(A + A.T)
+    except Exception:  # numba's LinAlgError: not positive definite
+        return False
+    return True
