@@ -21,6 +21,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from snake_pin import Controller, ControlOutput, StateLayout
+from snake_pin.controller import CompiledLaw
 from snake_pin.errors import ControllerError
 
 __all__ = ["JointPD", "SerpenoidPD", "finite_number", "positive_number"]
@@ -130,6 +131,16 @@ class SerpenoidPD(Controller):
         t = np.asarray(t, dtype=float)
         i = np.arange(n_joints)  # i - 1 of the notes
         return self.alpha * np.sin(self.omega * t[..., None] + i * self.delta + self.phase)
+
+    def compiled_law(self) -> CompiledLaw:
+        """The law of :meth:`control` on its typed record
+        (:class:`~snake_control.obstacle_kernels.SerpenoidLaw`); it reads no model."""
+        from .obstacle_kernels import SerpenoidLaw
+
+        phi_max = math.inf if self.phi_max is None else self.phi_max
+        record = SerpenoidLaw(self.alpha, self.omega, self.delta, self.phase, self.k_p,
+                              self.k_d, phi_max)  # fmt: skip
+        return CompiledLaw(record, None)
 
     def control(self, t: float, x: np.ndarray, xdot: np.ndarray, z: np.ndarray) -> ControlOutput:
         """Joint torques tau = u (81) [N m] at time t [s]; no controller state."""

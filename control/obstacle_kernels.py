@@ -1,7 +1,11 @@
-"""The compiled law of the obstacle-aided controller at one instant (numba, via
-:func:`snake_pin.compile.compiled`): the references of the active mode, (73)-(74) or (79),
-and the saturated PD (80)-(81). :class:`snake_control.obstacle_aided.ObstacleAidedController`
-validates its parameters and calls it; equation numbers are those of ``OBSTACLES.md``.
+"""The compiled laws of Liljebäck et al. (T-RO 2010) at one instant (numba, via
+:func:`snake_pin.compile.compiled`): the obstacle-aided controller's references of the
+active mode, (73)-(74) or (79), and the saturated PD (80)-(81)
+(:class:`snake_control.obstacle_aided.ObstacleAidedController`), and the open-loop
+serpenoid (99) through the same PD (:class:`snake_control.joint_pd.SerpenoidPD`). The
+controllers validate their parameters into the typed records here; each record's law is
+registered for :func:`snake_pin.closed_loop.controller_law`. Equation numbers are those of
+``OBSTACLES.md``.
 """
 
 from __future__ import annotations
@@ -19,9 +23,11 @@ from .delay_line import read_history
 
 __all__ = [
     "ObstacleAidedLaw",
+    "SerpenoidLaw",
     "head_offset",
     "jammed_count",
     "obstacle_aided_law",
+    "serpenoid_law",
     "supervisor_sets",
 ]
 
@@ -170,6 +176,48 @@ def _obstacle_aided_closed_loop(law, t, x, xdot, z, terms):
             z_dot = np.zeros(z.shape[0])
             z_dot[law.timer] = 1.0
             return tau, z_dot
+
+        return closed_loop_law
+    return None
+
+
+class SerpenoidLaw(NamedTuple):
+    """The parameters of :func:`serpenoid_law` (built by ``SerpenoidPD``): amplitude alpha
+    [rad], angular frequency omega [rad/s], phase shift delta [rad] and phase [rad] of (99),
+    PD gains k_p [N m/rad] and k_d [N m s/rad], saturation phi_max [rad] (inf: none)."""
+
+    alpha: float
+    omega: float
+    delta: float
+    phase: float
+    k_p: float
+    k_d: float
+    phi_max: float
+
+
+@compiled
+def serpenoid_law(t, x, xdot, law):
+    """tau (N-1,) [N m] of (99) through (80)-(81) at time t [s]: phi_i,ref = alpha sin(omega
+    t + (i - 1) delta + phase) (joint 1 at the tail), clipped at +-phi_max, then
+    tau_i = k_P (phi_bar_i,ref - phi_i) - k_D phidot_i."""
+    n_joints = x.shape[0] - 3
+    tau = np.empty(n_joints)
+    wt = law.omega * t
+    for i in range(n_joints):
+        ref = law.alpha * np.sin(wt + i * law.delta + law.phase)
+        ref = min(max(ref, -law.phi_max), law.phi_max)
+        tau[i] = law.k_p * (ref - x[i]) - law.k_d * xdot[i]
+    return tau
+
+
+@overload(controller_law)
+def _serpenoid_closed_loop(law, t, x, xdot, z, terms):
+    """:func:`serpenoid_law` as the compiled law of a :class:`SerpenoidLaw` record (no
+    controller state, no model)."""
+    if isinstance(law, types.BaseNamedTuple) and law.instance_class is SerpenoidLaw:
+
+        def closed_loop_law(law, t, x, xdot, z, terms):
+            return serpenoid_law(t, x, xdot, law), np.zeros(0)
 
         return closed_loop_law
     return None

@@ -265,3 +265,34 @@ def test_a_link_deep_in_its_own_peg_is_not_a_two_sided_contact(plant):
     with pytest.raises(snake_pin.TwoSidedContactError) as err:
         events.check_sides(0.5, gaps, sides, alpha)
     assert err.value.links == (4,)
+
+
+@pytest.mark.parametrize("name", ["liljeback2010-structured", "transeth2008"])
+def test_the_fused_right_hand_side_is_the_general_one(name):
+    """The hybrid plant's fused path (the controller's compiled law, one compiled call
+    before Pinocchio and one after) gives the general path's dy, lambda and a_n to the bit,
+    on random states and contact sets; and its solve is what the accepted step reads."""
+    from snake_control.config import build_run
+    from snake_control.config.scenarios import scenario
+
+    config = scenario(name)
+    built = build_run(config)
+    plant, ctrl = built.plant, built.controller
+    rhs = hybrid_module._HybridRHS(plant, ctrl, config.obstacles.build())
+    assert rhs.fused
+    rng = np.random.default_rng(11)
+    n = plant.layout.size
+    z0 = ctrl.initial_state()
+    for k in range(30):
+        y = np.concatenate([built.x0 + 0.2 * rng.standard_normal(n),
+                            rng.standard_normal(n), z0])  # fmt: skip
+        rhs.alpha[:] = rng.integers(-1, 2, plant.n_links) * (rng.random(plant.n_links) < 0.4)
+        t = 0.1 * k
+        dy = rhs(t, y)
+        fused, _ = rhs.flow(t, y)  # read from the fused call's scratch
+        rhs._last_key = None
+        expect = rhs.general(t, y)
+        general, _ = rhs.flow(t, y)
+        np.testing.assert_array_equal(dy, expect)
+        for field in ("lam", "a_n", "lcp_matrix", "links"):
+            np.testing.assert_array_equal(getattr(fused, field), getattr(general, field))

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 import pytest
 
@@ -20,6 +21,7 @@ from snake_control.obstacle_aided import (
     delta_y,
 )
 from snake_pin import ControllerError, Measurements, SnakeDesign
+from snake_pin.closed_loop import controller_law
 from snake_pin.contact.geometry import link_segments
 from snake_pin.environments.viscous import ViscousGround
 
@@ -410,3 +412,34 @@ def test_simulate_passes_zero_contact_forces_to_a_controller_that_reads_them(sna
         assert isinstance(m, Measurements)
         np.testing.assert_array_equal(m.contact_force, np.zeros(N))
         assert not m.contact_force.flags.writeable
+
+
+@numba.njit(cache=False)
+def _compiled_law(law, t, x, xdot, z):
+    return controller_law(law, t, x, xdot, z, 0)  # neither law reads the model's terms
+
+
+@pytest.mark.parametrize(
+    "controller",
+    [ObstacleAidedController(), SerpenoidPD(), SerpenoidPD(phi_max=0.3, phase=0.7)],
+    ids=["obstacle_aided", "serpenoid", "serpenoid_saturated"],
+)
+def test_the_compiled_law_is_control(controller, rng):
+    """What the hybrid plant's fused path evaluates (the law registered for the record of
+    compiled_law) is control(), to the bit, in both modes of the obstacle-aided one."""
+    law = controller.compiled_law()
+    assert law.model is None
+    n_z = len(controller.state_names)
+    for k in range(40):
+        x = paper_state(THETA_0 + 0.3 * rng.standard_normal(N), rng.standard_normal(2))
+        xdot = rng.standard_normal(N + 2)
+        z = controller.initial_state(x) if n_z else np.zeros(0)
+        if n_z and k % 2:  # mode 1 (jam resolution) with some frozen force
+            layout = controller.z_layout
+            z[layout.mode] = 1.0
+            z[layout.f_jam] = 50.0 * rng.standard_normal(N)
+        t = 3.0 * rng.random()
+        expect = controller.control(t, x, xdot, z)
+        tau, z_dot = _compiled_law(law.record, t, x, xdot, z)
+        np.testing.assert_array_equal(tau, expect[0])
+        np.testing.assert_array_equal(z_dot, expect[1])
