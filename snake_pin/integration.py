@@ -11,11 +11,12 @@ import weakref
 from typing import Any
 
 import numpy as np
-from scipy.integrate import BDF, DOP853, LSODA, RK23, RK45, OdeSolver, Radau
+from scipy.integrate import BDF, DOP853, LSODA, RK23, OdeSolver, Radau
 from scipy.optimize import brentq
 
 from . import sampled_lsoda
 from .errors import RunBudgetError, SimulationError
+from .rk45 import CompiledRK45
 
 __all__ = [
     "DEFAULT_ATOL",
@@ -206,7 +207,9 @@ def _release(solver: OdeSolver) -> None:
         release()
 
 
-_METHODS = {"LSODA": _ReusedWorkLSODA, "RK45": RK45, "RK23": RK23, "DOP853": DOP853,
+# "RK45" is scipy's RK45 with its arithmetic compiled: the same steps and numbers
+# (snake_pin.rk45)
+_METHODS = {"LSODA": _ReusedWorkLSODA, "RK45": CompiledRK45, "RK23": RK23, "DOP853": DOP853,
             "Radau": Radau, "BDF": BDF}  # fmt: skip
 #: The solver names :func:`simulate` accepts (scipy's OdeSolver classes).
 SOLVERS = tuple(_METHODS)
