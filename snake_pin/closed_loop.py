@@ -123,7 +123,7 @@ class ClosedLoopRHS:
     def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
         self.n_calls += 1
         fused = self._fused
-        if fused is not None and y.__class__ is np.ndarray and y.dtype is _F64:
+        if fused is not None and y.__class__ is np.ndarray and y.dtype == _F64:
             state, derivative, shape, model, data, q, v, ws = fused
             if y.shape == shape and state(y, ws):
                 M = pin.crba(model, data, q, _CRBA_CONVENTION)

@@ -433,8 +433,8 @@ class Snake:
         if not (
             type(x) is np.ndarray
             and type(xdot) is np.ndarray
-            and x.dtype is _F64
-            and xdot.dtype is _F64
+            and x.dtype == _F64
+            and xdot.dtype == _F64
             and x.shape == xdot.shape == (size,)
         ):
             x, xdot = self.check_state(x, xdot)
@@ -490,7 +490,7 @@ class Snake:
             xddot [rad/s^2, m/s^2].
         """
         self.dynamics_terms(x, xdot)
-        if not (type(tau) is np.ndarray and tau.dtype is _F64 and tau.shape == self._tau_shape):
+        if not (type(tau) is np.ndarray and tau.dtype == _F64 and tau.shape == self._tau_shape):
             tau = check_vector(tau, self.n_joints, "tau")
         out = self._kernels.forward(self._workspace, tau)
         if out[0] != out[0]:  # nan: a non-finite torque (or a mass matrix not positive definite)

@@ -296,3 +296,20 @@ def test_the_fused_right_hand_side_is_the_general_one(name):
         np.testing.assert_array_equal(dy, expect)
         for field in ("lam", "a_n", "lcp_matrix", "links"):
             np.testing.assert_array_equal(getattr(fused, field), getattr(general, field))
+
+
+@pytest.mark.parametrize("method", ["RK45", "LSODA"])
+def test_every_evaluation_of_a_preset_takes_the_fused_path(method, monkeypatch):
+    """The solver's stage states (RK45's come from compiled code) pass the fused path's
+    type test: in 0.1 s of the structured preset no evaluation falls back to the general
+    path (which only an LCP left to Lemke, or a non-finite result, needs)."""
+    from snake_control.config import build_run
+    from snake_control.config.scenarios import scenario
+
+    built = build_run(scenario("liljeback2010-structured"))
+    calls = []
+    general = hybrid_module._HybridRHS.general
+    monkeypatch.setattr(hybrid_module._HybridRHS, "general",
+                        lambda self, t, y: calls.append(t) or general(self, t, y))  # fmt: skip
+    traj = built.simulate(t_final=0.1, method=method)
+    assert traj.meta.n_rhs > 100 and calls == []

@@ -132,7 +132,7 @@ class _HybridRHS:
     def __call__(self, t, y):
         self.n_calls += 1
         fused = self._fused
-        if fused is not None and y.__class__ is np.ndarray and y.dtype is _F64:
+        if fused is not None and y.__class__ is np.ndarray and y.dtype == _F64:
             state, derivative, shape, model, data, q, v, ws, scratch, buffers = fused
             if y.shape == shape and state(y, ws):
                 M = pin.crba(model, data, q, _CRBA_CONVENTION)

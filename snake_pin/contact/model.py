@@ -181,7 +181,7 @@ def solve_flow(snake, x, xdot, tau, alpha, mu, friction_eps, pressed, *, has_gue
             solution found (with t).
     """
     snake.dynamics_terms(x, xdot)
-    if not (type(tau) is np.ndarray and tau.dtype is _F64 and tau.shape == (snake.n_joints,)):
+    if not (type(tau) is np.ndarray and tau.dtype == _F64 and tau.shape == (snake.n_joints,)):
         tau = check_vector(tau, snake.n_joints, "tau")
     try:
         xddot, lam, a_n, A, a, minv_g, links, status = flow_solve(

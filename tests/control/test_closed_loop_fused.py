@@ -85,3 +85,21 @@ def test_the_fused_path_raises_the_general_paths_errors():
     y = np.concatenate([x, np.zeros(6), np.zeros(3)])
     with pytest.raises(snake_pin.SnakePinError, match="centre of curvature"):
         rhs(0.0, y)
+
+
+@pytest.mark.parametrize("method", ["RK45", "LSODA", "Radau"])
+def test_every_solver_state_takes_the_fused_path(method, monkeypatch):
+    """The solvers' stage states (RK45's are made by compiled code, snake_pin.rk45) pass
+    the fused path's type test: no evaluation of a 2 s paper run falls back on the general
+    path."""
+    from snake_pin.closed_loop import ClosedLoopRHS
+
+    plant, controller = CONTROLLERS["paper"]
+    calls = []
+    general = ClosedLoopRHS.general
+    monkeypatch.setattr(ClosedLoopRHS, "general",
+                        lambda self, t, y: calls.append(t) or general(self, t, y))  # fmt: skip
+    x0 = plant.straight_state(np.pi / 2, (0.0, 1.0))
+    traj = snake_pin.simulate(plant, controller, x0, np.zeros_like(x0), t_final=2.0,
+                              method=method)  # fmt: skip
+    assert traj.meta.n_rhs > 100 and calls == []
