@@ -118,7 +118,7 @@ def test_event_values_against_pinocchio_frames(snake):
     """The compiled event functions (61)-(62) against a NumPy computation on Pinocchio's CM
     frames: gap = |P - c - clip((P - c) . t, +-l) t| - R, side = -sgn(n . (P - c)),
     impact = max(gap, side v_n) for free links, detach = min gap - tol for links in contact."""
-    from snake_pin.contact.geometry import event_values
+    from snake_pin.contact.geometry import EVENT_RANGE, event_values
 
     rng = np.random.default_rng(7)
     half = 0.5 * np.asarray(snake.chain.lengths)
@@ -141,6 +141,10 @@ def test_event_values_against_pinocchio_frames(snake):
         s = np.clip(along, -half[:, None], half[:, None])
         nearest = c[:, None] + s[..., None] * t[:, None]
         expect = np.linalg.norm(centres[None] - nearest, axis=2) - radii[None]
+        # out of range (the peg farther than l + R + EVENT_RANGE from the CM): +inf
+        far = np.linalg.norm(r, axis=2) > half[:, None] + radii[None] + EVENT_RANGE
+        assert far.any() and (~far).any()
+        expect[far] = np.inf
         np.testing.assert_allclose(gaps, expect, rtol=0, atol=1e-12)
         np.testing.assert_array_equal(sides, -np.sign(np.einsum("nkd,nd->nk", r, n)))
         free = alpha == 0

@@ -20,7 +20,14 @@ from .. import kernels
 from ..compile import compiled
 from ..kernels import link_kinematics
 
-__all__ = ["Segments", "contact_side", "event_values", "link_segments", "peg_gaps"]
+__all__ = [
+    "EVENT_RANGE",
+    "Segments",
+    "contact_side",
+    "event_values",
+    "link_segments",
+    "peg_gaps",
+]
 
 
 class Segments(NamedTuple):
@@ -79,25 +86,46 @@ def _gaps(cx, cy, tx, ty, half, centres, radii):
     return gaps, sides
 
 
+#: A (link, peg) pair whose peg's centre is farther than l_i + R_j + EVENT_RANGE from the
+#: link's CM (so that the peg is more than this from every point of the link) is out of
+#: the event functions' range [m]: its gap reads +inf. No link crosses it within one
+#: solver step, and only the nearest pegs decide an event, a detachment, a side or a
+#: depth.
+EVENT_RANGE = 0.5
+
+
 @compiled
 def event_values(x, xdot, geo, half, centres, radii, alpha, detach_tolerance):
     """The event functions (61)-(62) at (x, xdot) in one pass (the hybrid plant's
     :class:`~snake_pin.contact.hybrid` events, called at every accepted step and root
     iteration): (impact (N, K) = max(gap, side v_n x 1 s) for free links, +inf for links in
     contact; detach (N,) = min_j gap - detach_tolerance for links in contact, -inf for
-    free ones; gaps (N, K) [m]; sides (N, K)), alpha (N,) int64."""
+    free ones; gaps (N, K) [m], +inf beyond :data:`EVENT_RANGE`; sides (N, K)), alpha (N,)
+    int64. Within the range the gaps are :func:`peg_gaps`', to the bit."""
     _, _, E, c, cdot, _ = link_kinematics(x, xdot, geo)
     v_n = (cdot * E.conjugate()).imag
-    gaps, sides = _gaps(c.real.copy(), c.imag.copy(), E.real.copy(), E.imag.copy(), half,
-                        centres, radii)  # fmt: skip
-    n, n_pegs = gaps.shape
+    n, n_pegs = c.shape[0], centres.shape[0]
     impact = np.empty((n, n_pegs))
     detach = np.empty(n)
+    gaps = np.empty((n, n_pegs))
+    sides = np.empty((n, n_pegs), dtype=np.int64)
     for i in range(n):
         free = alpha[i] == 0
+        cx, cy, tx, ty, l_i = c[i].real, c[i].imag, E[i].real, E[i].imag, half[i]
         lowest = np.inf
         for j in range(n_pegs):
-            g = gaps[i, j]
+            rx = centres[j, 0] - cx
+            ry = centres[j, 1] - cy
+            normal = ry * tx - rx * ty  # n = (-t_y, t_x)
+            sides[i, j] = -int(np.sign(normal))
+            reach = l_i + radii[j] + EVENT_RANGE
+            if rx * rx + ry * ry > reach * reach:
+                g = np.inf
+            else:  # as _gaps
+                along = rx * tx + ry * ty
+                s = min(max(along, -l_i), l_i)
+                g = np.hypot(along - s, normal) - radii[j]
+            gaps[i, j] = g
             w = sides[i, j] * v_n[i]
             impact[i, j] = (g if (g >= w or g != g) else w) if free else np.inf  # np.maximum
             if g < lowest or g != g:
