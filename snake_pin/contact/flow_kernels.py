@@ -25,13 +25,39 @@ from ..kernels import dynamics_terms, forward_from_terms, stack_derivative
 from .kinematics import contact_kinematics
 from .lcp_kernels import LCP_OK, all_finite, solve_small_lcp
 
-__all__ = ["FlowScratch", "flow_solve", "hybrid_derivative", "make_flow_scratch"]
+__all__ = [
+    "FlowScratch",
+    "complementarity_residual",
+    "flow_solve",
+    "hybrid_derivative",
+    "make_flow_scratch",
+    "signed_force",
+]
 
 
 @compiled
 def _column_product(A, x):
     """A @ x for a vector x, as BLAS gemm on the column x (NumPy's arithmetic for it)."""
     return (A @ np.ascontiguousarray(x).reshape(-1, 1))[:, 0]
+
+
+@compiled
+def signed_force(alpha, links, lam, n_links):
+    """f_c (N,) [N]: alpha_i lambda_j along link i's local +y for the j-th contact link i,
+    0 elsewhere (ambiguity 6)."""
+    out = np.zeros(n_links)
+    for r in range(links.shape[0]):
+        out[links[r]] = alpha[links[r]] * lam[r]
+    return out
+
+
+@compiled
+def complementarity_residual(lam, a_n):
+    """max(|lam * a_n|, -min(lam, 0), -min(a_n, 0)) (0 for no contact)."""
+    out = 0.0
+    for r in range(lam.shape[0]):
+        out = max(out, abs(lam[r] * a_n[r]), -min(lam[r], 0.0), -min(a_n[r], 0.0))
+    return out
 
 
 @compiled

@@ -24,9 +24,11 @@ __all__ = [
     "EVENT_RANGE",
     "Segments",
     "contact_side",
+    "event_crossed",
     "event_values",
     "link_segments",
     "peg_gaps",
+    "smallest",
 ]
 
 
@@ -132,6 +134,32 @@ def event_values(x, xdot, geo, half, centres, radii, alpha, detach_tolerance):
                 lowest = g
         detach[i] = -np.inf if free else lowest - detach_tolerance
     return impact, detach, gaps, sides
+
+
+@compiled
+def event_crossed(impact0, detach0, impact1, detach1):
+    """Whether an event function crossed its level between two states: an impact value
+    from >= 0 to < 0, or a detach value from <= 0 to > 0 (the first test of the events'
+    location, before any root finding)."""
+    for i in range(impact1.shape[0]):
+        for j in range(impact1.shape[1]):
+            if impact1[i, j] < 0 and impact0[i, j] >= 0:
+                return True
+    for i in range(detach1.shape[0]):
+        if detach1[i] > 0 and detach0[i] <= 0:
+            return True
+    return False
+
+
+@compiled
+def smallest(values):
+    """The smallest entry of ``values`` (nan if one is, as ``np.min``)."""
+    out = np.inf
+    for v in values.ravel():
+        if v != v:
+            return v
+        out = min(out, v)
+    return out
 
 
 def peg_gaps(seg: Segments, centres: np.ndarray, radii: np.ndarray):

@@ -54,7 +54,7 @@ from ..kernels import stack_derivative
 from ..linearization import DynamicsTerms
 from ..workspace import make_workspace
 from .flow_kernels import hybrid_derivative, make_flow_scratch
-from .geometry import event_values
+from .geometry import event_crossed, event_values, smallest
 from .lcp import MASKS
 from .model import (
     FlowTerms,
@@ -249,6 +249,8 @@ class _Events:
         end = self.values(dense(t1), alpha)
         self.end, self.end_full = end[:2], end
         imp0, det0 = start
+        if not event_crossed(imp0, det0, end[0], end[1]):
+            return None
         cand = []
         for i, j in zip(*np.nonzero((end[0] < 0) & (imp0 >= 0)), strict=True):
             cand.append((self._root(dense, t0, t1, alpha, "impact", i, j), "impact", int(i)))
@@ -337,7 +339,7 @@ class _Run:
             values = self.events.values(y, self.rhs.alpha)
         _, _, gaps, sides = values
         self.events.check_sides(t, gaps, sides, self.rhs.alpha)
-        d = float(-gaps.min())
+        d = float(-smallest(gaps))
         self.max_penetration = max(self.max_penetration, d)
         if d > self.field.detach_tolerance:
             self.penetration_time += t - t_old

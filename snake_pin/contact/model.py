@@ -30,7 +30,7 @@ import numpy as np
 
 from ..errors import ContactError, StateError
 from ..state import check_vector
-from .flow_kernels import flow_solve
+from .flow_kernels import complementarity_residual, flow_solve, signed_force
 from .kinematics import contact_kinematics
 from .lcp import MASKS, is_p_matrix, lemke, solve_lcp
 from .lcp_kernels import LCP_LEMKE, LCP_NONFINITE
@@ -107,10 +107,9 @@ def normal_drift(snake, x, xdot) -> np.ndarray:
 
 def signed_contact_force(alpha, links, lam, n_links: int) -> np.ndarray:
     """f_c (N,) [N]: alpha_i lambda_j(i) along link i's local +y, 0 without contact (amb. 6)."""
-    out = np.zeros(n_links)
-    links = np.asarray(links, dtype=int)
-    out[links] = np.asarray(alpha)[links] * np.asarray(lam)
-    return out
+    links = np.ascontiguousarray(links, dtype=np.int64)
+    alpha = np.ascontiguousarray(alpha, dtype=np.float64)
+    return signed_force(alpha, links, np.ascontiguousarray(lam, dtype=np.float64), int(n_links))
 
 
 def _contact_links(alpha, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -212,13 +211,8 @@ def solve_flow(snake, x, xdot, tau, alpha, mu, friction_eps, pressed, *, has_gue
 
 def flow_residual(lam: np.ndarray, a_n: np.ndarray) -> float:
     """max(|lam * a_n|, -min(lam, 0), -min(a_n, 0)): 0 for an exact solution of the LCP."""
-    if lam.size == 0:
-        return 0.0
-    return max(
-        float(np.max(np.abs(lam * a_n))),
-        float(-min(lam.min(), 0.0)),
-        float(-min(a_n.min(), 0.0)),
-    )
+    return float(complementarity_residual(np.ascontiguousarray(lam, dtype=np.float64),
+                                          np.ascontiguousarray(a_n, dtype=np.float64)))  # fmt: skip
 
 
 def flow_lcp(
