@@ -40,7 +40,16 @@ from .kernels import dynamics_terms, forward_from_terms, stack_derivative
 from .linearization import DynamicsTerms
 from .workspace import make_workspace, workspace_state
 
-__all__ = ["ClosedLoopRHS", "closed_loop_derivative", "closed_loop_state", "controller_law"]
+__all__ = [
+    "MATRIX",
+    "VECTOR",
+    "ClosedLoopRHS",
+    "closed_loop_derivative",
+    "closed_loop_state",
+    "closed_loop_torques",
+    "controller_law",
+    "law_workspace",
+]
 
 _F64 = np.dtype(np.float64)
 _CRBA_CONVENTION = pin.Convention.WORLD
@@ -67,17 +76,24 @@ def closed_loop_state(y, ws):
 
 
 @compiled
-def closed_loop_derivative(t, y, M, nle, ws):
-    """dy/dt of y = [x, xdot, z] and whether it is finite, from Pinocchio's M and nle at the
-    q and v of :func:`closed_loop_state`: the dynamics terms (written into ``ws.terms``),
-    the controller's law of record ``ws.law`` on them, and the plant's xddot from the same
-    terms (the plant is the controller's model)."""
+def closed_loop_torques(t, y, M, nle, ws):
+    """(x, xdot, tau, z_dot) of y = [x, xdot, z] from Pinocchio's M and nle at the q and v
+    of :func:`closed_loop_state`: the dynamics terms (written into ``ws.terms``) and the
+    controller's law of record ``ws.law`` on them (x, xdot are views of y)."""
     n = ws.geo.n_links + 2
     x = y[:n]
     xdot = y[n : 2 * n]
     z = y[2 * n :]
     dynamics_terms(M, nle, x, xdot, ws.geo, ws.tables, ws.terms)
     tau, z_dot = controller_law(ws.law, t, x, xdot, z, ws.terms)
+    return x, xdot, tau, z_dot
+
+
+@compiled
+def closed_loop_derivative(t, y, M, nle, ws):
+    """dy/dt of y = [x, xdot, z] and whether it is finite: :func:`closed_loop_torques`, then
+    the plant's xddot from the same terms (the plant is the controller's model)."""
+    _, xdot, tau, z_dot = closed_loop_torques(t, y, M, nle, ws)
     xddot = forward_from_terms(ws.terms, tau)
     return stack_derivative(xdot, xddot, z_dot)
 
@@ -164,18 +180,27 @@ def _fused_parts(plant: Any, controller: Controller) -> tuple | None:
     if law is None or not isinstance(plant, Snake) or law.model is not plant:
         return None
     n_y = 2 * plant.layout.size + len(controller.state_names)
+    ws, q, v, state = law_workspace(plant, law.record)
+    derivative = entry_point(closed_loop_derivative, types.float64, VECTOR, MATRIX, VECTOR,
+                             typeof(ws))  # fmt: skip
+    return state, derivative, (n_y,), plant.model, plant.data, q, v, ws
+
+
+#: The numba types of the fused paths' arguments: y (any strides: checked per call) and
+#: Pinocchio's M (a dense copy, C-ordered, symmetric: read the same either way).
+VECTOR = types.Array(types.float64, 1, "A")
+MATRIX = types.Array(types.float64, 2, "C")
+
+
+def law_workspace(plant: Any, record: Any) -> tuple[Any, np.ndarray, np.ndarray, Any]:
+    """(ws, q, v, state): a workspace of the Snake ``plant``'s records with its own terms
+    and Pinocchio (q, v) buffers and the controller's law ``record``, and the entry point
+    of :func:`closed_loop_state` for it (the first of a fused path's two compiled calls)."""
     q = np.array(plant._geometry.q_template)
     v = np.zeros(plant.model.nv)
     terms = DynamicsTerms.empty(plant.n_links)
-    ws = make_workspace(plant._geometry, plant._tables, terms, q, v, law.record)
-    ws_type = typeof(ws)
-    vector = types.Array(types.float64, 1, "A")  # any strides (y is checked per call)
-    # Pinocchio's M: a dense copy, C-ordered (and symmetric: read the same either way)
-    matrix = types.Array(types.float64, 2, "C")
-    state = entry_point(closed_loop_state, vector, ws_type)
-    derivative = entry_point(closed_loop_derivative, types.float64, vector, matrix, vector,
-                             ws_type)  # fmt: skip
-    return state, derivative, (n_y,), plant.model, plant.data, q, v, ws
+    ws = make_workspace(plant._geometry, plant._tables, terms, q, v, record)
+    return ws, q, v, entry_point(closed_loop_state, VECTOR, typeof(ws))
 
 
 def with_measurements(method, controller: Controller, n_links: int):

@@ -19,9 +19,9 @@ from numba import types
 from numba.experimental import structref
 from numba.extending import overload
 
-from ..closed_loop import controller_law
+from ..closed_loop import closed_loop_torques
 from ..compile import compiled
-from ..kernels import dynamics_terms, forward_from_terms, stack_derivative
+from ..kernels import forward_from_terms, stack_derivative
 from .kinematics import contact_kinematics
 from .lcp_kernels import LCP_OK, all_finite, solve_small_lcp
 
@@ -199,16 +199,11 @@ def make_flow_scratch(alpha, pressed, masks, mu: float, friction_eps: float, lam
 def hybrid_derivative(t, y, M, nle, ws, scratch):
     """dy/dt of y = [x, xdot, z] in the flow of the current mode, and whether it is usable,
     from Pinocchio's M and nle at the q, v of ``closed_loop_state(y, ws)``: the plant's
-    dynamics terms (into ``ws.terms``), the controller's compiled law of record ``ws.law``
-    (:func:`snake_pin.closed_loop.controller_law`), :func:`flow_solve` (its lambda, a_n, A
+    dynamics terms (into ``ws.terms``) and the controller's compiled law of record ``ws.law``
+    (:func:`snake_pin.closed_loop.closed_loop_torques`), then :func:`flow_solve` (its lambda, a_n, A
     and links into ``scratch``). Not usable (False): a non-finite result, or an LCP left to
     Lemke or not finite (``scratch.count[1]``), for the caller's general path."""
-    n = ws.geo.n_links + 2
-    x = y[:n]
-    xdot = y[n : 2 * n]
-    z = y[2 * n :]
-    dynamics_terms(M, nle, x, xdot, ws.geo, ws.tables, ws.terms)
-    tau, z_dot = controller_law(ws.law, t, x, xdot, z, ws.terms)
+    x, xdot, tau, z_dot = closed_loop_torques(t, y, M, nle, ws)
     xddot, lam, a_n, A, _, _, links, status = flow_solve(
         ws, tau, x, xdot, scratch.alpha, scratch.mu, scratch.friction_eps, scratch.pressed,
         True, scratch.masks,

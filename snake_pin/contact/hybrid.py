@@ -32,7 +32,7 @@ import pinocchio as pin
 from numba import typeof, types
 from scipy.optimize import brentq
 
-from ..closed_loop import closed_loop_state
+from ..closed_loop import MATRIX, VECTOR, law_workspace
 from ..compile import entry_point
 from ..controller import Measurements
 from ..errors import (
@@ -51,8 +51,6 @@ from ..integration import (
     _tiny_steps,
 )
 from ..kernels import stack_derivative
-from ..linearization import DynamicsTerms
-from ..workspace import make_workspace
 from .flow_kernels import hybrid_derivative, make_flow_scratch
 from .geometry import event_crossed, event_values, smallest
 from .lcp import MASKS
@@ -179,18 +177,12 @@ def _fused_parts(plant, controller, rhs: _HybridRHS) -> tuple | None:
         return None
     n = plant.n_links
     n_y = 2 * plant.layout.size + len(controller.state_names)
-    q = np.array(plant._geometry.q_template)
-    v = np.zeros(plant.model.nv)
-    terms = DynamicsTerms.empty(n)
-    ws = make_workspace(plant._geometry, plant._tables, terms, q, v, law.record)
+    ws, q, v, state = law_workspace(plant, law.record)
     buffers = (np.zeros(n), np.zeros(n), np.zeros((n, n)), np.zeros(n, dtype=np.int64),
                np.zeros(2, dtype=np.int64))  # fmt: skip
     scratch = make_flow_scratch(rhs.alpha, rhs.pressed, MASKS, rhs.mu, rhs.friction_eps,
                                 *buffers)  # fmt: skip
-    vector = types.Array(types.float64, 1, "A")  # any strides (y is checked per call)
-    matrix = types.Array(types.float64, 2, "C")  # Pinocchio's M, a dense C-ordered copy
-    state = entry_point(closed_loop_state, vector, typeof(ws))
-    derivative = entry_point(hybrid_derivative, types.float64, vector, matrix, vector,
+    derivative = entry_point(hybrid_derivative, types.float64, VECTOR, MATRIX, VECTOR,
                              typeof(ws), typeof(scratch))  # fmt: skip
     return state, derivative, (n_y,), plant.model, plant.data, q, v, ws, scratch, buffers
 
