@@ -21,6 +21,15 @@ contact force at the last accepted step (and after each jump), computed from the
 with the torques of the held measurement. The P-matrix test of (53) runs at every accepted
 step (ContactError with t if it fails). The controller's own ``jump`` is called after
 every accepted step and every plant jump, as in :func:`snake_pin.simulate`.
+
+One evaluation, for a controller with a compiled law (``Controller.compiled_law``) on no
+model or on the plant: two compiled calls around Pinocchio's crba and nonLinearEffects
+(:func:`snake_pin.closed_loop.closed_loop_state`, then
+:func:`.flow_kernels.hybrid_derivative`); otherwise, and for an LCP left to Lemke or a
+result that is not finite, :func:`.model.solve_flow` with ``controller.control`` in Python
+(the general path, which raises the errors). The accepted step's measurement reuses the
+step's last evaluation when it was at the same t, y and alpha (RK45's and DOP853's is).
+The event values are one compiled call (:func:`.geometry.event_values`).
 """
 
 from __future__ import annotations

@@ -20,6 +20,10 @@ dynamics, its environment's forces in h):
   lambda, with xddot_free = M^-1 (B tau - h), the ground forces and torques included.
 * Impulse LCP (58): v_n+ = Cbar xdot- + Cbar M^-1 Cbar^T lambda; xdot+ = xdot- +
   M^-1 Cbar^T lambda (59).
+
+The flow is one compiled call after the Snake's Pinocchio evaluation
+(:func:`.flow_kernels.flow_solve`, from :func:`solve_flow`; :func:`flow_lcp` checks the
+inputs first); Lemke's fallback, for m > 10 or no passing basis, is Python's.
 """
 
 from __future__ import annotations
