@@ -3,8 +3,9 @@
 One evaluation of the closed loop y = [x, xdot, z] -> dy/dt needs Pinocchio's mass
 matrix and nonlinear effects (``crba``, ``nonLinearEffects``) and arithmetic before and
 after them. When the controller offers a compiled law on its own model and that model is
-the plant object itself (the nominal case: :meth:`snake_pin.Controller.compiled_law`),
-the evaluation crosses between Python and compiled code as few times as Pinocchio allows:
+the plant object itself (the nominal case: :meth:`snake_pin.Controller.compiled_law`), or
+on no model at all (a law that reads none of the terms, e.g. the serpenoid PD), the
+evaluation crosses between Python and compiled code as few times as Pinocchio allows:
 
 1. :func:`closed_loop_state`: Pinocchio's (q, v) of y (one compiled call);
 2. ``pin.crba`` and ``pin.nonLinearEffects`` (two Pinocchio calls);
@@ -177,7 +178,7 @@ def _fused_parts(plant: Any, controller: Controller) -> tuple | None:
     from .dynamics import Snake
 
     law = controller.compiled_law()
-    if law is None or not isinstance(plant, Snake) or law.model is not plant:
+    if law is None or not isinstance(plant, Snake) or law.model not in (None, plant):
         return None
     n_y = 2 * plant.layout.size + len(controller.state_names)
     ws, q, v, state = law_workspace(plant, law.record)

@@ -52,7 +52,8 @@ class CompiledLaw(NamedTuple):
     Attributes:
         record: The typed record (a NamedTuple) of the law's parameters; its type has a
             compiled law registered for :func:`snake_pin.closed_loop.controller_law`.
-        model: The :class:`snake_pin.Snake` whose dynamics terms the law reads.
+        model: The :class:`snake_pin.Snake` whose dynamics terms the law reads, or None if
+            it reads none (it is then given the plant's).
     """
 
     record: Any
@@ -109,9 +110,11 @@ class Controller(ABC):
 
     def compiled_law(self) -> CompiledLaw | None:
         """The same law as :meth:`control`, as compiled code on a typed record, or None (the
-        default). When the law's model is the plant itself, ``simulate`` evaluates the
-        closed loop in two compiled calls (:mod:`snake_pin.closed_loop`); it falls back on
-        :meth:`control` to raise errors, so both must compute the same torques."""
+        default). When the law's model is the plant itself or None, ``simulate`` evaluates
+        the closed loop (and the hybrid plant's flow) in two compiled calls
+        (:mod:`snake_pin.closed_loop`); it falls back on :meth:`control` to raise errors,
+        so both must compute the same torques. The compiled law reads no measurement: a
+        controller whose :meth:`control` reads them offers none."""
         return None
 
     @property

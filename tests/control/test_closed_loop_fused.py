@@ -103,3 +103,22 @@ def test_every_solver_state_takes_the_fused_path(method, monkeypatch):
     traj = snake_pin.simulate(plant, controller, x0, np.zeros_like(x0), t_final=2.0,
                               method=method)  # fmt: skip
     assert traj.meta.n_rhs > 100 and calls == []
+
+
+def test_a_law_on_no_model_is_fused_and_equals_the_general_path(rng, random_state):
+    """Controllers whose compiled law reads no model (the serpenoid PD, the obstacle-aided
+    controller) take the two-call path on any Snake plant, with the general path's dy."""
+    from snake_control.joint_pd import SerpenoidPD
+    from snake_control.obstacle_aided import ObstacleAidedController
+    from snake_pin.designs import get_design
+
+    plant = snake_pin.Snake.from_design(get_design("liljeback2010"))
+    for controller in (SerpenoidPD(phi_max=0.5), ObstacleAidedController()):
+        rhs = closed_loop_rhs(plant, controller)
+        assert rhs.fused
+        for _ in range(5):
+            x, xdot = random_state(rng, plant.n_links)
+            y = np.concatenate([x, xdot, controller.initial_state(x)
+                                if controller.state_names else np.zeros(0)])  # fmt: skip
+            t = float(rng.uniform(0.0, 5.0))
+            np.testing.assert_array_equal(rhs(t, y), rhs.general(t, y))
