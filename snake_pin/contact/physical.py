@@ -47,6 +47,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from ..compile import compiled
 from ..errors import ContactModelError, StateError
 from .geometry import Segments
 
@@ -181,32 +182,76 @@ class CapsuleContacts(NamedTuple):
     arm: np.ndarray
 
 
+@compiled
+def _capsule_pairs(cx, cy, tx, ty, half, centres, radii, half_width, within):
+    """The arithmetic of :func:`capsule_contacts` on the segments' columns: (link, peg,
+    gap, normal, point, arm, smallest gap of each link), pairs in row-major order."""
+    n, n_pegs = cx.shape[0], centres.shape[0]
+    dx = np.empty((n, n_pegs))
+    dy = np.empty((n, n_pegs))
+    gaps = np.empty((n, n_pegs))
+    lowest = np.full(n, np.inf)
+    count = 0
+    for i in range(n):
+        for j in range(n_pegs):
+            rx = cx[i] - centres[j, 0]  # peg centre -> CM
+            ry = cy[i] - centres[j, 1]
+            along = -(rx * tx[i] + ry * ty[i])
+            s = min(max(along, -half[i]), half[i])
+            dx[i, j] = rx + s * tx[i]  # peg centre -> closest axis point a
+            dy[i, j] = ry + s * ty[i]
+            g = np.hypot(dx[i, j], dy[i, j]) - radii[j] - half_width
+            gaps[i, j] = g
+            if g < lowest[i] or g != g:
+                lowest[i] = g
+            if g < within:
+                count += 1
+    link = np.empty(count, dtype=np.int64)
+    peg = np.empty(count, dtype=np.int64)
+    gap = np.empty(count)
+    normal = np.empty((count, 2))
+    point = np.empty((count, 2))
+    arm = np.empty((count, 2))
+    k = 0
+    for i in range(n):
+        for j in range(n_pegs):
+            if not (gaps[i, j] < within):
+                continue
+            link[k], peg[k], gap[k] = i, j, gaps[i, j]
+            dd = np.hypot(dx[i, j], dy[i, j])
+            if dd > 1e-12:
+                normal[k, 0] = dx[i, j] / dd
+                normal[k, 1] = dy[i, j] / dd
+            else:  # the peg's centre on the axis: the link's local +y
+                normal[k, 0] = -ty[i]
+                normal[k, 1] = tx[i]
+            for d in range(2):
+                axis_point = centres[j, d] + (dx[i, j] if d == 0 else dy[i, j])
+                point[k, d] = axis_point - half_width * normal[k, d]
+            arm[k, 0] = point[k, 0] - cx[i]
+            arm[k, 1] = point[k, 1] - cy[i]
+            k += 1
+    return link, peg, gap, normal, point, arm, lowest
+
+
 def capsule_contacts(
     seg: Segments, centres: np.ndarray, radii: np.ndarray, half_width: float, within: float
 ) -> tuple[CapsuleContacts, np.ndarray]:
     """The capsule pairs with gap < ``within`` [m], and the smallest gap of each link (N,).
 
     A peg centre on a link's axis (|a - P| = 0, only deep inside the link) takes the
-    link's local +y side as its normal.
+    link's local +y side as its normal. One compiled pass (:func:`_capsule_pairs`).
     """
-    r = seg.centre[:, None, :] - centres[None, :, :]  # (N, K, 2) peg centre -> CM
-    t = seg.tangent[:, None, :]
-    along = -np.einsum("nkd,nkd->nk", r, np.broadcast_to(t, r.shape))
-    s = np.clip(along, -seg.half[:, None], seg.half[:, None])
-    d_vec = r + s[..., None] * t  # peg centre -> closest axis point a
-    dist = np.hypot(d_vec[..., 0], d_vec[..., 1])
-    gaps = dist - radii[None, :] - half_width
-    link, peg = np.nonzero(gaps < within)
-    dv, dd = d_vec[link, peg], dist[link, peg]
-    safe = dd > 1e-12
-    normal = np.empty_like(dv)
-    normal[safe] = dv[safe] / dd[safe, None]
-    tan = seg.tangent[link[~safe]]
-    normal[~safe] = np.column_stack([-tan[:, 1], tan[:, 0]])
-    axis_point = centres[peg] + dv
-    point = axis_point - half_width * normal
-    contacts = CapsuleContacts(link, peg, gaps[link, peg], normal, point, point - seg.centre[link])
-    return contacts, gaps.min(axis=1) if gaps.size else np.full(len(seg.half), np.inf)
+
+    def column(a):
+        return np.ascontiguousarray(a, dtype=float)
+
+    link, peg, gap, normal, point, arm, lowest = _capsule_pairs(
+        column(seg.centre[:, 0]), column(seg.centre[:, 1]), column(seg.tangent[:, 0]),
+        column(seg.tangent[:, 1]), column(seg.half), column(centres).reshape(-1, 2),
+        column(radii).reshape(-1), float(half_width), float(within),
+    )  # fmt: skip
+    return CapsuleContacts(link, peg, gap, normal, point, arm), lowest
 
 
 def contact_point_jacobian(snake, x: np.ndarray, contacts: CapsuleContacts) -> np.ndarray:
