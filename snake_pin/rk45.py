@@ -62,8 +62,8 @@ class _DenseOutput(RkDenseOutput):
 
 class CompiledRK45(RK45):
     """:class:`scipy.integrate.RK45` (Dormand-Prince 5(4)), same steps and numbers, with the
-    NumPy arithmetic of a step in compiled calls (see the module docstring). Real states
-    only: a complex y0 takes scipy's own RK45 arithmetic."""
+    NumPy arithmetic of a step in compiled calls (see the module docstring), for real
+    states and a scalar atol; a complex y0 or an array atol takes scipy's own arithmetic."""
 
     t: float
     y: np.ndarray
@@ -72,9 +72,11 @@ class CompiledRK45(RK45):
 
     def __init__(self, fun, t0, y0, t_bound, **options):
         super().__init__(fun, t0, y0, t_bound, **options)
-        real = self.y.dtype == np.float64 and np.ndim(self.atol) == 0
-        self._compiled = bool(real)
-        self._atol, self._rtol = float(np.real(self.atol)), float(self.rtol)
+        # compiled for real states and a scalar atol (an array atol, or a complex y, takes
+        # scipy's own arithmetic)
+        self._compiled = bool(self.y.dtype == np.float64 and np.ndim(self.atol) == 0)
+        self._atol = float(self.atol) if self._compiled else 0.0
+        self._rtol = float(self.rtol)
 
     def _step_impl(self):
         if not self._compiled:

@@ -50,3 +50,15 @@ def test_a_complex_state_takes_scipys_arithmetic():
         ref.step()
         ours.step()
         np.testing.assert_array_equal(ours.y, ref.y)
+
+
+def test_an_array_atol_takes_scipys_arithmetic():
+    y0 = np.random.default_rng(6).uniform(-1.0, 1.0, 8)
+    atol = np.full(8, 1e-8)
+    ours = CompiledRK45(_stiffish, 0.0, y0, 0.05, rtol=1e-6, atol=atol)
+    ref = RK45(_stiffish, 0.0, y0, 0.05, rtol=1e-6, atol=atol)
+    while ref.status == "running":
+        ref.step()
+        ours.step()
+        np.testing.assert_array_equal(ours.y, ref.y)
+    assert ours.nfev == ref.nfev
