@@ -153,3 +153,18 @@ def test_event_values_against_pinocchio_frames(snake):
         )
         assert np.all(imp[~free] == np.inf) and np.all(det[free] == -np.inf)
         np.testing.assert_allclose(det[~free], expect.min(axis=1)[~free] - 1e-4, atol=1e-12)
+
+
+def test_gaps_of_misshapen_pegs_are_a_named_error(snake):
+    from snake_pin.contact.physical import capsule_contacts
+
+    seg = link_segments(snake, snake.straight_state(0.0))
+    for centres, radii in (
+        (np.zeros((3, 3)), np.ones(3)),  # (K, 3) centres
+        (np.zeros((3, 2)), np.ones(2)),  # radii of another length
+        (np.zeros(2), np.ones(1)),  # one centre, not in a (K, 2) array
+    ):
+        with pytest.raises(ObstacleError, match="centres"):
+            peg_gaps(seg, centres, radii)
+        with pytest.raises(ObstacleError, match="centres"):
+            capsule_contacts(seg, centres, radii, 0.02, 0.01)

@@ -18,11 +18,13 @@ import numpy as np
 
 from .. import kernels
 from ..compile import compiled
+from ..errors import ObstacleError
 from ..kernels import link_kinematics
 
 __all__ = [
     "EVENT_RANGE",
     "Segments",
+    "check_pegs",
     "contact_side",
     "event_crossed",
     "event_values",
@@ -162,11 +164,25 @@ def smallest(values):
     return out
 
 
+def check_pegs(caller: str, centres, radii) -> None:
+    """ObstacleError naming ``caller`` unless centres is (K, 2) and radii (K,)."""
+    centres, radii = np.asarray(centres), np.asarray(radii)
+    if centres.ndim != 2 or centres.shape[1] != 2 or radii.shape != (centres.shape[0],):
+        raise ObstacleError(
+            f"{caller} needs centres (K, 2) [m] and radii (K,) [m], got shapes "
+            f"{centres.shape} and {radii.shape}"
+        )
+
+
 def peg_gaps(seg: Segments, centres: np.ndarray, radii: np.ndarray):
     """Gaps (N, K) [m] between the links and the pegs, and the sides (N, K) in {-1, 0, 1}.
 
     gap_ij = dist(centre_j, L_i) - R_j; side_ij = -sgn(n_i . (centre_j - c_i)) (32).
+
+    Raises:
+        ObstacleError: ``centres`` not (K, 2) or ``radii`` not (K,).
     """
+    check_pegs("peg_gaps", centres, radii)
 
     def column(a):
         return np.ascontiguousarray(a, dtype=float)

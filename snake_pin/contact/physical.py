@@ -49,7 +49,7 @@ import pinocchio as pin
 
 from ..compile import compiled
 from ..errors import ContactModelError, StateError
-from .geometry import Segments
+from .geometry import Segments, check_pegs
 
 __all__ = [
     "CONTACT_SOLVERS",
@@ -241,7 +241,11 @@ def capsule_contacts(
 
     A peg centre on a link's axis (|a - P| = 0, only deep inside the link) takes the
     link's local +y side as its normal. One compiled pass (:func:`_capsule_pairs`).
+
+    Raises:
+        ObstacleError: ``centres`` not (K, 2) or ``radii`` not (K,).
     """
+    check_pegs("capsule_contacts", centres, radii)
 
     def column(a):
         return np.ascontiguousarray(a, dtype=float)
