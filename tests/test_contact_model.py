@@ -209,3 +209,21 @@ def test_a_non_p_matrix_is_a_named_error_with_t(snake, monkeypatch):
         flow_lcp(snake, x, xdot, np.zeros(N - 1), alpha, 0.2, t=1.25)
     assert err.value.t == 1.25 and err.value.links == (0, 2)
     flow_lcp(snake, x, xdot, np.zeros(N - 1), alpha, 0.2, t=1.25, check_p=False)
+
+
+def test_signed_force_and_residual_refuse_bad_shapes():
+    """Their compiled loops index by the links: out-of-range links or mismatched arrays are
+    named errors, not reads or writes outside the arrays."""
+    from snake_pin.contact.model import flow_residual, signed_contact_force
+    from snake_pin.errors import StateError
+
+    alpha = np.array([0, 1, -1, 0])
+    np.testing.assert_array_equal(
+        signed_contact_force(alpha, [1, 2], [3.0, 4.0], 4), [0.0, 3.0, -4.0, 0.0]
+    )
+    for links, lam, n in (([7], [1.0], 4), ([-1], [1.0], 4), ([1, 2], [1.0], 4), ([1], [1.0], 3)):
+        with pytest.raises(StateError, match="signed_contact_force"):
+            signed_contact_force(alpha, links, lam, n)
+    assert flow_residual(np.array([1.0, 0.0]), np.array([0.0, 2.0])) == 0.0
+    with pytest.raises(StateError, match="flow_residual"):
+        flow_residual(np.ones(3), np.ones(2))

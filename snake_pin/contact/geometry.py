@@ -105,7 +105,9 @@ def event_values(x, xdot, geo, half, centres, radii, alpha, detach_tolerance):
     iteration): (impact (N, K) = max(gap, side v_n x 1 s) for free links, +inf for links in
     contact; detach (N,) = min_j gap - detach_tolerance for links in contact, -inf for
     free ones; gaps (N, K) [m], +inf beyond :data:`EVENT_RANGE`; sides (N, K)), alpha (N,)
-    int64. Within the range the gaps are :func:`peg_gaps`', to the bit."""
+    int64. Within the range the gaps are :func:`peg_gaps`', to the bit. A kernel: the
+    shapes are not checked (the hybrid loop's are right by construction; from Python,
+    use :func:`peg_gaps`)."""
     _, _, E, c, cdot, _ = link_kinematics(x, xdot, geo)
     v_n = (cdot * E.conjugate()).imag
     n, n_pegs = c.shape[0], centres.shape[0]

@@ -111,9 +111,20 @@ def normal_drift(snake, x, xdot) -> np.ndarray:
 
 def signed_contact_force(alpha, links, lam, n_links: int) -> np.ndarray:
     """f_c (N,) [N]: alpha_i lambda_j(i) along link i's local +y, 0 without contact (amb. 6)."""
-    links = np.ascontiguousarray(links, dtype=np.int64)
-    alpha = np.ascontiguousarray(alpha, dtype=np.float64)
-    return signed_force(alpha, links, np.ascontiguousarray(lam, dtype=np.float64), int(n_links))
+    links = np.ascontiguousarray(links, dtype=np.int64).reshape(-1)
+    alpha = np.ascontiguousarray(alpha, dtype=np.float64).reshape(-1)
+    lam = np.ascontiguousarray(lam, dtype=np.float64).reshape(-1)
+    n_links = int(n_links)
+    if (
+        alpha.shape != (n_links,)
+        or lam.shape != links.shape
+        or (links.size and not (0 <= links.min() and links.max() < n_links))
+    ):
+        raise StateError(
+            f"signed_contact_force needs alpha ({n_links},), links in [0, {n_links}) and one "
+            f"lambda per link, got shapes {alpha.shape}, {links.shape}, {lam.shape}"
+        )
+    return signed_force(alpha, links, lam, n_links)
 
 
 def _contact_links(alpha, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -215,8 +226,13 @@ def solve_flow(snake, x, xdot, tau, alpha, mu, friction_eps, pressed, *, has_gue
 
 def flow_residual(lam: np.ndarray, a_n: np.ndarray) -> float:
     """max(|lam * a_n|, -min(lam, 0), -min(a_n, 0)): 0 for an exact solution of the LCP."""
-    return float(complementarity_residual(np.ascontiguousarray(lam, dtype=np.float64),
-                                          np.ascontiguousarray(a_n, dtype=np.float64)))  # fmt: skip
+    lam = np.ascontiguousarray(lam, dtype=np.float64).reshape(-1)
+    a_n = np.ascontiguousarray(a_n, dtype=np.float64).reshape(-1)
+    if lam.shape != a_n.shape:
+        raise StateError(
+            f"flow_residual needs lam and a_n of one shape, got {lam.shape} and {a_n.shape}"
+        )
+    return float(complementarity_residual(lam, a_n))
 
 
 def flow_lcp(
