@@ -61,6 +61,29 @@ def complementarity_residual(lam, a_n):
 
 
 @compiled
+def _contact_rows(x, xdot, geo, links, alpha, mu, friction_eps):
+    """(Cbar (m, N+2), Cbar^T - mu_o Lambda (N+2, m), the drift (dCbar/dt) xdot (m,)) of
+    the contact links (the rows of :func:`.kinematics.contact_kinematics`, signed by alpha;
+    sgn(v_t) smoothed at ``friction_eps`` [m/s], raw at 0)."""
+    C, Ct, drift_all, v_t_all = contact_kinematics(x, xdot, geo)
+    m, size = links.shape[0], C.shape[1]
+    cbar = np.empty((m, size))
+    G = np.empty((size, m))
+    drift = np.empty(m)
+    eps2 = friction_eps * friction_eps
+    for r in range(m):
+        i = links[r]
+        side = float(alpha[i])
+        v_t = v_t_all[i]
+        s_t = np.sign(v_t) if friction_eps == 0.0 else v_t / np.sqrt(v_t * v_t + eps2)
+        for j in range(size):
+            cbar[r, j] = side * C[i, j]
+            G[j, r] = cbar[r, j] - mu * (Ct[i, j] * s_t)
+        drift[r] = side * drift_all[i]
+    return cbar, G, drift
+
+
+@compiled
 def flow_solve(ws, tau, x, xdot, alpha, mu, friction_eps, pressed, has_guess, masks):
     """The flow LCP (53) at (x, xdot) under tau [N m] on the workspace ``ws`` whose terms are
     those of (x, xdot) (``Snake.dynamics_terms`` just called).
@@ -88,36 +111,16 @@ def flow_solve(ws, tau, x, xdot, alpha, mu, friction_eps, pressed, has_guess, ma
     n = alpha.shape[0]
     size = n + 2
     xddot = forward_from_terms(ws.terms, tau)
-    m = 0
-    for i in range(n):
-        if alpha[i] != 0:
-            m += 1
-    links = np.empty(m, dtype=np.int64)
-    k = 0
-    for i in range(n):
-        if alpha[i] != 0:
-            links[k] = i
-            k += 1
+    links = np.flatnonzero(alpha).astype(np.int64)
+    m = links.shape[0]
     if m == 0 or not all_finite(xddot):
         pressed[:] = False
         empty = np.zeros(0)
         return xddot, empty, empty, np.zeros((0, 0)), empty, np.zeros((size, 0)), links, LCP_OK
-    C, Ct, drift_all, v_t_all = contact_kinematics(x, xdot, ws.geo)
-    cbar = np.empty((m, size))
-    G = np.empty((size, m))
-    drift = np.empty(m)
-    eps2 = friction_eps * friction_eps
+    cbar, G, drift = _contact_rows(x, xdot, ws.geo, links, alpha, mu, friction_eps)
     guess_bits = 0 if has_guess else -1
     for r in range(m):
-        i = links[r]
-        side = float(alpha[i])
-        v_t = v_t_all[i]
-        s_t = np.sign(v_t) if friction_eps == 0.0 else v_t / np.sqrt(v_t * v_t + eps2)
-        for j in range(size):
-            cbar[r, j] = side * C[i, j]
-            G[j, r] = cbar[r, j] - mu * (Ct[i, j] * s_t)
-        drift[r] = side * drift_all[i]
-        if has_guess and pressed[i]:
+        if has_guess and pressed[links[r]]:
             guess_bits |= 1 << r
     minv_g = np.ascontiguousarray(np.linalg.solve(ws.terms.mass_matrix, G))  # as NumPy's
     A = cbar @ minv_g
