@@ -72,6 +72,23 @@ def link_segments(snake, x: np.ndarray, xdot: np.ndarray | None = None) -> Segme
 
 
 @compiled
+def _pair_normal(rx, ry, tx, ty):
+    """n_i . r and the side (32) -sgn(n_i . r) of the vector r = (rx, ry) from a link's CM
+    to a peg's centre, n_i = (-t_y, t_x) the link's local +y."""
+    normal = ry * tx - rx * ty
+    return normal, -int(np.sign(normal))
+
+
+@compiled
+def _pair_gap(rx, ry, tx, ty, half, radius, normal):
+    """dist(centre, L_i) - R [m] for r = (rx, ry) from the CM to the peg's centre, the
+    link's tangent t, half length l and ``normal`` = n_i . r (:func:`_pair_normal`)."""
+    along = rx * tx + ry * ty
+    s = min(max(along, -half), half)
+    return np.hypot(along - s, normal) - radius
+
+
+@compiled
 def _gaps(cx, cy, tx, ty, half, centres, radii):
     """(gaps (N, K) [m], sides (N, K) int64) of the segments (centre c, tangent t, half
     length) to the pegs: see :func:`peg_gaps`."""
@@ -82,11 +99,8 @@ def _gaps(cx, cy, tx, ty, half, centres, radii):
         for j in range(n_pegs):
             rx = centres[j, 0] - cx[i]
             ry = centres[j, 1] - cy[i]
-            along = rx * tx[i] + ry * ty[i]
-            normal = ry * tx[i] - rx * ty[i]  # n = (-t_y, t_x)
-            s = min(max(along, -half[i]), half[i])
-            gaps[i, j] = np.hypot(along - s, normal) - radii[j]
-            sides[i, j] = -int(np.sign(normal))
+            normal, sides[i, j] = _pair_normal(rx, ry, tx[i], ty[i])
+            gaps[i, j] = _pair_gap(rx, ry, tx[i], ty[i], half[i], radii[j], normal)
     return gaps, sides
 
 
@@ -122,15 +136,12 @@ def event_values(x, xdot, geo, half, centres, radii, alpha, detach_tolerance):
         for j in range(n_pegs):
             rx = centres[j, 0] - cx
             ry = centres[j, 1] - cy
-            normal = ry * tx - rx * ty  # n = (-t_y, t_x)
-            sides[i, j] = -int(np.sign(normal))
+            normal, sides[i, j] = _pair_normal(rx, ry, tx, ty)
             reach = l_i + radii[j] + EVENT_RANGE
             if rx * rx + ry * ry > reach * reach:
                 g = np.inf
-            else:  # as _gaps
-                along = rx * tx + ry * ty
-                s = min(max(along, -l_i), l_i)
-                g = np.hypot(along - s, normal) - radii[j]
+            else:
+                g = _pair_gap(rx, ry, tx, ty, l_i, radii[j], normal)
             gaps[i, j] = g
             w = sides[i, j] * v_n[i]
             impact[i, j] = (g if (g >= w or g != g) else w) if free else np.inf  # np.maximum

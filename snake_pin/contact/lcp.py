@@ -29,7 +29,15 @@ from .lcp_kernels import (
     symmetric_part_positive_definite,
 )
 
-__all__ = ["ENUMERATION_MAX", "MASKS", "LCPSolution", "is_p_matrix", "lemke", "solve_lcp"]
+__all__ = [
+    "ENUMERATION_MAX",
+    "MASKS",
+    "LCPSolution",
+    "finish_lcp",
+    "is_p_matrix",
+    "lemke",
+    "solve_lcp",
+]
 
 #: Largest m solved by enumeration of the 2^m complementary bases.
 ENUMERATION_MAX = 10
@@ -112,13 +120,27 @@ def solve_lcp(A, a, guess=None) -> LCPSolution:
         -1 if guess is None else int(np.dot(np.asarray(guess, dtype=np.int64), 1 << np.arange(m)))
     )
     x, y, status = solve_small_lcp(np.ascontiguousarray(A), np.ascontiguousarray(a), bits, MASKS)
+    return finish_lcp(A, a, x, y, status)
+
+
+def finish_lcp(A, a, x, y, status, t: float | None = None) -> LCPSolution:
+    """The solution after :func:`.lcp_kernels.solve_small_lcp` returned (x, y, status):
+    (x, y) if it solved, Lemke's if it left the problem to Lemke.
+
+    Raises:
+        ContactError: A or a not finite, or no solution found (with t).
+    """
     if status == LCP_NONFINITE:
-        raise ContactError(f"LCP needs a finite (m, m) A and (m,) a, got {A.shape} and {a.shape}")
+        raise ContactError(
+            f"LCP needs a finite (m, m) A and (m,) a, got {np.shape(A)} and {np.shape(a)}", t=t
+        )
     if status != LCP_LEMKE:
-        return LCPSolution(x, y, "trivial" if m == 0 or np.all(a >= 0) else "enumeration")
+        return LCPSolution(x, y, "trivial" if len(a) == 0 or np.all(a >= 0) else "enumeration")
     found = lemke(A, a)
     if found is None:
-        raise ContactError(f"the LCP of size {m} has no solution found (A not a P-matrix?)")
+        raise ContactError(
+            f"the LCP of size {len(a)} has no solution found (A not a P-matrix?)", t=t
+        )
     return LCPSolution(found[0], found[1], "lemke")
 
 

@@ -36,8 +36,8 @@ from ..errors import ContactError, StateError
 from ..state import check_vector
 from .flow_kernels import complementarity_residual, flow_solve, signed_force
 from .kinematics import contact_kinematics
-from .lcp import MASKS, is_p_matrix, lemke, solve_lcp
-from .lcp_kernels import LCP_LEMKE, LCP_NONFINITE
+from .lcp import MASKS, finish_lcp, is_p_matrix, solve_lcp
+from .lcp_kernels import LCP_OK
 
 __all__ = [
     "FlowSolution",
@@ -148,9 +148,6 @@ def _solve_spd(M: np.ndarray, B: np.ndarray) -> np.ndarray:
         raise StateError("the mass matrix is singular") from None
 
 
-_F64 = np.dtype(np.float64)
-
-
 class FlowTerms(NamedTuple):
     """What :func:`solve_flow` computes (the raw form of a :class:`FlowSolution`).
 
@@ -195,8 +192,7 @@ def solve_flow(snake, x, xdot, tau, alpha, mu, friction_eps, pressed, *, has_gue
             solution found (with t).
     """
     snake.dynamics_terms(x, xdot)
-    if not (type(tau) is np.ndarray and tau.dtype == _F64 and tau.shape == (snake.n_joints,)):
-        tau = check_vector(tau, snake.n_joints, "tau")
+    tau = check_vector(tau, snake.n_joints, "tau")
     try:
         xddot, lam, a_n, A, a, minv_g, links, status = flow_solve(
             snake._workspace, tau, x, xdot, alpha, float(mu), float(friction_eps), pressed,
@@ -209,15 +205,8 @@ def solve_flow(snake, x, xdot, tau, alpha, mu, friction_eps, pressed, *, has_gue
         raise StateError(f"the mass matrix at x = {np.asarray(x).tolist()} is singular")
     if check_p:
         check_p_matrix(A, links, mu, t)
-    if status == LCP_NONFINITE:
-        raise ContactError(f"LCP needs a finite (m, m) A and (m,) a, got {A.shape} and {a.shape}")
-    if status == LCP_LEMKE:
-        found = lemke(A, a)
-        if found is None:
-            raise ContactError(
-                f"the LCP of size {len(a)} has no solution found (A not a P-matrix?)", t=t
-            )
-        lam, a_n = found
+    if status != LCP_OK:  # Lemke's turn (or a non-finite LCP: an error)
+        lam, a_n, _ = finish_lcp(A, a, lam, a_n, status, t)
         pressed[:] = False
         pressed[links] = lam > 0
         xddot = xddot + minv_g @ lam
