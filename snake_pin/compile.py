@@ -311,9 +311,20 @@ def entry_point(dispatcher: Any, *argument_types: Any) -> Callable[..., Any]:
     Calling it skips numba's per-call type dispatch, which costs microseconds when the
     arguments are records (a NamedTuple is typed field by field in Python at every call).
     It does not check the arguments: the caller passes exactly these types (an array of
-    layout ``"A"`` accepts any strides).
+    layout ``"A"`` accepts any strides). The functions are kept per (kernel, types):
+    numba's own lookup of a compiled signature costs tens of microseconds, which a
+    right-hand side built per short segment (the Gymnasium environment's steps) would pay.
     """
-    return dispatcher.compile(tuple(argument_types))
+    key = (dispatcher, tuple(argument_types))
+    function = _ENTRY_POINTS.get(key)
+    if function is None:
+        function = _ENTRY_POINTS[key] = dispatcher.compile(key[1])
+    return function
+
+
+#: entry_point's functions by (dispatcher, argument types): a few per kernel and record
+#: type in a process.
+_ENTRY_POINTS: dict[tuple[Any, tuple[Any, ...]], Callable[..., Any]] = {}
 
 
 def is_interrupt(exc: BaseException) -> bool:

@@ -100,3 +100,21 @@ def test_no_cache_location_at_all_compiles_in_memory(tmp_path):
     s = snake_pin.load("paper")
     expected = s.forward_dynamics(s.straight_state(0.3), np.full(6, 0.1), np.ones(3))
     np.testing.assert_allclose(values, expected, rtol=1e-14, atol=0)
+
+
+def test_entry_points_are_kept_per_kernel_and_types():
+    """entry_point returns the one function per (kernel, numba types), and it computes the
+    kernel's result; other types get another function."""
+    from numba import types
+
+    from snake_pin.compile import entry_point
+    from snake_pin.kernels import stack_derivative
+
+    vector = types.Array(types.float64, 1, "A")
+    first = entry_point(stack_derivative, vector, vector, vector)
+    assert entry_point(stack_derivative, vector, vector, vector) is first
+    contiguous = types.Array(types.float64, 1, "C")
+    assert entry_point(stack_derivative, contiguous, contiguous, contiguous) is not first
+    dy, finite = first(np.ones(2), np.full(2, 2.0), np.full(1, 3.0))
+    np.testing.assert_array_equal(dy, [1.0, 1.0, 2.0, 2.0, 3.0])
+    assert finite
