@@ -14,8 +14,10 @@ import math
 import numpy as np
 
 from snake_pin import Controller, ControlOutput, Snake
+from snake_pin.controller import CompiledLaw
 
 from .errors import GymEnvError
+from .gym_laws import GaitLaw, HeldTorqueLaw, gait_law
 from .heading import wrap_angles
 
 __all__ = ["GaitController", "HeldTorque", "LOSGaitPolicy", "PaperTorquePolicy"]
@@ -41,6 +43,10 @@ class HeldTorque(Controller):
     def control(self, t, x, xdot, z) -> ControlOutput:
         return ControlOutput(self.tau, self._z_dot)
 
+    def compiled_law(self) -> CompiledLaw:
+        """:func:`~snake_control.gym_laws.held_torque_law` on ``tau`` (no model)."""
+        return CompiledLaw(HeldTorqueLaw(self.tau), None)
+
 
 class GaitController(Controller):
     """Lateral undulation with fixed parameters tracked through the partial linearisation.
@@ -62,28 +68,24 @@ class GaitController(Controller):
                  torque_limit):  # fmt: skip
         self.model = model
         self.n_links = model.n_links
-        nj = model.n_joints
         self.alpha, self.omega, self.offset = float(alpha), float(omega), float(offset)
-        self.phase = float(phase0) + float(delta) * np.arange(nj)
-        self.k_p, self.k_d = tracking.k_p, tracking.k_d
-        self.limit = float(torque_limit)
-        self._nj = nj
+        self.phase = float(phase0) + float(delta) * np.arange(model.n_joints)
+        gains = (float(tracking.k_p), float(tracking.k_d))
+        self._law = GaitLaw(self.alpha, self.omega, self.offset, self.phase, *gains,
+                            float(torque_limit))  # fmt: skip
 
     def initial_state(self) -> np.ndarray:
         return np.zeros(1)
 
     def control(self, t, x, xdot, z) -> ControlOutput:
-        nj = self._nj
-        arg = self.phase + self.omega * t
-        s, c = np.sin(arg), np.cos(arg)
-        a, w = self.alpha, self.omega
-        q, qdot = x[:nj], xdot[:nj]
-        vartheta = (
-            -a * w * w * s + self.k_d * (a * w * c - qdot) + self.k_p * (a * s + self.offset - q)
-        )
-        tau = self.model.joint_torques(x, xdot, vartheta)
-        np.clip(tau, -self.limit, self.limit, out=tau)
-        return ControlOutput(tau, np.array((float(tau @ qdot),)))
+        x, xdot = self.model.check_state(x, xdot)
+        terms = self.model.dynamics_terms(x, xdot)
+        tau, z_dot = gait_law(float(t), x, xdot, self._law, terms.alpha, terms.zeta)
+        return ControlOutput(tau, z_dot)
+
+    def compiled_law(self) -> CompiledLaw:
+        """:func:`~snake_control.gym_laws.gait_law` on its record and ``model``'s terms."""
+        return CompiledLaw(self._law, self.model)
 
 
 class PaperTorquePolicy:
