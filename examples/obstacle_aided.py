@@ -12,7 +12,11 @@ writes into --out (new or empty; --overwrite replaces a previous run's files, as
 * with --spread: the preset over the relative tolerances SPREAD_RTOLS and the nudged head
   angles theta_N0 + k * NUDGE (k in SPREAD_NUDGES), one sweep table spread.csv (the sweep
   engine's: resumable, --workers), and spread.md / spread_stats.csv with the mean, min, max
-  and std (population, ddof = 0) of the figures SPREAD_COLUMNS over its rows.
+  and std (population, ddof = 0) of the figures SPREAD_COLUMNS over its rows;
+* with --contact physical: the same with the physical contact model (capsule links, the
+  obstacle's normal, a Coulomb cone solved by Pinocchio's ADMM, a fixed-step plant; the
+  README's "beyond the paper"), whose spread runs over the time steps
+  SPREAD_TIME_STEPS instead of the tolerances (its step is its accuracy knob).
 
 Hybrid runs in a peg field are sensitive (a tolerance change or a 1e-6 rad nudge can change
 the 30 s distance by tens of percent), so the spread is the figure to report, not one run.
@@ -42,6 +46,12 @@ from snake_pin.run_folder import prepare_run_folder, record_outputs
 PRESET = "liljeback2010-structured"
 #: Relative tolerances of the spread [-] (the presets' own is 1e-6).
 SPREAD_RTOLS = (1e-5, 1e-6, 1e-7)
+#: Time steps of the physical model's spread [s] (its default is 1e-4 s).
+SPREAD_TIME_STEPS = (1e-4, 7.5e-5, 5e-5)
+#: The physical model's step budget per simulated second, over 1 / h [-].
+PHYSICAL_BUDGET = 1.2
+#: The contact models of --contact.
+CONTACT_MODELS = ("paper", "physical")
 #: The nudge of the head angle theta_N0 [rad], and its multiples k of the spread.
 NUDGE = 1e-6
 SPREAD_NUDGES = (-1, 0, 1)
@@ -59,24 +69,42 @@ SPREAD_COLUMNS = (
 SPREAD_FILES = ("spread.csv", "spread_stats.csv", "spread.md")
 
 
-def preset_config(name: str, t_final: float | None = None):
-    """The preset ``name`` (ExperimentError if unknown), shortened to ``t_final`` [s]."""
+def preset_config(name: str, t_final: float | None = None, contact: str = "paper"):
+    """The preset ``name`` (ExperimentError if unknown), shortened to ``t_final`` [s], with
+    the contact model ``contact`` ("physical": at its default step, with its step budget)."""
     config = scenario(name)
-    return config if t_final is None else config.replace({"solver.t_final": t_final})
+    if t_final is not None:
+        config = config.replace({"solver.t_final": t_final})
+    if contact == "physical":
+        config = config.replace({"obstacles.model": "physical",
+                                 **_physical_step(config, config.obstacles.time_step)})  # fmt: skip
+    return config
 
 
-def spread_specs(config, rtols=None, nudges=None, nudge=NUDGE) -> list[RunSpec]:
+def _physical_step(config, time_step: float) -> dict:
+    """The leaves of the physical model at step ``time_step`` [s]: the step and its budget."""
+    budget = int(PHYSICAL_BUDGET / time_step * config.solver.t_final) + 10
+    return {"obstacles.time_step": time_step, "solver.max_rhs": budget}
+
+
+def spread_specs(config, rtols=None, nudges=None, nudge=NUDGE, time_steps=None) -> list[RunSpec]:
     """The sweep of ``config`` over ``rtols`` x (theta_N0 + k * ``nudge`` [rad], k in
-    ``nudges``) (default :data:`SPREAD_RTOLS`, :data:`SPREAD_NUDGES`, read at the call):
-    its leaves that differ from the paper's, as dotted keys of RunSpec."""
-    rtols = SPREAD_RTOLS if rtols is None else rtols
+    ``nudges``) (default :data:`SPREAD_RTOLS`, :data:`SPREAD_NUDGES`, read at the call), or
+    with the physical contact model over ``time_steps`` [s] (default
+    :data:`SPREAD_TIME_STEPS`) in place of the tolerances: its leaves that differ from the
+    paper's, as dotted keys of RunSpec."""
     nudges = SPREAD_NUDGES if nudges is None else nudges
+    if config.obstacles.model == "physical":
+        steps = SPREAD_TIME_STEPS if time_steps is None else time_steps
+        accuracies = [_physical_step(config, h) for h in steps]
+    else:
+        accuracies = [{"solver.rtol": r} for r in (SPREAD_RTOLS if rtols is None else rtols)]
     flat, paper = config.to_flat(), PAPER.to_flat()
     base = {k: v for k, v in flat.items() if v is not None and paper.get(k) != v}
     theta = flat["start.theta_n0"]
     return [
-        RunSpec.from_dict({**base, "solver.rtol": rtol, "start.theta_n0": theta + k * nudge})
-        for rtol in rtols
+        RunSpec.from_dict({**base, **accuracy, "start.theta_n0": theta + k * nudge})
+        for accuracy in accuracies
         for k in nudges
     ]
 
@@ -96,11 +124,11 @@ def spread_statistics(table, columns=SPREAD_COLUMNS) -> dict[str, dict[str, floa
     return out
 
 
-def _stats_texts(name: str, n_rows: int, stats: dict) -> tuple[str, str]:
-    """(CSV, markdown) of :func:`spread_statistics`."""
+def _stats_texts(name: str, n_rows: int, stats: dict, knob: str = "tolerances") -> tuple[str, str]:
+    """(CSV, markdown) of :func:`spread_statistics` (``knob``: what the accuracy axis was)."""
     fields = ("n", "mean", "min", "max", "std")
     csv = ["figure," + ",".join(fields)]
-    md = [f"Spread of {name} over {n_rows} runs (tolerances x nudged starts)", "",
+    md = [f"Spread of {name} over {n_rows} runs ({knob} x nudged starts)", "",
           "| figure | " + " | ".join(fields) + " |", "|---" * (len(fields) + 1) + "|"]  # fmt: skip
     for c, s in stats.items():
         csv.append(c + "," + ",".join(repr(s[f]) for f in fields))
@@ -128,7 +156,8 @@ def run_spread(name: str, config, out: Path, workers: int, progress: bool) -> di
     table = run_experiments(specs, executor=executor, n_workers=workers,
                             out=out / SPREAD_FILES[0], progress=progress)  # fmt: skip
     stats = spread_statistics(table)
-    csv, md = _stats_texts(name, len(table), stats)
+    knob = "time steps" if config.obstacles.model == "physical" else "tolerances"
+    csv, md = _stats_texts(name, len(table), stats, knob)
     atomic_write_text(out / SPREAD_FILES[1], csv)
     atomic_write_text(out / SPREAD_FILES[2], md)
     return stats
@@ -145,6 +174,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="output directory (default: results/obstacle_aided)")  # fmt: skip
     parser.add_argument("--t-final", type=float, default=None, metavar="SECONDS",
                         help="simulated time [s] of every run (default: the preset's)")  # fmt: skip
+    parser.add_argument("--contact", default="paper", choices=CONTACT_MODELS,
+                        help="the contact model (default: the paper's)")  # fmt: skip
     parser.add_argument("--spread", action="store_true",
                         help="also run the spread over tolerances and nudged starts")  # fmt: skip
     parser.add_argument("--no-figures", action="store_true",
@@ -169,7 +200,7 @@ def main(argv=None) -> int:
         parser.error("--no-figures needs --spread (there would be nothing to do)")
     progress = not args.no_progress
     try:
-        config = preset_config(args.scenario, args.t_final)
+        config = preset_config(args.scenario, args.t_final, args.contact)
         out = args.out if args.resume else prepare_run_folder(args.out, args.overwrite)
         out.mkdir(parents=True, exist_ok=True)
         if not args.no_figures:

@@ -141,3 +141,33 @@ def test_main_on_the_preset_writes_the_figures_and_the_spread(tmp_path, monkeypa
     got = sorted(float(r["start.theta_n0"]) - theta for r in rows)
     np.testing.assert_allclose(got, sorted([0.0, 0.0, 1e-6, 1e-6]), rtol=0, atol=1e-15)
     assert example.main(argv) == 1  # not empty, no --overwrite
+
+
+def test_the_physical_models_spread_runs_over_time_steps(tmp_path, monkeypatch):
+    """--contact physical: the preset with the physical model (its step budget scaled to
+    1 / h), a spread over SPREAD_TIME_STEPS x nudges instead of the tolerances (each row's
+    budget for its own step), and main() on 10 ms of it with a 2 x 1 spread."""
+    config = example.preset_config(example.PRESET, 0.5, "physical")
+    assert config.obstacles.model == "physical"
+    assert config.solver.max_rhs == int(1.2 / config.obstacles.time_step * 0.5) + 10
+    specs = example.spread_specs(config, nudges=(0, 1), time_steps=(1e-4, 5e-5))
+    flats = [s.to_config().to_flat() for s in specs]
+    got = sorted((f["obstacles.time_step"], f["solver.max_rhs"], f["solver.rtol"],
+                  f["start.theta_n0"] - config.start.theta_n0) for f in flats)  # fmt: skip
+    rtol = config.solver.rtol  # the paper model's tolerance is not an axis here
+    want = sorted((h, int(1.2 / h * 0.5) + 10, rtol, k * example.NUDGE)
+                  for h in (1e-4, 5e-5) for k in (0, 1))  # fmt: skip
+    assert [g[:3] for g in got] == [w[:3] for w in want]
+    np.testing.assert_allclose([g[3] for g in got], [w[3] for w in want], rtol=0, atol=1e-15)
+    assert {f["obstacles.model"] for f in flats} == {"physical"}
+
+    monkeypatch.setattr(example, "SPREAD_TIME_STEPS", (1e-4, 5e-5))
+    monkeypatch.setattr(example, "SPREAD_NUDGES", (0,))
+    out = tmp_path / "run"
+    argv = ["--contact", "physical", "--t-final", "0.01", "--spread", "--no-figures",
+            "--out", str(out), "--no-progress"]  # fmt: skip
+    assert example.main(argv) == 0
+    _check_spread(out, 2)
+    rows = _read_csv(out / "spread.csv")
+    assert sorted(float(r["obstacles.time_step"]) for r in rows) == [5e-5, 1e-4]
+    assert "(time steps x nudged starts)" in (out / "spread.md").read_text(encoding="utf-8")
