@@ -245,6 +245,7 @@ class PathFollowingEnv(gymnasium.Env):
         self._phase = 0.0
         self._obs: np.ndarray | None = None  # the last observation; set by reset()
         self._segment = 0  # the active segment of a way-point path
+        self._along = self._e = 0.0  # of the state now [m]: _set_path_figures
         self._done = True
 
     def _set_episode(self, control_period, episode_length) -> None:
@@ -351,20 +352,21 @@ class PathFollowingEnv(gymnasium.Env):
             return float(self.path.terms(p, p_dot, segment=self._segment)[0])
         return float(self.path.terms(p, p_dot)[0])
 
-    def _raw_observation(self, x, xdot) -> np.ndarray:
+    def _raw_observation(self, x, xdot, e: float) -> np.ndarray:
+        """The observation before clipping at (x, xdot), whose cross-track error is e [m]."""
         lay, nj = self._lay, self._nj
         p, p_dot = x[lay.p], xdot[lay.p]
         theta_ref = self.head_angle_reference(x, xdot)
-        e = float(self.path.cross_track_error(p))
         e_dot, v_along = self._rates(p, p_dot)
         return np.concatenate((
             wrap_angles(x[:nj]), xdot[:nj],
             [float(wrap_angles(theta_ref - x[lay.theta_n])), e, e_dot, v_along],
         ))  # fmt: skip
 
-    def _observe(self, x, xdot) -> tuple[np.ndarray, str | None]:
-        """The clipped observation and why the state is out of bounds (or None)."""
-        raw = self._raw_observation(x, xdot)
+    def _observe(self, x, xdot, e: float) -> tuple[np.ndarray, str | None]:
+        """The clipped observation and why the state is out of bounds (or None), at (x, xdot)
+        whose cross-track error is e [m]."""
+        raw = self._raw_observation(x, xdot, e)
         nj = self._nj
         reason = None
         if abs(raw[2 * nj + 1]) > self.max_cross_track:
@@ -401,7 +403,8 @@ class PathFollowingEnv(gymnasium.Env):
             self._x, self._xdot = x, self._xdot_init.copy()
         self._t, self._k, self._phase = 0.0, 0, 0.0
         self._segment = 0
-        self._obs, _ = self._observe(self._x, self._xdot)
+        self._set_path_figures(self._x)
+        self._obs, _ = self._observe(self._x, self._xdot, self._e)
         self._done = False
         return self._obs.copy(), self._info()
 
@@ -439,8 +442,7 @@ class PathFollowingEnv(gymnasium.Env):
         lay = self._lay
         x0, xdot0 = self._x, self._xdot
         path = self.path
-        along0 = path.along_track(x0[lay.p])
-        e0 = abs(self._obs_e(x0))
+        along0, e0 = self._along, abs(self._e)
         try:
             x1, xdot1, z1, n_rhs = self._integrate(controller, x0, xdot0, T)
         except SimulationError as exc:
@@ -461,10 +463,11 @@ class PathFollowingEnv(gymnasium.Env):
         self._t = self._k * T
         if isinstance(path, LOSGuidance):
             self._segment = path.path.next_segment(x1[lay.p], self._segment)
-        obs, reason = self._observe(x1, xdot1)
+        self._set_path_figures(x1)
+        obs, reason = self._observe(x1, xdot1, self._e)
         self._obs = obs
-        progress = path.along_track(x1[lay.p]) - along0
-        cross = 0.5 * (e0 + abs(self._obs_e(x1))) * T  # trapezoid of int |e| dt [m s]
+        progress = self._along - along0
+        cross = 0.5 * (e0 + abs(self._e)) * T  # trapezoid of int |e| dt [m s]
         w = self.reward_weights
         terms = {
             "progress": w["progress"] * progress,
@@ -502,8 +505,12 @@ class PathFollowingEnv(gymnasium.Env):
         )  # fmt: skip
         return traj.x[-1].copy(), traj.xdot[-1].copy(), traj.z[-1], traj.meta.n_rhs
 
-    def _obs_e(self, x) -> float:
-        return float(self.path.cross_track_error(x[self._lay.p]))
+    def _set_path_figures(self, x) -> None:
+        """The along-track distance [m] and cross-track error [m] of the state x now (each
+        computed once per state: the step's reward reads them at both ends)."""
+        p = x[self._lay.p]
+        self._along = float(self.path.along_track(p))
+        self._e = float(self.path.cross_track_error(p))
 
 
 def _register() -> None:

@@ -42,6 +42,8 @@ __all__ = [
     "path_from_dict",
 ]
 
+_F64 = np.dtype(np.float64)
+
 #: Largest |coordinate| of a path's points and largest circle radius [m] (1000 km): far
 #: beyond any snake's course, and far from overflow in the closest-point geometry.
 MAX_COORDINATE = 1e6
@@ -61,15 +63,22 @@ def _kinds() -> str:
 
 
 def _point(value: ArrayLike, name: str, bound: float = math.inf) -> tuple[float, float]:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise PathError(f"{name} must be two numbers [m], got {value!r}") from None
-    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
+    """``value`` as two finite floats (x, y) [m] within +-``bound`` (PathError otherwise)."""
+    if type(value) is np.ndarray and value.shape == (2,) and value.dtype == _F64:
+        x, y = value.tolist()  # the common case (a CM position): no array conversion
+    else:
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise PathError(f"{name} must be two numbers [m], got {value!r}") from None
+        if arr.shape != (2,):
+            raise PathError(f"{name} must be two finite numbers [m], got {value!r}")
+        x, y = arr.tolist()
+    if not (math.isfinite(x) and math.isfinite(y)):
         raise PathError(f"{name} must be two finite numbers [m], got {value!r}")
-    if not np.all(np.abs(arr) <= bound):
+    if not (abs(x) <= bound and abs(y) <= bound):
         raise PathError(f"{name} must be within +-{bound:g} m, got {value!r}")
-    return float(arr[0]), float(arr[1])
+    return x, y
 
 
 def _xy_rows(value: ArrayLike, name: str) -> np.ndarray:
