@@ -238,6 +238,7 @@ class PathFollowingEnv(gymnasium.Env):
         else:
             self._x_init, self._xdot_init = check_initial_state(initial_state, lay.size)
         self._set_spaces()
+        self._advancer = snake_pin.simulation.Advancer(self.plant)
         self._x = self._x_init.copy()
         self._xdot = self._xdot_init.copy()
         self._t = 0.0
@@ -493,11 +494,13 @@ class PathFollowingEnv(gymnasium.Env):
 
         By default :func:`snake_pin.simulate` (the adaptive solver at ``rtol``/``atol``); in
         training mode (:attr:`training_step` set) :func:`snake_pin.simulation.advance`,
-        fixed RK4 steps of at most ``training_step`` seconds.
+        fixed RK4 steps of at most ``training_step`` seconds (one
+        :class:`~snake_pin.simulation.Advancer` per environment: its right-hand side is
+        built once).
         """
         if self.training_step is not None:
             n_steps = max(1, math.ceil(T / self.training_step - 1e-9))
-            out = snake_pin.simulation.advance(self.plant, controller, x0, xdot0, T, n_steps)
+            out = self._advancer(controller, x0, xdot0, T, n_steps)
             return out.x, out.xdot, out.z, out.n_rhs
         traj = snake_pin.simulate(
             self.plant, controller, x0, xdot0, T, dt_sample=T, method=self.method,

@@ -99,6 +99,12 @@ def closed_loop_derivative(t, y, M, nle, ws):
     return stack_derivative(xdot, xddot, z_dot)
 
 
+@compiled
+def _replace_law(ws, law):
+    """Put the law record ``law`` (of the type of ``ws.law``) into the workspace ``ws``."""
+    ws.law = law
+
+
 def _not_finite(t: float, y: np.ndarray, tau) -> SimulationError:
     """The error to raise when the state or its derivative is not finite."""
     if not np.all(np.isfinite(y)):
@@ -130,11 +136,39 @@ class ClosedLoopRHS:
 
     def __init__(self, plant: Any, controller: Controller, progress=None):
         self.forward = plant.forward_dynamics
-        self.control = with_measurements(controller.control, controller, plant.n_links)
         self.progress = progress
         self.size = plant.n_links + 2
         self.n_calls = 0
-        self._fused = _fused_parts(plant, controller)
+        self._plant = plant
+        self._fused: tuple | None = None
+        self._law_key: tuple | None = None  # (model, record type, len(y)) of the fused law
+        self._replace_law: Any = None  # _replace_law's entry point for the workspace
+        self.switch(controller)
+
+    def switch(self, controller: Controller) -> None:
+        """Evaluate ``controller`` from now on (the same plant; ``n_calls`` carries on).
+
+        When its compiled law has the model, the record type and the state size of the
+        current fused law, only the workspace's law record is replaced: no new workspace
+        or entry points (the Gymnasium environment's training mode switches to a new
+        controller every control period). Otherwise the fused path is built anew, or
+        dropped.
+        """
+        plant = self._plant
+        self.control = with_measurements(controller.control, controller, plant.n_links)
+        law = controller.compiled_law()
+        old, fused = self._law_key, self._fused
+        if law is None:
+            self._fused = self._law_key = None
+        else:
+            key = (law.model, typeof(law.record), 2 * self.size + len(controller.state_names))
+            if fused is not None and old is not None and key[0] is old[0] and key[1:] == old[1:]:
+                self._replace_law(fused[-1], law.record)
+            else:
+                self._fused = _fused_parts(plant, controller)
+                self._law_key = None if self._fused is None else key
+                if self._fused is not None:
+                    self._replace_law = entry_point(_replace_law, typeof(self._fused[-1]), key[1])
         self.fused = self._fused is not None
 
     def __call__(self, t: float, y: np.ndarray) -> np.ndarray:

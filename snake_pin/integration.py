@@ -28,7 +28,6 @@ __all__ = [
     "MIN_RTOL",
     "SOLVERS",
     "integrate",
-    "integrate_fixed_step",
     "ReusedJacobian",
 ]
 
@@ -355,44 +354,6 @@ def _check_budgets(rhs, t: float, t_final: float, max_rhs: int | None,
         raise RunBudgetError(
             f"wall-time budget of {max_wall_time:g} s exceeded at t = {t:.6g} s", t=float(t)
         )
-
-
-def integrate_fixed_step(rhs, y0, t_final, n_steps, *, jump=None, size=0) -> np.ndarray:
-    """y(t_final) after ``n_steps`` classical Runge-Kutta (RK4) steps of t_final / n_steps.
-
-    No error control: the step is the caller's accuracy choice (e.g. the Gymnasium
-    environment's training mode, whose error against the adaptive default is measured in
-    ``tests/control/test_gym_training.py``). As in :func:`integrate`, each step is checked
-    for divergence (SimulationError), errors of the loop become SimulationError, and
-    ``jump(t, x, xdot, z)`` may switch the controller state after each step.
-    """
-    h = t_final / n_steps
-    half = 0.5 * h
-    y = np.array(y0, dtype=float)
-    t = 0.0
-    for k in range(n_steps):
-        try:
-            k1 = rhs(t, y)
-            k2 = rhs(t + half, y + half * k1)
-            k3 = rhs(t + half, y + half * k2)
-            k4 = rhs(t + h, y + h * k3)
-        except ValueError as exc:  # e.g. a StateError or ControllerError from the loop
-            raise SimulationError(f"RK4 failed at t = {t:.6g} s: {exc}", t=float(t)) from None
-        y = y + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-        t = (k + 1) * h
-        values = y.tolist()
-        if max(values) >= _DIVERGENCE_LIMIT or -min(values) >= _DIVERGENCE_LIMIT:
-            bad = np.flatnonzero(np.abs(y) >= _DIVERGENCE_LIMIT)
-            raise SimulationError(
-                f"simulation diverged at t = {t:.6g} s: state entries {bad.tolist()} reached "
-                f"{_DIVERGENCE_LIMIT:g} (layout [x, xdot, z])",
-                t=float(t),
-            )
-        if jump is not None:
-            z_new = jump(t, y[:size], y[size : 2 * size], y[2 * size :])
-            if z_new is not None:
-                y = np.concatenate([y[: 2 * size], np.asarray(z_new, dtype=float)])
-    return y
 
 
 def _check_budget(n_calls: int, max_rhs: int, t: float, t_final: float) -> None:

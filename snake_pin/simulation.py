@@ -31,8 +31,8 @@ from .integration import (
     SOLVERS,
     ReusedJacobian,
     integrate,
-    integrate_fixed_step,
 )
+from .rk4 import integrate_fixed_step
 from .state import check_vector
 from .trajectory import MAX_SAMPLES, Trajectory, TrajectoryMeta, plant_record
 
@@ -42,6 +42,7 @@ __all__ = [
     "SOLVERS",
     "simulate",
     "Advance",
+    "Advancer",
     "advance",
     "closed_loop_rhs",
     "DEFAULT_METHOD",
@@ -111,26 +112,52 @@ def advance(plant: Snake, controller: Controller, x0, xdot0, duration: float, n_
             *, z0=None) -> Advance:  # fmt: skip
     """The closed loop after ``duration`` [s] in ``n_steps`` fixed RK4 steps: a lean
     :func:`simulate` without error control, samples or a trajectory (for many short
-    segments, e.g. reinforcement learning; the step is the caller's accuracy choice).
+    segments, e.g. reinforcement learning; the step is the caller's accuracy choice; an
+    :class:`Advancer` does many segments on one plant without rebuilding its right-hand side).
 
     The same right-hand side as :func:`simulate` (the plant's own dynamics), the same
     divergence check and controller jumps (after each step). x0, xdot0 and z0 (default
     ``controller.initial_state()``) must be finite vectors of the right sizes (StateError);
     ``duration`` > 0 [s] and ``n_steps`` >= 1 (SimulationError).
     """
-    size = plant.n_links + 2
-    x0 = check_vector(x0, size, "x0")
-    xdot0 = check_vector(xdot0, size, "xdot0")
-    z0 = controller.initial_state() if z0 is None else z0
-    z0 = check_vector(z0, len(controller.state_names), "z0")
-    duration = _positive_number("duration", duration, "s")
-    if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
-        raise SimulationError(f"n_steps must be a whole number >= 1, got {n_steps!r}")
-    rhs = closed_loop_rhs(plant, controller)
-    jump = controller.jump if controller.has_jump else None
-    y = integrate_fixed_step(rhs, np.concatenate([x0, xdot0, z0]), duration, n_steps,
-                             jump=jump, size=size)  # fmt: skip
-    return Advance(y[:size], y[size : 2 * size], y[2 * size :], rhs.n_calls)
+    return Advancer(plant)(controller, x0, xdot0, duration, n_steps, z0=z0)
+
+
+class Advancer:
+    """:func:`advance` for many segments on one plant, each with its own controller: the
+    closed loop's right-hand side is built once and switched to each segment's controller
+    (:meth:`snake_pin.closed_loop.ClosedLoopRHS.switch`: with compiled laws of one record
+    type, only the law's record changes).
+
+    Args:
+        plant: The simulated robot in its environment.
+    """
+
+    def __init__(self, plant: Snake):
+        self.plant = plant
+        self._rhs: ClosedLoopRHS | None = None
+
+    def __call__(self, controller: Controller, x0, xdot0, duration: float, n_steps: int,
+                 *, z0=None) -> Advance:  # fmt: skip
+        """:func:`advance` of this plant under ``controller`` (the same arguments)."""
+        size = self.plant.n_links + 2
+        x0 = check_vector(x0, size, "x0")
+        xdot0 = check_vector(xdot0, size, "xdot0")
+        z0 = controller.initial_state() if z0 is None else z0
+        z0 = check_vector(z0, len(controller.state_names), "z0")
+        duration = _positive_number("duration", duration, "s")
+        if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
+            raise SimulationError(f"n_steps must be a whole number >= 1, got {n_steps!r}")
+        rhs = self._rhs
+        if rhs is None:
+            rhs = self._rhs = closed_loop_rhs(self.plant, controller)
+        else:
+            rhs.switch(controller)
+        calls = rhs.n_calls
+        jump = controller.jump if controller.has_jump else None
+        y = integrate_fixed_step(rhs, np.concatenate([x0, xdot0, z0]), duration, n_steps,
+                                 jump=jump, size=size)  # fmt: skip
+        return Advance(y[:size], y[size : 2 * size], y[2 * size :], rhs.n_calls - calls)
 
 
 def _positive_number(name: str, value, unit: str, upper: float = math.inf) -> float:

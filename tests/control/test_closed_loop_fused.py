@@ -122,3 +122,34 @@ def test_a_law_on_no_model_is_fused_and_equals_the_general_path(rng, random_stat
                                 if controller.state_names else np.zeros(0)])  # fmt: skip
             t = float(rng.uniform(0.0, 5.0))
             np.testing.assert_array_equal(rhs(t, y), rhs.general(t, y))
+
+
+def test_switch_gives_a_fresh_rhs_dy_and_keeps_one_record_types_workspace(rng, random_state):
+    """ClosedLoopRHS.switch: each controller's dy is that of a right-hand side built for it
+    (to the bit); between compiled laws of one record type, model and state size the fused
+    path's workspace and entry points are kept; any other switch rebuilds or drops them."""
+    from snake_control.gym_policies import GaitController, HeldTorque
+    from snake_control.joint_tracking import JointTracking
+
+    plant, paper = CONTROLLERS["paper"]
+    gait = GaitController(plant, 0.5, 2.0, 0.1, 0.3, 0.7, JointTracking(), 1.0)
+
+    class Plain(HeldTorque):  # no compiled law: the general path
+        def compiled_law(self):
+            return None
+
+    rhs = closed_loop_rhs(plant, HeldTorque([0.1, 0.2, 0.3]))
+    parts = rhs._fused
+    sequence = [(HeldTorque([-0.3, 0.0, 0.5]), True), (gait, False), (paper, False),
+                (Plain([0.2, 0.2, 0.2]), False), (HeldTorque([0.4, -0.1, 0.0]), False),
+                (HeldTorque([0.0, 0.3, -0.2]), True)]  # fmt: skip
+    for controller, kept in sequence:
+        before = rhs._fused
+        rhs.switch(controller)
+        assert (rhs._fused is before) == kept
+        assert rhs.fused == (controller.compiled_law() is not None)
+        fresh = closed_loop_rhs(plant, controller)
+        x, xdot = random_state(rng, plant.n_links)
+        y = np.concatenate([x, xdot, rng.normal(0.0, 0.3, len(controller.state_names))])
+        np.testing.assert_array_equal(rhs(0.7, y), fresh(0.7, y))
+    assert parts is not None and rhs.n_calls == len(sequence)

@@ -76,3 +76,24 @@ def test_advance_refuses_bad_input():
         advance(snake, controller, x0, xdot0, -1.0, 5)
     with pytest.raises(snake_pin.StateError, match="x0"):
         advance(snake, controller, x0[:-1], xdot0, 1.0, 5)
+
+
+def test_an_advancer_gives_advances_results_segment_after_segment():
+    """Advancer on one plant, segment by segment with a new controller each (as the
+    environment's training mode): each segment is advance's, to the bit, with its own
+    evaluation count."""
+    from snake_control.gym_policies import HeldTorque
+    from snake_pin.simulation import Advancer
+
+    snake = snake_pin.load("paper")
+    advancer = Advancer(snake)
+    x, xdot = snake.straight_state(theta_n=0.2), np.zeros(6)
+    paper = paper_controller(snake)
+    for tau in ([0.2, -0.1, 0.3], [-0.4, 0.0, 0.1], None, [0.1, 0.1, -0.2]):
+        controller = paper if tau is None else HeldTorque(tau)
+        got = advancer(controller, x, xdot, 0.05, 50)  # h = 1 ms: the paper loop is stiff
+        want = advance(snake, controller, x, xdot, 0.05, 50)
+        for a, b in zip(got[:3], want[:3], strict=True):
+            np.testing.assert_array_equal(a, b)
+        assert got.n_rhs == want.n_rhs == 200
+        x, xdot = got.x, got.xdot
