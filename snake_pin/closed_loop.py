@@ -34,7 +34,7 @@ import numpy as np
 import pinocchio as pin
 from numba import typeof, types
 
-from .compile import compiled, entry_point
+from .compile import compiled, entry_point, record_type
 from .controller import Controller, Measurements
 from .errors import SimulationError, StateError
 from .kernels import dynamics_terms, forward_from_terms, stack_derivative
@@ -161,7 +161,8 @@ class ClosedLoopRHS:
         if law is None:
             self._fused = self._law_key = None
         else:
-            key = (law.model, typeof(law.record), 2 * self.size + len(controller.state_names))
+            n_y = 2 * self.size + len(controller.state_names)
+            key = (law.model, record_type(law.record), n_y)
             if fused is not None and old is not None and key[0] is old[0] and key[1:] == old[1:]:
                 self._replace_law(fused[-1], law.record)
             else:

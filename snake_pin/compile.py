@@ -36,7 +36,8 @@ import warnings
 from collections.abc import Callable
 from typing import Any
 
-from numba import njit
+import numpy as np
+from numba import njit, typeof
 from numba.core.caching import (
     CompileResultCacheImpl,
     FunctionCache,
@@ -47,7 +48,7 @@ from numba.core.caching import (
 )
 from numba.misc.appdirs import AppDirs
 
-__all__ = ["CompileCacheWarning", "compiled", "entry_point", "is_interrupt"]
+__all__ = ["CompileCacheWarning", "compiled", "entry_point", "is_interrupt", "record_type"]
 
 
 class CompileCacheWarning(UserWarning):
@@ -325,6 +326,44 @@ def entry_point(dispatcher: Any, *argument_types: Any) -> Callable[..., Any]:
 #: entry_point's functions by (dispatcher, argument types): a few per kernel and record
 #: type in a process.
 _ENTRY_POINTS: dict[tuple[Any, tuple[Any, ...]], Callable[..., Any]] = {}
+
+
+def record_type(record: Any) -> Any:
+    """numba's type of a NamedTuple ``record`` (``numba.typeof``), kept per what determines
+    it: the record's class and each field's kind (an array's dtype, dimensions, layout,
+    alignment and writability; a scalar's Python type, an int's range). ``typeof`` itself
+    types a record field by field in Python, 10-30 us for the controllers' records: a
+    right-hand side switched to a new controller every control period would pay it each
+    time. A record with a field of any other kind is typed by ``typeof`` every call."""
+    key = [type(record)]
+    for value in record:
+        kind = _field_kind(value)
+        if kind is None:
+            return typeof(record)
+        key.append(kind)
+    frozen = tuple(key)
+    found = _RECORD_TYPES.get(frozen)
+    if found is None:
+        found = _RECORD_TYPES[frozen] = typeof(record)
+    return found
+
+
+def _field_kind(value: Any) -> Any:
+    """What numba's type of one record field depends on, or None for a kind not listed."""
+    cls = type(value)
+    if cls is np.ndarray:
+        flags = value.flags
+        return (value.dtype, value.ndim, flags.c_contiguous, flags.f_contiguous, flags.aligned,
+                flags.writeable)  # fmt: skip
+    if cls is int:
+        return (int, -(2**63) <= value < 2**63)
+    if cls in (float, bool, np.float64, np.int64, np.bool_):
+        return cls
+    return None
+
+
+#: record_type's numba types by record kind: a few per controller class in a process.
+_RECORD_TYPES: dict[tuple[Any, ...], Any] = {}
 
 
 def is_interrupt(exc: BaseException) -> bool:

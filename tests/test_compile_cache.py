@@ -118,3 +118,32 @@ def test_entry_points_are_kept_per_kernel_and_types():
     dy, finite = first(np.ones(2), np.full(2, 2.0), np.full(1, 3.0))
     np.testing.assert_array_equal(dy, [1.0, 1.0, 2.0, 2.0, 3.0])
     assert finite
+
+
+def test_record_type_is_numbas_typeof_for_every_field_kind():
+    """record_type gives numba.typeof's type for records whose fields differ only in what
+    the type depends on (layout, writability, dimensions, dtype, int range), and for a field
+    kind it does not key on (a tuple)."""
+    from typing import NamedTuple
+
+    from numba import typeof
+
+    from snake_pin.compile import record_type
+
+    class Record(NamedTuple):
+        a: object
+        b: object
+
+    readonly = np.zeros(3)
+    readonly.setflags(write=False)
+    values = [np.zeros(3), readonly, np.zeros(6)[::2], np.zeros((2, 2)), np.zeros((2, 2)).T,
+              np.zeros(3, dtype=np.int64), np.zeros(3, dtype=np.float32), 1.5, 3, 2**63,
+              True, np.float64(2.0), (1.0, 2.0)]  # fmt: skip
+    types_seen = set()
+    for a in values:
+        for b in (0.5, np.ones(2)):
+            record = Record(a, b)
+            assert record_type(record) == typeof(record), record
+            assert record_type(record) == typeof(record)  # the kept type
+            types_seen.add(typeof(record))
+    assert len(types_seen) == 2 * (len(values) - 1)  # 1.5 and np.float64(2.0): float64
