@@ -9,12 +9,13 @@ file gives a SnakePinError, never a traceback or unbounded memory).
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import zipfile
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -185,22 +186,33 @@ def _check_plant(plant: dict) -> None:
 
 
 def plant_record(snake: Snake) -> dict:
-    """The :attr:`TrajectoryMeta.plant` record of a Snake."""
-    from dataclasses import asdict
-
+    """The :attr:`TrajectoryMeta.plant` record of a Snake (a new dict at every call)."""
     out: dict = {
         "n_links": snake.n_links,
         "link_names": list(snake.link_names),
         "source": snake.source,
     }
     if snake.design is not None:
-        out["design"] = {k: list(v) if isinstance(v, tuple) else v
-                         for k, v in asdict(snake.design).items()}  # fmt: skip
+        try:
+            record = _design_record(snake.design)
+        except TypeError:  # an unhashable design (a subclass's field): typed afresh
+            record = _design_record.__wrapped__(snake.design)
+        out["design"] = {k: list(v) if isinstance(v, list) else v for k, v in record.items()}
     else:
         out["urdf_text"] = snake.urdf_text
         out["urdf_path"] = snake.source
         out["head"] = "root" if snake.chain.head_is_root else "tip"
     return out
+
+
+@functools.lru_cache(maxsize=64)
+def _design_record(design: Any) -> dict:
+    """``asdict(design)`` with tuples as lists, kept per (frozen, hashable) design: asdict
+    copies field by field (about 50 us a run, paid by every short run, e.g. each
+    Gymnasium step). Callers copy its lists."""
+    from dataclasses import asdict
+
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(design).items()}
 
 
 @dataclass

@@ -123,3 +123,21 @@ def test_loading_a_broken_trajectory_names_the_file(tmp_path, content, reason):
     assert reason in str(e.value)
     with pytest.raises(snake_pin.SnakePinError, match="missing.npz"):
         Trajectory.load(tmp_path / "missing.npz")
+
+
+def test_plant_record_is_a_fresh_copy_of_the_designs_fields():
+    """plant_record: the design's fields (tuples as lists) in a new dict at every call, so a
+    caller's edit of one run's record does not reach the next run's."""
+    import dataclasses
+
+    from snake_pin.trajectory import plant_record
+
+    snake = snake_pin.load("paper")
+    first = plant_record(snake)
+    want = {f.name: getattr(snake.design, f.name) for f in dataclasses.fields(snake.design)}
+    assert first["design"] == {k: list(v) if isinstance(v, tuple) else v for k, v in want.items()}
+    first["design"]["c_t"].append(99.0)
+    first["design"]["name"] = "edited"
+    second = plant_record(snake)
+    assert second["design"]["c_t"] == list(snake.design.c_t)
+    assert second["design"]["name"] == snake.design.name
