@@ -12,7 +12,8 @@ median over rounds of steps per wall second, the simulated seconds per wall seco
 the right-hand-side evaluations per step. Patterns: torque mode with zero torque,
 with uniform random torques (the env's default +-1 N m) and with the paper controller's
 torques (clipped at 1 N m); gait mode with the LOS gait policy; random torques and the
-LOS gait again in training mode (``env.training_step = TRAINING_STEP``). In the same run,
+LOS gait again in training mode (``env.training_step = TRAINING_STEP``), and the LOS gait
+with one RK4 step per control period (``env.training_step = period``). In the same run,
 Gymnasium's MuJoCo Swimmer-v5 (a 3-link swimmer, 0.04 s per step) with random actions,
 if MuJoCo is installed (``pip install mujoco imageio``); otherwise a note says it was
 skipped. The machine may be shared: numbers of one run are comparable with each other.
@@ -63,24 +64,27 @@ def bench_snake(design: str, steps: int, rounds: int, period: float) -> list[dic
         env.action_space.seed(seed)
         return lambda obs, info: env.action_space.sample()
 
+    # name: (action mode, policy maker, training step [s] or None for the default mode)
     patterns = {
         "torque, zero": (
             "torque",
             lambda env, seed: lambda obs, info: np.zeros(env.plant.n_joints),
+            None,
         ),
-        "torque, random": ("torque", random_policy),
-        "torque, paper controller": ("torque", lambda env, seed: PaperTorquePolicy(env)),
-        "gait, LOS gait": ("gait", lambda env, seed: LOSGaitPolicy(env)),
-        "torque, random, training": ("torque", random_policy),
-        "gait, LOS gait, training": ("gait", lambda env, seed: LOSGaitPolicy(env)),
+        "torque, random": ("torque", random_policy, None),
+        "torque, paper controller": ("torque", lambda env, seed: PaperTorquePolicy(env), None),
+        "gait, LOS gait": ("gait", lambda env, seed: LOSGaitPolicy(env), None),
+        "torque, random, training": ("torque", random_policy, TRAINING_STEP),
+        "gait, LOS gait, training": ("gait", lambda env, seed: LOSGaitPolicy(env), TRAINING_STEP),
+        # one RK4 step per period: accurate for the tracked gait only (the README's table)
+        "gait, LOS gait, h = period": ("gait", lambda env, seed: LOSGaitPolicy(env), period),
     }
     rows = []
-    for name, (mode, make) in patterns.items():
+    for name, (mode, make, training_step) in patterns.items():
         env = PathFollowingEnv(
             design=design, action_mode=mode, control_period=period, episode_length=1e6
         )
-        if name.endswith("training"):  # training mode: fixed RK4 steps
-            env.training_step = TRAINING_STEP
+        env.training_step = training_step  # None: the default adaptive mode
         _time_steps(env, make(env, 0), 5, 0)  # warm up (numba, caches)
         rates, sim_rates, rhs = [], [], []
         for k in range(rounds):

@@ -20,20 +20,27 @@ from snake_control.gym_env import TRAINING_STEP, PathFollowingEnv
 from snake_control.scenario import P0, THETA_N0, paper_controller
 from snake_pin.simulation import advance
 
-#: mode: (|x| [rad, m], |xdot| [rad/s, m/s], |reward| [-]) over 10 steps of 0.05 s
-TOLERANCE = {"torque": (5e-3, 3e-2, 1e-3), "gait": (1e-6, 1e-5, 1e-7)}
+#: (mode, training step [s]): (|x| [rad, m], |xdot| [rad/s, m/s], |reward| [-]) over 10
+#: steps of 0.05 s. One RK4 step per period (h = 0.05 s) is for the tracked gait only:
+#: measured over 40 steps from 4 seeded resets, 3.6e-5 rad, 9.3e-4 rad/s, 6.9e-6 (random
+#: torques: 14 rad).
+TOLERANCE = {
+    ("torque", TRAINING_STEP): (5e-3, 3e-2, 1e-3),
+    ("gait", TRAINING_STEP): (1e-6, 1e-5, 1e-7),
+    ("gait", 0.05): (1e-4, 3e-3, 2e-5),
+}
 
 
-@pytest.mark.parametrize("mode", ["torque", "gait"])
+@pytest.mark.parametrize(("mode", "step"), list(TOLERANCE))
 @pytest.mark.parametrize("seed", [0, 1])
-def test_training_mode_agrees_with_the_default_mode(mode, seed):
+def test_training_mode_agrees_with_the_default_mode(mode, step, seed):
     default = PathFollowingEnv(action_mode=mode)
     training = PathFollowingEnv(action_mode=mode)
-    training.training_step = TRAINING_STEP
+    training.training_step = step
     default.reset(seed=seed)
     training.reset(seed=seed)
     default.action_space.seed(seed)
-    tol_x, tol_xdot, tol_reward = TOLERANCE[mode]
+    tol_x, tol_xdot, tol_reward = TOLERANCE[mode, step]
     for _ in range(10):
         action = default.action_space.sample()
         _, r_default, term_d, trunc_d, info_d = default.step(action)
@@ -42,7 +49,7 @@ def test_training_mode_agrees_with_the_default_mode(mode, seed):
         np.testing.assert_allclose(info_t["xdot"], info_d["xdot"], rtol=0, atol=tol_xdot)
         assert abs(r_training - r_default) <= tol_reward
         assert (term_t, trunc_t) == (term_d, trunc_d)
-        assert info_t["n_rhs"] == 4 * 5  # five RK4 steps of four evaluations
+        assert info_t["n_rhs"] == 4 * round(0.05 / step)  # RK4 steps of four evaluations
         assert info_t["t"] == info_d["t"]
 
 
