@@ -19,6 +19,8 @@ from numba.extending import overload
 from snake_pin.closed_loop import controller_law
 from snake_pin.compile import compiled
 
+from .kernels import linearised_torques, tracking_input
+
 __all__ = ["GaitLaw", "HeldTorqueLaw", "gait_law", "held_torque_law"]
 
 
@@ -68,26 +70,25 @@ def gait_law(t, x, xdot, law, alpha, zeta):
     n_joints = law.phase.shape[0]
     a = law.amplitude
     w = law.omega
-    vartheta = np.empty(n_joints)
+    q_ref = np.empty(n_joints)
+    qdot_ref = np.empty(n_joints)
+    qddot_ref = np.empty(n_joints)
     for i in range(n_joints):
         arg = law.phase[i] + w * t
         s = np.sin(arg)
-        c = np.cos(arg)
-        vartheta[i] = (-a * w * w * s + law.k_d * (a * w * c - xdot[i])
-                       + law.k_p * (a * s + law.offset - x[i]))  # fmt: skip
+        q_ref[i] = a * s + law.offset
+        qdot_ref[i] = a * w * np.cos(arg)
+        qddot_ref[i] = -a * w * w * s
+    vartheta = tracking_input(q_ref, qdot_ref, qddot_ref, x, xdot, law.k_p, law.k_d)
+    tau = linearised_torques(alpha, zeta, vartheta)
     limit = law.torque_limit
-    tau = np.empty(n_joints)
     power = 0.0
     for i in range(n_joints):
-        value = zeta[i]
-        for j in range(n_joints):
-            value += alpha[i, j] * vartheta[j]
-        if value > limit:
-            value = limit
-        elif value < -limit:
-            value = -limit
-        tau[i] = value
-        power += value * xdot[i]
+        if tau[i] > limit:
+            tau[i] = limit
+        elif tau[i] < -limit:
+            tau[i] = -limit
+        power += tau[i] * xdot[i]
     z_dot = np.empty(1)
     z_dot[0] = power
     return tau, z_dot

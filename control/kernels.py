@@ -47,7 +47,9 @@ __all__ = [
     "lateral_undulation",
     "law_signals",
     "law_stages",
+    "linearised_torques",
     "path_following_law",
+    "tracking_input",
     "wrap_angle",
 ]
 
@@ -269,9 +271,7 @@ def path_following_law(x, xdot, phi, dphi, S, dS, ddS, guidance, alpha, zeta, co
     """
     nj = S.shape[0]
     k_p, k_d, k_tp, k_td = gains[0], gains[1], gains[2], gains[3]
-    e = np.empty(nj)
-    for i in range(nj):
-        e[i] = ddS[i] + k_d * (dS[i] - xdot[i]) + k_p * (S[i] - x[i])
+    e = tracking_input(S, dS, ddS, x, xdot, k_p, k_d)
     offset = k_p * phi + k_d * dphi
     theta_ref, dtheta_ref, dd0 = guidance[0], guidance[1], guidance[2]
     gx, gy = guidance[3], guidance[4]
@@ -297,10 +297,31 @@ def path_following_law(x, xdot, phi, dphi, S, dS, ddS, guidance, alpha, zeta, co
         ddphi = ddphi * sum_beta / (sum_beta - r1)
     shift = ddphi + offset
     vartheta = e + shift
-    tau = zeta.copy()  # (14): psi = alpha vartheta + zeta
-    for i in range(nj):
+    tau = linearised_torques(alpha, zeta, vartheta)
+    return tau, vartheta, ddphi, sigma0 + r1 * ddphi, r0 + r1 * ddphi
+
+
+@compiled
+def tracking_input(q_ref, qdot_ref, qddot_ref, x, xdot, k_p, k_d):
+    """vartheta (N-1,) [rad/s^2] of the joint tracking law (24) for the references q_ref,
+    q_ref', q_ref'' (N-1,) [rad, rad/s, rad/s^2] at the joints x[:N-1], xdot[:N-1]:
+    q_ref'' + k_d (q_ref' - qdot) + k_p (q_ref - q), gains k_p [1/s^2], k_d [1/s]."""
+    n_joints = q_ref.shape[0]
+    out = np.empty(n_joints)
+    for i in range(n_joints):
+        out[i] = qddot_ref[i] + k_d * (qdot_ref[i] - xdot[i]) + k_p * (q_ref[i] - x[i])
+    return out
+
+
+@compiled
+def linearised_torques(alpha, zeta, vartheta):
+    """The torques psi = alpha vartheta + zeta (14) [N m] that give the joints the
+    accelerations vartheta [rad/s^2], from the partial linearisation alpha (N-1, N-1),
+    zeta (N-1,) of the model at the state."""
+    tau = zeta.copy()
+    for i in range(zeta.shape[0]):
         acc = 0.0
-        for j in range(nj):
+        for j in range(zeta.shape[0]):
             acc += alpha[i, j] * vartheta[j]
         tau[i] += acc
-    return tau, vartheta, ddphi, sigma0 + r1 * ddphi, r0 + r1 * ddphi
+    return tau
