@@ -14,8 +14,14 @@ __all__ = ["LAPACK_FROM", "all_finite", "inverse3", "solve_spd"]
 
 @compiled
 def all_finite(v):
-    """Whether every entry of the 1-D array ``v`` is finite (one pass, no temporary)."""
-    for value in v:
+    """Whether every entry of the real array ``v`` (any dimensions, any strides) is finite
+    (one pass, no temporary)."""
+    if v.ndim == 1:
+        for value in v:
+            if not math.isfinite(value):
+                return False
+        return True
+    for value in v.flat:
         if not math.isfinite(value):
             return False
     return True

@@ -22,8 +22,9 @@ from numba.extending import overload
 from ..closed_loop import closed_loop_torques
 from ..compile import compiled
 from ..kernels import forward_from_terms, stack_derivative
+from ..linalg import all_finite
 from .kinematics import contact_kinematics
-from .lcp_kernels import LCP_OK, all_finite, solve_small_lcp
+from .lcp_kernels import LCP_OK, solve_small_lcp
 
 __all__ = [
     "FlowScratch",

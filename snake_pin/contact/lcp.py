@@ -20,10 +20,10 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import ContactError
+from ..linalg import all_finite
 from .lcp_kernels import (
     LCP_LEMKE,
     LCP_NONFINITE,
-    all_finite,
     mask_table,
     solve_small_lcp,
     symmetric_part_positive_definite,

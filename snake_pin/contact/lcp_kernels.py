@@ -14,12 +14,12 @@ from __future__ import annotations
 import numpy as np
 
 from ..compile import compiled
+from ..linalg import all_finite
 
 __all__ = [
     "LCP_LEMKE",
     "LCP_NONFINITE",
     "LCP_OK",
-    "all_finite",
     "enumerate_bases",
     "mask_table",
     "solve_small_lcp",
@@ -143,14 +143,6 @@ def _max_abs(values):
     for v in values.ravel():
         out = max(out, abs(v))
     return out
-
-
-@compiled
-def all_finite(values):
-    for v in values.ravel():
-        if not np.isfinite(v):
-            return False
-    return True
 
 
 @compiled
