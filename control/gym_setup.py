@@ -27,6 +27,7 @@ import numpy as np
 
 import snake_pin
 from snake_pin import Snake, SnakeDesign
+from snake_pin.checks import nonnegative_number, positive_number, real_number
 from snake_pin.environments import Environment
 from snake_pin.errors import StateError
 
@@ -41,31 +42,24 @@ __all__ = ["GymRun", "check_initial_state", "gym_run", "nonnegative", "number", 
 GUIDANCE_METHODS = ("cross_track_error", "along_track", "terms")
 
 
+def _error(name: str):
+    """The error factory of the checks: GymEnvError naming the parameter ``name``."""
+    return lambda message: GymEnvError(message, name)
+
+
 def number(name: str, value, unit: str) -> float:
     """``value`` as a real float, or GymEnvError naming ``name`` (bools and strings refused)."""
-    if isinstance(value, (bool, np.bool_, str, bytes)):
-        raise GymEnvError(f"{name} must be a number [{unit}], got {value!r}", name)
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        raise GymEnvError(f"{name} must be a number [{unit}], got {value!r}", name) from None
+    return real_number(name, value, unit, _error(name))
 
 
 def positive(name: str, value, unit: str, upper: float = math.inf) -> float:
     """A finite number in (0, upper], or GymEnvError naming ``name``."""
-    value = number(name, value, unit)
-    if not (value > 0 and value <= upper and math.isfinite(value)):
-        bound = "" if upper == math.inf else f" and <= {upper:g}"
-        raise GymEnvError(f"{name} must be finite, > 0{bound} [{unit}], got {value}", name)
-    return value
+    return positive_number(name, value, unit, upper, error=_error(name))
 
 
 def nonnegative(name: str, value, unit: str) -> float:
     """A finite number >= 0, or GymEnvError naming ``name``."""
-    value = number(name, value, unit)
-    if not (math.isfinite(value) and value >= 0):
-        raise GymEnvError(f"{name} must be finite and >= 0 [{unit}], got {value}", name)
-    return value
+    return nonnegative_number(name, value, unit, error=_error(name))
 
 
 def check_initial_state(value, size: int) -> tuple[np.ndarray, np.ndarray]:

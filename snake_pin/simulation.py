@@ -14,6 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .checks import positive_number
 from .closed_loop import ClosedLoopRHS, with_measurements
 from .compile import is_interrupt
 from .controller import Controller
@@ -161,18 +162,8 @@ class Advancer:
 
 
 def _positive_number(name: str, value, unit: str, upper: float = math.inf) -> float:
-    """A finite float in (0, upper], or SimulationError naming the value (NaN fails; bools
-    and strings are not numbers)."""
-    if isinstance(value, (bool, np.bool_, str, bytes)):
-        raise SimulationError(f"{name} must be a number [{unit}], got {value!r}")
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise SimulationError(f"{name} must be a number [{unit}], got {value!r}") from None
-    if not (value > 0) or not (value <= upper) or not math.isfinite(value):
-        bound = "" if upper == math.inf else f" and <= {upper:g}"
-        raise SimulationError(f"{name} must be finite, > 0{bound} [{unit}], got {value}")
-    return value
+    """:func:`snake_pin.checks.positive_number` raising SimulationError."""
+    return positive_number(name, value, unit, upper, error=SimulationError)
 
 
 def simulate(

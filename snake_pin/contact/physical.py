@@ -47,6 +47,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from ..checks import positive_number
 from ..compile import compiled
 from ..errors import ContactModelError, StateError
 from .geometry import Segments, check_pegs
@@ -69,19 +70,12 @@ CONTACT_SOLVERS = ("admm", "pgs")
 
 
 def _positive(name: str, value, unit: str, upper: float = math.inf) -> float:
-    if isinstance(value, (bool, np.bool_, str, bytes)):
-        raise ContactModelError(f"{name} must be a number [{unit}], got {value!r}", name, value)
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise ContactModelError(
-            f"{name} must be a number [{unit}], got {value!r}", name, value
-        ) from None
-    if not (out > 0) or not (out <= upper):
-        raise ContactModelError(
-            f"{name} must be in (0, {upper:g}] [{unit}], got {value!r}", name, value
-        )
-    return out
+    """:func:`snake_pin.checks.positive_number` raising ContactModelError (field, value)."""
+
+    def error(message: str) -> ContactModelError:
+        return ContactModelError(message, name, value)
+
+    return positive_number(name, value, unit, upper, error=error)
 
 
 @dataclass(frozen=True)
