@@ -85,6 +85,7 @@ __all__ = [
     "GymEnvError",
     "HeldTorque",
     "LOSGaitPolicy",
+    "MAX_TRAINING_STEPS",
     "PaperTorquePolicy",
     "PathFollowingEnv",
     "REWARD_WEIGHTS",
@@ -102,6 +103,8 @@ _TWO_PI = 2.0 * math.pi
 #: The RK4 step of the training mode [s] (:attr:`PathFollowingEnv.training_step`): five
 #: steps per default control period of 0.05 s.
 TRAINING_STEP = 0.01
+#: Most RK4 steps per control period in training mode (bounds a step's time).
+MAX_TRAINING_STEPS = 10_000
 
 
 #: Largest bound of a Box (torque_limit, rate_bound, speed_bound, max_cross_track,
@@ -169,13 +172,7 @@ class PathFollowingEnv(gymnasium.Env):
     """
 
     metadata = {"render_modes": []}
-    #: Training mode: None (default) integrates each control period with the adaptive
-    #: solver of :func:`snake_pin.simulate`; a step [s] (e.g. :data:`TRAINING_STEP`)
-    #: integrates it with fixed RK4 steps of at most that length instead
-    #: (:func:`snake_pin.simulation.advance`), about ten times faster, at an error against
-    #: the default that ``tests/control/test_gym_training.py`` measures and bounds. Set it
-    #: on an instance: ``env.unwrapped.training_step = TRAINING_STEP``.
-    training_step: float | None = None
+    _training_step: float | None = None
     # Both spaces are Boxes (set in __init__); gymnasium.Env declares them as any Space.
     observation_space: spaces.Box
     action_space: spaces.Box
@@ -320,6 +317,32 @@ class PathFollowingEnv(gymnasium.Env):
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """Copies of the plant's (x, xdot) now."""
         return self._x.copy(), self._xdot.copy()
+
+    @property
+    def training_step(self) -> float | None:
+        """Training mode: None (default) integrates each control period with the adaptive
+        solver of :func:`snake_pin.simulate`; a step [s] (e.g. :data:`TRAINING_STEP`, or
+        the control period itself for the gait mode) integrates it with fixed RK4 steps of
+        at most that length instead (:class:`snake_pin.simulation.Advancer`), 5-15 times
+        faster, at an error against the default that ``tests/control/test_gym_training.py``
+        measures and bounds. Set it on an instance: ``env.unwrapped.training_step =
+        TRAINING_STEP`` (GymEnvError unless None or a finite number > 0 that makes at most
+        :data:`MAX_TRAINING_STEPS` RK4 steps per control period)."""
+        return self._training_step
+
+    @training_step.setter
+    def training_step(self, value: float | None) -> None:
+        if value is None:
+            self._training_step = None
+            return
+        step = positive("training_step", value, "s")
+        if not (self.control_period / step <= MAX_TRAINING_STEPS):
+            raise GymEnvError(
+                f"training_step {step:g} s makes more than {MAX_TRAINING_STEPS:,} RK4 steps per "
+                f"control period of {self.control_period:g} s",
+                "training_step",
+            )
+        self._training_step = step
 
     @property
     def time(self) -> float:

@@ -104,3 +104,20 @@ def test_an_advancer_gives_advances_results_segment_after_segment():
             np.testing.assert_array_equal(a, b)
         assert got.n_rhs == want.n_rhs == 200
         x, xdot = got.x, got.xdot
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.01, float("nan"), float("inf"), "0.01", True, 1e-9])
+def test_a_bad_training_step_is_refused_by_name(bad):
+    """training_step must be None or a finite step > 0 making at most MAX_TRAINING_STEPS RK4
+    steps per control period (1e-9 s would be 5e7 per 0.05 s: unbounded time)."""
+    from snake_control.errors import GymEnvError
+
+    env = PathFollowingEnv()
+    with pytest.raises(GymEnvError, match="training_step") as info:
+        env.training_step = bad
+    assert info.value.parameter == "training_step"
+    assert env.training_step is None
+    env.training_step = 0.05
+    assert env.training_step == 0.05
+    env.training_step = None
+    assert env.training_step is None
