@@ -153,3 +153,50 @@ def test_switch_gives_a_fresh_rhs_dy_and_keeps_one_record_types_workspace(rng, r
         y = np.concatenate([x, xdot, rng.normal(0.0, 0.3, len(controller.state_names))])
         np.testing.assert_array_equal(rhs(0.7, y), fresh(0.7, y))
     assert parts is not None and rhs.n_calls == len(sequence)
+
+
+def _shipped_controllers() -> dict:
+    """One instance of every Controller class snake_control ships, on its natural plant."""
+    from snake_control.gym_policies import GaitController, HeldTorque
+    from snake_control.joint_pd import SerpenoidPD
+    from snake_control.joint_tracking import JointTracking
+    from snake_control.obstacle_aided import ObstacleAidedController
+    from snake_pin.designs import get_design
+
+    paper, _ = CONTROLLERS["paper"]
+    lil = snake_pin.Snake.from_design(get_design("liljeback2010"))
+    return {
+        PathFollowingController: (paper, paper_controller(paper)),
+        HeldTorque: (paper, HeldTorque([0.1, -0.2, 0.3])),
+        GaitController: (
+            paper,
+            GaitController(paper, 0.5, 2.0, 0.1, 0.0, 0.7, JointTracking(), 1.0),
+        ),
+        SerpenoidPD: (lil, SerpenoidPD(phi_max=0.5)),
+        ObstacleAidedController: (lil, ObstacleAidedController()),
+    }
+
+
+def test_every_shipped_controller_takes_the_two_call_path():
+    """Every Controller subclass that snake_control defines offers a compiled law, so that
+    simulate never falls back on the general Python path for it unnoticed (the Gymnasium
+    environment's controllers did, until they had one). A new controller class must be
+    added here, with a compiled law or a reason."""
+    import importlib
+    import pkgutil
+
+    import snake_control
+
+    defined = set()
+    for info in pkgutil.walk_packages(snake_control.__path__, "snake_control."):
+        if ".cli" in info.name:
+            continue
+        module = importlib.import_module(info.name)
+        for value in vars(module).values():
+            if (isinstance(value, type) and issubclass(value, snake_pin.Controller)
+                    and value.__module__ == module.__name__):  # fmt: skip
+                defined.add(value)
+    shipped = _shipped_controllers()
+    assert defined == set(shipped), defined ^ set(shipped)
+    for cls, (plant, controller) in shipped.items():
+        assert closed_loop_rhs(plant, controller).fused, cls.__name__
