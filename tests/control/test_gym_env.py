@@ -373,9 +373,11 @@ def test_baseline_example_and_benchmark_run(tmp_path, capsys):
     assert load("benchmarks/bench_gym.py").main(["--quick", "--json", str(out)]) == 0
     data = json.loads(out.read_text())
     snake = [r for r in data["rows"] if r["env"].startswith("snake_pin")]
-    assert len(snake) == 6 and all(r["steps_per_s"] > 0 for r in snake)  # 2 in training mode
+    assert len(snake) == 7 and all(r["steps_per_s"] > 0 for r in snake)  # 3 in training mode
     training = [r for r in snake if r["pattern"].endswith("training")]
     assert len(training) == 2 and all(r["rhs_per_step"] == 20.0 for r in training)
+    one_step = [r for r in snake if r["pattern"].endswith("h = period")]
+    assert len(one_step) == 1 and one_step[0]["rhs_per_step"] == 4.0  # one RK4 step
     assert data["note"] is None or "skipped" in data["note"]
 
 
