@@ -323,11 +323,12 @@ class PathFollowingEnv(gymnasium.Env):
         """Training mode: None (default) integrates each control period with the adaptive
         solver of :func:`snake_pin.simulate`; a step [s] (e.g. :data:`TRAINING_STEP`, or
         the control period itself for the gait mode) integrates it with fixed RK4 steps of
-        at most that length instead (:class:`snake_pin.simulation.Advancer`), 5-15 times
-        faster, at an error against the default that ``tests/control/test_gym_training.py``
-        measures and bounds. Set it on an instance: ``env.unwrapped.training_step =
-        TRAINING_STEP`` (GymEnvError unless None or a finite number > 0 that makes at most
-        :data:`MAX_TRAINING_STEPS` RK4 steps per control period)."""
+        at most that length instead (:class:`snake_pin.simulation.Advancer`), 2-6 times
+        faster per step (``benchmarks/bench_gym.py``), at an error against the default
+        that ``tests/control/test_gym_training.py`` measures and bounds. Set it on an
+        instance: ``env.unwrapped.training_step = TRAINING_STEP`` (GymEnvError unless None
+        or a finite number > 0 that makes at most :data:`MAX_TRAINING_STEPS` RK4 steps per
+        control period)."""
         return self._training_step
 
     @training_step.setter
