@@ -53,6 +53,12 @@ def _dense_value(x, h, Q, y_old):
 class _DenseOutput(RkDenseOutput):
     """scipy's RK dense output, compiled at scalar times."""
 
+    def __call__(self, t):
+        if t.__class__ is float or t.__class__ is np.float64:  # scipy's checks skipped
+            x = (t - self.t_old) / self.h
+            return _dense_value(float(x), float(self.h), self.Q, self.y_old)
+        return super().__call__(t)
+
     def _call_impl(self, t):
         if t.ndim == 0:
             x = (t - self.t_old) / self.h

@@ -9,7 +9,7 @@ import pytest
 import snake_pin
 from snake_pin.contact import Peg, PegField, named_field
 from snake_pin.contact import hybrid as hybrid_module
-from snake_pin.contact.model import flow_residual
+from snake_pin.contact.model import flow_residual, signed_contact_force
 from snake_pin.designs import get_design
 
 # the paper robot of VIII-B: n = 10, l = 0.07 m, m = 1 kg, J = 0.0016 kg m^2
@@ -289,6 +289,8 @@ def test_the_fused_right_hand_side_is_the_general_one(name):
         rhs.alpha[:] = rng.integers(-1, 2, plant.n_links) * (rng.random(plant.n_links) < 0.4)
         t = 0.1 * k
         dy = rhs(t, y)
+        assert rhs.last_measurement(t + 1e-9, y) is None  # another time: evaluate afresh
+        measured = rhs.last_measurement(t, y)  # the accepted step's measurement
         fused, _ = rhs.flow(t, y)  # read from the fused call's scratch
         rhs._last_key = None
         expect = rhs.general(t, y)
@@ -296,6 +298,11 @@ def test_the_fused_right_hand_side_is_the_general_one(name):
         np.testing.assert_array_equal(dy, expect)
         for field in ("lam", "a_n", "lcp_matrix", "links"):
             np.testing.assert_array_equal(getattr(fused, field), getattr(general, field))
+        residual, force = measured
+        assert residual == flow_residual(general.lam, general.a_n)
+        np.testing.assert_array_equal(
+            force, signed_contact_force(rhs.alpha, general.links, general.lam, plant.n_links)
+        )
 
 
 @pytest.mark.parametrize("method", ["RK45", "LSODA"])
@@ -313,3 +320,47 @@ def test_every_evaluation_of_a_preset_takes_the_fused_path(method, monkeypatch):
                         lambda self, t, y: calls.append(t) or general(self, t, y))  # fmt: skip
     traj = built.simulate(t_final=0.1, method=method)
     assert traj.meta.n_rhs > 100 and calls == []
+
+
+def test_the_step_measurement_runs_the_p_matrix_test():
+    """The accepted step's measurement from the fused solve (one compiled call) raises the
+    P-matrix ContactError exactly where the general path's test does: mu_o = 1, above the
+    bound of Proposition 18 for some contact sets, on random states."""
+    import dataclasses
+
+    from snake_control.config import build_run
+    from snake_control.config.scenarios import scenario
+
+    config = scenario("liljeback2010-structured")
+    built = build_run(config)
+    plant, ctrl = built.plant, built.controller
+    field = dataclasses.replace(config.obstacles.build(), mu=1.0)
+    rhs = hybrid_module._HybridRHS(plant, ctrl, field)
+    rng = np.random.default_rng(3)
+    n, z0 = plant.layout.size, ctrl.initial_state()
+    verdicts = []
+    for k in range(200):
+        y = np.concatenate([built.x0 + 0.5 * rng.standard_normal(n),
+                            rng.standard_normal(n), z0])  # fmt: skip
+        rhs.alpha[:] = rng.choice([-1, 1], plant.n_links) * (rng.random(plant.n_links) < 0.7)
+        t = 0.1 * k
+        try:
+            rhs(t, y)
+        except snake_pin.ContactError:  # no LCP solution found at all (Lemke's turn)
+            continue
+        if not isinstance(rhs._last, np.ndarray):  # the general path took this one
+            continue
+        try:
+            rhs.last_measurement(t, y)
+            fused_ok = True
+        except snake_pin.ContactError:
+            fused_ok = False
+        rhs._last_key = None
+        try:
+            rhs.flow(t, y, check_p=True)
+            general_ok = True
+        except snake_pin.ContactError:
+            general_ok = False
+        verdicts.append((fused_ok, general_ok))
+    assert all(a == b for a, b in verdicts)
+    assert len(verdicts) > 100 and 5 <= sum(not b for _, b in verdicts) < len(verdicts) - 50

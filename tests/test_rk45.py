@@ -34,7 +34,8 @@ def test_steps_and_dense_output_are_scipys_to_the_bit(rtol, atol, max_step):
         assert ours.h_abs == ref.h_abs
         d_ours, d_ref = ours.dense_output(), ref.dense_output()
         for s in np.linspace(ref.t_old, ref.t, 5):
-            np.testing.assert_array_equal(d_ours(s), d_ref(s))
+            np.testing.assert_array_equal(d_ours(s), d_ref(s))  # np.float64: the fast path
+            np.testing.assert_array_equal(d_ours(float(s)), d_ref(s))  # and a Python float
         np.testing.assert_array_equal(d_ours(np.array([ref.t_old, ref.t])),
                                       d_ref(np.array([ref.t_old, ref.t])))  # fmt: skip
     assert steps > 50

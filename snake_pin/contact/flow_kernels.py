@@ -24,11 +24,12 @@ from ..compile import compiled
 from ..kernels import forward_from_terms, stack_derivative
 from ..linalg import all_finite
 from .kinematics import contact_kinematics
-from .lcp_kernels import LCP_OK, solve_small_lcp
+from .lcp_kernels import LCP_OK, solve_small_lcp, symmetric_part_positive_definite
 
 __all__ = [
     "FlowScratch",
     "complementarity_residual",
+    "flow_measurement",
     "flow_solve",
     "hybrid_derivative",
     "make_flow_scratch",
@@ -224,3 +225,19 @@ def hybrid_derivative(t, y, M, nle, ws, scratch):
     if status != LCP_OK:
         return np.zeros(y.shape[0]), False
     return stack_derivative(xdot, xddot, z_dot)
+
+
+@compiled
+def flow_measurement(scratch, n_links):
+    """What the hybrid loop measures after an accepted step, from the last fused solve in
+    ``scratch`` (:func:`hybrid_derivative`, at the step's end point): (its complementarity
+    residual (:func:`complementarity_residual`), whether its LCP matrix passes the quick
+    P-matrix test (finite, A + A^T positive definite: :func:`.lcp.is_p_matrix`'s first
+    test; otherwise the caller runs the exact one), the signed contact force f_c (N,) [N]
+    (:func:`signed_force`))."""
+    m = scratch.count[0]
+    lam, links = scratch.lam[:m], scratch.links[:m]
+    A = np.ascontiguousarray(scratch.lcp[:m, :m])
+    quick_p = m == 0 or (all_finite(A) and symmetric_part_positive_definite(A))
+    residual = complementarity_residual(lam, scratch.a_n[:m])
+    return residual, quick_p, signed_force(scratch.alpha, links, lam, n_links)

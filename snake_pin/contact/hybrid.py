@@ -60,7 +60,7 @@ from ..integration import (
     _tiny_steps,
 )
 from ..kernels import stack_derivative
-from .flow_kernels import hybrid_derivative, make_flow_scratch
+from .flow_kernels import flow_measurement, hybrid_derivative, make_flow_scratch
 from .geometry import event_crossed, event_values, smallest
 from .lcp import MASKS
 from .model import (
@@ -102,6 +102,10 @@ class _HybridRHS:
         self._last: tuple | np.ndarray | None = None
         self._fused = _fused_parts(plant, controller, self)
         self.fused = self._fused is not None
+        self._measurement = None
+        if self._fused is not None:
+            scratch = self._fused[-2]
+            self._measurement = entry_point(flow_measurement, typeof(scratch), types.int64)
 
     def hold(self, measurements: Measurements) -> None:
         """Hold ``measurements`` for the controller from now on."""
@@ -135,6 +139,23 @@ class _HybridRHS:
                          self.pressed, t=t, check_p=check_p)  # fmt: skip
         self._last_key, self._last = key, (sol, z_dot)
         return sol, z_dot
+
+    def last_measurement(self, t, y):
+        """(complementarity residual, signed f_c (N,) [N]) of the last evaluation if it was
+        fused and at (t, y) in the current mode (an accepted step's end point), after the
+        P-matrix test of (53) (ContactError, with t, if it fails); None otherwise (then
+        :meth:`flow` evaluates afresh). One compiled call on the solve kept in the scratch
+        buffers, the same numbers as :meth:`flow`'s."""
+        if self._measurement is None or not isinstance(self._last, np.ndarray):
+            return None
+        if (t, y.tobytes(), self.alpha.tobytes()) != self._last_key:
+            return None
+        residual, quick_p, force = self._measurement(self._fused[-2], self.plant.n_links)
+        if not quick_p:  # the exact test (and its error)
+            lam, a_n, lcp, links, count = self._fused[-1]
+            m = int(count[0])
+            check_p_matrix(lcp[:m, :m].copy(), links[:m].copy(), self.mu, t)
+        return residual, force
 
     def __call__(self, t, y):
         self.n_calls += 1
@@ -303,9 +324,14 @@ class _Run:
     # -- measurements, jumps, samples -------------------------------------
     def measure(self, t, y):
         """Hold the plant's flow-LCP force at (t, y); P-matrix test; residual; depth."""
-        sol, _ = self.rhs.flow(t, y, check_p=True)
-        self.max_residual = max(self.max_residual, flow_residual(sol.lam, sol.a_n))
-        force = signed_contact_force(self.rhs.alpha, sol.links, sol.lam, self.plant.n_links)
+        found = self.rhs.last_measurement(t, y)
+        if found is None:
+            sol, _ = self.rhs.flow(t, y, check_p=True)
+            residual = flow_residual(sol.lam, sol.a_n)
+            force = signed_contact_force(self.rhs.alpha, sol.links, sol.lam, self.plant.n_links)
+        else:
+            residual, force = found
+        self.max_residual = max(self.max_residual, residual)
         self.rhs.hold(Measurements(force))
 
     def controller_jump(self, t, y):
@@ -322,7 +348,9 @@ class _Run:
         return np.concatenate([y[: 2 * n], np.asarray(z_new, dtype=float)])
 
     def sample(self, dense, t_end, inclusive=True):
-        te = self.t_eval
+        te, i = self.t_eval, self.i_sample
+        if i == len(te) or (te[i] > t_end if inclusive else te[i] >= t_end):
+            return  # no sample due (most steps: the samples are 0.01 s apart)
         j = int(np.searchsorted(te, t_end, side="right" if inclusive else "left"))
         for k in range(self.i_sample, j):
             y = dense(te[k]) if dense is not None else self.y_now
