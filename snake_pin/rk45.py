@@ -13,6 +13,8 @@ step, and the 30 s structured preset's record was compared when it was introduce
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.integrate import RK45
 from scipy.integrate._ivp.rk import MAX_FACTOR, MIN_FACTOR, SAFETY, RkDenseOutput
@@ -66,6 +68,16 @@ class _DenseOutput(RkDenseOutput):
         return super()._call_impl(t)
 
 
+def _as_float(f):
+    """np.asarray(f, dtype=float), as scipy's solvers take a right-hand side's value."""
+    if f.__class__ is np.ndarray and f.dtype == _F64:
+        return f
+    return np.asarray(f, dtype=float)
+
+
+_F64 = np.dtype(np.float64)
+
+
 class CompiledRK45(RK45):
     """:class:`scipy.integrate.RK45` (Dormand-Prince 5(4)), same steps and numbers, with the
     NumPy arithmetic of a step in compiled calls (see the module docstring), for real
@@ -83,6 +95,7 @@ class CompiledRK45(RK45):
         self._compiled = bool(self.y.dtype == np.float64 and np.ndim(self.atol) == 0)
         self._atol = float(self.atol) if self._compiled else 0.0
         self._rtol = float(self.rtol)
+        self._user_fun = fun  # called directly in compiled steps (scipy's wrappers: +2 frames)
 
     def _step_impl(self):
         if not self._compiled:
@@ -90,7 +103,7 @@ class CompiledRK45(RK45):
         t = self.t
         y = self.y
         max_step = self.max_step
-        min_step = 10 * np.abs(np.nextafter(t, self.direction * np.inf) - t)
+        min_step = 10 * abs(math.nextafter(t, self.direction * math.inf) - t)  # as NumPy's
         if self.h_abs > max_step:
             h_abs = max_step
         elif self.h_abs < min_step:
@@ -99,7 +112,7 @@ class CompiledRK45(RK45):
             h_abs = self.h_abs
         step_accepted = False
         step_rejected = False
-        A, B, C, E, K, fun = self.A, self.B, self.C, self.E, self.K, self.fun
+        A, B, C, E, K, fun = self.A, self.B, self.C, self.E, self.K, self._user_fun
         while not step_accepted:
             if h_abs < min_step:
                 return False, self.TOO_SMALL_STEP
@@ -112,9 +125,11 @@ class CompiledRK45(RK45):
             # rk_step
             K[0] = self.f
             for s in range(1, self.n_stages):
-                K[s] = fun(t + C[s] * h, _stage(K, A[s], s, h, y))
+                self.nfev += 1
+                K[s] = _as_float(fun(t + C[s] * h, _stage(K, A[s], s, h, y)))
             y_new = _stage(K, B, self.n_stages, h, y)
-            f_new = fun(t + h, y_new)
+            self.nfev += 1
+            f_new = _as_float(fun(t + h, y_new))
             K[-1] = f_new
             error_norm = _error_norm(K, E, h, y, y_new, self._atol, self._rtol)
             if error_norm < 1:
