@@ -27,6 +27,7 @@ import inspect
 
 import numpy as np
 import pytest
+from controllers import ZeroTorque
 from reference.contact_closed_form import (
     ContactReference,
     GroundIsotropicCoulomb,
@@ -312,16 +313,6 @@ def test_contact_side(design_name):
 
 
 # --------------------------------------------------------------------------- hybrid run
-class _ZeroTorque(snake_pin.Controller):
-    """No torque, no states."""
-
-    def __init__(self, n_links: int):
-        self.n_links = n_links
-
-    def control(self, t, x, xdot, z):
-        return snake_pin.ControlOutput(np.zeros(self.n_links - 1), np.zeros(0))
-
-
 PEG_R = 0.05  # [m]
 #: Three pegs below the CMs of links 2, 6, 9 (1-based) of the straight VIII-B snake at y = 0.
 SIDEWAYS_PEGS = ((-0.49, -0.04 - PEG_R, PEG_R), (0.07, -0.04 - PEG_R, PEG_R),
@@ -361,7 +352,7 @@ def test_hybrid_run_follows_the_oracle(mu_o, t_final):
     # the oracle's obstacle friction is the paper's raw sgn(v_t): no smoothing on either side
     field = contact.PegField(pegs=tuple(contact.Peg(*pg) for pg in SIDEWAYS_PEGS), mu=mu_o,
                              friction_eps=0.0)  # fmt: skip
-    traj = snake_pin.simulate(snake, _ZeroTorque(n), x0, xdot0, t_final, obstacles=field,
+    traj = snake_pin.simulate(snake, ZeroTorque(), x0, xdot0, t_final, obstacles=field,
                               dt_sample=0.01, rtol=1e-10, atol=1e-12, method="DOP853")  # fmt: skip
     qp, qd = to_theta_p(x0), to_theta_p(xdot0)
     run = simulate_hybrid(ref, qp[:n], qp[n:], qd[:n], qd[n:], SIDEWAYS_PEGS, t_final, mu_o=mu_o,

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from controllers import ZeroTorque
 
 import snake_pin
 from snake_pin import SnakeDesign
@@ -61,16 +62,6 @@ BUDGET_ATOL = 1e-9
 LOSS_ATOL, IMPULSE_ATOL = 1e-12, 1e-5
 
 
-class ZeroTorque(snake_pin.Controller):
-    """u = 0 at every joint [N m]."""
-
-    def __init__(self, n_joints: int):
-        self.n_joints = n_joints
-
-    def control(self, t, x, xdot, z):
-        return np.zeros(self.n_joints), np.zeros(0)
-
-
 @pytest.fixture(scope="module")
 def plant():
     return snake_pin.Snake.from_design(THREE, ViscousGround(c_t=0.0, c_n=0.0))
@@ -83,7 +74,7 @@ def thrown(plant):
     x0 = L.join(np.array(Q0), THETA_N0, np.array(P0))
     xdot0 = L.join(np.array(QDOT0), THETA_N_DOT0, np.array(P_DOT0))
     field = PegField(tuple(Peg(x, y, r) for x, y, r in PEGS), mu=0.0)
-    return snake_pin.simulate(plant, ZeroTorque(plant.n_joints), x0, xdot0, T_FINAL,
+    return snake_pin.simulate(plant, ZeroTorque(), x0, xdot0, T_FINAL,
                               obstacles=field, rtol=RTOL, atol=ATOL, dt_sample=DT_SAMPLE,
                               method="RK45", max_wall_time=300)  # fmt: skip
 
@@ -208,7 +199,7 @@ def test_the_contact_work_of_a_ten_link_throw_is_measured():
     rng = np.random.default_rng(1)
     xdot0 = L.join(rng.normal(0.0, 1.0, 9), 0.5, np.array([0.4, 0.3]))
     field = PegField(named_field("structured").pegs, mu=0.0)
-    traj = snake_pin.simulate(plant, ZeroTorque(plant.n_joints), x0, xdot0, TEN_T_FINAL,
+    traj = snake_pin.simulate(plant, ZeroTorque(), x0, xdot0, TEN_T_FINAL,
                               obstacles=field, rtol=TEN_RTOL, atol=TEN_ATOL,
                               dt_sample=DT_SAMPLE, method="RK45", max_wall_time=600)  # fmt: skip
     c = traj.contact

@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_contact_energy import THREE, ZeroTorque  # the 3-link Liljebäck snake, u = 0
+from controllers import ZeroTorque
+from test_contact_energy import THREE  # the 3-link Liljebäck snake
 
 import snake_pin
 from snake_control.config import PAPER, build_run
@@ -216,7 +217,7 @@ def throw(plant, mirror=False, solver="admm"):
     xdot0 = L.join(s * np.array(QDOT0), s * THETA_N_DOT0, np.array([P_DOT0[0], s * P_DOT0[1]]))
     field = PegField(tuple(Peg(x, s * y, r) for x, y, r in PEGS), mu=0.0)
     contact = PhysicalContact(link_half_width=W, time_step=H_THROW, solver=solver)
-    return snake_pin.simulate(plant, ZeroTorque(plant.n_joints), x0, xdot0, T_THROW,
+    return snake_pin.simulate(plant, ZeroTorque(), x0, xdot0, T_THROW,
                               obstacles=field, contact=contact, dt_sample=0.01)  # fmt: skip
 
 
@@ -266,10 +267,10 @@ def test_a_bad_parameter_is_a_named_error(changes, field):
 def test_simulate_refuses_a_contact_model_without_obstacles_or_of_another_type(plant):
     x = plant.straight_state()
     with pytest.raises(SimulationError, match="needs obstacles"):
-        snake_pin.simulate(plant, ZeroTorque(2), x, 0 * x, 0.01, contact=PhysicalContact())
+        snake_pin.simulate(plant, ZeroTorque(), x, 0 * x, 0.01, contact=PhysicalContact())
     field = PegField((Peg(5.0, 5.0, 0.05),))
     with pytest.raises(SimulationError, match="PhysicalContact"):
-        snake_pin.simulate(plant, ZeroTorque(2), x, 0 * x, 0.01, obstacles=field, contact="x")
+        snake_pin.simulate(plant, ZeroTorque(), x, 0 * x, 0.01, obstacles=field, contact="x")
 
 
 def test_the_configuration_reaches_the_physical_model():

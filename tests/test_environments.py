@@ -18,11 +18,12 @@ import json
 import numpy as np
 import pinocchio as pin
 import pytest
+from controllers import ZeroTorque
 from reference.closed_form import RefCoulomb, ReferenceSnake, RefSum, RefViscous, RefWater
 from scipy.integrate import cumulative_simpson
 
 import snake_pin
-from snake_pin import ControlOutput, ForceModelError, Snake, SnakeDesign
+from snake_pin import ForceModelError, Snake, SnakeDesign
 from snake_pin.environments import (
     STANDARD_GRAVITY,
     CoulombGround,
@@ -65,17 +66,6 @@ def close(actual, expected, tol=TOL, what=""):
     key = what.split(":")[0]
     WORST[key] = max(WORST.get(key, 0.0), err)
     np.testing.assert_allclose(actual, expected, rtol=0, atol=tol * scale, err_msg=what)
-
-
-class ZeroTorque(snake_pin.Controller):
-    n_links = None
-    state_names = ()
-
-    def initial_state(self):
-        return np.zeros(0)
-
-    def control(self, t, x, xdot, z):
-        return ControlOutput(tau=np.zeros(len(x) - 3), z_dot=np.zeros(0))
 
 
 def environments(n: int, current=CURRENT) -> dict[str, Environment]:

@@ -2,20 +2,10 @@
 
 import numpy as np
 import pytest
+from controllers import ZeroTorque
 
 import snake_pin
 from snake_pin import ControlOutput, SimulationError, StateError, Trajectory
-
-
-class ZeroTorque(snake_pin.Controller):
-    n_links = None
-    state_names = ()
-
-    def initial_state(self):
-        return np.zeros(0)
-
-    def control(self, t, x, xdot, z):
-        return ControlOutput(tau=np.zeros(len(x) - 3), z_dot=np.zeros(0))
 
 
 class Runaway(snake_pin.Controller):
