@@ -146,13 +146,14 @@ class _HybridRHS:
         P-matrix test of (53) (ContactError, with t, if it fails); None otherwise (then
         :meth:`flow` evaluates afresh). One compiled call on the solve kept in the scratch
         buffers, the same numbers as :meth:`flow`'s."""
-        if self._measurement is None or not isinstance(self._last, np.ndarray):
+        fused = self._fused
+        if fused is None or self._measurement is None or not isinstance(self._last, np.ndarray):
             return None
         if (t, y.tobytes(), self.alpha.tobytes()) != self._last_key:
             return None
-        residual, quick_p, force = self._measurement(self._fused[-2], self.plant.n_links)
+        residual, quick_p, force = self._measurement(fused[-2], self.plant.n_links)
         if not quick_p:  # the exact test (and its error)
-            lam, a_n, lcp, links, count = self._fused[-1]
+            lam, a_n, lcp, links, count = fused[-1]
             m = int(count[0])
             check_p_matrix(lcp[:m, :m].copy(), links[:m].copy(), self.mu, t)
         return residual, force
