@@ -73,9 +73,9 @@ from .config import RunConfig
 from .errors import ActionError, GymEnvError
 from .gaits import MAX_ALPHA, MAX_OMEGA
 from .guidance import LOSGuidance
+from .gym_observation import REASONS, observation
 from .gym_policies import GaitController, HeldTorque, LOSGaitPolicy, PaperTorquePolicy
 from .gym_setup import check_initial_state, gym_run, nonnegative, positive
-from .heading import wrap_angles
 from .joint_tracking import JointTracking
 
 __all__ = [
@@ -377,32 +377,18 @@ class PathFollowingEnv(gymnasium.Env):
             return float(self.path.terms(p, p_dot, segment=self._segment)[0])
         return float(self.path.terms(p, p_dot)[0])
 
-    def _raw_observation(self, x, xdot, e: float) -> np.ndarray:
-        """The observation before clipping at (x, xdot), whose cross-track error is e [m]."""
-        lay, nj = self._lay, self._nj
-        p, p_dot = x[lay.p], xdot[lay.p]
-        theta_ref = self.head_angle_reference(x, xdot)
-        e_dot, v_along = self._rates(p, p_dot)
-        return np.concatenate((
-            wrap_angles(x[:nj]), xdot[:nj],
-            [float(wrap_angles(theta_ref - x[lay.theta_n])), e, e_dot, v_along],
-        ))  # fmt: skip
-
     def _observe(self, x, xdot, e: float) -> tuple[np.ndarray, str | None]:
         """The clipped observation and why the state is out of bounds (or None), at (x, xdot)
-        whose cross-track error is e [m]."""
-        raw = self._raw_observation(x, xdot, e)
-        nj = self._nj
-        reason = None
-        if abs(raw[2 * nj + 1]) > self.max_cross_track:
-            reason = "off_path"
-        elif (
-            np.max(np.abs(xdot[: nj + 1])) > self.rate_bound
-            or np.max(np.abs(xdot[nj + 1 :])) > self.speed_bound
-        ):
-            reason = "state_bound"
-        obs = np.clip(raw, self.observation_space.low, self.observation_space.high)
-        return obs, reason
+        whose cross-track error is e [m] (one compiled call:
+        :func:`snake_control.gym_observation.observation`)."""
+        p_dot = xdot[self._lay.p]
+        theta_ref = self.head_angle_reference(x, xdot)
+        e_dot, v_along = self._rates(x[self._lay.p], p_dot)
+        space = self.observation_space
+        obs, code = observation(x, xdot, theta_ref, float(e), float(e_dot), float(v_along),
+                                space.low, space.high, self.max_cross_track, self.rate_bound,
+                                self.speed_bound)  # fmt: skip
+        return obs, REASONS[code]
 
     def _info(self, **extra) -> dict[str, Any]:
         info = {"t": self._t, "x": self._x.copy(), "xdot": self._xdot.copy()}

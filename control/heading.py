@@ -35,6 +35,7 @@ from snake_pin.errors import ControllerError
 
 from .joint_tracking import positive_gain
 from .kernels import compensator
+from .kernels import wrap_all_within as _wrap_all
 from .kernels import wrap_angle as _wrap
 
 __all__ = [
@@ -52,10 +53,12 @@ def wrap_angle(a: float) -> float:
 
 
 def wrap_angles(a) -> np.ndarray:
-    """Wrap angles (any shape) to [-pi, pi) [rad], as :func:`wrap_angle` does each."""
+    """Wrap angles (any shape) to [-pi, pi) [rad] (a new array): those in the range already
+    unchanged (no rounding), the others as :func:`wrap_angle` wraps them (one compiled
+    pass, :func:`snake_control.kernels.wrap_within`; an angle just below -pi rounds to pi
+    itself)."""
     a = np.asarray(a, dtype=float)
-    inside = (a >= -math.pi) & (a < math.pi)  # returned unchanged (no rounding)
-    return np.where(inside, a, (a + math.pi) % (2.0 * math.pi) - math.pi)
+    return _wrap_all(np.ascontiguousarray(a).reshape(-1)).reshape(a.shape)
 
 
 @dataclass(frozen=True)
