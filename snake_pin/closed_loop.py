@@ -49,7 +49,9 @@ __all__ = [
     "closed_loop_state",
     "closed_loop_torques",
     "controller_law",
+    "evaluate_samples",
     "law_workspace",
+    "sample_terms",
 ]
 
 _F64 = np.dtype(np.float64)
@@ -247,3 +249,52 @@ def with_measurements(method, controller: Controller, n_links: int):
     zeros = np.zeros(n_links)
     zeros.setflags(write=False)  # shared by every call: a controller cannot change it
     return functools.partial(method, measurements=Measurements(zeros))
+
+
+@compiled
+def sample_terms(y, M, nle, ws):
+    """(x, xdot, z) of the sample y = [x, xdot, z] (views), with the dynamics terms of
+    (x, xdot) written into ``ws.terms`` from Pinocchio's M and nle at the q, v of
+    :func:`closed_loop_state` (what ``Snake.dynamics_terms`` computes): the first lines of
+    a row kernel of :func:`evaluate_samples`."""
+    n = ws.geo.n_links + 2
+    x = y[:n]
+    xdot = y[n : 2 * n]
+    dynamics_terms(M, nle, x, xdot, ws.geo, ws.tables, ws.terms)
+    return x, xdot, y[2 * n :]
+
+
+def evaluate_samples(model: Any, record: Any, t: np.ndarray, Y: np.ndarray, row: Any,
+                     out: np.ndarray) -> np.ndarray:  # fmt: skip
+    """A compiled kernel on each sample of a run, with the model's dynamics terms there: for
+    each k, Pinocchio's M and nle at the sample Y[k] = [x, xdot, z] (two Pinocchio calls)
+    and one compiled call ``row(k, t[k], Y[k], M, nle, ws, out)``, whose workspace ``ws``
+    holds the Snake ``model``'s records and the law ``record`` (``ws.law``); ``row`` starts
+    with :func:`sample_terms` and writes row k of ``out`` (one array: each argument of a
+    compiled call costs its unboxing, per sample). The same
+    numbers as ``model.dynamics_terms`` sample by sample, without its Python per sample
+    (a controller's ``signals_batch`` over a run's 1,201 samples: 13 -> 6 ms).
+
+    Args:
+        model: The controller's model (a :class:`snake_pin.Snake`).
+        record: The law record the row kernel reads (``ws.law``).
+        t: Sample times (T,) [s]; Y: samples (T, 2 (N+2) + n_z), C-ordered float64.
+        row: A :func:`compiled` kernel (k, t, y, M, nle, ws, out).
+        out: The (T, ...) float64 array it writes.
+
+    Returns:
+        (T,) bools: the samples evaluated; the others have a non-finite x or xdot (the
+        caller evaluates them its own way, which raises its error).
+    """
+    ws, q, v, state = law_workspace(model, record)
+    entry = entry_point(row, types.int64, types.float64, VECTOR, MATRIX, VECTOR, typeof(ws),
+                        typeof(out))  # fmt: skip
+    pin_model, data = model.model, model.data
+    done = np.zeros(len(t), dtype=bool)
+    for k, (t_k, y) in enumerate(zip(t.tolist(), Y, strict=True)):
+        if state(y, ws):
+            M = pin.crba(pin_model, data, q, _CRBA_CONVENTION)
+            nle = pin.nonLinearEffects(pin_model, data, q, v)
+            entry(k, t_k, y, M, nle, ws, out)
+            done[k] = True
+    return done

@@ -172,3 +172,28 @@ def test_the_recorded_signals_satisfy_the_models_14_and_the_gait_23():
         S, dS, _ = ctrl.gait.evaluate(traj.t[i], nj)
         np.testing.assert_allclose(traj.q_ref[i], S + traj.z[i, 0], rtol=0, atol=1e-14)
         np.testing.assert_allclose(traj.q_ref_dot[i], dS + traj.z[i, 1], rtol=0, atol=1e-14)
+
+
+def test_the_record_is_the_control_law_sample_by_sample():
+    """signals_batch (Pinocchio per sample, the terms and the law in one compiled call per
+    sample) records at each sample exactly what the public per-sample path gives: the
+    torques of control(), the model's beta and f from dynamics_terms; on a way-point path,
+    with a controller model that is not the plant. A non-finite sample raises StateError."""
+    from snake_control.config import PAPER, build_run
+
+    config = PAPER.replace({"controller.guidance.path": "waypoints:0,0;2,0;2,2",
+                            "model.mass_scale": 1.2})  # fmt: skip
+    run = build_run(config)
+    assert run.model is not run.plant
+    traj = run.simulate(t_final=4.0, dt_sample=0.2)
+    ctrl, model = run.controller, run.model
+    for i in range(len(traj.t)):
+        tau, _ = ctrl.control(traj.t[i], traj.x[i], traj.xdot[i], traj.z[i])
+        np.testing.assert_array_equal(traj.tau[i], tau)
+        terms = model.dynamics_terms(traj.x[i], traj.xdot[i])
+        np.testing.assert_array_equal(traj.beta[i], terms.coupling[0])
+        np.testing.assert_array_equal(traj.f[i], terms.f)
+    x = traj.x.copy()
+    x[3, 0] = np.nan
+    with pytest.raises(snake_pin.StateError):
+        ctrl.signals_batch(traj.t, x, traj.xdot, traj.z)
