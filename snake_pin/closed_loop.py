@@ -39,6 +39,7 @@ from .controller import Controller, Measurements
 from .errors import SimulationError, StateError
 from .kernels import dynamics_terms, forward_from_terms, stack_derivative
 from .linearization import DynamicsTerms
+from .pin_data import CRBA_CONVENTION
 from .workspace import make_workspace, workspace_state
 
 __all__ = [
@@ -55,7 +56,6 @@ __all__ = [
 ]
 
 _F64 = np.dtype(np.float64)
-_CRBA_CONVENTION = pin.Convention.WORLD
 
 
 def controller_law(law, t, x, xdot, z, terms):
@@ -180,7 +180,7 @@ class ClosedLoopRHS:
         if fused is not None and y.__class__ is np.ndarray and y.dtype == _F64:
             state, derivative, shape, model, data, q, v, ws = fused
             if y.shape == shape and state(y, ws):
-                M = pin.crba(model, data, q, _CRBA_CONVENTION)
+                M = pin.crba(model, data, q, CRBA_CONVENTION)
                 nle = pin.nonLinearEffects(model, data, q, v)
                 dy, finite = derivative(t, y, M, nle, ws)
                 if finite:
@@ -188,6 +188,18 @@ class ClosedLoopRHS:
                         self.progress.update(t)
                     return dy
         return self.general(t, y)
+
+    def fused_workspace(self) -> tuple | None:
+        """(model, data, q, v, ws, state, shape): the Pinocchio model and data, the q and v
+        buffers Pinocchio reads, the workspace of the two-call path, the entry point of its
+        first call (:func:`closed_loop_state`) and the shape of y it takes, for an
+        integrator that runs its own arithmetic in the second call
+        (:func:`snake_pin.rk4.integrate_fixed_step`); None when evaluations do not take the
+        two-call path, or report progress."""
+        if self._fused is None or self.progress is not None:
+            return None
+        state, _, shape, model, data, q, v, ws = self._fused
+        return model, data, q, v, ws, state, shape
 
     def general(self, t: float, y: np.ndarray) -> np.ndarray:
         """One evaluation on the general path (Python controller, plant.forward_dynamics),
@@ -293,7 +305,7 @@ def evaluate_samples(model: Any, record: Any, t: np.ndarray, Y: np.ndarray, row:
     done = np.zeros(len(t), dtype=bool)
     for k, (t_k, y) in enumerate(zip(t.tolist(), Y, strict=True)):
         if state(y, ws):
-            M = pin.crba(pin_model, data, q, _CRBA_CONVENTION)
+            M = pin.crba(pin_model, data, q, CRBA_CONVENTION)
             nle = pin.nonLinearEffects(pin_model, data, q, v)
             entry(k, t_k, y, M, nle, ws, out)
             done[k] = True

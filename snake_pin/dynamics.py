@@ -40,15 +40,12 @@ from .environments.forces import VISCOUS
 from .errors import ForceModelError, StateError
 from .linearization import DynamicsTerms, PartialLinearization
 from .model import SnakeChain, build_snake_chain
-from .pin_data import make_data
+from .pin_data import CRBA_CONVENTION, make_data
 from .state import StateLayout, StateMap, check_vector, kernel_geometry
 from .urdf import read_urdf_text, urdf_string, viscous_ground_of_urdf
 
 __all__ = ["Snake"]
 
-# CRBA's WORLD variant gives the same M as LOCAL (to 1e-15 relative) and is ~2.5x faster
-# at N = 64 (measured with benchmarks/bench.py, Pinocchio 4.1); it is equal at N = 4.
-_CRBA_CONVENTION = pin.Convention.WORLD
 _F64 = np.dtype(np.float64)
 
 
@@ -444,7 +441,7 @@ class Snake:
         ws, q, v, kern = self._workspace, self._q, self._v, self._kernels
         if not kern.state(x, xdot, ws):
             self.check_state(x, xdot)  # raises StateError naming the entries
-        M = pin.crba(self.model, self.data, q, _CRBA_CONVENTION)
+        M = pin.crba(self.model, self.data, q, CRBA_CONVENTION)
         nle = pin.nonLinearEffects(self.model, self.data, q, v)
         kern.terms(M, nle, x, xdot, ws)
         self._memo_key = key
@@ -461,7 +458,7 @@ class Snake:
         self._memo_key = None  # the buffers are reused below
         q, v, kern = self._q, self._v, self._kernels
         kern.state(x, xdot, self._vacuum)
-        M = pin.crba(self.model, self.data, q, _CRBA_CONVENTION)
+        M = pin.crba(self.model, self.data, q, CRBA_CONVENTION)
         nle = pin.nonLinearEffects(self.model, self.data, q, v)
         kern.terms(M, nle, x, xdot, self._vacuum)
         return self._terms.bias.copy()

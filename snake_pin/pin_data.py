@@ -14,7 +14,12 @@ import pinocchio as pin
 
 from .errors import ModelSizeError
 
-__all__ = ["data_bytes", "available_memory", "make_data"]
+__all__ = ["CRBA_CONVENTION", "data_bytes", "available_memory", "make_data"]
+
+#: The frame convention of every ``pin.crba`` call of snake_pin. CRBA's WORLD variant gives
+#: the same M as LOCAL (to 1e-15 relative) and is ~2.5x faster at N = 64 (measured with
+#: benchmarks/bench.py, Pinocchio 4.1); it is equal at N = 4.
+CRBA_CONVENTION = pin.Convention.WORLD
 
 
 def data_bytes(nv: int) -> int:

@@ -60,6 +60,7 @@ from ..integration import (
     _tiny_steps,
 )
 from ..kernels import stack_derivative
+from ..pin_data import CRBA_CONVENTION
 from .flow_kernels import flow_measurement, hybrid_derivative, make_flow_scratch
 from .geometry import event_crossed, event_values, smallest
 from .lcp import MASKS
@@ -76,7 +77,6 @@ from .record import ContactRecord
 __all__ = ["simulate_hybrid"]
 
 _F64 = np.dtype(np.float64)
-_CRBA_CONVENTION = pin.Convention.WORLD  # as the Snake's (snake_pin.dynamics)
 _ROOT_XTOL = 1e-13  # [s] event location
 _EVENT_SLACK = 1e-12  # [m or m/s x 1 s] an event function this close to its level is at it
 
@@ -164,7 +164,7 @@ class _HybridRHS:
         if fused is not None and y.__class__ is np.ndarray and y.dtype == _F64:
             state, derivative, shape, model, data, q, v, ws, scratch, buffers = fused
             if y.shape == shape and state(y, ws):
-                M = pin.crba(model, data, q, _CRBA_CONVENTION)
+                M = pin.crba(model, data, q, CRBA_CONVENTION)
                 nle = pin.nonLinearEffects(model, data, q, v)
                 dy, usable = derivative(t, y, M, nle, ws, scratch)
                 if usable:
