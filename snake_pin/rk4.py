@@ -11,7 +11,8 @@ without jumps or progress) a whole run is one Python loop over its evaluations, 
 Pinocchio's ``crba`` and ``nonLinearEffects`` and one compiled call
 (:func:`rk4_fused_stage`: the closed loop's dy, the stage or step arithmetic, and the q, v
 of the next stage state): the same numbers as the general loop, which calls the right-hand
-side (tests/test_rk4.py compares them to the bit), with about a third less per evaluation.
+side (tests/test_rk4.py compares them to the bit), with about a fifth less per evaluation
+(6.3 against 7.9 us for a held torque on the paper robot).
 A non-finite evaluation or a divergence hands the step back to the general loop, which
 raises its error.
 """
