@@ -285,7 +285,8 @@ def evaluate_samples(model: Any, record: Any, t: np.ndarray, Y: np.ndarray, row:
     with :func:`sample_terms` and writes row k of ``out`` (one array: each argument of a
     compiled call costs its unboxing, per sample). The same
     numbers as ``model.dynamics_terms`` sample by sample, without its Python per sample
-    (a controller's ``signals_batch`` over a run's 1,201 samples: 13 -> 6 ms).
+    (the path-following controller's ``signals_batch`` over a 60 s run's 1,201 samples:
+    14-17 -> 9 ms).
 
     Args:
         model: The controller's model (a :class:`snake_pin.Snake`).
