@@ -207,7 +207,7 @@ def law_signals(t, x, xdot, z, law, terms):
 @compiled
 def record_row(k, t, y, M, nle, ws, out):
     """Row k of a run's record at the sample (t [s], y = [x, xdot, z]), the row kernel of
-    :func:`snake_pin.closed_loop.evaluate_samples` for a :class:`PathFollowingLaw` record
+    :class:`snake_pin.closed_loop.SampleEvaluator` for a :class:`PathFollowingLaw` record
     ``ws.law``: out[k] = [beta (N-1), f (3), then :func:`law_signals`' tau (N-1) [N m],
     the diagnostics (``LawDiagnostics``' fields), vartheta (N-1) [rad/s^2], S (N-1) [rad],
     S' (N-1) [rad/s]], from the model's dynamics terms at (x, xdot)."""

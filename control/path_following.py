@@ -23,7 +23,7 @@ import numpy as np
 from numba import typeof, types
 
 from snake_pin import Controller, ControlOutput, Snake
-from snake_pin.closed_loop import evaluate_samples
+from snake_pin.closed_loop import SampleEvaluator
 from snake_pin.compile import entry_point
 from snake_pin.controller import CompiledLaw
 from snake_pin.errors import ControllerError
@@ -115,6 +115,7 @@ class PathFollowingController(Controller):
         )
         self._law_entry: Any = None  # control_law's entry point, made at the first control()
         self._record_entry: Any = None  # law_signals' entry point, made at the first record
+        self._sampler: SampleEvaluator | None = None  # the record's, made at the first one
 
     def initial_state(self) -> np.ndarray:
         """z(0): zeros (phi_o = phi_o' = 0, y_int = 0, the first segment)."""
@@ -237,7 +238,9 @@ class PathFollowingController(Controller):
         samples = np.ascontiguousarray(np.concatenate([x, xdot, z], axis=1))
         done = np.zeros(T, dtype=bool)
         if isinstance(self.model, Snake):  # Pinocchio per sample, the rest compiled
-            done = evaluate_samples(self.model, self._law, t, samples, record_row, out)
+            if self._sampler is None:
+                self._sampler = SampleEvaluator(self.model, self._law, record_row)
+            done = self._sampler(t, samples, out)
         for i in np.flatnonzero(~done):  # a non-finite state: the model raises its error
             terms = self.model.dynamics_terms(x[i], xdot[i])
             tau_i, diag_i, vartheta_i, S_i, dS_i = self._signals_entry(terms)(

@@ -197,3 +197,10 @@ def test_the_record_is_the_control_law_sample_by_sample():
     x[3, 0] = np.nan
     with pytest.raises(snake_pin.StateError):
         ctrl.signals_batch(traj.t, x, traj.xdot, traj.z)
+    from snake_control.kernels import record_row
+    from snake_pin.closed_loop import SampleEvaluator
+
+    evaluator = SampleEvaluator(model, ctrl.compiled_law().record, record_row)
+    samples = np.ascontiguousarray(np.concatenate([traj.x, traj.xdot, traj.z], axis=1))
+    with pytest.raises(snake_pin.StateError, match="C-ordered"):
+        evaluator(traj.t, samples, np.empty((30, len(traj.t))).T)
