@@ -189,18 +189,6 @@ class ClosedLoopRHS:
                     return dy
         return self.general(t, y)
 
-    def fused_workspace(self) -> tuple | None:
-        """(model, data, q, v, ws, state, shape): the Pinocchio model and data, the q and v
-        buffers Pinocchio reads, the workspace of the two-call path, the entry point of its
-        first call (:func:`closed_loop_state`) and the shape of y it takes, for an
-        integrator that runs its own arithmetic in the second call
-        (:func:`snake_pin.rk4.integrate_fixed_step`); None when evaluations do not take the
-        two-call path, or report progress."""
-        if self._fused is None or self.progress is not None:
-            return None
-        state, _, shape, model, data, q, v, ws = self._fused
-        return model, data, q, v, ws, state, shape
-
     def general(self, t: float, y: np.ndarray) -> np.ndarray:
         """One evaluation on the general path (Python controller, plant.forward_dynamics),
         which raises SimulationError (or the controller's error) with its message."""
