@@ -33,7 +33,7 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-from snake_pin.closed_loop import controller_law, sample_terms
+from snake_pin.closed_loop import controller_law
 from snake_pin.compile import compiled
 
 from .path_kernels import los_reference
@@ -46,7 +46,6 @@ __all__ = [
     "joint_amplitude",
     "lateral_undulation",
     "law_signals",
-    "record_row",
     "law_stages",
     "linearised_torques",
     "path_following_law",
@@ -202,35 +201,6 @@ def law_signals(t, x, xdot, z, law, terms):
     (23) S, S' (N-1,) [rad, rad/s] the joints tracked."""
     tau, _, diagnostics, vartheta, S, dS = law_stages(t, x, xdot, z, law, terms)
     return tau, diagnostics, vartheta, S, dS
-
-
-@compiled
-def record_row(k, t, y, M, nle, ws, out):
-    """Row k of a run's record at the sample (t [s], y = [x, xdot, z]), the row kernel of
-    :class:`snake_pin.closed_loop.SampleEvaluator` for a :class:`PathFollowingLaw` record
-    ``ws.law``: out[k] = [beta (N-1), f (3), then :func:`law_signals`' tau (N-1) [N m],
-    the diagnostics (``LawDiagnostics``' fields), vartheta (N-1) [rad/s^2], S (N-1) [rad],
-    S' (N-1) [rad/s]], from the model's dynamics terms at (x, xdot)."""
-    x, xdot, z = sample_terms(y, M, nle, ws)
-    terms = ws.terms
-    n_joints = terms.zeta.shape[0]
-    tau, diagnostics, vartheta, S, dS = law_signals(t, x, xdot, z, ws.law, terms)
-    row = out[k]
-    for j in range(n_joints):
-        row[j] = terms.coupling[0, j]
-    for j in range(3):
-        row[n_joints + j] = terms.f[j]
-    c = n_joints + 3
-    for j in range(n_joints):
-        row[c + j] = tau[j]
-    c += n_joints
-    for j in range(len(diagnostics)):
-        row[c + j] = diagnostics[j]
-    c += len(diagnostics)
-    for j in range(n_joints):
-        row[c + j] = vartheta[j]
-        row[c + n_joints + j] = S[j]
-        row[c + 2 * n_joints + j] = dS[j]
 
 
 @compiled

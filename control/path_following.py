@@ -23,7 +23,6 @@ import numpy as np
 from numba import typeof, types
 
 from snake_pin import Controller, ControlOutput, Snake
-from snake_pin.closed_loop import SampleEvaluator
 from snake_pin.compile import entry_point
 from snake_pin.controller import CompiledLaw
 from snake_pin.errors import ControllerError
@@ -32,7 +31,7 @@ from .gaits import LateralUndulation
 from .guidance import LOSGuidance
 from .heading import HeadingController, head_error_perturbation
 from .joint_tracking import JointTracking
-from .kernels import LawDiagnostics, PathFollowingLaw, control_law, law_signals, record_row
+from .kernels import LawDiagnostics, PathFollowingLaw, control_law, law_signals
 from .paths import Waypoints
 
 __all__ = ["PathFollowingController"]
@@ -115,7 +114,6 @@ class PathFollowingController(Controller):
         )
         self._law_entry: Any = None  # control_law's entry point, made at the first control()
         self._record_entry: Any = None  # law_signals' entry point, made at the first record
-        self._sampler: SampleEvaluator | None = None  # the record's, made at the first one
 
     def initial_state(self) -> np.ndarray:
         """z(0): zeros (phi_o = phi_o' = 0, y_int = 0, the first segment)."""
@@ -232,27 +230,21 @@ class PathFollowingController(Controller):
         xdot = np.asarray(xdot, dtype=float).reshape(T, -1)
         z = np.asarray(z, dtype=float).reshape(T, -1)
         nj = self.model.n_joints
-        n_diag = len(LawDiagnostics._fields)
-        # one row per sample: [beta, f (3), tau, diagnostics, vartheta, S, dS] (record_row)
-        out = np.empty((T, 5 * nj + 3 + n_diag))
-        samples = np.ascontiguousarray(np.concatenate([x, xdot, z], axis=1))
-        done = np.zeros(T, dtype=bool)
-        if isinstance(self.model, Snake):  # Pinocchio per sample, the rest compiled
-            if self._sampler is None:
-                self._sampler = SampleEvaluator(self.model, self._law, record_row)
-            done = self._sampler(t, samples, out)
-        for i in np.flatnonzero(~done):  # a non-finite state: the model raises its error
+        beta = np.empty((T, nj))
+        f = np.empty((T, 3))
+        tau = np.empty((T, nj))
+        vartheta = np.empty((T, nj))
+        diag = np.empty((T, len(LawDiagnostics._fields)))
+        S = np.empty((T, nj))
+        dS = np.empty((T, nj))
+        for i in range(T):
             terms = self.model.dynamics_terms(x[i], xdot[i])
-            tau_i, diag_i, vartheta_i, S_i, dS_i = self._signals_entry(terms)(
+            beta[i] = terms.coupling[0]  # copies: the terms are the model's scratch buffers
+            f[i] = terms.f
+            # vartheta: the model's qddot under tau (tau = alpha vartheta + zeta, (14))
+            tau[i], diag[i], vartheta[i], S[i], dS[i] = self._signals_entry(terms)(
                 float(t[i]), x[i], xdot[i], z[i], self._law, terms
             )
-            out[i] = np.concatenate([terms.coupling[0], terms.f, tau_i, diag_i, vartheta_i,
-                                     S_i, dS_i])  # fmt: skip
-        columns = np.cumsum([0, nj, 3, nj, n_diag, nj, nj, nj])
-        beta, f, tau, diag, vartheta, S, dS = (
-            np.ascontiguousarray(out[:, a:b])
-            for a, b in zip(columns[:-1], columns[1:], strict=True)
-        )
         q_ref = S + z[:, :1]
         dq_ref = dS + z[:, 1:2]
         column = {name: diag[:, i] for i, name in enumerate(LawDiagnostics._fields)}

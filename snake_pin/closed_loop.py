@@ -50,9 +50,7 @@ __all__ = [
     "closed_loop_state",
     "closed_loop_torques",
     "controller_law",
-    "SampleEvaluator",
     "law_workspace",
-    "sample_terms",
 ]
 
 _F64 = np.dtype(np.float64)
@@ -249,65 +247,3 @@ def with_measurements(method, controller: Controller, n_links: int):
     zeros = np.zeros(n_links)
     zeros.setflags(write=False)  # shared by every call: a controller cannot change it
     return functools.partial(method, measurements=Measurements(zeros))
-
-
-@compiled
-def sample_terms(y, M, nle, ws):
-    """(x, xdot, z) of the sample y = [x, xdot, z] (views), with the dynamics terms of
-    (x, xdot) written into ``ws.terms`` from Pinocchio's M and nle at the q, v of
-    :func:`closed_loop_state` (what ``Snake.dynamics_terms`` computes): the first lines of
-    a row kernel of :class:`SampleEvaluator`."""
-    n = ws.geo.n_links + 2
-    x = y[:n]
-    xdot = y[n : 2 * n]
-    dynamics_terms(M, nle, x, xdot, ws.geo, ws.tables, ws.terms)
-    return x, xdot, y[2 * n :]
-
-
-class SampleEvaluator:
-    """A compiled kernel on each sample of a run, with the model's dynamics terms there: for
-    each k, Pinocchio's M and nle at the sample Y[k] = [x, xdot, z] (two Pinocchio calls)
-    and one compiled call ``row(k, t[k], Y[k], M, nle, ws, out)``, whose workspace ``ws``
-    holds the Snake ``model``'s records and the law ``record`` (``ws.law``); ``row`` starts
-    with :func:`sample_terms` and writes row k of ``out`` (one array: each argument of a
-    compiled call costs its unboxing, per sample). The same numbers as
-    ``model.dynamics_terms`` sample by sample, without its Python per sample (the
-    path-following controller's ``signals_batch`` over a 60 s run's 1,201 samples: 14-17 ->
-    9 ms).
-
-    Built once per controller (its workspace, a compiled call's boxed return, is not made
-    per record: a Ctrl-C while numba boxes one surfaces as a TypeError, not as
-    KeyboardInterrupt).
-
-    Args:
-        model: The controller's model (a :class:`snake_pin.Snake`).
-        record: The law record the row kernel reads (``ws.law``).
-        row: A :func:`compiled` kernel (k, t, y, M, nle, ws, out), out (T, k) float64 C-ordered.
-    """
-
-    def __init__(self, model: Any, record: Any, row: Any) -> None:
-        self.model = model
-        self._ws, self._q, self._v, self._state = law_workspace(model, record)
-        self._row = entry_point(row, types.int64, types.float64, VECTOR, MATRIX, VECTOR,
-                                typeof(self._ws), _TABLE)  # fmt: skip
-
-    def __call__(self, t: np.ndarray, Y: np.ndarray, out: np.ndarray) -> np.ndarray:
-        """Evaluate the samples Y (T, 2 (N+2) + n_z) at the times t (T,) [s] into ``out``
-        (T, k) (float64, C-ordered); (T,) bools: the samples evaluated, the others having
-        a non-finite x or xdot (the caller evaluates them its own way, which raises its
-        error)."""
-        if not (out.dtype == np.float64 and out.ndim == 2 and out.flags.c_contiguous):
-            raise StateError("SampleEvaluator needs out as a C-ordered (T, k) float64 array")
-        ws, q, v, state, row = self._ws, self._q, self._v, self._state, self._row
-        pin_model, data = self.model.model, self.model.data
-        done = np.zeros(len(t), dtype=bool)
-        for k, (t_k, y) in enumerate(zip(t.tolist(), Y, strict=True)):
-            if state(y, ws):
-                M = pin.crba(pin_model, data, q, CRBA_CONVENTION)
-                nle = pin.nonLinearEffects(pin_model, data, q, v)
-                row(k, t_k, y, M, nle, ws, out)
-                done[k] = True
-        return done
-
-
-_TABLE = types.Array(types.float64, 2, "C")  # SampleEvaluator's out

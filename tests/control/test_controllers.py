@@ -175,10 +175,10 @@ def test_the_recorded_signals_satisfy_the_models_14_and_the_gait_23():
 
 
 def test_the_record_is_the_control_law_sample_by_sample():
-    """signals_batch (Pinocchio per sample, the terms and the law in one compiled call per
-    sample) records at each sample exactly what the public per-sample path gives: the
-    torques of control(), the model's beta and f from dynamics_terms; on a way-point path,
-    with a controller model that is not the plant. A non-finite sample raises StateError."""
+    """signals_batch records at each sample exactly what the public per-sample path gives:
+    the torques of control(), the model's beta and f from dynamics_terms; on a way-point
+    path, with a controller model that is not the plant. A non-finite sample raises
+    StateError."""
     from snake_control.config import PAPER, build_run
 
     config = PAPER.replace({"controller.guidance.path": "waypoints:0,0;2,0;2,2",
@@ -197,10 +197,3 @@ def test_the_record_is_the_control_law_sample_by_sample():
     x[3, 0] = np.nan
     with pytest.raises(snake_pin.StateError):
         ctrl.signals_batch(traj.t, x, traj.xdot, traj.z)
-    from snake_control.kernels import record_row
-    from snake_pin.closed_loop import SampleEvaluator
-
-    evaluator = SampleEvaluator(model, ctrl.compiled_law().record, record_row)
-    samples = np.ascontiguousarray(np.concatenate([traj.x, traj.xdot, traj.z], axis=1))
-    with pytest.raises(snake_pin.StateError, match="C-ordered"):
-        evaluator(traj.t, samples, np.empty((30, len(traj.t))).T)
