@@ -7,7 +7,7 @@ the observation space, and whether the state is out of the episode's bounds. Don
 NumPy calls this took about 25 us a step on the paper robot (two angle wraps, two maxima,
 a concatenation and a clip), more than a training step's own arithmetic; here it is one
 call with the same numbers (the angles wrapped by
-:func:`snake_control.kernels.wrap_within`, as :func:`snake_control.heading.wrap_angles`
+:func:`snake_pin.angles.wrap_angle`, as :func:`snake_control.heading.wrap_angles`
 wraps them).
 """
 
@@ -15,9 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from snake_pin.angles import wrap_angle
 from snake_pin.compile import compiled
-
-from .kernels import wrap_within
 
 __all__ = ["IN_BOUNDS", "OFF_PATH", "REASONS", "STATE_BOUND", "observation"]
 
@@ -68,9 +67,9 @@ def observation(x, xdot, theta_ref, e, e_dot, v_along, low, high, max_cross_trac
     size = 2 * n_joints + 4
     raw = np.empty(size)
     for i in range(n_joints):
-        raw[i] = wrap_within(x[i])
+        raw[i] = wrap_angle(x[i])
         raw[n_joints + i] = xdot[i]
-    raw[2 * n_joints] = wrap_within(theta_ref - x[n_joints])
+    raw[2 * n_joints] = wrap_angle(theta_ref - x[n_joints])
     raw[2 * n_joints + 1] = e
     raw[2 * n_joints + 2] = e_dot
     raw[2 * n_joints + 3] = v_along

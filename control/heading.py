@@ -31,12 +31,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from snake_pin.angles import wrap_angle as _wrap
+from snake_pin.angles import wrap_angle_array as _wrap_all
 from snake_pin.errors import ControllerError
 
 from .joint_tracking import positive_gain
 from .kernels import compensator
-from .kernels import wrap_all_within as _wrap_all
-from .kernels import wrap_angle as _wrap
 
 __all__ = [
     "HeadingController",
@@ -48,15 +48,14 @@ __all__ = [
 
 
 def wrap_angle(a: float) -> float:
-    """Wrap an angle to [-pi, pi) [rad]."""
+    """An angle wrapped to [-pi, pi) [rad], unchanged if it is in that range already
+    (:func:`snake_pin.angles.wrap_angle`, the law the compiled controllers call)."""
     return float(_wrap(float(a)))
 
 
 def wrap_angles(a) -> np.ndarray:
-    """Wrap angles (any shape) to [-pi, pi) [rad] (a new array): those in the range already
-    unchanged (no rounding), the others as :func:`wrap_angle` wraps them (one compiled
-    pass, :func:`snake_control.kernels.wrap_within`; an angle just below -pi rounds to pi
-    itself)."""
+    """Angles (any shape) wrapped to [-pi, pi) [rad] (a new array), each as
+    :func:`wrap_angle` wraps it (one compiled pass)."""
     a = np.asarray(a, dtype=float)
     return _wrap_all(np.ascontiguousarray(a).reshape(-1)).reshape(a.shape)
 

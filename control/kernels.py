@@ -33,6 +33,7 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
+from snake_pin.angles import wrap_angle
 from snake_pin.closed_loop import controller_law
 from snake_pin.compile import compiled
 
@@ -50,35 +51,7 @@ __all__ = [
     "linearised_torques",
     "path_following_law",
     "tracking_input",
-    "wrap_all_within",
-    "wrap_angle",
-    "wrap_within",
 ]
-
-
-@compiled
-def wrap_angle(a):
-    """An angle wrapped to [-pi, pi) [rad]."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-@compiled
-def wrap_within(a):
-    """An angle wrapped to [-pi, pi) [rad], returned unchanged (no rounding) if it is in
-    that range already: :func:`wrap_angle` otherwise (nan stays nan; an angle just below
-    -pi rounds to pi itself)."""
-    if -math.pi <= a < math.pi:
-        return a
-    return wrap_angle(a)
-
-
-@compiled
-def wrap_all_within(values):
-    """:func:`wrap_within` of each entry of the 1-D array ``values`` (a new array)."""
-    out = np.empty_like(values)
-    for i in range(values.shape[0]):
-        out[i] = wrap_within(values[i])
-    return out
 
 
 @compiled

@@ -69,6 +69,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from .angles import wrap_angle
 from .design import MAX_LINK_INERTIA, MAX_LINK_LENGTH, MAX_LINK_MASS, MAX_LINKS
 from .errors import ChainError, InertiaError, URDFError
 from .urdf import MAX_URDF_BYTES, read_urdf_text
@@ -159,10 +160,6 @@ class SnakeChain:
     def n_joints(self) -> int:
         """Number of joints N - 1."""
         return len(self.joint_names)
-
-
-def _wrap_angle(a: float) -> float:
-    return float((a + np.pi) % (2 * np.pi) - np.pi)
 
 
 _CAPTURE_LIMIT = 1 << 16  # bytes of urdfdom's output kept for a message
@@ -473,7 +470,7 @@ def _paper_joints(chain, chain_ids, order, axis_signs, gammas) -> _PaperJoints:
         # theta_child - theta_parent = s_k * q_pin. q_i = theta_a - theta_b.
         s = axis_signs[child]
         signs.append(s if a == child else -s)
-        offsets.append(_wrap_angle(gammas[a] - gammas[b]))
+        offsets.append(float(wrap_angle(float(gammas[a] - gammas[b]))))
     head_chain = order[-1]
     # theta_head = phi + gamma_head + sum over chain joints 1..head_chain of s_k q_pin_k
     head_path = np.array(
