@@ -92,10 +92,12 @@ class RunSpec:
             ``waypoints:X,Y;X,Y;...``, ``spline:...``; :func:`snake_control.paths.parse_path`);
             default the x-axis.
         guidance: "los" (26) or "ilos" (integral LOS).
-        sigma: The ILOS integral gain [m/s] (>= 0; default 1.0); not part of a "los" run
-            (None).
-        accept_radius: Way-point circle of acceptance [m] (> 0; default 0.5); not part of a
-            run on another path (None), likewise ``loop``.
+        sigma: The ILOS integral gain [m/s] (>= 0; default
+            :attr:`snake_control.guidance.IntegralLOS.integral_gain`, 1.0); not part of a
+            "los" run (None).
+        accept_radius: Way-point circle of acceptance [m] (> 0; default
+            :attr:`snake_control.paths.Waypoints.accept_radius`, 0.5); not part of a run on
+            another path (None), likewise ``loop``.
         loop: Start the way-points again after the last one.
         theta_n0: Initial head angle theta_N [rad].
         p0: Initial centre of mass (2,) [m].
@@ -254,6 +256,7 @@ class RunSpec:
     def _check_guidance(self) -> None:
         """Validate path and guidance; store the defaults of what the run uses, None else."""
         from ..errors import GuidanceError, PathError
+        from ..guidance import IntegralLOS
         from ..paths import Waypoints
 
         set_ = object.__setattr__
@@ -269,14 +272,14 @@ class RunSpec:
         if sigma is not None:
             sigma = number("sigma", sigma, nonneg=True)
         elif self.guidance == "ilos":
-            sigma = 1.0
+            sigma = IntegralLOS.integral_gain  # the law's own default
         set_(self, "sigma", sigma)
         waypoints = isinstance(path, Waypoints)
         radius = self.accept_radius
         if radius is not None:
             set_(self, "accept_radius", number("accept_radius", radius, positive=True))
         elif waypoints:
-            set_(self, "accept_radius", 0.5)
+            set_(self, "accept_radius", path.accept_radius)  # the path's own default
         loop = self.loop
         if isinstance(loop, float) and loop in (0.0, 1.0):  # a table's 0/1 column
             loop = bool(loop)

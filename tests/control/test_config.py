@@ -240,6 +240,19 @@ def test_the_scenario_constants_are_read_from_paper():
     assert "radians(30" not in src and "500.0" not in src
 
 
+def test_a_sweeps_guidance_defaults_are_the_laws_own(monkeypatch):
+    """One source: RunSpec's ILOS gain and way-point radius are the law's and the path's
+    defaults, not copies (a changed default reaches the sweep's run)."""
+    from snake_control.guidance import IntegralLOS
+    from snake_control.paths import parse_path
+
+    monkeypatch.setattr(IntegralLOS, "integral_gain", 2.5)
+    spec = RunSpec(guidance="ilos", t_final=1.0)
+    assert spec.sigma == 2.5 and spec.guidance_object().integral_gain == 2.5
+    text = "waypoints:0,0;1,0;1,2"
+    assert RunSpec(path=text, t_final=1.0).accept_radius == parse_path(text).accept_radius
+
+
 def test_environment_parameters_keep_their_given_values_and_none_is_the_table_default():
     e = EnvironmentConfig(kind="coulomb", mu_t=0.08)
     assert e.mu_t == 0.08 and e.mu_n is None
