@@ -27,8 +27,9 @@ __all__ = [
     "DEFAULT_RTOL",
     "MIN_RTOL",
     "SOLVERS",
-    "integrate",
     "ReusedJacobian",
+    "divergence_error",
+    "integrate",
 ]
 
 # Default integrator, tolerances and Jacobian reuse, chosen from measurements
@@ -389,9 +390,14 @@ def _diverged(solver) -> SimulationError:
 
     t_old, t = solver.t_old, solver.t
     t_stop = t if margin(t_old) <= 0 else brentq(margin, t_old, t, xtol=4 * _EPS, rtol=4 * _EPS)
-    bad = np.flatnonzero(np.abs(sol(t_stop)) >= 0.999 * limit)
+    return divergence_error(t_stop, np.flatnonzero(np.abs(sol(t_stop)) >= 0.999 * limit))
+
+
+def divergence_error(t: float, entries: np.ndarray) -> SimulationError:
+    """The SimulationError of a run whose state entries ``entries`` (indices into
+    y = [x, xdot, z]) reached the divergence limit at t [s]."""
     return SimulationError(
-        f"simulation diverged at t = {t_stop:.6g} s: state entries {bad.tolist()} reached "
-        f"{limit:g} (layout [x, xdot, z])",
-        t=float(t_stop),
+        f"simulation diverged at t = {t:.6g} s: state entries {entries.tolist()} reached "
+        f"{_DIVERGENCE_LIMIT:g} (layout [x, xdot, z])",
+        t=float(t),
     )

@@ -13,7 +13,7 @@ import numpy as np
 
 from .compile import compiled
 from .errors import SimulationError
-from .integration import _DIVERGENCE_LIMIT
+from .integration import _DIVERGENCE_LIMIT, divergence_error
 
 __all__ = ["integrate_fixed_step", "rk4_combine", "rk4_stage"]
 
@@ -68,12 +68,7 @@ def integrate_fixed_step(rhs, y0, t_final, n_steps, *, jump=None, size=0) -> np.
         y, bounded = rk4_combine(y, h6, k1, k2, k3, k4, _DIVERGENCE_LIMIT)
         t = (k + 1) * h
         if not bounded:
-            bad = np.flatnonzero(~(np.abs(y) < _DIVERGENCE_LIMIT))
-            raise SimulationError(
-                f"simulation diverged at t = {t:.6g} s: state entries {bad.tolist()} reached "
-                f"{_DIVERGENCE_LIMIT:g} (layout [x, xdot, z])",
-                t=float(t),
-            )
+            raise divergence_error(t, np.flatnonzero(~(np.abs(y) < _DIVERGENCE_LIMIT)))
         if jump is not None:
             z_new = jump(t, y[:size], y[size : 2 * size], y[2 * size :])
             if z_new is not None:
