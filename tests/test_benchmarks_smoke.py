@@ -147,3 +147,21 @@ def test_quick_contact_benchmark_reports_both_lcps_and_the_preset(tmp_path, caps
     run = result["run"]
     assert run["status"] == "ok" and run["reached_t_s"] == 0.02
     assert positive(run["wall_s"]) and isinstance(run["n_rhs"], int) and run["n_rhs"] > 0
+
+
+@pytest.mark.slow
+def test_pinocchio_called_from_compiled_code_gives_the_bindings_bits(tmp_path):
+    """benchmarks/bench_pin_native.py builds its shim against the pin wheel and checks M and
+    nle against pin.crba and pin.nonLinearEffects to the bit (200 random states)."""
+    from benchmarks import bench_pin_native
+
+    prefix = bench_pin_native._prefix()
+    if not (prefix / "include" / "eigen3" / "Eigen" / "Core").is_file():
+        pytest.skip("Eigen's headers are not installed (pip install cmeel-eigen: the test extra)")
+    out = tmp_path / "native.json"
+    assert bench_pin_native.main(["--designs", "paper", "--rounds", "3", "--json", str(out)]) == 0
+    (row,) = json.loads(out.read_text())
+    assert row["design"] == "paper" and row["n_links"] == 4
+    assert row["max_abs_difference"] == 0.0
+    for key in ("aba_us", "binding_us", "compiled_us", "binding_aba", "compiled_aba"):
+        assert positive(row[key]), key
