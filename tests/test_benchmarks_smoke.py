@@ -155,9 +155,13 @@ def test_pinocchio_called_from_compiled_code_gives_the_bindings_bits(tmp_path):
     nle against pin.crba and pin.nonLinearEffects to the bit (200 random states)."""
     from benchmarks import bench_pin_native
 
+    import shutil
+
     prefix = bench_pin_native._prefix()
     if not (prefix / "include" / "eigen3" / "Eigen" / "Core").is_file():
         pytest.skip("Eigen's headers are not installed (pip install cmeel-eigen: the test extra)")
+    if shutil.which("g++") is None:
+        pytest.skip("no g++ to build the shim")
     out = tmp_path / "native.json"
     assert bench_pin_native.main(["--designs", "paper", "--rounds", "3", "--json", str(out)]) == 0
     (row,) = json.loads(out.read_text())
