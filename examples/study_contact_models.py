@@ -18,7 +18,9 @@ obstacle-aided controller detected and resolved, the largest contact force on an
 [N] (its time, and the 99th percentile over the samples of the largest link force), the
 deepest penetration [m] over the run and after the start's transient (t >=
 SETTLE; the physical model's capsules overlap the paper's start, 1 mm from a peg for
-width-0 links), the impacts (paper model only) and the wall time [s]. Writes into
+width-0 links), the impacts (paper model only), the largest joint torque [N m] and
+joint rate [rad/s] at the samples (the path-following controller, which knows no pegs,
+is unbounded in both) and the wall time [s]. Writes into
 ``--out``: contact_models.csv and contact_models.md (atomically), and with ``--save`` each
 run's trajectory (``<controller>_<model>.npz``). A run that stops with an
 error (e.g. the paper model's contact LCP failing) is a row with its status.
@@ -61,7 +63,8 @@ COLUMNS = (
     "run", "status", "t_final_s", "distance_x_m", "mean_velocity_x_m_per_s",
     "jams_detected", "jams_resolved", "max_contact_force_N", "t_max_contact_force_s",
     "p99_contact_force_N", "max_penetration_m",
-    "max_penetration_after_settle_m", "penetration_time_s", "n_impacts", "wall_time_s",
+    "max_penetration_after_settle_m", "penetration_time_s", "n_impacts",
+    "max_abs_torque_N_m", "max_abs_joint_rate_rad_per_s", "wall_time_s",
 )  # fmt: skip
 
 
@@ -114,6 +117,8 @@ def run_one(item) -> dict:
     largest = np.max(np.abs(traj.contact.contact_force), axis=1)  # (T,) over the links
     row["t_max_contact_force_s"] = float(traj.t[int(np.argmax(largest))])
     row["p99_contact_force_N"] = float(np.percentile(largest, 99))
+    row["max_abs_torque_N_m"] = max(s["max_abs_torque_N_m"])  # over the joints
+    row["max_abs_joint_rate_rad_per_s"] = float(np.max(np.abs(traj.q_dot)))  # at the samples
     if save is not None:
         traj.save(save / f"{name.replace('/', '_')}.npz")
     row["max_penetration_after_settle_m"] = penetration_after(
