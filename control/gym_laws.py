@@ -19,7 +19,7 @@ from numba.extending import overload
 from snake_pin.closed_loop import controller_law
 from snake_pin.compile import compiled
 
-from .kernels import linearised_torques, tracking_input
+from .kernels import clip_torques, linearised_torques, tracking_input
 
 __all__ = ["GaitLaw", "HeldTorqueLaw", "gait_law", "held_torque_law"]
 
@@ -81,13 +81,9 @@ def gait_law(t, x, xdot, law, alpha, zeta):
         qddot_ref[i] = -a * w * w * s
     vartheta = tracking_input(q_ref, qdot_ref, qddot_ref, x, xdot, law.k_p, law.k_d)
     tau = linearised_torques(alpha, zeta, vartheta)
-    limit = law.torque_limit
+    clip_torques(tau, law.torque_limit)
     power = 0.0
     for i in range(n_joints):
-        if tau[i] > limit:
-            tau[i] = limit
-        elif tau[i] < -limit:
-            tau[i] = -limit
         power += tau[i] * xdot[i]
     z_dot = np.empty(1)
     z_dot[0] = power

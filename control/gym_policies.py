@@ -53,7 +53,9 @@ class GaitController(Controller):
 
     q_ref_i = alpha sin(phase0 + omega t + (i - 1) delta) + offset; vartheta of (24) with
     ``tracking``; tau = ``model.joint_torques(x, xdot, vartheta)`` (14), clipped to
-    +-``torque_limit``. Its one state is the joints' work E = int sum_i tau_i qdot_i dt [J].
+    +- the smaller of ``torque_limit`` and ``tracking.torque_limit`` (the environment's
+    actuators and the tracking's own limit, if any). Its one state is the joints' work
+    E = int sum_i tau_i qdot_i dt [J].
 
     Args:
         model: The Snake whose partial linearisation gives the torques.
@@ -71,8 +73,8 @@ class GaitController(Controller):
         self.alpha, self.omega, self.offset = float(alpha), float(omega), float(offset)
         self.phase = float(phase0) + float(delta) * np.arange(model.n_joints)
         gains = (float(tracking.k_p), float(tracking.k_d))
-        self._law = GaitLaw(self.alpha, self.omega, self.offset, self.phase, *gains,
-                            float(torque_limit))  # fmt: skip
+        limit = min(float(torque_limit), tracking.limit)
+        self._law = GaitLaw(self.alpha, self.omega, self.offset, self.phase, *gains, limit)
 
     def initial_state(self) -> np.ndarray:
         return np.zeros(1)

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from snake_pin.checks import positive_number
 from snake_pin.errors import ControllerError
 
 __all__ = ["JointTracking", "positive_gain"]
@@ -31,6 +32,10 @@ def positive_gain(name: str, value: float) -> float:
     return value
 
 
+def _torque_limit_error(message: str) -> ControllerError:
+    return ControllerError(message, "torque_limit")
+
+
 @dataclass(frozen=True)
 class JointTracking:
     """PD tracking of joint references through the linearised joints (24).
@@ -38,14 +43,29 @@ class JointTracking:
     Attributes:
         k_p: Proportional gain [1/s^2] (> 0).
         k_d: Derivative gain [1/s] (> 0).
+        torque_limit: Actuator limit [N m] (> 0): the controller's torques (14) are clipped
+            to +- it, entry by entry (a real robot's motors saturate); None (the paper's):
+            unbounded. The law is otherwise unchanged: its compensator state z and its
+            signals (vartheta, sigma) are those of the unclipped torques, so (25) and the
+            analysis of :mod:`snake_control.analysis` hold only while no torque is clipped.
     """
 
     k_p: float = 5.0  # [1/s^2]
     k_d: float = 5.0  # [1/s]
+    torque_limit: float | None = None  # [N m]
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "k_p", positive_gain("k_p", self.k_p))
         object.__setattr__(self, "k_d", positive_gain("k_d", self.k_d))
+        if self.torque_limit is not None:
+            limit = positive_number("torque_limit", self.torque_limit, "N m",
+                                    error=_torque_limit_error)  # fmt: skip
+            object.__setattr__(self, "torque_limit", limit)
+
+    @property
+    def limit(self) -> float:
+        """The torque limit [N m] as the compiled laws take it (inf when unbounded)."""
+        return math.inf if self.torque_limit is None else self.torque_limit
 
     def vartheta(
         self,

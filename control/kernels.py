@@ -42,6 +42,7 @@ from .path_kernels import los_reference
 __all__ = [
     "LawDiagnostics",
     "PathFollowingLaw",
+    "clip_torques",
     "compensator",
     "control_law",
     "joint_amplitude",
@@ -118,6 +119,8 @@ class PathFollowingLaw(NamedTuple):
         y_int_index: Where y_int is in z, or -1 (plain LOS).
         segment_index: Where the active way-point segment is in z, or -1.
         path_params, path_points: The path (see :mod:`snake_control.path_kernels`).
+        torque_limit: The actuator limit [N m] the torques are clipped to (inf: none;
+            :attr:`snake_control.joint_tracking.JointTracking.torque_limit`).
     """
 
     k_p: float
@@ -135,6 +138,7 @@ class PathFollowingLaw(NamedTuple):
     segment_index: int
     path_params: np.ndarray
     path_points: np.ndarray
+    torque_limit: float
 
 
 class LawDiagnostics(NamedTuple):
@@ -181,8 +185,9 @@ def law_stages(t, x, xdot, z, law, terms):
     """The composed path-following controller at one instant (Sections IV-V of the paper).
 
     Gait (23) -> guidance on the path (26) (LOS, or integral LOS when sigma > 0) ->
-    heading law (32) -> compensator (29) -> joint tracking (24) -> torques (14), with the
-    model's partial linearisation (alpha, zeta, coupling, f). When the model has added
+    heading law (32) -> compensator (29) -> joint tracking (24) -> torques (14), clipped to
+    +- the law's torque limit, with the model's partial linearisation (alpha, zeta,
+    coupling, f). When the model has added
     mass, p_ddot (so theta_ref'') depends on vartheta: the one scalar unknown phi_o'' is
     solved exactly.
 
@@ -195,10 +200,11 @@ def law_stages(t, x, xdot, z, law, terms):
             its partial linearisation (14)-(18) alpha, zeta, coupling, f.
 
     Returns:
-        tau (N-1,) [N m], z_dot (like z), the diagnostics: a tuple of floats in the
-        order of :class:`LawDiagnostics`' fields (``LawDiagnostics(*diagnostics)`` names
-        them), vartheta (N-1,) [rad/s^2] and the gait S, S' (N-1,) [rad, rad/s]. phi_o''
-        is nan where the compensator is undefined (sum(beta) = 0).
+        tau (N-1,) [N m] (clipped), z_dot (like z), the diagnostics: a tuple of floats in
+        the order of :class:`LawDiagnostics`' fields (``LawDiagnostics(*diagnostics)``
+        names them), vartheta (N-1,) [rad/s^2] (the model's qddot under the unclipped
+        torques) and the gait S, S' (N-1,) [rad, rad/s]. phi_o'' is nan where the
+        compensator is undefined (sum(beta) = 0).
     """
     n_joints = x.shape[0] - 3
     n = n_joints + 1
@@ -218,6 +224,7 @@ def law_stages(t, x, xdot, z, law, terms):
         x, xdot, z[0], z[1], S, dS, ddS, guidance, terms.alpha, terms.zeta, terms.coupling,
         terms.f, gains, law.wrap,
     )  # fmt: skip
+    clip_torques(tau, law.torque_limit)
     z_dot = np.zeros(z.shape[0])
     z_dot[0] = z[1]
     z_dot[1] = ddphi
@@ -293,6 +300,17 @@ def path_following_law(x, xdot, phi, dphi, S, dS, ddS, guidance, alpha, zeta, co
     vartheta = e + shift
     tau = linearised_torques(alpha, zeta, vartheta)
     return tau, vartheta, ddphi, sigma0 + r1 * ddphi, r0 + r1 * ddphi
+
+
+@compiled
+def clip_torques(tau, limit):
+    """Clip each torque of ``tau`` (N-1,) [N m] to +- ``limit`` [N m] in place (inf: no
+    limit, the torques unchanged to the bit; nan stays nan)."""
+    for i in range(tau.shape[0]):
+        if tau[i] > limit:
+            tau[i] = limit
+        elif tau[i] < -limit:
+            tau[i] = -limit
 
 
 @compiled

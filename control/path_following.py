@@ -111,6 +111,7 @@ class PathFollowingController(Controller):
             segment_index=names.index("segment") if self._waypoints else -1,
             path_params=np.ascontiguousarray(path_params, dtype=float),
             path_points=np.ascontiguousarray(path_points, dtype=float),
+            torque_limit=float(self.tracking.limit),
         )
         self._law_entry: Any = None  # control_law's entry point, made at the first control()
         self._record_entry: Any = None  # law_signals' entry point, made at the first record

@@ -153,9 +153,9 @@ def test_quick_contact_benchmark_reports_both_lcps_and_the_preset(tmp_path, caps
 def test_pinocchio_called_from_compiled_code_gives_the_bindings_bits(tmp_path):
     """benchmarks/bench_pin_native.py builds its shim against the pin wheel and checks M and
     nle against pin.crba and pin.nonLinearEffects to the bit (200 random states)."""
-    from benchmarks import bench_pin_native
-
     import shutil
+
+    from benchmarks import bench_pin_native
 
     prefix = bench_pin_native._prefix()
     if not (prefix / "include" / "eigen3" / "Eigen" / "Core").is_file():

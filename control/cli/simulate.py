@@ -231,7 +231,8 @@ def controller_parts(control, args) -> tuple:
     parts = (
         ("--alpha/--omega/--delta", control.LateralUndulation,
          {"alpha": c["alpha"], "omega": c["omega"], "delta": c["delta"]}),
-        ("--k-p/--k-d", control.JointTracking, {"k_p": c["k_p"], "k_d": c["k_d"]}),
+        ("--k-p/--k-d/--torque-limit", control.JointTracking,
+         {"k_p": c["k_p"], "k_d": c["k_d"], "torque_limit": c["torque_limit"]}),
         ("--k-theta-p/--k-theta-d", control.HeadingController,
          {"k_theta_p": c["k_theta_p"], "k_theta_d": c["k_theta_d"]}),
     )  # fmt: skip

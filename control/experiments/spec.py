@@ -354,8 +354,8 @@ class RunSpec:
     def leaf_used(self, key: str) -> bool:
         """True when the run uses the leaf ``key`` of :data:`keys.LEAF_KEYS`: the
         obstacle-aided controller's with ``controller.kind = "obstacle_aided"`` only, the
-        serpenoid's with "serpenoid" only, ``controller.heading.wrap`` with
-        "path_following" only, the obstacles' parameters with a field or pegs only (and the
+        serpenoid's with "serpenoid" only, ``controller.heading.wrap`` and
+        ``controller.tracking.torque_limit`` with "path_following" only, the obstacles' parameters with a field or pegs only (and the
         physical contact model's, :data:`_PHYSICAL_LEAVES`, with ``obstacles.model =
         "physical"`` only)."""
         kind = self.controller_kind
@@ -363,6 +363,7 @@ class RunSpec:
             "controller.obstacle_aided.": kind == "obstacle_aided",
             "controller.serpenoid.": kind == "serpenoid",
             "controller.heading.": kind == "path_following",
+            "controller.tracking.": kind == "path_following",
             "obstacles.": self.has_obstacles,
         }
         if key in ("obstacles.field", "obstacles.pegs"):

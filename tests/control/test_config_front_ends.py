@@ -21,6 +21,8 @@ T_FINAL = 5.0  # [s]
 #: A course whose first way-point is inside the circle of acceptance at the start: the
 #: controller's segment jumps in the first step, so every front end must pass on jump().
 COURSE = "waypoints:0,0;0.1,0;0.1,2"
+#: An actuator limit that binds in the paper run's first seconds [N m].
+TORQUE_LIMIT = 0.05
 
 #: name -> (configuration, the same run as a RunSpec, the same run as options)
 CASES = {
@@ -28,6 +30,13 @@ CASES = {
         PAPER.replace({"solver.t_final": T_FINAL}),
         RunSpec(t_final=T_FINAL),
         ["--design", "paper", "--t-final", T_FINAL],
+    ),
+    "torque_limit": (
+        PAPER.replace(
+            {"controller.tracking.torque_limit": TORQUE_LIMIT, "solver.t_final": T_FINAL}
+        ),
+        RunSpec.from_dict({"controller.tracking.torque_limit": TORQUE_LIMIT, "t_final": T_FINAL}),
+        ["--design", "paper", "--torque-limit", TORQUE_LIMIT, "--t-final", T_FINAL],
     ),
     "waypoints": (
         PAPER.replace(
@@ -126,6 +135,9 @@ def test_every_front_end_runs_the_same_run(name, cli_runs):
         path = build_run(config).controller.guidance.path
         e = path.cross_track_error(cm)
         np.testing.assert_allclose(row["final_cross_track_error_m"], e, rtol=0, atol=1e-9)
+    if name == "torque_limit":  # the limit binds, in every front end alike
+        for traj in (direct, by_sweep, by_cli):
+            assert np.max(np.abs(traj.tau)) == TORQUE_LIMIT
     if name == "waypoints":  # the segment jumped, in every front end alike
         segment = int(direct.z[-1, -1])
         assert segment >= 1

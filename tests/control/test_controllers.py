@@ -197,3 +197,37 @@ def test_the_record_is_the_control_law_sample_by_sample():
     x[3, 0] = np.nan
     with pytest.raises(snake_pin.StateError):
         ctrl.signals_batch(traj.t, x, traj.xdot, traj.z)
+
+
+def test_a_torque_limit_clips_the_laws_torques_and_nothing_else():
+    """JointTracking(torque_limit=L): tau is the unlimited law's, clipped to +-L entry by
+    entry; z_dot and the signals other than tau are the unlimited law's; a run's recorded
+    torques are within the limit, and its record is control() sample by sample."""
+    from snake_control import JointTracking
+
+    snake = snake_pin.load("paper")
+    limit = 0.05  # [N m]: below the gait's torques at the start
+    free = PathFollowingController(snake)
+    clipped = PathFollowingController(snake, tracking=JointTracking(torque_limit=limit))
+    rng = np.random.default_rng(3)
+    n_clipped = 0
+    for _ in range(50):
+        q = rng.uniform(-0.5, 0.5, snake.n_joints)
+        x = snake.layout.join(q, rng.uniform(-1, 1), rng.normal(size=2))
+        xdot = rng.normal(0.0, 0.5, snake.layout.size)
+        z = rng.normal(0.0, 0.2, 2)
+        t = float(rng.uniform(0, 10))
+        tau_free, zdot_free = free.control(t, x, xdot, z)
+        tau, zdot = clipped.control(t, x, xdot, z)
+        np.testing.assert_array_equal(tau, np.clip(tau_free, -limit, limit))
+        np.testing.assert_array_equal(zdot, zdot_free)
+        n_clipped += int(np.any(np.abs(tau_free) > limit))
+    assert n_clipped > 10  # the premise: the limit binds
+    x0 = snake.straight_state(theta_n=0.3, p=(0.0, 0.5))
+    traj = snake_pin.simulate(snake, clipped, x0, np.zeros(snake.layout.size), 2.0, dt_sample=0.1)
+    assert np.max(np.abs(traj.tau)) <= limit and np.any(np.abs(traj.tau) == limit)
+    for i in range(len(traj.t)):
+        tau, _ = clipped.control(traj.t[i], traj.x[i], traj.xdot[i], traj.z[i])
+        np.testing.assert_array_equal(traj.tau[i], tau)
+    with pytest.raises(ControllerError, match="torque_limit"):
+        JointTracking(torque_limit=0.0)

@@ -52,6 +52,29 @@ def test_the_gait_law_is_tracking_through_the_partial_linearisation(limit, rng, 
     assert (saturated > 0) == (limit < 1.0)
 
 
+def test_the_tracking_torque_limit_reaches_the_gait_mode(rng, random_state):
+    """The configuration's controller.tracking.torque_limit clips the gait mode's torques
+    too: the smaller of it and the environment's own torque_limit applies."""
+    from snake_control.config import PAPER
+
+    model = snake_pin.load("paper")
+    tight = JointTracking(k_p=20.0, k_d=5.0, torque_limit=0.05)  # [N m]
+    by_tracking = GaitController(model, alpha=0.5, omega=2.0, offset=0.1, phase0=0.3,
+                                 delta=0.7, tracking=tight, torque_limit=1e3)  # fmt: skip
+    by_env = _gait(model, 0.05)
+    for _ in range(6):
+        x, xdot = random_state(rng, model.n_links)
+        t = float(rng.uniform(0.0, 10.0))  # [s]
+        tau = by_tracking.control(t, x, xdot, np.zeros(1)).tau
+        np.testing.assert_array_equal(tau, by_env.control(t, x, xdot, np.zeros(1)).tau)
+    config = PAPER.replace({"controller.tracking.torque_limit": 0.05})
+    env = PathFollowingEnv(action_mode="gait", config=config)
+    env.reset(seed=0)
+    controller = env.unwrapped.controller_for(env.action_space.high)
+    x, xdot = random_state(rng, model.n_links)
+    assert np.max(np.abs(controller.control(1.0, x, xdot, np.zeros(1)).tau)) <= 0.05
+
+
 def test_the_gym_controllers_are_fused_with_the_general_paths_dy(rng, random_state):
     plant = snake_pin.load("paper")
     for controller in (HeldTorque([0.3, -0.2, 0.1]), _gait(plant), _gait(plant, 0.05)):

@@ -51,6 +51,7 @@ _SAMPLES = {
     "controller.obstacle_aided.history_dt": 0.01,
     "controller.serpenoid.phi_max": 0.5,
     "controller.heading.wrap": False,
+    "controller.tracking.torque_limit": 2.0,  # [N m]
 }
 
 #: Leaves a sweep takes whose only other value the paper's robot refuses, with that error.
