@@ -11,7 +11,8 @@ field's pegs, R = 5 cm, mu_o = 0.2, from VIII-B's start) for ``--t-final`` secon
   solved by Pinocchio's ADMM in a semi-implicit Euler plant of step H);
 * (b) the project paper's path-following controller (``controller.kind =
   "path_following"``, LOS guidance to the world x-axis, the paper's gait and gains)
-  through the same field, with both models.
+  through the same field, with both models: as the paper has it (unbounded torques) and
+  with its torques clipped to +- TORQUE_LIMIT (``controller.tracking.torque_limit``).
 
 For each run it reports the distance along x [m], the mean x speed [m/s], the jams the
 obstacle-aided controller detected and resolved, the largest contact force on any link
@@ -53,11 +54,16 @@ SETTLE = 1.0  # [s] penetration after the start's transient is measured for t >=
 W = 0.021  # [m] capsule half-width of the physical model (the design's visual width / 2)
 H = 1e-4  # [s] the physical model's time step
 STEPS_PER_SECOND = 1.2 / H  # the physical run's step budget per simulated second
-RUNS = (  # (name, controller.kind, obstacles.model)
-    ("obstacle_aided/paper", "obstacle_aided", "paper"),
-    ("obstacle_aided/physical", "obstacle_aided", "physical"),
-    ("path_following/paper", "path_following", "paper"),
-    ("path_following/physical", "path_following", "physical"),
+#: The path-following controller's actuator limit in the "limited" runs [N m]: about the
+#: obstacle-aided controller's largest torque in the same field (27-45 N m).
+TORQUE_LIMIT = 30.0
+RUNS = (  # (name, controller.kind, obstacles.model, controller.tracking.torque_limit [N m])
+    ("obstacle_aided/paper", "obstacle_aided", "paper", None),
+    ("obstacle_aided/physical", "obstacle_aided", "physical", None),
+    ("path_following/paper", "path_following", "paper", None),
+    ("path_following/physical", "path_following", "physical", None),
+    ("path_following_limited/paper", "path_following", "paper", TORQUE_LIMIT),
+    ("path_following_limited/physical", "path_following", "physical", TORQUE_LIMIT),
 )
 COLUMNS = (
     "run", "status", "t_final_s", "distance_x_m", "mean_velocity_x_m_per_s",
@@ -68,10 +74,12 @@ COLUMNS = (
 )  # fmt: skip
 
 
-def config_of(kind: str, model: str, t_final: float):
-    """The preset with the controller ``kind`` and contact ``model``, for t_final [s]."""
+def config_of(kind: str, model: str, t_final: float, torque_limit: float | None = None):
+    """The preset with the controller ``kind`` and contact ``model``, for t_final [s]; the
+    path-following controller's torques clipped to +- ``torque_limit`` [N m] if given."""
     base = scenario(PRESET)
-    changes = {"controller.kind": kind, "obstacles.model": model, "solver.t_final": t_final}
+    changes = {"controller.kind": kind, "obstacles.model": model, "solver.t_final": t_final,
+               "controller.tracking.torque_limit": torque_limit}  # fmt: skip
     if model == "physical":
         changes.update({"obstacles.link_half_width": W, "obstacles.time_step": H,
                         "solver.max_rhs": int(STEPS_PER_SECOND * t_final) + 10})  # fmt: skip
@@ -97,8 +105,8 @@ def penetration_after(traj, plant, field, model: str, settle: float) -> float:
 def run_one(item) -> dict:
     """One row of the table (the run's status instead of its numbers if it failed); the
     trajectory is saved into ``save`` (a folder) unless it is None."""
-    name, kind, model, t_final, save = item
-    config = config_of(kind, model, t_final)
+    name, kind, model, limit, t_final, save = item
+    config = config_of(kind, model, t_final, limit)
     built = build_run(config)
     row: dict = {"run": name, "status": "ok", "t_final_s": t_final}
     start = time.perf_counter()
@@ -155,7 +163,7 @@ def main(argv=None) -> int:
         parser.error("--t-final must be > 0 and --jobs >= 1")
     args.out.mkdir(parents=True, exist_ok=True)
     save = args.out if args.save else None
-    items = [(n, k, m, args.t_final, save) for n, k, m in RUNS if n in args.runs]
+    items = [(n, k, m, lim, args.t_final, save) for n, k, m, lim in RUNS if n in args.runs]
     if args.jobs == 1:
         rows = [run_one(item) for item in items]
     else:
