@@ -355,9 +355,9 @@ class RunSpec:
         """True when the run uses the leaf ``key`` of :data:`keys.LEAF_KEYS`: the
         obstacle-aided controller's with ``controller.kind = "obstacle_aided"`` only, the
         serpenoid's with "serpenoid" only, ``controller.heading.wrap`` and
-        ``controller.tracking.torque_limit`` with "path_following" only, the obstacles' parameters with a field or pegs only (and the
-        physical contact model's, :data:`_PHYSICAL_LEAVES`, with ``obstacles.model =
-        "physical"`` only)."""
+        ``controller.tracking.torque_limit`` with "path_following" only, the obstacles'
+        parameters with a field or pegs only (and the physical contact model's,
+        :data:`_PHYSICAL_LEAVES`, with ``obstacles.model = "physical"`` only)."""
         kind = self.controller_kind
         needs = {
             "controller.obstacle_aided.": kind == "obstacle_aided",
