@@ -1,7 +1,10 @@
-"""Joint tracking law, eq. (24): vartheta_i = qddot_ref_i + k_d qtilde_dot_i + k_p qtilde_i.
+"""Joint tracking, eq. (24): vartheta_i = qddot_ref_i + k_d qtilde_dot_i + k_p qtilde_i.
 
 With the partial linearisation qddot = vartheta (15) the joint errors obey
-qtilde_ddot + k_d qtilde_dot + k_p qtilde = 0 (25).
+qtilde_ddot + k_d qtilde_dot + k_p qtilde = 0 (25). :class:`JointTracking` holds the gains
+and the actuator limit; the law itself is compiled once, in
+:func:`snake_control.kernels.tracking_input` (the path-following and the Gymnasium gait
+laws call it).
 """
 
 from __future__ import annotations
@@ -66,17 +69,6 @@ class JointTracking:
     def limit(self) -> float:
         """The torque limit [N m] as the compiled laws take it (inf when unbounded)."""
         return math.inf if self.torque_limit is None else self.torque_limit
-
-    def vartheta(
-        self,
-        q_ref: np.ndarray,
-        qdot_ref: np.ndarray,
-        qddot_ref: np.ndarray,
-        q: np.ndarray,
-        qdot: np.ndarray,
-    ) -> np.ndarray:
-        """The new input vartheta [rad/s^2] of (24)."""
-        return qddot_ref + self.k_d * (qdot_ref - qdot) + self.k_p * (q_ref - q)
 
     def error_eigenvalues(self) -> np.ndarray:
         """Roots of s^2 + k_d s + k_p: the decay rates of the joint errors (25) [1/s]."""

@@ -81,7 +81,8 @@ def test_compensator_substituted_into_28_gives_the_exact_head_error_dynamics():
     S, dS, ddS, q, dq = (rng.normal(size=n) for _ in range(5))
     phi, dphi, sigma = rng.normal(size=3)
     ddphi = compensator_acceleration(beta, f_theta, S, dS, ddS, q, dq, phi, dphi, sigma, k_p, k_d)
-    vartheta = JointTracking(k_p, k_d).vartheta(S + phi, dS + dphi, ddS + ddphi, q, dq)
+    # (24) written out: vartheta = q_ref'' + k_d (q_ref' - q') + k_p (q_ref - q), q_ref = S + phi
+    vartheta = (ddS + ddphi) + k_d * ((dS + dphi) - dq) + k_p * ((S + phi) - q)
     theta_ddot = f_theta + beta @ vartheta  # (16)
     expected = sigma - beta.sum() * (k_p * phi + k_d * dphi)
     np.testing.assert_allclose(theta_ddot, expected, rtol=1e-12)
