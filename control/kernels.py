@@ -173,9 +173,10 @@ def control_law(t, x, xdot, z, law, terms):
 @compiled
 def law_signals(t, x, xdot, z, law, terms):
     """:func:`law_stages` for the record of a run: (tau, diagnostics, vartheta, S, S'), the
-    torques [N m], the diagnostics, the commanded joint accelerations vartheta (N-1,)
-    [rad/s^2] (the model's qddot under tau: tau = alpha vartheta + zeta, (14)) and the gait
-    (23) S, S' (N-1,) [rad, rad/s] the joints tracked."""
+    torques [N m] (clipped to the law's torque limit), the diagnostics, the commanded joint
+    accelerations vartheta (N-1,) [rad/s^2] (the model's qddot under the unclipped torques
+    alpha vartheta + zeta, (14)) and the gait (23) S, S' (N-1,) [rad, rad/s] the joints
+    tracked."""
     tau, _, diagnostics, vartheta, S, dS = law_stages(t, x, xdot, z, law, terms)
     return tau, diagnostics, vartheta, S, dS
 

@@ -242,7 +242,8 @@ class PathFollowingController(Controller):
             terms = self.model.dynamics_terms(x[i], xdot[i])
             beta[i] = terms.coupling[0]  # copies: the terms are the model's scratch buffers
             f[i] = terms.f
-            # vartheta: the model's qddot under tau (tau = alpha vartheta + zeta, (14))
+            # vartheta: the model's qddot under the unclipped torques alpha vartheta + zeta
+            # (14); tau is clipped to the tracking's torque limit, if any
             tau[i], diag[i], vartheta[i], S[i], dS[i] = self._signals_entry(terms)(
                 float(t[i]), x[i], xdot[i], z[i], self._law, terms
             )
