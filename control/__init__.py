@@ -46,6 +46,7 @@ _EXPORTS = {
     "GymEnvError": "errors",
     "ActionError": "errors",
     "AveragingError": "errors",
+    "OldKeyError": "errors",
 }
 
 __all__ = [
@@ -62,6 +63,7 @@ __all__ = [
     "LateralUndulation",
     "Line",
     "ObstacleAidedController",
+    "OldKeyError",
     "OptimizeError",
     "PAPER",
     "PathError",
@@ -86,6 +88,7 @@ if TYPE_CHECKING:
         ExperimentError,
         GuidanceError,
         GymEnvError,
+        OldKeyError,
         OptimizeError,
         PathError,
         TableLockedError,

@@ -26,6 +26,7 @@ __all__ = [
     "GymEnvError",
     "ActionError",
     "AveragingError",
+    "OldKeyError",
 ]
 
 
@@ -60,12 +61,29 @@ class TableLockedError(ExperimentError):
     """Another process is writing the same sweep table (its OS lock is held)."""
 
 
+class OldKeyError(ExperimentError):
+    """An old flat parameter name (``alpha``, ``t_final``) where dotted keys are required.
+
+    Attributes:
+        parameter: The name as given.
+        new_key: Its dotted key (``controller.gait.alpha``).
+    """
+
+    def __init__(self, message: str, parameter: str, new_key: str) -> None:
+        super().__init__(message, parameter)
+        self.new_key = new_key
+
+
 class PathError(SnakePinError, ValueError):
     """A path is invalid (fewer than two way-points, repeated points, radius <= 0...)."""
 
 
 class GuidanceError(ControllerError):
-    """A guidance law parameter is invalid (look-ahead <= 0, sigma < 0...)."""
+    """A guidance law parameter is invalid (look-ahead <= 0, sigma < 0...).
+
+    Attributes:
+        parameter: ``"look_ahead"``, ``"integral_gain"`` or ``"path"`` (or None).
+    """
 
 
 class GymEnvError(SnakePinError, ValueError):

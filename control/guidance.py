@@ -67,11 +67,12 @@ class LOSGuidance:
         try:
             delta = positive_gain("look_ahead Delta [m]", self.look_ahead)
         except ControllerError as exc:  # re-raised as the guidance error it is
-            raise GuidanceError(str(exc)) from None
+            raise GuidanceError(str(exc), "look_ahead") from None
         if not (MIN_LOOK_AHEAD <= delta <= MAX_LOOK_AHEAD):
             raise GuidanceError(
                 f"look_ahead Delta must be in [{MIN_LOOK_AHEAD:g}, {MAX_LOOK_AHEAD:g}] m, "
-                f"got {delta:g}"
+                f"got {delta:g}",
+                "look_ahead",
             )
         object.__setattr__(self, "look_ahead", delta)
         path = self.path
@@ -79,9 +80,9 @@ class LOSGuidance:
             try:
                 path = Line(point=self.point, direction=self.direction)
             except PathError as exc:
-                raise GuidanceError(str(exc)) from None
+                raise GuidanceError(str(exc), "path") from None
         if not isinstance(path, Path):
-            raise GuidanceError(f"path must be a snake_control.paths.Path, got {path!r}")
+            raise GuidanceError(f"path must be a snake_control.paths.Path, got {path!r}", "path")
         object.__setattr__(self, "path", path)
         if isinstance(path, Line):
             object.__setattr__(self, "point", path.point)
@@ -162,14 +163,17 @@ class IntegralLOS(LOSGuidance):
         try:
             sigma = float(self.integral_gain)
         except OverflowError:  # an int beyond 1.8e308
-            raise GuidanceError("integral_gain sigma must be finite, got a huge integer") from None
+            raise GuidanceError(
+                "integral_gain sigma must be finite, got a huge integer", "integral_gain"
+            ) from None
         except (TypeError, ValueError):
             raise GuidanceError(
-                f"integral_gain must be a number, got {self.integral_gain!r}"
+                f"integral_gain must be a number, got {self.integral_gain!r}", "integral_gain"
             ) from None
         if not (sigma >= 0) or not np.isfinite(sigma):
             raise GuidanceError(
-                f"integral_gain sigma must be finite and >= 0, got {self.integral_gain!r}"
+                f"integral_gain sigma must be finite and >= 0, got {self.integral_gain!r}",
+                "integral_gain",
             )
         object.__setattr__(self, "integral_gain", sigma)
         object.__setattr__(self, "sigma", sigma)

@@ -237,7 +237,20 @@ class RunBudgetError(SimulationError):
 
 
 class ViewerError(SnakePinError, ValueError):
-    """A replay, export or video parameter is invalid (fps, speed, camera, frame count)."""
+    """A replay, export or video parameter is invalid (fps, speed, camera, frame count).
+
+    Attributes:
+        parameter: The offending parameter's name (``"force_scale"``, ``"host"``) or None.
+        reason: What is wrong with its value, without the name (``"must be > 0 ..."``); the
+            whole message when not given. A front end that names the parameter its own way
+            (an option) words its message from ``reason``.
+    """
+
+    def __init__(self, message: str, parameter: str | None = None,
+                 reason: str | None = None) -> None:  # fmt: skip
+        self.parameter = parameter
+        self.reason = reason if reason is not None else message
+        super().__init__(message)
 
 
 class ForceModelError(SnakePinError, ValueError):

@@ -230,7 +230,7 @@ def _force_scale(text: str) -> float:
     try:
         return check_force_scale(value)
     except ViewerError as exc:
-        raise argparse.ArgumentTypeError(str(exc).removeprefix("force_scale ")) from None
+        raise argparse.ArgumentTypeError(exc.reason) from None
 
 
 def _interactive() -> bool:
@@ -306,7 +306,7 @@ def _host(text: str) -> str:
     try:
         return check_host(text)
     except ViewerError as exc:
-        raise argparse.ArgumentTypeError(str(exc).removeprefix("host ")) from None
+        raise argparse.ArgumentTypeError(exc.reason) from None
 
 
 def _wait_seconds(text: str) -> float:

@@ -220,8 +220,12 @@ def guidance_of(args, x0=None):
             return IntegralLOS(look_ahead=look_ahead, integral_gain=sigma, path=path)
         return LOSGuidance(look_ahead=look_ahead, path=path)
     except GuidanceError as exc:
-        flag = "--look-ahead" if "look_ahead" in str(exc) else "--sigma"
+        flag = _GUIDANCE_FLAGS.get(exc.parameter or "", "--look-ahead/--sigma")
         usage_error(args, f"{flag}: {exc}")
+
+
+#: The option of each parameter a GuidanceError names (``.parameter``).
+_GUIDANCE_FLAGS = {"look_ahead": "--look-ahead", "integral_gain": "--sigma", "path": "--path"}
 
 
 def controller_parts(control, args) -> tuple:

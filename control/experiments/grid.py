@@ -17,7 +17,7 @@ from pathlib import Path
 from snake_pin.errors import DesignNotFoundError, SnakePinError
 from snake_pin.inputs import read_bounded_text
 
-from ..errors import ExperimentError
+from ..errors import ExperimentError, OldKeyError
 from . import keys
 from .spec import ANGLE_ALIASES, RunSpec, as_base
 from .values import shorten, shown
@@ -227,13 +227,13 @@ def sweep_specs(config: Mapping) -> list[RunSpec]:
     _check_tables(config)
     try:
         return _specs_of(config)
+    except OldKeyError:
+        raise  # an old flat name refused: .parameter is the name as given
     except ExperimentError as exc:
         flat = exc.parameter
         if not (isinstance(flat, str) and flat in _FIELD_NAMES):
             raise
         dotted = keys.dotted_name(flat)
-        if dotted in str(exc):
-            raise  # an old flat name refused: .parameter is the name as given
         raise ExperimentError(f"{dotted}: {exc}", dotted) from None
 
 

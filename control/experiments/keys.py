@@ -30,7 +30,7 @@ from collections.abc import Mapping
 
 from ..config import OLD_KEYS, PAPER
 from ..config.flat import nearest_keys
-from ..errors import ExperimentError
+from ..errors import ExperimentError, OldKeyError
 from .values import shown
 
 __all__ = [
@@ -165,8 +165,10 @@ def _refuse(key, where: str) -> None:
         raise ExperimentError(f"parameter names must be strings, got {shown(key)}")
     if key in OLD_KEYS or key in _FLAT_OF:
         dotted = dotted_name(key)
-        raise ExperimentError(
-            f"{shown(key)} in {where} is an old flat name: its dotted key is {dotted!r}", key
+        raise OldKeyError(
+            f"{shown(key)} in {where} is an old flat name: its dotted key is {dotted!r}",
+            key,
+            dotted,
         )
     valid = [*SPEC_KEYS, *LEAF_KEYS, *DEGREE_KEYS, *SPLIT_COLUMNS["start.p0"]]
     if key in REFUSED_KEYS:

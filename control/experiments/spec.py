@@ -345,8 +345,8 @@ class RunSpec:
         except SnakePinError as exc:  # a sweep's bad value is the sweep's error, by its key
             if isinstance(exc, ExperimentError):
                 raise
-            named = [k for k in values if k in str(exc)]
-            raise ExperimentError(str(exc), named[0] if named else None) from exc
+            key = getattr(exc, "parameter", None)  # the tree names the dotted key it refused
+            raise ExperimentError(str(exc), key if key in values else None) from exc
         flat, default = config.to_flat(), PAPER.to_flat()
         kept = tuple((k, flat[k]) for k in keys.LEAF_KEYS if k in values and flat[k] != default[k])
         object.__setattr__(self, "leaves", kept)

@@ -89,17 +89,20 @@ def check_force_scale(scale) -> float:
     Raises:
         ViewerError: Not a number, NaN, infinite, <= 0 or too large.
     """
+    not_a_number = f"must be a number [m/N], got {scale!r}"
     if isinstance(scale, (bool, np.bool_, str, bytes)):
-        raise ViewerError(f"force_scale must be a number [m/N], got {scale!r}")
+        raise _force_scale_error(not_a_number)
     try:
         s = float(scale)
     except (TypeError, ValueError):
-        raise ViewerError(f"force_scale must be a number [m/N], got {scale!r}") from None
+        raise _force_scale_error(not_a_number) from None
     if not (0.0 < s <= MAX_FORCE_SCALE):  # written so that NaN fails
-        raise ViewerError(
-            f"force_scale must be > 0 and <= {MAX_FORCE_SCALE:g} [m/N], got {scale!r}"
-        )
+        raise _force_scale_error(f"must be > 0 and <= {MAX_FORCE_SCALE:g} [m/N], got {scale!r}")
     return s
+
+
+def _force_scale_error(reason: str) -> ViewerError:
+    return ViewerError(f"force_scale {reason}", "force_scale", reason)
 
 
 def _record_field(contact):

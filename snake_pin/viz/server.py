@@ -39,10 +39,9 @@ def check_host(host) -> str:
     try:
         return str(ipaddress.ip_address(host))
     except (TypeError, ValueError):
-        raise ViewerError(
-            f"host must be an IP address of this machine (127.0.0.1, 0.0.0.0 for every "
-            f"interface, ...) or 'localhost', got {host!r}"
-        ) from None
+        reason = (f"must be an IP address of this machine (127.0.0.1, 0.0.0.0 for every "
+                  f"interface, ...) or 'localhost', got {host!r}")  # fmt: skip
+        raise ViewerError(f"host {reason}", "host", reason) from None
 
 
 def _kill(proc: subprocess.Popen) -> None:

@@ -32,7 +32,7 @@ MOVED = {
 }
 
 # Errors of snake_control that were never in snake_pin (no old name to keep).
-NEW = {"AveragingError": pin_errors.SnakePinError}
+NEW = {"AveragingError": pin_errors.SnakePinError, "OldKeyError": control_errors.ExperimentError}
 
 
 def test_the_module_exports_exactly_the_controllers_errors():
@@ -170,3 +170,37 @@ def test_a_pickled_error_comes_back_from_its_new_module():
     exc = pickle.loads(pickle.dumps(control_errors.PathError("fewer than two way-points")))
     assert type(exc) is importlib.import_module("snake_control.errors").PathError
     assert str(exc) == "fewer than two way-points"
+
+
+def test_the_front_ends_read_fields_not_messages():
+    """Issue 18, item 5: the errors a front end rewords carry what it needs as fields."""
+    from snake_control.experiments.grid import sweep_specs
+    from snake_control.guidance import IntegralLOS, LOSGuidance
+    from snake_pin.viz.contact import check_force_scale
+    from snake_pin.viz.server import check_host
+
+    with pytest.raises(control_errors.GuidanceError) as info:
+        LOSGuidance(look_ahead=-1.0)
+    assert info.value.parameter == "look_ahead"
+    with pytest.raises(control_errors.GuidanceError) as info:
+        IntegralLOS(integral_gain=-1.0)
+    assert info.value.parameter == "integral_gain"
+    for check, value, name in ((check_force_scale, -1.0, "force_scale"), (check_host, "x", "host")):
+        with pytest.raises(pin_errors.ViewerError) as info:
+            check(value)
+        assert info.value.parameter == name and info.value.reason.startswith("must be ")
+        assert str(info.value) == f"{name} {info.value.reason}"
+    with pytest.raises(control_errors.OldKeyError) as info:
+        sweep_specs({"base": {"alpha": 0.5}})
+    assert (info.value.parameter, info.value.new_key) == ("alpha", "controller.gait.alpha")
+
+
+def test_the_command_line_names_the_option_from_the_errors_parameter(tmp_path):
+    """A look-ahead the guidance law refuses (beyond MAX_LOOK_AHEAD: the option's own type
+    takes it) is reported by its option, chosen from the GuidanceError's .parameter."""
+    args = ["simulate", "--design", "paper", "--look-ahead", "1e9", "--t-final", "1",
+            "--out", str(tmp_path / "run")]  # fmt: skip
+    proc = subprocess.run([sys.executable, "-m", "snake_control.cli", *args],
+                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    assert "--look-ahead: look_ahead Delta must be in" in proc.stderr, proc.stderr
