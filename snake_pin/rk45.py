@@ -57,15 +57,18 @@ class _DenseOutput(RkDenseOutput):
 
     def __call__(self, t):
         if t.__class__ is float or t.__class__ is np.float64:  # scipy's checks skipped
-            x = (t - self.t_old) / self.h
-            return _dense_value(float(x), float(self.h), self.Q, self.y_old)
+            return self._at(t)
         return super().__call__(t)
 
     def _call_impl(self, t):
         if t.ndim == 0:
-            x = (t - self.t_old) / self.h
-            return _dense_value(float(x), float(self.h), self.Q, self.y_old)
+            return self._at(t)
         return super()._call_impl(t)
+
+    def _at(self, t):
+        """y at the scalar time t [s] (one compiled call)."""
+        x = (t - self.t_old) / self.h
+        return _dense_value(float(x), float(self.h), self.Q, self.y_old)
 
 
 def _as_float(f):

@@ -24,7 +24,7 @@ from ..compile import compiled
 from ..kernels import forward_from_terms, stack_derivative
 from ..linalg import all_finite
 from .kinematics import contact_kinematics
-from .lcp_kernels import LCP_OK, solve_small_lcp, symmetric_part_positive_definite
+from .lcp_kernels import LCP_OK, quick_p_matrix, solve_small_lcp
 
 __all__ = [
     "FlowScratch",
@@ -238,6 +238,6 @@ def flow_measurement(scratch, n_links):
     m = scratch.count[0]
     lam, links = scratch.lam[:m], scratch.links[:m]
     A = np.ascontiguousarray(scratch.lcp[:m, :m])
-    quick_p = m == 0 or (all_finite(A) and symmetric_part_positive_definite(A))
+    quick_p = quick_p_matrix(A)
     residual = complementarity_residual(lam, scratch.a_n[:m])
     return residual, quick_p, signed_force(scratch.alpha, links, lam, n_links)

@@ -25,8 +25,8 @@ from .lcp_kernels import (
     LCP_LEMKE,
     LCP_NONFINITE,
     mask_table,
+    quick_p_matrix,
     solve_small_lcp,
-    symmetric_part_positive_definite,
 )
 
 __all__ = [
@@ -163,6 +163,4 @@ def is_p_matrix(A) -> bool:
     A = np.ascontiguousarray(A, dtype=float)
     if A.ndim != 2 or A.shape[0] != A.shape[1] or not all_finite(A):
         return False
-    if A.shape[0] == 0 or symmetric_part_positive_definite(A):
-        return True
-    return _ptest(A)
+    return quick_p_matrix(A) or _ptest(A)

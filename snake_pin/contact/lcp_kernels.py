@@ -22,6 +22,7 @@ __all__ = [
     "LCP_OK",
     "enumerate_bases",
     "mask_table",
+    "quick_p_matrix",
     "solve_small_lcp",
     "symmetric_part_positive_definite",
 ]
@@ -177,6 +178,14 @@ def solve_small_lcp(A, a, guess_bits, masks):
     tol = 1e-11 * max(1.0, _max_abs(a), _max_abs(A))
     x, y, found = enumerate_bases(A, a, guess_bits, start, masks[m, : 1 << m], tol)
     return x, y, LCP_OK if found else LCP_LEMKE
+
+
+@compiled
+def quick_p_matrix(A):
+    """The quick sufficient P-matrix test of a square matrix A: empty, or finite with
+    A + A^T positive definite (:func:`.lcp.is_p_matrix` runs the exact test where it
+    fails)."""
+    return A.shape[0] == 0 or (all_finite(A) and symmetric_part_positive_definite(A))
 
 
 @compiled
